@@ -1,0 +1,1 @@
+"""studies: declarative parameter studies (TOML specs) and the resumable joblib/Dask runner."""
