@@ -510,8 +510,8 @@ def run_one(p, rec, out):
             dbuf[j, 1] = held[1]
     if p.full_model == 1:
         y[H] = 0.5 * (y[Z1] + y[Z2]) + p.load * p.g / (2.0 * p.ks)
-        y[I1] = aux[A_IA1]
-        y[I2] = aux[A_IA2]
+        y[I1] = aux[A_IC1]  # the coil carries the commanded holding current
+        y[I2] = aux[A_IC2]
         y[Q1] = y[I1] / p.wbw
         y[Q2] = y[I2] / p.wbw
 

@@ -66,7 +66,7 @@ def oracle_trajectory(sc: Scenario, t_eval: np.ndarray, method: str = "LSODA",
         K.exogenous(p, 0.0, 0.5 * dt, ex)
         K.deriv(p, ex, y, np.full(2, -1.0), np.zeros(K.NX), aux)
         y[K.H] = 0.5 * (y[K.Z1] + y[K.Z2]) + sc.plant.load_mass * sc.plant.g / (2 * sc.plant.ks)
-        y[K.I1], y[K.I2] = aux[K.A_IA1], aux[K.A_IA2]
+        y[K.I1], y[K.I2] = aux[K.A_IC1], aux[K.A_IC2]
         y[K.Q1], y[K.Q2] = y[K.I1] / sc.full.loop_bandwidth, y[K.I2] / sc.full.loop_bandwidth
     t_end = sc.solver.t_end
     edges = [0.0] + breakpoints(sc, dt) + [t_end]
