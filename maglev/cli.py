@@ -16,7 +16,7 @@ from typing import Any, Sequence
 from .params import ParameterError, Scenario, parse_value, settable_parameters
 
 # Subcommands that live in the other top-level packages: each module has register(subparsers).
-_PLUGIN_MODULES = ("maglev.bench", "lmi.cli", "verify.cli", "studies.cli")
+_PLUGIN_MODULES = ("maglev.bench", "lmi.cli", "verify.cli", "verify.reproduce", "studies.cli")
 
 
 class UsageError(Exception):
