@@ -1,0 +1,237 @@
+"""Evaluate many scenarios in parallel: joblib (loky by default, Dask on a cluster) over chunks of
+the compiled batch kernel.
+
+Every scenario is simulated by :func:`maglev.simulate_batch` with ``n_threads=1`` inside a worker
+process, so parallelism comes from the workers and never from numba threads fighting over the
+same cores. A trajectory's result depends only on its own scenario (the kernel has no state
+shared between trajectories and each scenario carries its own ``seed``), so the results are the
+same bit for bit whatever the number of jobs and the chunk size.
+
+A scenario that cannot be packed (for example a user step too large for RK4 stability, checked
+in :func:`maglev.simulate.pack`) is recorded as ``{"status": "error", "error": "..."}`` and the
+other samples run on.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import time
+from typing import Any, Callable, Iterator, Sequence
+
+import numpy as np
+
+__all__ = ["evaluate", "evaluate_chunks", "metric_fields", "record_to_dict", "default_chunk_size",
+           "resolve_n_jobs", "progress_enabled", "benchmark", "ERROR_STATUS"]
+
+ERROR_STATUS = "error"
+
+# Chunks big enough that the per-task overhead (pickling scenarios, a round trip to the worker)
+# is small against the simulation, small enough that checkpoints are frequent and the last
+# chunks do not leave a core idle for long.
+_MAX_CHUNK = 256
+_CHUNKS_PER_JOB = 4
+
+
+def metric_fields() -> list[str]:
+    """METRIC_DTYPE fields in kernel order, without ``status`` (which is reported by name)."""
+    from maglev import kernel as K
+
+    return [n for n in K.METRIC_DTYPE.names if n != "status"]
+
+
+def record_to_dict(rec) -> dict[str, Any]:
+    """One METRIC_DTYPE record as a flat dict: status by name, integers as int, floats as float."""
+    from maglev import kernel as K
+
+    out: dict[str, Any] = {"status": K.STATUS_NAMES[int(rec["status"])]}
+    for name in metric_fields():
+        kind = K.METRIC_DTYPE.fields[name][0].kind
+        out[name] = int(rec[name]) if kind in "iu" else float(rec[name])
+    return out
+
+
+def resolve_n_jobs(n_jobs: int | None) -> int:
+    """``None`` or a non-positive value (joblib's -1 convention) means all cores."""
+    import joblib
+
+    cores = joblib.cpu_count()
+    if n_jobs is None or n_jobs == 0:
+        return cores
+    if n_jobs < 0:
+        return max(1, cores + 1 + n_jobs)
+    return int(n_jobs)
+
+
+def default_chunk_size(n: int, n_jobs: int) -> int:
+    return max(1, min(_MAX_CHUNK, math.ceil(n / max(1, n_jobs * _CHUNKS_PER_JOB))))
+
+
+def progress_enabled(requested: bool = True) -> bool:
+    """A bar only for a person at a terminal: not in CI (env CI set) and not into a pipe."""
+    if not requested:
+        return False
+    if os.environ.get("CI"):
+        return False
+    try:
+        return sys.stderr.isatty()
+    except (AttributeError, ValueError):
+        return False
+
+
+def _evaluate_chunk(scenarios: Sequence) -> list[dict[str, Any]]:
+    """Worker task: pack each scenario on its own (so one bad sample cannot sink its chunk),
+    run the packable ones through the batch kernel in one call, merge in input order."""
+    from maglev.simulate import pack, simulate_batch
+
+    packed, where, out = [], [], [None] * len(scenarios)
+    for i, sc in enumerate(scenarios):
+        try:
+            packed.append(pack(sc))
+            where.append(i)
+        except Exception as err:  # noqa: BLE001 - a sample that raises is data, not a crash
+            out[i] = {"status": ERROR_STATUS, "error": _one_line(err)}
+    if packed:
+        try:
+            records = simulate_batch(np.concatenate(packed), n_threads=1)
+        except Exception:  # noqa: BLE001 - isolate the culprit by running one at a time
+            records = None
+        if records is not None:
+            for i, rec in zip(where, records):
+                out[i] = record_to_dict(rec)
+        else:
+            for i, p in zip(where, packed):
+                try:
+                    out[i] = record_to_dict(simulate_batch(p, n_threads=1)[0])
+                except Exception as err:  # noqa: BLE001
+                    out[i] = {"status": ERROR_STATUS, "error": _one_line(err)}
+    return out
+
+
+def _one_line(err: BaseException) -> str:
+    text = f"{type(err).__name__}: {err}"
+    return " ".join(text.split())
+
+
+def _parallel(n_jobs: int, backend: str | None):
+    import joblib
+
+    if backend in (None, "loky"):
+        return joblib.Parallel(n_jobs=n_jobs, backend="loky", return_as="generator")
+    if backend == "dask":
+        # The caller has entered joblib.parallel_config(backend="dask") with a Client active.
+        return joblib.Parallel(n_jobs=n_jobs, return_as="generator")
+    raise ValueError(f"backend must be loky|dask, got {backend!r}")
+
+
+def evaluate_chunks(chunks: Sequence[Sequence], n_jobs: int | None = None, backend: str | None = None,
+                    on_chunk: Callable[[int, list[dict[str, Any]]], None] | None = None) -> Iterator[tuple[int, list[dict[str, Any]]]]:
+    """Evaluate chunks of scenarios; yield ``(chunk index, results)`` in chunk order as they finish.
+
+    With one job (and no Dask) the chunks run in this process: no worker start-up, same results.
+    """
+    jobs = resolve_n_jobs(n_jobs)
+    if not chunks:
+        return
+    if jobs == 1 and backend in (None, "loky"):
+        for k, chunk in enumerate(chunks):
+            res = _evaluate_chunk(chunk)
+            if on_chunk:
+                on_chunk(k, res)
+            yield k, res
+        return
+    import joblib
+
+    par = _parallel(min(jobs, len(chunks)) if backend in (None, "loky") else jobs, backend)
+    for k, res in enumerate(par(joblib.delayed(_evaluate_chunk)(list(c)) for c in chunks)):
+        if on_chunk:
+            on_chunk(k, res)
+        yield k, res
+
+
+def evaluate(scenarios: list, n_jobs: int | None = None, chunk_size: int | None = None,
+             progress: bool = False) -> list[dict[str, Any]]:
+    """Simulate ``scenarios`` in joblib loky workers; one flat dict per scenario, in input order.
+
+    Keys: ``status`` (``ok``/``contact``/``drop``/``diverged``, or ``error`` with an ``error``
+    message when the scenario raised), and every :data:`maglev.kernel.METRIC_DTYPE` field but
+    ``status`` as a Python int or float (NaN kept as ``float('nan')``).
+
+    ``n_jobs``: workers (None: all cores). ``chunk_size``: scenarios per task (None: about four
+    tasks per worker, at most 256). ``progress``: a tqdm bar with rate and ETA, shown only on a
+    terminal and not in CI.
+    """
+    scenarios = list(scenarios)
+    n = len(scenarios)
+    if n == 0:
+        return []
+    jobs = resolve_n_jobs(n_jobs)
+    if chunk_size is not None and (isinstance(chunk_size, bool) or int(chunk_size) < 1):
+        raise ValueError(f"chunk_size must be a positive integer, got {chunk_size!r}")
+    size = int(chunk_size) if chunk_size is not None else default_chunk_size(n, jobs)
+    chunks = [scenarios[a:a + size] for a in range(0, n, size)]
+    bar = _bar(n, "simulate") if progress_enabled(progress) else None
+    out: list[dict[str, Any]] = []
+    try:
+        for _, res in evaluate_chunks(chunks, n_jobs=jobs):
+            out.extend(res)
+            if bar is not None:
+                bar.update(len(res))
+    finally:
+        if bar is not None:
+            bar.close()
+    return out
+
+
+def _bar(total: int, desc: str, initial: int = 0):
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=initial, desc=desc, unit="sim", dynamic_ncols=True,
+                smoothing=0.1, file=sys.stderr)
+
+
+def benchmark(n_samples: int = 2000, t_end: float = 15.0) -> dict[str, Any]:
+    """Throughput of :func:`evaluate` against the bare batch kernel, and its 2-job/1-job scaling.
+
+    ``kernel_s``: :func:`maglev.simulate_batch` on all cores (numba threads) of the same
+    scenarios; ``runner_s``: :func:`evaluate` with all cores; ``runner_1job_s`` and
+    ``runner_2job_s`` for the scaling. Workers are warmed up (compiled kernel loaded) first, so
+    the figures are steady-state throughput. Goals from issue 6: ratio >= 0.8, scaling >= 1.8.
+    """
+    from maglev import Scenario, simulate_batch
+
+    if n_samples < 1 or not t_end > 0:
+        raise ValueError("benchmark needs n_samples >= 1 and t_end > 0")
+    base = Scenario().with_updates({"solver.t_end": float(t_end), "fault_left.kind": "abrupt",
+                                    "fault_left.time": min(5.0, 0.5 * t_end),
+                                    "reference.t_command": min(2.0, 0.2 * t_end)})
+    rng = np.random.default_rng(0)
+    degrees = rng.uniform(0.2, 1.0, n_samples)
+    scs = [base.with_updates({"fault_left.degree": float(d)}) for d in degrees]
+    cores = resolve_n_jobs(None)
+    # warm-up: compile/load the kernel here and in the loky workers
+    simulate_batch(scs[: min(8, n_samples)])
+    evaluate(scs[: min(4 * cores, n_samples)], n_jobs=cores, chunk_size=1)
+
+    t0 = time.perf_counter()
+    simulate_batch(scs, n_threads=cores)
+    kernel_s = time.perf_counter() - t0
+
+    def timed(jobs):
+        t = time.perf_counter()
+        evaluate(scs, n_jobs=jobs)
+        return time.perf_counter() - t
+
+    runner_s = timed(cores)
+    one = timed(1)
+    two = timed(2) if cores >= 2 else float("nan")
+    traj_s = n_samples * t_end
+    return {
+        "n_samples": n_samples, "t_end_s": t_end, "cores": cores,
+        "kernel_s": kernel_s, "runner_s": runner_s,
+        "kernel_traj_s_per_s": traj_s / kernel_s, "runner_traj_s_per_s": traj_s / runner_s,
+        "throughput_ratio": kernel_s / runner_s, "throughput_goal": 0.8,
+        "runner_1job_s": one, "runner_2job_s": two,
+        "scaling_2_over_1": one / two if two == two else float("nan"), "scaling_goal": 1.8,
+    }
