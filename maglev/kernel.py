@@ -72,7 +72,7 @@ PARAM_DTYPE = np.dtype([
     ("track_on", _i8), ("t_track", _f8), ("track_ramp", _f8), ("speed", _f8), ("rough", _f8), ("nh", _i8), ("w_lo", _f8), ("w_hi", _f8),
     ("spacing", _f8), ("jh", _f8), ("js", _f8), ("jl", _f8),
     # solver and metrics
-    ("dt", _f8), ("n_steps", _i8), ("rec_every", _i8), ("min_gap", _f8), ("drop_margin", _f8),
+    ("dt", _f8), ("n_steps", _i8), ("rec_every", _i8), ("min_gap", _f8), ("lift_gap", _f8),
     ("band", _f8), ("tail_start", _f8),
     ("seed", np.uint64),
     # derived (see simulate._pack_one): the design model's and the law's per-magnet constants
@@ -87,7 +87,7 @@ _MAGNET_METRICS = (
     "max_current_a", "zeta_hat_final", "infeasible_steps", "min_sqrt_arg",
 )
 METRIC_DTYPE = np.dtype(
-    [("status", _i8), ("t_event", _f8), ("v_max_increase", _f8), ("v_initial", _f8),
+    [("status", _i8), ("t_event", _f8), ("lifted_1", _i8), ("lifted_2", _i8), ("v_max_increase", _f8), ("v_initial", _f8),
      ("v_final", _f8), ("max_abs_xdd", _f8), ("steps", _i8)]
     + [(f"{name}_{j}", _i8 if name == "infeasible_steps" else _f8)
        for j in (1, 2) for name in _MAGNET_METRICS])
@@ -342,6 +342,15 @@ def control(p, ex, xm1, vm1, xm2, vm2, gm1, gm2, zh1, zh2, aux):
 
 
 @_jit
+def _skid(p, gap, v, a):
+    """Landing skids at rest_gap: the magnet cannot hang lower than its skids, which carry any
+    net downward force while it rests on them. Returns (dz/dt, dv/dt)."""
+    if gap >= p.rest_gap and v >= 0.0:
+        return 0.0, min(a, 0.0)
+    return v, a
+
+
+@_jit
 def deriv(p, ex, y, held, dy, aux):
     """dy/dt of the closed loop at state y, exogenous signals ``ex`` (:func:`exogenous`).
 
@@ -395,12 +404,16 @@ def deriv(p, ex, y, held, dy, aux):
         # Eq (12): hover frame eliminated by eq (10).
         dy[V1] = p.g_eq1 - F1 * p.inv_m1 + p.ks_half1 * (y[Z2] - y[Z1])
         dy[V2] = p.g_eq2 - F2 * p.inv_m2 + p.ks_half2 * (y[Z1] - y[Z2])
+        dy[Z1], dy[V1] = _skid(p, gap1, y[V1], dy[V1])
+        dy[Z2], dy[V2] = _skid(p, gap2, y[V2], dy[V2])
         return
     # Eq (9): springs and dampers to the hover frame (eqs 5-7), carriage as a constant force.
     fs1 = p.ks * (y[H] - y[Z1]) + p.damp * (y[HD] - y[V1])
     fs2 = p.ks * (y[H] - y[Z2]) + p.damp * (y[HD] - y[V2])
     dy[V1] = p.g - F1 / p.m1 + fs1 / p.m1
     dy[V2] = p.g - F2 / p.m2 + fs2 / p.m2
+    dy[Z1], dy[V1] = _skid(p, gap1, y[V1], dy[V1])
+    dy[Z2], dy[V2] = _skid(p, gap2, y[V2], dy[V2])
     dy[H] = y[HD]
     dy[HD] = p.g * p.load / p.mh - (fs1 + fs2) / p.mh
     if p.ideal_loop == 1:
@@ -546,6 +559,7 @@ def run_one(p, rec, out):
     t_event = math.nan
     v_est = np.zeros(2)
     x_prev = np.zeros(2)
+    lifted = np.zeros(2, dtype=np.bool_)  # has the magnet left its skids (by the lift margin)?
     e_last = np.zeros(2)
     n_rec = rec.shape[0]
     r = 0
@@ -679,8 +693,13 @@ def run_one(p, rec, out):
             status = STATUS_DIVERGED
         elif min(gap1, gap2) <= p.min_gap:
             status = STATUS_CONTACT
-        elif max(gap1, gap2) >= p.rest_gap + p.drop_margin:
-            status = STATUS_DROP
+        else:
+            if gap1 < p.lift_gap:
+                lifted[0] = True
+            if gap2 < p.lift_gap:
+                lifted[1] = True
+            if (lifted[0] and gap1 >= p.rest_gap) or (lifted[1] and gap2 >= p.rest_gap):
+                status = STATUS_DROP
         if status != STATUS_OK or n == n_steps:
             t_event = t
             break
@@ -698,10 +717,18 @@ def run_one(p, rec, out):
         deriv(p, ex1, yt, held, k4, aux)
         for j in range(nx):
             y[j] += dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+        # Inelastic landing on the skids: no position below them, no velocity into them.
+        for zi in (Z1, Z2):
+            zg = ex1[E_ZG1] if zi == Z1 else ex1[E_ZG2]
+            if y[zi] - zg > p.rest_gap:
+                y[zi] = p.rest_gap + zg
+                y[zi + 1] = min(y[zi + 1], 0.0)
         n += 1
 
     out.status = status
     out.t_event = t_event
+    out.lifted_1 = 1 if lifted[0] else 0
+    out.lifted_2 = 1 if lifted[1] else 0
     out.steps = n
     out.v_max_increase = v_max_inc
     out.v_initial = v0

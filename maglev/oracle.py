@@ -70,15 +70,17 @@ def oracle_trajectory(sc: Scenario, t_eval: np.ndarray, method: str = "LSODA",
         y[K.Q1], y[K.Q2] = y[K.I1] / sc.full.loop_bandwidth, y[K.I2] / sc.full.loop_bandwidth
     t_end = sc.solver.t_end
     edges = [0.0] + breakpoints(sc, dt) + [t_end]
-    rest, min_gap, margin = sc.plant.rest_gap, sc.solver.min_gap, sc.solver.drop_margin
+    rest, min_gap = sc.plant.rest_gap, sc.solver.min_gap
 
     def contact(t, yy, tm):
         return min(yy[K.Z1] - _zg(p, t, 0), yy[K.Z2] - _zg(p, t, 1)) - min_gap
 
     def drop(t, yy, tm):
-        return rest + margin - max(yy[K.Z1] - _zg(p, t, 0), yy[K.Z2] - _zg(p, t, 1))
+        # Crossing from above the skids down onto them: a lifted magnet falling back.
+        return rest - 1e-9 - max(yy[K.Z1] - _zg(p, t, 0), yy[K.Z2] - _zg(p, t, 1))
 
     contact.terminal = drop.terminal = True
+    drop.direction = -1.0
     ts, ys = [], []
     status = "ok"
     for a, b in zip(edges[:-1], edges[1:]):

@@ -361,9 +361,10 @@ class Solver(_Section):
     courant: float = _p(0.5, "1", "Step-size factor: dt = courant / fastest rate.", ("open_range", 0.0, 1.0))
     record_dt: float = _p(1e-3, "s", "Interval of the recorded signals.", ("finite_gt", 0))
     min_gap: float = _p(5e-4, "m", "Contact: the run ends when a gap falls to this value.", ("finite_gt", 0))
-    drop_margin: float = _p(
-        1e-4, "m", "Drop: the run ends when a gap exceeds rest_gap by this much (the magnet is back "
-        "on its skids).", ("finite_gt", 0))
+    liftoff_margin: float = _p(
+        1e-3, "m", "A magnet has lifted off once its gap is this far below rest_gap (at most half "
+        "the way to the lowest reference); drop: a lifted magnet back on its skids ends the run.",
+        ("finite_gt", 0))
     band: float = _p(0.02, "1", "Settling band, as a fraction of the target gap.", ("finite_gt", 0))
     tail_window: float = _p(1.0, "s", "Window at the end of the run over which the tail error is taken.", ("finite_gt", 0))
 

@@ -18,11 +18,11 @@ REALISTIC: dict[str, Any] = {
     "full.loop_bandwidth": 1000.0,      # rad/s (assumed, ~160 Hz)
     "full.resistance": 1.0,             # Ohm (assumed; eq 9 as printed reads R = 1)
     "full.hover_mass": 200.0,           # kg (assumed)
-    "limits.u_max": 300.0,              # V (assumed: a few-hundred-volt chopper supply)
+    "limits.u_max": 440.0,              # V (assumed: a maglev on-board DC link of a few hundred volts)
     "limits.i_max": 100.0,              # A (assumed: ~2.7x the 37 A lift-off holding current)
     "control.rate_hz": 10000.0,         # Hz (assumed: a typical dSPACE suspension loop rate)
     "control.delay_steps": 1,           # one sample of computation delay (assumed)
-    "sensor.noise_std": 1e-5,           # m (assumed: 10 um rms gap-sensor noise)
+    "sensor.noise_std": 1e-6,           # m (assumed: 1 um rms, a good eddy-current gap sensor)
     "sensor.velocity": "derivative",    # the rig differentiates the measured gap
     "sensor.derivative_cutoff_hz": 300.0,
 }

@@ -163,7 +163,9 @@ def _pack_one(sc: Scenario, r) -> None:
     r["spacing"], r["jh"], r["js"], r["jl"] = tr.magnet_spacing, tr.joint_height, tr.joint_spacing, tr.joint_length
     so = sc.solver
     r["rec_every"] = max(1, int(round(so.record_dt / dt)))
-    r["min_gap"], r["drop_margin"], r["band"] = so.min_gap, so.drop_margin, so.band
+    r["min_gap"], r["band"] = so.min_gap, so.band
+    lowest_ref = ref.target - (ref.amplitude if ref.kind == "sine" else 0.0)
+    r["lift_gap"] = pl.rest_gap - min(so.liftoff_margin, 0.5 * (pl.rest_gap - lowest_ref))
     r["tail_start"] = max(0.0, so.t_end - so.tail_window)
     r["seed"] = np.uint64(sc.seed)
     # Per-magnet constants, computed once here instead of at every stage.
@@ -208,6 +210,7 @@ def metrics_from_record(m, sc: Scenario) -> dict[str, Any]:
     return {
         "status": status,
         "t_end_s": val(m["t_event"]),
+        "lifted_off": [bool(m["lifted_1"]), bool(m["lifted_2"])],
         "magnets": magnets,
         "assumption1_held": bool(sc.reference.kind != "step" and float(m["max_abs_xdd"]) <= g),
         "max_abs_xdd_d": val(m["max_abs_xdd"]) if sc.reference.kind != "step" else None,
