@@ -69,6 +69,8 @@ def oracle_trajectory(sc: Scenario, t_eval: np.ndarray, method: str = "LSODA",
         y[K.I1], y[K.I2] = aux[K.A_IC1], aux[K.A_IC2]
         y[K.Q1], y[K.Q2] = y[K.I1] / sc.full.loop_bandwidth, y[K.I2] / sc.full.loop_bandwidth
     t_end = sc.solver.t_end
+    # The kernel's n * dt may overshoot t_end by rounding: such samples are taken at t_end.
+    t_eval = np.minimum(np.asarray(t_eval, dtype=float), t_end)
     edges = [0.0] + breakpoints(sc, dt) + [t_end]
     rest, min_gap = sc.plant.rest_gap, sc.solver.min_gap
 

@@ -33,17 +33,35 @@ def holding_current_a(gap: float, mass: float, load_mass: float, kappa: float, g
     return gap * math.sqrt((mass + 0.5 * load_mass) * g / kappa)
 
 
+# Lightly damped modes accumulate RK4 phase error over many cycles, decaying ones do not:
+# an oscillatory mode with damping ratio below this counts with OSCILLATORY_WEIGHT x its rate.
+OSCILLATORY_DAMPING = 0.7
+OSCILLATORY_WEIGHT = 2.0
+
+
+def _mode_rate(eigs) -> float:
+    worst = 0.0
+    for lam in np.atleast_1d(eigs):
+        mag = abs(lam)
+        damping = -lam.real / mag if mag > 0 else 1.0
+        worst = max(worst, mag * (OSCILLATORY_WEIGHT if damping < OSCILLATORY_DAMPING else 1.0))
+    return worst
+
+
 def fastest_rate(sc: Scenario) -> float:
     """The fastest rate [rad/s] of the closed loop, from which the RK4 step is chosen.
 
-    Sliding-surface and reaching rates c and k; the adaptation loop's frequency
-    sqrt(lambda phi) gamma_eq (linearising eqs 20-21 about equilibrium); the spring mode; the
-    passive loop's linearised poles; and, for the full model, the current loop and hover frame.
+    Adaptive law: the sliding-surface and reaching rates c and k, and the adaptation loop's
+    frequency sqrt(lambda phi) gamma_eq (linearising eqs 20-21 about equilibrium). Passive law:
+    the poles of its linearisation at the target (symmetric and antisymmetric modes). Always:
+    the spring mode sqrt(K_s / M), which the adaptive law cancels only with exact nominal values.
+    Full model: the current loop and the hover-frame mode sqrt(2 K_s / M_h). Lightly damped
+    modes count double (see OSCILLATORY_WEIGHT).
     """
     pl = sc.plant
     m_min = min(pl.m1, pl.m2)
     gamma_eq = pl.g * (1.0 + pl.load_mass / (2.0 * m_min))
-    rates = [math.sqrt(pl.ks / m_min)]
+    rates = [OSCILLATORY_WEIGHT * math.sqrt(pl.ks / m_min)]
     if sc.controller == "adaptive":
         zeta0 = sc.gains.zeta_hat0 or min(sc.nominal_value("m1"), sc.nominal_value("m2"))
         rates += [sc.gains.c, sc.gains.k,
@@ -51,25 +69,25 @@ def fastest_rate(sc: Scenario) -> float:
     else:
         rates.append(_passive_rate(sc))
     if sc.model.plant == "full":
-        rates.append(math.sqrt(2.0 * pl.ks / sc.full.hover_mass))
+        rates.append(OSCILLATORY_WEIGHT * math.sqrt(2.0 * pl.ks / sc.full.hover_mass))
         if sc.full.current_loop == "pi":
             rates.append(sc.full.loop_bandwidth)
     return max(rates)
 
 
 def _passive_rate(sc: Scenario) -> float:
-    """Largest |eigenvalue| of the per-magnet linearisation at the target under the passive law."""
-    pl = sc.plant
+    """Poles of the passive loop linearised at the target, per magnet: the symmetric mode
+    (e1 = e2) and the antisymmetric one (e1 = -e2, where the springs add K_s)."""
+    pl, ps = sc.plant, sc.passive
     worst = 0.0
+    d0 = sc.reference.target
     for m, kap in ((pl.m1, pl.kappa1), (pl.m2, pl.kappa2)):
-        d0 = sc.reference.target
         i0 = holding_current_a(d0, m, pl.load_mass, kap, pl.g)
         ki = 2.0 * kap * i0 / d0 ** 2          # dF/di [N/A]
         kz = 2.0 * kap * i0 ** 2 / d0 ** 3      # -dF/d(delta) [N/m]
-        kp = abs(sc.passive.kp) + abs(sc.passive.kp_cross)
-        kd = abs(sc.passive.kd) + abs(sc.passive.kd_cross)
-        eig = np.roots([m, ki * kd, ki * kp - kz])
-        worst = max(worst, float(np.max(np.abs(eig))))
+        for kp, kd, spring in ((ps.kp + ps.kp_cross, ps.kd + ps.kd_cross, 0.0),
+                               (ps.kp - ps.kp_cross, ps.kd - ps.kd_cross, pl.ks)):
+            worst = max(worst, _mode_rate(np.roots([m, ki * kd, ki * kp - kz + spring])))
     return worst
 
 

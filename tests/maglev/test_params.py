@@ -1,0 +1,93 @@
+"""Parameters: defaults are the paper's, every bad value is refused with its name."""
+
+import math
+
+import pytest
+
+from maglev.params import ParameterError, Scenario, parse_value, settable_parameters
+
+
+def test_defaults_are_the_papers_section_5_values():
+    sc = Scenario()
+    assert (sc.plant.m1, sc.plant.m2, sc.plant.load_mass) == (350.0, 350.0, 2100.0)
+    assert sc.plant.ks == 1.236e7 and sc.plant.kappa1 == sc.plant.kappa2 == 0.004 and sc.plant.g == 9.8
+    assert (sc.gains.k, sc.gains.c, sc.gains.lam) == (200.0, 500.0, 4000.0)
+    assert sc.initial_gaps == (0.02, 0.02) and sc.reference.target == 0.012
+    assert sc.first_fault_time is None
+
+
+def test_nominal_follows_the_plant_until_set():
+    sc = Scenario().with_updates({"plant.m1": 500.0})
+    assert sc.nominal_value("m1") == 500.0
+    sc = sc.with_updates({"nominal.m1": 300.0})
+    assert sc.nominal_value("m1") == 300.0 and sc.plant.m1 == 500.0
+
+
+@pytest.mark.parametrize("name, value, match", [
+    ("plant.m1", -1.0, r"plant\.m1: must be finite and > 0"),
+    ("plant.m2", 0.0, r"plant\.m2"),
+    ("plant.load_mass", math.nan, r"plant\.load_mass"),
+    ("plant.ks", -5.0, r"plant\.ks"),
+    ("gains.k", 0.0, r"gains\.k"),
+    ("gains.c", -1.0, r"gains\.c"),
+    ("gains.lam", math.inf, r"gains\.lam"),
+    ("fault_left.degree", 1.5, r"fault_left\.degree: must be in \[0, 1\]"),
+    ("fault_right.degree", -0.1, r"fault_right\.degree"),
+    ("solver.t_end", 0.0, r"solver\.t_end"),
+    ("solver.dt", -1e-4, r"solver\.dt"),
+    ("reference.kind", "ramp", r"reference\.kind: must be one of liftoff\|step\|sine"),
+    ("control.delay_steps", -1, r"control\.delay_steps"),
+    ("control.delay_steps", 1.5, r"control\.delay_steps"),
+    ("controller", "pid", r"controller"),
+])
+def test_bad_values_name_the_parameter(name, value, match):
+    with pytest.raises(ParameterError, match=match):
+        Scenario().with_updates({name: value})
+
+
+def test_unknown_names_are_refused():
+    with pytest.raises(ParameterError, match=r"plant\.mass: unknown parameter"):
+        Scenario().with_updates({"plant.mass": 1.0})
+    with pytest.raises(ParameterError, match=r"nosuch\.k"):
+        Scenario().get("nosuch.k")
+
+
+def test_cross_field_rules():
+    with pytest.raises(ParameterError, match=r"fault_left\.time: must be inside the horizon"):
+        Scenario().with_updates({"fault_left.kind": "abrupt", "fault_left.time": 20.0})
+    with pytest.raises(ParameterError, match=r"initial\.gap1"):
+        Scenario().with_updates({"initial.gap1": 0.025})
+    with pytest.raises(ParameterError, match=r"reference\.target"):
+        Scenario().with_updates({"reference.target": 0.03})
+    with pytest.raises(ParameterError, match=r"sensor"):
+        Scenario().with_updates({"sensor.noise_std": 1e-6})  # needs a sampled controller
+    with pytest.raises(ParameterError, match=r"control\.delay_steps"):
+        Scenario().with_updates({"control.delay_steps": 2})
+
+
+def test_round_trip_through_a_dict():
+    sc = Scenario().with_updates({"plant.m1": 400.0, "fault_left.kind": "ramp", "limits.i_max": 80.0})
+    assert Scenario.from_dict(sc.to_dict()) == sc
+    assert Scenario.from_dict(Scenario().to_dict()) == Scenario()  # inf survives as "inf"
+
+
+def test_every_listed_name_is_settable_and_documented():
+    rows = settable_parameters()
+    names = [r["name"] for r in rows]
+    assert len(names) == len(set(names))
+    for r in rows:
+        assert r["doc"], r["name"]
+        Scenario().get(r["name"])
+    for must in ("plant.m1", "plant.m2", "plant.load_mass", "plant.ks", "gains.k", "gains.c", "gains.lam",
+                 "limits.i_max", "limits.u_max", "control.rate_hz", "control.delay_steps",
+                 "sensor.noise_std", "track.speed", "track.roughness"):
+        assert must in names
+
+
+def test_parse_value_is_kind_aware():
+    assert parse_value("plant.m1", "400") == 400.0
+    assert parse_value("control.delay_steps", "3") == 3
+    assert parse_value("reference.kind", "sine") == "sine"
+    assert parse_value("gains.zeta_hat0", "none") is None
+    with pytest.raises(ParameterError, match=r"plant\.m1: must be a number"):
+        parse_value("plant.m1", "heavy")
