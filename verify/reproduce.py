@@ -1,0 +1,439 @@
+"""``maglev-ftc reproduce``: the paper's Experiments 1 and 2 (Section 5, Figs 4-17) side by side
+with the design model (eq 12) and the realistic model (eq 9 + current loop + sampled control +
+sensor, :data:`maglev.presets.REALISTIC`).
+
+Every run is one of: Experiment 1 (static levitation to 12 mm) or 2 (tracking
+0.012 + 0.002 sin(2t) m), case 1 (no fault) or 2 (varpi_1 = 0.5 at 5 s, eq 18), with the
+adaptive law (eqs 19-21) or the passive law (eq 27) with the certified LMI gains or with the
+paper's K_f read in SI. The table compares the paper's seven reported figures with the
+simulated ones under the tolerances of :data:`TOLERANCE` (one place, fixed before the results
+were looked at); :mod:`verify.calibrate` fits the non-idealities that would explain the rest.
+
+Choices where the paper is silent (all here, all configurable through :class:`Tolerance`):
+
+* "air-gap error at 5 s" is the largest |e_1| / x_d (eq 16, left magnet) in the
+  ``fault_window_s`` = 1 s after the fault onset: the kernel's ``peak_error_pct_after_fault``
+  of a run that ends at t_fault + 1 s (the noise is counter-based, so the truncated run is the
+  same trajectory as the full one up to its end).
+* "reach the target within 0.5 s" and "tends to 0 within 1.1 s" are the kernel's
+  ``settling_time_s``: time from the command after which the gap stays within
+  ``solver.band`` (2 %) of the settled reference; "basically tends to 0 at 9 s" is
+  t_fault + ``settling_time_after_fault_s`` with the same band.
+* "without overshooting": overshoot past the target at most ``overshoot_max_pct`` of the travel.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from maglev.params import Scenario
+from verify.paper import PAPER_KF, PAPER_NUMBERS, experiment
+
+#: Controllers of the comparison: label -> description.
+CONTROLLERS = {
+    "adaptive": "adaptive FTC, eqs (19)-(21), paper gains k=200, c=500, lambda=4000",
+    "passive-lmi": "passive FTC, eq (27), certified LMI gains (maglev/lmi_gains.py)",
+    "passive-paper-kf": "passive FTC, eq (27), the paper's K_f = [1233.1 897] read as SI (A/m, A s/m)",
+}
+#: Plant models: label -> preset name of maglev.presets.
+MODELS = {"design": "ideal", "realistic": "realistic"}
+EXPERIMENTS = (1, 2)
+CASES = (1, 2)
+
+
+@dataclass(frozen=True)
+class Tolerance:
+    """What counts as "reproduced". Fixed in one place before looking at the simulated values.
+
+    rel_error : float
+        A simulated percentage error reproduces the paper's if within this fraction of it
+        (0.2: 5.5 % is reproduced by 4.4-6.6 %). The paper reads its numbers off hardware
+        traces to two digits and says "about"; 20 % is about one digit of that.
+    time_bounds_strict : bool
+        The paper's times are bounds ("within 0.5 s", "by 9 s"): reproduced if the simulated time
+        is at most the paper's, with no extra slack.
+    overshoot_max_pct : float
+        "Without overshooting": overshoot past the target at most this % of the lift-off travel
+        (1 % of 8 mm = 80 um, eight times the realistic model's sensor-noise std).
+    fault_window_s : float
+        Window after the fault onset in which the "error at 5 s" is the peak |e_1| / x_d. [s]
+    """
+
+    rel_error: float = 0.20
+    time_bounds_strict: bool = True
+    overshoot_max_pct: float = 1.0
+    fault_window_s: float = 1.0
+
+    def describe(self) -> str:
+        return (f"percentage errors: within {100 * self.rel_error:.0f} % of the paper's value (relative); "
+                f"times: at most the paper's bound; no overshoot: at most {self.overshoot_max_pct:g} % of "
+                f"the lift-off travel; error at 5 s: peak |e1|/x_d in the {self.fault_window_s:g} s after "
+                f"the fault; settling band: solver.band of the target gap")
+
+
+TOLERANCE = Tolerance()
+
+
+# ---------------------------------------------------------------------------------------------
+# Where the passive gains come from
+# ---------------------------------------------------------------------------------------------
+
+
+def lmi_gains() -> dict[str, float] | None:
+    """The certified LMI gains as passive.* updates, or None while ``maglev/lmi_gains.py`` is absent.
+
+    The one place the LMI column's gains are read from.
+    """
+    try:
+        import maglev.lmi_gains as g
+    except ModuleNotFoundError as err:
+        if err.name != "maglev.lmi_gains":
+            raise
+        return None
+    return {"passive.kp": float(g.KP), "passive.kd": float(g.KD),
+            "passive.kp_cross": float(g.KP_CROSS), "passive.kd_cross": float(g.KD_CROSS)}
+
+
+def controller_updates(controller: str) -> dict[str, Any] | None:
+    """Scenario updates that select ``controller``; None if its gains are pending."""
+    if controller == "adaptive":
+        return {"controller": "adaptive"}
+    if controller == "passive-lmi":
+        g = lmi_gains()
+        return None if g is None else {"controller": "passive", **g}
+    if controller == "passive-paper-kf":
+        return {"controller": "passive", "passive.kp": PAPER_KF[0], "passive.kd": PAPER_KF[1],
+                "passive.kp_cross": 0.0, "passive.kd_cross": 0.0}
+    raise ValueError(f"controller must be one of {'|'.join(CONTROLLERS)}, got {controller!r}")
+
+
+def case_scenario(number: int, case: int, controller: str, model: str,
+                  extra: dict[str, Any] | None = None) -> Scenario | None:
+    """The scenario of one run (None if the controller's gains are pending)."""
+    from maglev.presets import apply_preset
+
+    upd = controller_updates(controller)
+    if upd is None:
+        return None
+    if model not in MODELS:
+        raise ValueError(f"model must be one of {'|'.join(MODELS)}, got {model!r}")
+    base = apply_preset(Scenario(), MODELS[model])
+    sc = experiment(number, case, "adaptive", base=base).with_updates(upd)
+    return sc.with_updates(extra) if extra else sc
+
+
+# ---------------------------------------------------------------------------------------------
+# Runs
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass
+class CaseRun:
+    """One simulated run: its key, scenario, full result (with signals) and summary numbers."""
+
+    experiment: int
+    case: int
+    controller: str
+    model: str
+    scenario: Scenario | None
+    result: Any = field(default=None, repr=False)
+    summary: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def key(self) -> str:
+        return run_key(self.experiment, self.case, self.controller, self.model)
+
+
+def run_key(number: int, case: int, controller: str, model: str) -> str:
+    return f"exp{number}-case{case}-{controller}-{model}"
+
+
+def error_at_fault_pct(scenarios: list[Scenario], tol: Tolerance = TOLERANCE,
+                       n_threads: int | None = None) -> list[dict[str, Any]]:
+    """Peak |e_1| / x_d [%] in the ``tol.fault_window_s`` after the fault, for each scenario.
+
+    Each run is truncated at t_fault + window, so the kernel's ``peak_error_pct_after_fault``
+    is exactly the windowed peak (evaluated at every RK4 step). Returns dicts with the value
+    (None unless the truncated run ended "ok") and the status.
+    """
+    from maglev import simulate_batch
+    from maglev.kernel import STATUS_NAMES
+
+    trunc = []
+    for sc in scenarios:
+        tf = sc.first_fault_time
+        if tf is None:
+            raise ValueError("error_at_fault_pct needs a scenario with a fault")
+        trunc.append(sc.with_updates({"solver.t_end": tf + tol.fault_window_s}))
+    out = simulate_batch(trunc, n_threads=n_threads)
+    res = []
+    for rec in out:
+        status = STATUS_NAMES[int(rec["status"])]
+        v = float(rec["peak_error_pct_after_fault_1"])
+        res.append({"value": v if status == "ok" and math.isfinite(v) else None, "status": status,
+                    "t_event_s": float(rec["t_event"])})
+    return res
+
+
+def summarize(run: CaseRun) -> dict[str, Any]:
+    """The numbers of one run that the table and the figures use (left magnet, SI units)."""
+    res = run.result
+    m = res.metrics
+    left = m["magnets"][0]
+    sc = run.scenario
+    out = {
+        "status": res.status,
+        "t_end_s": m["t_end_s"],
+        "dt_s": res.dt,
+        "settling_time_s": left["settling_time_s"],
+        "reach_time_s": left["reach_time_s"],
+        "overshoot_pct": left["overshoot_pct"],
+        "peak_error_pct_after_fault_whole_run": left["peak_error_pct_after_fault"],
+        "settling_time_after_fault_s": left["settling_time_after_fault_s"],
+        "tail_error_m": left["tail_error_m"],
+        "max_current_a": left["max_current_a"],
+        "min_gap_m": left["min_gap_m"],
+        "max_gap_m": left["max_gap_m"],
+        "zeta_hat_final_kg": left["zeta_hat_final"] if sc.controller == "adaptive" else None,
+        "infeasible_steps": left["infeasible_steps"],
+    }
+    tf = sc.first_fault_time
+    sf = left["settling_time_after_fault_s"]
+    out["converged_after_fault_at_s"] = (tf + sf) if (tf is not None and sf is not None
+                                                       and res.status == "ok") else None
+    return out
+
+
+def run_matrix(models=tuple(MODELS), controllers=tuple(CONTROLLERS), tol: Tolerance = TOLERANCE,
+               n_threads: int | None = None) -> dict[str, CaseRun]:
+    """Every run of the comparison, keyed by :func:`run_key`; pending controllers have no result."""
+    from maglev import simulate
+
+    runs: dict[str, CaseRun] = {}
+    faulted: list[CaseRun] = []
+    for model in models:
+        for number in EXPERIMENTS:
+            for case in CASES:
+                for ctl in controllers:
+                    sc = case_scenario(number, case, ctl, model)
+                    run = CaseRun(number, case, ctl, model, sc)
+                    if sc is not None:
+                        run.result = simulate(sc, record=True)
+                        run.summary = summarize(run)
+                        if case == 2:
+                            faulted.append(run)
+                    else:
+                        run.summary = {"status": "pending"}
+                    runs[run.key] = run
+    if faulted:
+        errs = error_at_fault_pct([r.scenario for r in faulted], tol, n_threads)
+        for run, e in zip(faulted, errs):
+            run.summary["error_at_fault_pct"] = e["value"]
+            run.summary["error_at_fault_status"] = e["status"]
+    return runs
+
+
+# ---------------------------------------------------------------------------------------------
+# The table: the paper's reported figures against the simulated ones
+# ---------------------------------------------------------------------------------------------
+
+#: Table rows: (row id, paper-number key, experiment, case, controller, quantity, kind, text).
+#: kind: "pct" (relative tolerance), "bound" (simulated <= paper), "overshoot".
+ROWS = (
+    ("exp1_reach", "exp1_liftoff_reach_s", 1, 1, "adaptive", "settling_time_s", "bound",
+     "Exp 1 case 1, adaptive (Figs 4-5): reaches 12 mm within [s]"),
+    ("exp1_overshoot", None, 1, 1, "adaptive", "overshoot_pct", "overshoot",
+     "Exp 1 case 1, adaptive (Fig 4): overshoot [% of travel]"),
+    ("exp1_passive_lmi_err", "exp1_passive_error_pct_at_fault", 1, 2, "passive-lmi", "error_at_fault_pct",
+     "pct", "Exp 1 case 2, passive, LMI gains (Fig 6): air-gap error at 5 s [%]"),
+    ("exp1_passive_kf_err", "exp1_passive_error_pct_at_fault", 1, 2, "passive-paper-kf",
+     "error_at_fault_pct", "pct", "Exp 1 case 2, passive, paper K_f in SI (Fig 6): air-gap error at 5 s [%]"),
+    ("exp1_adaptive_err", "exp1_adaptive_error_pct_at_fault", 1, 2, "adaptive", "error_at_fault_pct",
+     "pct", "Exp 1 case 2, adaptive (Fig 8): air-gap error at 5 s [%]"),
+    ("exp2_converge", "exp2_liftoff_converge_s", 2, 1, "adaptive", "settling_time_s", "bound",
+     "Exp 2 case 1, adaptive (Fig 11): tracking error ~0 within [s after command]"),
+    ("exp2_passive_lmi_err", "exp2_passive_error_pct_at_fault", 2, 2, "passive-lmi", "error_at_fault_pct",
+     "pct", "Exp 2 case 2, passive, LMI gains (Fig 13): air-gap error at 5 s [%]"),
+    ("exp2_passive_kf_err", "exp2_passive_error_pct_at_fault", 2, 2, "passive-paper-kf",
+     "error_at_fault_pct", "pct", "Exp 2 case 2, passive, paper K_f in SI (Fig 13): air-gap error at 5 s [%]"),
+    ("exp2_adaptive_err", "exp2_adaptive_error_pct_at_fault", 2, 2, "adaptive", "error_at_fault_pct",
+     "pct", "Exp 2 case 2, adaptive (Fig 15): air-gap error at 5 s [%]"),
+    ("exp2_adaptive_converged", "exp2_adaptive_converged_by_s", 2, 2, "adaptive",
+     "converged_after_fault_at_s", "bound", "Exp 2 case 2, adaptive (Fig 15): error ~0 again by [s]"),
+)
+
+
+def judge(kind: str, paper: float | None, sim: float | None, tol: Tolerance = TOLERANCE) -> bool:
+    """Whether a simulated value reproduces the paper's under ``tol`` (False if there is none)."""
+    if sim is None or (isinstance(sim, float) and not math.isfinite(sim)):
+        return False
+    if kind == "pct":
+        return abs(sim - paper) <= tol.rel_error * abs(paper)
+    if kind == "bound":
+        return sim <= paper
+    if kind == "overshoot":
+        return sim <= tol.overshoot_max_pct
+    raise ValueError(f"unknown row kind {kind!r}")
+
+
+def _cell(run: CaseRun | None, quantity: str, kind: str, paper, tol: Tolerance) -> dict[str, Any]:
+    if run is None or run.scenario is None:
+        return {"value": None, "status": "pending", "reproduced": None}
+    s = run.summary
+    value = s.get(quantity)
+    if quantity == "error_at_fault_pct" and s.get("error_at_fault_status") == "ok":
+        # The error in the window after the fault exists even if the magnet drops later; it is
+        # shown with the full run's fate, and a run that does not end "ok" reproduces nothing.
+        return {"value": value, "status": "ok" if s["status"] == "ok" else "ok-then-" + s["status"],
+                "t_event_s": s.get("t_end_s"),
+                "reproduced": s["status"] == "ok" and judge(kind, paper, value, tol)}
+    if s["status"] != "ok":
+        return {"value": None, "status": s["status"], "t_event_s": s.get("t_end_s"), "reproduced": False}
+    return {"value": value, "status": "ok", "reproduced": judge(kind, paper, value, tol)}
+
+
+def claim_rows(runs: dict[str, CaseRun], tol: Tolerance = TOLERANCE) -> list[dict[str, Any]]:
+    """One row per reported figure: paper value, design-model value, realistic-model value."""
+    rows = []
+    for rid, pkey, number, case, ctl, qty, kind, text in ROWS:
+        paper = PAPER_NUMBERS[pkey] if pkey else 0.0
+        row = {"id": rid, "text": text, "paper": paper if pkey else "no overshoot", "kind": kind,
+               "quantity": qty, "experiment": number, "case": case, "controller": ctl}
+        for model in MODELS:
+            row[model] = _cell(runs.get(run_key(number, case, ctl, model)), qty, kind, paper, tol)
+        rows.append(row)
+    return rows
+
+
+def _fmt_cell(c: dict[str, Any]) -> str:
+    if c["status"] == "pending":
+        return "pending (no maglev/lmi_gains.py yet)"
+    t = c.get("t_event_s")
+    if c["status"].startswith("ok-then-"):
+        return f"{c['value']:.3g} (then {c['status'][8:]} at {t:.2f} s)"
+    if c["status"] != "ok":
+        return f"{c['status']}" + (f" at {t:.2f} s" if t is not None else "")
+    v = c["value"]
+    if v is None:
+        return "never settled"
+    return f"{v:.3g}"
+
+
+def _verdict(c: dict[str, Any]) -> str:
+    return {True: "yes", False: "no", None: "pending"}[c["reproduced"]]
+
+
+def render_table_md(rows: list[dict[str, Any]], tol: Tolerance = TOLERANCE) -> str:
+    lines = ["| paper's figure | paper | design model (eq 12) | reproduced | realistic model | reproduced |",
+             "|---|---|---|---|---|---|"]
+    for r in rows:
+        p = r["paper"]
+        ptxt = ("<= 1 % (none)" if r["kind"] == "overshoot" else
+                (f"<= {p:g}" if r["kind"] == "bound" else f"{p:g}"))
+        lines.append(f"| {r['text']} | {ptxt} | {_fmt_cell(r['design'])} | {_verdict(r['design'])} | "
+                     f"{_fmt_cell(r['realistic'])} | {_verdict(r['realistic'])} |")
+    lines.append("")
+    lines.append(f"Reproduction tolerance (fixed in `verify/reproduce.py:TOLERANCE`): {tol.describe()}.")
+    return "\n".join(lines) + "\n"
+
+
+def runs_document(runs: dict[str, CaseRun]) -> dict[str, Any]:
+    """Every run's summary and parameters, for table.json."""
+    doc = {}
+    for k, r in runs.items():
+        doc[k] = {"experiment": r.experiment, "case": r.case, "controller": r.controller, "model": r.model,
+                  "summary": r.summary, "params": None if r.scenario is None else r.scenario.to_dict()}
+    return doc
+
+
+def design_column(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """The design-model column, the part of table.json a test regenerates and compares."""
+    return {r["id"]: r["design"] for r in rows}
+
+
+# ---------------------------------------------------------------------------------------------
+# Command line
+# ---------------------------------------------------------------------------------------------
+
+
+def reproduce(out_dir: Path, quick: bool = False, figures: bool = True, calibrate: bool = True,
+              n_threads: int | None = None, log=print) -> dict[str, Any]:
+    """Run everything, write table.md/table.json (+ figures, calibration) to ``out_dir``."""
+    from maglev import output
+
+    t0 = time.perf_counter()
+    runs = run_matrix(n_threads=n_threads)
+    rows = claim_rows(runs)
+    t_runs = time.perf_counter() - t0
+    log(f"simulated {sum(r.scenario is not None for r in runs.values())} runs in {t_runs:.1f} s")
+    doc: dict[str, Any] = {
+        "tolerance": {**asdict(TOLERANCE), "text": TOLERANCE.describe()},
+        "paper_numbers": PAPER_NUMBERS,
+        "controllers": CONTROLLERS,
+        "lmi_gains": lmi_gains(),
+        "models": {"design": "eq (12), current as input (maglev defaults)",
+                   "realistic": "maglev.presets.REALISTIC applied with apply_preset(sc, 'realistic')"},
+        "rows": rows,
+        "runs": runs_document(runs),
+    }
+    out_dir.mkdir(parents=True, exist_ok=True)
+    if figures:
+        from verify.figures import draw_all
+
+        t1 = time.perf_counter()
+        doc["figures"] = draw_all(runs, out_dir)
+        log(f"drew {len(doc['figures'])} figures in {time.perf_counter() - t1:.1f} s")
+    if calibrate:
+        from verify.calibrate import calibrate as run_calibration, write_calibration
+
+        t1 = time.perf_counter()
+        cal = run_calibration(quick=quick, n_threads=n_threads)
+        write_calibration(cal, out_dir)
+        doc["calibration"] = {"file": "calibration.json", "best": cal.get("best")}
+        log(f"calibration ({'quick' if quick else 'full'} grid) in {time.perf_counter() - t1:.1f} s")
+    doc["provenance"] = output.provenance(command="maglev-ftc reproduce" + (" --quick" if quick else ""),
+                                          elapsed_s=time.perf_counter() - t0)
+    output.write_json(out_dir / "table.json", doc)
+    output.atomic_write_text(out_dir / "table.md", "# Paper reproduction: the paper's figures against simulation\n\n"
+                             + render_table_md(rows))
+    return doc
+
+
+def _cmd_reproduce(args) -> int:
+    from maglev import output
+    from maglev.cli import UsageError
+
+    if args.threads is not None and args.threads < 1:
+        raise UsageError("--threads: must be a positive integer")
+    out = Path(args.out) if args.out else output.repo_root() / "results" / "paper"
+    log = (lambda *a, **k: None) if args.json else print
+    doc = reproduce(out, quick=args.quick, figures=not args.no_figures, calibrate=not args.no_calibrate,
+                    n_threads=args.threads, log=log)
+    if args.json:
+        print(json.dumps(output.to_jsonable({k: doc[k] for k in ("tolerance", "rows", "calibration")
+                                             if k in doc}), indent=2))
+    else:
+        print(render_table_md(doc["rows"]))
+        print(f"wrote {out}/table.md, table.json" + (", fig*.png" if not args.no_figures else "")
+              + (", calibration.json/.md" if not args.no_calibrate else ""))
+    return 0
+
+
+def register(sub) -> None:
+    p = sub.add_parser("reproduce", help="the paper's Experiments 1-2 against the design and realistic models",
+                       description=__doc__.splitlines()[0])
+    p.add_argument("--out", metavar="DIR", help="output directory (default: results/paper/ of the checkout)")
+    p.add_argument("--json", action="store_true", help="print the table (and calibration) as JSON")
+    p.add_argument("--quick", action="store_true", help="coarse calibration grid (<= 2 min on 2 cores)")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("--no-calibrate", action="store_true", help="skip the calibration search")
+    p.add_argument("--threads", type=int, default=None, help="threads for batch runs (default: numba's)")
+    p.set_defaults(func=_cmd_reproduce)
