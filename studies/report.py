@@ -1,0 +1,355 @@
+"""A finished study's outputs: summary.json, figures and a README.md written from the numbers.
+
+Everything here reads ``samples.csv`` back (so the summary describes exactly the file on disk)
+and is regenerated whole on every run; nothing is written by hand.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from . import analysis as A
+from .spec import Dimension, Figure, StudySpec, sample_seeds
+
+__all__ = ["write_outputs", "summarize", "render_readme", "draw_figures", "CHECK_SAMPLES"]
+
+#: samples stored in summary.json whole, so a test can re-simulate them and compare
+CHECK_SAMPLES = 4
+_STATUS_COLORS = {"ok": "tab:green", "contact": "tab:red", "drop": "tab:blue", "diverged": "tab:purple",
+                  "error": "black", "threshold": "tab:orange"}
+
+
+def _check_indices(n: int) -> list[int]:
+    return sorted({int(round(k * (n - 1) / max(1, CHECK_SAMPLES - 1))) for k in range(CHECK_SAMPLES)}) if n else []
+
+
+def summarize(run, rows: Sequence[dict], csv_sha256: str) -> dict[str, Any]:
+    from maglev.output import provenance
+
+    spec: StudySpec = run.spec
+    ok = [r for r in rows if r["status"] == "ok"]
+    failed = [r for r in rows if A.is_failure(spec, r)]
+    levels = {d.name: A.levels(spec, rows, d.name) for d in spec.dimensions}
+    fdef = {"statuses": list(spec.failure.statuses)}
+    if spec.failure.metric:
+        fdef.update(metric=spec.failure.metric, above=spec.failure.above)
+    return {
+        "study": spec.name,
+        "question": spec.question,
+        "spec_hash": spec.hash(),
+        "root_seed": spec.sampler.seed,
+        "sampler": spec.sampler.kind,
+        "n_samples": len(rows),
+        "counts": A.status_counts(rows),
+        "failure_definition": fdef,
+        "n_failures": len(failed),
+        "quantiles_ok": A.quantiles(ok, spec.metrics),
+        "quantiles_failed": A.quantiles(failed, spec.metrics),
+        "failure_boundary": A.failure_boundary(spec, rows),
+        "rank_correlations": A.rank_correlations(spec, rows, spec.primary),
+        "levels": levels,
+        "sobol": A.sobol(spec, rows),
+        "figures": [f.filename for f in spec.figures],
+        "check_samples": [rows[i] for i in _check_indices(len(rows))],
+        "samples_csv_sha256": csv_sha256,
+        "spec": spec.canonical(),
+        "run": {"wall_s": run.wall_s, "computed": run.computed, "n_jobs": run.n_jobs, "backend": run.backend},
+        "provenance": provenance(),
+    }
+
+
+# ---------------------------------------------------------------------------------------------
+# figures
+# ---------------------------------------------------------------------------------------------
+
+
+def _label(spec: StudySpec, name: str) -> str:
+    from maglev.params import settable_parameters
+
+    units = {r["name"]: r["unit"] for r in settable_parameters()}
+    u = units.get(name, "")
+    return f"{name} [{u}]" if u and u != "1" else name
+
+
+def _axis(dim: Dimension, rows):
+    """(position of each row, cell edges, tick labels or None, log scale)."""
+    if not dim.numeric:
+        order = list(dict.fromkeys(dim.values))
+        pos = np.array([order.index(r[dim.name]) for r in rows], dtype=float)
+        return pos, np.arange(len(order) + 1) - 0.5, [str(v) for v in order], False
+    x = np.array([float(r[dim.name]) for r in rows])
+    u = np.unique(x)
+    log = dim.log or (dim.values is not None and len(u) > 2 and u.min() > 0 and u.max() / u.min() > 50)
+    if len(u) <= 30:
+        if len(u) == 1:
+            edges = np.array([u[0] * 0.9, u[0] * 1.1]) if log else np.array([u[0] - 0.5, u[0] + 0.5])
+        elif log:
+            mid = np.sqrt(u[1:] * u[:-1])
+            edges = np.concatenate([[u[0] ** 2 / mid[0]], mid, [u[-1] ** 2 / mid[-1]]])
+        else:
+            mid = 0.5 * (u[1:] + u[:-1])
+            edges = np.concatenate([[2 * u[0] - mid[0]], mid, [2 * u[-1] - mid[-1]]])
+        return x, edges, None, log
+    lo, hi = (dim.low, dim.high) if dim.is_range else (u.min(), u.max())
+    edges = np.geomspace(lo, hi, 15) if log else np.linspace(lo, hi, 15)
+    return x, edges, None, log
+
+
+def _outcome(spec: StudySpec, r) -> str:
+    if r["status"] != "ok":
+        return r["status"]
+    return "threshold" if A.is_failure(spec, r) else "ok"
+
+
+def _heatmap(spec, rows, fig_spec: Figure, ax, plt):
+    from matplotlib import colors
+
+    dx, dy = spec.dimension(fig_spec.x), spec.dimension(fig_spec.y)
+    px, ex, tx, lx = _axis(dx, rows)
+    py, ey, ty, ly = _axis(dy, rows)
+    ix = np.clip(np.searchsorted(ex, px, side="right") - 1, 0, len(ex) - 2)
+    iy = np.clip(np.searchsorted(ey, py, side="right") - 1, 0, len(ey) - 2)
+    grid = np.full((len(ey) - 1, len(ex) - 1), np.nan)
+    cells: dict[tuple[int, int], list] = {}
+    for r, a, b in zip(rows, ix, iy):
+        cells.setdefault((b, a), []).append(r)
+    metric = fig_spec.metric
+    for (b, a), sel in cells.items():
+        if metric == "failure":
+            grid[b, a] = np.mean([A.is_failure(spec, r) for r in sel])
+        else:
+            v = [r[metric] for r in sel if r["status"] == "ok" and A._finite(r[metric])]
+            grid[b, a] = np.median(v) if v else np.nan
+    cmap = plt.get_cmap("viridis" if metric != "failure" else "Reds").copy()
+    cmap.set_bad("0.8")
+    finite = grid[np.isfinite(grid)]
+    norm = None
+    if metric != "failure" and finite.size and finite.min() > 0 and finite.max() / finite.min() > 100:
+        norm = colors.LogNorm(finite.min(), finite.max())
+    mesh = ax.pcolormesh(ex, ey, np.ma.masked_invalid(grid), cmap=cmap, norm=norm, shading="flat")
+    cb = plt.colorbar(mesh, ax=ax)
+    cb.set_label("fraction failed" if metric == "failure" else f"median {metric} (ok runs)")
+    for lab, ticks, setter, log, setscale in ((tx, ex, ax.set_xticks, lx, ax.set_xscale),
+                                                (ty, ey, ax.set_yticks, ly, ax.set_yscale)):
+        if log:
+            setscale("log")
+    if tx:
+        ax.set_xticks(np.arange(len(tx)), tx)
+    if ty:
+        ax.set_yticks(np.arange(len(ty)), ty)
+    ax.set_xlabel(_label(spec, dx.name))
+    ax.set_ylabel(_label(spec, dy.name))
+    ax.set_title(f"{spec.name}: {'failure fraction' if metric == 'failure' else metric}"
+                 + ("" if metric == "failure" else "\n(grey: no run ended ok in the cell)"), fontsize=9)
+
+
+def _cdf(spec, rows, fig_spec: Figure, ax, plt):
+    metric = fig_spec.metric
+    groups = [(None, rows)]
+    if fig_spec.group:
+        d = spec.dimension(fig_spec.group)
+        order = list(dict.fromkeys(d.values)) if d.values is not None else sorted({r[d.name] for r in rows})
+        groups = [(v, [r for r in rows if r[d.name] == v]) for v in order]
+    allv = []
+    for v, sel in groups:
+        x = np.sort([r[metric] for r in sel if r["status"] == "ok" and A._finite(r[metric])])
+        allv.extend(x)
+        if x.size == 0:
+            continue
+        label = f"{fig_spec.group} = {v}" if fig_spec.group else "ok runs"
+        ax.step(x, np.arange(1, x.size + 1) / len(sel), where="post",
+                label=f"{label} ({x.size} of {len(sel)})")
+    allv = np.array(allv)
+    if allv.size and allv.min() > 0 and allv.max() / allv.min() > 100:
+        ax.set_xscale("log")
+    ax.set_xlabel(metric)
+    ax.set_ylabel("fraction of all samples")
+    ax.set_ylim(0, 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="lower right")
+    ax.set_title(f"{spec.name}: CDF of {metric}\n(runs that did not end ok are missing from the curve)", fontsize=9)
+
+
+def _scatter(spec, rows, fig_spec: Figure, ax, plt):
+    dx, dy = spec.dimension(fig_spec.x), spec.dimension(fig_spec.y)
+    px, _, tx, lx = _axis(dx, rows)
+    py, _, ty, ly = _axis(dy, rows)
+    outc = np.array([_outcome(spec, r) for r in rows])
+    for name, color in _STATUS_COLORS.items():
+        sel = outc == name
+        if sel.any():
+            label = (f"ok but {spec.failure.metric} > {spec.failure.above:g}" if name == "threshold" else name)
+            ax.scatter(px[sel], py[sel], s=10 if len(rows) > 300 else 22, c=color, alpha=0.7,
+                       label=f"{label} ({int(sel.sum())})", edgecolors="none")
+    if lx:
+        ax.set_xscale("log")
+    if ly:
+        ax.set_yscale("log")
+    if tx:
+        ax.set_xticks(np.arange(len(tx)), tx)
+    if ty:
+        ax.set_yticks(np.arange(len(ty)), ty)
+    ax.set_xlabel(_label(spec, dx.name))
+    ax.set_ylabel(_label(spec, dy.name))
+    ax.legend(fontsize=7, loc="best")
+    ax.set_title(f"{spec.name}: outcome of each sample", fontsize=9)
+
+
+def draw_figures(spec: StudySpec, rows: Sequence[dict], out: Path) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    drawn = []
+    for f in spec.figures:
+        fig, ax = plt.subplots(figsize=(6.4, 4.8))
+        {"heatmap": _heatmap, "cdf": _cdf, "failure-scatter": _scatter}[f.kind](spec, rows, f, ax, plt)
+        fig.tight_layout()
+        fig.savefig(out / f.filename, dpi=100)
+        plt.close(fig)
+        drawn.append(f.filename)
+    return drawn
+
+
+# ---------------------------------------------------------------------------------------------
+# README
+# ---------------------------------------------------------------------------------------------
+
+
+def _g(v, digits=3) -> str:
+    if v is None:
+        return "–"
+    if isinstance(v, float) and not math.isfinite(v):
+        return str(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_g(x, digits) for x in v) + ")"
+    if isinstance(v, (int, np.integer)) and not isinstance(v, bool):
+        return str(v)
+    if isinstance(v, float):
+        return f"{v:.{digits}g}"
+    return str(v)
+
+
+def _key_of(entry: dict, names: Sequence[str]):
+    for n in names:
+        if n in entry:
+            return n, entry[n]
+    return None, None
+
+
+def render_readme(spec: StudySpec, s: dict[str, Any], command: str) -> str:
+    n = s["n_samples"]
+    c = {k: v for k, v in s["counts"].items() if v}
+    lines = [f"# Study `{spec.name}`", "", f"**Question.** {spec.question}", ""]
+    if spec.description:
+        lines += [spec.description, ""]
+    dims = []
+    for d in spec.dimensions:
+        if d.values is not None:
+            dims.append(f"`{d.name}` ∈ {{{', '.join(map(str, d.values))}}}")
+        else:
+            dims.append(f"`{d.name}` ∈ [{d.low:g}, {d.high:g}] ({d.distribution}"
+                        + (f", {len(d.grid(spec._grid_points(d)))} points" if spec.sampler.kind == 'grid' else "") + ")")
+        if d.also:
+            dims[-1] += f" (also sets {', '.join('`' + a + '`' for a in d.also)})"
+    base = ", ".join(f"`{k}` = {v}" for k, v in spec.base.items()) or "the paper's defaults"
+    lines += ["## Setup", "",
+              f"- Base scenario: {base}.",
+              f"- Dimensions: {'; '.join(dims)}.",
+              f"- Sampler: {spec.sampler.kind}, {n} samples, root seed {spec.sampler.seed} "
+              f"(per-sample seeds `SeedSequence({spec.sampler.seed}).spawn({n})`), spec hash `{s['spec_hash']}`.",
+              f"- Failure: status in {{{', '.join(spec.failure.statuses)}}}"
+              + (f", or an ok run with `{spec.failure.metric}` > {spec.failure.above:g} (or undefined)" if spec.failure.metric else "") + ".",
+              f"- Reproduce: `{command}`", ""]
+
+    lines += ["## What the data answer", ""]
+    nf = s["n_failures"]
+    lines.append(f"- {n} samples: " + ", ".join(f"{v} {k}" for k, v in c.items())
+                 + f"; {nf} failures by the definition above ({100.0 * nf / n:.1f} %)." if n else "- no samples.")
+    fb = s.get("failure_boundary")
+    if fb:
+        along = spec.boundary[0]
+        by = spec.boundary[1]
+        for e in fb:
+            where = ""
+            if by:
+                _, val = _key_of(e, [by])
+                where = f"at `{by}` = {_g(val)}: "
+            if e["threshold"] is None:
+                lines.append(f"- {where}{e['direction']} ({e['n_fail']} of {e['n']} failed).")
+            else:
+                lines.append(f"- {where}{e['direction']} `{along}` ≈ {_g(e['threshold'], 4)} "
+                             f"(between {_g(e['bracket'][0], 4)} and {_g(e['bracket'][1], 4)}; "
+                             f"{e['n_fail']} of {e['n']} failed; {e['misclassified']} samples on the wrong side "
+                             "of this single threshold).")
+    q = s["quantiles_ok"].get(spec.primary, {})
+    if q.get("n_finite"):
+        lines.append(f"- `{spec.primary}` over the runs that ended ok ({q['n_finite']} with a value): "
+                     f"median {_g(q['q50'], 4)}, 5–95 % {_g(q['q05'], 4)} – {_g(q['q95'], 4)}, "
+                     f"max {_g(q['q100'], 4)}.")
+    rc = s["rank_correlations"]["spearman"]
+    ranked = sorted(((k, v) for k, v in rc.items() if v is not None), key=lambda kv: -abs(kv[1]))
+    if ranked:
+        lines.append(f"- Monotone influence on `{spec.primary}` (Spearman ρ over ok runs): "
+                     + ", ".join(f"`{k}` {v:+.2f}" for k, v in ranked) + ".")
+    sob = s.get("sobol")
+    if sob:
+        for m, e in sob["metrics"].items():
+            if "total_order" not in e:
+                lines.append(f"- Sobol indices of `{m}`: {e.get('note')}.")
+                continue
+            parts = []
+            for k in sob["dimensions"]:
+                lo, hi = e.get("total_order_ci95", {}).get(k, (None, None))
+                ci = f" [{_g(lo, 2)}, {_g(hi, 2)}]" if lo is not None else ""
+                parts.append(f"`{k}` S1 = {e['first_order'][k]:.2f}, ST = {e['total_order'][k]:.2f}{ci}")
+            lines.append(f"- Sobol indices of `{m}` ({e['n_used']} base samples used, {e['n_dropped']} "
+                         f"dropped for a failed run): " + "; ".join(parts) + " (ST with its bootstrap 95 % interval).")
+    lines.append("")
+
+    lines += ["## Per level", "", "Median of each kept metric over the runs that ended ok, by level of "
+              "one dimension (ranges are quantile bins of a continuous dimension).", ""]
+    for dname, lev in s["levels"].items():
+        shown = list(spec.metrics)[:5]
+        lines.append(f"`{dname}`:")
+        lines.append("")
+        lines.append("| level | n | failed | " + " | ".join(shown) + " |")
+        lines.append("|---|---|---|" + "---|" * len(shown))
+        for e in lev:
+            _, val = _key_of(e, [dname])
+            med = e["median_ok"]
+            lines.append(f"| {_g(val, 4)} | {e['n']} | {e['n_fail']} | "
+                         + " | ".join(_g(med[m], 3) for m in shown) + " |")
+        lines.append("")
+    if spec.figures:
+        lines += ["## Figures", ""]
+        for f in spec.figures:
+            lines.append(f"![{f.kind}]({f.filename})")
+        lines.append("")
+    lines += ["Files: `summary.json` (counts, quantiles, boundary, indices, provenance); `samples.csv` "
+              "(one row per sample; regenerate with the command above).", ""]
+    return "\n".join(lines)
+
+
+def write_outputs(run) -> dict[str, Any]:
+    from maglev.output import atomic_write_text, write_json
+
+    from .study import read_samples
+
+    out = Path(run.out_dir)
+    csv_path = out / "samples.csv"
+    digest = hashlib.sha256(csv_path.read_bytes()).hexdigest()
+    _, rows = read_samples(csv_path)
+    summary = summarize(run, rows, digest)
+    write_json(out / "summary.json", summary)
+    draw_figures(run.spec, rows, out)
+    cmd = f"maglev-ftc study {run.spec.name}" if run.spec.source.endswith(f"specs/{run.spec.name}.toml") \
+        else f"maglev-ftc study {run.spec.source or run.spec.name}"
+    atomic_write_text(out / "README.md", render_readme(run.spec, summary, cmd))
+    return summary
