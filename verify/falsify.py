@@ -1,0 +1,169 @@
+"""Robustness-guided falsification, reported as ARCH-COMP's falsification track does.
+
+A claim's robustness margin (>= 0: satisfied, see :mod:`verify.checks`) is minimised over a
+space's unit cube by scipy's differential evolution, one run per seed (seeds from
+``numpy.random.SeedSequence(root).spawn(n)``), each with a budget of simulations. Each
+generation is simulated as one batch. Reported per claim: the falsification rate (runs that
+found a margin < 0), the number of simulations each successful run needed, and the most
+falsifying input as a ``maglev-ftc simulate ...`` command.
+
+:func:`hypothesis_search` is the second searcher: hypothesis drives the same margin with
+``hypothesis.target`` and, on a failure, shrinks it to a minimal example.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from maglev.params import ParameterError, Scenario
+
+from .evaluate import evaluate
+from .space import Space
+
+Margin = Callable[[dict, Scenario], float]
+
+
+class _Falsified(Exception):
+    pass
+
+
+@dataclass
+class SearchRun:
+    seed_entropy: int
+    simulations: int = 0
+    sims_to_falsify: int | None = None
+    best_margin: float = math.inf
+    best_u: list[float] | None = None
+
+    @property
+    def falsified(self) -> bool:
+        return self.sims_to_falsify is not None
+
+
+@dataclass
+class SearchReport:
+    space: str
+    runs: list[SearchRun] = field(default_factory=list)
+    budget: int = 0
+
+    @property
+    def rate(self) -> float:
+        return sum(r.falsified for r in self.runs) / max(1, len(self.runs))
+
+    def best(self) -> SearchRun | None:
+        runs = [r for r in self.runs if r.best_u is not None]
+        return min(runs, key=lambda r: r.best_margin) if runs else None
+
+    def summary(self) -> dict[str, Any]:
+        sims = [r.sims_to_falsify for r in self.runs if r.falsified]
+        b = self.best()
+        return {"searcher": "scipy differential_evolution", "space": self.space,
+                "runs": len(self.runs), "budget_per_run": self.budget,
+                "falsification_rate": self.rate, "simulations_to_falsify": sims,
+                "median_simulations_to_falsify": float(np.median(sims)) if sims else None,
+                "best_margin": None if b is None else b.best_margin,
+                "simulations_total": sum(r.simulations for r in self.runs)}
+
+
+def margins(space: Space, U: np.ndarray, margin: Margin) -> tuple[np.ndarray, list[dict], list[Scenario]]:
+    """Margins of the points U (rows of the unit cube), their metrics and scenarios."""
+    scs = [space.scenario(u) for u in U]
+    ms = evaluate(scs)
+    vals = np.array([margin(m, sc) if m.get("status") != "error" else math.inf for m, sc in zip(ms, scs)])
+    return vals, ms, scs
+
+
+def falsify(space: Space, margin: Margin, n_runs: int, budget: int, root_seed: int = 2024,
+            popsize_total: int = 32, stop_on_falsify: bool = True) -> SearchReport:
+    """Minimise ``margin`` over ``space`` with differential evolution, ``n_runs`` seeds."""
+    from scipy.optimize import differential_evolution
+
+    rep = SearchReport(space.name, budget=budget)
+    seeds = np.random.SeedSequence(root_seed).spawn(n_runs)
+    popsize = max(2, math.ceil(popsize_total / space.ndim))
+    for ss in seeds:
+        run = SearchRun(seed_entropy=int(ss.generate_state(1)[0]))
+
+        def mapper(func, population, run=run):
+            xs = np.array(list(population))
+            left = budget - run.simulations
+            if left <= 0:
+                raise _Falsified()  # budget exhausted: stop the search the same way
+            xs_eval = xs[:left]
+            vals, _, _ = margins(space, xs_eval, margin)
+            for j, v in enumerate(vals):
+                run.simulations += 1
+                if v < run.best_margin:
+                    run.best_margin, run.best_u = float(v), [float(x) for x in xs_eval[j]]
+                if v < 0 and run.sims_to_falsify is None:
+                    run.sims_to_falsify = run.simulations
+            if run.falsified and stop_on_falsify:
+                raise _Falsified()
+            out = list(vals) + [math.inf] * (len(xs) - len(xs_eval))
+            return out
+
+        try:
+            differential_evolution(
+                lambda x: 0.0, [(0.0, 1.0)] * space.ndim, workers=mapper, updating="deferred",
+                popsize=popsize, maxiter=10_000, polish=False, init="latinhypercube", tol=0.0,
+                seed=np.random.default_rng(ss))
+        except _Falsified:
+            pass
+        rep.runs.append(run)
+    return rep
+
+
+def hypothesis_search(space: Space, margin: Margin, max_examples: int, derandomize: bool = True,
+                      seed: int | None = None) -> dict[str, Any]:
+    """Search ``space`` with hypothesis, guided by ``target(-margin)``; a failing point is
+    shrunk. Returns the number of examples run and the minimal failing point (or None)."""
+    from hypothesis import HealthCheck, given, settings, target
+    from hypothesis import seed as hseed
+    from maglev.simulate import simulate
+
+    state: dict[str, Any] = {"n": 0, "fail_u": None, "fail_margin": None, "min_margin": math.inf}
+
+    @settings(max_examples=max_examples, derandomize=derandomize, deadline=None, database=None,
+              suppress_health_check=list(HealthCheck), print_blob=False, report_multiple_bugs=False)
+    @given(space.strategy())
+    def prop(u):
+        state["n"] += 1
+        sc = space.scenario(u)
+        res = simulate(sc, record=False)
+        from .evaluate import record_to_dict  # noqa: F401  (flat keys from the nested metrics)
+        m = flat_metrics(res.metrics)
+        v = margin(m, sc)
+        state["min_margin"] = min(state["min_margin"], v)
+        target(-max(min(v, 50.0), -50.0), label="negative margin")
+        if v < 0:
+            state["fail_u"], state["fail_margin"] = list(u), v
+            raise AssertionError(f"margin {v:.3g} < 0")
+
+    if seed is not None and not derandomize:
+        prop = hseed(seed)(prop)
+    try:
+        prop()
+    except AssertionError:
+        pass
+    return {"searcher": "hypothesis (target + shrinking)", "space": space.name,
+            "examples": state["n"], "falsified": state["fail_u"] is not None,
+            "min_margin": state["min_margin"], "minimal_failing_u": state["fail_u"],
+            "minimal_failing_margin": state["fail_margin"]}
+
+
+def flat_metrics(metrics: dict[str, Any]) -> dict[str, Any]:
+    """``simulate().metrics`` (nested per magnet) as the flat dict of :mod:`verify.evaluate`."""
+    names = {"min_sqrt_arg_a2": "min_sqrt_arg"}
+    out: dict[str, Any] = {"status": metrics["status"], "t_event": metrics["t_end_s"],
+                           "v_max_increase": metrics["v_max_increase"],
+                           "v_initial": metrics["v_initial"], "v_final": metrics["v_final"]}
+    for j, mg in enumerate(metrics["magnets"], start=1):
+        for k, v in mg.items():
+            if k == "side":
+                continue
+            out[f"{names.get(k, k)}_{j}"] = math.nan if v is None else v
+    return out

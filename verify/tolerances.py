@@ -1,0 +1,58 @@
+"""Every tolerance a verdict depends on, in one place, with the reason for its value.
+
+"→ 0" (eq 22) is asymptotic; a finite simulation can only show that an error is below a
+tolerance at the end of a horizon. The tolerances below are tied to what the integrator can
+resolve, measured, not assumed: on the paper's scenarios (Experiments 1 and 2, case 2) at the
+default RK4 step (1 ms) the kernel's gap differs from scipy ``solve_ivp`` (LSODA, rtol 1e-10) by
+at most ~1.1e-8 m, and halving the step changes it by ~1.1e-8 m (the fault onset snaps to the
+grid). ``tests/verify/test_tolerances.py`` re-measures this and fails if the margin shrinks
+below a factor 10.
+"""
+
+from __future__ import annotations
+
+#: Integrator accuracy on the paper's scenarios at the default step [m] (measured, see above).
+RK4_GAP_ERROR_M = 1.2e-8
+
+#: An error "→ 0" when its largest magnitude over the last ``TAIL_WINDOW_S`` of the horizon is
+#: at most this [m]: ~100x the integrator's error, 0.008 % of the 12-mm target gap.
+TOL_ERROR_M = 1.0e-6
+
+#: Window at the end of the horizon over which the tail error is taken [s] (solver.tail_window).
+TAIL_WINDOW_S = 1.0
+
+#: Horizon of the randomized checks [s]; faults are drawn in [2.5, 10] s, so every trajectory
+#: has at least 10 s after its last fault event to converge.
+HORIZON_S = 20.0
+
+#: A trajectory above TOL_ERROR_M at HORIZON_S is re-run over EXTENDED_FACTOR times the horizon
+#: before its error counts as "does not tend to 0" (slow but converging runs are not failures).
+EXTENDED_FACTOR = 4.0
+
+#: Largest rise of V (eq 23) inside a constant-fault segment that counts as "does not increase"
+#: [m^2/s^2]. On the paper's scenarios the kernel's rise is ~1e-14 (round-off); V right after the
+#: paper's fault is ~2e-2, so 1e-9 is ~1e-7 of it. A reported rise must also persist when the
+#: step is halved and in the oracle's states (see :mod:`verify.confirm`).
+TOL_V_INCREASE = 1.0e-9
+
+#: A number the paper reports ("about 9.0 %") is reproduced when the simulated value lies within
+#: this relative band of it, or within REPORTED_ABS_PP percentage points, whichever is wider.
+REPORTED_REL = 0.25
+REPORTED_ABS_PP = 0.5
+
+#: "Without overshooting": overshoot below this percentage of the travel.
+OVERSHOOT_PCT = 1.0
+
+#: Chattering index of a current (total variation / total variation of its 20-ms moving average)
+#: above which the current counts as chattering. A smooth current gives ~1.0; a current switching
+#: at high frequency gives >> 1. See :func:`verify.checks.chattering_index`.
+CHATTER_INDEX_MAX = 1.5
+CHATTER_SMOOTH_S = 0.02
+
+#: The oracle confirms a counterexample's gap error when it agrees with the kernel to this [m].
+ORACLE_AGREE_M = 1.0e-6
+
+
+def as_dict() -> dict[str, float]:
+    """The tolerances as written into the report."""
+    return {k: v for k, v in globals().items() if k.isupper()}
