@@ -1,0 +1,168 @@
+"""Design plus certification in one call, the committed default design, and its files.
+
+:func:`design_and_certify` linearises eq (12) (:mod:`lmi.linearize`), solves the LMIs
+(:mod:`lmi.synthesis`), rounds K and P to what is saved, and checks the rounded pair exactly
+(:mod:`lmi.certify`). :data:`DEFAULT` is the one place where the committed design is chosen.
+
+Why the default (varpi_min = 0.4, alpha = 10 1/s, decentralized):
+
+* decentralized is eq (27)'s structure (each magnet its own [k_p, k_d], the same for both);
+* the paper's fault is varpi_1 = 0.5; a robust design should cover it with margin. 0.4 covers
+  a fault 20 % deeper than the paper's, on either actuator or both at once;
+* alpha = 10 1/s: errors decay at least like e^(-10 t) (time constant 0.1 s, well inside the
+  paper's 0.5-s lift-off) for every varpi in the box;
+* both lie inside the current budget (|Delta i_j| <= i_0 = 22.2 A on the invariant ellipsoid
+  that contains every error up to 1 mm and 0.1 m/s): the smallest certified varpi_min at
+  alpha = 10 is about 0.32 and the largest certified alpha at varpi_min = 0.4 about 25.7 1/s
+  (results/lmi/report.json), so the choice is not at the edge of feasibility.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from maglev import Scenario
+
+from .certify import DEFAULT_MARGIN, Certificate, certify, vertex_eigenvalues
+from .linearize import LinearModel, linearize, rational_model
+from .synthesis import DesignSpec, Synthesis, synthesize
+
+__all__ = ["DEFAULT", "DesignResult", "design_and_certify", "round_sig", "K_DIGITS", "P_DIGITS",
+           "gains_document", "write_default", "GAINS_PATH", "CONSTANTS_PATH", "constants_module_text"]
+
+#: The committed design (see the module docstring for why).
+DEFAULT = DesignSpec(varpi_min=0.4, alpha=10.0, structure="decentralized")
+
+#: Significant digits K and P are saved with; the certificate checks these rounded values.
+K_DIGITS = 6
+P_DIGITS = 12
+
+GAINS_PATH = Path("results/lmi/gains.json")
+CONSTANTS_PATH = Path("maglev/lmi_gains.py")
+
+
+def round_sig(a, digits: int) -> np.ndarray:
+    """Each entry rounded to ``digits`` significant decimal digits (exact zeros stay zero)."""
+    a = np.asarray(a, dtype=float)
+    return np.vectorize(lambda v: float(f"{v:.{digits}g}"))(a) if a.size else a
+
+
+@dataclass(frozen=True)
+class DesignResult:
+    """status: certified | uncertified (solved, but the rounded gains fail the check) | infeasible."""
+
+    status: str
+    spec: DesignSpec
+    synthesis: Synthesis
+    K: np.ndarray | None
+    P: np.ndarray | None
+    certificate: Certificate | None
+    vertices: list = field(default_factory=list)
+    model: LinearModel | None = None
+
+    @property
+    def certified(self) -> bool:
+        return self.status == "certified"
+
+    def gains(self) -> dict:
+        """K as the core's passive parameters (mirror-symmetric K only)."""
+        if self.K is None:
+            return {}
+        K = self.K
+        return {"kp": float(K[0, 0]), "kd": float(K[0, 1]), "kp_cross": float(K[0, 2]), "kd_cross": float(K[0, 3])}
+
+
+def design_and_certify(varpi_min: float = DEFAULT.varpi_min, alpha: float = DEFAULT.alpha,
+                       structure: str = DEFAULT.structure, spec: DesignSpec | None = None,
+                       scenario: Scenario | None = None, margin=DEFAULT_MARGIN) -> DesignResult:
+    """Linearise, solve the LMIs, round, certify exactly. ``spec`` overrides the three scalars."""
+    spec = spec or DEFAULT.with_(varpi_min=varpi_min, alpha=alpha, structure=structure)
+    model = linearize(scenario)
+    syn = synthesize(model, spec)
+    if not syn.feasible:
+        return DesignResult("infeasible", spec, syn, None, None, None, [], model)
+    K = round_sig(syn.K, K_DIGITS)
+    P = round_sig(syn.P, P_DIGITS)
+    P = 0.5 * (P + P.T)  # already symmetric after rounding; keep it exactly so
+    cert = certify(K, P, rational_model(scenario), spec.varpi_min, spec.alpha, margin)
+    status = "certified" if cert.passed else "uncertified"
+    return DesignResult(status, spec, syn, K, P, cert, vertex_eigenvalues(model, K, spec.varpi_min), model)
+
+
+def gains_document(res: DesignResult) -> dict:
+    """results/lmi/gains.json: everything needed to trust and to regenerate the gains."""
+    from maglev import output
+
+    syn = res.synthesis
+    spec = res.spec
+    v = output.versions()
+    m = res.model
+    return {
+        "status": res.status,
+        "structure": spec.structure,
+        "varpi_min": spec.varpi_min,
+        "alpha": spec.alpha,
+        "K": None if res.K is None else res.K.tolist(),
+        "gains": res.gains(),
+        "P": None if res.P is None else res.P.tolist(),
+        "state": ["e1 [m]", "de1/dt [m/s]", "e2 [m]", "de2/dt [m/s]"],
+        "input": "Delta i = K x [A] around the holding current i_0(x_d)",
+        "objective": syn.objective,
+        "current_bound_a": syn.current_bound_a,
+        "current_cap_a": syn.current_cap_a,
+        "solver": syn.solver,
+        "solve_time_s": syn.solve_time_s,
+        "certificate": None if res.certificate is None else res.certificate.to_dict(),
+        "vertices": res.vertices,
+        "design": {"alpha_design": spec.alpha_design, "error_scale_m": spec.error_scale_m,
+                   "rate_scale_rad_s": spec.rate_scale_rad_s, "current_scale_a": spec.current_scale_a,
+                   "eps": spec.eps, "regularization": spec.regularization,
+                   "k_digits": K_DIGITS, "p_digits": P_DIGITS},
+        "model": None if m is None else {
+            "target_gap_m": m.target_gap_m, "holding_current_a": list(m.holding_current_a),
+            "current_gain_n_per_a": list(m.current_gain_n_per_a),
+            "negative_stiffness_n_per_m": list(m.negative_stiffness_n_per_m),
+            "A": m.A.tolist(), "B": m.B.tolist()},
+        "versions": {"cvxpy": v.get("cvxpy"), "clarabel": v.get("clarabel"), "numpy": v.get("numpy")},
+        "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "provenance": output.provenance(command="maglev-ftc lmi --write-default",
+                                        function="lmi.design.design_and_certify"),
+    }
+
+
+def constants_module_text(doc: dict) -> str:
+    """maglev/lmi_gains.py, generated from the gains document (the core imports only this)."""
+    g = doc["gains"]
+    return (
+        '"""LMI baseline gains of the passive fault-tolerant controller (eq 27), generated.\n\n'
+        "Do not edit: regenerate with `maglev-ftc lmi --write-default` (lmi/design.py), which\n"
+        f"writes {GAINS_PATH.as_posix()} and this file from the same certified design.\n"
+        'Delta i_j = KP e_j + KD de_j/dt + KP_CROSS e_other + KD_CROSS de_other/dt  (SI: A/m, A s/m).\n"""\n\n'
+        f"KP = {g['kp']!r}\n"
+        f"KD = {g['kd']!r}\n"
+        f"KP_CROSS = {g['kp_cross']!r}\n"
+        f"KD_CROSS = {g['kd_cross']!r}\n"
+        f"VARPI_MIN = {doc['varpi_min']!r}\n"
+        f"ALPHA = {doc['alpha']!r}\n"
+        f"STRUCTURE = {doc['structure']!r}\n"
+        f"CERTIFIED = {doc['status'] == 'certified'!r}\n"
+        f'SOURCE = "{GAINS_PATH.as_posix()}"\n'
+    )
+
+
+def write_default(root: Path | None = None) -> DesignResult:
+    """Design the default, refuse anything but a certified result, write both files."""
+    from maglev import output
+
+    root = Path(root) if root is not None else output.repo_root()
+    res = design_and_certify(spec=DEFAULT)
+    if not res.certified:
+        raise RuntimeError(f"the default design is {res.status}; nothing written")
+    doc = gains_document(res)
+    output.write_json(root / GAINS_PATH, doc)
+    output.atomic_write_text(root / CONSTANTS_PATH, constants_module_text(doc))
+    return res
