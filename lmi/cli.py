@@ -1,0 +1,142 @@
+"""``maglev-ftc lmi``: design, certify and report the passive fault-tolerant gains.
+
+    maglev-ftc lmi [--varpi-min X] [--alpha A] [--structure decentralized|full] [--out FILE] [--json]
+    maglev-ftc lmi --write-default    # regenerate results/lmi/gains.json and maglev/lmi_gains.py
+    maglev-ftc lmi --report           # regenerate results/lmi/report.json (limits, paper's K_f; ~1-2 min)
+
+Exit codes: 0 certified; 1 infeasible or uncertified (the message names the limit found);
+2 bad arguments.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+
+__all__ = ["register", "cli_document"]
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("lmi", help="LMI design + exact certificate of the passive fault-tolerant gains")
+    p.add_argument("--varpi-min", type=float, default=None, metavar="X",
+                   help="lower end of the effectiveness box [X, 1] for both actuators (default: lmi.DEFAULT)")
+    p.add_argument("--alpha", type=float, default=None, metavar="A", help="decay rate [1/s] (default: lmi.DEFAULT)")
+    p.add_argument("--structure", default=None, metavar="decentralized|full",
+                   help="decentralized (eq 27) or full (mirror-symmetric full state feedback)")
+    p.add_argument("--out", metavar="FILE", help="write the full design document (gains.json shape)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--write-default", action="store_true",
+                   help="regenerate results/lmi/gains.json and maglev/lmi_gains.py from the default design")
+    p.add_argument("--report", action="store_true",
+                   help="regenerate results/lmi/report.json (limits, designed gains and the paper's K_f in simulation)")
+    p.set_defaults(func=_cmd_lmi)
+
+
+def _validated(args):
+    from maglev.cli import UsageError
+
+    from .design import DEFAULT
+    from .synthesis import STRUCTURES
+
+    wm = DEFAULT.varpi_min if args.varpi_min is None else args.varpi_min
+    al = DEFAULT.alpha if args.alpha is None else args.alpha
+    st = DEFAULT.structure if args.structure is None else args.structure
+    if not (math.isfinite(wm) and 0.0 < wm <= 1.0):
+        raise UsageError(f"--varpi-min: must be in (0, 1] (effectiveness of a partly failed actuator), got {wm:g}")
+    if not (math.isfinite(al) and al >= 0.0):
+        raise UsageError(f"--alpha: must be a finite decay rate >= 0 [1/s], got {al:g}")
+    if st not in STRUCTURES:
+        raise UsageError(f"--structure: must be {'|'.join(STRUCTURES)}, got {st!r}")
+    if (args.write_default or args.report) and (args.varpi_min is not None or args.alpha is not None
+                                                or args.structure is not None):
+        raise UsageError("--write-default/--report: use the default design (lmi/design.py DEFAULT); "
+                         "drop --varpi-min/--alpha/--structure")
+    return wm, al, st
+
+
+def cli_document(res) -> dict:
+    """The JSON shape of ``maglev-ftc lmi --json`` (issue 4)."""
+    from .paper_kf import evaluate_linear
+
+    s = res.synthesis
+    return {
+        "status": res.status,
+        "K": None if res.K is None else res.K.tolist(),
+        "varpi_min": res.spec.varpi_min,
+        "alpha": res.spec.alpha,
+        "structure": res.spec.structure,
+        "vertices": [{"varpi": v["varpi"], "max_real_eig": v["max_real_eig"]} for v in res.vertices],
+        "paper_kf": [{"interpretation": r["interpretation"], "max_real_eig_nominal": r["max_real_eig_nominal"],
+                      "stabilizes": r["stabilizes"]} for r in evaluate_linear(res.model)],
+        "solver": dict(s.solver),
+    }
+
+
+def _limit_message(res) -> str:
+    from .limits import largest_alpha, smallest_varpi_min
+
+    sp = res.spec
+    lim = smallest_varpi_min(sp.alpha, sp.structure, base=sp)
+    if lim.feasible is not None:
+        return (f"{res.status}: no certified {sp.structure} gain at alpha = {sp.alpha:g} 1/s for varpi in "
+                f"[{sp.varpi_min:g}, 1]; smallest certified varpi_min at this alpha: {lim.feasible:.4g} "
+                f"(bisection, infeasible at {lim.infeasible:.4g})")
+    la = largest_alpha(1.0, sp.structure, base=sp)
+    tail = (f"largest certified alpha at varpi_min = 1: {la.feasible:.4g} 1/s" if la.feasible is not None
+            else "not even alpha = 0 at varpi_min = 1 is certified")
+    return (f"{res.status}: no certified {sp.structure} gain at alpha = {sp.alpha:g} 1/s for any varpi_min "
+            f"in (0, 1]; {tail}")
+
+
+def _print_human(res, doc) -> None:
+    sp = res.spec
+    print(f"LMI design: {sp.structure}, varpi in [{sp.varpi_min:g}, 1]^2, alpha = {sp.alpha:g} 1/s -> {res.status}")
+    s = res.synthesis
+    print(f"solver: {s.solver.get('name')} {s.solver.get('version')} status {s.status} "
+          f"({s.solve_time_s * 1e3:.0f} ms)")
+    if res.K is not None:
+        g = res.gains()
+        print(f"K (Delta i = K x, SI): kp = {g['kp']:g} A/m, kd = {g['kd']:g} A s/m, "
+              f"kp_cross = {g['kp_cross']:g} A/m, kd_cross = {g['kd_cross']:g} A s/m")
+        print(f"peak |Delta i| on the invariant ellipsoid: {s.current_bound_a:.3g} A (budget {s.current_cap_a:.3g} A)")
+        c = res.certificate
+        print(f"certificate (exact, rational): passed = {c.passed}, relative margin {c.margin:g} "
+              f"(achieved {c.achieved_margin:.3g})")
+        for v in res.vertices:
+            print(f"  vertex varpi = ({v['varpi'][0]:g}, {v['varpi'][1]:g}): max Re(eig) = {v['max_real_eig']:.4g} 1/s")
+    print("paper's K_f = [1233.1 897] (linearisation at varpi = 1):")
+    for r in doc["paper_kf"]:
+        print(f"  {r['interpretation']:34s} max Re(eig) = {r['max_real_eig_nominal']:11.4g} 1/s  "
+              f"{'stable' if r['stabilizes'] else 'UNSTABLE'}")
+
+
+def _cmd_lmi(args) -> int:
+    wm, al, st = _validated(args)
+    from maglev import output
+
+    from .design import GAINS_PATH, CONSTANTS_PATH, design_and_certify, gains_document, write_default
+
+    if args.report:
+        from .report import write_report
+
+        path = write_report()
+        print(f"wrote {path}")
+        return 0
+    if args.write_default:
+        res = write_default()
+        print(f"wrote {GAINS_PATH} and {CONSTANTS_PATH} ({res.status}; kp = {res.gains()['kp']:g} A/m, "
+              f"kd = {res.gains()['kd']:g} A s/m)")
+        return 0
+    res = design_and_certify(wm, al, st)
+    doc = cli_document(res)
+    if args.out:
+        output.write_json(args.out, gains_document(res))
+    if args.json:
+        print(json.dumps(output.to_jsonable(doc), indent=2))
+    else:
+        _print_human(res, doc)
+    if not res.certified:
+        print(f"maglev-ftc lmi: {_limit_message(res)}", file=sys.stderr)
+        return 1
+    return 0

@@ -1,0 +1,96 @@
+"""results/lmi/report.json: the limits of the passive LMI design, the designed gains in the
+nonlinear design model (eq 12), and the paper's K_f (eq 27) under every unit reading.
+
+Regenerate with ``maglev-ftc lmi --report`` (about 1-2 minutes on 2 cores: two readings of
+K_f need RK4 steps near 1e-7 s).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from maglev import Scenario
+
+from .design import DEFAULT, design_and_certify
+from .limits import largest_alpha, smallest_varpi_min
+from .paper_kf import evaluate_linear, evaluate_nonlinear, nonlinear_verdict
+
+__all__ = ["limits_table", "designed_gains_in_simulation", "build_report", "write_report", "REPORT_PATH",
+           "LIMIT_ALPHAS", "LIMIT_VARPI_MINS", "SIM_FAULT_DEGREES"]
+
+REPORT_PATH = Path("results/lmi/report.json")
+LIMIT_ALPHAS = (0.0, 10.0)
+LIMIT_VARPI_MINS = (0.4, 0.5)
+#: Fault degrees varpi_1 (at 5 s) the designed gains are simulated with: the paper's, the box
+#: edge, and two beyond it.
+SIM_FAULT_DEGREES = (0.5, 0.4, 0.3, 0.2)
+
+
+def limits_table() -> list[dict]:
+    rows = []
+    for st in ("decentralized", "full"):
+        for a in LIMIT_ALPHAS:
+            rows.append(smallest_varpi_min(a, st).to_dict())
+        for w in LIMIT_VARPI_MINS:
+            rows.append(largest_alpha(w, st).to_dict())
+    return rows
+
+
+def designed_gains_in_simulation(n_threads: int = 2) -> list[dict]:
+    """Experiments 1 and 2 (verify.paper) with the default design of each structure, the left
+    actuator failing to each of SIM_FAULT_DEGREES at 5 s."""
+    from maglev import simulate_batch
+    from maglev.simulate import metrics_from_record
+    from verify.paper import experiment
+
+    cases = []
+    for st in ("decentralized", "full"):
+        res = design_and_certify(spec=DEFAULT.with_(structure=st))
+        if not res.certified:
+            continue
+        g = res.gains()
+        for exp in (1, 2):
+            for w in SIM_FAULT_DEGREES:
+                sc = experiment(exp, 2, "passive").with_updates({
+                    "passive.kp": g["kp"], "passive.kd": g["kd"], "passive.kp_cross": g["kp_cross"],
+                    "passive.kd_cross": g["kd_cross"], "fault_left.degree": w})
+                cases.append((st, exp, w, g, sc))
+    recs = simulate_batch([c[-1] for c in cases], n_threads=n_threads)
+    rows = []
+    for (st, exp, w, g, sc), rec in zip(cases, recs):
+        m = metrics_from_record(rec, sc)
+        left, right = m["magnets"]
+        rows.append({"structure": st, "experiment": exp, "varpi1": w, "gains": g, "status": m["status"],
+                     "verdict": nonlinear_verdict(m, sc),
+                     "peak_error_pct_after_fault_left": left["peak_error_pct_after_fault"],
+                     "final_error_m_left": left["final_error_m"],
+                     "final_error_m_right": right["final_error_m"],
+                     "max_current_a_left": left["max_current_a"], "min_gap_m_left": left["min_gap_m"],
+                     "max_gap_m_left": left["max_gap_m"]})
+    return rows
+
+
+def build_report(n_threads: int = 2) -> dict:
+    from maglev import output
+
+    res = design_and_certify(spec=DEFAULT)
+    return {
+        "default_design": {"structure": DEFAULT.structure, "varpi_min": DEFAULT.varpi_min,
+                           "alpha": DEFAULT.alpha, "status": res.status, "gains": res.gains()},
+        "limits": limits_table(),
+        "limits_note": ("feasible = SDP solved with the current budget and rounded gains certified; "
+                        "the SDP runs at alpha_design = alpha + max(0.05 alpha, 1 1/s)"),
+        "designed_gains_nonlinear": designed_gains_in_simulation(n_threads),
+        "paper_kf_linear": evaluate_linear(),
+        "paper_kf_nonlinear_experiment1_case2": evaluate_nonlinear(n_threads),
+        "provenance": output.provenance(command="maglev-ftc lmi --report", function="lmi.report.build_report"),
+    }
+
+
+def write_report(root: Path | None = None) -> Path:
+    from maglev import output
+
+    root = Path(root) if root is not None else output.repo_root()
+    path = root / REPORT_PATH
+    output.write_json(path, build_report())
+    return path
