@@ -46,6 +46,7 @@ to what is saved still pass the exact certificate (:mod:`lmi.certify`) at alpha.
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass, field, replace
 from itertools import product
 
@@ -179,7 +180,9 @@ def synthesize(model: LinearModel, spec: DesignSpec) -> Synthesis:
     prob = cp.Problem(cp.Minimize(t + reg), cons)
     t0 = time.perf_counter()
     try:
-        prob.solve(solver=cp.CLARABEL)
+        with warnings.catch_warnings():  # "may be inaccurate": the status says so, and is recorded
+            warnings.simplefilter("ignore", UserWarning)
+            prob.solve(solver=cp.CLARABEL)
         status = prob.status
     except cp.error.SolverError as err:  # numerical breakdown counts as "not solved"
         status = f"solver_error: {err}"

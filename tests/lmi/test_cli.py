@@ -1,0 +1,66 @@
+"""maglev-ftc lmi: JSON shape, exit codes, one-line errors."""
+
+import json
+
+import pytest
+
+from maglev.cli import main
+
+KEYS = {"status", "K", "varpi_min", "alpha", "structure", "vertices", "paper_kf", "solver"}
+
+
+def _run(capsys, *argv):
+    rc = main(["lmi", *argv])
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def test_default_json_shape(capsys):
+    rc, out, err = _run(capsys, "--json")
+    assert rc == 0, err
+    doc = json.loads(out)
+    assert set(doc) == KEYS
+    assert doc["status"] == "certified" and doc["structure"] == "decentralized"
+    assert len(doc["K"]) == 2 and all(len(r) == 4 for r in doc["K"])
+    assert [v["varpi"] for v in doc["vertices"]] == [[0.4, 0.4], [0.4, 1.0], [1.0, 0.4], [1.0, 1.0]]
+    assert all(set(v) == {"varpi", "max_real_eig"} and v["max_real_eig"] < 0 for v in doc["vertices"])
+    assert len(doc["paper_kf"]) == 8
+    assert all(set(r) == {"interpretation", "max_real_eig_nominal", "stabilizes"} for r in doc["paper_kf"])
+    si = doc["paper_kf"][0]
+    assert si["interpretation"].startswith("SI") and si["stabilizes"] is False
+    assert doc["solver"]["name"] == "Clarabel" and doc["solver"]["status"] == "optimal"
+
+
+def test_full_structure_and_out_file(capsys, tmp_path):
+    out_file = tmp_path / "g.json"
+    rc, out, err = _run(capsys, "--structure", "full", "--varpi-min", "0.5", "--alpha", "5",
+                        "--json", "--out", str(out_file))
+    assert rc == 0, err
+    doc = json.loads(out)
+    K = doc["K"]
+    assert K[0] == [K[1][2], K[1][3], K[1][0], K[1][1]]
+    saved = json.loads(out_file.read_text())
+    assert saved["K"] == K and saved["certificate"]["passed"] is True and saved["P"]
+
+
+def test_infeasible_exits_1_and_names_the_limit(capsys):
+    rc, out, err = _run(capsys, "--varpi-min", "0.2", "--json")
+    assert rc == 1
+    assert json.loads(out)["status"] == "infeasible" and json.loads(out)["K"] is None
+    assert "smallest certified varpi_min at this alpha: 0.32" in err
+
+
+def test_human_output(capsys):
+    rc, out, err = _run(capsys)
+    assert rc == 0 and "certified" in out and "kp = " in out and "UNSTABLE" in out
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["--varpi-min", "0"], "--varpi-min"), (["--varpi-min", "1.2"], "--varpi-min"),
+    (["--varpi-min", "nan"], "--varpi-min"), (["--alpha", "-1"], "--alpha"),
+    (["--structure", "dense"], "--structure"), (["--write-default", "--alpha", "3"], "--write-default"),
+    (["--alpha", "x"], "--alpha")])
+def test_bad_arguments_one_line_exit_2(capsys, argv, match):
+    rc, out, err = _run(capsys, *argv)
+    assert rc == 2
+    assert match in err and err.count("\n") == 1 and "Traceback" not in err
