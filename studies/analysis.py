@@ -67,6 +67,15 @@ def _is_discrete(dim: Dimension, vals: np.ndarray, limit: int = 16) -> bool:
     return (not dim.numeric) or len(np.unique(vals)) <= limit
 
 
+def _groups_multi(spec: StudySpec, rows: Sequence[dict], by: Sequence[str], bins: int = 8):
+    """Rows grouped by several dimensions (the product of their groups)."""
+    groups = [({}, list(rows))]
+    for name in by:
+        groups = [({**key, **k2}, sel2) for key, sel in groups for k2, sel2 in _groups(spec, sel, name, bins)
+                  if sel2]
+    return groups
+
+
 def _groups(spec: StudySpec, rows: Sequence[dict], by: str | None, bins: int = 8):
     """Rows grouped by a dimension: by distinct value when few, else by quantile bins."""
     if by is None:
@@ -127,7 +136,7 @@ def failure_boundary(spec: StudySpec, rows: Sequence[dict]) -> list[dict[str, An
     along, by = spec.boundary
     dim = spec.dimension(along)
     out = []
-    for key, sel in _groups(spec, rows, by):
+    for key, sel in _groups_multi(spec, rows, by):
         if not sel:
             continue
         x = _num_values(sel, along)

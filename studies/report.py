@@ -125,8 +125,7 @@ def _heatmap(spec, rows, fig_spec: Figure, ax, plt):
         else:
             v = [r[metric] for r in sel if r["status"] == "ok" and A._finite(r[metric])]
             grid[b, a] = np.median(v) if v else np.nan
-    cmap = plt.get_cmap("viridis" if metric != "failure" else "Reds").copy()
-    cmap.set_bad("0.8")
+    cmap = plt.get_cmap("viridis" if metric != "failure" else "Reds").with_extremes(bad="0.8")
     finite = grid[np.isfinite(grid)]
     norm = None
     if metric != "failure" and finite.size and finite.min() > 0 and finite.max() / finite.min() > 100:
@@ -209,7 +208,10 @@ def draw_figures(spec: StudySpec, rows: Sequence[dict], out: Path) -> list[str]:
     drawn = []
     for f in spec.figures:
         fig, ax = plt.subplots(figsize=(6.4, 4.8))
-        {"heatmap": _heatmap, "cdf": _cdf, "failure-scatter": _scatter}[f.kind](spec, rows, f, ax, plt)
+        sel = [r for r in rows if f.selects(r)]
+        {"heatmap": _heatmap, "cdf": _cdf, "failure-scatter": _scatter}[f.kind](spec, sel, f, ax, plt)
+        if f.where:
+            ax.set_title(ax.get_title() + "\n" + ", ".join(f"{k} = {v}" for k, v in f.where), fontsize=8)
         fig.tight_layout()
         fig.savefig(out / f.filename, dpi=100)
         plt.close(fig)
@@ -279,8 +281,7 @@ def render_readme(spec: StudySpec, s: dict[str, Any], command: str) -> str:
         for e in fb:
             where = ""
             if by:
-                _, val = _key_of(e, [by])
-                where = f"at `{by}` = {_g(val)}: "
+                where = "at " + ", ".join(f"`{b}` = {_g(e[b])}" for b in by) + ": "
             if e["threshold"] is None:
                 lines.append(f"- {where}{e['direction']} ({e['n_fail']} of {e['n']} failed).")
             else:
@@ -349,7 +350,21 @@ def write_outputs(run) -> dict[str, Any]:
     summary = summarize(run, rows, digest)
     write_json(out / "summary.json", summary)
     draw_figures(run.spec, rows, out)
-    cmd = f"maglev-ftc study {run.spec.name}" if run.spec.source.endswith(f"specs/{run.spec.name}.toml") \
-        else f"maglev-ftc study {run.spec.source or run.spec.name}"
-    atomic_write_text(out / "README.md", render_readme(run.spec, summary, cmd))
+    atomic_write_text(out / "README.md", render_readme(run.spec, summary, reproduce_command(run.spec)))
     return summary
+
+
+def reproduce_command(spec: StudySpec) -> str:
+    from .spec import builtin_path
+
+    src = spec.source
+    builtin = src and Path(src).resolve() == builtin_path(spec.name).resolve()
+    cmd = f"maglev-ftc study {spec.name if builtin else (src or spec.name)}"
+    sm = spec.sampler
+    if sm.grid_total is not None:
+        cmd += f" --samples {sm.grid_total}"
+    elif sm.kind != "grid":
+        cmd += f" --samples {sm.samples}"
+    return cmd + f" --seed {sm.seed}"
+
+

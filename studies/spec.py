@@ -37,10 +37,11 @@ Sobol sensitivity indices. Format (every key but ``question`` and ``dimensions``
 
     [boundary]                         # estimate the fail/ok threshold of `along` per value of `by`
     along = "fault_left.degree"
-    by = "gains.lam"
+    by = ["gains.lam"]                 # zero or more dimensions to group by
 
     [[figures]]
     kind = "heatmap"                   # heatmap (x, y, metric) | cdf (metric, group) | failure-scatter (x, y)
+    where = { "reference.kind" = "liftoff" }   # optional: only these samples
     x = "fault_left.degree"
     y = "gains.lam"
     metric = "peak_error_pct_after_fault_1"
@@ -58,7 +59,6 @@ import json
 import math
 import tomllib
 from dataclasses import asdict, dataclass, field, replace
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -176,12 +176,17 @@ class Figure:
     metric: str | None = None
     group: str | None = None
     file: str | None = None
+    where: tuple[tuple[str, Any], ...] = ()   # only the samples with these dimension values
+
+    def selects(self, row: dict[str, Any]) -> bool:
+        return all(row[k] == v for k, v in self.where)
 
     @property
     def filename(self) -> str:
         if self.file:
             return self.file
         parts = [self.kind] + [p.replace(".", "_") for p in (self.metric, self.x, self.y) if p]
+        parts += [f"{k.replace('.', '_')}={v}" for k, v in self.where]
         return "-".join(parts) + ".png"
 
 
@@ -195,7 +200,7 @@ class StudySpec:
     metrics: tuple[str, ...]
     primary: str
     failure: Failure = field(default_factory=Failure)
-    boundary: tuple[str, str | None] | None = None
+    boundary: tuple[str, tuple[str, ...]] | None = None
     figures: tuple[Figure, ...] = ()
     sobol_metrics: tuple[str, ...] = ()
     description: str = ""
@@ -442,15 +447,17 @@ def parse_spec(doc: dict[str, Any], default_name: str = "study", source: str = "
     boundary = None
     if bt is not None:
         _unknown("boundary", bt, {"along", "by"})
-        along, by = bt.get("along"), bt.get("by")
-        for k, v in (("along", along), ("by", by)):
-            if (v is not None or k == "along") and v not in names:
-                raise SpecError(f"boundary.{k}", f"must name a dimension ({', '.join(names)}), got {v!r}")
+        along, by = bt.get("along"), bt.get("by", [])
+        by = [by] if isinstance(by, str) else by
+        if along not in names:
+            raise SpecError("boundary.along", f"must name a dimension ({', '.join(names)}), got {along!r}")
+        if not isinstance(by, list) or any(b not in names for b in by):
+            raise SpecError("boundary.by", f"must name dimensions ({', '.join(names)}), got {bt.get('by')!r}")
         if not next(d for d in dims if d.name == along).numeric:
             raise SpecError("boundary.along", f"{along} is not numeric")
-        if by == along:
+        if along in by:
             raise SpecError("boundary.by", "must differ from boundary.along")
-        boundary = (along, by)
+        boundary = (along, tuple(by))
 
     figs = doc.get("figures", [])
     if not isinstance(figs, list):
@@ -459,7 +466,14 @@ def parse_spec(doc: dict[str, Any], default_name: str = "study", source: str = "
     for i, ft_ in enumerate(figs):
         key = f"figures[{i}]"
         _table(key, ft_)
-        _unknown(key, ft_, {"kind", "x", "y", "metric", "group", "file"})
+        _unknown(key, ft_, {"kind", "x", "y", "metric", "group", "file", "where"})
+        where = _table(f"{key}.where", ft_.get("where", {}))
+        for wk, wv in where.items():
+            if wk not in names:
+                raise SpecError(f"{key}.where", f"must name dimensions ({', '.join(names)}), got {wk!r}")
+            wd = next(d for d in dims if d.name == wk)
+            if wd.values is None or wv not in wd.values:
+                raise SpecError(f"{key}.where.{wk}", f"must be one of the dimension's explicit values, got {wv!r}")
         fk = ft_.get("kind")
         if fk not in FIGURE_KINDS:
             raise SpecError(f"{key}.kind", f"must be {'|'.join(FIGURE_KINDS)}, got {fk!r}")
@@ -473,7 +487,7 @@ def parse_spec(doc: dict[str, Any], default_name: str = "study", source: str = "
         if "metric" in ft_ and ft_["metric"] not in (*metrics, "failure"):
             raise SpecError(f"{key}.metric", f"must be one of output.metrics or 'failure', got {ft_['metric']!r}")
         figures.append(Figure(kind=fk, x=ft_.get("x"), y=ft_.get("y"), metric=ft_.get("metric"),
-                              group=ft_.get("group"), file=ft_.get("file")))
+                              group=ft_.get("group"), file=ft_.get("file"), where=tuple(where.items())))
 
     sob = _table("sobol", doc.get("sobol", {})) if "sobol" in doc else None
     sobol_metrics: tuple[str, ...] = ()
@@ -518,13 +532,15 @@ def load_spec(path: str | Path) -> StudySpec:
         raise SpecError(f"{path.name}: {err.name}", err.detail) from None
 
 
+_SPECS_DIR = Path(__file__).resolve().parent / "specs"   # package data (pyproject: studies/specs/*.toml)
+
+
 def builtin_names() -> list[str]:
-    specs = resources.files("studies") / "specs"
-    return sorted(p.name[:-5] for p in specs.iterdir() if p.name.endswith(".toml"))
+    return sorted(p.stem for p in _SPECS_DIR.glob("*.toml"))
 
 
 def builtin_path(name: str) -> Path:
-    return Path(str(resources.files("studies") / "specs" / f"{name}.toml"))
+    return _SPECS_DIR / f"{name}.toml"
 
 
 def resolve_spec(name_or_path: str) -> StudySpec:

@@ -119,7 +119,7 @@ def _load_resumable(chunk_dir: Path, manifest: dict[str, Any]) -> dict[tuple[int
     if not mpath.exists():
         return {}
     old = json.loads(mpath.read_text())
-    for key in ("spec_hash", "n_samples", "root_seed", "columns"):
+    for key in ("root_seed", "n_samples", "spec_hash", "columns"):
         if old.get(key) != manifest[key]:
             raise StudyError("--resume", f"the checkpoints in {chunk_dir} were made with a different "
                              f"{key.replace('_', ' ')} ({old.get(key)!r}, now {manifest[key]!r}); "

@@ -1,0 +1,72 @@
+"""``maglev-ftc study NAME|FILE``: run a parameter study; ``maglev-ftc study --list``."""
+
+from __future__ import annotations
+
+import json
+
+__all__ = ["register"]
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "study", help="run a parameter study (a built-in name or a TOML spec file)",
+        description="Run a study spec through the batch kernel in parallel (joblib loky, or Dask), "
+                    "checkpointing every chunk; write samples.csv, summary.json, figures and README.md.")
+    p.add_argument("study", nargs="?", metavar="NAME|FILE", help="built-in study name or path to a .toml spec")
+    p.add_argument("--list", action="store_true", help="list the built-in studies and their questions")
+    p.add_argument("--samples", type=int, default=None, metavar="N",
+                   help="number of samples (grid: total, points per dimension rescaled; Sobol indices: base N)")
+    p.add_argument("--seed", type=int, default=None, metavar="S", help="root seed (overrides sampler.seed)")
+    p.add_argument("--n-jobs", type=int, default=None, metavar="J", help="worker processes (default: all cores)")
+    p.add_argument("--chunk-size", type=int, default=None, metavar="K", help="samples per task (default: automatic)")
+    p.add_argument("--resume", action="store_true", help="continue from the checkpoints in the output directory")
+    p.add_argument("--backend", choices=("loky", "dask"), default="loky")
+    p.add_argument("--scheduler", default=None, metavar="ADDR", help="Dask scheduler address (with --backend dask)")
+    p.add_argument("--out", default=None, metavar="DIR", help="output directory (default: results/studies/NAME)")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON (no progress bar)")
+    p.set_defaults(func=_cmd_study)
+
+
+def _cmd_study(args) -> int:
+    from maglev.cli import UsageError
+
+    from .spec import builtin_names, builtin_path, load_spec, resolve_spec
+
+    if args.list:
+        rows = []
+        for name in builtin_names():
+            sp = load_spec(builtin_path(name))
+            rows.append({"name": name, "samples": sp.n_samples(), "question": sp.question})
+        if args.json:
+            print(json.dumps(rows, indent=2))
+        else:
+            for r in rows:
+                print(f"{r['name']:20s} {r['samples']:6d}  {r['question']}")
+        return 0
+    if not args.study:
+        raise UsageError("study: give a built-in study name or a spec file (or --list)")
+    if args.n_jobs is not None and args.n_jobs < 1:
+        raise UsageError(f"--n-jobs: must be a positive number of workers, got {args.n_jobs}")
+    if args.chunk_size is not None and args.chunk_size < 1:
+        raise UsageError(f"--chunk-size: must be a positive integer, got {args.chunk_size}")
+    if args.scheduler and args.backend != "dask":
+        raise UsageError("--scheduler: only with --backend dask")
+    if args.backend == "dask" and not args.scheduler:
+        raise UsageError("--scheduler: the dask backend needs a scheduler address (e.g. tcp://host:8786)")
+    spec = resolve_spec(args.study).with_overrides(samples=args.samples, seed=args.seed)
+
+    from .study import run_study
+
+    run = run_study(spec, out_dir=args.out, n_jobs=args.n_jobs, resume=args.resume, backend=args.backend,
+                    scheduler=args.scheduler, chunk_size=args.chunk_size, progress=not args.json)
+    summary = json.loads((run.out_dir / "summary.json").read_text())
+    if args.json:
+        print(json.dumps(summary, indent=2))
+        return 0
+    counts = ", ".join(f"{v} {k}" for k, v in summary["counts"].items() if v)
+    rate = run.computed / run.wall_s if run.wall_s > 0 and run.computed else float("nan")
+    print(f"{spec.name}: {run.n_samples} samples ({run.computed} simulated now, {rate:.0f}/s on "
+          f"{run.n_jobs} {run.backend} jobs): {counts}; {summary['n_failures']} failures")
+    print(f"wrote {run.out_dir}/samples.csv, summary.json, README.md"
+          + (f" and {len(summary['figures'])} figures" if summary["figures"] else ""))
+    return 0

@@ -1,0 +1,163 @@
+"""The study runner: results independent of jobs and chunks, resume after SIGKILL, errors per
+sample, Dask equals loky."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from studies.spec import load_spec
+from studies.study import StudyError, read_samples, run_study
+
+TINY = """
+question = "tiny"
+[base]
+"solver.t_end" = 2.0
+"reference.t_command" = 0.3
+"fault_left.kind" = "abrupt"
+"fault_left.time" = 1.0
+[sampler]
+kind = "lhs"
+samples = {n}
+seed = 11
+[dimensions."fault_left.degree"]
+low = 0.05
+high = 1.0
+[dimensions."gains.lam"]
+low = 1.0
+high = 1.0e5
+distribution = "log-uniform"
+[dimensions."solver.dt"]
+values = [0.0005, 0.001, 0.05]
+[output]
+metrics = ["peak_error_pct_after_fault_1", "tail_error_m_1", "zeta_hat_final_1", "steps"]
+[failure]
+metric = "tail_error_m_1"
+above = 2.4e-4
+[boundary]
+along = "fault_left.degree"
+by = ["gains.lam"]
+[[figures]]
+kind = "heatmap"
+x = "fault_left.degree"
+y = "gains.lam"
+metric = "peak_error_pct_after_fault_1"
+[[figures]]
+kind = "cdf"
+metric = "peak_error_pct_after_fault_1"
+[[figures]]
+kind = "failure-scatter"
+x = "fault_left.degree"
+y = "solver.dt"
+"""
+
+
+def _spec(tmp_path, n=24):
+    p = tmp_path / "tiny.toml"
+    p.write_text(textwrap.dedent(TINY.format(n=n)))
+    return p, load_spec(p)
+
+
+def test_results_are_bit_identical_for_any_jobs_and_chunk_size(tmp_path):
+    _, sp = _spec(tmp_path)
+    a = run_study(sp, tmp_path / "a", n_jobs=1, chunk_size=100, progress=False, analyse=False)
+    b = run_study(sp, tmp_path / "b", n_jobs=2, chunk_size=5, progress=False, analyse=False)
+    c = run_study(sp, tmp_path / "c", n_jobs=2, chunk_size=1, progress=False, analyse=False)
+    ref = (a.out_dir / "samples.csv").read_bytes()
+    assert ref == (b.out_dir / "samples.csv").read_bytes() == (c.out_dir / "samples.csv").read_bytes()
+    assert len(list((c.out_dir / "chunks").glob("chunk-*.csv"))) == 24
+
+
+def test_outputs_and_per_sample_errors(tmp_path):
+    _, sp = _spec(tmp_path)
+    run = run_study(sp, tmp_path / "out", n_jobs=1, progress=False)
+    header, rows = read_samples(run.out_dir / "samples.csv")
+    assert header[:4] == ["sample", "fault_left.degree", "gains.lam", "solver.dt"]
+    assert [r["sample"] for r in rows] == list(range(24))
+    # dt = 0.05 s is refused by the core (RK4 stability) for every sample that drew it:
+    # recorded as an error with the reason, the other samples ran
+    errs = [r for r in rows if r["solver.dt"] == 0.05]
+    assert errs and all(r["status"] == "error" and "solver.dt" in r["error"] for r in errs)
+    assert all(r["status"] != "error" for r in rows if r["solver.dt"] != 0.05)
+    s = json.loads((run.out_dir / "summary.json").read_text())
+    assert s["counts"]["error"] == len(errs) and s["n_samples"] == 24
+    assert s["spec_hash"] == sp.hash() and s["root_seed"] == 11
+    assert s["quantiles_ok"]["zeta_hat_final_1"]["n_finite"] == s["counts"]["ok"]
+    assert "versions" in s["provenance"]
+    assert s["failure_boundary"] and all("direction" in e for e in s["failure_boundary"])
+    for f in s["figures"]:
+        assert (run.out_dir / f).stat().st_size > 1000
+    readme = (run.out_dir / "README.md").read_text()
+    assert f"{s['counts']['error']} error" in readme and "tiny" in readme
+
+
+def test_resume_after_sigkill_reproduces_the_uninterrupted_run(tmp_path):
+    path, sp = _spec(tmp_path, n=60)
+    ref = run_study(sp, tmp_path / "ref", n_jobs=1, progress=False, analyse=False)
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "maglev.cli", "study", str(path), "--out", str(out), "--n-jobs", "1",
+           "--chunk-size", "1", "--json"]
+    env = {**os.environ, "CI": "1"}
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
+    chunks = out / "chunks"
+    deadline = time.time() + 120
+    try:
+        while time.time() < deadline and proc.poll() is None:
+            if len(list(chunks.glob("chunk-*.csv"))) >= 5:
+                break
+            time.sleep(0.005)
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait()
+    before = {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in chunks.glob("chunk-*.csv")}
+    assert 5 <= len(before) < 60, "the kill must land mid-run"
+    assert not (out / "samples.csv").exists()
+    resumed = run_study(sp, out, n_jobs=2, chunk_size=7, resume=True, progress=False, analyse=False)
+    assert resumed.computed == 60 - len(before)          # nothing recomputed
+    for name, (mtime, data) in before.items():           # the old checkpoints were kept as they were
+        p = chunks / name
+        assert p.stat().st_mtime_ns == mtime and p.read_bytes() == data
+    assert (out / "samples.csv").read_bytes() == (ref.out_dir / "samples.csv").read_bytes()
+    again = run_study(sp, out, n_jobs=1, resume=True, progress=False, analyse=False)
+    assert again.computed == 0
+
+
+def test_resume_refuses_another_studys_checkpoints(tmp_path):
+    _, sp = _spec(tmp_path, n=6)
+    run_study(sp, tmp_path / "o", n_jobs=1, progress=False, analyse=False)
+    with pytest.raises(StudyError, match="--resume.*root seed"):
+        run_study(sp.with_overrides(seed=12), tmp_path / "o", n_jobs=1, resume=True, progress=False)
+    with pytest.raises(StudyError, match="--resume.*n samples"):
+        run_study(sp.with_overrides(samples=7), tmp_path / "o", n_jobs=1, resume=True, progress=False)
+
+
+def test_dask_backend_equals_loky(tmp_path):
+    distributed = pytest.importorskip("dask.distributed")
+    _, sp = _spec(tmp_path, n=12)
+    loky = run_study(sp, tmp_path / "loky", n_jobs=2, chunk_size=4, progress=False, analyse=False)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        dask = run_study(sp, tmp_path / "dask", backend="dask", scheduler=cluster.scheduler_address,
+                         chunk_size=3, progress=False, analyse=False)
+    assert (dask.out_dir / "samples.csv").read_bytes() == (loky.out_dir / "samples.csv").read_bytes()
+
+
+def test_cli_list_json_and_usage_errors(tmp_path, capsys):
+    from maglev.cli import main
+
+    assert main(["study", "--list"]) == 0
+    assert "fault-gain-map" in capsys.readouterr().out
+    path, _ = _spec(tmp_path, n=4)
+    assert main(["study", str(path), "--out", str(tmp_path / "j"), "--n-jobs", "1", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["n_samples"] == 4 and doc["study"] == "tiny"
+    assert main(["study", str(path), "--backend", "dask"]) == 2
+    assert "--scheduler" in capsys.readouterr().err
+    assert main(["study", str(path), "--n-jobs", "0"]) == 2
+    assert main(["study"]) == 2
