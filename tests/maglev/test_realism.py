@@ -177,3 +177,19 @@ def test_realistic_preset_is_all_of_the_layer_at_once():
         assert sc.get(name) == value
     res = simulate(experiment(1, 1).with_updates(REALISTIC))
     assert res.status == "ok" and res.metrics["magnets"][0]["reach_time_s"] is not None
+
+
+def test_track_profile_has_the_variance_of_its_one_sided_psd():
+    """Harmonic superposition of a one-sided PSD S: the profile's variance is the integral of S
+    over the band, k A_v [-1/W - atan(W/W_c)/W_c] between the band's ends."""
+    from maglev import kernel as K
+    from maglev import pack
+
+    sc = Scenario().with_updates({"track.roughness": 1e-7, "track.harmonics": 64, "seed": 11})
+    p = pack(sc)[0]
+    z = np.array([K._track_at(p, x)[0] for x in np.arange(0.0, 20000.0, 0.05)])
+    k, a_v, wc = 0.25, 1e-7, 0.8245
+    prim = lambda w: -1.0 / w - np.arctan(w / wc) / wc  # noqa: E731
+    expected = k * a_v * (prim(float(p["w_hi"])) - prim(float(p["w_lo"])))
+    assert z.var() == pytest.approx(expected, rel=0.02)
+    assert abs(z.mean()) < 0.05 * z.std()
