@@ -16,6 +16,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
+from . import lmi_gains as _lmi
+
 __all__ = [
     "ParameterError",
     "Plant",
@@ -174,18 +176,20 @@ class Gains(_Section):
 
 @dataclass(frozen=True)
 class Passive(_Section):
-    """The passive fault-tolerant baseline, eq (27): i_j = i_hold(x_d) + kp e_j + kd de_j.
+    """The passive fault-tolerant baseline, eq (27): i_j = i_hold(x_d) + kp e_j + kd de_j
+    (+ kp_cross e_other + kd_cross de_other for a full-state design).
 
-    Interpretation (the paper gives no units): state feedback on [e, de/dt] in SI (A/m, A s/m)
-    around the nominal holding current at the reference gap. ``lmi/`` evaluates other
-    interpretations of the paper's K_f.
+    Read as state feedback on [e, de/dt] in SI (A/m, A s/m) around the nominal holding current
+    at the reference gap. Defaults: the certified LMI design of ``lmi/`` (``maglev/lmi_gains.py``,
+    from ``results/lmi/gains.json``). The paper's K_f = [1233.1 897] is one setting away
+    (``passive.kp=1233.1 passive.kd=897``); ``lmi/`` evaluates it under several unit readings.
     """
 
     SECTION = "passive"
-    kp: float = _p(1233.1, "A/m", "Proportional gain on e_j (paper's K_f[0], read as A/m).", ("finite",))
-    kd: float = _p(897.0, "A s/m", "Derivative gain on de_j/dt (paper's K_f[1], read as A s/m).", ("finite",))
-    kp_cross: float = _p(0.0, "A/m", "Gain on the other magnet's error (full-state LMI designs; 0 in eq 27).", ("finite",))
-    kd_cross: float = _p(0.0, "A s/m", "Gain on the other magnet's error rate (full-state LMI designs).", ("finite",))
+    kp: float = _p(_lmi.KP, "A/m", "Gain on e_j (default: the certified LMI design; the paper's K_f[0] is 1233.1).", ("finite",))
+    kd: float = _p(_lmi.KD, "A s/m", "Gain on de_j/dt (default: the certified LMI design; the paper's K_f[1] is 897).", ("finite",))
+    kp_cross: float = _p(_lmi.KP_CROSS, "A/m", "Gain on the other magnet's error (full-state LMI designs; 0 in eq 27).", ("finite",))
+    kd_cross: float = _p(_lmi.KD_CROSS, "A s/m", "Gain on the other magnet's error rate (full-state LMI designs).", ("finite",))
 
 
 # ---------------------------------------------------------------------------------------------

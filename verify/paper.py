@@ -25,13 +25,27 @@ PAPER_KF = (1233.1, 897.0)
 T_END = 15.0
 
 
-def experiment(number: int, case: int, controller: str = "adaptive", base: Scenario | None = None) -> Scenario:
+def experiment(number: int, case: int, controller: str = "adaptive", base: Scenario | None = None,
+               passive_gains: str = "paper") -> Scenario:
     """Experiment ``number`` (1 static levitation, 2 tracking), case 1 (no fault) or 2
-    (varpi_1 = 0.5 at 5 s), on top of ``base`` (e.g. a realistic preset)."""
+    (varpi_1 = 0.5 at 5 s), on top of ``base`` (e.g. a realistic preset).
+
+    With the passive controller, ``passive_gains`` picks the gains: ``"paper"`` (the paper's
+    experiment: K_f of eq 27 read in SI) or ``"lmi"`` (the certified design of ``lmi/``, which
+    is also the core's default).
+    """
     if number not in (1, 2) or case not in (1, 2):
         raise ValueError("experiment number and case must each be 1 or 2")
+    if passive_gains not in ("paper", "lmi"):
+        raise ValueError("passive_gains must be 'paper' or 'lmi'")
     upd = {"controller": controller, "reference.kind": "liftoff" if number == 1 else "sine",
            "reference.target": 0.012, "reference.t_command": 2.0, "solver.t_end": T_END}
+    if controller == "passive":
+        from maglev import lmi_gains
+
+        kp, kd, kpx, kdx = ((*PAPER_KF, 0.0, 0.0) if passive_gains == "paper"
+                            else (lmi_gains.KP, lmi_gains.KD, lmi_gains.KP_CROSS, lmi_gains.KD_CROSS))
+        upd.update({"passive.kp": kp, "passive.kd": kd, "passive.kp_cross": kpx, "passive.kd_cross": kdx})
     if case == 2:
         upd.update({"fault_left.kind": "abrupt", "fault_left.degree": 0.5, "fault_left.time": 5.0})
     return (base or Scenario()).with_updates(upd)
