@@ -125,7 +125,27 @@ def _stump(x: np.ndarray, fail: np.ndarray, log: bool) -> dict[str, Any]:
     e, k, direction = best
     lo, hi = float(xs[k - 1]), float(xs[k])
     t = math.sqrt(lo * hi) if (log and lo > 0) else 0.5 * (lo + hi)
-    return {**res, "threshold": t, "bracket": [lo, hi], "direction": direction, "misclassified": e}
+    return {**res, "threshold": t, "bracket": [lo, hi], "direction": direction, "misclassified": e,
+            "ok_intervals": _ok_intervals(xs, fs.astype(bool))}
+
+
+def _ok_intervals(xs: np.ndarray, fail_sorted: np.ndarray) -> list[list[float]]:
+    """Ranges [first, last] of x over which consecutive samples (sorted by x) all succeed; a
+    value of x shared by a failing sample ends a range. Describes two-sided or fragmented
+    boundaries that a single threshold cannot."""
+    vals, inv = np.unique(xs, return_inverse=True)
+    bad = np.zeros(len(vals), bool)
+    np.logical_or.at(bad, inv, fail_sorted)
+    out, start = [], None
+    for i, b in enumerate(bad):
+        if not b and start is None:
+            start = i
+        if b and start is not None:
+            out.append([float(vals[start]), float(vals[i - 1])])
+            start = None
+    if start is not None:
+        out.append([float(vals[start]), float(vals[-1])])
+    return out
 
 
 def failure_boundary(spec: StudySpec, rows: Sequence[dict]) -> list[dict[str, Any]] | None:
@@ -167,25 +187,31 @@ def rank_correlations(spec: StudySpec, rows: Sequence[dict], metric: str) -> dic
 
 def levels(spec: StudySpec, rows: Sequence[dict], by: str) -> list[dict[str, Any]]:
     """Per level of one dimension: samples, failures, and the median of every kept metric over
-    the samples that ended ok."""
+    the samples that ended ok and over the failed ones."""
     out = []
     for key, sel in _groups(spec, rows, by):
         if not sel:
             continue
         ok = [r for r in sel if r["status"] == "ok"]
-        med = {}
+        failed = [r for r in sel if is_failure(spec, r)]
+        med, med_f = {}, {}
         for m in spec.metrics:
             v = [r[m] for r in ok if _finite(r[m])]
             med[m] = float(np.median(v)) if v else None
-        out.append({**key, "n": len(sel), "n_fail": int(sum(is_failure(spec, r) for r in sel)),
-                    "median_ok": med})
+            v = [r[m] for r in failed if _finite(r[m])]
+            med_f[m] = float(np.median(v)) if v else None
+        out.append({**key, "n": len(sel), "n_fail": len(failed), "median_ok": med, "median_failed": med_f})
     return out
 
 
 def saltelli_jansen(f_a: np.ndarray, f_b: np.ndarray, f_ab: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """First-order (Saltelli 2010) and total (Jansen 1999) Sobol indices from f_A, f_B (n,) and
     f_AB (d, n): the formulas of scipy.stats.sobol_indices' ``saltelli_2010`` method, here
-    usable with any n (scipy requires a power of 2, which dropping failed runs would break)."""
+    usable with any n (scipy requires a power of 2, which dropping failed runs would break).
+    As there, the outputs are first centred on the mean of f_A and f_B (Sobol' and Levitan
+    1999), which reduces the variance of the first-order estimator."""
+    mean = np.mean(np.concatenate([f_a, f_b]))
+    f_a, f_b, f_ab = f_a - mean, f_b - mean, f_ab - mean
     var = np.var(np.concatenate([f_a, f_b]))
     first = np.mean(f_b * (f_ab - f_a), axis=-1) / var
     total = 0.5 * np.mean((f_a - f_ab) ** 2, axis=-1) / var

@@ -284,11 +284,16 @@ def render_readme(spec: StudySpec, s: dict[str, Any], command: str) -> str:
                 where = "at " + ", ".join(f"`{b}` = {_g(e[b])}" for b in by) + ": "
             if e["threshold"] is None:
                 lines.append(f"- {where}{e['direction']} ({e['n_fail']} of {e['n']} failed).")
-            else:
+            elif e["misclassified"] == 0:
                 lines.append(f"- {where}{e['direction']} `{along}` ≈ {_g(e['threshold'], 4)} "
                              f"(between {_g(e['bracket'][0], 4)} and {_g(e['bracket'][1], 4)}; "
-                             f"{e['n_fail']} of {e['n']} failed; {e['misclassified']} samples on the wrong side "
-                             "of this single threshold).")
+                             f"{e['n_fail']} of {e['n']} failed; a clean single threshold).")
+            else:
+                iv = e.get("ok_intervals", [])
+                ivs = ", ".join(f"[{_g(a, 4)}, {_g(b, 4)}]" for a, b in iv[:4]) + (" …" if len(iv) > 4 else "")
+                lines.append(f"- {where}{e['n_fail']} of {e['n']} failed; no single threshold separates them "
+                             f"(best: {e['direction']} {_g(e['threshold'], 4)}, {e['misclassified']} samples on the "
+                             f"wrong side); `{along}` ranges where every sample succeeded: {ivs or 'none'}.")
     q = s["quantiles_ok"].get(spec.primary, {})
     if q.get("n_finite"):
         lines.append(f"- `{spec.primary}` over the runs that ended ok ({q['n_finite']} with a value): "
@@ -315,18 +320,20 @@ def render_readme(spec: StudySpec, s: dict[str, Any], command: str) -> str:
     lines.append("")
 
     lines += ["## Per level", "", "Median of each kept metric over the runs that ended ok, by level of "
-              "one dimension (ranges are quantile bins of a continuous dimension).", ""]
+              "one dimension (ranges are quantile bins of a continuous dimension); the last column is "
+              f"the median of `{spec.primary}` over the failed runs.", ""]
     for dname, lev in s["levels"].items():
         shown = list(spec.metrics)[:5]
         lines.append(f"`{dname}`:")
         lines.append("")
-        lines.append("| level | n | failed | " + " | ".join(shown) + " |")
-        lines.append("|---|---|---|" + "---|" * len(shown))
+        lines.append("| level | n | failed | " + " | ".join(shown) + f" | {spec.primary} (failed) |")
+        lines.append("|---|---|---|" + "---|" * (len(shown) + 1))
         for e in lev:
             _, val = _key_of(e, [dname])
             med = e["median_ok"]
             lines.append(f"| {_g(val, 4)} | {e['n']} | {e['n_fail']} | "
-                         + " | ".join(_g(med[m], 3) for m in shown) + " |")
+                         + " | ".join(_g(med[m], 3) for m in shown)
+                         + f" | {_g(e['median_failed'][spec.primary], 3)} |")
         lines.append("")
     if spec.figures:
         lines += ["## Figures", ""]

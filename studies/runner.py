@@ -23,7 +23,7 @@ from typing import Any, Callable, Iterator, Sequence
 import numpy as np
 
 __all__ = ["evaluate", "evaluate_chunks", "metric_fields", "record_to_dict", "default_chunk_size",
-           "resolve_n_jobs", "progress_enabled", "benchmark", "ERROR_STATUS"]
+           "resolve_n_jobs", "progress_enabled", "map_chunks", "benchmark", "ERROR_STATUS"]
 
 ERROR_STATUS = "error"
 
@@ -114,40 +114,36 @@ def _one_line(err: BaseException) -> str:
     return " ".join(text.split())
 
 
-def _parallel(n_jobs: int, backend: str | None):
+def map_chunks(func: Callable, tasks: Sequence[tuple], n_jobs: int | None = None,
+               backend: str | None = None) -> Iterator[tuple[int, Any]]:
+    """Run ``func(*task)`` for every task; yield ``(task index, result)`` in task order.
+
+    loky (default): a pool of ``n_jobs`` worker processes; with one job the tasks run in this
+    process instead (no worker start-up, the same results). dask: the caller has entered
+    ``joblib.parallel_config(backend="dask")`` with a ``distributed.Client`` connected.
+    """
+    jobs = resolve_n_jobs(n_jobs)
+    if not tasks:
+        return
+    if backend in (None, "loky") and jobs == 1:
+        for k, task in enumerate(tasks):
+            yield k, func(*task)
+        return
     import joblib
 
     if backend in (None, "loky"):
-        return joblib.Parallel(n_jobs=n_jobs, backend="loky", return_as="generator")
-    if backend == "dask":
-        # The caller has entered joblib.parallel_config(backend="dask") with a Client active.
-        return joblib.Parallel(n_jobs=n_jobs, return_as="generator")
-    raise ValueError(f"backend must be loky|dask, got {backend!r}")
+        par = joblib.Parallel(n_jobs=min(jobs, len(tasks)), backend="loky", return_as="generator")
+    elif backend == "dask":
+        par = joblib.Parallel(n_jobs=-1 if n_jobs is None else jobs, return_as="generator")
+    else:
+        raise ValueError(f"backend must be loky|dask, got {backend!r}")
+    yield from enumerate(par(joblib.delayed(func)(*task) for task in tasks))
 
 
-def evaluate_chunks(chunks: Sequence[Sequence], n_jobs: int | None = None, backend: str | None = None,
-                    on_chunk: Callable[[int, list[dict[str, Any]]], None] | None = None) -> Iterator[tuple[int, list[dict[str, Any]]]]:
-    """Evaluate chunks of scenarios; yield ``(chunk index, results)`` in chunk order as they finish.
-
-    With one job (and no Dask) the chunks run in this process: no worker start-up, same results.
-    """
-    jobs = resolve_n_jobs(n_jobs)
-    if not chunks:
-        return
-    if jobs == 1 and backend in (None, "loky"):
-        for k, chunk in enumerate(chunks):
-            res = _evaluate_chunk(chunk)
-            if on_chunk:
-                on_chunk(k, res)
-            yield k, res
-        return
-    import joblib
-
-    par = _parallel(min(jobs, len(chunks)) if backend in (None, "loky") else jobs, backend)
-    for k, res in enumerate(par(joblib.delayed(_evaluate_chunk)(list(c)) for c in chunks)):
-        if on_chunk:
-            on_chunk(k, res)
-        yield k, res
+def evaluate_chunks(chunks: Sequence[Sequence], n_jobs: int | None = None,
+                    backend: str | None = None) -> Iterator[tuple[int, list[dict[str, Any]]]]:
+    """Evaluate chunks of scenarios; yield ``(chunk index, results)`` in chunk order."""
+    yield from map_chunks(_evaluate_chunk, [(list(c),) for c in chunks], n_jobs=n_jobs, backend=backend)
 
 
 def evaluate(scenarios: list, n_jobs: int | None = None, chunk_size: int | None = None,

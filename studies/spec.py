@@ -54,6 +54,7 @@ A bad spec raises :class:`SpecError` (a :class:`maglev.ParameterError`, one line
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import math
@@ -300,13 +301,25 @@ def _unknown(key: str, table: dict, allowed: set[str]) -> None:
 
 
 def _check_param(key: str, name: str, base: Scenario, value=None) -> None:
-    """The parameter exists and, if a value is given, the base scenario accepts it."""
+    """The parameter exists and, if a value is given, its own field accepts it.
+
+    Only the field's own constraint is checked here; rules between fields (e.g. a delay needs
+    a sample rate) depend on the other dimensions' values and are checked per sample, where a
+    violation becomes that sample's recorded error."""
     if not isinstance(name, str):
         raise SpecError(key, f"parameter names are strings, got {name!r}")
     try:
         base.get(name)
-        if value is not None:
+        if value is None:
+            return
+        if name in ("controller", "seed"):
             base.with_updates({name: value})
+            return
+        section, _, field_name = name.partition(".")
+        try:
+            dataclasses.replace(getattr(base, section), **{field_name: value})
+        except ParameterError as err:
+            raise ParameterError(f"{section}.{err.name.partition('.')[2]}", err.detail) from None
     except ParameterError as err:
         raise SpecError(key, str(err)) from None
 
