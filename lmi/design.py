@@ -112,6 +112,9 @@ def gains_document(res: DesignResult) -> dict:
         "state": ["e1 [m]", "de1/dt [m/s]", "e2 [m]", "de2/dt [m/s]"],
         "input": "Delta i = K x [A] around the holding current i_0(x_d)",
         "objective": syn.objective,
+        "objective_meaning": ("t of the scaled SDP: (peak |Delta i_j| on the invariant ellipsoid / "
+                              "current_scale_a)^2; the ellipsoid contains |e_j| <= error_scale_m, "
+                              "|de_j/dt| <= error_scale_m * rate_scale_rad_s"),
         "current_bound_a": syn.current_bound_a,
         "current_cap_a": syn.current_cap_a,
         "solver": syn.solver,

@@ -102,3 +102,8 @@ def test_vertex_eigenvalues_of_the_paper_si_gains_are_unstable():
     m = linearize()
     K = np.array([[1233.1, 897.0, 0, 0], [0, 0, 1233.1, 897.0]])
     assert all(v["max_real_eig"] > 0 for v in vertex_eigenvalues(m, K, 0.5))
+
+
+def test_a_margin_the_design_cannot_meet_reports_uncertified():
+    res = design_and_certify(margin=Fraction(1, 2))
+    assert res.status == "uncertified" and res.K is not None and not res.certificate.passed
