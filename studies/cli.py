@@ -64,9 +64,12 @@ def _cmd_study(args) -> int:
         print(json.dumps(summary, indent=2))
         return 0
     counts = ", ".join(f"{v} {k}" for k, v in summary["counts"].items() if v)
-    rate = run.computed / run.wall_s if run.wall_s > 0 and run.computed else float("nan")
-    print(f"{spec.name}: {run.n_samples} samples ({run.computed} simulated now, {rate:.0f}/s on "
-          f"{run.n_jobs} {run.backend} jobs): {counts}; {summary['n_failures']} failures")
+    if run.computed:
+        how = (f"{run.computed} simulated now in {run.wall_s:.1f} s, {run.computed / run.wall_s:.0f}/s on "
+               f"{run.n_jobs} {run.backend} jobs")
+    else:
+        how = "all from checkpoints"
+    print(f"{spec.name}: {run.n_samples} samples ({how}): {counts}; {summary['n_failures']} failures")
     print(f"wrote {run.out_dir}/samples.csv, summary.json, README.md"
           + (f" and {len(summary['figures'])} figures" if summary["figures"] else ""))
     return 0

@@ -42,6 +42,7 @@ def summarize(run, rows: Sequence[dict], csv_sha256: str) -> dict[str, Any]:
         "study": spec.name,
         "question": spec.question,
         "spec_hash": spec.hash(),
+        "spec_full_hash": spec.full_hash(),
         "root_seed": spec.sampler.seed,
         "sampler": spec.sampler.kind,
         "n_samples": len(rows),
@@ -58,9 +59,26 @@ def summarize(run, rows: Sequence[dict], csv_sha256: str) -> dict[str, Any]:
         "check_samples": [rows[i] for i in _check_indices(len(rows))],
         "samples_csv_sha256": csv_sha256,
         "spec": spec.canonical(),
-        "run": {"wall_s": run.wall_s, "computed": run.computed, "n_jobs": run.n_jobs, "backend": run.backend},
+        "run": _run_info(run),
         "provenance": provenance(),
     }
+
+
+def _run_info(run) -> dict[str, Any]:
+    """How the samples were computed. A resume that computed nothing (a re-analysis) keeps the
+    figures of the run that did, when the previous summary is of the same spec."""
+    import json
+
+    info = {"wall_s": run.wall_s, "computed": run.computed, "n_jobs": run.n_jobs, "backend": run.backend}
+    old = Path(run.out_dir) / "summary.json"
+    if run.computed == 0 and old.exists():
+        try:
+            prev = json.loads(old.read_text())
+            if prev.get("spec_hash") == run.spec.hash() and prev.get("run", {}).get("computed"):
+                return {**prev["run"], "reanalysed": True}
+        except (OSError, ValueError):
+            pass
+    return info
 
 
 # ---------------------------------------------------------------------------------------------
@@ -98,6 +116,13 @@ def _axis(dim: Dimension, rows):
     lo, hi = (dim.low, dim.high) if dim.is_range else (u.min(), u.max())
     edges = np.geomspace(lo, hi, 15) if log else np.linspace(lo, hi, 15)
     return x, edges, None, log
+
+
+def _value_ticks(ax, dx: Dimension, dy: Dimension) -> None:
+    """Explicit numeric values get their own ticks (a handful of levels, not a continuum)."""
+    for dim, setter in ((dx, ax.set_xticks), (dy, ax.set_yticks)):
+        if dim.values is not None and dim.numeric and len(dim.values) <= 12:
+            setter(sorted(dim.values), [f"{v:g}" for v in sorted(dim.values)])
 
 
 def _outcome(spec: StudySpec, r) -> str:
@@ -141,6 +166,7 @@ def _heatmap(spec, rows, fig_spec: Figure, ax, plt):
         ax.set_xticks(np.arange(len(tx)), tx)
     if ty:
         ax.set_yticks(np.arange(len(ty)), ty)
+    _value_ticks(ax, dx, dy)
     ax.set_xlabel(_label(spec, dx.name))
     ax.set_ylabel(_label(spec, dy.name))
     ax.set_title(f"{spec.name}: {'failure fraction' if metric == 'failure' else metric}"
@@ -193,6 +219,7 @@ def _scatter(spec, rows, fig_spec: Figure, ax, plt):
         ax.set_xticks(np.arange(len(tx)), tx)
     if ty:
         ax.set_yticks(np.arange(len(ty)), ty)
+    _value_ticks(ax, dx, dy)
     ax.set_xlabel(_label(spec, dx.name))
     ax.set_ylabel(_label(spec, dy.name))
     ax.legend(fontsize=7, loc="best")
@@ -375,3 +402,60 @@ def reproduce_command(spec: StudySpec) -> str:
     return cmd + f" --seed {sm.seed}"
 
 
+
+
+# ---------------------------------------------------------------------------------------------
+# the overview of the built-in studies (for the README block), generated from their summaries
+# ---------------------------------------------------------------------------------------------
+
+
+def _compact_boundary(spec: StudySpec, fb: list[dict]) -> str:
+    along, by = spec.boundary
+    parts = []
+    for e in fb:
+        key = ", ".join(f"{b.split('.')[-1]} = {_g(e[b])}" for b in by) or "all"
+        if e["threshold"] is None:
+            parts.append(f"{key}: {e['direction']}")
+        elif e["misclassified"] == 0:
+            parts.append(f"{key}: {e['direction']} {_g(e['threshold'], 3)}")
+        else:
+            iv = e.get("ok_intervals", [])
+            parts.append(f"{key}: ok only on " + ", ".join(f"[{_g(a, 3)}, {_g(b, 3)}]" for a, b in iv[:3])
+                         + (" …" if len(iv) > 3 else ""))
+    return f"`{along}` boundary — " + "; ".join(parts)
+
+
+def overview_markdown(results_dir: Path | None = None) -> str:
+    """One paragraph per built-in study with committed results: the question and what the
+    committed summary says (counts, boundary, Sobol indices, the primary metric)."""
+    import json
+
+    from maglev.output import repo_root
+
+    from .spec import builtin_names, builtin_path, load_spec
+
+    root = Path(results_dir) if results_dir else repo_root() / "results" / "studies"
+    out = []
+    for name in builtin_names():
+        p = root / name / "summary.json"
+        if not p.exists():
+            out.append(f"- **{name}**: not run yet.")
+            continue
+        s = json.loads(p.read_text())
+        spec = load_spec(builtin_path(name))
+        c = ", ".join(f"{v} {k}" for k, v in s["counts"].items() if v)
+        bits = [f"{s['n_samples']} samples ({s['sampler']}): {c}; {s['n_failures']} failures"]
+        if s.get("failure_boundary"):
+            bits.append(_compact_boundary(spec, s["failure_boundary"]))
+        if s.get("sobol"):
+            for m, e in s["sobol"]["metrics"].items():
+                if "total_order" in e:
+                    bits.append(f"total Sobol indices of `{m}`: " + ", ".join(
+                        f"{k.split('.')[-1]} {v:.2f}" for k, v in e["total_order"].items()))
+        q = s["quantiles_ok"].get(spec.primary, {})
+        if q.get("n_finite"):
+            bits.append(f"`{spec.primary}` (ok runs) median {_g(q['q50'], 3)}, 95 % {_g(q['q95'], 3)}, "
+                        f"max {_g(q['q100'], 3)}")
+        out.append(f"- **[{name}](results/studies/{name}/README.md)** — {spec.question}\n  "
+                   + "; ".join(bits) + ".")
+    return "\n".join(out)

@@ -258,8 +258,21 @@ class StudySpec:
         return json.loads(json.dumps(d, default=str))
 
     def hash(self) -> str:
-        text = json.dumps(self.canonical(), sort_keys=True, separators=(",", ":"))
-        return hashlib.sha256(text.encode()).hexdigest()[:16]
+        """Hash of what determines the samples (base, dimensions, sampler, kept metrics, Sobol
+        design): checkpoints with this hash can be resumed; editing the question, failure
+        definition, boundary or figures keeps it (a resume then only re-analyses)."""
+        c = self.canonical()
+        design_part = {k: c[k] for k in ("base", "dimensions", "sampler", "metrics", "sobol_metrics")}
+        return _digest(design_part)
+
+    def full_hash(self) -> str:
+        """Hash of the whole spec (analysis and figures included)."""
+        return _digest(self.canonical())
+
+
+def _digest(obj) -> str:
+    text = json.dumps(obj, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 # ---------------------------------------------------------------------------------------------

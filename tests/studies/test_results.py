@@ -27,7 +27,8 @@ def test_committed_summary_matches_the_code(path):
     spec = load_spec(builtin_path(path.parent.name))
     if s["spec"]["sampler"]["samples"] != spec.sampler.samples or s["root_seed"] != spec.sampler.seed:
         spec = spec.with_overrides(samples=s["spec"]["sampler"]["samples"], seed=s["root_seed"])
-    assert s["spec_hash"] == spec.hash(), "the spec changed since its results were made: rerun the study"
+    assert s["spec_hash"] == spec.hash(), "the spec's design changed since its results were made: rerun the study"
+    assert s["spec_full_hash"] == spec.full_hash(), "the spec changed: re-analyse with 'maglev-ftc study NAME --resume'"
     for f in s["figures"]:
         assert (path.parent / f).is_file()
     assert (path.parent / "README.md").read_text().count(s["question"][:40]) == 1
