@@ -160,11 +160,13 @@ def error_at_fault_pct(scenarios: list[Scenario], tol: Tolerance = TOLERANCE,
                        n_threads: int | None = None) -> list[dict[str, Any]]:
     """Peak |e_1| / x_d [%] in the ``tol.fault_window_s`` after the fault, for each scenario.
 
-    Each run is truncated at t_fault + window, so the kernel's ``peak_error_pct_after_fault``
-    is exactly the windowed peak (evaluated at every RK4 step). Returns dicts with the value
-    (None unless the truncated run ended "ok") and the status.
+    Each run is truncated at the first step at or after t_fault + window, with the full run's
+    RK4 step pinned (the step otherwise divides the horizon, so it would change with t_end), so it
+    is the same trajectory as the full run up to its end and the kernel's
+    ``peak_error_pct_after_fault`` is exactly the windowed peak, evaluated at every step. Returns
+    dicts with the value (None unless the truncated run ended "ok") and the status.
     """
-    from maglev import simulate_batch
+    from maglev import pack, simulate_batch
     from maglev.kernel import STATUS_NAMES
 
     trunc = []
@@ -172,7 +174,9 @@ def error_at_fault_pct(scenarios: list[Scenario], tol: Tolerance = TOLERANCE,
         tf = sc.first_fault_time
         if tf is None:
             raise ValueError("error_at_fault_pct needs a scenario with a fault")
-        trunc.append(sc.with_updates({"solver.t_end": tf + tol.fault_window_s}))
+        dt = float(pack(sc)["dt"][0])
+        n = math.ceil((tf + tol.fault_window_s) / dt - 1e-9)
+        trunc.append(sc.with_updates({"solver.t_end": n * dt, "solver.dt": dt}))
     out = simulate_batch(trunc, n_threads=n_threads)
     res = []
     for rec in out:
@@ -213,7 +217,7 @@ def summarize(run: CaseRun) -> dict[str, Any]:
 
 
 def run_matrix(models=tuple(MODELS), controllers=tuple(CONTROLLERS), tol: Tolerance = TOLERANCE,
-               n_threads: int | None = None) -> dict[str, CaseRun]:
+               n_threads: int | None = None, n_seeds: int = 8) -> dict[str, CaseRun]:
     """Every run of the comparison, keyed by :func:`run_key`; pending controllers have no result."""
     from maglev import simulate
 
@@ -238,7 +242,31 @@ def run_matrix(models=tuple(MODELS), controllers=tuple(CONTROLLERS), tol: Tolera
         for run, e in zip(faulted, errs):
             run.summary["error_at_fault_pct"] = e["value"]
             run.summary["error_at_fault_status"] = e["status"]
+        # With sensor noise the error depends on the draw: the table's value is the drawn run's
+        # (seed of the scenario, the one in the figures); its spread over other seeds is shown beside.
+        noisy = [r for r in faulted if r.scenario.sensor.noise_std > 0 and n_seeds > 0]
+        seeds = spawn_seeds(n_seeds)
+        if noisy:
+            batch = [r.scenario.with_updates({"seed": sd}) for r in noisy for sd in seeds]
+            vals = error_at_fault_pct(batch, tol, n_threads)
+            for k, run in enumerate(noisy):
+                v = np.array([np.nan if x["value"] is None else x["value"]
+                              for x in vals[k * n_seeds:(k + 1) * n_seeds]])
+                ok = v[np.isfinite(v)]
+                run.summary["error_at_fault_over_seeds"] = {
+                    "n": n_seeds, "seed_root": SEED_ROOT, "n_failed": int(n_seeds - ok.size),
+                    "mean": float(ok.mean()) if ok.size else None, "std": float(ok.std()) if ok.size else None,
+                    "min": float(ok.min()) if ok.size else None, "max": float(ok.max()) if ok.size else None}
     return runs
+
+
+#: Root of the extra noise seeds of the realistic runs (spawned, never root + i).
+SEED_ROOT = 20260614
+
+
+def spawn_seeds(n: int, root: int = SEED_ROOT) -> list[int]:
+    """n independent scenario seeds in [0, 2^63) from ``root`` via numpy SeedSequence.spawn."""
+    return [int(c.generate_state(1, dtype=np.uint64)[0]) >> 1 for c in np.random.SeedSequence(root).spawn(n)]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -292,12 +320,18 @@ def _cell(run: CaseRun | None, quantity: str, kind: str, paper, tol: Tolerance) 
     if quantity == "error_at_fault_pct" and s.get("error_at_fault_status") == "ok":
         # The error in the window after the fault exists even if the magnet drops later; it is
         # shown with the full run's fate, and a run that does not end "ok" reproduces nothing.
-        return {"value": value, "status": "ok" if s["status"] == "ok" else "ok-then-" + s["status"],
+        cell = {"value": value, "status": "ok" if s["status"] == "ok" else "ok-then-" + s["status"],
                 "t_event_s": s.get("t_end_s"),
                 "reproduced": s["status"] == "ok" and judge(kind, paper, value, tol)}
+        if "error_at_fault_over_seeds" in s:
+            cell["over_seeds"] = s["error_at_fault_over_seeds"]
+        return cell
     if s["status"] != "ok":
         return {"value": None, "status": s["status"], "t_event_s": s.get("t_end_s"), "reproduced": False}
-    return {"value": value, "status": "ok", "reproduced": judge(kind, paper, value, tol)}
+    cell = {"value": value, "status": "ok", "reproduced": judge(kind, paper, value, tol)}
+    if quantity == "converged_after_fault_at_s" and s.get("settling_time_after_fault_s") == 0.0:
+        cell["note"] = "the error never left the band"
+    return cell
 
 
 def claim_rows(runs: dict[str, CaseRun], tol: Tolerance = TOLERANCE) -> list[dict[str, Any]]:
@@ -324,7 +358,14 @@ def _fmt_cell(c: dict[str, Any]) -> str:
     v = c["value"]
     if v is None:
         return "never settled"
-    return f"{v:.3g}"
+    txt = f"{v:.3g}"
+    if "note" in c:
+        txt += f" ({c['note']})"
+    o = c.get("over_seeds")
+    if o:
+        txt += (f" [{o['n']} other noise seeds: {o['mean']:.3g} +- {o['std']:.2g}"
+                + (f", {o['n_failed']} failed" if o["n_failed"] else "") + "]")
+    return txt
 
 
 def _verdict(c: dict[str, Any]) -> str:
@@ -341,7 +382,9 @@ def render_table_md(rows: list[dict[str, Any]], tol: Tolerance = TOLERANCE) -> s
         lines.append(f"| {r['text']} | {ptxt} | {_fmt_cell(r['design'])} | {_verdict(r['design'])} | "
                      f"{_fmt_cell(r['realistic'])} | {_verdict(r['realistic'])} |")
     lines.append("")
-    lines.append(f"Reproduction tolerance (fixed in `verify/reproduce.py:TOLERANCE`): {tol.describe()}.")
+    lines.append(f"Reproduction tolerance (fixed in `verify/reproduce.py:TOLERANCE`): {tol.describe()}. "
+                 "With sensor noise (realistic model) the verdict is on the drawn run shown in the figures; "
+                 "the spread over other seeds is given beside it.")
     return "\n".join(lines) + "\n"
 
 
@@ -407,6 +450,63 @@ def reproduce(out_dir: Path, quick: bool = False, figures: bool = True, calibrat
     return doc
 
 
+README_FIGURES = (8, 13)  # the adaptive law's fault transient (Exp 1) and the passive one's (Exp 2)
+README_BEGIN, README_END = "<!-- BEGIN reproduce -->", "<!-- END reproduce -->"
+
+
+def readme_block(out_dir: Path, interpretation: str) -> str:
+    """The README's ``reproduce`` block: how to run, the table, the calibration, two figures and
+    ``interpretation`` (the paragraph on what the comparison means)."""
+    table = (out_dir / "table.md").read_text().split("\n", 2)[2].strip()
+    cal_path = out_dir / "calibration.json"
+    cal_lines = []
+    if cal_path.exists():
+        cal = json.loads(cal_path.read_text())
+        for name, f in cal["fits"].items():
+            b = f.get("best")
+            if not b:
+                cal_lines.append(f"- {name}: no grid point keeps the magnet up through the fault window")
+                continue
+            vals = ", ".join(f"`{k}` = {v}" for k, v in b["values"].items())
+            res = ", ".join(f"{100 * r:+.0f} %" for r in b["residual_rel"])
+            cal_lines.append(f"- {name}: best {vals}; residuals {res} (RMS {b['rms_rel']:.2f}); "
+                             f"{f['n_within_tolerance']} of {f['n_points']} grid points within tolerance")
+    rel = out_dir.relative_to(output_root()) if out_dir.is_absolute() else out_dir
+    figs = "\n".join(f"![Fig. {n} simulated]({rel.as_posix()}/fig{n:02d}.png)" for n in README_FIGURES)
+    parts = [
+        "## Paper reproduction (`maglev-ftc reproduce`)", "",
+        "`maglev-ftc reproduce` (about 7 min on 2 busy cores; `--quick`: coarse calibration grid, under 2 min) "
+        "runs Experiments 1 and 2, cases 1 and 2, with the adaptive law and the passive law (certified LMI "
+        "gains; the paper's K_f read in SI) on the design model (eq 12) and the realistic model "
+        "(`maglev.presets.REALISTIC`), and writes `results/paper/`: `table.md`/`table.json`, `fig04.png` ... "
+        "`fig17.png` (one per paper figure), `calibration.md`/`calibration.json`.", "",
+        table, "",
+        "Calibration (FITTED values, not measured; `results/paper/calibration.md` has the profiles and ranges):", "",
+        *cal_lines, "",
+        figs, "",
+        interpretation.strip(), "",
+    ]
+    return "\n".join(parts)
+
+
+def output_root() -> Path:
+    from maglev import output
+
+    return output.repo_root()
+
+
+def update_readme(block: str, readme: Path | None = None) -> None:
+    """Replace only the ``reproduce`` block of README.md (read, replace, write in one step)."""
+    from maglev import output
+
+    readme = readme or output.repo_root() / "README.md"
+    text = readme.read_text()
+    i, j = text.find(README_BEGIN), text.find(README_END)
+    if i < 0 or j < i:
+        raise ValueError(f"{readme}: no {README_BEGIN} ... {README_END} block")
+    output.atomic_write_text(readme, text[:i + len(README_BEGIN)] + "\n" + block.strip() + "\n" + text[j:])
+
+
 def _cmd_reproduce(args) -> int:
     from maglev import output
     from maglev.cli import UsageError
@@ -414,6 +514,14 @@ def _cmd_reproduce(args) -> int:
     if args.threads is not None and args.threads < 1:
         raise UsageError("--threads: must be a positive integer")
     out = Path(args.out) if args.out else output.repo_root() / "results" / "paper"
+    if args.readme_only:
+        interp = out / "interpretation.md"
+        if not (out / "table.md").exists() or not interp.exists():
+            raise UsageError(f"--readme-only: needs {out}/table.md (run 'maglev-ftc reproduce') and a "
+                             f"hand-written {interp}")
+        update_readme(readme_block(out.resolve(), interp.read_text()))
+        print("updated the reproduce block of README.md")
+        return 0
     log = (lambda *a, **k: None) if args.json else print
     doc = reproduce(out, quick=args.quick, figures=not args.no_figures, calibrate=not args.no_calibrate,
                     n_threads=args.threads, log=log)
@@ -436,4 +544,7 @@ def register(sub) -> None:
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--no-calibrate", action="store_true", help="skip the calibration search")
     p.add_argument("--threads", type=int, default=None, help="threads for batch runs (default: numba's)")
+    p.add_argument("--readme-only", action="store_true",
+                   help="only rebuild README.md's reproduce block from the results in --out and their "
+                        "interpretation.md")
     p.set_defaults(func=_cmd_reproduce)

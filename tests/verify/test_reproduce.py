@@ -92,7 +92,7 @@ def test_lmi_column_is_pending_exactly_when_the_gains_are_absent(design_runs):
         assert (r["design"]["status"] == "pending") is (R.lmi_gains() is None)
 
 
-@pytest.mark.parametrize("model,controller", [("design", "adaptive"), ("realistic", "adaptive"),
+@pytest.mark.parametrize("model,controller", [("design", "adaptive"), ("realistic", "passive-lmi"),
                                               ("design", "passive-paper-kf")])
 def test_error_at_fault_is_the_peak_in_the_window_after_the_fault(model, controller):
     """The truncated kernel run's peak equals the peak of the full run's signals in [5, 6] s."""
@@ -103,10 +103,25 @@ def test_error_at_fault_is_the_peak_in_the_window_after_the_fault(model, control
     from_signals = float(np.max(100 * np.abs(s["z1"][w] - s["x_d"][w]) / s["x_d"][w]))
     got = R.error_at_fault_pct([sc])[0]
     assert got["status"] == "ok"
-    # The kernel takes the peak at every RK4 step, the signals every 1 ms: equal when dt = 1 ms,
-    # otherwise the kernel's is at least as large and close.
+    # Same trajectory; the kernel takes the peak at every RK4 step, the signals every
+    # solver.record_dt: the kernel's is at least as large, and close.
     assert got["value"] >= from_signals * (1 - 1e-9)
     assert got["value"] == pytest.approx(from_signals, rel=0.02)
+
+
+def test_the_truncated_run_is_the_full_run_up_to_its_end():
+    """Pinning the step makes the truncated run bit-identical to the full one (a step that
+    divides the horizon would differ)."""
+    from maglev import pack
+
+    sc = R.case_scenario(2, 2, "passive-paper-kf", "design")
+    full = simulate(sc)
+    dt = float(pack(sc)["dt"][0])
+    n = int(np.ceil(6.0 / dt - 1e-9))
+    short = simulate(sc.with_updates({"solver.t_end": n * dt, "solver.dt": dt}))
+    k = len(short.signals["t"]) - 1
+    assert short.dt == full.dt
+    np.testing.assert_array_equal(short.signals["z1"][:k], full.signals["z1"][:k])
 
 
 def test_a_run_that_drops_reproduces_nothing(design_runs):
@@ -155,3 +170,29 @@ def test_committed_figures_exist():
 
     for n in PAPER_FIGURES:
         assert (COMMITTED.parent / figure_file(n)).exists(), n
+
+
+def test_readme_block_shows_the_committed_table_and_figures():
+    readme = (output.repo_root() / "README.md").read_text()
+    i, j = readme.find(R.README_BEGIN), readme.find(R.README_END)
+    block = readme[i:j]
+    table = (COMMITTED.parent / "table.md").read_text()
+    for line in table.splitlines():
+        if line.startswith("|"):
+            assert line in block, f"README reproduce block is stale (run 'maglev-ftc reproduce --readme-only'): {line}"
+    for n in R.README_FIGURES:
+        assert f"results/paper/fig{n:02d}.png" in block
+
+
+def test_update_readme_touches_only_its_block(tmp_path):
+    readme = tmp_path / "README.md"
+    other = "<!-- BEGIN core -->\ncore text\n<!-- END core -->\n"
+    readme.write_text("# x\n\n" + other + f"{R.README_BEGIN}\nold\n{R.README_END}\n" + other.replace("core", "lmi"))
+    R.update_readme("new block", readme)
+    text = readme.read_text()
+    assert f"{R.README_BEGIN}\nnew block\n{R.README_END}" in text
+    assert other in text and other.replace("core", "lmi") in text and "old" not in text
+    no_block = tmp_path / "other.md"
+    no_block.write_text("no blocks here\n")
+    with pytest.raises(ValueError, match="no <!-- BEGIN reproduce -->"):
+        R.update_readme("x", no_block)

@@ -55,10 +55,15 @@ def test_tiny_grid_end_to_end():
 
 
 def test_committed_calibration_matches_the_code():
-    """Re-simulate the committed best point: the current code must give the committed errors."""
+    """Re-simulate each committed fit's best point: the current code must give the committed errors."""
     doc = json.loads(COMMITTED.read_text())
-    fitd = doc["fits"]["adaptive"]
-    b = fitd["best"]
-    vals = {k: (math.inf if v == "inf" else v) for k, v in b["values"].items()}
-    errs = C.evaluate([vals], ADAPTIVE, fitd["common_seed"])[0]
-    assert errs == pytest.approx(b["simulated_pct"], rel=1e-9)
+    assert doc["fits"], "no fit in the committed calibration"
+    for name, fitd in doc["fits"].items():
+        b = fitd["best"]
+        if b is None:
+            continue
+        targets = [next(t for t in C.TARGETS if t[0] == x["controller"] and t[1] == x["experiment"])
+                   for x in fitd["targets"]]
+        vals = {k: (math.inf if v == "inf" else v) for k, v in b["values"].items()}
+        errs = C.evaluate([vals], targets, fitd["common_seed"])[0]
+        assert errs == pytest.approx(b["simulated_pct"], rel=1e-9), name
