@@ -29,6 +29,14 @@ HORIZON_S = 20.0
 #: before its error counts as "does not tend to 0" (slow but converging runs are not failures).
 EXTENDED_FACTOR = 4.0
 
+#: A trajectory still above TOL_ERROR_M at the extended horizon counts as "still tending to 0"
+#: (the theorem states no rate) when its tail error there is at most this fraction of the one at
+#: the horizon; otherwise it counts as not converging.
+SLOW_DECAY = 0.5
+
+#: zeta_hat "converged" to zeta = M/varpi: relative error at the end of the horizon.
+TOL_ZETA_REL = 1.0e-3
+
 #: Largest rise of V (eq 23) inside a constant-fault segment that counts as "does not increase"
 #: [m^2/s^2]. On the paper's scenarios the kernel's rise is ~1e-14 (round-off); V right after the
 #: paper's fault is ~2e-2, so 1e-9 is ~1e-7 of it. A reported rise must also persist when the

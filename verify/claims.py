@@ -1,0 +1,774 @@
+"""The registry of the paper's claims and the check that decides each verdict.
+
+Each :class:`Claim` has a stable id, the paper's words and where they are, the premises the
+paper states, the premises its argument needs but never states (``implicit``), and a check. A
+check returns an :class:`Outcome` with one of four verdicts:
+
+* ``holds`` — every trajectory examined satisfies the claim;
+* ``holds-under-premises`` — some trajectories meeting the stated premises violate the claim,
+  but every one of them violates a named implicit premise, and every trajectory meeting the
+  implicit premises too satisfies it;
+* ``falsified`` — a trajectory meeting every premise the claim's scope allows violates it
+  (a counterexample, re-run by the scipy oracle before it is reported);
+* ``not-reproduced`` — a figure the paper reports that the simulation does not give.
+
+The rule that turns evidence into a verdict is in :func:`premise_verdict`; tolerances are in
+:mod:`verify.tolerances`; the parameter spaces in :mod:`verify.space`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from maglev.params import Scenario
+from maglev.presets import REALISTIC
+from maglev.simulate import simulate
+
+from . import checks as C
+from . import tolerances as T
+from .commands import command
+from .confirm import confirm, plot, public
+from .evaluate import evaluate
+from .falsify import falsify, flat_metrics, hypothesis_search
+from .paper import PAPER_NUMBERS, experiment
+from .space import FULL, GLOBAL, PAPER, THEOREM, Space
+
+VERDICTS = ("holds", "holds-under-premises", "falsified", "not-reproduced")
+
+FEASIBLE = "the square-root argument of eq (20) stays >= 0 (the current law is real-valued)"
+IN_GAP = "the gap stays between the track and the landing skids (eq 12 has neither)"
+
+
+# ---------------------------------------------------------------------------------------------
+# Profiles
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Profile:
+    """How hard each check looks. ``quick`` is the README's main job (<= 3 min on 2 cores)."""
+
+    name: str
+    mc: dict[str, int]
+    de_runs: int
+    de_budget: int
+    hypothesis_examples: int
+    derandomize: bool
+    max_extended: int
+    root_seed: int = 20240601
+
+
+PROFILES = {
+    "quick": Profile("quick", {"theorem": 300, "paper-gains": 200, "full-model": 60, "global": 200},
+                     de_runs=3, de_budget=160, hypothesis_examples=25, derandomize=True, max_extended=60),
+    "thorough": Profile("thorough", {"theorem": 3000, "paper-gains": 2000, "full-model": 500, "global": 2000},
+                        de_runs=10, de_budget=1000, hypothesis_examples=400, derandomize=False,
+                        max_extended=600),
+}
+
+
+# ---------------------------------------------------------------------------------------------
+# Registry types
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass
+class Outcome:
+    verdict: str
+    evidence: str
+    details: dict[str, Any] = field(default_factory=dict)
+    counterexample: dict[str, Any] | None = None
+    premise: str | None = None
+
+    def __post_init__(self):
+        if self.verdict not in VERDICTS:
+            raise ValueError(f"verdict must be one of {VERDICTS}, got {self.verdict!r}")
+
+
+@dataclass(frozen=True)
+class Claim:
+    id: str
+    source: str
+    statement: str
+    premises: tuple[str, ...]
+    implicit: tuple[str, ...]
+    check: Callable[["Context"], Outcome]
+
+
+class Context:
+    """What the checks share within one run: the profile, Monte Carlo caches, the output dir."""
+
+    def __init__(self, profile: Profile, out_dir=None, figures: bool = True):
+        self.profile = profile
+        self.out_dir = out_dir
+        self.figures = figures and out_dir is not None
+        self._mc: dict[str, dict[str, Any]] = {}
+        self.simulations = 0
+
+    # -- Monte Carlo over a space, with the extended-horizon re-run of slow trajectories -------
+    def monte_carlo(self, space: Space) -> dict[str, Any]:
+        if space.name in self._mc:
+            return self._mc[space.name]
+        n = self.profile.mc[space.name]
+        ss = np.random.SeedSequence(self.profile.root_seed).spawn(len(PROFILES["quick"].mc) + 1)
+        idx = list(self.profile.mc).index(space.name)
+        U = space.sample(n, ss[idx])
+        scs = [space.scenario(u) for u in U]
+        ms = evaluate(scs)
+        self.simulations += len(scs)
+        slow = [i for i, m in enumerate(ms) if C.outcome(m) == "slow"][: self.profile.max_extended]
+        ext: dict[int, dict] = {}
+        if slow:
+            long = [scs[i].with_updates({"solver.t_end": T.EXTENDED_FACTOR * scs[i].solver.t_end}) for i in slow]
+            for i, m in zip(slow, evaluate(long)):
+                ext[i] = m
+            self.simulations += len(slow)
+        rec = {"space": space, "U": U, "scenarios": scs, "metrics": ms, "extended": ext,
+               "n": n, "slow_capped": max(0, sum(C.outcome(m) == "slow" for m in ms) - len(slow))}
+        self._mc[space.name] = rec
+        return rec
+
+    def figure_path(self, claim_id: str):
+        from pathlib import Path
+
+        return Path(self.out_dir) / f"counterexample-{claim_id}.png"
+
+
+# ---------------------------------------------------------------------------------------------
+# The decision rule
+# ---------------------------------------------------------------------------------------------
+
+
+def _final_convergence(m: dict, m_ext: dict | None) -> tuple[bool, dict]:
+    """Converged at the horizon, or (slow) at the extended horizon, or still converging there
+    (tail error at the extended horizon at most SLOW_DECAY of the one at the horizon: the claim
+    is asymptotic and states no rate); and the deciding metrics."""
+    if C.converged(m):
+        return True, m
+    if C.outcome(m) == "slow" and m_ext is not None:
+        if C.converged(m_ext):
+            return True, m_ext
+        still_decaying = not C.stopped(m_ext) and C.tail_error(m_ext) <= T.SLOW_DECAY * C.tail_error(m)
+        return still_decaying, m_ext
+    return False, m
+
+
+def premise_verdict(n_fail_with_premises: int, n_fail_without: int) -> str:
+    """The rule of the module docstring, from the two failure counts."""
+    if n_fail_with_premises:
+        return "falsified"
+    if n_fail_without:
+        return "holds-under-premises"
+    return "holds"
+
+
+def _distance_to_paper(space: Space, u) -> float:
+    return float(np.linalg.norm(np.asarray(u) - np.asarray(space.nominal_u())))
+
+
+def _counterexample(ctx: Context, claim_id: str, space: Space | None, candidates: list, kind: str,
+                    note: str = "") -> dict | None:
+    """Confirm candidates (scenarios, closest to the paper's first) with the oracle; the first
+    confirmed one is the counterexample (command, parameters, oracle comparison, figure)."""
+    tried = []
+    for sc in candidates[:3]:
+        conf = confirm(sc, kind)
+        ctx.simulations += 2
+        tried.append(public(conf))
+        if conf["confirmed"]:
+            fig = None
+            if ctx.figures:
+                path = ctx.figure_path(claim_id)
+                plot(conf, path, f"{claim_id}: counterexample ({kind}) — {note}"[:110])
+                fig = path.name
+            return {"command": command(sc), "params": sc.to_dict(), "kind": kind,
+                    "oracle": public(conf), "figure": fig, "note": note}
+    return {"command": None, "params": None, "kind": kind, "unconfirmed": tried,
+            "note": "no candidate confirmed by the oracle: not reported as a counterexample"} if tried else None
+
+
+def _sorted_candidates(space: Space, U, scs, idx) -> list[Scenario]:
+    order = sorted(idx, key=lambda i: _distance_to_paper(space, U[i]))
+    return [scs[i] for i in order]
+
+
+# ---------------------------------------------------------------------------------------------
+# Convergence-type claims over a space (Theorem 1 and its variants)
+# ---------------------------------------------------------------------------------------------
+
+
+def _convergence_over(ctx: Context, claim_id: str, space: Space, select=None, search: bool = True,
+                      extra_scenarios: list[Scenario] | None = None, label: str = "") -> Outcome:
+    mc = ctx.monte_carlo(space)
+    U, scs, ms, ext = mc["U"], mc["scenarios"], mc["metrics"], mc["extended"]
+    idx = [i for i in range(len(scs)) if select is None or select(scs[i])]
+    n_conv = n_slow_conv = 0
+    fail_premises, fail_infeasible, fail_stop = [], [], []
+    worst = None
+    de_cex = None
+    for i in idx:
+        ok, m_dec = _final_convergence(ms[i], ext.get(i))
+        if ok:
+            n_conv += 1
+            n_slow_conv += C.outcome(ms[i]) == "slow"
+            continue
+        marg = C.convergence_margin(m_dec, scs[i].solver.t_end)
+        if worst is None or marg < worst[0]:
+            worst = (marg, i)
+        feas = not (C.infeasible(ms[i]) or C.infeasible(m_dec))
+        in_gap = not C.stopped(m_dec)
+        if feas and in_gap:
+            fail_premises.append(i)
+        elif not feas:
+            fail_infeasible.append(i)
+        else:
+            fail_stop.append(i)
+    n = len(idx)
+    details: dict[str, Any] = {
+        "space": space.name, "space_description": space.description, "samples": n,
+        "converged": n_conv, "converged_or_decaying_only_at_extended_horizon": n_slow_conv,
+        "failed_meeting_implicit_premises": len(fail_premises),
+        "failed_with_negative_sqrt_argument": len(fail_infeasible),
+        "failed_by_stop_while_feasible": len(fail_stop),
+        "fraction_satisfying": n_conv / max(1, n),
+        "slow_not_rerun": mc["slow_capped"],
+    }
+    if worst is not None:
+        i = worst[1]
+        details["worst_case"] = {"margin": worst[0], "outcome": C.outcome(ms[i]),
+                                 "tail_error_m": C.tail_error(ms[i]), "params": space.point(U[i])}
+    # Falsification by search: the same margin, minimised.
+    if search:
+        rep = falsify(space, _premised_convergence_margin, ctx.profile.de_runs, ctx.profile.de_budget, ctx.profile.root_seed)
+        ctx.simulations += rep.summary()["simulations_total"]
+        details["falsification"] = rep.summary()
+        details["falsification"]["margin"] = ("premised: < 0 only for a feasible, in-gap trajectory whose error "
+                                               "does not tend to 0 within the extended horizon")
+        best = rep.best()
+        if best is not None and best.best_margin < 0:
+            details["falsification"]["best_params"] = space.point(best.best_u)
+            fail_premises.append(None)
+            de_cex = space.scenario(best.best_u)
+    if extra_scenarios:
+        for sc in extra_scenarios:
+            m = flat_metrics(simulate(sc, record=False).metrics)
+            details.setdefault("paper_scenarios", []).append(
+                {"command": command(sc), "outcome": C.outcome(m), "tail_error_m": C.tail_error(m),
+                 "infeasible": C.infeasible(m)})
+            if not C.converged(m):
+                (fail_premises if not (C.infeasible(m) or C.stopped(m)) else fail_infeasible).append(None)
+    verdict = premise_verdict(len(fail_premises), len(fail_infeasible) + len(fail_stop))
+    violated = ([FEASIBLE] if fail_infeasible else []) + ([IN_GAP] if fail_stop else [])
+    premise = "; ".join(violated) if verdict == "holds-under-premises" else None
+    cex = None
+    cand = [i for i in fail_premises if i is not None] or fail_infeasible + fail_stop
+    cand = [i for i in cand if i is not None]
+    if cand:
+        # Stopped runs first (short to re-run with the oracle), then the closest to the paper's values.
+        order = sorted(cand, key=lambda i: (not C.stopped(ms[i]), _distance_to_paper(space, U[i])))
+        kind = "stop" if C.stopped(ms[order[0]]) else "not-converged"
+        scen = [scs[i].with_updates({"solver.t_end": T.EXTENDED_FACTOR * scs[i].solver.t_end})
+                if C.outcome(ms[i]) == "slow" else scs[i] for i in order]
+        cex = _counterexample(ctx, claim_id, space, scen, kind, note=f"{label} closest to the paper's scenario")
+    elif de_cex is not None:
+        cex = _counterexample(ctx, claim_id, space, [de_cex.with_updates({"solver.t_end": T.EXTENDED_FACTOR * de_cex.solver.t_end})],
+                              "not-converged", note=f"{label} found by differential evolution")
+    ev = (f"{n_conv}/{n} sampled trajectories ({space.name} space) reach |e| <= {T.TOL_ERROR_M:g} m "
+          f"over the last {T.TAIL_WINDOW_S:g} s ({n_slow_conv} only within {T.EXTENDED_FACTOR:g}x the horizon or still "
+          f"decaying there); "
+          f"failures: {len(fail_infeasible)} with a negative sqrt argument, {len(fail_stop)} stopped "
+          f"(contact/drop) while feasible, {len(fail_premises)} meeting both implicit premises.")
+    if search:
+        f = details["falsification"]
+        ev += (f" Falsifier (differential evolution, {f['runs']} seeds x {f['budget_per_run']} sims): "
+               f"rate {f['falsification_rate']:.2f}, sims to falsify {f['simulations_to_falsify']}.")
+    return Outcome(verdict, ev, details, cex, premise)
+
+
+# ---------------------------------------------------------------------------------------------
+# The checks
+# ---------------------------------------------------------------------------------------------
+
+
+def check_theorem1(ctx: Context) -> Outcome:
+    papers = [experiment(1, 2), experiment(2, 2),
+              experiment(1, 2).with_updates({"fault_right.kind": "abrupt", "fault_right.degree": 0.5, "fault_right.time": 5.0})]
+    out = _convergence_over(ctx, "theorem1-convergence", THEOREM, extra_scenarios=papers,
+                            label="theorem space,")
+    hyp = hypothesis_search(THEOREM, _premised_convergence_margin, ctx.profile.hypothesis_examples,
+                            ctx.profile.derandomize, ctx.profile.root_seed)
+    ctx.simulations += hyp["examples"]
+    out.details["hypothesis_premised_property"] = _hyp_public(THEOREM, hyp)
+    if hyp["falsified"]:
+        # A feasible, in-gap, non-converging trajectory: a counterexample meeting every premise.
+        sc = THEOREM.scenario(hyp["minimal_failing_u"])
+        cex = _counterexample(ctx, "theorem1-convergence", THEOREM, [sc], "not-converged",
+                              "hypothesis, shrunk towards the paper's scenario")
+        if cex and cex.get("command"):
+            out.verdict, out.counterexample, out.premise = "falsified", cex, None
+    out.evidence += (f" Hypothesis ({hyp['examples']} examples, shrinking towards the paper's values) on "
+                     f"'converges or violates an implicit premise': "
+                     f"{'FAILED' if hyp['falsified'] else 'no failure'}.")
+    return out
+
+
+def _premised_convergence_margin(m: dict, sc: Scenario) -> float:
+    """>= 0 unless the trajectory meets both implicit premises and still does not tend to 0
+    (slow runs are re-run over the extended horizon and pass if their error still decays)."""
+    if C.infeasible(m) or C.stopped(m) or C.converged(m):
+        return 1.0
+    long = sc.with_updates({"solver.t_end": T.EXTENDED_FACTOR * sc.solver.t_end})
+    m2 = flat_metrics(simulate(long, record=False).metrics)
+    if C.infeasible(m2) or C.stopped(m2):
+        return 1.0
+    if _final_convergence(m, m2)[0]:
+        return 0.5
+    return C.convergence_margin(m2, long.solver.t_end)
+
+
+def _hyp_public(space: Space, hyp: dict) -> dict:
+    d = {k: v for k, v in hyp.items() if k != "minimal_failing_u"}
+    if hyp["minimal_failing_u"] is not None:
+        d["minimal_failing_params"] = space.point(hyp["minimal_failing_u"])
+    return d
+
+
+def check_both_actuators(ctx: Context) -> Outcome:
+    both = experiment(1, 2).with_updates({"fault_right.kind": "abrupt", "fault_right.degree": 0.5, "fault_right.time": 5.0})
+    return _convergence_over(ctx, "both-actuators", THEOREM, select=lambda sc: sc.fault_right.kind != "none" and sc.fault_left.kind != "none",
+                             search=False, extra_scenarios=[both], label="both sides faulty,")
+
+
+def check_paper_gains(ctx: Context) -> Outcome:
+    return _convergence_over(ctx, "paper-gains-convergence", PAPER, search=True, label="paper's gains,")
+
+
+def check_lyapunov(ctx: Context) -> Outcome:
+    mc = ctx.monte_carlo(THEOREM)
+    U, scs, ms = mc["U"], mc["scenarios"], mc["metrics"]
+    rise = [i for i, m in enumerate(ms) if C.lyapunov_margin(m) < 0]
+    rise_feasible = [i for i in rise if not C.infeasible(ms[i])]
+    n = len(ms)
+    worst = max(range(n), key=lambda i: ms[i]["v_max_increase"])
+    details = {"space": THEOREM.name, "samples": n, "v_rise_above_tolerance": len(rise),
+               "v_rise_while_feasible": len(rise_feasible),
+               "largest_rise": ms[worst]["v_max_increase"], "largest_rise_params": THEOREM.point(U[worst]),
+               "largest_rise_feasible_run": max((ms[i]["v_max_increase"] for i in range(n) if not C.infeasible(ms[i])), default=None)}
+    rep = falsify(THEOREM, lambda m, sc: C.lyapunov_margin(m) if not C.infeasible(m) else 10.0,
+                  ctx.profile.de_runs, ctx.profile.de_budget, ctx.profile.root_seed + 1)
+    ctx.simulations += rep.summary()["simulations_total"]
+    details["falsification_feasible_only"] = rep.summary()
+    n_fp = len(rise_feasible) + (1 if rep.rate > 0 else 0)
+    verdict = premise_verdict(n_fp, len(rise))
+    cex = None
+    if rise_feasible or rep.rate > 0:
+        cands = _sorted_candidates(THEOREM, U, scs, rise_feasible) if rise_feasible else [THEOREM.scenario(rep.best().best_u)]
+        cex = _counterexample(ctx, "lyapunov-decrease", THEOREM, cands, "v-increase", "V rises while the law is feasible")
+        if not (cex and cex.get("command")):
+            verdict = premise_verdict(0, len(rise))  # the kernel's rise is not confirmed: not counted
+    elif rise:
+        cex = _counterexample(ctx, "lyapunov-decrease", THEOREM, _sorted_candidates(THEOREM, U, scs, rise),
+                              "v-increase", "V rises where the sqrt argument of eq (20) is negative")
+    ev = (f"V (eq 23) rose by more than {T.TOL_V_INCREASE:g} inside a constant-fault segment in {len(rise)}/{n} "
+          f"sampled trajectories, {len(rise_feasible)} of them with a real-valued law throughout; "
+          f"largest rise on a feasible run {details['largest_rise_feasible_run']:.3g}. Feasible-only falsifier rate "
+          f"{rep.rate:.2f}.")
+    return Outcome(verdict, ev, details, cex, FEASIBLE if verdict == "holds-under-premises" else None)
+
+
+def check_sqrt(ctx: Context) -> Outcome:
+    out_d: dict[str, Any] = {}
+    cands_all = []
+    for space in (PAPER, THEOREM):
+        mc = ctx.monte_carlo(space)
+        U, scs, ms = mc["U"], mc["scenarios"], mc["metrics"]
+        bad = [i for i, m in enumerate(ms) if C.infeasible(m)]
+        bad_conv = [i for i in bad if _final_convergence(ms[i], mc["extended"].get(i))[0]]
+        out_d[space.name] = {"samples": len(ms), "negative_sqrt_argument": len(bad),
+                             "of_which_still_converged": len(bad_conv),
+                             "fraction_feasible": 1 - len(bad) / max(1, len(ms))}
+        cands_all += _sorted_candidates(space, U, scs, bad)
+    rep = falsify(PAPER, lambda m, sc: C.sqrt_margin(m), ctx.profile.de_runs, ctx.profile.de_budget,
+                  ctx.profile.root_seed + 2)
+    ctx.simulations += rep.summary()["simulations_total"]
+    out_d["falsification_paper_gains"] = rep.summary()
+    if rep.rate > 0:
+        out_d["falsification_paper_gains"]["best_params"] = PAPER.point(rep.best().best_u)
+    papers = {f"exp{a}-case{b}": flat_metrics(simulate(experiment(a, b), record=False).metrics)
+              for a in (1, 2) for b in (1, 2)}
+    out_d["paper_experiments_min_sqrt_arg_a2"] = {k: C.sqrt_margin(m) for k, m in papers.items()}
+    cex = _counterexample(ctx, "sqrt-feasibility", PAPER, cands_all, "infeasible",
+                          "closest to the paper's scenario") if cands_all else None
+    confirmed = bool(cex and cex.get("command"))
+    verdict = "falsified" if confirmed else "holds"
+    p, t = out_d["paper-gains"], out_d["theorem"]
+    ev = (f"The argument of the square root in eq (20) went negative in {p['negative_sqrt_argument']}/{p['samples']} "
+          f"trajectories with the paper's gains ({p['of_which_still_converged']} of them still converged) and "
+          f"{t['negative_sqrt_argument']}/{t['samples']} over the theorem's gain range; on the paper's four "
+          f"experiments its minimum is {min(out_d['paper_experiments_min_sqrt_arg_a2'].values()):.3g} A^2 (> 0). "
+          f"Falsifier at the paper's gains: rate {rep.rate:.2f}, sims to falsify {rep.summary()['simulations_to_falsify']}.")
+    return Outcome(verdict, ev, out_d, cex)
+
+
+def check_global(ctx: Context) -> Outcome:
+    mc = ctx.monte_carlo(GLOBAL)
+    U, scs, ms, ext = mc["U"], mc["scenarios"], mc["metrics"], mc["extended"]
+    fails = [i for i in range(len(ms)) if not _final_convergence(ms[i], ext.get(i))[0]]
+    paper_start = GLOBAL.scenario(GLOBAL.nominal_u())
+    pm = flat_metrics(simulate(paper_start, record=False).metrics)
+    details = {"space": GLOBAL.name, "space_description": GLOBAL.description, "samples": len(ms),
+               "converged": len(ms) - len(fails),
+               "outcomes": {k: sum(C.outcome(m) == k for m in ms) for k in ("converged", "slow", "contact", "drop", "diverged")},
+               "failed_with_negative_sqrt_argument": sum(C.infeasible(ms[i]) for i in fails),
+               "paper_start": {"command": command(paper_start), "outcome": C.outcome(pm), "t_event_s": pm["t_event"],
+                               "infeasible_steps": pm["infeasible_steps_1"] + pm["infeasible_steps_2"]}}
+    cands = ([paper_start] if not C.converged(pm) else []) + _sorted_candidates(GLOBAL, U, scs, fails)
+    cex = None
+    if cands:
+        first_m = pm if not C.converged(pm) else ms[fails[0]]
+        cex = _counterexample(ctx, "global-stability", GLOBAL, cands,
+                              "stop" if C.stopped(first_m) else "not-converged",
+                              "the paper's own start: 20 mm at rest, constant 12-mm target")
+    verdict = "falsified" if (cex and cex.get("command")) else "holds"
+    ev = (f"From {len(ms)} initial states (gaps 1-20 mm, velocities +-0.2 m/s, constant target 8-16 mm, paper's "
+          f"gains) {len(ms) - len(fails)} converge; {details['outcomes']['contact']} hit the track. The paper's own "
+          f"start (20 mm at rest, constant 12-mm target) ends in {pm['status']} at t = {pm['t_event']:.3g} s "
+          f"after {details['paper_start']['infeasible_steps']} steps with a negative sqrt argument: the "
+          f"stability the proof gives is not global.")
+    return Outcome(verdict, ev, details, cex)
+
+
+def _metrics(sc: Scenario) -> dict:
+    return flat_metrics(simulate(sc, record=False).metrics)
+
+
+def check_exp1_liftoff(ctx: Context) -> Outcome:
+    sc = experiment(1, 1)
+    res = simulate(sc, record=True)
+    m = flat_metrics(res.metrics)
+    chat = C.chattering_index(res.signals["t"], res.signals["i_act1"])
+    step = experiment(1, 1).with_updates({"reference.kind": "step"})
+    ms = _metrics(step)
+    reach = m["reach_time_s_1"]
+    ok = (reach <= PAPER_NUMBERS["exp1_liftoff_reach_s"] and m["overshoot_pct_1"] <= T.OVERSHOOT_PCT
+          and chat <= T.CHATTER_INDEX_MAX and C.converged(m))
+    details = {"reach_time_s": reach, "overshoot_pct": m["overshoot_pct_1"], "chattering_index": chat,
+               "tail_error_m": C.tail_error(m), "liftoff_duration_assumed_s": sc.reference.liftoff_duration,
+               "step_command": {"command": command(step), "outcome": C.outcome(ms), "t_event_s": ms["t_event"]}}
+    cex = None
+    if not C.converged(ms):
+        cex = _counterexample(ctx, "exp1-liftoff", None, [step], "stop" if C.stopped(ms) else "not-converged",
+                              "a step suspension command instead of the assumed lift-off trajectory")
+    verdict = ("holds-under-premises" if C.stopped(ms) or not C.converged(ms) else "holds") if ok else "not-reproduced"
+    ev = (f"Design model, assumed {sc.reference.liftoff_duration:g}-s quintic lift-off: within 2 % of the target "
+          f"{reach:.3g} s after the command (paper: within 0.5 s), overshoot {m['overshoot_pct_1']:.2g} %, "
+          f"chattering index {chat:.3f} (<= {T.CHATTER_INDEX_MAX}). The reach time is set by the assumed lift-off "
+          f"duration, not by the law. With a step command instead the magnet ends in {ms['status']} at "
+          f"t = {ms['t_event']:.3g} s.")
+    return Outcome(verdict, ev, details, cex,
+                   "the suspension command is a smooth lift-off trajectory (assumed quintic, reference.liftoff_duration), "
+                   "not a step" if verdict == "holds-under-premises" else None)
+
+
+def _number_rows(pairs: list[tuple[str, float | None, float]]) -> tuple[bool, list[dict]]:
+    rows = [{"quantity": q, "simulated": v, "paper": p, "matches": C.reported_matches(v, p)} for q, v, p in pairs]
+    return all(r["matches"] for r in rows), rows
+
+
+def _experiment_numbers(number: int, base: Scenario | None = None) -> dict:
+    a = _metrics(experiment(number, 2, "adaptive", base))
+    pa = _metrics(experiment(number, 2, "passive", base))
+    c1 = _metrics(experiment(number, 1, "adaptive", base))
+    return {"adaptive": a, "passive": pa, "case1": c1}
+
+
+def check_exp1_fault(ctx: Context) -> Outcome:
+    r = _experiment_numbers(1)
+    a, pa = r["adaptive"], r["passive"]
+    full = _experiment_numbers(1, Scenario().with_updates({"model.plant": "full"}))
+    match, rows = _number_rows([
+        ("proposed: peak error after the fault [%]", a["peak_error_pct_after_fault_1"], PAPER_NUMBERS["exp1_adaptive_error_pct_at_fault"]),
+        ("passive: peak error after the fault [%]", pa["peak_error_pct_after_fault_1"] if pa["status"] == "ok" else None,
+         PAPER_NUMBERS["exp1_passive_error_pct_at_fault"])])
+    details = {"rows": rows, "adaptive_outcome": C.outcome(a), "passive_outcome": C.outcome(pa),
+               "passive_t_event_s": pa["t_event"], "full_model_adaptive_peak_pct": full["adaptive"]["peak_error_pct_after_fault_1"],
+               "full_model_passive_outcome": C.outcome(full["passive"])}
+    verdict = "holds" if (match and C.converged(a) and pa["status"] == "ok") else "not-reproduced"
+    ev = (f"Design model: proposed law peaks at {a['peak_error_pct_after_fault_1']:.2f} % after the fault (paper 5.5 %) "
+          f"then {C.outcome(a)} (tail {C.tail_error(a):.2g} m); the passive law with K_f read in SI ends in "
+          f"{pa['status']} at t = {pa['t_event']:.3g} s (paper: keeps suspension with ~9.0 % error). Full model eq (9): "
+          f"proposed {full['adaptive']['peak_error_pct_after_fault_1']:.2f} %, passive {C.outcome(full['passive'])}.")
+    return Outcome(verdict, ev, details)
+
+
+def check_exp2(ctx: Context) -> Outcome:
+    r = _experiment_numbers(2)
+    a, pa, c1 = r["adaptive"], r["passive"], r["case1"]
+    settle_after = a["settling_time_after_fault_s_1"]
+    converged_by = 5.0 + settle_after if settle_after == settle_after else math.nan
+    match, rows = _number_rows([
+        ("proposed: peak error after the fault [%]", a["peak_error_pct_after_fault_1"], PAPER_NUMBERS["exp2_adaptive_error_pct_at_fault"]),
+        ("passive: peak error after the fault [%]", pa["peak_error_pct_after_fault_1"] if pa["status"] == "ok" else None,
+         PAPER_NUMBERS["exp2_passive_error_pct_at_fault"])])
+    c1_settle = c1["settling_time_s_1"]
+    timing_ok = (c1_settle <= PAPER_NUMBERS["exp2_liftoff_converge_s"] and converged_by <= PAPER_NUMBERS["exp2_adaptive_converged_by_s"])
+    details = {"rows": rows, "case1_settling_time_s": c1_settle, "case2_back_in_2pct_band_at_s": converged_by,
+               "adaptive_outcome": C.outcome(a), "passive_outcome": C.outcome(pa), "passive_t_event_s": pa["t_event"]}
+    verdict = "holds" if (match and timing_ok and C.converged(a) and pa["status"] == "ok") else "not-reproduced"
+    ev = (f"Case 1: within the 2 % band {c1_settle:.3g} s after the command (paper: error -> 0 within 1.1 s). "
+          f"Case 2: proposed peak {a['peak_error_pct_after_fault_1']:.2f} % (paper 7.1 %), back in the band at "
+          f"{converged_by:.3g} s (paper: ~0 at 9 s), tail {C.tail_error(a):.2g} m; passive (K_f in SI) ends in "
+          f"{pa['status']} at t = {pa['t_event']:.3g} s (paper: ~7.8 % error, tracks roughly).")
+    return Outcome(verdict, ev, details)
+
+
+def check_adaptation(ctx: Context) -> Outcome:
+    mc = ctx.monte_carlo(THEOREM)
+    scs, ms, ext = mc["scenarios"], mc["metrics"], mc["extended"]
+    rel = []
+    bad = []
+
+    def zeta_errors(sc, md):
+        out = []
+        for j, f, mass in ((1, sc.fault_left, sc.plant.m1), (2, sc.fault_right, sc.plant.m2)):
+            w = f.degree if f.kind != "none" else 1.0
+            out.append(abs(md[f"zeta_hat_final_{j}"] - mass / w) / (mass / w))
+        return max(out)
+
+    slow = 0
+    for i, (sc, m) in enumerate(zip(scs, ms)):
+        ok, md = _final_convergence(m, ext.get(i))
+        if not ok:
+            continue
+        err = zeta_errors(sc, md)
+        rel.append(err)
+        if err > T.TOL_ZETA_REL:
+            # Asymptotic claim: re-run over the extended horizon; still approaching zeta is not a failure.
+            long = sc.with_updates({"solver.t_end": T.EXTENDED_FACTOR * md_horizon(sc, md)})
+            m2 = _metrics(long)
+            ctx.simulations += 1
+            err2 = zeta_errors(long, m2)
+            if err2 <= T.TOL_ZETA_REL or err2 <= T.SLOW_DECAY * err:
+                slow += 1
+            else:
+                bad.append(i)
+    pm = _metrics(experiment(1, 2))
+    details = {"converged_trajectories_checked": len(rel), "still_approaching_at_extended_horizon": slow, "max_relative_error": max(rel) if rel else None,
+               "over_1e-3": len(set(bad)), "paper_exp1_zeta_hat_final_kg": pm["zeta_hat_final_1"], "paper_exp1_zeta_kg": 700.0}
+    verdict = "holds" if not bad else "falsified"
+    cex = None
+    if bad:
+        cex = _counterexample(ctx, "adaptation-estimate", THEOREM, [scs[i] for i in bad], "metric", "zeta_hat away from M/varpi")
+        if not (cex and cex.get("command")):
+            verdict = "holds"
+    ev = (f"Of {details['converged_trajectories_checked']} converged sampled trajectories, zeta_hat_j ends within "
+          f"{T.TOL_ZETA_REL:g} (relative) of zeta_j = M_j/varpi_j in all but {slow + len(bad)}; {slow} of those are still "
+          f"approaching it over {T.EXTENDED_FACTOR:g}x the horizon, {len(bad)} are not. Experiment 1 case 2: "
+          f"{pm['zeta_hat_final_1']:.6g} kg vs 700 kg. (At equilibrium gamma = g(1 + (M_h+M_c)/(2M)) != 0, so "
+          f"e -> 0 forces varpi zeta_hat = M: no persistent excitation is needed.)")
+    return Outcome(verdict, ev, details, cex)
+
+
+def md_horizon(sc: Scenario, md: dict) -> float:
+    """The horizon the deciding metrics ``md`` were computed over."""
+    return md["t_event"] if md.get("t_event") == md.get("t_event") and md["t_event"] > sc.solver.t_end else sc.solver.t_end
+
+
+def check_full_model(ctx: Context) -> Outcome:
+    out = _convergence_over(ctx, "full-model", FULL, search=False, extra_scenarios=[
+        experiment(1, 2).with_updates({"model.plant": "full"}), experiment(2, 2).with_updates({"model.plant": "full"}),
+        experiment(1, 2).with_updates({"model.plant": "full", "full.current_loop": "ideal"})], label="full model,")
+    mc = ctx.monte_carlo(FULL)
+    vr = [m["v_max_increase"] for m in mc["metrics"] if not C.infeasible(m)]
+    out.details["v_rise_feasible_runs"] = {"count_above_tol": sum(v > T.TOL_V_INCREASE for v in vr), "of": len(vr),
+                                          "largest": max(vr) if vr else None}
+    out.evidence += (f" On the full model V of eq (23) is no longer monotone: it rose by more than "
+                     f"{T.TOL_V_INCREASE:g} in {out.details['v_rise_feasible_runs']['count_above_tol']}/{len(vr)} feasible runs "
+                     f"(largest {out.details['v_rise_feasible_runs']['largest']:.2g}); the proof does not cover eq (9), "
+                     f"the convergence here is an observation.")
+    return out
+
+
+def check_realistic(ctx: Context) -> Outcome:
+    from maglev.presets import apply_preset
+
+    rows = {}
+    fails = []
+    for a, b in ((1, 1), (1, 2), (2, 1), (2, 2)):
+        sc = apply_preset(experiment(a, b), "realistic")
+        m = _metrics(sc)
+        rows[f"exp{a}-case{b}"] = {"outcome": C.outcome(m), "t_event_s": m["t_event"], "tail_error_m": C.tail_error(m),
+                                   "peak_error_pct_after_fault": m["peak_error_pct_after_fault_1"],
+                                   "command": command(sc)}
+        if C.stopped(m):
+            fails.append(sc)
+    verdict = "holds" if not fails else "not-reproduced"
+    ev = ("Realistic rig model (maglev.presets.REALISTIC: full model, PI chopper, "
+          f"{REALISTIC.get('control.rate_hz', 0):g}-Hz sampled law, sensor noise, filtered-derivative velocity; all assumed, "
+          "being validated by the core): " + "; ".join(f"{k} {v['outcome']}" + (f" at {v['t_event_s']:.3g} s" if v['outcome'] in ('contact', 'drop', 'diverged') else "")
+                                                    for k, v in rows.items()) + ".")
+    return Outcome(verdict, ev, {"experiments": rows, "preset": REALISTIC})
+
+
+def check_passive(ctx: Context) -> Outcome:
+    sc = experiment(1, 2, "passive")
+    m = _metrics(sc)
+    m0 = _metrics(experiment(1, 1, "passive"))
+    details = {"exp1_case2": {"outcome": C.outcome(m), "t_event_s": m["t_event"]},
+               "exp1_case1_no_fault": {"outcome": C.outcome(m0), "t_event_s": m0["t_event"]},
+               "kf_reading": "i_j = i_hold(x_d) + 1233.1 e_j + 897 de_j/dt (A/m, A s/m)"}
+    cex = None
+    if C.stopped(m):
+        # The oracle does not lift the passive loop off the skids from exactly the rest gap (reported to
+        # the core); 0.1 mm below it the two integrators agree, so that start is the fallback candidate.
+        off = sc.with_updates({"initial.gap1": sc.plant.rest_gap - 1e-4, "initial.gap2": sc.plant.rest_gap - 1e-4})
+        cex = _counterexample(ctx, "passive-kf-baseline", None, [sc, off], "stop", "passive law, K_f read in SI, varpi_1 = 0.5 at 5 s")
+    verdict = "falsified" if (cex and cex.get("command")) else ("holds" if m["status"] == "ok" else "not-reproduced")
+    ev = (f"With K_f = [1233.1 897] read in SI around the holding current, the passive law ends in {m['status']} at "
+          f"t = {m['t_event']:.3g} s under varpi_1 = 0.5 at 5 s, and in {m0['status']} at t = {m0['t_event']:.3g} s "
+          f"without any fault: the gains as printed do not stabilise the design model. (The paper gives no units; "
+          f"other readings are lmi/'s business.)")
+    return Outcome(verdict, ev, details, cex, None)
+
+
+def check_no_fault_info(ctx: Context) -> Outcome:
+    degrees = (0.2, 0.5, 0.9)
+    runs = [simulate(experiment(1, 2).with_updates({"fault_left.degree": d}), record=True) for d in degrees]
+    t = runs[0].signals["t"]
+    pre = t < 5.0 - 1e-9
+    same_pre = all(np.array_equal(r.signals["i_cmd1"][pre], runs[0].signals["i_cmd1"][pre]) for r in runs[1:])
+    conv = [C.converged(flat_metrics(r.metrics)) for r in runs]
+    zh = [r.metrics["magnets"][0]["zeta_hat_final"] for r in runs]
+    verdict = "holds" if (same_pre and all(conv)) else "falsified"
+    ev = (f"The law's inputs are e, de/dt, the other magnet's position, the gap, x_d and its derivatives and zeta_hat; "
+          f"varpi enters only the plant. Runs with varpi_1 = {degrees} give bit-identical commands before the fault "
+          f"({same_pre}), all converge ({all(conv)}), zeta_hat_1 ends at {[round(z, 3) for z in zh]} kg = 350/varpi_1.")
+    return Outcome(verdict, ev, {"identical_before_fault": same_pre, "converged": conv, "zeta_hat_final": zh})
+
+
+def check_superior(ctx: Context) -> Outcome:
+    rows = []
+    for num in (1, 2):
+        a = _metrics(experiment(num, 2))
+        p = _metrics(experiment(num, 2, "passive"))
+        rows.append({"experiment": num, "adaptive": C.outcome(a), "adaptive_peak_pct": a["peak_error_pct_after_fault_1"],
+                     "passive": C.outcome(p), "passive_t_event_s": p["t_event"]})
+    better = all(r["adaptive"] == "converged" and r["passive"] != "converged" for r in rows)
+    verdict = "holds-under-premises" if better else "not-reproduced"
+    ev = ("Against the paper's passive baseline as read here (eq 27, K_f in SI), the adaptive law converges in both "
+          "experiments while the passive law falls back onto the skids — superior, but against a baseline that does "
+          "not work at all, so the comparison says little about a working passive design.")
+    return Outcome(verdict, ev, {"rows": rows}, None,
+                   "the passive baseline is eq (27) with K_f read in SI (A/m, A s/m)" if better else None)
+
+
+def check_chattering(ctx: Context) -> Outcome:
+    rows = {}
+    for model in ("simplified", "full"):
+        for a, b in ((1, 1), (2, 1), (1, 2), (2, 2)):
+            res = simulate(experiment(a, b).with_updates({"model.plant": model}), record=True)
+            rows[f"{model} exp{a}-case{b}"] = C.chattering_index(res.signals["t"], res.signals["i_act1"])
+    # The paper says it of Figs 5 and 12: the fault-free cases. The fault cases are reported, not decisive.
+    scope = {k: v for k, v in rows.items() if k.endswith("case1")}
+    worst = max(scope.values())
+    verdict = "holds" if worst <= T.CHATTER_INDEX_MAX else "falsified"
+    worst_fault = max(v for k, v in rows.items() if k.endswith("case2"))
+    ev = (f"Chattering index (total variation of the coil current over that of its {T.CHATTER_SMOOTH_S * 1e3:g}-ms "
+          f"moving average; 1 = smooth) of the left current in Experiments 1 and 2 case 1 (where the paper says it), "
+          f"design and full model: max {worst:.3f} (threshold {T.CHATTER_INDEX_MAX}). With the fault (case 2, not "
+          f"claimed) the largest is {worst_fault:.3f} (full model: the chopper loop rings after the abrupt fault). "
+          f"Continuous-time law; the sampled, noisy rig is the 'realistic-model' claim.")
+    return Outcome(verdict, ev, {"chattering_index": rows})
+
+
+# ---------------------------------------------------------------------------------------------
+# The registry
+# ---------------------------------------------------------------------------------------------
+
+_THEOREM_PREMISES = ("plant eq (12) with the law's exact copy of its parameters", "constant varpi_j in (0, 1] on one or both sides (eq 18)",
+                     "gains k, c, lambda > 0", "x_d satisfying Assumption 1")
+
+CLAIMS: tuple[Claim, ...] = (
+    Claim("theorem1-convergence", "Theorem 1, eq (22); contribution (2)",
+          "lim e_j = 0 and lim de_j/dt = 0 for j = 1, 2 even if the actuator has a partial failure (eq 18), "
+          "for the law (20) with the update law (21)",
+          _THEOREM_PREMISES, (FEASIBLE, IN_GAP), check_theorem1),
+    Claim("paper-gains-convergence", "Theorem 1 at the gains of Section 5",
+          "the same convergence with the paper's own gains k = 200, c = 500, lambda = 4000",
+          _THEOREM_PREMISES[:2] + ("k = 200, c = 500, lambda = 4000", _THEOREM_PREMISES[3]), (FEASIBLE, IN_GAP), check_paper_gains),
+    Claim("both-actuators", "Theorem 1 / Section 4.2 (ESM right module)",
+          "the closed loop converges when both actuators have partial failures (varpi_1, varpi_2 in (0, 1])",
+          _THEOREM_PREMISES, (FEASIBLE, IN_GAP), check_both_actuators),
+    Claim("lyapunov-decrease", "eqs (23), (25)",
+          "dV/dt = -k s1^2 - k s2^2 <= 0, so V is non-increasing along trajectories (between fault events)",
+          _THEOREM_PREMISES, (FEASIBLE,), check_lyapunov),
+    Claim("sqrt-feasibility", "eq (20) (used by eq 25, never stated)",
+          "the current law i = [delta^2 zeta_hat gamma / kappa]^(1/2) is real-valued along the trajectories the theorem speaks of",
+          _THEOREM_PREMISES, (), check_sqrt),
+    Claim("global-stability", "Section 6 (Conclusions)",
+          "the entire closed-loop system is globally asymptotically stable",
+          ("plant eq (12)", "paper's gains", "constant target (Assumption 1 holds)"), (), check_global),
+    Claim("exp1-liftoff", "Section 5, Figs 4-5",
+          "the proposed suspension controller can reach the target air gap position within 0.5 s without overshooting "
+          "and the error of the air gap tends to 0. The control current is smooth and there is no phenomenon of chattering",
+          ("Experiment 1 case 1: 20 mm at rest, target 12 mm from 2 s, no fault",), ("smooth lift-off command",), check_exp1_liftoff),
+    Claim("exp1-fault", "Section 5, Figs 6-10",
+          "passive FTC: air gap error about 9.0 % at 5 s, cannot eliminate the steady-state error; proposed: only a "
+          "5.5 % error at 5 s, followed by a gradual convergence of the error tending to 0",
+          ("Experiment 1 case 2: varpi_1 = 0.5 at 5 s",), (), check_exp1_fault),
+    Claim("exp2-tracking", "Section 5, Figs 11-17",
+          "the error tends to 0 within 1.1 s after the suspension instruction; with the fault the passive error is about "
+          "7.8 % and the proposed 7.1 % at 5 s, basically tending to 0 at 9 s",
+          ("Experiment 2: x_d = 0.012 + 0.002 sin(2t) m, varpi_1 = 0.5 at 5 s",), (), check_exp2),
+    Claim("adaptation-estimate", "Section 4.1, Figs 10 and 17",
+          "zeta_hat_j, the adaptive estimate containing fault information, converges to zeta_j = M_j / varpi_j",
+          _THEOREM_PREMISES, (), check_adaptation),
+    Claim("full-model", "Remark 1; contribution (2)",
+          "the design and stability of the controller are proved without any linearization approximation (checked on the "
+          "full model eq (9) with coil dynamics, not only on the design model eq (12))",
+          ("full model eq (9), coil resistance restored, PI chopper loop (full.* defaults, assumed)", "paper's gains"),
+          (FEASIBLE, IN_GAP), check_full_model),
+    Claim("realistic-model", "Section 5 (hardware experiments)",
+          "the method can indeed compensate for partial actuator failure in practice (on a realistic model of the rig)",
+          ("maglev.presets.REALISTIC (assumed rig: sampled law, noise, chopper limits)",), (), check_realistic),
+    Claim("passive-kf-baseline", "eq (27), Section 5",
+          "the traditional passive FTC with K_f = [1233.1 897] can still maintain the suspension state under varpi_1 = 0.5",
+          ("K_f read in SI around the holding current (maglev.params.Passive)",), (), check_passive),
+    Claim("no-fault-information", "contribution (1); Section 6",
+          "the proposed method does not need to know the fault information of the actuator",
+          _THEOREM_PREMISES, (), check_no_fault_info),
+    Claim("superior-to-passive", "contribution (3); Section 6",
+          "the proposed method shows superior control performance against partial actuator failure (vs the passive FTC)",
+          ("Experiments 1 and 2, case 2",), ("the passive baseline as read here",), check_superior),
+    Claim("no-chattering", "Section 5 (Figs 5, 12)",
+          "the control current is smooth (relatively smooth) without the phenomenon of chattering",
+          ("continuous-time law on the paper's experiments",), (), check_chattering),
+)
+
+BY_ID = {c.id: c for c in CLAIMS}
+
+
+def run_claims(ids: list[str] | None, profile: Profile, out_dir=None, figures: bool = True) -> tuple[list[dict], dict]:
+    """Run the checks of ``ids`` (all if None); return one JSON-ready row per claim and run info."""
+    ctx = Context(profile, out_dir, figures)
+    rows = []
+    t0 = time.time()
+    for claim in CLAIMS:
+        if ids is not None and claim.id not in ids:
+            continue
+        t = time.time()
+        out = claim.check(ctx)
+        cex = out.counterexample if (out.counterexample and out.counterexample.get("command")) else None
+        rows.append({"id": claim.id, "source": claim.source, "statement": claim.statement,
+                     "premises": list(claim.premises), "implicit_premises": list(claim.implicit),
+                     "verdict": out.verdict, "premise_needed": out.premise, "evidence": out.evidence,
+                     "details": out.details, "counterexample": cex,
+                     "unconfirmed_candidates": (out.counterexample or {}).get("unconfirmed") if not cex else None,
+                     "seconds": round(time.time() - t, 2)})
+    info = {"profile": profile.name, "simulations": ctx.simulations, "seconds": round(time.time() - t0, 1)}
+    return rows, info
