@@ -66,6 +66,7 @@ class CalibrationGrid:
     seed_root: int = 20260613
     n_seed_check: int = 8
     max_survival_checks: int = 40
+    one_at_a_time: bool = True  # also run the fine one-parameter scans of SCANS
 
     def axes(self) -> dict[str, tuple]:
         return {"full.loop_bandwidth": self.loop_bandwidth, "limits.u_max": self.u_max,
@@ -219,6 +220,32 @@ def fit(grid: CalibrationGrid, points: list[dict[str, Any]], errs: np.ndarray, t
     return doc
 
 
+#: One-at-a-time scans (fine), around the preset with its voltage limit lifted: where the error
+#: at the fault stops growing smoothly and the loop is lost instead.
+SCAN_BASE = {"limits.u_max": math.inf}
+SCANS: dict[str, tuple] = {
+    "full.loop_bandwidth": (300.0, 350.0, 380.0, 400.0, 410.0, 420.0, 430.0, 450.0, 500.0, 700.0, 1000.0, 3000.0),
+    "limits.u_max": (440.0, 800.0, 1200.0, 1300.0, 1400.0, 1450.0, 1500.0, 1600.0, 2000.0, math.inf),
+    "control.delay_steps": (0, 1, 2, 3, 4, 5, 6, 7, 8, 10),
+    "sensor.noise_std": (0.0, 5e-6, 1e-5, 1.5e-5, 2e-5, 2.2e-5, 2.3e-5, 2.35e-5, 2.4e-5, 2.5e-5, 3e-5),
+}
+
+
+def scan_one_at_a_time(targets, seed: int, n_threads: int | None = None, quick: bool = False,
+                       channels=("force", "current")) -> dict[str, Any]:
+    """Error at the fault for each parameter varied alone (the others at the preset, voltage
+    limit lifted), per fault channel; NaN where the run fails within the window."""
+    out: dict[str, Any] = {"base": {**SCAN_BASE}, "channels": list(channels), "scans": {}}
+    for name, values in SCANS.items():
+        vals = values[::2] + ((values[-1],) if len(values) % 2 == 0 else ()) if quick else values
+        pts = [{**SCAN_BASE, "model.fault_channel": ch, name: v} for ch in channels for v in vals]
+        e = evaluate(pts, targets, seed, n_threads).reshape(len(channels), len(vals), len(targets))
+        out["scans"][name] = {"values": list(vals),
+                              **{ch: [[None if not np.isfinite(x) else float(x) for x in row] for row in e[c]]
+                                 for c, ch in enumerate(channels)}}
+    return out
+
+
 def calibrate(quick: bool = False, n_threads: int | None = None, grid: CalibrationGrid | None = None) -> dict[str, Any]:
     """Fit the adaptive targets, the passive (LMI) targets and all four jointly (one rig)."""
     from maglev.presets import REALISTIC
@@ -250,6 +277,9 @@ def calibrate(quick: bool = False, n_threads: int | None = None, grid: Calibrati
                                     TOLERANCE.rel_error, n_threads, name)
     if {t[0] for t in avail} >= {"adaptive", "passive-lmi"}:
         doc["fits"]["joint"] = fit(grid, points, errs, avail, seed, TOLERANCE.rel_error, n_threads, "joint")
+    if avail and grid.one_at_a_time:
+        doc["one_at_a_time"] = scan_one_at_a_time(avail, seed, n_threads, quick)
+        doc["one_at_a_time"]["targets"] = [{"controller": c, "experiment": e} for c, e, _ in avail]
     main = doc["fits"].get("joint") or doc["fits"].get("adaptive")
     doc["best"] = None if main is None or main.get("best") is None else {
         "fit": main["label"], **{k: main["best"][k] for k in ("values", "simulated_pct", "residual_rel", "rms_rel")}}
@@ -328,6 +358,24 @@ def render_md(doc: dict[str, Any]) -> str:
                     else f"within tolerance: {_fmt(rng['min'])} to {_fmt(rng['max'])}")
             lines.append(f"- `{k}`{_unit(doc['units'][k])}: {cells}; {span}")
         lines.append("")
+    oat = doc.get("one_at_a_time")
+    if oat:
+        names = [f"{t['controller']} Exp {t['experiment']}" for t in oat["targets"]]
+        lines.append("## One at a time (the preset, voltage limit lifted, one parameter varied)")
+        lines.append("")
+        lines.append("Error at the fault [%] per target (" + ", ".join(names) + "); `x` = the run failed "
+                     "(drop/contact) within 1 s of the fault.")
+        lines.append("")
+        for name, sc in oat["scans"].items():
+            lines.append(f"`{name}`{_unit(doc['units'][name])}:")
+            lines.append("")
+            lines.append("| value | " + " | ".join(f"{ch}: {n}" for ch in oat["channels"] for n in names) + " |")
+            lines.append("|---|" + "---|" * (len(names) * len(oat["channels"])))
+            for k, v in enumerate(sc["values"]):
+                cells = [("x" if sc[ch][k][m] is None else f"{sc[ch][k][m]:.3g}")
+                         for ch in oat["channels"] for m in range(len(names))]
+                lines.append(f"| {_fmt(v)} | " + " | ".join(cells) + " |")
+            lines.append("")
     return "\n".join(lines) + "\n"
 
 

@@ -42,7 +42,8 @@ def test_grid_points_cover_the_product():
 
 def test_tiny_grid_end_to_end():
     g = C.CalibrationGrid(loop_bandwidth=(1000.0,), u_max=(math.inf,), delay_steps=(1,), noise_std=(0.0,),
-                          fault_channel=("force", "current"), n_seed_check=0, max_survival_checks=2)
+                          fault_channel=("force", "current"), n_seed_check=0, max_survival_checks=2,
+                          one_at_a_time=False)
     doc = C.calibrate(grid=g)
     fitd = doc["fits"]["adaptive"]
     assert fitd["n_points"] == 2 and fitd["best"] is not None
@@ -52,6 +53,18 @@ def test_tiny_grid_end_to_end():
     assert b["residual_rel"] == pytest.approx([s / p - 1 for s, p in zip(b["simulated_pct"], paper)])
     md = C.render_md(doc)
     assert "FITTED" in md and "How well determined" in md
+
+
+def test_one_at_a_time_scan_marks_failed_runs(monkeypatch):
+    # A voltage limit far below what lift-off needs loses the magnet; an unlimited one does not.
+    monkeypatch.setattr(C, "SCANS", {"limits.u_max": (440.0, math.inf)})
+    out = C.scan_one_at_a_time(ADAPTIVE[:1], seed=1, channels=("force",))
+    vals = out["scans"]["limits.u_max"]["force"]
+    assert out["scans"]["limits.u_max"]["values"] == [440.0, math.inf]
+    assert vals[1][0] is not None and vals[1][0] > 0
+    doc = {"units": C.UNITS, "one_at_a_time": {**out, "targets": [{"controller": "adaptive", "experiment": 1}]},
+           "base": "", "grid": {}, "objective": "", "tolerance_rel": 0.2, "pending_targets": [], "fits": {}}
+    assert "| unlimited |" in C.render_md(doc)
 
 
 def test_committed_calibration_matches_the_code():
