@@ -13,7 +13,7 @@ the current scale u_s [A] of :class:`DesignSpec`:
 
 so every entry is O(1). Variables Q = Qs (4x4, = P_s^-1), Y = Ys (2x4, = Ks Qs), t (scalar):
 
-    minimise t + rho (||Q||_F^2 + ||Y||_F^2)  subject to
+    minimise (u_s/i_0)^2 t + rho (||Q||_F^2 + (u_s/i_0)^2 ||Y||_F^2)  subject to
       Q >= I                                                                    (normalisation)
       As Q + Q As' + Bs Phi_v Y + Y' Phi_v Bs' + 2 alpha_s Q <= -eps I,  v = 1..4 (decay, vertices)
       [[t I, Y], [Y', Q]] >= 0                                                  (Ks Q Ks' <= t I)
@@ -24,7 +24,9 @@ up to l and rates up to l w0), and on it |Delta i_j| <= u_s sqrt(t). The current
 i_cap (default: the holding current i_0) keeps i = i_0 + Delta i >= 0 on E, where the linear
 model (no clipping at zero current) is valid. Minimising t keeps the gains small; a pure
 feasibility problem returns enormous gains. The small strictly convex term rho (...) only
-makes the optimum unique (t alone is degenerate), so regenerated gains are reproducible.
+makes the optimum unique (t alone is degenerate), so regenerated gains are reproducible; Y is
+weighed in units of the holding current i_0 (u_s Y / i_0), so the design does not depend on the
+purely numerical scale u_s (t too: (u_s/i_0)^2 t = (peak current / i_0)^2).
 
 Structure is imposed linearly through Q and Y:
 
@@ -71,7 +73,7 @@ class DesignSpec:
     current_cap_a : budget for |Delta i_j| on that ellipsoid; None: the holding current i_0. [A]
     eps : margin of the decay LMIs in the scaled problem. [1]
     alpha_slack_rel, alpha_slack_abs : the SDP is solved at alpha + max(rel alpha, abs). [1, 1/s]
-    regularization : weight rho of rho (||Q||_F^2 + ||Y||_F^2) added to t (unique optimum). [1]
+    regularization : weight rho of rho (||Q||_F^2 + (u_s/i_0)^2 ||Y||_F^2) added to t (unique optimum). [1]
     """
 
     varpi_min: float = 0.25
@@ -176,8 +178,9 @@ def synthesize(model: LinearModel, spec: DesignSpec) -> Synthesis:
         cons.append(t <= (cap / us) ** 2)
     # A small strictly convex term makes the optimum unique (t alone is degenerate: many K give
     # the same peak current, e.g. trading kp against kp_cross), so regeneration is reproducible.
-    reg = spec.regularization * (cp.sum_squares(Q) + cp.sum_squares(Y))
-    prob = cp.Problem(cp.Minimize(t + reg), cons)
+    y_weight = us / min(model.holding_current_a)
+    reg = spec.regularization * (cp.sum_squares(Q) + y_weight ** 2 * cp.sum_squares(Y))
+    prob = cp.Problem(cp.Minimize(y_weight ** 2 * t + reg), cons)
     t0 = time.perf_counter()
     try:
         with warnings.catch_warnings():  # "may be inaccurate": the status says so, and is recorded

@@ -75,12 +75,14 @@ def test_unrounded_and_rounded_designs_agree():
     assert np.allclose(res.K, res.synthesis.K, rtol=1e-5, atol=0)
 
 
-def test_design_is_independent_of_the_numerical_current_scale():
-    """u_s is only a solver scaling: the SI gains must not depend on it (to the regulariser)."""
+@pytest.mark.parametrize("structure", ["decentralized", "full"])
+def test_design_is_independent_of_the_numerical_current_scale(structure):
+    """u_s is only a solver scaling (objective and regulariser are weighed in units of i_0):
+    the SI gains must not depend on it beyond solver tolerance."""
     m = linearize()
-    a = synthesize(m, DEFAULT)
-    b = synthesize(m, DEFAULT.with_(current_scale_a=3.0))
-    assert np.allclose(a.K, b.K, rtol=2e-3)
+    a = synthesize(m, DEFAULT.with_(structure=structure))
+    b = synthesize(m, DEFAULT.with_(structure=structure, current_scale_a=3.0))
+    assert np.max(np.abs(a.K - b.K)) < 1e-3 * np.max(np.abs(a.K))
 
 
 def test_infeasible_below_the_current_budget_and_feasible_without_it():

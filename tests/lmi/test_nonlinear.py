@@ -58,7 +58,7 @@ def test_steady_offset_is_the_static_balance_of_eq_12():
         i = i0 + G.KP * e + G.KP_CROSS * e[::-1]
         return [w[j] * kap * (i[j] / d[j]) ** 2 - W - 0.5 * ks * (d[1 - j] - d[j]) for j in (0, 1)]
 
-    e = fsolve(residual, [1e-3, 1e-4], xtol=1e-14)
+    e = fsolve(residual, [1e-3, 1e-4], xtol=1e-12)
     assert e[0] > 0
     for j in (0, 1):
         assert abs(m["magnets"][j]["final_error_m"] - abs(e[j])) < 1e-3 * abs(e[0])
