@@ -91,3 +91,16 @@ def test_rational_model_is_exact_and_encloses_the_input_gain():
         assert (r.b_lo[j] * 350) ** 2 <= ki2 <= (r.b_hi[j] * 350) ** 2
         assert float(r.b_lo[j]) == pytest.approx(-m.B[row, j], rel=1e-13)
         assert (r.b_hi[j] - r.b_lo[j]) / r.b_lo[j] < 1e-12
+
+
+@given(st.floats(0.2, 1.0))
+def test_current_channel_fault_at_its_equilibrium_scales_the_input_gain_by_varpi(w):
+    """model.fault_channel = current (i = varpi i_c, eq 14): at the failed magnet's equilibrium
+    (i_c* = i_0 / varpi) A is unchanged and dF/di_c is varpi k_i: the same box covers it."""
+    m = linearize()
+    sc = Scenario().with_updates({"fault_left.kind": "abrupt", "fault_left.degree": w, "fault_left.time": 3.0,
+                                  "model.fault_channel": "current"})
+    i0 = m.holding_current_a
+    A, B = kernel_jacobian(sc, (i0[0] / w, i0[1]))
+    assert _rel(A, m.A) < 1e-6
+    assert B[1, 0] == pytest.approx(w * m.B[1, 0], rel=1e-6)
