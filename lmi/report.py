@@ -9,8 +9,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from maglev import Scenario
-
 from .design import DEFAULT, design_and_certify
 from .limits import largest_alpha, smallest_varpi_min
 from .paper_kf import evaluate_linear, evaluate_nonlinear, nonlinear_verdict
