@@ -57,25 +57,38 @@ class Tolerance:
         A simulated percentage error reproduces the paper's if within this fraction of it
         (0.2: 5.5 % is reproduced by 4.4-6.6 %). The paper reads its numbers off hardware
         traces to two digits and says "about"; 20 % is about one digit of that.
-    time_bounds_strict : bool
-        The paper's times are bounds ("within 0.5 s", "by 9 s"): reproduced if the simulated time
-        is at most the paper's, with no extra slack.
     overshoot_max_pct : float
         "Without overshooting": overshoot past the target at most this % of the lift-off travel
         (1 % of 8 mm = 80 um, eight times the realistic model's sensor-noise std).
     fault_window_s : float
         Window after the fault onset in which the "error at 5 s" is the peak |e_1| / x_d. [s]
+    error_denominator : str
+        What the percentage is of: "reference" (x_d(t), as the kernel's metrics; 10.9 mm at 5 s in
+        Exp 2) or "target" (the 12-mm target gap; then taken from the 1-ms recorded signals). The
+        paper does not say; the other reading is always stored beside (``..._of_target``).
+
+    The paper's times are bounds ("within 0.5 s", "by 9 s"): reproduced if the simulated time is
+    at most the paper's, with no slack.
     """
 
     rel_error: float = 0.20
-    time_bounds_strict: bool = True
     overshoot_max_pct: float = 1.0
     fault_window_s: float = 1.0
+    error_denominator: str = "reference"
+
+    def __post_init__(self):
+        if not 0.0 < self.rel_error < 1.0:
+            raise ValueError(f"rel_error must be in (0, 1), got {self.rel_error!r}")
+        if not self.fault_window_s > 0.0:
+            raise ValueError(f"fault_window_s must be > 0 s, got {self.fault_window_s!r}")
+        if self.error_denominator not in ("reference", "target"):
+            raise ValueError(f"error_denominator must be reference|target, got {self.error_denominator!r}")
 
     def describe(self) -> str:
+        den = "x_d(t)" if self.error_denominator == "reference" else "the 12-mm target"
         return (f"percentage errors: within {100 * self.rel_error:.0f} % of the paper's value (relative); "
                 f"times: at most the paper's bound; no overshoot: at most {self.overshoot_max_pct:g} % of "
-                f"the lift-off travel; error at 5 s: peak |e1|/x_d in the {self.fault_window_s:g} s after "
+                f"the lift-off travel; error at 5 s: peak |e1| / {den} in the {self.fault_window_s:g} s after "
                 f"the fault; settling band: solver.band of the target gap")
 
 
@@ -187,7 +200,7 @@ def error_at_fault_pct(scenarios: list[Scenario], tol: Tolerance = TOLERANCE,
     return res
 
 
-def summarize(run: CaseRun) -> dict[str, Any]:
+def summarize(run: CaseRun, tol: Tolerance = TOLERANCE) -> dict[str, Any]:
     """The numbers of one run that the table and the figures use (left magnet, SI units)."""
     res = run.result
     m = res.metrics
@@ -210,6 +223,12 @@ def summarize(run: CaseRun) -> dict[str, Any]:
         "infeasible_steps": left["infeasible_steps"],
     }
     tf = sc.first_fault_time
+    if tf is not None:
+        # The other reading of the paper's percentage: of the target gap, not of x_d(t).
+        sig = res.signals
+        w = (sig["t"] >= tf - 1e-9) & (sig["t"] <= tf + tol.fault_window_s + 1e-9)
+        out["error_at_fault_pct_of_target"] = (float(100.0 * np.max(np.abs(sig["z1"][w] - sig["x_d"][w]))
+                                                     / sc.reference.target) if w.any() else None)
     sf = left["settling_time_after_fault_s"]
     out["converged_after_fault_at_s"] = (tf + sf) if (tf is not None and sf is not None
                                                        and res.status == "ok") else None
@@ -231,7 +250,7 @@ def run_matrix(models=tuple(MODELS), controllers=tuple(CONTROLLERS), tol: Tolera
                     run = CaseRun(number, case, ctl, model, sc)
                     if sc is not None:
                         run.result = simulate(sc, record=True)
-                        run.summary = summarize(run)
+                        run.summary = summarize(run, tol)
                         if case == 2:
                             faulted.append(run)
                     else:
@@ -317,6 +336,8 @@ def _cell(run: CaseRun | None, quantity: str, kind: str, paper, tol: Tolerance) 
         return {"value": None, "status": "pending", "reproduced": None}
     s = run.summary
     value = s.get(quantity)
+    if quantity == "error_at_fault_pct" and tol.error_denominator == "target":
+        value = s.get("error_at_fault_pct_of_target")
     if quantity == "error_at_fault_pct" and s.get("error_at_fault_status") == "ok":
         # The error in the window after the fault exists even if the magnet drops later; it is
         # shown with the full run's fate, and a run that does not end "ok" reproduces nothing.
@@ -342,7 +363,12 @@ def claim_rows(runs: dict[str, CaseRun], tol: Tolerance = TOLERANCE) -> list[dic
         row = {"id": rid, "text": text, "paper": paper if pkey else "no overshoot", "kind": kind,
                "quantity": qty, "experiment": number, "case": case, "controller": ctl}
         for model in MODELS:
-            row[model] = _cell(runs.get(run_key(number, case, ctl, model)), qty, kind, paper, tol)
+            run = runs.get(run_key(number, case, ctl, model))
+            row[model] = _cell(run, qty, kind, paper, tol)
+            if kind == "pct" and run is not None and run.summary.get("error_at_fault_status") == "ok":
+                # Both readings of the percentage, for the sensitivity line under the table.
+                row[model]["of_target_pct"] = run.summary.get("error_at_fault_pct_of_target")
+                row[model]["of_reference_pct"] = run.summary.get("error_at_fault_pct")
         rows.append(row)
     return rows
 
@@ -382,6 +408,20 @@ def render_table_md(rows: list[dict[str, Any]], tol: Tolerance = TOLERANCE) -> s
         lines.append(f"| {r['text']} | {ptxt} | {_fmt_cell(r['design'])} | {_verdict(r['design'])} | "
                      f"{_fmt_cell(r['realistic'])} | {_verdict(r['realistic'])} |")
     lines.append("")
+    other = "target" if tol.error_denominator == "reference" else "reference"
+    sens = []
+    for r in rows:
+        if r["kind"] != "pct":
+            continue
+        vals = []
+        for model in MODELS:
+            v = r[model].get("of_target_pct" if other == "target" else "of_reference_pct")
+            vals.append(f"{model} {'-' if v is None else format(v, '.3g')}")
+        sens.append(f"{r['id']}: {', '.join(vals)}")
+    if sens:
+        lines.append(f"The error at 5 s read as % of {'the 12-mm target gap' if other == 'target' else 'x_d(t)'} "
+                     "instead (the paper does not say which; `Tolerance.error_denominator`): " + "; ".join(sens) + ".")
+        lines.append("")
     lines.append(f"Reproduction tolerance (fixed in `verify/reproduce.py:TOLERANCE`): {tol.describe()}. "
                  "With sensor noise (realistic model) the verdict is on the drawn run shown in the figures; "
                  "the spread over other seeds is given beside it.")

@@ -196,3 +196,21 @@ def test_update_readme_touches_only_its_block(tmp_path):
     no_block.write_text("no blocks here\n")
     with pytest.raises(ValueError, match="no <!-- BEGIN reproduce -->"):
         R.update_readme("x", no_block)
+
+
+def test_the_denominator_reading_is_configurable(design_runs):
+    """The paper does not say what its percentages are of; both readings are available."""
+    ref = {r["id"]: r for r in R.claim_rows(design_runs)}
+    tgt = {r["id"]: r for r in R.claim_rows(design_runs, R.Tolerance(error_denominator="target"))}
+    run = design_runs[R.run_key(2, 2, "adaptive", "design")]
+    assert ref["exp2_adaptive_err"]["design"]["value"] == run.summary["error_at_fault_pct"]
+    assert tgt["exp2_adaptive_err"]["design"]["value"] == run.summary["error_at_fault_pct_of_target"]
+    # x_d(5 s) = 12 + 2 sin(10) mm = 10.9 mm < 12 mm: the target reading is the smaller one.
+    assert tgt["exp2_adaptive_err"]["design"]["value"] < ref["exp2_adaptive_err"]["design"]["value"]
+    # Exp 1's reference is the 12-mm target itself at 5 s: both readings agree (1-ms samples vs steps).
+    assert tgt["exp1_adaptive_err"]["design"]["value"] == pytest.approx(ref["exp1_adaptive_err"]["design"]["value"],
+                                                                        rel=1e-3)
+    with pytest.raises(ValueError, match="error_denominator"):
+        R.Tolerance(error_denominator="mean")
+    with pytest.raises(ValueError, match="rel_error"):
+        R.Tolerance(rel_error=0.0)
