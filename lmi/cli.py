@@ -1,6 +1,8 @@
 """``maglev-ftc lmi``: design, certify and report the passive fault-tolerant gains.
 
     maglev-ftc lmi [--varpi-min X] [--alpha A] [--structure decentralized|full] [--out FILE] [--json]
+    maglev-ftc lmi --limits [--alpha A] [--varpi-min X] [--structure S] [--json]
+                                      # smallest certified varpi_min at A, largest alpha at X
     maglev-ftc lmi --write-default    # regenerate results/lmi/gains.json and maglev/lmi_gains.py
     maglev-ftc lmi --report           # regenerate results/lmi/report.json (limits, paper's K_f; ~1-2 min)
 
@@ -26,6 +28,8 @@ def register(subparsers) -> None:
                    help="decentralized (eq 27) or full (mirror-symmetric full state feedback)")
     p.add_argument("--out", metavar="FILE", help="write the full design document (gains.json shape)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--limits", action="store_true",
+                   help="bisect the smallest certified varpi_min at --alpha and the largest alpha at --varpi-min")
     p.add_argument("--write-default", action="store_true",
                    help="regenerate results/lmi/gains.json and maglev/lmi_gains.py from the default design")
     p.add_argument("--report", action="store_true",
@@ -117,6 +121,22 @@ def _cmd_lmi(args) -> int:
 
     from .design import GAINS_PATH, CONSTANTS_PATH, design_and_certify, gains_document, write_default
 
+    if args.limits:
+        from .limits import largest_alpha, smallest_varpi_min
+
+        a = smallest_varpi_min(al, st)
+        b = largest_alpha(wm, st)
+        if args.json:
+            print(json.dumps(output.to_jsonable({"smallest_varpi_min": a.to_dict(), "largest_alpha": b.to_dict()}),
+                             indent=2))
+        else:
+            fa = "none in (0, 1]" if a.feasible is None else f"{a.feasible:.4g} (infeasible at {a.infeasible:.4g})"
+            fb = "not even 0" if b.feasible is None else (
+                f"{b.feasible:.4g} 1/s (infeasible at {b.infeasible:.4g})" if b.infeasible is not None
+                else f">= {b.feasible:.4g} 1/s")
+            print(f"{st}: smallest certified varpi_min at alpha = {al:g} 1/s: {fa}")
+            print(f"{st}: largest certified alpha at varpi_min = {wm:g}: {fb}")
+        return 0
     if args.report:
         from .report import write_report
 

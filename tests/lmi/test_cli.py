@@ -64,3 +64,12 @@ def test_bad_arguments_one_line_exit_2(capsys, argv, match):
     rc, out, err = _run(capsys, *argv)
     assert rc == 2
     assert match in err and err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_limits_mode(capsys):
+    rc, out, err = _run(capsys, "--limits", "--json")
+    assert rc == 0, err
+    doc = json.loads(out)
+    a, b = doc["smallest_varpi_min"], doc["largest_alpha"]
+    assert a["infeasible"] < a["feasible"] < 0.4 and a["at"]["alpha"] == 10.0
+    assert b["feasible"] < b["infeasible"] and b["feasible"] > 10.0 and b["at"]["varpi_min"] == 0.4
