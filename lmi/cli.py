@@ -4,7 +4,7 @@
     maglev-ftc lmi --limits [--alpha A] [--varpi-min X] [--structure S] [--json]
                                       # smallest certified varpi_min at A, largest alpha at X
     maglev-ftc lmi --write-default    # regenerate results/lmi/gains.json and maglev/lmi_gains.py
-    maglev-ftc lmi --report           # regenerate results/lmi/report.json (limits, paper's K_f; ~1-2 min)
+    maglev-ftc lmi --report           # regenerate results/lmi/report.json (limits, paper's K_f; ~4-5 min)
 
 Exit codes: 0 certified; 1 infeasible or uncertified (the message names the limit found);
 2 bad arguments.

@@ -1,8 +1,8 @@
 """results/lmi/report.json: the limits of the passive LMI design, the designed gains in the
 nonlinear design model (eq 12), and the paper's K_f (eq 27) under every unit reading.
 
-Regenerate with ``maglev-ftc lmi --report`` (about 1-2 minutes on 2 cores: two readings of
-K_f need RK4 steps near 1e-7 s).
+Regenerate with ``maglev-ftc lmi --report`` (about 4-5 minutes on 2 shared cores: two
+readings of K_f need RK4 steps near 1.6e-7 s, about 1e8 steps each).
 """
 
 from __future__ import annotations
