@@ -102,7 +102,7 @@ def _axis(dim: Dimension, rows):
         return pos, np.arange(len(order) + 1) - 0.5, [str(v) for v in order], False
     x = np.array([float(r[dim.name]) for r in rows])
     u = np.unique(x)
-    log = dim.log or (dim.values is not None and len(u) > 2 and u.min() > 0 and u.max() / u.min() > 50)
+    log = dim.log or (dim.values is not None and len(u) > 2 and u.min() > 0 and u.max() / u.min() > 10)
     if len(u) <= 30:
         if len(u) == 1:
             edges = np.array([u[0] * 0.9, u[0] * 1.1]) if log else np.array([u[0] - 0.5, u[0] + 0.5])
@@ -152,7 +152,7 @@ def _heatmap(spec, rows, fig_spec: Figure, ax, plt):
             grid[b, a] = np.median(v) if v else np.nan
     cmap = plt.get_cmap("viridis" if metric != "failure" else "Reds").with_extremes(bad="0.8")
     finite = grid[np.isfinite(grid)]
-    norm = None
+    norm = colors.Normalize(0.0, 1.0) if metric == "failure" else None
     if metric != "failure" and finite.size and finite.min() > 0 and finite.max() / finite.min() > 100:
         norm = colors.LogNorm(finite.min(), finite.max())
     mesh = ax.pcolormesh(ex, ey, np.ma.masked_invalid(grid), cmap=cmap, norm=norm, shading="flat")
@@ -383,7 +383,10 @@ def write_outputs(run) -> dict[str, Any]:
     _, rows = read_samples(csv_path)
     summary = summarize(run, rows, digest)
     write_json(out / "summary.json", summary)
-    draw_figures(run.spec, rows, out)
+    drawn = set(draw_figures(run.spec, rows, out))
+    for old in out.glob("*.png"):  # figures an earlier version of the spec drew
+        if old.name not in drawn:
+            old.unlink()
     atomic_write_text(out / "README.md", render_readme(run.spec, summary, reproduce_command(run.spec)))
     return summary
 
