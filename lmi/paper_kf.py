@@ -27,12 +27,12 @@ import numpy as np
 
 from maglev import Scenario
 
+from verify.paper import PAPER_KF  # the one place the paper's numbers are written down
+
 from .linearize import LinearModel, linearize
 
 __all__ = ["PAPER_KF", "Interpretation", "interpretations", "evaluate_linear", "evaluate_nonlinear",
            "nonlinear_verdict"]
-
-PAPER_KF = (1233.1, 897.0)
 
 
 @dataclass(frozen=True)
