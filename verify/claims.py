@@ -484,7 +484,8 @@ def _experiment_numbers(number: int, base: Scenario | None = None) -> dict:
     a = _metrics(experiment(number, 2, "adaptive", base))
     pa = _metrics(experiment(number, 2, "passive", base))
     c1 = _metrics(experiment(number, 1, "adaptive", base))
-    return {"adaptive": a, "passive": pa, "case1": c1}
+    lmi = _metrics(experiment(number, 2, "passive", base, passive_gains="lmi"))
+    return {"adaptive": a, "passive": pa, "case1": c1, "passive_lmi": lmi}
 
 
 def check_exp1_fault(ctx: Context) -> Outcome:
@@ -502,7 +503,11 @@ def check_exp1_fault(ctx: Context) -> Outcome:
     ev = (f"Design model: proposed law peaks at {a['peak_error_pct_after_fault_1']:.2f} % after the fault (paper 5.5 %) "
           f"then {C.outcome(a)} (tail {C.tail_error(a):.2g} m); the passive law with K_f read in SI ends in "
           f"{pa['status']} at t = {pa['t_event']:.3g} s (paper: keeps suspension with ~9.0 % error). Full model eq (9): "
-          f"proposed {full['adaptive']['peak_error_pct_after_fault_1']:.2f} %, passive {C.outcome(full['passive'])}.")
+          f"proposed {full['adaptive']['peak_error_pct_after_fault_1']:.2f} %, passive {C.outcome(full['passive'])}. "
+          f"For comparison, the passive law with the certified LMI gains of lmi/ (not the paper's): "
+          f"{r['passive_lmi']['peak_error_pct_after_fault_1']:.2f} % and a remaining error of "
+          f"{C.tail_error(r['passive_lmi']):.2g} m.")
+    details["passive_lmi_peak_pct"] = r["passive_lmi"]["peak_error_pct_after_fault_1"]
     return Outcome(verdict, ev, details)
 
 
@@ -523,7 +528,8 @@ def check_exp2(ctx: Context) -> Outcome:
     ev = (f"Case 1: within the 2 % band {c1_settle:.3g} s after the command (paper: error -> 0 within 1.1 s). "
           f"Case 2: proposed peak {a['peak_error_pct_after_fault_1']:.2f} % (paper 7.1 %), back in the band at "
           f"{converged_by:.3g} s (paper: ~0 at 9 s), tail {C.tail_error(a):.2g} m; passive (K_f in SI) ends in "
-          f"{pa['status']} at t = {pa['t_event']:.3g} s (paper: ~7.8 % error, tracks roughly).")
+          f"{pa['status']} at t = {pa['t_event']:.3g} s (paper: ~7.8 % error, tracks roughly); with the LMI gains of lmi/ "
+          f"{r['passive_lmi']['peak_error_pct_after_fault_1']:.2f} %, remaining error {C.tail_error(r['passive_lmi']):.2g} m.")
     return Outcome(verdict, ev, details)
 
 
@@ -655,16 +661,29 @@ def check_superior(ctx: Context) -> Outcome:
     rows = []
     for num in (1, 2):
         a = _metrics(experiment(num, 2))
-        p = _metrics(experiment(num, 2, "passive"))
-        rows.append({"experiment": num, "adaptive": C.outcome(a), "adaptive_peak_pct": a["peak_error_pct_after_fault_1"],
-                     "passive": C.outcome(p), "passive_t_event_s": p["t_event"]})
-    better = all(r["adaptive"] == "converged" and r["passive"] != "converged" for r in rows)
-    verdict = "holds-under-premises" if better else "not-reproduced"
-    ev = ("Against the paper's passive baseline as read here (eq 27, K_f in SI), the adaptive law converges in both "
-          "experiments while the passive law falls back onto the skids — superior, but against a baseline that does "
-          "not work at all, so the comparison says little about a working passive design.")
-    return Outcome(verdict, ev, {"rows": rows}, None,
-                   "the passive baseline is eq (27) with K_f read in SI (A/m, A s/m)" if better else None)
+        row = {"experiment": num, "adaptive": C.outcome(a), "adaptive_peak_pct": a["peak_error_pct_after_fault_1"],
+               "adaptive_tail_m": C.tail_error(a)}
+        for gains in ("paper", "lmi"):
+            p = _metrics(experiment(num, 2, "passive", passive_gains=gains))
+            row[f"passive_{gains}"] = {"outcome": C.outcome(p), "t_event_s": p["t_event"],
+                                       "peak_pct": p["peak_error_pct_after_fault_1"] if not C.stopped(p) else None,
+                                       "tail_m": C.tail_error(p) if not C.stopped(p) else None}
+        lmi = row["passive_lmi"]
+        row["adaptive_better_than_lmi"] = (row["adaptive"] == "converged" and lmi["outcome"] != "contact"
+                                           and (lmi["peak_pct"] is None or row["adaptive_peak_pct"] < lmi["peak_pct"])
+                                           and (lmi["tail_m"] is None or row["adaptive_tail_m"] < lmi["tail_m"]))
+        rows.append(row)
+    better = all(r["adaptive_better_than_lmi"] for r in rows)
+    verdict = "holds" if better else "falsified"
+    def fmt(v, spec):
+        return "-" if v is None else format(v, spec)
+
+    ev = "; ".join(
+        f"Exp {r['experiment']} case 2: adaptive peak {r['adaptive_peak_pct']:.2f} %, tail {r['adaptive_tail_m']:.2g} m; "
+        f"passive with the certified LMI gains (lmi/) peak {fmt(r['passive_lmi']['peak_pct'], '.2f')} %, "
+        f"tail {fmt(r['passive_lmi']['tail_m'], '.2g')} m; passive with the paper's K_f in SI: "
+        f"{r['passive_paper']['outcome']}" for r in rows) + "."
+    return Outcome(verdict, ev, {"rows": rows})
 
 
 def check_chattering(ctx: Context) -> Outcome:

@@ -1,0 +1,84 @@
+"""``maglev-ftc verify``: errors, the JSON document, and the committed results matching the code."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from maglev.cli import main
+from maglev.output import repo_root
+
+CHEAP = ["exp1-fault", "exp2-tracking", "passive-kf-baseline", "no-fault-information", "global-stability",
+         "superior-to-passive", "no-chattering", "exp1-liftoff"]
+
+
+def test_unknown_id_is_a_one_line_error(capsys):
+    assert main(["verify", "--only", "no-such-claim"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "no-such-claim" in err and "--only" in err and "\n" not in err
+
+
+def test_list_names_every_claim(capsys):
+    from verify.claims import CLAIMS
+
+    assert main(["verify", "--list"]) == 0
+    out = capsys.readouterr().out
+    assert all(c.id in out for c in CLAIMS) and len(CLAIMS) >= 10
+
+
+@pytest.fixture(scope="module")
+def cheap_doc(tmp_path_factory):
+    import contextlib
+    import io
+
+    out = tmp_path_factory.mktemp("verify")
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        assert main(["verify", "--only", *CHEAP, "--json", "--out", str(out)]) == 0
+    return json.loads(buf.getvalue()), out
+
+
+def test_json_document_shape(cheap_doc):
+    doc, out = cheap_doc
+    assert doc["profile"] == "quick" and "numpy" in doc["versions"]
+    assert [c["id"] for c in doc["claims"]] == CHEAP[:0] + [c["id"] for c in json.loads((out / "claims.json").read_text())["claims"]]
+    for c in doc["claims"]:
+        assert {"id", "statement", "verdict", "evidence", "counterexample"} <= set(c)
+        assert c["verdict"] in ("holds", "holds-under-premises", "falsified", "not-reproduced")
+        if c["counterexample"] is not None:
+            assert c["counterexample"]["command"].startswith("maglev-ftc simulate")
+            assert c["counterexample"]["oracle"]["confirmed"] is True
+            assert set(c["counterexample"]["params"]) >= {"controller", "plant.m1"}
+            assert (out / c["counterexample"]["figure"]).exists()
+    assert (out / "claims.md").read_text().count("| `") >= len(CHEAP)
+
+
+def test_committed_results_match_the_code(cheap_doc):
+    """The deterministic claims, regenerated now, equal the committed results/verify copy."""
+    doc, _ = cheap_doc
+    committed = json.loads((repo_root() / "results" / "verify" / "claims.json").read_text())
+    by_id = {c["id"]: c for c in committed["claims"]}
+    for c in doc["claims"]:
+        old = by_id[c["id"]]
+        assert (c["verdict"], c["evidence"]) == (old["verdict"], old["evidence"]), \
+            f"{c['id']}: results/verify is stale: re-run 'maglev-ftc verify'"
+        assert (c["counterexample"] or {}).get("command") == (old["counterexample"] or {}).get("command")
+
+
+def test_committed_counterexamples_reproduce(capsys):
+    """Each committed counterexample command, run through the CLI, shows the reported failure."""
+    committed = json.loads((repo_root() / "results" / "verify" / "claims.json").read_text())
+    from verify.commands import parse_command
+
+    for c in committed["claims"]:
+        cx = c["counterexample"]
+        if not cx or cx["oracle"]["kernel"]["t_end_s"] > 25.0:
+            continue
+        capsys.readouterr()
+        assert main(parse_command(cx["command"]) + ["--json"]) == 0
+        doc = json.loads(capsys.readouterr().out)
+        assert doc["status"] == cx["oracle"]["kernel"]["status"], c["id"]
+        if cx["kind"] == "infeasible":
+            assert min(m["min_sqrt_arg_a2"] for m in doc["magnets"]) < 0, c["id"]
+        if cx["kind"] == "v-increase":
+            assert doc["v_max_increase"] > 1e-9, c["id"]
