@@ -425,7 +425,16 @@ def _compact_boundary(spec: StudySpec, fb: list[dict]) -> str:
             iv = e.get("ok_intervals", [])
             parts.append(f"{key}: ok only on " + ", ".join(f"[{_g(a, 3)}, {_g(b, 3)}]" for a, b in iv[:3])
                          + (" …" if len(iv) > 3 else ""))
-    return f"`{along}` boundary — " + "; ".join(parts)
+    # consecutive groups with the same result are listed once: "lam = 100 … lam = 1e+06: no failure"
+    merged: list[list[str]] = []
+    for p in parts:
+        key, _, res = p.partition(": ")
+        if merged and merged[-1][2] == res:
+            merged[-1][1] = key
+        else:
+            merged.append([key, key, res])
+    text = "; ".join(f"{a}: {r}" if a == b else f"{a} … {b}: {r}" for a, b, r in merged)
+    return f"`{along}` boundary — " + text
 
 
 def overview_markdown(results_dir: Path | None = None) -> str:

@@ -115,3 +115,31 @@ def test_quantiles_skip_undefined_values():
     rows = [{"m": 1.0}, {"m": math.nan}, {"m": 3.0}]
     q = A.quantiles(rows, ["m"])["m"]
     assert q["n"] == 3 and q["n_finite"] == 2 and q["q50"] == 2.0 and q["q100"] == 3.0
+
+
+from hypothesis import given, strategies as st  # noqa: E402
+
+
+@given(st.lists(st.floats(0.0, 1.0, allow_nan=False), min_size=2, max_size=60, unique=True),
+       st.floats(0.0, 1.0, allow_nan=False), st.booleans())
+def test_the_stump_recovers_any_clean_threshold(xs, t, below):
+    x = np.array(xs)
+    fail = (x < t) if below else (x > t)
+    e = A._stump(x, fail, log=False)
+    assert e["misclassified"] == 0
+    if 0 < fail.sum() < len(x):
+        assert e["direction"] == ("fail below" if below else "fail above")
+        pred = (x < e["threshold"]) if below else (x > e["threshold"])
+        assert np.array_equal(pred, fail)
+        assert len(e["ok_intervals"]) == 1
+
+
+@given(st.floats(1e-6, 1e3), st.floats(1.0001, 1e4), st.lists(st.floats(0.0, 1.0, exclude_max=True), min_size=1, max_size=20))
+def test_dimension_maps_the_unit_interval_into_its_range(low, ratio, us):
+    from studies.spec import Dimension
+
+    high = low * ratio
+    for dist in ("uniform", "log-uniform"):
+        d = Dimension(name="gains.k", low=low, high=high, distribution=dist)
+        vals = d.from_unit(np.array(us))
+        assert all(low * (1 - 1e-12) <= v <= high * (1 + 1e-12) for v in vals)

@@ -161,3 +161,15 @@ def test_cli_list_json_and_usage_errors(tmp_path, capsys):
     assert "--scheduler" in capsys.readouterr().err
     assert main(["study", str(path), "--n-jobs", "0"]) == 2
     assert main(["study"]) == 2
+
+
+def test_a_builtin_study_runs_end_to_end_from_the_cli(tmp_path, capsys):
+    from maglev.cli import main
+
+    out = tmp_path / "liftoff"
+    assert main(["study", "liftoff", "--samples", "12", "--n-jobs", "1", "--out", str(out)]) == 0
+    assert "liftoff:" in capsys.readouterr().out
+    s = json.loads((out / "summary.json").read_text())
+    assert s["study"] == "liftoff" and s["n_samples"] == 2 * 2 * 6   # 2 gap points x 2 kinds x 6 durations
+    assert (out / "README.md").read_text().startswith("# Study `liftoff`")
+    assert "--samples 12" in (out / "README.md").read_text()
