@@ -249,6 +249,13 @@ def _convergence_over(ctx: Context, claim_id: str, space: Space, select=None, se
         details["falsification"] = rep.summary()
         details["falsification"]["margin"] = ("premised: < 0 only for a feasible, in-gap trajectory whose error "
                                                "does not tend to 0 within the extended horizon")
+        # The claim as stated, without the implicit premises, at the horizon (ARCH-COMP's usual setting).
+        raw = falsify(space, lambda m, sc: C.convergence_margin(m, sc.solver.t_end), ctx.profile.de_runs,
+                      ctx.profile.de_budget, ctx.profile.root_seed + 7)
+        ctx.simulations += raw.summary()["simulations_total"]
+        details["falsification_as_stated"] = raw.summary()
+        if raw.best() is not None and raw.best().best_margin < 0:
+            details["falsification_as_stated"]["best_params"] = space.point(raw.best().best_u)
         best = rep.best()
         if best is not None and best.best_margin < 0:
             details["falsification"]["best_params"] = space.point(best.best_u)
@@ -285,8 +292,11 @@ def _convergence_over(ctx: Context, claim_id: str, space: Space, select=None, se
           f"(contact/drop) while feasible, {len(fail_premises)} meeting both implicit premises.")
     if search:
         f = details["falsification"]
-        ev += (f" Falsifier (differential evolution, {f['runs']} seeds x {f['budget_per_run']} sims): "
-               f"rate {f['falsification_rate']:.2f}, sims to falsify {f['simulations_to_falsify']}.")
+        fr = details["falsification_as_stated"]
+        ev += (f" Falsifier (differential evolution, {f['runs']} seeds x {f['budget_per_run']} sims) on the claim as "
+               f"stated (|e| at the horizon, stops count): rate {fr['falsification_rate']:.2f}, sims to falsify "
+               f"{fr['simulations_to_falsify']}; with the implicit premises (feasible, in gap, extended horizon): rate "
+               f"{f['falsification_rate']:.2f}, sims to falsify {f['simulations_to_falsify']}.")
     return Outcome(verdict, ev, details, cex, premise)
 
 
