@@ -173,3 +173,24 @@ def test_a_builtin_study_runs_end_to_end_from_the_cli(tmp_path, capsys):
     assert s["study"] == "liftoff" and s["n_samples"] == 2 * 2 * 6   # 2 gap points x 2 kinds x 6 durations
     assert (out / "README.md").read_text().startswith("# Study `liftoff`")
     assert "--samples 12" in (out / "README.md").read_text()
+
+
+def test_a_combination_the_core_refuses_is_that_samples_error(tmp_path):
+    p = tmp_path / "x.toml"
+    p.write_text(textwrap.dedent("""
+        question = "delay without a sample rate is refused per sample"
+        [base]
+        "solver.t_end" = 1.0
+        "reference.t_command" = 0.2
+        [sampler]
+        kind = "grid"
+        [dimensions."control.rate_hz"]
+        values = [0.0, 2000.0]
+        [dimensions."control.delay_steps"]
+        values = [0, 1]
+        """))
+    run = run_study(load_spec(p), tmp_path / "o", n_jobs=1, progress=False)
+    _, rows = read_samples(run.out_dir / "samples.csv")
+    bad = [r for r in rows if r["control.rate_hz"] == 0.0 and r["control.delay_steps"] == 1]
+    assert len(bad) == 1 and bad[0]["status"] == "error" and "control.delay_steps" in bad[0]["error"]
+    assert all(r["status"] != "error" for r in rows if r is not bad[0])
