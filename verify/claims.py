@@ -171,6 +171,12 @@ def _distance_to_paper(space: Space, u) -> float:
     return float(np.linalg.norm(np.asarray(u) - np.asarray(space.nominal_u())))
 
 
+def unconstrained(sc: Scenario) -> Scenario:
+    """``sc`` without the physical stops eq (12) does not model: skids 1 m away, contact at 1 nm."""
+    g1, g2 = sc.initial_gaps
+    return sc.with_updates({"plant.rest_gap": 1.0, "initial.gap1": g1, "initial.gap2": g2, "solver.min_gap": 1e-9})
+
+
 def _counterexample(ctx: Context, claim_id: str, space: Space | None, candidates: list, kind: str,
                     note: str = "") -> dict | None:
     """Confirm candidates (scenarios, closest to the paper's first) with the oracle; the first
@@ -269,6 +275,17 @@ def _convergence_over(ctx: Context, claim_id: str, space: Space, select=None, se
                  "infeasible": C.infeasible(m)})
             if not C.converged(m):
                 (fail_premises if not (C.infeasible(m) or C.stopped(m)) else fail_infeasible).append(None)
+    # The stops are physics eq (12) does not have: re-run the stopped failures without them (skids 1 m
+    # away, contact at 1 nm) to see whether the mathematical model itself converges there.
+    stopped_fails = [i for i in fail_infeasible + fail_stop if i is not None and C.stopped(ms[i])][:40]
+    if stopped_fails:
+        free = [unconstrained(scs[i]) for i in stopped_fails]
+        mf = evaluate(free)
+        ctx.simulations += len(free)
+        details["stopped_failures_without_stops"] = {
+            "rerun": len(free), "converged": sum(C.converged(m) for m in mf),
+            "still_stopped": sum(C.stopped(m) for m in mf),
+            "how": "plant.rest_gap = 1 m (skids out of reach), solver.min_gap = 1e-9 m, same start"}
     verdict = premise_verdict(len(fail_premises), len(fail_infeasible) + len(fail_stop))
     violated = ([FEASIBLE] if fail_infeasible else []) + ([IN_GAP] if fail_stop else [])
     premise = "; ".join(violated) if verdict == "holds-under-premises" else None
@@ -618,17 +635,37 @@ def check_realistic(ctx: Context) -> Outcome:
     for a, b in ((1, 1), (1, 2), (2, 1), (2, 2)):
         sc = apply_preset(experiment(a, b), "realistic")
         m = _metrics(sc)
-        rows[f"exp{a}-case{b}"] = {"outcome": C.outcome(m), "t_event_s": m["t_event"], "tail_error_m": C.tail_error(m),
-                                   "peak_error_pct_after_fault": m["peak_error_pct_after_fault_1"],
-                                   "command": command(sc)}
-        if C.stopped(m):
-            fails.append(sc)
+        tol = T.TOL_ERROR_M + T.NOISE_SIGMAS * sc.sensor.noise_std
+        ok = not C.stopped(m) and C.tail_error(m) <= tol
+        rows[f"exp{a}-case{b}"] = {"outcome": C.outcome(m) if not ok else "converged (noise-level tolerance)",
+                                   "t_event_s": m["t_event"], "tail_error_m": C.tail_error(m), "tolerance_m": tol,
+                                   "peak_error_pct_after_fault": m["peak_error_pct_after_fault_1"], "command": command(sc)}
+        if not ok:
+            fails.append(f"exp{a}-case{b}")
+    # Which assumed non-ideality decides the outcome: remove each one in turn (Experiment 1, case 2).
+    default = Scenario().to_dict()
+    ablation = {}
+    base = experiment(1, 2)
+    for key in REALISTIC:
+        if key == "model.plant":
+            continue
+        upd = dict(REALISTIC)
+        upd[key] = math.inf if default[key] == "inf" else default[key]
+        if key == "control.rate_hz":  # the sampled-data extras need a sampled law
+            upd.update({"control.delay_steps": 0, "sensor.noise_std": 0.0, "sensor.velocity": "exact"})
+        m = _metrics(base.with_updates(upd))
+        ablation[key] = {"outcome": C.outcome(m), "t_event_s": m["t_event"],
+                         "peak_error_pct_after_fault": m["peak_error_pct_after_fault_1"]}
+    decisive = [k for k, v in ablation.items() if v["outcome"] not in ("contact", "drop", "diverged")]
     verdict = "holds" if not fails else "not-reproduced"
     ev = ("Realistic rig model (maglev.presets.REALISTIC: full model, PI chopper, "
-          f"{REALISTIC.get('control.rate_hz', 0):g}-Hz sampled law, sensor noise, filtered-derivative velocity; all assumed, "
-          "being validated by the core): " + "; ".join(f"{k} {v['outcome']}" + (f" at {v['t_event_s']:.3g} s" if v['outcome'] in ('contact', 'drop', 'diverged') else "")
-                                                    for k, v in rows.items()) + ".")
-    return Outcome(verdict, ev, {"experiments": rows, "preset": REALISTIC})
+          f"{REALISTIC.get('control.rate_hz', 0):g}-Hz sampled law, sensor noise, filtered-derivative velocity, limits; all "
+          "assumed, being validated by the core): " + "; ".join(
+              f"{k} {v['outcome']}" + (f" at {v['t_event_s']:.3g} s" if v['outcome'] in ('contact', 'drop', 'diverged') else "")
+              for k, v in rows.items()) + ". "
+          + (f"Removing one assumption at a time from Experiment 1 case 2, only removing {', '.join(decisive)} lets it "
+             f"survive." if decisive else "No single assumption removed lets Experiment 1 case 2 survive."))
+    return Outcome(verdict, ev, {"experiments": rows, "preset": REALISTIC, "ablation_exp1_case2": ablation})
 
 
 def check_passive(ctx: Context) -> Outcome:

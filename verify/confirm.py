@@ -87,11 +87,15 @@ def confirm(sc: Scenario, kind: str) -> dict[str, Any]:
     m = res.metrics
     kernel_tail = max(mg["tail_error_m"] or 0.0 for mg in m["magnets"]) if res.status == "ok" else math.nan
     kernel_arg = min(mg["min_sqrt_arg_a2"] for mg in m["magnets"])
+    half = None
+    if kind == "v-increase":
+        # A real rise of V persists when the step is halved; an integration artefact shrinks ~dt^4.
+        half = simulate(sc.with_updates({"solver.dt": 0.5 * res.dt}), record=False).metrics["v_max_increase"]
     confirmed = {
         "stop": res.status != "ok" and o["status"] == res.status,
         "not-converged": o["status"] != "ok" or oracle_tail > T.TOL_ERROR_M,
         "infeasible": min_arg < 0.0,
-        "v-increase": v_inc > T.TOL_V_INCREASE,
+        "v-increase": v_inc > T.TOL_V_INCREASE and half is not None and half > T.TOL_V_INCREASE,
         "metric": diff <= T.ORACLE_AGREE_M and o["status"] == res.status,
     }[kind]
     return {
@@ -102,6 +106,7 @@ def confirm(sc: Scenario, kind: str) -> dict[str, Any]:
                    "tail_error_m": oracle_tail, "min_sqrt_arg_a2": min_arg, "v_max_increase": v_inc,
                    "method": "scipy solve_ivp LSODA rtol=1e-10 atol=1e-13"},
         "max_gap_difference_m": diff,
+        "kernel_half_step_v_max_increase": half,
         "_result": res, "_oracle": o,
     }
 

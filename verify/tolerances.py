@@ -57,6 +57,10 @@ OVERSHOOT_PCT = 1.0
 CHATTER_INDEX_MAX = 1.5
 CHATTER_SMOOTH_S = 0.02
 
+#: With gap-sensor noise (sensor.noise_std = sigma) the error cannot fall below the noise the law
+#: feeds back: "→ 0" then means tail error <= TOL_ERROR_M + NOISE_SIGMAS * sigma.
+NOISE_SIGMAS = 6.0
+
 #: The oracle confirms a counterexample's gap error when it agrees with the kernel to this [m].
 ORACLE_AGREE_M = 1.0e-6
 
