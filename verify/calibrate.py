@@ -354,8 +354,9 @@ def render_md(doc: dict[str, Any]) -> str:
             cells = ", ".join(f"{_fmt(p['value'])}: {_fmt_rms(p['best_rms_rel'])} "
                               f"(failed {p['n_failed']}/{p['n_points']}, n={p['n_within_tolerance']})" for p in prof)
             rng = f["ranges_within_tolerance"][k]
-            span = ("none within tolerance" if rng["min"] is None
-                    else f"within tolerance: {_fmt(rng['min'])} to {_fmt(rng['max'])}")
+            span = ("no checked point within tolerance keeps the magnet up" if rng["min"] is None
+                    else f"range over the checked points within tolerance that keep the magnet up: "
+                         f"{_fmt(rng['min'])} to {_fmt(rng['max'])}")
             lines.append(f"- `{k}`{_unit(doc['units'][k])}: {cells}; {span}")
         lines.append("")
     oat = doc.get("one_at_a_time")
@@ -377,6 +378,20 @@ def render_md(doc: dict[str, Any]) -> str:
                 lines.append(f"| {_fmt(v)} | " + " | ".join(cells) + " |")
             lines.append("")
     return "\n".join(lines) + "\n"
+
+
+def load_calibration(path: Path) -> dict[str, Any]:
+    """calibration.json back as the dict :func:`calibrate` returned (JSON stores inf as "inf")."""
+    import json
+
+    def back(x):
+        if isinstance(x, dict):
+            return {k: back(v) for k, v in x.items()}
+        if isinstance(x, list):
+            return [back(v) for v in x]
+        return math.inf if x == "inf" else (-math.inf if x == "-inf" else x)
+
+    return back(json.loads(Path(path).read_text()))
 
 
 def write_calibration(doc: dict[str, Any], out_dir: Path) -> None:

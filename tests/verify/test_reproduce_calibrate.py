@@ -80,3 +80,8 @@ def test_committed_calibration_matches_the_code():
         vals = {k: (math.inf if v == "inf" else v) for k, v in b["values"].items()}
         errs = C.evaluate([vals], targets, fitd["common_seed"])[0]
         assert errs == pytest.approx(b["simulated_pct"], rel=1e-9), name
+
+
+def test_committed_calibration_md_is_rendered_from_its_json():
+    doc = C.load_calibration(COMMITTED)
+    assert (COMMITTED.parent / "calibration.md").read_text() == C.render_md(doc)
