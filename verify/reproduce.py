@@ -511,7 +511,10 @@ def readme_block(out_dir: Path, interpretation: str) -> str:
             res = ", ".join(f"{100 * r:+.0f} %" for r in b["residual_rel"])
             cal_lines.append(f"- {name}: best {vals}; residuals {res} (RMS {b['rms_rel']:.2f}); "
                              f"{f['n_within_tolerance']} of {f['n_points']} grid points within tolerance")
-    rel = out_dir.relative_to(output_root()) if out_dir.is_absolute() else out_dir
+    try:  # links relative to the README (the checkout's root) when the results live inside it
+        rel = out_dir.resolve().relative_to(output_root())
+    except ValueError:
+        rel = out_dir.resolve()
     figs = "\n".join(f"![Fig. {n} simulated]({rel.as_posix()}/fig{n:02d}.png)" for n in README_FIGURES)
     parts = [
         "## Paper reproduction (`maglev-ftc reproduce`)", "",

@@ -214,3 +214,10 @@ def test_the_denominator_reading_is_configurable(design_runs):
         R.Tolerance(error_denominator="mean")
     with pytest.raises(ValueError, match="rel_error"):
         R.Tolerance(rel_error=0.0)
+
+
+def test_readme_block_from_results_outside_the_checkout(tmp_path):
+    (tmp_path / "table.md").write_text("# title\n\n| a | b |\n|---|---|\n")
+    block = R.readme_block(tmp_path, "What it means.")
+    assert "| a | b |" in block and "What it means." in block
+    assert f"]({tmp_path.resolve().as_posix()}/fig08.png)" in block
