@@ -6,15 +6,16 @@ Every run is one of: Experiment 1 (static levitation to 12 mm) or 2 (tracking
 0.012 + 0.002 sin(2t) m), case 1 (no fault) or 2 (varpi_1 = 0.5 at 5 s, eq 18), with the
 adaptive law (eqs 19-21) or the passive law (eq 27) with the certified LMI gains or with the
 paper's K_f read in SI. The table compares the paper's seven reported figures with the
-simulated ones under the tolerances of :data:`TOLERANCE` (one place, fixed before the results
-were looked at); :mod:`verify.calibrate` fits the non-idealities that would explain the rest.
+simulated ones under the tolerances of :data:`TOLERANCE` (one place, chosen from the paper's
+precision, not from the simulated values); :mod:`verify.calibrate` fits the non-idealities that
+would explain the rest.
 
 Choices where the paper is silent (all here, all configurable through :class:`Tolerance`):
 
 * "air-gap error at 5 s" is the largest |e_1| / x_d (eq 16, left magnet) in the
   ``fault_window_s`` = 1 s after the fault onset: the kernel's ``peak_error_pct_after_fault``
-  of a run that ends at t_fault + 1 s (the noise is counter-based, so the truncated run is the
-  same trajectory as the full one up to its end).
+  of a run that ends at t_fault + 1 s (same RK4 step as the full run, counter-based noise: the
+  same trajectory up to its end). Of x_d(t) or of the 12-mm target: ``error_denominator``.
 * "reach the target within 0.5 s" and "tends to 0 within 1.1 s" are the kernel's
   ``settling_time_s``: time from the command after which the gap stays within
   ``solver.band`` (2 %) of the settled reference; "basically tends to 0 at 9 s" is
@@ -51,7 +52,8 @@ CASES = (1, 2)
 
 @dataclass(frozen=True)
 class Tolerance:
-    """What counts as "reproduced". Fixed in one place before looking at the simulated values.
+    """What counts as "reproduced", in one place; chosen from the paper's precision, not tuned to
+    the simulated values (a verdict near the edge is reported as such, not moved across it).
 
     rel_error : float
         A simulated percentage error reproduces the paper's if within this fraction of it
