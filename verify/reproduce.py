@@ -344,7 +344,7 @@ def _cell(run: CaseRun | None, quantity: str, kind: str, paper, tol: Tolerance) 
         # The error in the window after the fault exists even if the magnet drops later; it is
         # shown with the full run's fate, and a run that does not end "ok" reproduces nothing.
         cell = {"value": value, "status": "ok" if s["status"] == "ok" else "ok-then-" + s["status"],
-                "t_event_s": s.get("t_end_s"),
+                "t_event_s": s.get("t_end_s"), "deviation_rel": value / paper - 1.0,
                 "reproduced": s["status"] == "ok" and judge(kind, paper, value, tol)}
         if "error_at_fault_over_seeds" in s:
             cell["over_seeds"] = s["error_at_fault_over_seeds"]
@@ -387,6 +387,8 @@ def _fmt_cell(c: dict[str, Any]) -> str:
     if v is None:
         return "never settled"
     txt = f"{v:.3g}"
+    if "deviation_rel" in c:
+        txt += f" ({100 * c['deviation_rel']:+.1f} %)"
     if "note" in c:
         txt += f" ({c['note']})"
     o = c.get("over_seeds")
@@ -425,6 +427,7 @@ def render_table_md(rows: list[dict[str, Any]], tol: Tolerance = TOLERANCE) -> s
                      "instead (the paper does not say which; `Tolerance.error_denominator`): " + "; ".join(sens) + ".")
         lines.append("")
     lines.append(f"Reproduction tolerance (fixed in `verify/reproduce.py:TOLERANCE`): {tol.describe()}. "
+                 "In brackets after a percentage: its deviation from the paper's value. "
                  "With sensor noise (realistic model) the verdict is on the drawn run shown in the figures; "
                  "the spread over other seeds is given beside it.")
     return "\n".join(lines) + "\n"
@@ -476,6 +479,12 @@ def reproduce(out_dir: Path, quick: bool = False, figures: bool = True, calibrat
         t1 = time.perf_counter()
         doc["figures"] = draw_all(runs, out_dir)
         log(f"drew {len(doc['figures'])} figures in {time.perf_counter() - t1:.1f} s")
+    if not calibrate and (out_dir / "calibration.json").exists():
+        # Keep pointing at the calibration already there (its own provenance says what made it).
+        from verify.calibrate import load_calibration
+
+        doc["calibration"] = {"file": "calibration.json",
+                              "best": load_calibration(out_dir / "calibration.json").get("best"), "rerun": False}
     if calibrate:
         from verify.calibrate import calibrate as run_calibration, write_calibration
 
