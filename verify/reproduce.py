@@ -493,7 +493,9 @@ def reproduce(out_dir: Path, quick: bool = False, figures: bool = True, calibrat
         write_calibration(cal, out_dir)
         doc["calibration"] = {"file": "calibration.json", "best": cal.get("best")}
         log(f"calibration ({'quick' if quick else 'full'} grid) in {time.perf_counter() - t1:.1f} s")
-    doc["provenance"] = output.provenance(command="maglev-ftc reproduce" + (" --quick" if quick else ""),
+    flags = [f for f, on in ((" --quick", quick), (" --no-figures", not figures),
+                             (" --no-calibrate", not calibrate)) if on]
+    doc["provenance"] = output.provenance(command="maglev-ftc reproduce" + "".join(flags),
                                           elapsed_s=time.perf_counter() - t0)
     output.write_json(out_dir / "table.json", doc)
     output.atomic_write_text(out_dir / "table.md", "# Paper reproduction: the paper's figures against simulation\n\n"
