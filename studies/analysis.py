@@ -187,20 +187,20 @@ def rank_correlations(spec: StudySpec, rows: Sequence[dict], metric: str) -> dic
 
 def levels(spec: StudySpec, rows: Sequence[dict], by: str) -> list[dict[str, Any]]:
     """Per level of one dimension: samples, failures, and the median of every kept metric over
-    the samples that ended ok and over the failed ones."""
+    the samples that succeeded (not a failure by the spec's definition) and over the failed ones."""
     out = []
     for key, sel in _groups(spec, rows, by):
         if not sel:
             continue
-        ok = [r for r in sel if r["status"] == "ok"]
         failed = [r for r in sel if is_failure(spec, r)]
+        ok = [r for r in sel if not is_failure(spec, r)]
         med, med_f = {}, {}
         for m in spec.metrics:
             v = [r[m] for r in ok if _finite(r[m])]
             med[m] = float(np.median(v)) if v else None
             v = [r[m] for r in failed if _finite(r[m])]
             med_f[m] = float(np.median(v)) if v else None
-        out.append({**key, "n": len(sel), "n_fail": len(failed), "median_ok": med, "median_failed": med_f})
+        out.append({**key, "n": len(sel), "n_fail": len(failed), "median_succeeded": med, "median_failed": med_f})
     return out
 
 

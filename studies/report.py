@@ -32,8 +32,8 @@ def summarize(run, rows: Sequence[dict], csv_sha256: str) -> dict[str, Any]:
     from maglev.output import provenance
 
     spec: StudySpec = run.spec
-    ok = [r for r in rows if r["status"] == "ok"]
     failed = [r for r in rows if A.is_failure(spec, r)]
+    succeeded = [r for r in rows if not A.is_failure(spec, r)]
     levels = {d.name: A.levels(spec, rows, d.name) for d in spec.dimensions}
     fdef = {"statuses": list(spec.failure.statuses)}
     if spec.failure.metric:
@@ -49,7 +49,7 @@ def summarize(run, rows: Sequence[dict], csv_sha256: str) -> dict[str, Any]:
         "counts": A.status_counts(rows),
         "failure_definition": fdef,
         "n_failures": len(failed),
-        "quantiles_ok": A.quantiles(ok, spec.metrics),
+        "quantiles_succeeded": A.quantiles(succeeded, spec.metrics),
         "quantiles_failed": A.quantiles(failed, spec.metrics),
         "failure_boundary": A.failure_boundary(spec, rows),
         "rank_correlations": A.rank_correlations(spec, rows, spec.primary),
@@ -321,11 +321,16 @@ def render_readme(spec: StudySpec, s: dict[str, Any], command: str) -> str:
                 lines.append(f"- {where}{e['n_fail']} of {e['n']} failed; no single threshold separates them "
                              f"(best: {e['direction']} {_g(e['threshold'], 4)}, {e['misclassified']} samples on the "
                              f"wrong side); `{along}` ranges where every sample succeeded: {ivs or 'none'}.")
-    q = s["quantiles_ok"].get(spec.primary, {})
+    q = s["quantiles_succeeded"].get(spec.primary, {})
     if q.get("n_finite"):
-        lines.append(f"- `{spec.primary}` over the runs that ended ok ({q['n_finite']} with a value): "
+        lines.append(f"- `{spec.primary}` over the runs that succeeded ({q['n_finite']} with a value): "
                      f"median {_g(q['q50'], 4)}, 5–95 % {_g(q['q05'], 4)} – {_g(q['q95'], 4)}, "
                      f"max {_g(q['q100'], 4)}.")
+    qf = s["quantiles_failed"].get(spec.primary, {})
+    if qf.get("n_finite"):
+        lines.append(f"- `{spec.primary}` over the failed runs ({qf['n_finite']} with a value; a run that "
+                     f"ended early stops its metrics there): median {_g(qf['q50'], 4)}, "
+                     f"5–95 % {_g(qf['q05'], 4)} – {_g(qf['q95'], 4)}, max {_g(qf['q100'], 4)}.")
     rc = s["rank_correlations"]["spearman"]
     ranked = sorted(((k, v) for k, v in rc.items() if v is not None), key=lambda kv: -abs(kv[1]))
     if ranked:
@@ -346,7 +351,7 @@ def render_readme(spec: StudySpec, s: dict[str, Any], command: str) -> str:
                          f"dropped for a failed run): " + "; ".join(parts) + " (ST with its bootstrap 95 % interval).")
     lines.append("")
 
-    lines += ["## Per level", "", "Median of each kept metric over the runs that ended ok, by level of "
+    lines += ["## Per level", "", "Median of each kept metric over the runs that succeeded, by level of "
               "one dimension (ranges are quantile bins of a continuous dimension); the last column is "
               f"the median of `{spec.primary}` over the failed runs.", ""]
     for dname, lev in s["levels"].items():
@@ -357,7 +362,7 @@ def render_readme(spec: StudySpec, s: dict[str, Any], command: str) -> str:
         lines.append("|---|---|---|" + "---|" * (len(shown) + 1))
         for e in lev:
             _, val = _key_of(e, [dname])
-            med = e["median_ok"]
+            med = e["median_succeeded"]
             lines.append(f"| {_g(val, 4)} | {e['n']} | {e['n_fail']} | "
                          + " | ".join(_g(med[m], 3) for m in shown)
                          + f" | {_g(e['median_failed'][spec.primary], 3)} |")
@@ -464,9 +469,9 @@ def overview_markdown(results_dir: Path | None = None) -> str:
                 if "total_order" in e:
                     bits.append(f"total Sobol indices of `{m}`: " + ", ".join(
                         f"{k.split('.')[-1]} {v:.2f}" for k, v in e["total_order"].items()))
-        q = s["quantiles_ok"].get(spec.primary, {})
+        q = s["quantiles_succeeded"].get(spec.primary, {})
         if q.get("n_finite"):
-            bits.append(f"`{spec.primary}` (ok runs) median {_g(q['q50'], 3)}, 95 % {_g(q['q95'], 3)}, "
+            bits.append(f"`{spec.primary}` (succeeded runs) median {_g(q['q50'], 3)}, 95 % {_g(q['q95'], 3)}, "
                         f"max {_g(q['q100'], 3)}")
         out.append(f"- **[{name}](results/studies/{name}/README.md)** — {spec.question}\n  "
                    + "; ".join(bits) + ".")

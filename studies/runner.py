@@ -194,6 +194,9 @@ def benchmark(n_samples: int = 2000, t_end: float = 15.0) -> dict[str, Any]:
     scenarios; ``runner_s``: :func:`evaluate` with all cores; ``runner_1job_s`` and
     ``runner_2job_s`` for the scaling. Workers are warmed up (compiled kernel loaded) first, so
     the figures are steady-state throughput. Goals from issue 6: ratio >= 0.8, scaling >= 1.8.
+    Wall-clock figures need an otherwise idle machine (``load_average_1min`` is reported);
+    ``cpu_efficiency`` (kernel CPU seconds / runner CPU seconds, workers included) measures the
+    runner's overhead even on a busy one.
     """
     from maglev import Scenario, simulate_batch
 
@@ -210,24 +213,43 @@ def benchmark(n_samples: int = 2000, t_end: float = 15.0) -> dict[str, Any]:
     simulate_batch(scs[: min(8, n_samples)])
     evaluate(scs[: min(4 * cores, n_samples)], n_jobs=cores, chunk_size=1)
 
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), _cpu_seconds()
     simulate_batch(scs, n_threads=cores)
-    kernel_s = time.perf_counter() - t0
+    kernel_s, kernel_cpu = time.perf_counter() - t0, _cpu_seconds() - c0
 
     def timed(jobs):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), _cpu_seconds()
         evaluate(scs, n_jobs=jobs)
-        return time.perf_counter() - t
+        return time.perf_counter() - t, _cpu_seconds() - c
 
-    runner_s = timed(cores)
-    one = timed(1)
-    two = timed(2) if cores >= 2 else float("nan")
+    runner_s, runner_cpu = timed(cores)
+    one, _ = timed(1)
+    two = timed(2)[0] if cores >= 2 else float("nan")
     traj_s = n_samples * t_end
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     return {
-        "n_samples": n_samples, "t_end_s": t_end, "cores": cores,
+        "n_samples": n_samples, "t_end_s": t_end, "cores": cores, "load_average_1min": load,
         "kernel_s": kernel_s, "runner_s": runner_s,
         "kernel_traj_s_per_s": traj_s / kernel_s, "runner_traj_s_per_s": traj_s / runner_s,
         "throughput_ratio": kernel_s / runner_s, "throughput_goal": 0.8,
+        # CPU seconds (this process and its worker processes): the overhead, independent of
+        # how busy the machine is; the wall-clock ratios above are only meaningful when idle
+        "kernel_cpu_s": kernel_cpu, "runner_cpu_s": runner_cpu,
+        "cpu_efficiency": kernel_cpu / runner_cpu if runner_cpu > 0 else float("nan"),
         "runner_1job_s": one, "runner_2job_s": two,
         "scaling_2_over_1": one / two if two == two else float("nan"), "scaling_goal": 1.8,
     }
+
+
+def _cpu_seconds() -> float:
+    """CPU time of this process and all its live children (the loky workers)."""
+    import psutil
+
+    me = psutil.Process()
+    total = sum(me.cpu_times()[:2])
+    for child in me.children(recursive=True):
+        try:
+            total += sum(child.cpu_times()[:2])
+        except psutil.Error:
+            pass
+    return total

@@ -88,7 +88,9 @@ def test_outputs_and_per_sample_errors(tmp_path):
     s = json.loads((run.out_dir / "summary.json").read_text())
     assert s["counts"]["error"] == len(errs) and s["n_samples"] == 24
     assert s["spec_hash"] == sp.hash() and s["root_seed"] == 11
-    assert s["quantiles_ok"]["zeta_hat_final_1"]["n_finite"] == s["counts"]["ok"]
+    n_ok_fail = sum(1 for r in rows if r["status"] == "ok" and r["tail_error_m_1"] > 2.4e-4)
+    assert s["quantiles_succeeded"]["zeta_hat_final_1"]["n_finite"] == s["counts"]["ok"] - n_ok_fail
+    assert s["n_failures"] == s["counts"]["error"] + n_ok_fail
     assert "versions" in s["provenance"]
     assert s["failure_boundary"] and all("direction" in e for e in s["failure_boundary"])
     for f in s["figures"]:
