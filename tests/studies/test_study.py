@@ -100,7 +100,8 @@ def test_outputs_and_per_sample_errors(tmp_path):
 
 
 def test_resume_after_sigkill_reproduces_the_uninterrupted_run(tmp_path):
-    path, sp = _spec(tmp_path, n=60)
+    n = 300   # with one sample per chunk, far more chunks than can finish between two polls
+    path, sp = _spec(tmp_path, n=n)
     ref = run_study(sp, tmp_path / "ref", n_jobs=1, progress=False, analyse=False)
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "maglev.cli", "study", str(path), "--out", str(out), "--n-jobs", "1",
@@ -118,10 +119,10 @@ def test_resume_after_sigkill_reproduces_the_uninterrupted_run(tmp_path):
     finally:
         proc.wait()
     before = {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in chunks.glob("chunk-*.csv")}
-    assert 5 <= len(before) < 60, "the kill must land mid-run"
+    assert 5 <= len(before) < n, "the kill must land mid-run"
     assert not (out / "samples.csv").exists()
     resumed = run_study(sp, out, n_jobs=2, chunk_size=7, resume=True, progress=False, analyse=False)
-    assert resumed.computed == 60 - len(before)          # nothing recomputed
+    assert resumed.computed == n - len(before)           # nothing recomputed
     for name, (mtime, data) in before.items():           # the old checkpoints were kept as they were
         p = chunks / name
         assert p.stat().st_mtime_ns == mtime and p.read_bytes() == data
