@@ -34,7 +34,7 @@ from . import tolerances as T
 from .commands import command
 from .confirm import confirm, plot, public
 from .evaluate import evaluate
-from .falsify import falsify, flat_metrics, hypothesis_search
+from .falsify import departures, falsify, flat_metrics, hypothesis_search, minimize_departure
 from .paper import PAPER_NUMBERS, experiment
 from .space import FULL, GLOBAL, PAPER, THEOREM, Space
 
@@ -178,11 +178,11 @@ def unconstrained(sc: Scenario) -> Scenario:
 
 
 def _counterexample(ctx: Context, claim_id: str, space: Space | None, candidates: list, kind: str,
-                    note: str = "") -> dict | None:
+                    note: str = "", deps: list | None = None) -> dict | None:
     """Confirm candidates (scenarios, closest to the paper's first) with the oracle; the first
     confirmed one is the counterexample (command, parameters, oracle comparison, figure)."""
     tried = []
-    for sc in candidates[:3]:
+    for j, sc in enumerate(candidates[:3]):
         conf = confirm(sc, kind)
         ctx.simulations += 2
         tried.append(public(conf))
@@ -193,9 +193,23 @@ def _counterexample(ctx: Context, claim_id: str, space: Space | None, candidates
                 plot(conf, path, f"{claim_id}: counterexample ({kind}) — {note}"[:110])
                 fig = path.name
             return {"command": command(sc), "params": sc.to_dict(), "kind": kind,
-                    "oracle": public(conf), "figure": fig, "note": note}
+                    "oracle": public(conf), "figure": fig, "note": note,
+                    "departures_from_paper": deps[j] if deps else None}
     return {"command": None, "params": None, "kind": kind, "unconfirmed": tried,
             "note": "no candidate confirmed by the oracle: not reported as a counterexample"} if tried else None
+
+
+def _reduced_candidates(ctx: Context, space: Space, U, idx, fails, k: int = 3) -> tuple[list[Scenario], list[dict]]:
+    """The ``k`` failing points closest to the paper's, each reduced by :func:`minimize_departure`
+    to the departures from the paper's values that the failure needs."""
+    order = sorted(idx, key=lambda i: _distance_to_paper(space, U[i]))[:k]
+    scen, deps = [], []
+    for i in order:
+        u, sims = minimize_departure(space, U[i], fails)
+        ctx.simulations += sims
+        scen.append(space.scenario(u))
+        deps.append(departures(space, u))
+    return scen, deps
 
 
 def _sorted_candidates(space: Space, U, scs, idx) -> list[Scenario]:
@@ -267,6 +281,7 @@ def _convergence_over(ctx: Context, claim_id: str, space: Space, select=None, se
             details["falsification"]["best_params"] = space.point(best.best_u)
             fail_premises.append(None)
             de_cex = space.scenario(best.best_u)
+    extra_fails: list[Scenario] = []
     if extra_scenarios:
         for sc in extra_scenarios:
             m = flat_metrics(simulate(sc, record=False).metrics)
@@ -275,6 +290,7 @@ def _convergence_over(ctx: Context, claim_id: str, space: Space, select=None, se
                  "infeasible": C.infeasible(m)})
             if not C.converged(m):
                 (fail_premises if not (C.infeasible(m) or C.stopped(m)) else fail_infeasible).append(None)
+                extra_fails.append(sc)
     # The stops are physics eq (12) does not have: re-run the stopped failures without them (skids 1 m
     # away, contact at 1 nm) to see whether the mathematical model itself converges there.
     stopped_fails = [i for i in fail_infeasible + fail_stop if i is not None and C.stopped(ms[i])][:40]
@@ -292,21 +308,38 @@ def _convergence_over(ctx: Context, claim_id: str, space: Space, select=None, se
     cex = None
     cand = [i for i in fail_premises if i is not None] or fail_infeasible + fail_stop
     cand = [i for i in cand if i is not None]
-    if cand:
+    if extra_fails:  # one of the paper's own scenarios fails: that is the counterexample to show
+        m0 = flat_metrics(simulate(extra_fails[0], record=False).metrics)
+        cex = _counterexample(ctx, claim_id, None, extra_fails, "stop" if C.stopped(m0) else "not-converged",
+                              note="one of the paper's own scenarios")
+    elif cand:
         # Stopped runs first (short to re-run with the oracle), then the closest to the paper's values.
         order = sorted(cand, key=lambda i: (not C.stopped(ms[i]), _distance_to_paper(space, U[i])))
         kind = "stop" if C.stopped(ms[order[0]]) else "not-converged"
-        scen = [scs[i].with_updates({"solver.t_end": T.EXTENDED_FACTOR * scs[i].solver.t_end})
-                if C.outcome(ms[i]) == "slow" else scs[i] for i in order]
-        cex = _counterexample(ctx, claim_id, space, scen, kind, note=f"{label} closest to the paper's scenario")
+        if kind == "stop":
+            stops = [i for i in order if C.stopped(ms[i])]
+            scen, deps = _reduced_candidates(ctx, space, U, stops, lambda m, sc: C.stopped(m) and (select is None or select(sc)))
+        else:
+            scen = [scs[i].with_updates({"solver.t_end": T.EXTENDED_FACTOR * scs[i].solver.t_end})
+                    if C.outcome(ms[i]) == "slow" else scs[i] for i in order]
+            deps = None
+        cex = _counterexample(ctx, claim_id, space, scen, kind,
+                              note=f"{label} reduced towards the paper's scenario", deps=deps)
     elif de_cex is not None:
         cex = _counterexample(ctx, claim_id, space, [de_cex.with_updates({"solver.t_end": T.EXTENDED_FACTOR * de_cex.solver.t_end})],
                               "not-converged", note=f"{label} found by differential evolution")
+    unconfirmed = ""
+    if verdict == "falsified" and not (cex and cex.get("command")):
+        # No failure meeting the premises survived the oracle: kernel-only failures are not evidence.
+        verdict = premise_verdict(0, len(fail_infeasible) + len(fail_stop))
+        premise = "; ".join(violated) if verdict == "holds-under-premises" else None
+        unconfirmed = (f" {len(fail_premises)} kernel failure(s) meeting the premises were not confirmed by the "
+                       f"oracle and are not counted.")
     ev = (f"{n_conv}/{n} sampled trajectories ({space.name} space) reach |e| <= {T.TOL_ERROR_M:g} m "
           f"over the last {T.TAIL_WINDOW_S:g} s ({n_slow_conv} only within {T.EXTENDED_FACTOR:g}x the horizon or still "
           f"decaying there); "
           f"failures: {len(fail_infeasible)} with a negative sqrt argument, {len(fail_stop)} stopped "
-          f"(contact/drop) while feasible, {len(fail_premises)} meeting both implicit premises.")
+          f"(contact/drop) while feasible, {len(fail_premises)} meeting both implicit premises.{unconfirmed}")
     if search:
         f = details["falsification"]
         fr = details["falsification_as_stated"]
@@ -399,8 +432,9 @@ def check_lyapunov(ctx: Context) -> Outcome:
         if not (cex and cex.get("command")):
             verdict = premise_verdict(0, len(rise))  # the kernel's rise is not confirmed: not counted
     elif rise:
-        cex = _counterexample(ctx, "lyapunov-decrease", THEOREM, _sorted_candidates(THEOREM, U, scs, rise),
-                              "v-increase", "V rises where the sqrt argument of eq (20) is negative")
+        cands, deps = _reduced_candidates(ctx, THEOREM, U, rise, lambda m, sc: C.lyapunov_margin(m) < 0)
+        cex = _counterexample(ctx, "lyapunov-decrease", THEOREM, cands, "v-increase",
+                              "V rises where the sqrt argument of eq (20) is negative; reduced towards Section 5", deps)
     ev = (f"V (eq 23) rose by more than {T.TOL_V_INCREASE:g} inside a constant-fault segment in {len(rise)}/{n} "
           f"sampled trajectories, {len(rise_feasible)} of them with a real-valued law throughout; "
           f"largest rise on a feasible run {details['largest_rise_feasible_run']:.3g}. Feasible-only falsifier rate "
@@ -410,7 +444,8 @@ def check_lyapunov(ctx: Context) -> Outcome:
 
 def check_sqrt(ctx: Context) -> Outcome:
     out_d: dict[str, Any] = {}
-    cands_all = []
+    cands_all, deps_all = [], []
+    infeasible_fails = lambda m, sc: C.sqrt_margin(m) < 0  # noqa: E731
     for space in (PAPER, THEOREM):
         mc = ctx.monte_carlo(space)
         U, scs, ms = mc["U"], mc["scenarios"], mc["metrics"]
@@ -419,7 +454,8 @@ def check_sqrt(ctx: Context) -> Outcome:
         out_d[space.name] = {"samples": len(ms), "negative_sqrt_argument": len(bad),
                              "of_which_still_converged": len(bad_conv),
                              "fraction_feasible": 1 - len(bad) / max(1, len(ms))}
-        cands_all += _sorted_candidates(space, U, scs, bad)
+        if not cands_all and bad:
+            cands_all, deps_all = _reduced_candidates(ctx, space, U, bad, infeasible_fails)
     rep = falsify(PAPER, lambda m, sc: C.sqrt_margin(m), ctx.profile.de_runs, ctx.profile.de_budget,
                   ctx.profile.root_seed + 2)
     ctx.simulations += rep.summary()["simulations_total"]
@@ -430,7 +466,8 @@ def check_sqrt(ctx: Context) -> Outcome:
               for a in (1, 2) for b in (1, 2)}
     out_d["paper_experiments_min_sqrt_arg_a2"] = {k: C.sqrt_margin(m) for k, m in papers.items()}
     cex = _counterexample(ctx, "sqrt-feasibility", PAPER, cands_all, "infeasible",
-                          "closest to the paper's scenario") if cands_all else None
+                          "paper's gains; reduced to the departures from Section 5 the failure needs",
+                          deps_all) if cands_all else None
     confirmed = bool(cex and cex.get("command"))
     verdict = "falsified" if confirmed else "holds"
     p, t = out_d["paper-gains"], out_d["theorem"]

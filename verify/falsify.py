@@ -167,3 +167,37 @@ def flat_metrics(metrics: dict[str, Any]) -> dict[str, Any]:
                 continue
             out[f"{names.get(k, k)}_{j}"] = math.nan if v is None else v
     return out
+
+
+def minimize_departure(space: Space, u: Sequence[float], fails: Callable[[dict, Scenario], bool],
+                       passes: int = 2) -> tuple[list[float], int]:
+    """Greedy delta debugging towards the paper: reset one coordinate at a time to the paper's
+    value and keep the reset while the point still fails. Returns the reduced point (every
+    coordinate left differs from the paper's and is needed for the failure, one at a time) and
+    the number of simulations spent."""
+    from maglev.simulate import simulate
+
+    u = list(u)
+    nominal = space.nominal_u()
+    sims = 0
+    for _ in range(passes):
+        changed = False
+        for i in range(space.ndim):
+            if abs(u[i] - nominal[i]) < 1e-12:
+                continue
+            trial = list(u)
+            trial[i] = nominal[i]
+            sc = space.scenario(trial)
+            sims += 1
+            if fails(flat_metrics(simulate(sc, record=False).metrics), sc):
+                u, changed = trial, True
+        if not changed:
+            break
+    return u, sims
+
+
+def departures(space: Space, u: Sequence[float]) -> dict[str, Any]:
+    """The coordinates of ``u`` that differ from the paper's values, with their values."""
+    nominal = space.nominal_u()
+    pt = space.point(u)
+    return {d.name: pt[d.name] for d, x, n in zip(space.dims, u, nominal) if abs(x - n) > 1e-12}

@@ -18,7 +18,9 @@ def document(rows: list[dict], info: dict) -> dict[str, Any]:
                         "premise_needed": r["premise_needed"], "evidence": r["evidence"],
                         "counterexample": ({"command": r["counterexample"]["command"], "params": r["counterexample"]["params"],
                                             "kind": r["counterexample"]["kind"], "oracle": r["counterexample"]["oracle"],
-                                            "figure": r["counterexample"]["figure"]} if r["counterexample"] else None),
+                                            "figure": r["counterexample"]["figure"],
+                                            "departures_from_paper": r["counterexample"].get("departures_from_paper"),
+                                            "note": r["counterexample"].get("note")} if r["counterexample"] else None),
                         "premises": r["premises"], "implicit_premises": r["implicit_premises"],
                         "details": r["details"], "seconds": r["seconds"]} for r in rows],
             "profile": info["profile"], "versions": output.versions(),
@@ -49,6 +51,8 @@ def markdown(doc: dict) -> str:
             continue
         o = cx["oracle"]
         lines += [f"### `{c['id']}`", "", f"```\n{cx['command']}\n```", "",
+                  f"How found: {cx.get('note') or '-'}. Departures from the paper's Section 5 values: "
+                  f"{cx.get('departures_from_paper') if cx.get('departures_from_paper') is not None else 'see the command'}.", "",
                   f"Kind: {cx['kind']}. Kernel (RK4, dt = {o['kernel']['dt_s']:.3g} s): {o['kernel']['status']} at "
                   f"{o['kernel']['t_end_s']:.4g} s, tail error {o['kernel']['tail_error_m']}, min sqrt argument "
                   f"{o['kernel']['min_sqrt_arg_a2']:.4g} A², V rise {o['kernel']['v_max_increase']:.3g}. "
