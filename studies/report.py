@@ -288,6 +288,8 @@ def render_readme(spec: StudySpec, s: dict[str, Any], command: str) -> str:
         if d.also:
             dims[-1] += f" (also sets {', '.join('`' + a + '`' for a in d.also)})"
     base = ", ".join(f"`{k}` = {v}" for k, v in spec.base.items()) or "the paper's defaults"
+    if spec.preset:
+        base = f"preset `{spec.preset}` (maglev.presets), with: {base}"
     lines += ["## Setup", "",
               f"- Base scenario: {base}.",
               f"- Dimensions: {'; '.join(dims)}.",

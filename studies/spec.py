@@ -8,6 +8,7 @@ Sobol sensitivity indices. Format (every key but ``question`` and ``dimensions``
 
     name = "fault-gain-map"            # default: the file name
     question = "For which fault degree and adaptation gain does the law still converge?"
+    preset = "realistic"               # optional: a maglev.presets bundle under the base updates
 
     [base]                             # dotted-name updates of the paper's scenario
     "fault_left.kind" = "abrupt"
@@ -78,7 +79,7 @@ STATUS_VALUES = ("ok", "contact", "drop", "diverged", "error")
 # The sampler's own stream is a SeedSequence child that no per-sample spawn can reach: spawned
 # children carry spawn keys (0,), (1,), ... (n-1,), this one (2**32,).
 _SAMPLER_SPAWN_KEY = 2**32
-_TOP_KEYS = {"name", "question", "description", "base", "sampler", "dimensions", "output",
+_TOP_KEYS = {"name", "question", "description", "preset", "base", "sampler", "dimensions", "output",
              "failure", "boundary", "figures", "sobol"}
 
 
@@ -206,6 +207,7 @@ class StudySpec:
     sobol_metrics: tuple[str, ...] = ()
     description: str = ""
     source: str = ""
+    preset: str | None = None     # a maglev.presets bundle, already merged into ``base``
 
     def dimension(self, name: str) -> Dimension:
         return next(d for d in self.dimensions if d.name == name)
@@ -400,11 +402,20 @@ def parse_spec(doc: dict[str, Any], default_name: str = "study", source: str = "
     if not isinstance(description, str):
         raise SpecError("description", "must be a string")
 
+    preset = doc.get("preset")
+    preset_upd: dict[str, Any] = {}
+    if preset is not None:
+        from maglev.presets import PRESETS
+
+        if preset not in PRESETS:
+            raise SpecError("preset", f"must be one of {'|'.join(PRESETS)}, got {preset!r}")
+        preset_upd = dict(PRESETS[preset])
     base_upd = _table("base", doc.get("base", {}))
     for k, v in base_upd.items():
         if k == "seed":
             raise SpecError("base.seed", "per-sample seeds come from sampler.seed")
         _check_param(f"base.{k}", k, Scenario())
+    base_upd = {**preset_upd, **base_upd}   # the spec's own base entries override the preset's
     try:
         base = Scenario().with_updates(base_upd)
     except ParameterError as err:
@@ -533,7 +544,7 @@ def parse_spec(doc: dict[str, Any], default_name: str = "study", source: str = "
             raise SpecError("sobol", "every dimension must be numeric for Sobol indices")
         sobol_metrics = tuple(sm)
 
-    spec = StudySpec(name=name, question=question.strip(), base=dict(base_upd), dimensions=dims,
+    spec = StudySpec(name=name, question=question.strip(), base=dict(base_upd), preset=preset, dimensions=dims,
                      sampler=sampler, metrics=tuple(metrics), primary=primary, failure=failure,
                      boundary=boundary, figures=tuple(figures), sobol_metrics=sobol_metrics,
                      description=description.strip(), source=source)

@@ -148,3 +148,14 @@ def test_sobol_design_is_saltelli(tmp_path):
         assert ab2[i]["gains.lam"] == b[i]["gains.lam"] and ab2[i]["fault_left.degree"] == a[i]["fault_left.degree"]
     with pytest.raises(SpecError, match="power of 2"):
         sp.with_overrides(samples=12)
+
+
+def test_a_preset_goes_under_the_base_updates(tmp_path):
+    from maglev.presets import REALISTIC
+
+    sp = load_spec(_write(tmp_path, 'preset = "realistic"\n' + GOOD.replace('"solver.t_end" = 3.0', '"solver.t_end" = 3.0\n"limits.i_max" = 80.0')))
+    sc = sp.base_scenario()
+    assert sc.model.plant == "full" and sc.control.rate_hz == REALISTIC["control.rate_hz"]
+    assert sc.limits.i_max == 80.0            # the spec's base overrides the preset
+    with pytest.raises(SpecError, match="preset"):
+        load_spec(_write(tmp_path, 'preset = "rig"\n' + GOOD))
