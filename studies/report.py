@@ -140,22 +140,28 @@ def _heatmap(spec, rows, fig_spec: Figure, ax, plt):
     ix = np.clip(np.searchsorted(ex, px, side="right") - 1, 0, len(ex) - 2)
     iy = np.clip(np.searchsorted(ey, py, side="right") - 1, 0, len(ey) - 2)
     grid = np.full((len(ey) - 1, len(ex) - 1), np.nan)
+    occupied = np.zeros(grid.shape, bool)
     cells: dict[tuple[int, int], list] = {}
     for r, a, b in zip(rows, ix, iy):
         cells.setdefault((b, a), []).append(r)
     metric = fig_spec.metric
     for (b, a), sel in cells.items():
+        occupied[b, a] = True
         if metric == "failure":
             grid[b, a] = np.mean([A.is_failure(spec, r) for r in sel])
         else:
             v = [r[metric] for r in sel if r["status"] == "ok" and A._finite(r[metric])]
             grid[b, a] = np.median(v) if v else np.nan
-    cmap = plt.get_cmap("viridis" if metric != "failure" else "Reds").with_extremes(bad="0.8")
+    cmap = plt.get_cmap("viridis" if metric != "failure" else "Reds")
     finite = grid[np.isfinite(grid)]
     norm = colors.Normalize(0.0, 1.0) if metric == "failure" else None
     if metric != "failure" and finite.size and finite.min() > 0 and finite.max() / finite.min() > 100:
         norm = colors.LogNorm(finite.min(), finite.max())
     mesh = ax.pcolormesh(ex, ey, np.ma.masked_invalid(grid), cmap=cmap, norm=norm, shading="flat")
+    no_value = occupied & ~np.isfinite(grid)
+    if no_value.any():  # cells with samples but none that ended ok: grey; empty cells stay white
+        ax.pcolormesh(ex, ey, np.ma.masked_where(~no_value, np.ones(grid.shape)),
+                      cmap=colors.ListedColormap(["0.7"]), shading="flat")
     cb = plt.colorbar(mesh, ax=ax)
     cb.set_label("fraction failed" if metric == "failure" else f"median {metric} (ok runs)")
     for lab, ticks, setter, log, setscale in ((tx, ex, ax.set_xticks, lx, ax.set_xscale),
@@ -170,7 +176,7 @@ def _heatmap(spec, rows, fig_spec: Figure, ax, plt):
     ax.set_xlabel(_label(spec, dx.name))
     ax.set_ylabel(_label(spec, dy.name))
     ax.set_title(f"{spec.name}: {'failure fraction' if metric == 'failure' else metric}"
-                 + ("" if metric == "failure" else "\n(grey: no run ended ok in the cell)"), fontsize=9)
+                 + ("" if metric == "failure" else "\n(grey: samples, none ended ok; white: no sample)"), fontsize=9)
 
 
 def _cdf(spec, rows, fig_spec: Figure, ax, plt):

@@ -129,6 +129,7 @@ def plot(conf: dict[str, Any], path, title: str) -> None:
     ax[0].plot(s["t"], 1e3 * s["gap1"], label="left gap (RK4 kernel)")
     ax[0].plot(s["t"], 1e3 * s["gap2"], label="right gap (RK4 kernel)", alpha=0.7)
     ax[0].plot(o["t"], 1e3 * o["z1"], "k:", lw=1.2, label="left (solve_ivp oracle)")
+    ax[0].plot(o["t"], 1e3 * o["z2"], ":", color="0.4", lw=1.2, label="right (solve_ivp oracle)")
     ax[0].plot(s["t"], 1e3 * s["x_d"], "k--", lw=0.8, label="x_d")
     ax[0].axhline(1e3 * res.scenario.solver.min_gap, color="r", lw=0.8)
     ax[0].set_ylabel("air gap [mm]")
