@@ -108,6 +108,14 @@ A_IC1, A_IC2, A_IA1, A_IA2, A_F1, A_F2, A_ARG1, A_ARG2, A_INF1, A_INF2, A_W1, A_
 NAUX = 12
 
 _jit = nb.njit(cache=True, fastmath=False, error_model="numpy")
+# The per-stage helpers that take arrays (exogenous, control, deriv, lyapunov, _measure) only
+# index them and never allocate, so they are compiled without numba's runtime: with it, every
+# call from the RK4 loop paid an atomic incref/decref per array argument that the refcount
+# pruning pass cannot remove across calls (numba issue #2345). perf put ~55 % of a run there;
+# without it a 15-s Experiment-1 run went from 405 to 173 ns per step, bit-identical results.
+# ``_nrt`` is numba's private switch (numba's own workaround in that issue); a helper compiled
+# so must not create or return arrays.
+_leaf = nb.njit(cache=True, fastmath=False, error_model="numpy", _nrt=False)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -256,7 +264,7 @@ def track(p, t):
     return b * z1, bd * z1 + b * d1 * p.speed, b * z2, bd * z2 + b * d2 * p.speed
 
 
-@_jit
+@_leaf
 def exogenous(p, t, tm, ex):
     """Everything that depends on time alone, evaluated once per distinct stage time."""
     xd, xdd, xddd, done = reference(p, t, tm)
@@ -310,7 +318,7 @@ def passive_law(p, side, e, ed, e_other, ed_other, xd):
     return max(i, 0.0), i * abs(i), i < 0.0
 
 
-@_jit
+@_leaf
 def control(p, ex, xm1, vm1, xm2, vm2, gm1, gm2, zh1, zh2, aux):
     """Both magnets' commands from measured controlled variables (position or gap) and gaps.
 
@@ -350,7 +358,7 @@ def _skid(p, gap, v, a):
     return v, a
 
 
-@_jit
+@_leaf
 def deriv(p, ex, y, held, dy, aux):
     """dy/dt of the closed loop at state y, exogenous signals ``ex`` (:func:`exogenous`).
 
@@ -445,7 +453,7 @@ def deriv(p, ex, y, held, dy, aux):
         dy[ii] = di
 
 
-@_jit
+@_leaf
 def lyapunov(p, y, xd, xdd, w1, w2, zg1, zg2, zgd1, zgd2):
     """V of eq (23) with the true zeta_j = M_j / varpi_j and the plant's phi_j = varpi_j / M_j."""
     if p.target_gap == 1:
@@ -470,7 +478,7 @@ def lyapunov(p, y, xd, xdd, w1, w2, zg1, zg2, zgd1, zgd2):
 # ---------------------------------------------------------------------------------------------
 
 
-@_jit
+@_leaf
 def _measure(p, k, y, zg, zgd, side):
     """Sampled measurement of one magnet: (controlled variable, its true rate, measured gap)."""
     zi = Z1 if side == 1 else Z2
