@@ -531,8 +531,8 @@ def readme_block(out_dir: Path, interpretation: str) -> str:
     figs = "\n".join(f"![Fig. {n} simulated]({rel.as_posix()}/fig{n:02d}.png)" for n in README_FIGURES)
     parts = [
         "## Paper reproduction (`maglev-ftc reproduce`)", "",
-        "`maglev-ftc reproduce` (4-7 min on 2 shared cores, most of it the calibration grid; `--quick`: coarse grid, "
-        "about 1-1.5 min; `--no-calibrate`: about 20 s) "
+        "`maglev-ftc reproduce` (about 70 s on 2 cores, most of it the calibration grid; `--quick`: coarse grid, "
+        "about 15 s; `--no-calibrate`: about 6 s) "
         "runs Experiments 1 and 2, cases 1 and 2, with the adaptive law and the passive law (certified LMI "
         "gains; the paper's K_f read in SI) on the design model (eq 12) and the realistic model "
         "(`maglev.presets.REALISTIC`), and writes `results/paper/`: `table.md`/`table.json`, `fig04.png` ... "
