@@ -33,6 +33,7 @@ from . import checks as C
 from . import tolerances as T
 from .commands import command
 from .confirm import confirm, plot, public
+from .corpus import corpus_points
 from .evaluate import evaluate
 from .falsify import departures, falsify, flat_metrics, hypothesis_search, minimize_departure
 from .paper import PAPER_NUMBERS, experiment
@@ -118,6 +119,9 @@ class Context:
         ss = np.random.SeedSequence(self.profile.root_seed).spawn(len(PROFILES["quick"].mc) + 1)
         idx = list(self.profile.mc).index(space.name)
         U = space.sample(n, ss[idx])
+        extra = corpus_points(space.name)  # hard cases found by deeper searches (verify/corpus.py)
+        if extra:
+            U = np.vstack([U, np.asarray(extra)])
         scs = [space.scenario(u) for u in U]
         ms = evaluate(scs)
         self.simulations += len(scs)
@@ -128,7 +132,17 @@ class Context:
             for i, m in zip(slow, evaluate(long)):
                 ext[i] = m
             self.simulations += len(slow)
-        rec = {"space": space, "U": U, "scenarios": scs, "metrics": ms, "extended": ext,
+        # Second look for runs that were still decaying, too slowly to halve (T.LONG_FACTOR).
+        again = [i for i in ext if _needs_long_look(ms[i], ext[i])]
+        lng: dict[int, dict] = {}
+        if again:
+            longer = [scs[i].with_updates({"solver.t_end": T.LONG_FACTOR * scs[i].solver.t_end}) for i in again]
+            for i, m in zip(again, evaluate(longer)):
+                lng[i] = m
+            self.simulations += len(again)
+        for i, m in lng.items():
+            ext[i] = {**m, "_long": True}
+        rec = {"space": space, "U": U, "scenarios": scs, "metrics": ms, "extended": ext, "n_corpus": len(extra),
                "n": n, "slow_capped": max(0, sum(C.outcome(m) == "slow" for m in ms) - len(slow))}
         self._mc[space.name] = rec
         return rec
@@ -144,10 +158,27 @@ class Context:
 # ---------------------------------------------------------------------------------------------
 
 
+def _needs_long_look(m: dict, m_ext: dict) -> bool:
+    """At the extended horizon: not converged, not stopped, the error fell but by less than
+    SLOW_DECAY; such a run is decided over T.LONG_FACTOR times the horizon instead."""
+    if C.converged(m_ext) or C.stopped(m_ext):
+        return False
+    tail0, tail1 = C.tail_error(m), C.tail_error(m_ext)
+    return T.SLOW_DECAY * tail0 < tail1 < tail0
+
+
+def _horizon_factor(m_ext: dict | None) -> float:
+    """The horizon multiple at which a run was decided (1, T.EXTENDED_FACTOR or T.LONG_FACTOR)."""
+    if m_ext is None:
+        return 1.0
+    return T.LONG_FACTOR if m_ext.get("_long") else T.EXTENDED_FACTOR
+
+
 def _final_convergence(m: dict, m_ext: dict | None) -> tuple[bool, dict]:
     """Converged at the horizon, or (slow) at the extended horizon, or still converging there
     (tail error at the extended horizon at most SLOW_DECAY of the one at the horizon: the claim
-    is asymptotic and states no rate); and the deciding metrics."""
+    is asymptotic and states no rate); and the deciding metrics. ``m_ext`` is the run over
+    T.LONG_FACTOR times the horizon instead where :func:`_needs_long_look` asked for it."""
     if C.converged(m):
         return True, m
     if C.outcome(m) == "slow" and m_ext is not None:
@@ -249,6 +280,7 @@ def _convergence_over(ctx: Context, claim_id: str, space: Space, select=None, se
         else:
             fail_stop.append(i)
     n = len(idx)
+    n_long = sum(1 for i in idx if (ext.get(i) or {}).get("_long"))
     details: dict[str, Any] = {
         "space": space.name, "space_description": space.description, "samples": n,
         "converged": n_conv, "converged_or_decaying_only_at_extended_horizon": n_slow_conv,
@@ -256,6 +288,7 @@ def _convergence_over(ctx: Context, claim_id: str, space: Space, select=None, se
         "failed_with_negative_sqrt_argument": len(fail_infeasible),
         "failed_by_stop_while_feasible": len(fail_stop),
         "fraction_satisfying": n_conv / max(1, n),
+        "corpus_points": sum(1 for i in idx if i >= mc["n"]),
         "slow_not_rerun": mc["slow_capped"],
     }
     if worst is not None:
@@ -320,7 +353,7 @@ def _convergence_over(ctx: Context, claim_id: str, space: Space, select=None, se
             stops = [i for i in order if C.stopped(ms[i])]
             scen, deps = _reduced_candidates(ctx, space, U, stops, lambda m, sc: C.stopped(m) and (select is None or select(sc)))
         else:
-            scen = [scs[i].with_updates({"solver.t_end": T.EXTENDED_FACTOR * scs[i].solver.t_end})
+            scen = [scs[i].with_updates({"solver.t_end": _horizon_factor(ext.get(i)) * scs[i].solver.t_end})
                     if C.outcome(ms[i]) == "slow" else scs[i] for i in order]
             deps = None
         cex = _counterexample(ctx, claim_id, space, scen, kind,
@@ -335,9 +368,12 @@ def _convergence_over(ctx: Context, claim_id: str, space: Space, select=None, se
         premise = "; ".join(violated) if verdict == "holds-under-premises" else None
         unconfirmed = (f" {len(fail_premises)} kernel failure(s) meeting the premises were not confirmed by the "
                        f"oracle and are not counted.")
-    ev = (f"{n_conv}/{n} sampled trajectories ({space.name} space) reach |e| <= {T.TOL_ERROR_M:g} m "
+    n_corpus = sum(1 for i in idx if i >= mc["n"])
+    corpus_note = (f", {n_corpus} of them {'a hard case' if n_corpus == 1 else 'hard cases'} from verify/corpus.py"
+                   if n_corpus else "")
+    ev = (f"{n_conv}/{n} sampled trajectories ({space.name} space{corpus_note}) reach |e| <= {T.TOL_ERROR_M:g} m "
           f"over the last {T.TAIL_WINDOW_S:g} s ({n_slow_conv} only within {T.EXTENDED_FACTOR:g}x the horizon or still "
-          f"decaying there); "
+          f"decaying there; {n_long} decided over {T.LONG_FACTOR:g}x the horizon); "
           f"failures: {len(fail_infeasible)} with a negative sqrt argument, {len(fail_stop)} stopped "
           f"(contact/drop) while feasible, {len(fail_premises)} meeting both implicit premises.{unconfirmed}")
     if search:
@@ -386,6 +422,11 @@ def _premised_convergence_margin(m: dict, sc: Scenario) -> float:
     m2 = flat_metrics(simulate(long, record=False).metrics)
     if C.infeasible(m2) or C.stopped(m2):
         return 1.0
+    if _needs_long_look(m, m2):
+        longer = sc.with_updates({"solver.t_end": T.LONG_FACTOR * sc.solver.t_end})
+        m2, long = {**flat_metrics(simulate(longer, record=False).metrics), "_long": True}, longer
+        if C.infeasible(m2) or C.stopped(m2):
+            return 1.0
     if _final_convergence(m, m2)[0]:
         return 0.5
     return C.convergence_margin(m2, long.solver.t_end)

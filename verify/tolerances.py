@@ -34,6 +34,16 @@ EXTENDED_FACTOR = 4.0
 #: the horizon; otherwise it counts as not converging.
 SLOW_DECAY = 0.5
 
+#: A run that is still above TOL_ERROR_M at the extended horizon, whose error fell there but by
+#: less than SLOW_DECAY, is re-run once more over LONG_FACTOR times the horizon and decided there
+#: by the same two tests (converged, or error at most SLOW_DECAY of the one at the horizon). A
+#: finite run cannot refute an asymptotic claim by being slow: the thorough profile met a run
+#: (varpi_1 = 0.012, lambda = 607: zeta_hat climbing at ~200 kg/s towards 27 000 kg) whose error
+#: went from 0.29 to 0.17 mm between 20 and 80 s and which the one-stage rule called
+#: not converging. A run whose error does not fall at all over the extended horizon (a periodic
+#: residual, say) is still decided at the extended horizon.
+LONG_FACTOR = 16.0
+
 #: zeta_hat "converged" to zeta = M/varpi: relative error at the end of the horizon.
 TOL_ZETA_REL = 1.0e-3
 

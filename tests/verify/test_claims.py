@@ -47,3 +47,62 @@ def test_unconstrained_moves_the_stops_only():
 def test_nominal_paper_point_is_feasible():
     m = flat_metrics(simulate(PAPER.scenario(PAPER.nominal_u())).metrics)
     assert C.sqrt_margin(m) > 0 and C.converged(m)
+
+
+def _m(tail, status="ok"):
+    """A metrics dict with what the convergence rule reads."""
+    return {"status": status, "tail_error_m_1": tail, "tail_error_m_2": 0.0,
+            "infeasible_steps_1": 0, "infeasible_steps_2": 0}
+
+
+def test_slow_runs_get_a_longer_look_and_stalled_ones_do_not():
+    from verify import tolerances as T
+    from verify.claims import _final_convergence, _horizon_factor, _needs_long_look
+
+    tol = T.TOL_ERROR_M
+    horizon = _m(300 * tol)
+    # Fell by 40 % over the extended horizon: not yet halved, so look longer ...
+    ext = _m(180 * tol)
+    assert _needs_long_look(horizon, ext) and not _final_convergence(horizon, ext)[0]
+    # ... and decide there: converged, or halved relative to the horizon.
+    assert _final_convergence(horizon, {**_m(0.5 * tol), "_long": True})[0]
+    assert _final_convergence(horizon, {**_m(140 * tol), "_long": True})[0]
+    assert not _final_convergence(horizon, {**_m(170 * tol), "_long": True})[0]
+    assert _horizon_factor({"_long": True}) == T.LONG_FACTOR and _horizon_factor(ext) == T.EXTENDED_FACTOR
+    # A residual that does not fall at all (a periodic error) is decided at the extended horizon.
+    assert not _needs_long_look(horizon, _m(300 * tol)) and not _needs_long_look(horizon, _m(310 * tol))
+    # Halved already, converged, or stopped: nothing more to look at.
+    assert not _needs_long_look(horizon, _m(100 * tol)) and _final_convergence(horizon, _m(100 * tol))[0]
+    assert not _needs_long_look(horizon, _m(0.5 * tol))
+    assert not _needs_long_look(horizon, _m(0.0, status="drop"))
+
+
+def test_corpus_points_are_points_of_their_spaces():
+    from verify.corpus import CORPUS, corpus_points, unit_point
+    from verify.space import SPACES
+
+    assert CORPUS, "the corpus is empty"
+    for name, entries in CORPUS.items():
+        space = SPACES[name]
+        for e, u in zip(entries, corpus_points(name)):
+            assert e["found"] and e["shows"]
+            pt = space.point(u)
+            for k, v in e["point"].items():
+                assert pt[k] == pytest.approx(v, rel=1e-12) if not isinstance(v, str) else pt[k] == v
+            for d in space.dims:  # every coordinate not named is the paper's value
+                if d.name not in e["point"]:
+                    assert pt[d.name] == d.nominal
+    with pytest.raises(ValueError, match="not coordinates"):
+        unit_point(SPACES["full-model"], {"k": 1.0})
+
+
+def test_the_corpus_joins_the_monte_carlo_sample_of_its_space():
+    from verify.claims import PROFILES, Context
+    from verify.corpus import CORPUS
+    from verify.space import FULL
+
+    quick = PROFILES["quick"]
+    tiny = type(quick)("tiny", {**quick.mc, "full-model": 2}, 1, 10, 1, True, 0)
+    mc = Context(tiny).monte_carlo(FULL)
+    assert mc["n"] == 2 and len(mc["scenarios"]) == 2 + len(CORPUS["full-model"]) == mc["n"] + mc["n_corpus"]
+    assert mc["scenarios"][2].reference.omega == pytest.approx(CORPUS["full-model"][0]["point"]["omega"])

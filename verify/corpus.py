@@ -1,0 +1,68 @@
+"""The regression corpus: hard points a deeper search found, re-checked by every profile.
+
+The quick profile samples a few hundred points per space; a failure that occupies 0.03-2 % of a
+space can hide from it and show up only in ``--profile thorough``. Every point here was found
+that way, and :meth:`verify.claims.Context.monte_carlo` appends it to the random sample of its
+space, so the main job decides each claim on the random sample *and* on every hard case met
+so far, re-simulated at the current code (a point that stops failing after a change to the core
+simply counts as a success). The evidence says how many of the samples came from here.
+
+Points are given in a space's own coordinates (:mod:`verify.space`), as departures from the
+paper's Section 5 values; a coordinate not named takes the paper's value. Add a point with the
+command that found it; never remove one because of what it does to a verdict.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from .space import SPACES, Space
+
+#: space name -> list of {"point": departures, "found": how, "shows": what it exhibits}
+CORPUS: dict[str, list[dict[str, Any]]] = {
+    "theorem": [
+        {"point": {"sides": "both", "varpi_left": 0.011700774584972784, "varpi_right": 0.13727125630719414,
+                   "fault_time": 9.357380124578814, "m1_scale": 320.15557269647496 / 350.0,
+                   "m2_scale": 242.0710719074996 / 350.0, "load_scale": 1207.893372777065 / 2100.0,
+                   "ks_scale": 68024904.25474894 / 1.236e7, "k": 479.0685348509736, "c": 98.44289919055046,
+                   "lam": 607.4241687977963, "target": 0.013873337175062981,
+                   "liftoff_duration": 0.5796273044341478},
+         "found": "maglev-ftc verify --profile thorough (2026-12-13), theorem-space Monte Carlo",
+         "shows": "slow adaptation: zeta_1 = M_1/varpi_1 = 27 000 kg, zeta_hat_1 climbs ~200 kg/s; the "
+                  "error falls from 0.29 to 0.17 mm between 20 and 80 s (decided over 16x the horizon)"},
+    ],
+    "paper-gains": [
+        {"point": {"varpi_left": 0.04272469687596721, "fault_time": 2.5058312144942922,
+                   "m1_scale": 1.6124568023921055, "load_scale": 1.5894531208316756,
+                   "ks_scale": 0.31391597030303503, "target": 0.014266782055984892,
+                   "liftoff_duration": 1.4664649792445563},
+         "found": "maglev-ftc verify --profile thorough (2026-12-13), paper-gains Monte Carlo, reduced",
+         "shows": "a feasible run at the paper's gains that lands on the skids after a deep left fault"},
+    ],
+    "full-model": [
+        {"point": {"sides": "right", "varpi_right": 0.4322093521683527, "fault_time": 5.636858062573955,
+                   "reference": "sine", "target": 0.010855990808085594,
+                   "liftoff_duration": 0.3109061047706327, "amplitude": 0.0023081195945340994,
+                   "omega": 18.94623234165867},
+         "found": "maglev-ftc verify --profile thorough (2026-12-13), full-model Monte Carlo, reduced",
+         "shows": "on eq (9) a fast sine (18.9 rad/s) leaves a periodic tracking error of ~1.2 um that does "
+                  "not decay between 20 and 80 s (oracle-confirmed); the design model converges there"},
+    ],
+}
+
+
+def unit_point(space: Space, departures: dict[str, Any]) -> list[float]:
+    """The cube coordinates of the paper's point with ``departures`` applied."""
+    names = [d.name for d in space.dims]
+    unknown = set(departures) - set(names)
+    if unknown:
+        raise ValueError(f"corpus point names {sorted(unknown)}, not coordinates of space {space.name}")
+    u = space.nominal_u()
+    for name, value in departures.items():
+        u[names.index(name)] = space.dims[names.index(name)].unit(value)
+    return u
+
+
+def corpus_points(space_name: str) -> list[list[float]]:
+    """The corpus points of one space, in its cube coordinates (empty if it has none)."""
+    return [unit_point(SPACES[space_name], e["point"]) for e in CORPUS.get(space_name, [])]
