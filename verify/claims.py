@@ -126,26 +126,21 @@ class Context:
         ms = evaluate(scs)
         self.simulations += len(scs)
         slow = [i for i, m in enumerate(ms) if C.outcome(m) == "slow"][: self.profile.max_extended]
-        ext: dict[int, dict] = {}
-        if slow:
-            long = [scs[i].with_updates({"solver.t_end": T.EXTENDED_FACTOR * scs[i].solver.t_end}) for i in slow]
-            for i, m in zip(slow, evaluate(long)):
-                ext[i] = m
-            self.simulations += len(slow)
+        ext = self._rerun(scs, slow, T.EXTENDED_FACTOR)
         # Second look for runs that were still decaying, too slowly to halve (T.LONG_FACTOR).
         again = [i for i in ext if _needs_long_look(ms[i], ext[i])]
-        lng: dict[int, dict] = {}
-        if again:
-            longer = [scs[i].with_updates({"solver.t_end": T.LONG_FACTOR * scs[i].solver.t_end}) for i in again]
-            for i, m in zip(again, evaluate(longer)):
-                lng[i] = m
-            self.simulations += len(again)
-        for i, m in lng.items():
-            ext[i] = {**m, "_long": True}
-        rec = {"space": space, "U": U, "scenarios": scs, "metrics": ms, "extended": ext, "n_corpus": len(extra),
+        ext.update({i: {**m, "_long": True} for i, m in self._rerun(scs, again, T.LONG_FACTOR).items()})
+        rec = {"space": space, "U": U, "scenarios": scs, "metrics": ms, "extended": ext,
                "n": n, "slow_capped": max(0, sum(C.outcome(m) == "slow" for m in ms) - len(slow))}
         self._mc[space.name] = rec
         return rec
+
+    def _rerun(self, scs: list[Scenario], which: list[int], factor: float) -> dict[int, dict]:
+        """Metrics of ``scs[i]`` for each i in ``which``, over ``factor`` times its horizon."""
+        if not which:
+            return {}
+        self.simulations += len(which)
+        return dict(zip(which, evaluate([_longer(scs[i], factor) for i in which])))
 
     def figure_path(self, claim_id: str):
         from pathlib import Path
@@ -156,6 +151,10 @@ class Context:
 # ---------------------------------------------------------------------------------------------
 # The decision rule
 # ---------------------------------------------------------------------------------------------
+
+
+def _longer(sc: Scenario, factor: float) -> Scenario:
+    return sc.with_updates({"solver.t_end": factor * sc.solver.t_end})
 
 
 def _needs_long_look(m: dict, m_ext: dict) -> bool:
@@ -281,6 +280,7 @@ def _convergence_over(ctx: Context, claim_id: str, space: Space, select=None, se
             fail_stop.append(i)
     n = len(idx)
     n_long = sum(1 for i in idx if (ext.get(i) or {}).get("_long"))
+    n_corpus = sum(1 for i in idx if i >= mc["n"])  # the corpus points follow the random sample
     details: dict[str, Any] = {
         "space": space.name, "space_description": space.description, "samples": n,
         "converged": n_conv, "converged_or_decaying_only_at_extended_horizon": n_slow_conv,
@@ -288,7 +288,7 @@ def _convergence_over(ctx: Context, claim_id: str, space: Space, select=None, se
         "failed_with_negative_sqrt_argument": len(fail_infeasible),
         "failed_by_stop_while_feasible": len(fail_stop),
         "fraction_satisfying": n_conv / max(1, n),
-        "corpus_points": sum(1 for i in idx if i >= mc["n"]),
+        "corpus_points": n_corpus,
         "slow_not_rerun": mc["slow_capped"],
     }
     if worst is not None:
@@ -353,13 +353,13 @@ def _convergence_over(ctx: Context, claim_id: str, space: Space, select=None, se
             stops = [i for i in order if C.stopped(ms[i])]
             scen, deps = _reduced_candidates(ctx, space, U, stops, lambda m, sc: C.stopped(m) and (select is None or select(sc)))
         else:
-            scen = [scs[i].with_updates({"solver.t_end": _horizon_factor(ext.get(i)) * scs[i].solver.t_end})
-                    if C.outcome(ms[i]) == "slow" else scs[i] for i in order]
+            scen = [_longer(scs[i], _horizon_factor(ext.get(i))) if C.outcome(ms[i]) == "slow" else scs[i]
+                    for i in order]
             deps = None
         cex = _counterexample(ctx, claim_id, space, scen, kind,
                               note=f"{label} reduced towards the paper's scenario", deps=deps)
     elif de_cex is not None:
-        cex = _counterexample(ctx, claim_id, space, [de_cex.with_updates({"solver.t_end": T.EXTENDED_FACTOR * de_cex.solver.t_end})],
+        cex = _counterexample(ctx, claim_id, space, [_longer(de_cex, T.EXTENDED_FACTOR)],
                               "not-converged", note=f"{label} found by differential evolution")
     unconfirmed = ""
     if verdict == "falsified" and not (cex and cex.get("command")):
@@ -368,7 +368,6 @@ def _convergence_over(ctx: Context, claim_id: str, space: Space, select=None, se
         premise = "; ".join(violated) if verdict == "holds-under-premises" else None
         unconfirmed = (f" {len(fail_premises)} kernel failure(s) meeting the premises were not confirmed by the "
                        f"oracle and are not counted.")
-    n_corpus = sum(1 for i in idx if i >= mc["n"])
     corpus_note = (f", {n_corpus} of them {'a hard case' if n_corpus == 1 else 'hard cases'} from verify/corpus.py"
                    if n_corpus else "")
     ev = (f"{n_conv}/{n} sampled trajectories ({space.name} space{corpus_note}) reach |e| <= {T.TOL_ERROR_M:g} m "
@@ -418,15 +417,13 @@ def _premised_convergence_margin(m: dict, sc: Scenario) -> float:
     (slow runs are re-run over the extended horizon and pass if their error still decays)."""
     if C.infeasible(m) or C.stopped(m) or C.converged(m):
         return 1.0
-    long = sc.with_updates({"solver.t_end": T.EXTENDED_FACTOR * sc.solver.t_end})
+    long = _longer(sc, T.EXTENDED_FACTOR)
     m2 = flat_metrics(simulate(long, record=False).metrics)
+    if not (C.infeasible(m2) or C.stopped(m2)) and _needs_long_look(m, m2):
+        long = _longer(sc, T.LONG_FACTOR)
+        m2 = {**flat_metrics(simulate(long, record=False).metrics), "_long": True}
     if C.infeasible(m2) or C.stopped(m2):
         return 1.0
-    if _needs_long_look(m, m2):
-        longer = sc.with_updates({"solver.t_end": T.LONG_FACTOR * sc.solver.t_end})
-        m2, long = {**flat_metrics(simulate(longer, record=False).metrics), "_long": True}, longer
-        if C.infeasible(m2) or C.stopped(m2):
-            return 1.0
     if _final_convergence(m, m2)[0]:
         return 0.5
     return C.convergence_margin(m2, long.solver.t_end)

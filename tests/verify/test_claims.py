@@ -104,5 +104,5 @@ def test_the_corpus_joins_the_monte_carlo_sample_of_its_space():
     quick = PROFILES["quick"]
     tiny = type(quick)("tiny", {**quick.mc, "full-model": 2}, 1, 10, 1, True, 0)
     mc = Context(tiny).monte_carlo(FULL)
-    assert mc["n"] == 2 and len(mc["scenarios"]) == 2 + len(CORPUS["full-model"]) == mc["n"] + mc["n_corpus"]
+    assert mc["n"] == 2 and len(mc["scenarios"]) == 2 + len(CORPUS["full-model"]) == len(mc["U"])
     assert mc["scenarios"][2].reference.omega == pytest.approx(CORPUS["full-model"][0]["point"]["omega"])
