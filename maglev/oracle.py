@@ -1,120 +1,197 @@
 """An independent integrator for the same closed loop: scipy ``solve_ivp`` at tight tolerance.
 
-It integrates :func:`maglev.kernel.deriv_flat` — the kernel's own vector field, so the oracle
-checks the integration, not a second copy of the physics — piecewise between the kernel's
-discontinuities (fault onsets, the step command, intermittent windows), each at the grid point
-where the kernel places it. Contact and drop end it as they end the kernel. Continuous-time
-control only: a sampled controller's zero-order hold is not an ODE.
+It integrates the kernel's own vector field (``rhs_w`` of the generated kernel, :mod:`maglev.
+kernelgen`), so the oracle checks the integration, not a second copy of the physics. It starts
+from the kernel's own initial state (``prepare``), stops at the kernel's own breakpoints and
+applies the kernel's own discrete updates there (``segment_at``: a sampled controller's sample,
+noise included), so continuous-time and sampled-data control are both covered. Contact ends it;
+a magnet reaching its skids ends it as a drop if it had lifted off and is otherwise reset onto
+them, as in the kernel; each located by scipy's event search.
+
+Cost: a Python call per evaluation and a ``solve_ivp`` call per segment, so sampled control at
+10 kHz costs about a second per simulated second. The oracle is for checking, not for sweeps.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from . import kernel as K
-from .params import ParameterError, Scenario
-from .simulate import pack
+from . import loop as L
+from .params import Scenario
+from .simulate import kernel, pack
 
-__all__ = ["oracle_trajectory", "breakpoints"]
+__all__ = ["OracleResult", "oracle", "oracle_trajectory", "ORACLE_RTOL", "ORACLE_ATOL_FACTOR",
+           "ORACLE_METHOD"]
 
-
-def _snap(t0: float, dt: float) -> float:
-    """The grid point at which the kernel (deciding at step midpoints) applies a jump at t0."""
-    return math.ceil((t0 - 0.5 * dt) / dt - 1e-9) * dt
-
-
-def breakpoints(sc: Scenario, dt: float) -> list[float]:
-    """Times at which the closed loop's right-hand side jumps, as the kernel places them."""
-    t_end = sc.solver.t_end
-    times = set()
-    if sc.reference.kind == "step":
-        times.add(_snap(sc.reference.t_command, dt))
-    for f in (sc.fault_left, sc.fault_right):
-        if f.kind == "none":
-            continue
-        times.add(_snap(f.time, dt))
-        if f.kind == "intermittent":
-            t = f.time
-            while t < t_end:
-                times.add(_snap(t, dt))
-                times.add(_snap(t + f.duty * f.period, dt))
-                t += f.period
-    return sorted(t for t in times if 0.0 < t < t_end)
+#: The oracle's tolerances: rtol, and its atol per state as this factor times the kernel's.
+ORACLE_METHOD = "LSODA"
+ORACLE_RTOL = 1e-11
+ORACLE_ATOL_FACTOR = 1e-3
+#: The skids' event surface sits this far above them, so that a magnet at rest on them (exactly
+#: at rest_gap) is not an event at every step [m].
+_SKID_OFFSET_M = 1e-12
 
 
-def oracle_trajectory(sc: Scenario, t_eval: np.ndarray, method: str = "LSODA",
-                      rtol: float = 1e-10, atol: float = 1e-13) -> dict[str, np.ndarray]:
-    """States of ``sc`` at the times ``t_eval`` (sorted, within the horizon) by ``solve_ivp``.
+@dataclass
+class OracleResult:
+    """States at the requested times (columns of ``y``, names in ``states``), the status and
+    the time the run ended (a located event or the horizon)."""
 
-    Returns ``{"t", "z1", "z2", "v1", "v2", "zeta_hat1", "zeta_hat2", "status"}``; the arrays
-    stop where a contact or drop ends the run.
-    """
-    if sc.control.rate_hz > 0:
-        raise ParameterError("control.rate_hz", "the oracle integrates continuous-time control only (set 0)")
-    p = pack(sc)[0]
-    dt = float(p["dt"])
-    y = np.zeros(K.NX)
-    y[K.Z1], y[K.Z2] = sc.initial_gaps
-    y[K.V1], y[K.V2] = sc.initial.velocity1, sc.initial.velocity2
-    y[K.ZH1], y[K.ZH2] = float(p["zh01"]), float(p["zh02"])
-    if sc.model.plant == "full":
-        aux = np.zeros(K.NAUX)
-        ex = np.zeros(K.NEX)
-        K.exogenous(p, 0.0, 0.5 * dt, ex)
-        K.deriv(p, ex, y, np.full(2, -1.0), np.zeros(K.NX), aux)
-        y[K.H] = 0.5 * (y[K.Z1] + y[K.Z2]) + sc.plant.load_mass * sc.plant.g / (2 * sc.plant.ks)
-        y[K.I1], y[K.I2] = aux[K.A_IC1], aux[K.A_IC2]
-        y[K.Q1], y[K.Q2] = y[K.I1] / sc.full.loop_bandwidth, y[K.I2] / sc.full.loop_bandwidth
-    t_end = sc.solver.t_end
-    # The kernel's n * dt may overshoot t_end by rounding: such samples are taken at t_end.
-    t_eval = np.minimum(np.asarray(t_eval, dtype=float), t_end)
-    edges = [0.0] + breakpoints(sc, dt) + [t_end]
-    rest, min_gap = sc.plant.rest_gap, sc.solver.min_gap
+    t: np.ndarray
+    y: np.ndarray
+    states: list[str]
+    status: str
+    t_end: float
+    method: str
+    rtol: float
+    segments: int = 0
+    extra: dict = field(default_factory=dict)
 
-    def contact(t, yy, tm):
-        return min(yy[K.Z1] - _zg(p, t, 0), yy[K.Z2] - _zg(p, t, 1)) - min_gap
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name == "t":
+            return self.t
+        return self.y[self.states.index(name)]
 
-    def drop(t, yy, tm):
-        # Crossing from above the skids down onto them: a lifted magnet falling back.
-        return rest - 1e-9 - max(yy[K.Z1] - _zg(p, t, 0), yy[K.Z2] - _zg(p, t, 1))
+    def gaps(self, sc: Scenario) -> tuple[np.ndarray, np.ndarray]:
+        """Both gaps at the requested times (z_j - z_gj)."""
+        k = kernel(sc)
+        pk = pack(sc)
+        w = np.zeros(L.NW)
+        ms = np.zeros(L.NMS)
+        k.prepare(pk.P, pk.L, w, ms, np.zeros(24))
+        z1, z2 = self["z1"], self["z2"]
+        g1 = np.empty_like(z1)
+        g2 = np.empty_like(z2)
+        for i, t in enumerate(self.t):
+            zg1, _, zg2, _ = k.track_at(pk.P, w, float(t))
+            g1[i], g2[i] = z1[i] - zg1, z2[i] - zg2
+        return g1, g2
 
-    contact.terminal = drop.terminal = True
-    drop.direction = -1.0
+
+def oracle(sc: Scenario, t_eval, method: str = ORACLE_METHOD, rtol: float = ORACLE_RTOL,
+           atol_factor: float = ORACLE_ATOL_FACTOR) -> OracleResult:
+    """Integrate ``sc`` with ``solve_ivp`` and return its states at ``t_eval`` (clipped to the
+    horizon; only times before the run ended are returned)."""
+    k = kernel(sc)
+    pk = pack(sc)
+    P, Lr = pk.P, pk.L
+    p = P[0]
+    law, plant = pk.law, pk.plant
+    n = plant.n_states + law.n_states
+    states = list(plant.states) + law.state_names()
+    w = np.zeros(L.NW)
+    ms = np.zeros(L.NMS)
+    ybuf = np.zeros(24)
+    k.prepare(P, Lr, w, ms, ybuf)
+    y = ybuf[:n].copy()
+    atol = np.asarray(p["atol"][:n], dtype=float) * atol_factor
+    t_end = float(p["t_end"])
+    t_eval = np.minimum(np.sort(np.asarray(t_eval, dtype=float)), t_end)
+    rest, min_gap, lift_gap = float(p["rest_gap"]), float(p["min_gap"]), float(p["lift_gap"])
+    dy = np.zeros(24)
+    yfull = np.zeros(24)
+
+    def rhs(t, yy):
+        yfull[:n] = yy
+        k.rhs_w(P, Lr, w, ms, t, yfull, dy)
+        return dy[:n].copy()
+
+    def gaps_at(t, yy):
+        zg1, _, zg2, _ = k.track_at(P, w, t)
+        return yy[0] - zg1, yy[2] - zg2
+
+    def contact(t, yy):
+        g1, g2 = gaps_at(t, yy)
+        return min(g1, g2) - min_gap
+
+    def skid1(t, yy):
+        return rest - _SKID_OFFSET_M - gaps_at(t, yy)[0]
+
+    def skid2(t, yy):
+        return rest - _SKID_OFFSET_M - gaps_at(t, yy)[1]
+
+    def lift1(t, yy):
+        return gaps_at(t, yy)[0] - lift_gap
+
+    def lift2(t, yy):
+        return gaps_at(t, yy)[1] - lift_gap
+
+    contact.terminal = True
+    contact.direction = -1.0
+    for ev in (skid1, skid2):
+        ev.terminal = True
+        ev.direction = -1.0
+    for ev in (lift1, lift2):
+        ev.terminal = False
+        ev.direction = -1.0
+    g1, g2 = gaps_at(0.0, y)
+    lifted = [g1 < lift_gap, g2 < lift_gap]
+
     ts, ys = [], []
     status = "ok"
-    for a, b in zip(edges[:-1], edges[1:]):
-        tm = 0.5 * (a + b)
-        last = b == t_end
-        sel = t_eval[(t_eval >= a) & ((t_eval <= b) if last else (t_eval < b))]
-
-        def rhs(t, yy, tm=tm):
-            dy = np.empty(K.NX)
-            K.deriv_flat(p, t, tm, yy, dy)
-            return dy
-
-        # The segment's end is always evaluated: it starts the next segment.
+    t = 0.0
+    segments = 0
+    while t < t_end:
+        yfull[:n] = y
+        b = float(k.segment_at(P, Lr, w, ms, t, yfull))
+        y = yfull[:n].copy()
+        segments += 1
+        last = b >= t_end
+        sel = t_eval[(t_eval >= t) & ((t_eval <= b) if last else (t_eval < b))]
         extra = not (len(sel) and sel[-1] == b)
-        sol = solve_ivp(rhs, (a, b), y, method=method, rtol=rtol, atol=atol,
-                        t_eval=np.append(sel, b) if extra else sel, events=(contact, drop), args=(tm,))
+        sol = solve_ivp(rhs, (t, b), y, method=method, rtol=rtol, atol=atol,
+                        t_eval=np.append(sel, b) if extra else sel,
+                        events=(contact, skid1, skid2, lift1, lift2))
+        for j, ev in ((0, 3), (1, 4)):
+            if len(sol.t_events[ev]):
+                lifted[j] = True
         keep = len(sol.t) - 1 if (extra and sol.status == 0) else len(sol.t)
-        ts.append(sol.t[:keep])
-        ys.append(sol.y[:, :keep])
-        if sol.status == 1:
-            status = "contact" if len(sol.t_events[0]) else "drop"
-            break
+        if keep > 0:
+            ts.append(np.asarray(sol.t[:keep]))
+            ys.append(np.asarray(sol.y)[:, :keep])
         if not sol.success:
             status = "diverged"
+            t = float(sol.t[-1]) if len(sol.t) else t
             break
-        y = sol.y[:, -1]
-    T = np.concatenate(ts)
-    Y = np.concatenate(ys, axis=1) if ys else np.zeros((K.NX, 0))
-    return {"t": T, "z1": Y[K.Z1], "z2": Y[K.Z2], "v1": Y[K.V1], "v2": Y[K.V2],
-            "zeta_hat1": Y[K.ZH1], "zeta_hat2": Y[K.ZH2], "status": status}
+        if sol.status == 1:  # a terminal event
+            te = {i: sol.t_events[i][0] for i in range(3) if len(sol.t_events[i])}
+            i_ev = min(te, key=te.get)
+            t_ev = float(te[i_ev])
+            y_ev = sol.y_events[i_ev][0].copy()
+            if i_ev == 0:
+                status, t = "contact", t_ev
+                break
+            side = i_ev - 1
+            if lifted[side]:
+                status, t = "drop", t_ev
+                break
+            # a magnet that never lifted off lands on its skids again: reset and go on
+            zg = k.track_at(P, w, t_ev)[2 * side]
+            y_ev[2 * side] = rest + zg
+            y_ev[2 * side + 1] = min(y_ev[2 * side + 1], 0.0)
+            y, t = y_ev, t_ev
+            continue
+        y = sol.y[:, -1].copy()
+        t = b
+    T = np.concatenate(ts) if ts else np.zeros(0)
+    Y = np.concatenate(ys, axis=1) if ys else np.zeros((n, 0))
+    if status == "ok" and not all(lifted):
+        status = "no-liftoff"
+    return OracleResult(T, Y, states, status, min(t, t_end), method, rtol, segments)
 
 
-def _zg(p, t, side):
-    z1, _, z2, _ = K.track(p, t)
-    return z1 if side == 0 else z2
+def oracle_trajectory(sc: Scenario, t_eval, method: str = ORACLE_METHOD, rtol: float = ORACLE_RTOL,
+                      atol_factor: float = ORACLE_ATOL_FACTOR) -> dict:
+    """The oracle's states at ``t_eval`` as a dict of arrays (``t``, every state by name,
+    ``status``, ``t_end``)."""
+    res = oracle(sc, t_eval, method, rtol, atol_factor)
+    out = {"t": res.t, "status": res.status, "t_end": res.t_end}
+    for i, name in enumerate(res.states):
+        out[name] = res.y[i]
+    return out
+
+

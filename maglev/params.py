@@ -1,12 +1,16 @@
-"""Parameters of a simulated scenario: frozen, validated dataclasses in SI units.
+"""Parameters of a simulated scenario: frozen, validated sections in SI units.
 
-Every number the suite simulates with lives here, under a dotted name (``plant.m1``,
-``gains.lam``, ``fault_left.degree`` ...) that the CLI's ``--set``, the study specs and the
-claim checks all use. Defaults are the paper's Section 5 values; where the paper is silent the
-default and its reason are stated in the field's ``doc`` (``maglev-ftc params`` prints them).
+Every number the suite simulates with lives under a dotted name (``plant.m1``,
+``fault_left.degree``, ``solver.atol.position`` ...) that the CLI's ``--set``, the study specs
+and the claim checks all use. The core's sections are defined here; each control law brings its
+own section (``gains.*`` for the paper's adaptive law, ``passive.*`` for eq 27, a user's law its
+own), registered in :mod:`maglev.registry`. Defaults are the paper's Section 5 values
+(:mod:`maglev.paper`); where the paper is silent the default and its reason are stated in the
+field's doc (``maglev-ftc params`` prints them).
 
 Validation happens once, here, at the boundary: a bad value raises :class:`ParameterError`
-naming the parameter and what is allowed. Nothing downstream re-checks user input.
+naming the parameter, what is allowed (with its unit) and what was given. Every value that
+passes is physically meaningful and runs: nothing downstream re-checks user input.
 """
 
 from __future__ import annotations
@@ -16,180 +20,57 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
-from . import lmi_gains as _lmi
+from . import paper
+from .errors import ParameterError
+from .sections import Section, check_value, describe_check, kind_of
+from .sections import param as _p
 
 __all__ = [
-    "ParameterError",
-    "Plant",
-    "Nominal",
-    "Gains",
-    "Passive",
-    "Initial",
-    "Reference",
-    "FaultProfile",
-    "Model",
-    "FullModel",
-    "Limits",
-    "Control",
-    "Sensor",
-    "Track",
-    "Solver",
-    "Scenario",
-    "settable_parameters",
+    "ParameterError", "Plant", "Nominal", "Initial", "Reference", "FaultProfile", "Model",
+    "FullModel", "Limits", "Control", "Sensor", "Track", "Solver", "Atol", "Scenario",
+    "settable_parameters", "parse_value", "SOLVER_METHODS",
 ]
 
-
-class ParameterError(ValueError):
-    """A parameter value outside what is allowed; ``str(err)`` is a one-line message."""
-
-    def __init__(self, name: str, message: str):
-        self.name = name
-        self.detail = message
-        super().__init__(f"{name}: {message}")
-
-
-def _p(default, unit: str, doc: str, check: tuple = (), **kw):
-    """A dataclass field carrying its unit, documentation and constraint."""
-    return field(default=default, metadata={"unit": unit, "doc": doc, "check": check, **kw})
-
-
-def _check(section: str, name: str, value, check: tuple):
-    full = f"{section}.{name}"
-    if not check:
-        return
-    kind = check[0]
-    if kind == "choice":
-        if value not in check[1]:
-            raise ParameterError(full, f"must be one of {'|'.join(check[1])}, got {value!r}")
-        return
-    if kind == "bool":
-        if not isinstance(value, bool):
-            raise ParameterError(full, f"must be true or false, got {value!r}")
-        return
-    if kind == "int":
-        lo, hi = check[1], check[2]
-        if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
-            raise ParameterError(full, f"must be an integer in [{lo}, {hi}], got {value!r}")
-        return
-    optional = check[-1] == "optional"
-    if value is None:
-        if optional:
-            return
-        raise ParameterError(full, "must be a number, got nothing")
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ParameterError(full, f"must be a number, got {value!r}")
-    v = float(value)
-    if math.isnan(v):
-        raise ParameterError(full, "must be a number, got NaN")
-    if kind == "gt" and not v > check[1]:
-        raise ParameterError(full, f"must be > {check[1]:g}, got {v:g}")
-    if kind == "ge" and not v >= check[1]:
-        raise ParameterError(full, f"must be >= {check[1]:g}, got {v:g}")
-    if kind == "finite_gt" and not (math.isfinite(v) and v > check[1]):
-        raise ParameterError(full, f"must be finite and > {check[1]:g}, got {v:g}")
-    if kind == "finite" and not math.isfinite(v):
-        raise ParameterError(full, f"must be finite, got {v:g}")
-    if kind == "range":
-        lo, hi = check[1], check[2]
-        if not (lo <= v <= hi):
-            raise ParameterError(full, f"must be in [{lo:g}, {hi:g}], got {v:g}")
-    if kind == "open_range":  # (lo, hi]
-        lo, hi = check[1], check[2]
-        if not (lo < v <= hi):
-            raise ParameterError(full, f"must be in ({lo:g}, {hi:g}], got {v:g}")
-
-
-class _Section:
-    """Mixin: validate every field against its metadata after construction."""
-
-    SECTION = ""
-
-    def __post_init__(self):
-        for f in dataclasses.fields(self):
-            _check(self.SECTION, f.name, getattr(self, f.name), f.metadata.get("check", ()))
-            # Store numbers as float so that 350 and 350.0 give identical parameter records.
-            v = getattr(self, f.name)
-            if f.metadata.get("check", ("",))[0] not in ("choice", "bool", "int") and v is not None:
-                if isinstance(v, int) and not isinstance(v, bool):
-                    object.__setattr__(self, f.name, float(v))
+_INF = math.inf
+SOLVER_METHODS = ("auto", "tsit5", "rodas4", "rk4")
 
 
 # ---------------------------------------------------------------------------------------------
-# Plant and controller
+# Plant
 # ---------------------------------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
-class Plant(_Section):
+class Plant(Section):
     """The join-structure as simulated (eqs 1, 2, 6, 7, 9, 12)."""
 
     SECTION = "plant"
-    m1: float = _p(350.0, "kg", "Mass of the left electromagnet M1 (paper, Section 5).", ("finite_gt", 0))
-    m2: float = _p(350.0, "kg", "Mass of the right electromagnet M2 (paper, Section 5).", ("finite_gt", 0))
-    load_mass: float = _p(2100.0, "kg", "Hover frame plus carriage M_h + M_c (paper, Section 5).", ("finite_gt", 0))
-    ks: float = _p(1.236e7, "N/m", "Belleville spring stiffness K_s = K1 = K2 (paper, Section 5).", ("finite_gt", 0))
-    kappa1: float = _p(0.004, "N m^2/A^2", "Force constant mu0 N^2 A / 4 of the left magnet (paper).", ("finite_gt", 0))
-    kappa2: float = _p(0.004, "N m^2/A^2", "Force constant of the right magnet (paper).", ("finite_gt", 0))
-    g: float = _p(9.8, "m/s^2", "Gravitational acceleration (paper).", ("finite_gt", 0))
-    rest_gap: float = _p(0.02, "m", "Gap at which the magnet rests on its landing skids; the paper's initial gap.", ("finite_gt", 0))
+    m1: float = _p(paper.PLANT["m1"], "kg", "Mass of the left electromagnet M1 (paper, Section 5).", ("range", 1.0, 1e5))
+    m2: float = _p(paper.PLANT["m2"], "kg", "Mass of the right electromagnet M2 (paper, Section 5).", ("range", 1.0, 1e5))
+    load_mass: float = _p(paper.PLANT["load_mass"], "kg", "Hover frame plus carriage M_h + M_c (paper, Section 5).", ("range", 1.0, 1e6))
+    ks: float = _p(paper.PLANT["ks"], "N/m", "Belleville spring stiffness K_s = K1 = K2 (paper, Section 5).", ("range", 1e2, 1e10))
+    kappa1: float = _p(paper.PLANT["kappa"], "N m^2/A^2", "Force constant mu0 N^2 A / 4 of the left magnet (paper).", ("range", 1e-6, 1.0))
+    kappa2: float = _p(paper.PLANT["kappa"], "N m^2/A^2", "Force constant of the right magnet (paper).", ("range", 1e-6, 1.0))
+    g: float = _p(paper.PLANT["g"], "m/s^2", "Gravitational acceleration (paper).", ("range", 0.1, 100.0))
+    rest_gap: float = _p(paper.INITIAL_GAP_M, "m", "Gap at which the magnet rests on its landing skids; the paper's initial gap.", ("range", 1e-3, 0.1))
 
 
 @dataclass(frozen=True)
-class Nominal(_Section):
-    """The controller's own copy of the plant parameters. ``None`` means: equal to the plant's.
+class Nominal(Section):
+    """The controller's own copy of the plant parameters. Unset means: equal to the plant's.
 
     The theorem assumes the law knows the plant exactly; setting any of these creates a
     plant/controller mismatch.
     """
 
     SECTION = "nominal"
-    m1: float | None = _p(None, "kg", "Controller's M1 (unset: the plant's).", ("finite_gt", 0, "optional"))
-    m2: float | None = _p(None, "kg", "Controller's M2 (unset: the plant's).", ("finite_gt", 0, "optional"))
-    load_mass: float | None = _p(None, "kg", "Controller's M_h + M_c (unset: the plant's).", ("finite_gt", 0, "optional"))
-    ks: float | None = _p(None, "N/m", "Controller's K_s (unset: the plant's).", ("finite_gt", 0, "optional"))
-    kappa1: float | None = _p(None, "N m^2/A^2", "Controller's kappa1 (unset: the plant's).", ("finite_gt", 0, "optional"))
-    kappa2: float | None = _p(None, "N m^2/A^2", "Controller's kappa2 (unset: the plant's).", ("finite_gt", 0, "optional"))
-    g: float | None = _p(None, "m/s^2", "Controller's g (unset: the plant's).", ("finite_gt", 0, "optional"))
-
-
-@dataclass(frozen=True)
-class Gains(_Section):
-    """The adaptive fault-tolerant law, eqs (19)-(21); the same gains for both magnets."""
-
-    SECTION = "gains"
-    k: float = _p(200.0, "1/s", "Reaching gain k_1 = k_2 of eq (20) (paper: 200).", ("finite_gt", 0))
-    c: float = _p(500.0, "1/s", "Sliding-surface slope c_1 = c_2 of eq (19) (paper: 500).", ("finite_gt", 0))
-    lam: float = _p(4000.0, "kg s^3/m^2", "Adaptation gain lambda_1 = lambda_2 of eq (21) (paper: 4000).", ("finite_gt", 0))
-    zeta_hat0: float | None = _p(
-        None, "kg",
-        "Initial estimate zeta_hat(0) of zeta = M_j/varpi_j; unset: the fault-free value (nominal M_j). "
-        "The paper does not give it.",
-        ("finite_gt", 0, "optional"))
-    adaptation: str = _p(
-        "paper", "",
-        "Update law: 'paper' is eq (21) as printed (no anti-windup); 'projection' keeps zeta_hat in "
-        "[zeta_min, zeta_max] and freezes it while the current saturates.",
-        ("choice", ("paper", "projection")))
-    zeta_min: float = _p(1.0, "kg", "Lower bound of zeta_hat under adaptation=projection.", ("finite_gt", 0))
-    zeta_max: float = _p(1.0e5, "kg", "Upper bound of zeta_hat under adaptation=projection.", ("finite_gt", 0))
-
-
-@dataclass(frozen=True)
-class Passive(_Section):
-    """The passive fault-tolerant baseline, eq (27): i_j = i_hold(x_d) + kp e_j + kd de_j
-    (+ kp_cross e_other + kd_cross de_other for a full-state design).
-
-    Read as state feedback on [e, de/dt] in SI (A/m, A s/m) around the nominal holding current
-    at the reference gap. Defaults: the certified LMI design of ``lmi/`` (``maglev/lmi_gains.py``,
-    from ``results/lmi/gains.json``). The paper's K_f = [1233.1 897] is one setting away
-    (``passive.kp=1233.1 passive.kd=897``); ``lmi/`` evaluates it under several unit readings.
-    """
-
-    SECTION = "passive"
-    kp: float = _p(_lmi.KP, "A/m", "Gain on e_j (default: the certified LMI design; the paper's K_f[0] is 1233.1).", ("finite",))
-    kd: float = _p(_lmi.KD, "A s/m", "Gain on de_j/dt (default: the certified LMI design; the paper's K_f[1] is 897).", ("finite",))
-    kp_cross: float = _p(_lmi.KP_CROSS, "A/m", "Gain on the other magnet's error (full-state LMI designs; 0 in eq 27).", ("finite",))
-    kd_cross: float = _p(_lmi.KD_CROSS, "A s/m", "Gain on the other magnet's error rate (full-state LMI designs).", ("finite",))
+    m1: float | None = _p(None, "kg", "Controller's M1 (unset: the plant's).", ("range", 1.0, 1e5, "optional"))
+    m2: float | None = _p(None, "kg", "Controller's M2 (unset: the plant's).", ("range", 1.0, 1e5, "optional"))
+    load_mass: float | None = _p(None, "kg", "Controller's M_h + M_c (unset: the plant's).", ("range", 1.0, 1e6, "optional"))
+    ks: float | None = _p(None, "N/m", "Controller's K_s (unset: the plant's).", ("range", 1e2, 1e10, "optional"))
+    kappa1: float | None = _p(None, "N m^2/A^2", "Controller's kappa1 (unset: the plant's).", ("range", 1e-6, 1.0, "optional"))
+    kappa2: float | None = _p(None, "N m^2/A^2", "Controller's kappa2 (unset: the plant's).", ("range", 1e-6, 1.0, "optional"))
+    g: float | None = _p(None, "m/s^2", "Controller's g (unset: the plant's).", ("range", 0.1, 100.0, "optional"))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -198,56 +79,57 @@ class Passive(_Section):
 
 
 @dataclass(frozen=True)
-class Initial(_Section):
+class Initial(Section):
     """Initial state. Gaps unset: the rest gap (the paper starts both magnets at 20 mm, at rest)."""
 
     SECTION = "initial"
-    gap1: float | None = _p(None, "m", "Initial gap of the left magnet (unset: plant.rest_gap).", ("finite_gt", 0, "optional"))
-    gap2: float | None = _p(None, "m", "Initial gap of the right magnet (unset: plant.rest_gap).", ("finite_gt", 0, "optional"))
-    velocity1: float = _p(0.0, "m/s", "Initial velocity of the left magnet (positive: away from the track).", ("finite",))
-    velocity2: float = _p(0.0, "m/s", "Initial velocity of the right magnet.", ("finite",))
+    gap1: float | None = _p(None, "m", "Initial gap of the left magnet (unset: plant.rest_gap).", ("range", 0.0, 0.1, "open_lo", "optional"))
+    gap2: float | None = _p(None, "m", "Initial gap of the right magnet (unset: plant.rest_gap).", ("range", 0.0, 0.1, "open_lo", "optional"))
+    velocity1: float = _p(0.0, "m/s", "Initial velocity of the left magnet (positive: away from the track).", ("range", -10.0, 10.0))
+    velocity2: float = _p(0.0, "m/s", "Initial velocity of the right magnet.", ("range", -10.0, 10.0))
 
 
 @dataclass(frozen=True)
-class Reference(_Section):
+class Reference(Section):
     """Desired air gap x_d(t) on the paper's time axis: rest until t_command, then the command."""
 
     SECTION = "reference"
     kind: str = _p(
         "liftoff", "",
         "liftoff: C2 quintic from the initial gap to the target over liftoff_duration; step: the "
-        "target at once (violates Assumption 1); sine: offset + amplitude sin(omega t) blended in "
-        "by the same quintic (Experiment 2).",
+        "target at once at t_command (a jump violates Assumption 1; a step at t_command = 0 is a "
+        "constant target, which satisfies it); sine: offset + amplitude sin(omega t) blended in by "
+        "the same quintic (Experiment 2).",
         ("choice", ("liftoff", "step", "sine")))
-    target: float = _p(0.012, "m", "Target gap (Experiment 1: 12 mm); the sine's offset.", ("finite_gt", 0))
-    t_command: float = _p(2.0, "s", "Time of the suspension command (paper: 2 s).", ("ge", 0))
+    target: float = _p(paper.TARGET_GAP_M, "m", "Target gap (Experiment 1: 12 mm); the sine's offset.", ("range", 0.0, 0.1, "open_lo"))
+    t_command: float = _p(paper.T_COMMAND_S, "s", "Time of the suspension command (paper: 2 s).", ("range", 0.0, 1e5))
     liftoff_duration: float = _p(
         0.4, "s",
         "Duration of the quintic lift-off (assumed: the paper reaches the target within 0.5 s; a "
         "0.4-s quintic peaks at 0.29 m/s^2, far inside Assumption 1's |x_d''| <= g).",
-        ("finite_gt", 0))
-    amplitude: float = _p(0.002, "m", "Sine amplitude (Experiment 2: 2 mm).", ("ge", 0))
-    omega: float = _p(2.0, "rad/s", "Sine angular frequency (Experiment 2: 2 rad/s).", ("ge", 0))
+        ("range", 1e-3, 1e3))
+    amplitude: float = _p(paper.SINE["amplitude"], "m", "Sine amplitude (Experiment 2: 2 mm).", ("range", 0.0, 0.05))
+    omega: float = _p(paper.SINE["omega"], "rad/s", "Sine angular frequency (Experiment 2: 2 rad/s).", ("range", 0.0, 1e4))
 
 
 @dataclass(frozen=True)
-class FaultProfile(_Section):
+class FaultProfile(Section):
     """Actuator fault of one magnet, eqs (14) and (18): effectiveness varpi(t) in [0, 1], stuck offset.
 
     kind none: varpi = 1. abrupt: varpi = degree from ``time``. ramp: linear from 1 at ``time``
     to degree at ``time + duration`` (degradation). intermittent: from ``time`` on, varpi =
     degree during the first ``duty`` fraction of every ``period`` and 1 otherwise.
-    Discontinuities take effect at the integration step nearest to the stated time.
+    Every jump and kink is an integration breakpoint at its nominal time.
     """
 
     SECTION = "fault"
     kind: str = _p("none", "", "Fault profile.", ("choice", ("none", "abrupt", "ramp", "intermittent")))
-    degree: float = _p(0.5, "1", "Remaining effectiveness varpi during the fault (paper: 0.5).", ("range", 0.0, 1.0))
-    time: float = _p(5.0, "s", "Onset time (paper: 5 s).", ("ge", 0))
-    duration: float = _p(1.0, "s", "Ramp duration (kind=ramp).", ("finite_gt", 0))
-    period: float = _p(1.0, "s", "Period of the on/off windows (kind=intermittent).", ("finite_gt", 0))
-    duty: float = _p(0.5, "1", "Fraction of each period spent faulty (kind=intermittent).", ("open_range", 0.0, 1.0))
-    stuck: float = _p(0.0, "A", "Stuck offset u_bar added to the current from ``time`` on (eq 14; paper: 0).", ("finite",))
+    degree: float = _p(paper.FAULT["degree"], "1", "Remaining effectiveness varpi during the fault (paper: 0.5).", ("range", 0.0, 1.0))
+    time: float = _p(paper.FAULT["time"], "s", "Onset time (paper: 5 s).", ("range", 0.0, 1e5))
+    duration: float = _p(1.0, "s", "Ramp duration (kind=ramp).", ("range", 1e-6, 1e5))
+    period: float = _p(1.0, "s", "Period of the on/off windows (kind=intermittent).", ("range", 1e-4, 1e5))
+    duty: float = _p(0.5, "1", "Fraction of each period spent faulty (kind=intermittent).", ("range", 0.0, 1.0, "open_lo"))
+    stuck: float = _p(0.0, "A", "Stuck offset u_bar added to the current from ``time`` on (eq 14; paper: 0).", ("range", -1e3, 1e3))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -256,7 +138,7 @@ class FaultProfile(_Section):
 
 
 @dataclass(frozen=True)
-class Model(_Section):
+class Model(Section):
     SECTION = "model"
     plant: str = _p(
         "simplified", "",
@@ -276,56 +158,56 @@ class Model(_Section):
 
 
 @dataclass(frozen=True)
-class FullModel(_Section):
+class FullModel(Section):
     """Parameters only the full model (eq 9) uses. The paper gives none of them: all assumed."""
 
     SECTION = "full"
     hover_mass: float = _p(
         200.0, "kg", "Hover-frame mass M_h alone (assumed; the carriage M_c = load_mass - M_h acts "
-        "as a constant force through the air springs, eq 7).", ("finite_gt", 0))
-    damping: float = _p(0.0, "N s/m", "Belleville damping zeta_1 = zeta_2 (eq 5; the paper assumes 0).", ("ge", 0))
+        "as a constant force through the air springs, eq 7).", ("range", 1e-2, 1e6))
+    damping: float = _p(0.0, "N s/m", "Belleville damping zeta_1 = zeta_2 (eq 5; the paper assumes 0).", ("range", 0.0, 1e8))
     resistance: float = _p(
-        1.0, "Ohm", "Coil resistance R (assumed; eq 9 as printed reads as R = 1 Ohm).", ("finite_gt", 0))
+        1.0, "Ohm", "Coil resistance R (assumed; eq 9 as printed reads as R = 1 Ohm).", ("range", 1e-4, 1e4))
     current_loop: str = _p(
         "pi", "", "pi: chopper PI loop on the current error with voltage limit; ideal: the coil "
         "current equals the command (the design model's assumption).", ("choice", ("pi", "ideal")))
     loop_bandwidth: float = _p(
         1000.0, "rad/s", "Current-loop crossover: kp = L(delta) w, ki = R w (assumed 1000 rad/s, "
-        "about 160 Hz, typical of a suspension chopper).", ("finite_gt", 0))
+        "about 160 Hz, typical of a suspension chopper).", ("range", 1.0, 1e7))
 
 
 @dataclass(frozen=True)
-class Limits(_Section):
+class Limits(Section):
     SECTION = "limits"
-    i_max: float = _p(math.inf, "A", "Current saturation (i is always >= 0). Default: none.", ("gt", 0))
-    u_max: float = _p(math.inf, "V", "Chopper voltage limit +-u_max (full model). Default: none.", ("gt", 0))
+    i_max: float = _p(_INF, "A", "Current saturation (i is always >= 0). Default: none (inf).", ("range", 0.0, _INF, "open_lo"))
+    u_max: float = _p(_INF, "V", "Chopper voltage limit +-u_max (full model). Default: none (inf).", ("range", 0.0, _INF, "open_lo"))
 
 
 @dataclass(frozen=True)
-class Control(_Section):
+class Control(Section):
     SECTION = "control"
     rate_hz: float = _p(
-        0.0, "Hz", "Controller sample rate with zero-order hold; 0: continuous-time law.", ("ge", 0))
+        0.0, "Hz", "Controller sample rate with zero-order hold; 0: continuous-time law.", ("range", 0.0, 1e6))
     delay_steps: int = _p(0, "samples", "Extra delay of the command, in samples (needs rate_hz > 0).", ("int", 0, 255))
 
 
 @dataclass(frozen=True)
-class Sensor(_Section):
+class Sensor(Section):
     """Measurement non-idealities; they act at the controller's samples (need control.rate_hz > 0)."""
 
     SECTION = "sensor"
-    noise_std: float = _p(0.0, "m", "Standard deviation of white gap-sensor noise per sample.", ("ge", 0))
-    quantization: float = _p(0.0, "m", "Gap-sensor quantization step (0: none).", ("ge", 0))
+    noise_std: float = _p(0.0, "m", "Standard deviation of white gap-sensor noise per sample.", ("range", 0.0, 1e-2))
+    quantization: float = _p(0.0, "m", "Gap-sensor quantization step (0: none).", ("range", 0.0, 1e-2))
     velocity: str = _p(
         "exact", "", "exact: the true velocity; derivative: a first-order filtered backward "
         "difference of the measured gap, as a digital rig computes it.",
         ("choice", ("exact", "derivative")))
     derivative_cutoff_hz: float = _p(
-        300.0, "Hz", "Cutoff of the velocity filter (velocity=derivative; assumed).", ("finite_gt", 0))
+        300.0, "Hz", "Cutoff of the velocity filter (velocity=derivative; assumed).", ("range", 1e-3, 1e6))
 
 
 @dataclass(frozen=True)
-class Track(_Section):
+class Track(Section):
     """Guideway irregularity z_g(t) under both magnets (eq 1). Off by default (roughness = 0).
 
     Random part: harmonic superposition of the one-sided FRA vertical-profile PSD
@@ -338,74 +220,150 @@ class Track(_Section):
     """
 
     SECTION = "track"
-    speed: float = _p(100.0, "m/s", "Train speed V.", ("finite_gt", 0))
+    speed: float = _p(100.0, "m/s", "Train speed V.", ("range", 1e-3, 1e3))
     t_start: float = _p(
         3.0, "s", "Time the train starts along the track (assumed: 1 s after the paper's lift-off "
-        "command, once levitated); the profile is blended in over the first ramp seconds.", ("ge", 0))
-    ramp: float = _p(0.5, "s", "Duration over which the irregularity is blended in (C2 quintic).", ("finite_gt", 0))
+        "command, once levitated); the profile is blended in over the first ramp seconds.", ("range", 0.0, 1e5))
+    ramp: float = _p(0.5, "s", "Duration over which the irregularity is blended in (C2 quintic).", ("range", 1e-4, 1e4))
     roughness: float = _p(
         0.0, "m rad", "Irregularity amplitude A_v of the FRA PSD (0: flat; FRA class 6, a good "
-        "railway, is 3.39e-6).", ("ge", 0))
+        "railway, is 3.39e-6).", ("range", 0.0, 1e-3))
     harmonics: int = _p(64, "", "Number of harmonics in the superposition.", ("int", 1, 256))
-    wavelength_min: float = _p(1.0, "m", "Shortest wavelength included.", ("finite_gt", 0))
-    wavelength_max: float = _p(100.0, "m", "Longest wavelength included.", ("finite_gt", 0))
-    magnet_spacing: float = _p(1.5, "m", "Distance between the two magnets along the track (assumed).", ("ge", 0))
-    joint_height: float = _p(0.0, "m", "Height of the step at each guideway joint (0: none).", ("finite",))
-    joint_spacing: float = _p(24.8, "m", "Distance between joints (assumed: one girder).", ("finite_gt", 0))
-    joint_length: float = _p(0.1, "m", "Length over which a joint step is smoothed.", ("finite_gt", 0))
+    wavelength_min: float = _p(1.0, "m", "Shortest wavelength included.", ("range", 1e-2, 1e5))
+    wavelength_max: float = _p(100.0, "m", "Longest wavelength included.", ("range", 1e-2, 1e5))
+    magnet_spacing: float = _p(1.5, "m", "Distance between the two magnets along the track (assumed).", ("range", 0.0, 100.0))
+    joint_height: float = _p(0.0, "m", "Height of the step at each guideway joint (0: none).", ("range", -0.01, 0.01))
+    joint_spacing: float = _p(24.8, "m", "Distance between joints (assumed: one girder).", ("range", 0.1, 1e5))
+    joint_length: float = _p(0.1, "m", "Length over which a joint step is smoothed.", ("range", 1e-3, 1e3))
+
+
+# ---------------------------------------------------------------------------------------------
+# Solver
+# ---------------------------------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
-class Solver(_Section):
+class Solver(Section):
+    """How the closed loop is integrated and what a run measures.
+
+    The default ``auto`` integrates with Tsitouras' 5(4) pair and switches to the L-stable
+    Rosenbrock method Rodas4 where the explicit method's stability, not its accuracy, would cap
+    the step (the loop at rest: its fast modes c and k decay in milliseconds but an explicit
+    method must keep resolving them), and back where the Rosenbrock step is small enough for the
+    explicit pair to be stable. Both are error-controlled: every accepted step meets
+    ``rtol`` and ``solver.atol.*``. ``rk4`` is the classic fixed-step method, kept for comparison;
+    its runs say ``error_controlled = false``.
+    """
+
     SECTION = "solver"
-    t_end: float = _p(15.0, "s", "Simulated horizon.", ("finite_gt", 0))
+    t_end: float = _p(15.0, "s", "Simulated horizon.", ("range", 0.0, 1e5, "open_lo"))
+    method: str = _p(
+        "auto", "", "auto (Tsit5 with switching to Rodas4 where the loop is stiff), tsit5, rodas4, "
+        "or rk4 (fixed step, not error-controlled; for comparison).", ("choice", SOLVER_METHODS))
+    rtol: float = _p(
+        1e-8, "1", "Relative tolerance of every accepted step (error-controlled methods).",
+        ("range", 1e-14, 1e-2, "open_hi"))
+    max_steps: int = _p(
+        20_000_000, "steps", "Budget of steps (accepted + rejected); a run that needs more ends "
+        "with status step-limit and the metrics so far.", ("int", 1, 2_000_000_000))
     dt: float | None = _p(
-        None, "s", "RK4 step; unset: courant / (fastest closed-loop rate). Refused if larger than "
-        "RK4 can integrate stably.", ("finite_gt", 0, "optional"))
-    courant: float = _p(0.5, "1", "Step-size factor: dt = courant / fastest rate.", ("open_range", 0.0, 1.0))
-    record_dt: float = _p(1e-3, "s", "Interval of the recorded signals.", ("finite_gt", 0))
-    min_gap: float = _p(5e-4, "m", "Contact: the run ends when a gap falls to this value.", ("finite_gt", 0))
+        None, "s", "RK4 step (solver.method=rk4 only); unset: courant / (fastest closed-loop rate). "
+        "Refused if larger than RK4 can integrate stably.", ("range", 1e-9, 1.0, "optional"))
+    courant: float = _p(0.5, "1", "rk4 only: step-size factor, dt = courant / fastest rate.", ("range", 0.0, 1.0, "open_lo"))
+    observe_dt: float = _p(
+        0.05, "s", "Longest interval between two metric observations: a step longer than this "
+        "is also observed at interior points of its dense output (maxima and minima of the "
+        "state are located exactly whatever the step).", ("range", 1e-6, 10.0))
+    record_dt: float = _p(1e-3, "s", "Interval of the recorded signals.", ("range", 1e-6, 1e3))
+    min_gap: float = _p(5e-4, "m", "Contact: the run ends when a gap falls to this value (located to 1e-9 s).", ("range", 0.0, 0.05, "open_lo"))
     liftoff_margin: float = _p(
         1e-3, "m", "A magnet has lifted off once its gap is this far below rest_gap (at most half "
         "the way to the lowest reference); drop: a lifted magnet back on its skids ends the run.",
-        ("finite_gt", 0))
-    band: float = _p(0.02, "1", "Settling band, as a fraction of the target gap.", ("finite_gt", 0))
-    tail_window: float = _p(1.0, "s", "Window at the end of the run over which the tail error is taken.", ("finite_gt", 0))
+        ("range", 0.0, 0.05, "open_lo"))
+    band: float = _p(0.02, "1", "Settling band, as a fraction of the target gap.", ("range", 0.0, 1.0, "open_lo"))
+    tail_window: float = _p(1.0, "s", "Window at the end of the run over which the tail error is taken.", ("range", 0.0, 1e5, "open_lo"))
+
+
+@dataclass(frozen=True)
+class Atol(Section):
+    """Absolute tolerances of the error-controlled methods, per class of state, in its own unit.
+
+    The weight of state i in the error norm is atol_i + rtol |y_i|. The hover frame's H and dH/dt
+    (full model) are a position and a velocity. Defaults: chosen so that, at the default rtol, the
+    paper's scenarios agree with a tight oracle to well inside 1e-9 m (measured by
+    ``maglev-ftc bench`` and ``tests/maglev/test_accuracy.py``).
+    """
+
+    SECTION = "solver.atol"
+    position: float = _p(1e-10, "m", "Magnet and hover-frame positions.", ("range", 0.0, 1e-3, "open_lo"))
+    velocity: float = _p(1e-8, "m/s", "Magnet and hover-frame velocities.", ("range", 0.0, 1.0, "open_lo"))
+    zeta: float = _p(1e-6, "kg", "The adaptive law's estimates zeta_hat_j.", ("range", 0.0, 1e3, "open_lo"))
+    current: float = _p(1e-8, "A", "Coil currents (full model).", ("range", 0.0, 100.0, "open_lo"))
+    filter: float = _p(1e-11, "A s", "Integrator states of the chopper PI loop (full model).", ("range", 0.0, 1.0, "open_lo"))
+    law: float = _p(1e-8, "(state unit)", "Any other law state, in that state's own unit.", ("range", 0.0, 1e6, "open_lo"))
 
 
 # ---------------------------------------------------------------------------------------------
 # Scenario
 # ---------------------------------------------------------------------------------------------
 
-_SECTIONS: dict[str, type] = {
-    "plant": Plant,
-    "nominal": Nominal,
-    "gains": Gains,
-    "passive": Passive,
-    "initial": Initial,
-    "reference": Reference,
-    "fault_left": FaultProfile,
-    "fault_right": FaultProfile,
-    "model": Model,
-    "full": FullModel,
-    "limits": Limits,
-    "control": Control,
-    "sensor": Sensor,
-    "track": Track,
-    "solver": Solver,
+#: The core's sections by dotted prefix, and the Scenario attribute holding each.
+_CORE: dict[str, tuple[str, type]] = {
+    "plant": ("plant", Plant),
+    "nominal": ("nominal", Nominal),
+    "initial": ("initial", Initial),
+    "reference": ("reference", Reference),
+    "fault_left": ("fault_left", FaultProfile),
+    "fault_right": ("fault_right", FaultProfile),
+    "model": ("model", Model),
+    "full": ("full", FullModel),
+    "limits": ("limits", Limits),
+    "control": ("control", Control),
+    "sensor": ("sensor", Sensor),
+    "track": ("track", Track),
+    "solver": ("solver", Solver),
+    "solver.atol": ("atol", Atol),
 }
+
+
+def _law_sections() -> dict[str, type]:
+    from . import registry
+
+    return registry.law_sections()
+
+
+_DEFAULTS: dict[type, Any] = {}
+
+
+def _default(cls):
+    """The default instance of a section class (sections are immutable: one per class)."""
+    inst = _DEFAULTS.get(cls)
+    if inst is None:
+        inst = _DEFAULTS[cls] = cls()
+    return inst
+
+
+def _split(name: str) -> tuple[str, str]:
+    """A dotted parameter name as (section prefix, field)."""
+    if name.startswith("solver.atol."):
+        return "solver.atol", name[len("solver.atol."):]
+    section, _, key = name.partition(".")
+    return section, key
 
 
 @dataclass(frozen=True)
 class Scenario:
-    """Everything one simulation needs. Build variants with :meth:`with_updates`."""
+    """Everything one simulation needs. Build variants with :meth:`with_updates`.
+
+    ``controller`` names a registered control law (``adaptive``, ``passive``, an entry point of
+    the group ``maglev_ftc.controllers``, or ``package.module:Name``); each law's parameter
+    section is reached by its prefix (``sc.gains``, ``sc.section("passive")``).
+    """
 
     controller: str = "adaptive"
     seed: int = 0
     plant: Plant = field(default_factory=Plant)
     nominal: Nominal = field(default_factory=Nominal)
-    gains: Gains = field(default_factory=Gains)
-    passive: Passive = field(default_factory=Passive)
     initial: Initial = field(default_factory=Initial)
     reference: Reference = field(default_factory=Reference)
     fault_left: FaultProfile = field(default_factory=FaultProfile)
@@ -417,35 +375,70 @@ class Scenario:
     sensor: Sensor = field(default_factory=Sensor)
     track: Track = field(default_factory=Track)
     solver: Solver = field(default_factory=Solver)
+    atol: Atol = field(default_factory=Atol)
+    #: Law sections that differ from their defaults, as ((prefix, section), ...) sorted by prefix.
+    law_params: tuple = ()
 
     def __post_init__(self):
-        if self.controller not in ("adaptive", "passive"):
-            raise ParameterError("controller", f"must be adaptive|passive, got {self.controller!r}")
+        from . import registry
+
+        if not isinstance(self.controller, str):
+            raise ParameterError("controller", f"must be the name of a control law, got {self.controller!r}")
+        registry.get_law(self.controller)  # raises ParameterError naming the law if unknown
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed < 2**63:
             raise ParameterError("seed", f"must be an integer in [0, 2^63), got {self.seed!r}")
         self._check_consistency()
 
+    def __getattr__(self, name: str):
+        # Law sections by attribute (sc.gains, sc.passive); only reached when normal lookup fails.
+        if name.startswith("_"):
+            raise AttributeError(name)
+        sections = _law_sections()
+        if name in sections:
+            return self.section(name)
+        raise AttributeError(f"Scenario has no section {name!r}")
+
+    def section(self, prefix: str):
+        """The section instance for a dotted prefix (core or law)."""
+        if prefix in _CORE:
+            return getattr(self, _CORE[prefix][0])
+        for key, sec in self.law_params:
+            if key == prefix:
+                return sec
+        sections = _law_sections()
+        if prefix in sections:
+            return _default(sections[prefix])
+        raise ParameterError(prefix, "unknown parameter section (see 'maglev-ftc params')")
+
+    @property
+    def law(self):
+        """The registered :class:`maglev.registry.Law` this scenario's controller names."""
+        from . import registry
+
+        return registry.get_law(self.controller)
+
     # -- cross-field rules: each names the parameter to change ---------------------------------
     def _check_consistency(self):
         rest = self.plant.rest_gap
+        so = self.solver
         for name, gap in (("initial.gap1", self.initial.gap1), ("initial.gap2", self.initial.gap2)):
-            if gap is not None and not (self.solver.min_gap < gap <= rest):
+            if gap is not None and not (so.min_gap < gap <= rest):
                 raise ParameterError(
-                    name, f"must be in ({self.solver.min_gap:g}, {rest:g}] m (above contact, not "
+                    name, f"must be in ({so.min_gap:g}, {rest:g}] m (above contact, not "
                     f"below the skids at plant.rest_gap), got {gap:g}")
         ref = self.reference
         lo = ref.target - (ref.amplitude if ref.kind == "sine" else 0.0)
         hi = ref.target + (ref.amplitude if ref.kind == "sine" else 0.0)
-        if not (self.solver.min_gap < lo and hi < rest):
+        if not (so.min_gap < lo and hi < rest):
             raise ParameterError(
-                "reference.target", f"the reference must stay in ({self.solver.min_gap:g}, {rest:g}) m, "
-                f"got [{lo:g}, {hi:g}]")
-        if ref.t_command >= self.solver.t_end:
-            raise ParameterError("reference.t_command", f"must be < solver.t_end = {self.solver.t_end:g} s, got {ref.t_command:g}")
+                "reference.target", f"the reference must stay in ({so.min_gap:g}, {rest:g}) m "
+                f"(above contact, below the skids), got [{lo:g}, {hi:g}]")
+        if ref.t_command >= so.t_end:
+            raise ParameterError("reference.t_command", f"must be < solver.t_end = {so.t_end:g} s, got {ref.t_command:g}")
         for side in ("fault_left", "fault_right"):
             f = getattr(self, side)
-            if f.kind != "none" and f.time >= self.solver.t_end:
-                raise ParameterError(f"{side}.time", f"must be inside the horizon [0, {self.solver.t_end:g}) s, got {f.time:g}")
+            if f.kind != "none" and f.time >= so.t_end:
+                raise ParameterError(f"{side}.time", f"must be inside the horizon [0, {so.t_end:g}) s, got {f.time:g}")
         if self.control.rate_hz == 0:
             if self.control.delay_steps:
                 raise ParameterError("control.delay_steps", "needs a sampled controller (control.rate_hz > 0)")
@@ -453,12 +446,24 @@ class Scenario:
             if s.noise_std or s.quantization or s.velocity != "exact":
                 raise ParameterError("sensor", "noise, quantization and the derivative velocity act at the "
                                      "controller's samples: set control.rate_hz > 0")
+        elif 1.0 / self.control.rate_hz >= so.t_end:
+            raise ParameterError("control.rate_hz", f"the sample period 1/rate_hz must be shorter than "
+                                 f"solver.t_end = {so.t_end:g} s, got {self.control.rate_hz:g} Hz")
         if self.track.wavelength_min >= self.track.wavelength_max:
             raise ParameterError("track.wavelength_min", f"must be < track.wavelength_max = {self.track.wavelength_max:g} m")
-        if self.gains.zeta_min >= self.gains.zeta_max:
-            raise ParameterError("gains.zeta_min", f"must be < gains.zeta_max = {self.gains.zeta_max:g} kg")
         if self.full.hover_mass >= self.plant.load_mass:
             raise ParameterError("full.hover_mass", f"must be < plant.load_mass = {self.plant.load_mass:g} kg")
+        if so.dt is not None and so.method != "rk4":
+            raise ParameterError("solver.dt", f"a fixed step needs solver.method=rk4 (solver.method is "
+                                 f"{so.method!r}, which chooses its own steps to meet solver.rtol)")
+        for prefix, sec in self._all_law_sections():
+            rule = getattr(sec, "check_scenario", None)
+            if rule is not None:
+                rule(self)
+
+    def _all_law_sections(self):
+        for prefix in _law_sections():
+            yield prefix, self.section(prefix)
 
     # -- derived values ------------------------------------------------------------------------
     def nominal_value(self, name: str) -> float:
@@ -483,11 +488,11 @@ class Scenario:
     def get(self, name: str):
         if name in ("controller", "seed"):
             return getattr(self, name)
-        section, _, key = name.partition(".")
-        cls = _SECTIONS.get(section)
+        prefix, key = _split(name)
+        cls = _CORE[prefix][1] if prefix in _CORE else _law_sections().get(prefix)
         if cls is None or key not in {f.name for f in dataclasses.fields(cls)}:
             raise ParameterError(name, "unknown parameter (see 'maglev-ftc params')")
-        return getattr(getattr(self, section), key)
+        return getattr(self.section(prefix), key)
 
     def with_updates(self, updates: Mapping[str, Any]) -> "Scenario":
         """A copy with dotted-name values replaced, validated as a whole."""
@@ -498,53 +503,68 @@ class Scenario:
                 top[name] = value
                 continue
             self.get(name)  # raises on an unknown name
-            section, _, key = name.partition(".")
-            per_section.setdefault(section, {})[key] = value
-        for section, values in per_section.items():
+            prefix, key = _split(name)
+            per_section.setdefault(prefix, {})[key] = value
+        if "controller" in top:  # a user's law: registered before its section is looked up
+            from . import registry
+
+            registry.get_law(top["controller"]) if isinstance(top["controller"], str) else None
+        laws = dict(self.law_params)
+        for prefix, values in per_section.items():
             try:
-                top[section] = dataclasses.replace(getattr(self, section), **values)
+                new = dataclasses.replace(self.section(prefix), **values)
             except ParameterError as err:  # name the section as the user wrote it (fault_left, ...)
-                raise ParameterError(f"{section}.{err.name.partition('.')[2]}", err.detail) from None
+                raise ParameterError(f"{prefix}.{err.name.rpartition('.')[2]}", err.detail) from None
+            if prefix in _CORE:
+                top[_CORE[prefix][0]] = new
+            elif new == _default(type(new)):
+                laws.pop(prefix, None)
+            else:
+                laws[prefix] = new
+        top["law_params"] = tuple(sorted(laws.items()))
         return dataclasses.replace(self, **top)
 
     def to_dict(self) -> dict[str, Any]:
         """Every parameter under its dotted name (JSON-ready; inf becomes the string 'inf')."""
         out: dict[str, Any] = {"controller": self.controller, "seed": self.seed}
-        for section in _SECTIONS:
-            for f in dataclasses.fields(getattr(self, section)):
-                v = getattr(getattr(self, section), f.name)
-                out[f"{section}.{f.name}"] = "inf" if isinstance(v, float) and math.isinf(v) else v
+        for prefix in list(_CORE) + list(_law_sections()):
+            sec = self.section(prefix)
+            for f in dataclasses.fields(sec):
+                v = getattr(sec, f.name)
+                out[f"{prefix}.{f.name}"] = "inf" if isinstance(v, float) and math.isinf(v) else v
         return out
 
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> "Scenario":
         vals = {k: (math.inf if v == "inf" else v) for k, v in values.items()}
-        return cls().with_updates(vals)
+        head = {k: vals.pop(k) for k in ("controller",) if k in vals}
+        return cls(**head).with_updates(vals)
+
+
+def section_classes() -> dict[str, type]:
+    """Every section class by dotted prefix: the core's, then each registered law's."""
+    out = {prefix: cls for prefix, (_, cls) in _CORE.items()}
+    out.update(_law_sections())
+    return out
 
 
 def settable_parameters() -> list[dict[str, Any]]:
-    """Every dotted name with its unit, default and documentation (for ``maglev-ftc params``)."""
+    """Every dotted name with its unit, default, allowed values and documentation."""
+    from . import registry
+
     rows = [
-        {"name": "controller", "unit": "", "default": "adaptive", "doc": "adaptive (eqs 19-21) | passive (eq 27)"},
-        {"name": "seed", "unit": "", "default": 0, "doc": "Root seed of every random element (noise, track phases)."},
+        {"name": "controller", "unit": "", "default": "adaptive", "kind": "choice",
+         "allowed": "|".join(registry.law_names()) + " or package.module:Name",
+         "doc": "The control law (maglev-ftc params --laws lists them)."},
+        {"name": "seed", "unit": "", "default": 0, "kind": "int", "allowed": "an integer in [0, 2^63)",
+         "doc": "Root seed of every random element (noise, track phases)."},
     ]
-    for section, cls in _SECTIONS.items():
+    for prefix, cls in section_classes().items():
         for f in dataclasses.fields(cls):
-            rows.append({"name": f"{section}.{f.name}", "unit": f.metadata["unit"],
-                         "default": f.default, "doc": f.metadata["doc"],
-                         "kind": _kind_of(f)})
+            rows.append({"name": f"{prefix}.{f.name}", "unit": f.metadata["unit"],
+                         "default": f.default, "doc": f.metadata["doc"], "kind": kind_of(f),
+                         "allowed": describe_check(f.metadata.get("check", ()), f.metadata["unit"])})
     return rows
-
-
-def _kind_of(f) -> str:
-    check = f.metadata.get("check", ())
-    if check and check[0] == "choice":
-        return "choice"
-    if check and check[0] == "int":
-        return "int"
-    if check and check[0] == "bool":
-        return "bool"
-    return "float"
 
 
 def parse_value(name: str, text: str):
@@ -557,11 +577,17 @@ def parse_value(name: str, text: str):
         except ValueError:
             raise ParameterError("seed", f"must be an integer, got {text!r}") from None
     Scenario().get(name)  # unknown names raise here
-    section, _, key = name.partition(".")
-    f = next(f for f in dataclasses.fields(_SECTIONS[section]) if f.name == key)
-    kind = _kind_of(f)
+    prefix, key = _split(name)
+    f = next(f for f in dataclasses.fields(section_classes()[prefix]) if f.name == key)
+    kind = kind_of(f)
     if kind == "choice":
         return text
+    if kind == "bool":
+        if text.lower() in ("true", "1", "yes"):
+            return True
+        if text.lower() in ("false", "0", "no"):
+            return False
+        raise ParameterError(name, f"must be true or false, got {text!r}")
     if kind == "int":
         try:
             return int(text)
@@ -573,3 +599,7 @@ def parse_value(name: str, text: str):
         return float(text)
     except ValueError:
         raise ParameterError(name, f"must be a number, got {text!r}") from None
+
+
+# check_value is re-exported for sections defined outside the core (laws).
+_ = check_value

@@ -1,292 +1,435 @@
 """From a :class:`~maglev.params.Scenario` to the compiled kernel and back.
 
-:func:`pack` turns scenarios into kernel parameter records (choosing the RK4 step from the
-fastest closed-loop rate, and refusing a user step too large for it); :func:`simulate` runs one
-trajectory with signals; :func:`simulate_batch` runs many, metrics only, in parallel.
+:func:`pack` turns a scenario into the kernel's two parameter records (the closed loop's and the
+law's); :func:`simulate` runs one trajectory with its signals; :func:`simulate_batch` runs many,
+metrics only, in parallel threads, and returns one flat metric dict per scenario (a scenario the
+core refuses is recorded as ``{"status": "error", "error": message}``, the others run on).
 """
 
 from __future__ import annotations
 
 import math
+import os
+import threading
 from dataclasses import dataclass, field
 from typing import Any, Iterable, Sequence
 
 import numpy as np
 
-from . import kernel as K
-from .params import ParameterError, Scenario
+from . import integrate as I
+from . import loop as L
+from . import registry
+from .errors import ParameterError
+from .laws.passive import holding_current_a
+from .params import Scenario
 
-__all__ = ["SimulationResult", "pack", "simulate", "simulate_batch", "fastest_rate",
-           "metrics_from_record", "holding_current_a", "RK4_STABLE"]
+__all__ = ["SimulationResult", "Packed", "pack", "simulate", "simulate_batch", "fastest_rate",
+           "holding_current_a", "RK4_STABLE", "metric_names", "signal_names", "nested_metrics",
+           "STATUS_NAMES", "ERROR_STATUS", "kernel", "MAX_RECORD_BYTES", "flat_metrics"]
+
+STATUS_NAMES = L.STATUS_NAMES
+ERROR_STATUS = "error"
 
 # RK4's stability interval on the negative real axis is about 2.785; refuse steps beyond
 # 2.5 / (fastest rate), keeping a margin for complex eigenvalues.
 RK4_STABLE = 2.5
 
-_FAULT_KINDS = {"none": K.FAULT_NONE, "abrupt": K.FAULT_ABRUPT, "ramp": K.FAULT_RAMP,
-                "intermittent": K.FAULT_INTERMITTENT}
-_REF_KINDS = {"liftoff": K.REF_LIFTOFF, "step": K.REF_STEP, "sine": K.REF_SINE}
+#: The largest recording :func:`simulate` allocates (solver.record_dt decimates).
+MAX_RECORD_BYTES = 1 << 30
+
+_FAULT_KINDS = {"none": 0, "abrupt": 1, "ramp": 2, "intermittent": 3}
+_REF_KINDS = {"liftoff": 0, "step": 1, "sine": 2}
+_METHODS = {name: i for i, name in enumerate(I.METHODS)}
 
 
-def holding_current_a(gap: float, mass: float, load_mass: float, kappa: float, g: float) -> float:
-    """Current that holds a magnet at ``gap``: kappa (i/gap)^2 = (M_j + (M_h + M_c)/2) g."""
-    return gap * math.sqrt((mass + 0.5 * load_mass) * g / kappa)
+def metric_names(law: registry.Law) -> list[str]:
+    """The kernel's metric vector, in order: the run's, each magnet's, the law's."""
+    return (list(L.CORE_METRICS) + [f"{m}_{j}" for j in (1, 2) for m in L.MAGNET_METRICS]
+            + law.metric_names())
 
 
-# Lightly damped modes accumulate RK4 phase error over many cycles, decaying ones do not:
-# an oscillatory mode with damping ratio below this counts with OSCILLATORY_WEIGHT x its rate.
-OSCILLATORY_DAMPING = 0.7
-OSCILLATORY_WEIGHT = 2.0
+def signal_names(law: registry.Law) -> list[str]:
+    return list(L.CORE_SIGNALS) + law.signal_names()
 
 
-def _mode_rate(eigs) -> float:
-    worst = 0.0
-    for lam in np.atleast_1d(eigs):
-        mag = abs(lam)
-        damping = -lam.real / mag if mag > 0 else 1.0
-        worst = max(worst, mag * (OSCILLATORY_WEIGHT if damping < OSCILLATORY_DAMPING else 1.0))
-    return worst
+_KERNELS: dict[tuple, Any] = {}
+
+
+def kernel(sc: Scenario):
+    """The compiled kernel module of a scenario's (plant, law)."""
+    key = (sc.model.plant, sc.controller)
+    k = _KERNELS.get(key)
+    if k is None:
+        from .kernelgen import kernel_for
+
+        law = sc.law
+        k = _KERNELS[key] = kernel_for(registry.get_plant(sc.model.plant), law, len(signal_names(law)))
+    return k
 
 
 def fastest_rate(sc: Scenario) -> float:
-    """The fastest rate [rad/s] of the closed loop, from which the RK4 step is chosen.
-
-    Adaptive law: the sliding-surface and reaching rates c and k, and the adaptation loop's
-    frequency sqrt(lambda phi) gamma_eq (linearising eqs 20-21 about equilibrium). Passive law:
-    the poles of its linearisation at the target (symmetric and antisymmetric modes). Always:
-    the spring mode sqrt(K_s / M), which the adaptive law cancels only with exact nominal values.
-    Full model: the current loop and the hover-frame mode sqrt(2 K_s / M_h). Lightly damped
-    modes count double (see OSCILLATORY_WEIGHT).
-    """
-    pl = sc.plant
-    m_min = min(pl.m1, pl.m2)
-    gamma_eq = pl.g * (1.0 + pl.load_mass / (2.0 * m_min))
-    rates = [OSCILLATORY_WEIGHT * math.sqrt(pl.ks / m_min)]
-    if sc.controller == "adaptive":
-        zeta0 = sc.gains.zeta_hat0 or min(sc.nominal_value("m1"), sc.nominal_value("m2"))
-        rates += [sc.gains.c, sc.gains.k,
-                  math.sqrt(sc.gains.lam / m_min) * gamma_eq * max(1.0, math.sqrt(zeta0 / m_min))]
-    else:
-        rates.append(_passive_rate(sc))
-    if sc.model.plant == "full":
-        rates.append(OSCILLATORY_WEIGHT * math.sqrt(2.0 * pl.ks / sc.full.hover_mass))
-        if sc.full.current_loop == "pi":
-            rates.append(sc.full.loop_bandwidth)
-    return max(rates)
+    """The fastest rate [rad/s] of the closed loop, from which the RK4 step is chosen: the
+    law's (c, k and the adaptation loop for the paper's law; the poles of its linearisation for
+    the passive one) and the plant's (the spring and hover-frame modes, the current loop).
+    Lightly damped modes count double."""
+    law = sc.law
+    plant = registry.get_plant(sc.model.plant)
+    rates = list(plant.rate(sc)) if plant.rate else []
+    if law.rate is not None:
+        rates += list(law.rate(sc))
+    rates = [r for r in rates if math.isfinite(r)]
+    return max(rates) if rates else 1.0
 
 
-def _passive_rate(sc: Scenario) -> float:
-    """Poles of the passive loop linearised at the target, per magnet: the symmetric mode
-    (e1 = e2) and the antisymmetric one (e1 = -e2, where the springs add K_s)."""
-    pl, ps = sc.plant, sc.passive
-    worst = 0.0
-    d0 = sc.reference.target
-    for m, kap in ((pl.m1, pl.kappa1), (pl.m2, pl.kappa2)):
-        i0 = holding_current_a(d0, m, pl.load_mass, kap, pl.g)
-        ki = 2.0 * kap * i0 / d0 ** 2          # dF/di [N/A]
-        kz = 2.0 * kap * i0 ** 2 / d0 ** 3      # -dF/d(delta) [N/m]
-        for kp, kd, spring in ((ps.kp + ps.kp_cross, ps.kd + ps.kd_cross, 0.0),
-                               (ps.kp - ps.kp_cross, ps.kd - ps.kd_cross, pl.ks)):
-            worst = max(worst, _mode_rate(np.roots([m, ki * kd, ki * kp - kz + spring])))
-    return worst
-
-
-def _step(sc: Scenario) -> tuple[float, int, int]:
-    """(dt, n_steps, controller substeps): a step that divides the horizon and the sample period."""
+def _rk4_step(sc: Scenario) -> float:
     rate = fastest_rate(sc)
-    t_end = sc.solver.t_end
-    if sc.solver.dt is not None:
-        if sc.solver.dt * rate > RK4_STABLE:
+    so = sc.solver
+    if so.dt is not None:
+        if so.dt * rate > RK4_STABLE:
             raise ParameterError(
                 "solver.dt", f"must be <= {RK4_STABLE / rate:.3g} s for the fastest closed-loop rate "
-                f"{rate:.4g} rad/s (RK4 stability), got {sc.solver.dt:g}")
-        dt_max = sc.solver.dt
-    else:
-        dt_max = sc.solver.courant / rate
-    if sc.control.rate_hz > 0:
-        ts = 1.0 / sc.control.rate_hz
-        sub = max(1, math.ceil(ts / dt_max - 1e-9))
-        dt = ts / sub
-        n_steps = int(round(t_end / dt))
-        if n_steps < 1:
-            raise ParameterError("control.rate_hz", f"the sample period exceeds solver.t_end = {t_end:g} s")
-        return dt, n_steps, sub
-    n_steps = max(1, math.ceil(t_end / dt_max - 1e-9))
-    return t_end / n_steps, n_steps, 0
+                f"{rate:.4g} rad/s (RK4 stability), got {so.dt:g}")
+        return so.dt
+    dt = so.courant / rate
+    if so.t_end / dt > so.max_steps:
+        raise ParameterError("solver.method", f"rk4 needs {so.t_end / dt:.3g} steps of {dt:.3g} s over "
+                             f"the horizon, more than solver.max_steps = {so.max_steps}; use "
+                             f"solver.method=auto")
+    return dt
 
 
-def pack(scenarios: Sequence[Scenario] | Scenario) -> np.ndarray:
-    """Kernel parameter records (:data:`kernel.PARAM_DTYPE`) for one or many scenarios."""
+@dataclass(frozen=True)
+class Packed:
+    """The kernel's inputs for a group of scenarios that share a (plant, law)."""
+
+    plant: registry.PlantModel
+    law: registry.Law
+    P: np.ndarray
+    L: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.P)
+
+
+def _core_values(sc: Scenario, law: registry.Law, plant: registry.PlantModel) -> dict[str, Any]:
+    """The closed loop's parameter record of one scenario, field by field."""
+    pl = sc.plant
+    v: dict[str, Any] = {
+        "m1": pl.m1, "m2": pl.m2, "load": pl.load_mass, "ks": pl.ks, "kap1": pl.kappa1,
+        "kap2": pl.kappa2, "g": pl.g, "rest_gap": pl.rest_gap}
+    for j, m in ((1, pl.m1), (2, pl.m2)):
+        v[f"g_eq{j}"] = pl.g * (1.0 + pl.load_mass / (2.0 * m))
+        v[f"ks_half{j}"] = pl.ks / (2.0 * m)
+        v[f"inv_m{j}"] = 1.0 / m
+    g1, g2 = sc.initial_gaps
+    v["z01"], v["z02"] = g1, g2
+    v["v01"], v["v02"] = sc.initial.velocity1, sc.initial.velocity2
+    xs0 = np.zeros(2 * registry.NLAW_STATES_MAX)
+    if law.states:
+        first, second = law.initial_states(sc)
+        vals = list(first) + list(second)
+        xs0[: len(vals)] = vals
+    v["xs0"] = xs0
+    ref = sc.reference
+    v["ref_kind"] = _REF_KINDS[ref.kind]
+    # One reference serves both magnets (eq 16); it starts from their mean initial gap.
+    v["x_start"] = 0.5 * (g1 + g2)
+    v["target"], v["t_cmd"], v["t_lift"] = ref.target, ref.t_command, ref.liftoff_duration
+    v["amp"], v["omega"] = ref.amplitude, ref.omega
+    for j, f in ((1, sc.fault_left), (2, sc.fault_right)):
+        v[f"fk{j}"] = _FAULT_KINDS[f.kind]
+        v[f"fd{j}"], v[f"ft{j}"], v[f"fdur{j}"] = f.degree, f.time, f.duration
+        v[f"fper{j}"], v[f"fduty{j}"], v[f"fstuck{j}"] = f.period, f.duty, f.stuck
+    t_fault = sc.first_fault_time
+    v["t_fault"] = math.inf if t_fault is None else t_fault
+    md = sc.model
+    v["fault_current"] = 1 if md.fault_channel == "current" else 0
+    v["target_gap"] = 1 if md.target == "gap" else 0
+    fm = sc.full
+    v["mh"], v["damp"], v["res"] = fm.hover_mass, fm.damping, fm.resistance
+    v["ideal_loop"] = 1 if fm.current_loop == "ideal" else 0
+    v["wbw"] = fm.loop_bandwidth
+    v["i_max"], v["u_max"] = sc.limits.i_max, sc.limits.u_max
+    ts = 1.0 / sc.control.rate_hz if sc.control.rate_hz > 0 else 0.0
+    v["ts"], v["delay"] = ts, sc.control.delay_steps
+    sn = sc.sensor
+    v["noise"], v["quant"] = sn.noise_std, sn.quantization
+    v["vel_deriv"] = 1 if sn.velocity == "derivative" else 0
+    v["alpha_v"] = math.exp(-2.0 * math.pi * sn.derivative_cutoff_hz * ts) if ts else 0.0
+    tr = sc.track
+    v["track_on"] = 1 if (tr.roughness > 0 or tr.joint_height != 0) else 0
+    v["t_track"], v["track_ramp"] = tr.t_start, tr.ramp
+    v["speed"], v["rough"], v["nh"] = tr.speed, tr.roughness, tr.harmonics
+    v["w_lo"], v["w_hi"] = 2 * math.pi / tr.wavelength_max, 2 * math.pi / tr.wavelength_min
+    v["spacing"], v["jh"], v["js"], v["jl"] = tr.magnet_spacing, tr.joint_height, tr.joint_spacing, tr.joint_length
+    v["seed"] = np.uint64(sc.seed)
+    so = sc.solver
+    v["method"] = _METHODS[so.method]
+    v["rtol"] = so.rtol
+    classes = list(plant.state_classes) + list(law.state_classes) * 2
+    if len(classes) > I.NMAX:
+        raise ParameterError("controller", f"law {law.name!r}: {len(classes)} states, at most {I.NMAX}")
+    atol = np.zeros(I.NMAX)
+    atol[: len(classes)] = [getattr(sc.atol, cl) for cl in classes]
+    v["atol"] = atol
+    v["max_steps"] = so.max_steps
+    v["dt"] = _rk4_step(sc) if so.method == "rk4" else 0.0
+    v["t_end"] = so.t_end
+    v["observe_dt"], v["record_dt"] = so.observe_dt, so.record_dt
+    v["min_gap"], v["band"] = so.min_gap, so.band
+    lowest_ref = ref.target - (ref.amplitude if ref.kind == "sine" else 0.0)
+    v["lift_gap"] = pl.rest_gap - min(so.liftoff_margin, 0.5 * (pl.rest_gap - lowest_ref))
+    v["tail_start"] = max(0.0, so.t_end - so.tail_window)
+    v["wants_lift"] = 1
+    v["rate_floor"] = L.RATE_FLOOR_FACTOR * sc.atol.velocity
+    v["n_plant"], v["n_law"] = plant.n_states, law.n_states
+    v["n_diag"] = len(law.diagnostics)
+    v["feas"] = law.diagnostics.index(law.feasibility) if law.feasibility else -1
+    v["has_v"] = 1 if law.lyapunov is not None else 0
+    return v
+
+
+_FIELDS = L.PARAM_DTYPE.names
+
+
+def _pack_into(sc: Scenario, P: np.ndarray, Lr: np.ndarray, i: int, law: registry.Law,
+               plant: registry.PlantModel) -> None:
+    """Row i of the two record arrays from one scenario."""
+    v = _core_values(sc, law, plant)
+    P[i] = tuple(v[name] for name in _FIELDS)
+    Lr[i] = registry.law_values(law, sc, Lr.dtype)
+
+
+def pack(scenarios: Sequence[Scenario] | Scenario) -> Packed:
+    """The kernel's parameter records for scenarios that share a (plant, law)."""
     if isinstance(scenarios, Scenario):
         scenarios = [scenarios]
-    out = np.zeros(len(scenarios), dtype=K.PARAM_DTYPE)
+    if not scenarios:
+        raise ValueError("pack needs at least one scenario")
+    law = scenarios[0].law
+    plant = registry.get_plant(scenarios[0].model.plant)
+    P = np.zeros(len(scenarios), dtype=L.PARAM_DTYPE)
+    Lr = np.zeros(len(scenarios), dtype=registry.law_record_dtype(law))
     for i, sc in enumerate(scenarios):
-        _pack_one(sc, out[i])
+        if sc.law is not law or sc.model.plant != plant.name:
+            raise ValueError("pack: every scenario of one call must share the plant and the law")
+        _pack_into(sc, P, Lr, i, law, plant)
+    return Packed(plant, law, P, Lr)
+
+
+# ---------------------------------------------------------------------------------------------
+# Metrics as dicts
+# ---------------------------------------------------------------------------------------------
+
+_INT_METRICS = {"steps", "rejected_steps", "rhs_evaluations", "jacobian_evaluations", "stiff_steps",
+                "method_switches", "recorded_rows"}
+_BOOL_METRICS = {"lifted_1", "lifted_2", "error_controlled"}
+
+
+def _assumption1(sc: Scenario) -> tuple[bool, float]:
+    """Does the reference actually applied satisfy Assumption 1 (|x_d''| <= g), and its peak."""
+    ref = sc.reference
+    g = sc.plant.g
+    if ref.kind == "step":
+        if ref.t_command == 0.0:
+            return True, 0.0  # a constant target from t = 0: x_d' = x_d'' = 0 throughout
+        return False, math.inf  # a jump in x_d
+    x0 = 0.5 * sum(sc.initial_gaps)
+    T = ref.liftoff_duration
+    if ref.kind == "liftoff":
+        peak = 10.0 / math.sqrt(3.0) * abs(ref.target - x0) / T ** 2  # the quintic's peak |b''|
+        return peak <= g, peak
+    # the blended sine: sample the blend densely, then the sine's own peak
+    tau = np.linspace(0.0, 1.0, 4001)
+    t = ref.t_command + tau * T
+    b = tau ** 3 * (10 - 15 * tau + 6 * tau ** 2)
+    bd = 30 * tau ** 2 * (1 - tau) ** 2 / T
+    bdd = 60 * tau * (1 - tau) * (1 - 2 * tau) / T ** 2
+    r = ref.target + ref.amplitude * np.sin(ref.omega * t)
+    rd = ref.amplitude * ref.omega * np.cos(ref.omega * t)
+    rdd = -ref.amplitude * ref.omega ** 2 * np.sin(ref.omega * t)
+    xdd = bdd * (r - x0) + 2 * bd * rd + b * rdd
+    peak = max(float(np.max(np.abs(xdd))), ref.amplitude * ref.omega ** 2)
+    return peak <= g, peak
+
+
+def flat_metrics(row: np.ndarray, names: list[str], sc: Scenario) -> dict[str, Any]:
+    """One kernel metric vector as a flat dict: status by name, counts as int, flags as bool,
+    undefined values as NaN; plus Assumption 1 (a property of the reference alone)."""
+    out: dict[str, Any] = {}
+    for name, v in zip(names, row):
+        v = float(v)
+        if name == "status":
+            out[name] = STATUS_NAMES[int(v)]
+        elif name in _INT_METRICS:
+            out[name] = int(v)
+        elif name in _BOOL_METRICS:
+            out[name] = bool(v)
+        else:
+            out[name] = v
+    held, peak = _assumption1(sc)
+    out["assumption1_held"] = held
+    out["max_abs_xdd"] = peak
+    out["method"] = sc.solver.method
+    out["rtol"] = sc.solver.rtol if sc.solver.method != "rk4" else math.nan
     return out
 
 
-def _pack_one(sc: Scenario, r) -> None:
-    pl, nv = sc.plant, sc.nominal_value
-    r["m1"], r["m2"], r["load"], r["ks"] = pl.m1, pl.m2, pl.load_mass, pl.ks
-    r["kap1"], r["kap2"], r["g"], r["rest_gap"] = pl.kappa1, pl.kappa2, pl.g, pl.rest_gap
-    for name, key in (("m1", "nm1"), ("m2", "nm2"), ("load_mass", "nload"), ("ks", "nks"),
-                      ("kappa1", "nkap1"), ("kappa2", "nkap2"), ("g", "ng")):
-        r[key] = nv(name)
-    gn = sc.gains
-    r["controller"] = K.CTRL_ADAPTIVE if sc.controller == "adaptive" else K.CTRL_PASSIVE
-    r["k"], r["c"], r["lam"] = gn.k, gn.c, gn.lam
-    r["zh01"] = nv("m1") if gn.zeta_hat0 is None else gn.zeta_hat0
-    r["zh02"] = nv("m2") if gn.zeta_hat0 is None else gn.zeta_hat0
-    r["projection"] = 1 if gn.adaptation == "projection" else 0
-    r["zeta_min"], r["zeta_max"] = gn.zeta_min, gn.zeta_max
-    ps = sc.passive
-    r["kp"], r["kd"], r["kpx"], r["kdx"] = ps.kp, ps.kd, ps.kp_cross, ps.kd_cross
-    g1, g2 = sc.initial_gaps
-    r["z01"], r["z02"] = g1, g2
-    r["v01"], r["v02"] = sc.initial.velocity1, sc.initial.velocity2
-    ref = sc.reference
-    r["ref_kind"] = _REF_KINDS[ref.kind]
-    # One reference serves both magnets (eq 16); it starts from their mean initial gap.
-    r["x_start"] = 0.5 * (g1 + g2)
-    r["target"], r["t_cmd"], r["t_lift"] = ref.target, ref.t_command, ref.liftoff_duration
-    r["amp"], r["omega"] = ref.amplitude, ref.omega
-    for j, f in ((1, sc.fault_left), (2, sc.fault_right)):
-        r[f"fk{j}"] = _FAULT_KINDS[f.kind]
-        r[f"fd{j}"], r[f"ft{j}"], r[f"fdur{j}"] = f.degree, f.time, f.duration
-        r[f"fper{j}"], r[f"fduty{j}"], r[f"fstuck{j}"] = f.period, f.duty, f.stuck
-    t_fault = sc.first_fault_time
-    r["t_fault"] = math.inf if t_fault is None else t_fault
-    md = sc.model
-    r["full_model"] = 1 if md.plant == "full" else 0
-    r["fault_current"] = 1 if md.fault_channel == "current" else 0
-    r["target_gap"] = 1 if md.target == "gap" else 0
-    fm = sc.full
-    r["mh"], r["damp"], r["res"] = fm.hover_mass, fm.damping, fm.resistance
-    r["ideal_loop"] = 1 if fm.current_loop == "ideal" else 0
-    r["wbw"] = fm.loop_bandwidth
-    r["i_max"], r["u_max"] = sc.limits.i_max, sc.limits.u_max
-    dt, n_steps, sub = _step(sc)
-    r["dt"], r["n_steps"], r["sub"] = dt, n_steps, sub
-    r["delay"] = sc.control.delay_steps
-    sn = sc.sensor
-    r["noise"], r["quant"] = sn.noise_std, sn.quantization
-    r["vel_deriv"] = 1 if sn.velocity == "derivative" else 0
-    ts = sub * dt if sub else 0.0
-    r["alpha_v"] = math.exp(-2.0 * math.pi * sn.derivative_cutoff_hz * ts) if sub else 0.0
-    tr = sc.track
-    r["track_on"] = 1 if (tr.roughness > 0 or tr.joint_height != 0) else 0
-    r["t_track"], r["track_ramp"] = tr.t_start, tr.ramp
-    r["speed"], r["rough"], r["nh"] = tr.speed, tr.roughness, tr.harmonics
-    r["w_lo"], r["w_hi"] = 2 * math.pi / tr.wavelength_max, 2 * math.pi / tr.wavelength_min
-    r["spacing"], r["jh"], r["js"], r["jl"] = tr.magnet_spacing, tr.joint_height, tr.joint_spacing, tr.joint_length
-    so = sc.solver
-    r["rec_every"] = max(1, int(round(so.record_dt / dt)))
-    r["min_gap"], r["band"] = so.min_gap, so.band
-    lowest_ref = ref.target - (ref.amplitude if ref.kind == "sine" else 0.0)
-    r["lift_gap"] = pl.rest_gap - min(so.liftoff_margin, 0.5 * (pl.rest_gap - lowest_ref))
-    r["tail_start"] = max(0.0, so.t_end - so.tail_window)
-    r["seed"] = np.uint64(sc.seed)
-    # Per-magnet constants, computed once here instead of at every stage.
-    for j, m, kap in ((1, pl.m1, pl.kappa1), (2, pl.m2, pl.kappa2)):
-        r[f"g_eq{j}"] = pl.g * (1.0 + pl.load_mass / (2.0 * m))
-        r[f"ks_half{j}"] = pl.ks / (2.0 * m)
-        r[f"inv_m{j}"] = 1.0 / m
-    for j in (1, 2):
-        m, kap, load, g = nv(f"m{j}"), nv(f"kappa{j}"), nv("load_mass"), nv("g")
-        r[f"ng_eq{j}"] = g * (1.0 + load / (2.0 * m))
-        r[f"nks_half{j}"] = nv("ks") / (2.0 * m)
-        r[f"ninv_kap{j}"] = 1.0 / kap
-        r[f"n_ihold{j}"] = holding_current_a(1.0, m, load, kap, g)
-
-
-def metrics_from_record(m, sc: Scenario) -> dict[str, Any]:
-    """The kernel's metric record as the JSON-shaped dict ``maglev-ftc simulate --json`` prints."""
+def nested_metrics(flat: dict[str, Any], sc: Scenario) -> dict[str, Any]:
+    """The flat dict as ``maglev-ftc simulate --json`` prints it: per magnet, NaN as None."""
     def val(x):
-        x = float(x)
-        return None if math.isnan(x) else x
+        if isinstance(x, float) and math.isnan(x):
+            return None
+        return x
 
+    law = sc.law
     magnets = []
+    per_magnet = list(L.MAGNET_METRICS) + [n[:-2] for n in law.metric_names() if n.endswith("_1")]
     for j, side in ((1, "left"), (2, "right")):
-        magnets.append({
-            "side": side,
-            "peak_error_pct_after_fault": val(m[f"peak_error_pct_after_fault_{j}"]),
-            "final_error_m": val(m[f"final_error_m_{j}"]),
-            "tail_error_m": val(m[f"tail_error_m_{j}"]),
-            "min_gap_m": val(m[f"min_gap_m_{j}"]),
-            "max_gap_m": val(m[f"max_gap_m_{j}"]),
-            "reach_time_s": val(m[f"reach_time_s_{j}"]),
-            "settling_time_s": val(m[f"settling_time_s_{j}"]),
-            "settling_time_after_fault_s": val(m[f"settling_time_after_fault_s_{j}"]),
-            "overshoot_pct": val(m[f"overshoot_pct_{j}"]),
-            "max_current_a": val(m[f"max_current_a_{j}"]),
-            "zeta_hat_final": val(m[f"zeta_hat_final_{j}"]),
-            "infeasible_steps": int(m[f"infeasible_steps_{j}"]),
-            "min_sqrt_arg_a2": val(m[f"min_sqrt_arg_{j}"]),
-        })
-    status = K.STATUS_NAMES[int(m["status"])]
-    g = sc.plant.g
+        magnets.append({"side": side, **{m: val(flat[f"{m}_{j}"]) for m in per_magnet}})
     return {
-        "status": status,
-        "t_end_s": val(m["t_event"]),
-        "lifted_off": [bool(m["lifted_1"]), bool(m["lifted_2"])],
+        "status": flat["status"],
+        "t_end_s": val(flat["t_event"]),
+        "lifted_off": [flat["lifted_1"], flat["lifted_2"]],
         "magnets": magnets,
-        "assumption1_held": bool(sc.reference.kind != "step" and float(m["max_abs_xdd"]) <= g),
-        "max_abs_xdd_d": val(m["max_abs_xdd"]) if sc.reference.kind != "step" else None,
-        "v_initial": val(m["v_initial"]),
-        "v_final": val(m["v_final"]),
-        "v_max_increase": val(m["v_max_increase"]),
-        "steps": int(m["steps"]),
+        "assumption1_held": flat["assumption1_held"],
+        "max_abs_xdd_d": val(flat["max_abs_xdd"]) if math.isfinite(flat["max_abs_xdd"]) else None,
+        "v_initial": val(flat["v_initial"]),
+        "v_final": val(flat["v_final"]),
+        "v_max_increase": val(flat["v_max_increase"]),
+        "solver": {"method": flat["method"], "error_controlled": flat["error_controlled"],
+                   "rtol": val(flat["rtol"]), "steps": flat["steps"],
+                   "rejected_steps": flat["rejected_steps"], "rhs_evaluations": flat["rhs_evaluations"],
+                   "jacobian_evaluations": flat["jacobian_evaluations"], "stiff_steps": flat["stiff_steps"],
+                   "method_switches": flat["method_switches"], "min_step_s": val(flat["min_step_s"])},
     }
 
 
 @dataclass
 class SimulationResult:
-    """One simulated trajectory: status, metrics, decimated signals and the parameters used."""
+    """One simulated trajectory: status, metrics (nested, JSON-shaped), the flat metric dict,
+    decimated signals and the scenario."""
 
     scenario: Scenario
     status: str
     metrics: dict[str, Any]
     signals: dict[str, np.ndarray] = field(repr=False)
-    dt: float = 0.0
+    flat: dict[str, Any] = field(default_factory=dict, repr=False)
 
     @property
     def ok(self) -> bool:
         return self.status == "ok"
 
+    @property
+    def error_controlled(self) -> bool:
+        return bool(self.flat.get("error_controlled"))
+
     def params(self) -> dict[str, Any]:
-        d = self.scenario.to_dict()
-        d["solver.dt_used"] = self.dt
-        return d
+        return self.scenario.to_dict()
+
+
+def _record_rows(sc: Scenario, nsig: int) -> int:
+    rows = int(sc.solver.t_end / sc.solver.record_dt) + 3
+    need = rows * nsig * 8
+    if need > MAX_RECORD_BYTES:
+        raise ParameterError(
+            "solver.record_dt", f"recording {sc.solver.t_end:g} s every {sc.solver.record_dt:g} s needs "
+            f"{need / 2**30:.1f} GiB (limit {MAX_RECORD_BYTES / 2**30:.0f} GiB): set solver.record_dt >= "
+            f"{sc.solver.t_end * nsig * 8 / MAX_RECORD_BYTES:.3g} s, or shorten solver.t_end")
+    return rows
 
 
 def simulate(sc: Scenario, record: bool = True) -> SimulationResult:
     """Simulate one scenario; with ``record`` also return the decimated signals."""
-    p = pack(sc)
-    n_rec = int(p["n_steps"][0] // p["rec_every"][0]) + 1 if record else 0
-    rec = np.full((n_rec, K.NSIG), np.nan)
-    out = np.zeros(1, dtype=K.METRIC_DTYPE)
-    rows = K.run_single(p, rec, out)
-    signals = {name: rec[:rows, i].copy() for i, name in enumerate(K.SIGNALS)}
-    metrics = metrics_from_record(out[0], sc)
-    return SimulationResult(sc, metrics["status"], metrics, signals, float(p["dt"][0]))
+    pk = pack(sc)
+    law = pk.law
+    names = metric_names(law)
+    sig = signal_names(law)
+    k = kernel(sc)
+    rows = _record_rows(sc, len(sig)) if record else 0
+    rec = np.full((rows, len(sig)), np.nan)
+    M = np.zeros((1, len(names)))
+    n = k.run(pk.P, pk.L, rec, M, 0, 1)
+    signals = {name: rec[:n, i].copy() for i, name in enumerate(sig)}
+    flat = flat_metrics(M[0], names, sc)
+    return SimulationResult(sc, flat["status"], nested_metrics(flat, sc), signals, flat)
 
 
-def simulate_batch(scenarios: Iterable[Scenario] | np.ndarray, n_threads: int | None = None) -> np.ndarray:
-    """Metrics of many trajectories (a :data:`kernel.METRIC_DTYPE` array), in parallel threads.
-
-    ``scenarios`` may be Scenario objects or an already packed parameter array.
-    """
-    import numba
-
-    params = scenarios if isinstance(scenarios, np.ndarray) else pack(list(scenarios))
-    out = np.zeros(len(params), dtype=K.METRIC_DTYPE)
-    if len(params) == 0:
-        return out
-    previous = numba.get_num_threads()
-    if n_threads is not None:
-        numba.set_num_threads(max(1, min(n_threads, numba.config.NUMBA_NUM_THREADS)))
+def default_threads() -> int:
+    """Threads a batch uses by default: the cores this process may run on."""
     try:
-        K.run_batch(params, out)
-    finally:
-        numba.set_num_threads(previous)
-    return out
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
+def _run_threads(kern, P, Lr, M, n_threads: int, nsig: int) -> None:
+    """Run a batch through the kernel's GIL-free entry point on ``n_threads`` threads, in
+    chunks pulled from a shared counter (trajectories differ in cost)."""
+    n = len(P)
+    empty = np.zeros((0, nsig))
+    chunk = max(1, min(16, n // (4 * n_threads) or 1))
+    if n_threads <= 1 or n <= chunk:
+        kern.run(P, Lr, empty, M, 0, n)
+        return
+    lock = threading.Lock()
+    nxt = [0]
+    errors: list[BaseException] = []
+
+    def worker():
+        while True:
+            with lock:
+                a = nxt[0]
+                nxt[0] = min(n, a + chunk)
+            if a >= n:
+                return
+            try:
+                kern.run(P, Lr, empty, M, a, min(n, a + chunk))
+            except BaseException as err:  # noqa: BLE001 - re-raised in the caller
+                errors.append(err)
+                return
+
+    threads = [threading.Thread(target=worker, daemon=True) for _ in range(min(n_threads, n))]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    if errors:
+        raise errors[0]
+
+
+def simulate_batch(scenarios: Iterable[Scenario], n_threads: int | None = None) -> list[dict[str, Any]]:
+    """Flat metric dicts of many trajectories, in input order, computed in parallel threads.
+
+    A scenario the core refuses at packing is recorded as ``{"status": "error", "error": ...}``.
+    Scenarios of different (plant, law) run through their own kernels. Each trajectory's result
+    depends on its scenario alone: the same for any number of threads and any batch.
+    """
+    scenarios = list(scenarios)
+    out: list[dict[str, Any] | None] = [None] * len(scenarios)
+    groups: dict[tuple, list[int]] = {}
+    for i, sc in enumerate(scenarios):
+        groups.setdefault((sc.model.plant, sc.controller), []).append(i)
+    threads = default_threads() if n_threads is None else max(1, int(n_threads))
+    for idx in groups.values():
+        law = scenarios[idx[0]].law
+        plant = registry.get_plant(scenarios[idx[0]].model.plant)
+        P = np.zeros(len(idx), dtype=L.PARAM_DTYPE)
+        Lr = np.zeros(len(idx), dtype=registry.law_record_dtype(law))
+        good = []
+        for k, i in enumerate(idx):
+            try:
+                _pack_into(scenarios[i], P, Lr, k, law, plant)
+                good.append(k)
+            except (ParameterError, ValueError, OverflowError, ZeroDivisionError) as err:
+                out[i] = {"status": ERROR_STATUS, "error": " ".join(str(err).split())}
+        if not good:
+            continue
+        P, Lr = P[good], Lr[good]
+        names = metric_names(law)
+        M = np.zeros((len(good), len(names)))
+        _run_threads(kernel(scenarios[idx[0]]), P, Lr, M, threads, len(signal_names(law)))
+        for row, k in zip(M, good):
+            i = idx[k]
+            out[i] = flat_metrics(row, names, scenarios[i])
+    return out  # type: ignore[return-value]

@@ -1,0 +1,731 @@
+"""Error-controlled integration of a compiled vector field, apart from any physics.
+
+The solver never sees the model (diffrax's rule): :func:`solve` gets the vector field and four
+hooks as compiled functions, and a context ``c`` it passes through untouched. Everything here is
+numerics:
+
+* **Tsit5**, Tsitouras' 5(4) pair (Ch. Tsitouras, *Runge-Kutta pairs of order 5(4) satisfying only
+  the first column simplifying assumption*, Comput. Math. Appl. 62, 2011), FSAL, with its free
+  fourth-order dense output;
+* **Rodas4**, the L-stable, stiffly accurate Rosenbrock method of order 4(3) (Hairer & Wanner,
+  *Solving ODEs II*, 2nd ed., Sec. IV.7, coefficients of ``rodas.f``), with a forward-difference
+  Jacobian and time derivative and cubic Hermite dense output;
+* **auto**: Tsit5, switching to Rodas4 when Hairer's stiffness estimate h |lambda| of the last two
+  stages stays beyond the explicit pair's stability boundary, and back when the Rosenbrock step
+  times the Jacobian's spectral radius is small enough for Tsit5 to be stable (LSODA's idea);
+* **RK4**, classic fixed step with cubic Hermite dense output (not error-controlled: for
+  comparison only);
+* a PI step-size controller (Gustafsson; Hairer's DOPRI5 constants), the error measured in the
+  RMS norm weighted by atol_i + rtol max(|y0_i|, |y1_i|) (Hairer, scipy ``_ivp/rk.py``);
+  Hairer's initial step (``select_initial_step``);
+* **breakpoints**: the integrator stops exactly at every time the hook ``seg`` announces (a jump
+  of the right-hand side: fault onset, step command, sample instant ...), lets ``seg`` apply the
+  discrete update there, and restarts;
+* **events**: terminal or resetting zero crossings of ``events(t, y)`` (g > 0 to g <= 0) are
+  located on the dense output by the Illinois method to ``EVENT_TOL_S``; the located time is the
+  last point on the g > 0 side, so no observed value lies past the event;
+* **budgets**: a run that needs more than ``max_steps`` steps, or a step below ``h_min`` to meet
+  the tolerance, ends with status ``STATUS_STEP_LIMIT`` and what it has; a non-finite state ends
+  it with ``STATUS_DIVERGED``. Neither is an exception.
+
+Hooks (all compiled; ``c`` is whatever the caller bundles):
+
+``f(t, y, dy, c)``
+    the vector field; it may leave auxiliary outputs in ``c`` (they then belong to (t, y)).
+``seg(t, y, c) -> float``
+    called at the start of every segment between breakpoints (and after an event reset): apply
+    the discrete update due at ``t`` (it may change ``y``) and return the next breakpoint, in
+    (t, t_end].
+``events(t, y, c, g)``
+    the event functions at (t, y) into ``g[0:n_events]``; functions of the state only.
+``on_event(k, t, y, c) -> int``
+    event k happened at (t, y): return a status > 0 to end the run there, or 0 to continue
+    (after changing ``y``, a reset).
+``observe(kind, t0, h, t_stop, y0, y1, K, n, c) -> int``
+    an accepted step [t0, t0 + h] whose dense output (``kind``, ``y0``, ``y1``, ``K``; evaluate it
+    with :func:`dense`) is valid; observe it up to ``t_stop`` (the step's end or a located
+    event). When ``t_stop == t0 + h`` the vector field was last evaluated at (t0 + h, y1).
+    Return a status > 0 to end the run, else 0.
+
+Everything is compiled into the caller (``cache=False`` here; the kernels that use it are cached
+as a whole, see :mod:`maglev.kernelgen`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+__all__ = ["NMAX", "METHOD_AUTO", "METHOD_TSIT5", "METHOD_RODAS4", "METHOD_RK4", "METHODS",
+           "STATUS_OK", "STATUS_STEP_LIMIT", "STATUS_DIVERGED", "DENSE_TSIT5", "DENSE_HERMITE",
+           "O_METHOD", "O_RTOL", "O_MAX_STEPS", "O_DT", "O_N", "O_NEV", "O_T_END", "NOPT",
+           "S_ACCEPTED", "S_REJECTED", "S_NFEV", "S_NJEV", "S_STIFF_STEPS", "S_SWITCHES",
+           "S_MIN_STEP", "S_STATUS", "S_T", "NSTAT", "EVENT_TOL_S", "leaf", "solve", "dense",
+           "new_options", "new_stats"]
+
+#: Largest state dimension a kernel may have.
+NMAX = 24
+
+METHOD_AUTO, METHOD_TSIT5, METHOD_RODAS4, METHOD_RK4 = 0, 1, 2, 3
+METHODS = ("auto", "tsit5", "rodas4", "rk4")
+
+# Status codes the integrator itself produces (the caller adds its own from 3 upwards... see
+# maglev.loop); 0 is "ran to the end".
+STATUS_OK = 0
+STATUS_DIVERGED = 3
+STATUS_STEP_LIMIT = 4
+
+DENSE_TSIT5, DENSE_HERMITE = 0, 1
+
+# Options vector (float64): method, rtol, max_steps, fixed step (rk4), n, number of events, t_end.
+O_METHOD, O_RTOL, O_MAX_STEPS, O_DT, O_N, O_NEV, O_T_END = range(7)
+NOPT = 7
+# Statistics vector (float64).
+(S_ACCEPTED, S_REJECTED, S_NFEV, S_NJEV, S_STIFF_STEPS, S_SWITCHES, S_MIN_STEP, S_STATUS,
+ S_T) = range(9)
+NSTAT = 9
+
+#: Event times are located to this width of the bracket [s].
+EVENT_TOL_S = 1e-12
+
+# PI controller (Gustafsson 1991; DOPRI5's defaults): fac = SAFETY err^-alpha err_prev^beta,
+# alpha = 1/q - 0.75 beta for an error estimate of order q - 1.
+SAFETY, FAC_MIN, FAC_MAX, BETA = 0.9, 0.2, 10.0, 0.04
+# Stiffness switching (auto): Tsit5's real stability interval ends near -3.5; a step whose
+# estimate h |lambda| exceeds STIFF_H_RHO is stability-limited. STIFF_STEPS such steps in a row
+# switch to Rodas4; NONSTIFF_STEPS Rosenbrock steps in a row with h rho(J) < NONSTIFF_H_RHO
+# switch back.
+STIFF_H_RHO, STIFF_STEPS = 3.0, 10
+NONSTIFF_H_RHO, NONSTIFF_STEPS = 2.0, 5
+
+_SQRT_EPS = 1.4901161193847656e-08
+
+#: The compilation flavour of everything called per stage: no NRT (the helpers only index their
+#: arrays and never allocate, so numba's reference counting would be pure overhead: an atomic
+#: incref/decref per array argument per call, numba issue #2345), numpy's error model.
+leaf = nb.njit(cache=False, fastmath=False, error_model="numpy", _nrt=False)
+_jit = nb.njit(cache=False, fastmath=False, error_model="numpy")
+
+# ---------------------------------------------------------------------------------------------
+# Tsit5 tableau (Tsitouras 2011, Table 1; b_hat as the difference b - b_hat)
+# ---------------------------------------------------------------------------------------------
+C2, C3, C4, C5 = 0.161, 0.327, 0.9, 0.9800255409045097
+A21 = 0.161
+A31, A32 = -0.008480655492356989, 0.335480655492357
+A41, A42, A43 = 2.897153057105493, -6.359448489975075, 4.3622954328695815
+A51, A52, A53, A54 = 5.325864828439257, -11.748883564062828, 7.4955393428898365, -0.09249506636175525
+A61, A62, A63, A64, A65 = (5.86145544294642, -12.92096931784711, 8.159367898576159,
+                           -0.071584973281401, -0.028269050394068383)
+B1, B2, B3, B4, B5, B6 = (0.09646076681806523, 0.01, 0.4798896504144996, 1.379008574103742,
+                          -3.290069515436081, 2.324710524099774)
+E1 = B1 - 0.09468075576583945
+E2 = B2 - 0.009183565540343254
+E3 = B3 - 0.4877705284247616
+E4 = B4 - 1.234297566930479
+E5 = B5 + 2.7077123499835256
+E6 = B6 - 1.866628418170587
+E7 = -1.0 / 66.0
+
+# ---------------------------------------------------------------------------------------------
+# Rodas4 (Hairer & Wanner; transformed variables: W = I/(h gamma) - J, stages u_i)
+# ---------------------------------------------------------------------------------------------
+R_GAMMA = 0.25
+RA21 = 1.544
+RA31, RA32 = 0.9466785280815826, 0.2557011698983284
+RA41, RA42, RA43 = 3.314825187068521, 2.896124015972201, 0.9986419139977817
+RA51, RA52, RA53, RA54 = 1.221224509226641, 6.019134481288629, 12.53708332932087, -0.6878860361058950
+RC21 = -5.6688
+RC31, RC32 = -2.430093356833875, -0.2063599157091915
+RC41, RC42, RC43 = -0.1073529058151375, -9.594562251023355, -20.47028614809616
+RC51, RC52, RC53, RC54 = 7.496443313967647, -10.24680431464352, -33.99990352819905, 11.70890893206160
+RC61, RC62, RC63, RC64, RC65 = (8.083246795921522, -7.981132988064893, -31.52159432874371,
+                                16.31930543123136, -6.058818238834054)
+R_ALPHA2, R_ALPHA3, R_ALPHA4 = 0.386, 0.21, 0.63
+R_GAMMA1, R_GAMMA2, R_GAMMA3, R_GAMMA4 = 0.25, -0.1043, 0.1035, -0.03620000000000023
+
+
+def new_options(method: int, rtol: float, max_steps: int, dt: float, n: int, n_events: int,
+                t_end: float) -> np.ndarray:
+    o = np.zeros(NOPT)
+    o[O_METHOD], o[O_RTOL], o[O_MAX_STEPS], o[O_DT] = method, rtol, max_steps, dt
+    o[O_N], o[O_NEV], o[O_T_END] = n, n_events, t_end
+    return o
+
+
+def new_stats() -> np.ndarray:
+    return np.zeros(NSTAT)
+
+
+# ---------------------------------------------------------------------------------------------
+# Stages
+# ---------------------------------------------------------------------------------------------
+# K is a flat work array: stage i of component j at K[i * NMAX + j]; stage 0 is f(t0, y0) and,
+# for Tsit5, stage 6 is f(t0 + h, y1) (FSAL).
+
+
+@leaf
+def _tsit5(f, c, t, h, y, K, yt, y6, yn, n):
+    """One Tsit5 step from (t, y) with K[0] = f(t, y): stages 1..6 into K, the result into yn,
+    the sixth stage's state into y6 (for the stiffness estimate)."""
+    N = NMAX
+    for j in range(n):
+        yt[j] = y[j] + h * A21 * K[j]
+    f(t + C2 * h, yt, K[N:], c)
+    for j in range(n):
+        yt[j] = y[j] + h * (A31 * K[j] + A32 * K[N + j])
+    f(t + C3 * h, yt, K[2 * N:], c)
+    for j in range(n):
+        yt[j] = y[j] + h * (A41 * K[j] + A42 * K[N + j] + A43 * K[2 * N + j])
+    f(t + C4 * h, yt, K[3 * N:], c)
+    for j in range(n):
+        yt[j] = y[j] + h * (A51 * K[j] + A52 * K[N + j] + A53 * K[2 * N + j] + A54 * K[3 * N + j])
+    f(t + C5 * h, yt, K[4 * N:], c)
+    for j in range(n):
+        y6[j] = y[j] + h * (A61 * K[j] + A62 * K[N + j] + A63 * K[2 * N + j] + A64 * K[3 * N + j]
+                            + A65 * K[4 * N + j])
+    f(t + h, y6, K[5 * N:], c)
+    for j in range(n):
+        yn[j] = y[j] + h * (B1 * K[j] + B2 * K[N + j] + B3 * K[2 * N + j] + B4 * K[3 * N + j]
+                            + B5 * K[4 * N + j] + B6 * K[5 * N + j])
+    f(t + h, yn, K[6 * N:], c)
+
+
+@leaf
+def _tsit5_error(h, y, yn, K, atol, rtol, n):
+    N = NMAX
+    acc = 0.0
+    for j in range(n):
+        e = h * (E1 * K[j] + E2 * K[N + j] + E3 * K[2 * N + j] + E4 * K[3 * N + j]
+                 + E5 * K[4 * N + j] + E6 * K[5 * N + j] + E7 * K[6 * N + j])
+        sc = atol[j] + rtol * max(abs(y[j]), abs(yn[j]))
+        q = e / sc
+        acc += q * q
+    return math.sqrt(acc / n)
+
+
+@leaf
+def _tsit5_stiffness(h, K, yn, y6, n):
+    """Hairer's estimate h |lambda| from the last two stages, both at t + h."""
+    N = NMAX
+    num = 0.0
+    den = 0.0
+    for j in range(n):
+        d = K[6 * N + j] - K[5 * N + j]
+        num += d * d
+        d = yn[j] - y6[j]
+        den += d * d
+    if den <= 0.0:
+        return 0.0
+    return h * math.sqrt(num / den)
+
+
+@leaf
+def _rk4(f, c, t, h, y, K, yt, yn, n):
+    N = NMAX
+    for j in range(n):
+        yt[j] = y[j] + 0.5 * h * K[j]
+    f(t + 0.5 * h, yt, K[N:], c)
+    for j in range(n):
+        yt[j] = y[j] + 0.5 * h * K[N + j]
+    f(t + 0.5 * h, yt, K[2 * N:], c)
+    for j in range(n):
+        yt[j] = y[j] + h * K[2 * N + j]
+    f(t + h, yt, K[3 * N:], c)
+    for j in range(n):
+        yn[j] = y[j] + h / 6.0 * (K[j] + 2.0 * K[N + j] + 2.0 * K[2 * N + j] + K[3 * N + j])
+
+
+@leaf
+def _jacobian(f, c, t, y, f0, J, ft, yt, ftmp, atol, rtol, n):
+    """Forward-difference Jacobian J[i, j] = df_i/dy_j and time derivative ft at (t, y).
+
+    The increment of y_j is sqrt(eps) max(|y_j|, atol_j / rtol): the state's own scale, or the
+    scale at which the tolerance would make its digits matter."""
+    for j in range(n):
+        yt[j] = y[j]
+    for j in range(n):
+        d = _SQRT_EPS * max(abs(y[j]), atol[j] / rtol)
+        yt[j] = y[j] + d
+        d = yt[j] - y[j]  # the increment actually represented
+        f(t, yt, ftmp, c)
+        for i in range(n):
+            J[i * NMAX + j] = (ftmp[i] - f0[i]) / d
+        yt[j] = y[j]
+    dt = _SQRT_EPS * max(abs(t), 1e-3)
+    f(t + dt, y, ftmp, c)
+    for i in range(n):
+        ft[i] = (ftmp[i] - f0[i]) / dt
+
+
+@leaf
+def _lu(W, piv, n):
+    """In-place LU with partial pivoting (row-major, stride NMAX); False if singular."""
+    for k in range(n):
+        m = k
+        big = abs(W[k * NMAX + k])
+        for i in range(k + 1, n):
+            v = abs(W[i * NMAX + k])
+            if v > big:
+                big = v
+                m = i
+        piv[k] = m
+        if m != k:
+            for j in range(n):
+                tmp = W[k * NMAX + j]
+                W[k * NMAX + j] = W[m * NMAX + j]
+                W[m * NMAX + j] = tmp
+        d = W[k * NMAX + k]
+        if d == 0.0 or not math.isfinite(d):
+            return False
+        inv = 1.0 / d
+        for i in range(k + 1, n):
+            fac = W[i * NMAX + k] * inv
+            W[i * NMAX + k] = fac
+            if fac != 0.0:
+                for j in range(k + 1, n):
+                    W[i * NMAX + j] -= fac * W[k * NMAX + j]
+    return True
+
+
+@leaf
+def _lu_solve(W, piv, b, n):
+    for k in range(n):
+        m = piv[k]
+        if m != k:
+            tmp = b[k]
+            b[k] = b[m]
+            b[m] = tmp
+    for i in range(n):
+        s = b[i]
+        for j in range(i):
+            s -= W[i * NMAX + j] * b[j]
+        b[i] = s
+    for i in range(n - 1, -1, -1):
+        s = b[i]
+        for j in range(i + 1, n):
+            s -= W[i * NMAX + j] * b[j]
+        b[i] = s / W[i * NMAX + i]
+
+
+@leaf
+def _spectral_radius(J, v, w, n):
+    """|lambda_max| of J by a few power iterations (a magnitude, enough to decide stiffness)."""
+    for i in range(n):
+        v[i] = 1.0 + 0.37 * i
+    lam = 0.0
+    for _ in range(10):
+        nv = 0.0
+        nw = 0.0
+        for i in range(n):
+            s = 0.0
+            for j in range(n):
+                s += J[i * NMAX + j] * v[j]
+            w[i] = s
+            nw += s * s
+            nv += v[i] * v[i]
+        if nw == 0.0 or nv == 0.0 or not math.isfinite(nw):
+            return lam if math.isfinite(nw) else math.inf
+        lam = math.sqrt(nw / nv)
+        inv = 1.0 / math.sqrt(nw)
+        for i in range(n):
+            v[i] = w[i] * inv
+    return lam
+
+
+@leaf
+def _rodas4(f, c, t, h, y, K, J, ft, W, piv, U, yt, ftmp, yn, n):
+    """One Rodas4 step from (t, y) with K[0] = f(t, y) and J, ft the Jacobian and df/dt there.
+    Stages u_1..u_6 into U (flat, stride NMAX), the result into yn; returns False if W is
+    singular. The error estimate is u_6 (E = (0, 0, 0, 0, 0, 1))."""
+    N = NMAX
+    g = 1.0 / (R_GAMMA * h)
+    for i in range(n):
+        for j in range(n):
+            W[i * N + j] = -J[i * N + j]
+        W[i * N + i] += g
+    if not _lu(W, piv, n):
+        return False
+    ih = 1.0 / h
+    # stage 1
+    for i in range(n):
+        U[i] = K[i] + h * R_GAMMA1 * ft[i]
+    _lu_solve(W, piv, U, n)
+    # stage 2
+    for i in range(n):
+        yt[i] = y[i] + RA21 * U[i]
+    f(t + R_ALPHA2 * h, yt, ftmp, c)
+    for i in range(n):
+        U[N + i] = ftmp[i] + ih * RC21 * U[i] + h * R_GAMMA2 * ft[i]
+    _lu_solve(W, piv, U[N:], n)
+    # stage 3
+    for i in range(n):
+        yt[i] = y[i] + RA31 * U[i] + RA32 * U[N + i]
+    f(t + R_ALPHA3 * h, yt, ftmp, c)
+    for i in range(n):
+        U[2 * N + i] = ftmp[i] + ih * (RC31 * U[i] + RC32 * U[N + i]) + h * R_GAMMA3 * ft[i]
+    _lu_solve(W, piv, U[2 * N:], n)
+    # stage 4
+    for i in range(n):
+        yt[i] = y[i] + RA41 * U[i] + RA42 * U[N + i] + RA43 * U[2 * N + i]
+    f(t + R_ALPHA4 * h, yt, ftmp, c)
+    for i in range(n):
+        U[3 * N + i] = (ftmp[i] + ih * (RC41 * U[i] + RC42 * U[N + i] + RC43 * U[2 * N + i])
+                        + h * R_GAMMA4 * ft[i])
+    _lu_solve(W, piv, U[3 * N:], n)
+    # stage 5 (at t + h)
+    for i in range(n):
+        yt[i] = y[i] + RA51 * U[i] + RA52 * U[N + i] + RA53 * U[2 * N + i] + RA54 * U[3 * N + i]
+    f(t + h, yt, ftmp, c)
+    for i in range(n):
+        U[4 * N + i] = ftmp[i] + ih * (RC51 * U[i] + RC52 * U[N + i] + RC53 * U[2 * N + i]
+                                       + RC54 * U[3 * N + i])
+    _lu_solve(W, piv, U[4 * N:], n)
+    # stage 6 (stiffly accurate: y_6 = y_5 + u_5)
+    for i in range(n):
+        yt[i] = yt[i] + U[4 * N + i]
+    f(t + h, yt, ftmp, c)
+    for i in range(n):
+        U[5 * N + i] = ftmp[i] + ih * (RC61 * U[i] + RC62 * U[N + i] + RC63 * U[2 * N + i]
+                                       + RC64 * U[3 * N + i] + RC65 * U[4 * N + i])
+    _lu_solve(W, piv, U[5 * N:], n)
+    for i in range(n):
+        yn[i] = yt[i] + U[5 * N + i]
+    return True
+
+
+@leaf
+def _rodas4_error(y, yn, U, atol, rtol, n):
+    acc = 0.0
+    for j in range(n):
+        sc = atol[j] + rtol * max(abs(y[j]), abs(yn[j]))
+        q = U[5 * NMAX + j] / sc
+        acc += q * q
+    return math.sqrt(acc / n)
+
+
+# ---------------------------------------------------------------------------------------------
+# Dense output
+# ---------------------------------------------------------------------------------------------
+
+
+@leaf
+def dense(kind, theta, h, y0, y1, K, n, out):
+    """The state at t0 + theta h of the step whose data are (kind, y0, y1, K), into out.
+
+    DENSE_TSIT5: Tsitouras' fourth-order interpolant from the seven stages. DENSE_HERMITE: the
+    cubic Hermite interpolant of y0, y1, f0 = K[0:], f1 = K[6 NMAX:]."""
+    N = NMAX
+    th = theta
+    if kind == DENSE_TSIT5:
+        t2 = th * th
+        b1 = -1.0530884977290216 * th * (th - 1.3299890189751412) * (t2 - 1.4364028541716351 * th + 0.7139816917074209)
+        b2 = 0.1017 * t2 * (t2 - 2.1966568338249754 * th + 1.2949852507374631)
+        b3 = 2.490627285651252793 * t2 * (t2 - 2.38535645472061657 * th + 1.57803468208092486)
+        b4 = -16.54810288924490272 * (th - 1.21712927295533244) * (th - 0.61620406037800089) * t2
+        b5 = 47.37952196281928122 * (th - 1.203071208372362603) * (th - 0.658047292653547382) * t2
+        b6 = -34.87065786149660974 * (th - 1.2) * (th - 0.666666666666666667) * t2
+        b7 = 2.5 * (th - 1.0) * (th - 0.6) * t2
+        for j in range(n):
+            out[j] = y0[j] + h * (b1 * K[j] + b2 * K[N + j] + b3 * K[2 * N + j] + b4 * K[3 * N + j]
+                                  + b5 * K[4 * N + j] + b6 * K[5 * N + j] + b7 * K[6 * N + j])
+        return
+    s = 1.0 - th
+    h00 = (1.0 + 2.0 * th) * s * s
+    h10 = th * s * s
+    h01 = th * th * (3.0 - 2.0 * th)
+    h11 = th * th * (th - 1.0)
+    for j in range(n):
+        out[j] = h00 * y0[j] + h10 * h * K[j] + h01 * y1[j] + h11 * h * K[6 * N + j]
+
+
+# ---------------------------------------------------------------------------------------------
+# Driver
+# ---------------------------------------------------------------------------------------------
+
+
+@leaf
+def _norm(v, y, atol, rtol, n):
+    acc = 0.0
+    for j in range(n):
+        q = v[j] / (atol[j] + rtol * abs(y[j]))
+        acc += q * q
+    return math.sqrt(acc / n)
+
+
+@leaf
+def _initial_step(f, c, t, y, f0, yt, ftmp, atol, rtol, n, order, h_cap):
+    """Hairer's starting step (Hairer, Norsett & Wanner I, Sec. II.4)."""
+    d0 = _norm(y, y, atol, rtol, n)
+    d1 = _norm(f0, y, atol, rtol, n)
+    if d0 < 1e-5 or d1 < 1e-5:
+        h0 = 1e-6
+    else:
+        h0 = 0.01 * d0 / d1
+    h0 = min(h0, h_cap)
+    for j in range(n):
+        yt[j] = y[j] + h0 * f0[j]
+    f(t + h0, yt, ftmp, c)
+    for j in range(n):
+        ftmp[j] = ftmp[j] - f0[j]
+    d2 = _norm(ftmp, y, atol, rtol, n) / h0
+    if d1 <= 1e-15 and d2 <= 1e-15:
+        h1 = max(1e-6, h0 * 1e-3)
+    else:
+        h1 = (0.01 / max(d1, d2)) ** (1.0 / (order + 1.0))
+    h = min(100.0 * h0, h1, h_cap)
+    if not (h > 0.0) or not math.isfinite(h):
+        h = min(1e-6, h_cap)
+    return h
+
+
+@leaf
+def _locate(events, c, k, kind, t0, h, ta, tb, ga, gb, y0, y1, K, n, yt, g):
+    """The last time on the g_k > 0 side of event k's crossing in [ta, tb] (ga > 0 >= gb), by the
+    Illinois variant of regula falsi on the dense output, to EVENT_TOL_S."""
+    side = 0
+    for _ in range(200):
+        if tb - ta <= EVENT_TOL_S * max(1.0, abs(tb)):
+            break
+        tm = tb - gb * (tb - ta) / (gb - ga)
+        if not (ta < tm < tb):
+            tm = 0.5 * (ta + tb)
+        dense(kind, (tm - t0) / h, h, y0, y1, K, n, yt)
+        events(tm, yt, c, g)
+        gm = g[k]
+        if gm > 0.0:
+            ta, ga = tm, gm
+            if side == 1:
+                gb *= 0.5
+            side = 1
+        else:
+            tb, gb = tm, gm
+            if side == -1:
+                ga *= 0.5
+            side = -1
+    return ta
+
+
+@_jit
+def solve(f, seg, events, on_event, observe, c, y, t0, atol, opt, stats):
+    """Integrate from (t0, y) to opt[O_T_END]; y holds the final state on return.
+
+    Writes the statistics into ``stats`` (S_* indices) and returns the status: 0 (the horizon
+    was reached), an ``on_event``/``observe`` status, STATUS_DIVERGED or STATUS_STEP_LIMIT.
+    """
+    n = int(opt[O_N])
+    n_ev = int(opt[O_NEV])
+    method = int(opt[O_METHOD])
+    rtol = opt[O_RTOL]
+    max_steps = opt[O_MAX_STEPS]
+    t_end = opt[O_T_END]
+    N = NMAX
+    K = np.zeros(7 * N)
+    U = np.zeros(6 * N)
+    J = np.zeros(N * N)
+    W = np.zeros(N * N)
+    piv = np.zeros(N, dtype=np.int64)
+    ft = np.zeros(N)
+    yt = np.zeros(N)
+    y6 = np.zeros(N)
+    yn = np.zeros(N)
+    y0 = np.zeros(N)
+    ftmp = np.zeros(N)
+    pv = np.zeros(N)
+    pw = np.zeros(N)
+    g0 = np.zeros(max(n_ev, 1))
+    g1 = np.zeros(max(n_ev, 1))
+    gt = np.zeros(max(n_ev, 1))
+
+    stiff = method == METHOD_RODAS4
+    fixed = method == METHOD_RK4
+    count = 0
+    t = t0
+    status = STATUS_OK
+    n_steps = 0
+    min_step = math.inf
+    err_prev = 1e-4
+    rejected_last = False
+
+    # segment start
+    b = seg(t, y, c)
+    f(t, y, K, c)
+    stats[S_NFEV] += 1.0
+    events(t, y, c, g0)
+    if fixed:
+        h = opt[O_DT]
+    else:
+        h = _initial_step(f, c, t, y, K, yt, ftmp, atol, rtol, n, 4.0 if stiff else 5.0, b - t)
+        stats[S_NFEV] += 1.0
+    have_jac = False
+    while True:
+        for j in range(n):
+            if not math.isfinite(y[j]):
+                status = STATUS_DIVERGED
+        if status != STATUS_OK or t >= t_end:
+            break
+        if n_steps >= max_steps:
+            status = STATUS_STEP_LIMIT
+            break
+        # -- the step, clipped to the next breakpoint (and stretched to it past a sliver) -----
+        remaining = b - t
+        if not remaining > 0.0:  # a hook announced no time ahead: nothing sensible to do
+            status = STATUS_STEP_LIMIT
+            break
+        last = h >= remaining * 0.99999
+        h_prop = h
+        hh = remaining if last else h
+        h_min = max(1e-13, 64.0 * 2.220446049250313e-16 * abs(t))
+        if hh < h_min and not last:
+            status = STATUS_STEP_LIMIT
+            break
+        n_steps += 1
+        kind = DENSE_TSIT5
+        if fixed:
+            _rk4(f, c, t, hh, y, K, yt, yn, n)
+            stats[S_NFEV] += 3.0
+            err = 0.0
+            order = 4.0
+            kind = DENSE_HERMITE
+        elif stiff:
+            if not have_jac:
+                _jacobian(f, c, t, y, K, J, ft, yt, ftmp, atol, rtol, n)
+                stats[S_NFEV] += n + 1.0
+                stats[S_NJEV] += 1.0
+                have_jac = True
+            ok = _rodas4(f, c, t, hh, y, K, J, ft, W, piv, U, yt, ftmp, yn, n)
+            stats[S_NFEV] += 5.0
+            err = _rodas4_error(y, yn, U, atol, rtol, n) if ok else math.inf
+            order = 4.0
+            kind = DENSE_HERMITE
+        else:
+            _tsit5(f, c, t, hh, y, K, yt, y6, yn, n)
+            stats[S_NFEV] += 6.0
+            err = _tsit5_error(hh, y, yn, K, atol, rtol, n)
+            order = 5.0
+        if not math.isfinite(err):
+            err = math.inf
+        if err > 1.0:
+            # -- rejected ---------------------------------------------------------------------
+            stats[S_REJECTED] += 1.0
+            fac = FAC_MIN if err == math.inf else max(FAC_MIN, SAFETY * err ** (-1.0 / order))
+            h = hh * fac
+            rejected_last = True
+            if h < h_min:
+                status = STATUS_STEP_LIMIT
+                break
+            continue
+        # -- accepted -------------------------------------------------------------------------
+        stats[S_ACCEPTED] += 1.0
+        if stiff:
+            stats[S_STIFF_STEPS] += 1.0
+        min_step = min(min_step, hh)
+        t1 = b if last else t + hh
+        if fixed:
+            fac = 1.0
+        elif err == 0.0:
+            fac = FAC_MAX
+        else:
+            fac = SAFETY * err ** (-(1.0 / order - 0.75 * BETA)) * err_prev ** BETA
+            fac = min(1.0 if rejected_last else FAC_MAX, max(FAC_MIN, fac))
+        err_prev = max(err, 1e-4)
+        rejected_last = False
+        # f(t1, y1): Tsit5 has it (FSAL, stage 7); the others evaluate it now. Either way the
+        # auxiliary outputs in c now belong to (t1, y1).
+        if kind == DENSE_HERMITE:
+            f(t1, yn, K[6 * N:], c)
+            stats[S_NFEV] += 1.0
+        for j in range(n):
+            y0[j] = y[j]
+        finite = True
+        for j in range(n):
+            if not math.isfinite(yn[j]):
+                finite = False
+        if not finite:
+            status = STATUS_DIVERGED
+            t = t1
+            break
+        # -- events ---------------------------------------------------------------------------
+        ev_k = -1
+        t_ev = t1
+        if n_ev > 0:
+            events(t1, yn, c, g1)
+            for k in range(n_ev):
+                if g0[k] > 0.0 and g1[k] <= 0.0:
+                    tk = _locate(events, c, k, kind, t, hh, t, t1, g0[k], g1[k], y0, yn, K, n, yt, gt)
+                    if ev_k < 0 or tk < t_ev:
+                        ev_k = k
+                        t_ev = tk
+        t_stop = t_ev if ev_k >= 0 else t1
+        st = observe(kind, t, hh, t_stop, y0, yn, K, n, c)
+        if st != 0:
+            status = st
+            if ev_k < 0:
+                for j in range(n):
+                    y[j] = yn[j]
+                t = t1
+            else:
+                dense(kind, (t_ev - t) / hh, hh, y0, yn, K, n, y)
+                t = t_ev
+            break
+        if ev_k >= 0:
+            dense(kind, (t_ev - t) / hh, hh, y0, yn, K, n, y)
+            t = t_ev
+            st = on_event(ev_k, t, y, c)
+            if st != 0:
+                status = st
+                break
+            # a reset: restart the segment here
+            b = seg(t, y, c)
+            f(t, y, K, c)
+            stats[S_NFEV] += 1.0
+            events(t, y, c, g0)
+            g0[ev_k] = min(g0[ev_k], 0.0)  # no immediate re-trigger from the event surface
+            have_jac = False
+            h = hh if fixed else max(hh * fac, 1e-9)
+            continue
+        # -- advance --------------------------------------------------------------------------
+        # stiffness switching (auto)
+        if method == METHOD_AUTO:
+            if not stiff:
+                if _tsit5_stiffness(hh, K, yn, y6, n) > STIFF_H_RHO:
+                    count += 1
+                else:
+                    count = 0
+                if count >= STIFF_STEPS:
+                    stiff = True
+                    count = 0
+                    stats[S_SWITCHES] += 1.0
+            else:
+                rho = _spectral_radius(J, pv, pw, n)
+                if rho * hh * fac < NONSTIFF_H_RHO:
+                    count += 1
+                else:
+                    count = 0
+                if count >= NONSTIFF_STEPS:
+                    stiff = False
+                    count = 0
+                    stats[S_SWITCHES] += 1.0
+        for j in range(n):
+            y[j] = yn[j]
+            K[j] = K[6 * N + j]
+        for k in range(n_ev):
+            g0[k] = g1[k]
+        have_jac = False
+        t = t1
+        if fixed:
+            h = opt[O_DT]
+        else:
+            h = hh * fac
+            if last:
+                h = max(h, h_prop)  # a step shortened to land on a breakpoint says little about h
+        if last and t < t_end:
+            b = seg(t, y, c)
+            f(t, y, K, c)
+            stats[S_NFEV] += 1.0
+            events(t, y, c, g0)
+    stats[S_STATUS] = status
+    stats[S_T] = t
+    stats[S_MIN_STEP] = min_step
+    return status

@@ -1,0 +1,1030 @@
+"""The closed loop: a plant and a law composed into one vector field, and what a run measures.
+
+:func:`closed_loop_rhs` composes, at a time t and state y = (plant states, law states):
+
+1. the exogenous signals (:mod:`maglev.signals`): x_d and its derivatives, z_g, varpi, stuck;
+2. the law (a registered compiled function, :mod:`maglev.registry`): in continuous time it is
+   evaluated at every stage and its states (zeta_hat for the paper's law) are integrated; in
+   sampled-data control (``control.rate_hz``) it runs at the sample instants only (they are
+   breakpoints: :func:`segment` applies it there), its states advance by forward Euler and the
+   plant sees its held, possibly delayed, command;
+3. the actuator: commands clipped to [0, i_max], the fault on the force (eq 18) or on the current
+   (eq 14), the stuck offset;
+4. the plant (:mod:`maglev.plants`).
+
+Events (:func:`events`, :func:`on_event`): contact (a gap at ``solver.min_gap``) ends the run; a
+magnet reaching its skids ends it as a drop if it had lifted off, and is otherwise an inelastic
+landing (velocity reset to zero, the run goes on).
+
+Metrics (:func:`observe`): taken at every accepted step's end, at interior points of the dense
+output where a step is longer than ``solver.observe_dt`` and at the start of the tail window;
+between two observations the extrema of each magnet's error, gap and distance to the settled
+reference (zero crossings of their rates) and its crossings of the settling band and of the
+law's feasibility margin are located on the dense output, so peak errors, overshoot, minimum
+and maximum gaps, reach and settling times and the infeasible time do not depend on where the
+steps fall. Law outputs (currents, the diagnostics, V) are sampled at those points.
+
+Everything here is compiled into the kernels of :mod:`maglev.kernelgen`; the glue that binds a
+plant and a law to these functions is generated there.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+
+import numpy as np
+
+from . import integrate as I
+from . import signals as S
+from .integrate import NMAX, _jit, leaf
+from .registry import NDIAG_MAX, NLAW_STATES_MAX
+
+__all__ = ["PARAM_DTYPE", "STATUS_NAMES", "CORE_METRICS", "MAGNET_METRICS", "CORE_SIGNALS",
+           "closed_loop_rhs", "segment", "events", "on_event", "observe", "run_one",
+           "no_lyapunov", "N_EVENTS"]
+
+_f8, _i8 = np.float64, np.int64
+
+STATUS_OK, STATUS_CONTACT, STATUS_DROP = 0, 1, 2
+STATUS_DIVERGED, STATUS_STEP_LIMIT = I.STATUS_DIVERGED, I.STATUS_STEP_LIMIT
+STATUS_NO_LIFTOFF = 5
+STATUS_NAMES = ("ok", "contact", "drop", "diverged", "step-limit", "no-liftoff")
+
+PARAM_DTYPE = np.dtype([
+    # plant (true values)
+    ("m1", _f8), ("m2", _f8), ("load", _f8), ("ks", _f8), ("kap1", _f8), ("kap2", _f8),
+    ("g", _f8), ("rest_gap", _f8),
+    ("g_eq1", _f8), ("g_eq2", _f8), ("ks_half1", _f8), ("ks_half2", _f8), ("inv_m1", _f8), ("inv_m2", _f8),
+    # initial state
+    ("z01", _f8), ("z02", _f8), ("v01", _f8), ("v02", _f8), ("xs0", _f8, (2 * NLAW_STATES_MAX,)),
+    # reference
+    ("ref_kind", _i8), ("x_start", _f8), ("target", _f8), ("t_cmd", _f8), ("t_lift", _f8),
+    ("amp", _f8), ("omega", _f8),
+    # faults, per side
+    ("fk1", _i8), ("fd1", _f8), ("ft1", _f8), ("fdur1", _f8), ("fper1", _f8), ("fduty1", _f8), ("fstuck1", _f8),
+    ("fk2", _i8), ("fd2", _f8), ("ft2", _f8), ("fdur2", _f8), ("fper2", _f8), ("fduty2", _f8), ("fstuck2", _f8),
+    ("t_fault", _f8),
+    # model switches
+    ("fault_current", _i8), ("target_gap", _i8),
+    # full model
+    ("mh", _f8), ("damp", _f8), ("res", _f8), ("ideal_loop", _i8), ("wbw", _f8),
+    # limits
+    ("i_max", _f8), ("u_max", _f8),
+    # sampled-data control and sensors
+    ("ts", _f8), ("delay", _i8), ("noise", _f8), ("quant", _f8), ("vel_deriv", _i8), ("alpha_v", _f8),
+    # track
+    ("track_on", _i8), ("t_track", _f8), ("track_ramp", _f8), ("speed", _f8), ("rough", _f8), ("nh", _i8),
+    ("w_lo", _f8), ("w_hi", _f8), ("spacing", _f8), ("jh", _f8), ("js", _f8), ("jl", _f8),
+    ("seed", np.uint64),
+    # solver
+    ("method", _i8), ("rtol", _f8), ("atol", _f8, (NMAX,)), ("max_steps", _f8), ("dt", _f8),
+    ("t_end", _f8), ("observe_dt", _f8), ("record_dt", _f8),
+    # metrics
+    ("min_gap", _f8), ("lift_gap", _f8), ("band", _f8), ("tail_start", _f8), ("wants_lift", _i8),
+    ("rate_floor", _f8),
+    # layout of the state vector and of the law's outputs
+    ("n_plant", _i8), ("n_law", _i8), ("n_diag", _i8), ("feas", _i8), ("has_v", _i8),
+])
+
+# ---------------------------------------------------------------------------------------------
+# The work array of one trajectory (offsets)
+# ---------------------------------------------------------------------------------------------
+W_TSEG = 0
+W_HELD = 1                    # 2: held (sampled) commands
+W_EX = 3                      # 12: exogenous signals
+E_XD, E_XD1, E_XD2, E_DONE, E_ZG1, E_ZGD1, E_ZG2, E_ZGD2, E_W1, E_W2, E_S1, E_S2 = range(12)
+W_MEAS = 15                   # 6: law input (x1, v1, x2, v2, gap1, gap2)
+W_REF = 21                    # 3: (x_d, x_d', x_d'')
+W_OUT = 24                    # 2 + 2 NDIAG_MAX: law output
+NOUT = 2 + 2 * NDIAG_MAX
+W_PACT = W_OUT + NOUT         # 4: plant input (i_ref1, i_ref2, force effectiveness 1, 2)
+W_PAUX = W_PACT + 4           # 4: plant output (i_act1, i_act2, F1, F2)
+W_ICMD = W_PAUX + 4           # 2: commanded currents after the limits
+W_TRUTH = W_ICMD + 2          # 4: (varpi1, varpi2, M1, M2) for V
+W_SAMPLE_NEXT = W_TRUTH + 4
+W_SAMPLE_K = W_SAMPLE_NEXT + 1
+W_VEST = W_SAMPLE_K + 1       # 2: filtered-derivative velocity
+W_XPREV = W_VEST + 2          # 2: previous measured controlled variable
+W_DIAG_S = W_XPREV + 2        # 2 NDIAG_MAX: diagnostics at the last sample
+W_DXS = W_DIAG_S + 2 * NDIAG_MAX   # 2 NLAW_STATES_MAX: law-state rates at a sample
+W_SAVE = W_DXS + 2 * NLAW_STATES_MAX  # NOUT + 4 + 2: law and plant outputs saved at a step end
+NSAVE = NOUT + 4 + 2
+W_DY = W_SAVE + NSAVE          # NMAX: dy of the observer's own evaluations
+W_YT = W_DY + NMAX             # NMAX: the state at an observation point
+W_YT2 = W_YT + NMAX            # NMAX: the state at a located point
+W_YR = W_YT2 + NMAX            # NMAX: the state at a recorded time
+W_WB = W_YR + NMAX             # 2 NWATCH: watched values at an observation point
+W_BAND_SIDE = W_WB + 10        # a located band crossing: its magnet (-1: none) ...
+W_BAND_IN = W_BAND_SIDE + 1    # ... and whether it ends inside the band
+W_PREV = W_BAND_IN + 1         # the previous step's dense output: kind, t0, h, then y0, y1, K
+W_PREV_Y0 = W_PREV + 3
+W_PREV_Y1 = W_PREV_Y0 + NMAX
+W_PREV_K = W_PREV_Y1 + NMAX    # 7 NMAX
+W_DBUF = W_PREV_K + 7 * NMAX   # 512: delay line (256 samples x 2)
+W_TRACK = W_DBUF + 512         # 3 NTRACK: track harmonics
+NW = W_TRACK + 3 * S.NTRACK
+
+# ---------------------------------------------------------------------------------------------
+# Metrics: the output vector, and the running state of the observer
+# ---------------------------------------------------------------------------------------------
+CORE_METRICS = ("status", "t_event", "lifted_1", "lifted_2", "v_initial", "v_final", "v_max_increase",
+                "steps", "rejected_steps", "rhs_evaluations", "jacobian_evaluations", "stiff_steps",
+                "method_switches", "min_step_s", "error_controlled", "recorded_rows")
+(M_STATUS, M_T_EVENT, M_LIFTED1, M_LIFTED2, M_V0, M_VF, M_VINC, M_STEPS, M_REJ, M_NFEV, M_NJEV,
+ M_STIFF, M_SWITCHES, M_MINSTEP, M_ERRCTL, M_ROWS) = range(len(CORE_METRICS))
+MAGNET_METRICS = ("peak_error_pct_after_fault", "final_error_m", "tail_error_m", "min_gap_m",
+                  "max_gap_m", "reach_time_s", "settling_time_s", "settling_time_after_fault_s",
+                  "overshoot_pct", "max_current_a", "infeasible_time_s")
+(G_PEAK, G_FINAL, G_TAIL, G_GMIN, G_GMAX, G_REACH, G_SETTLE, G_SETTLE_F, G_OVER, G_IMAX,
+ G_INFEAS) = range(len(MAGNET_METRICS))
+N_CORE = len(CORE_METRICS)
+N_MAG = len(MAGNET_METRICS)
+M_LAW = N_CORE + 2 * N_MAG     # law metrics: each state's final value, each diagnostic's minimum
+
+# Observer state, per magnet (stride NJ) then global.
+J_PEAK, J_TAIL, J_GMIN, J_GMAX, J_REACH, J_OVER, J_IMAX, J_INFEAS, J_ELAST = range(9)
+J_CMD_IN, J_CMD_ENTRY, J_CMD_OUT, J_FLT_IN, J_FLT_ENTRY, J_FLT_OUT, J_LIFTED = range(9, 16)
+J_W = 16                      # 5 watched values at the previous observation
+NWATCH = 5
+WA_ERATE, WA_GRATE, WA_BAND, WA_DRATE, WA_FEAS = range(NWATCH)
+J_DIAGMIN = J_W + NWATCH      # NDIAG_MAX
+NJ = J_DIAGMIN + NDIAG_MAX
+O_TPREV = 2 * NJ
+(O_VMIN, O_VINC, O_V0, O_VLAST, O_KEY_W1, O_KEY_W2, O_KEY_DONE, O_ROWS, O_KREC, O_HAVE,
+ O_SEGT, O_NHIST) = range(O_TPREV + 1, O_TPREV + 13)
+# The last two regular observations of each law output whose extremum is refined: the two
+# currents (maxima), each diagnostic of each magnet (minima), V (both): (t_a, f_a, t_b, f_b).
+NQ = 2 + 2 * NDIAG_MAX + 1
+Q_V = NQ - 1
+O_HIST = O_NHIST + 1
+NMS = O_HIST + 4 * NQ
+
+CORE_SIGNALS = ("t", "z1", "z2", "gap1", "gap2", "v1", "v2", "x_d", "i_cmd1", "i_cmd2", "i_act1",
+                "i_act2", "force1", "force2", "V", "varpi1", "varpi2", "z_g1", "z_g2")
+N_CORE_SIGNALS = len(CORE_SIGNALS)
+
+#: contact (either gap at min_gap), and each magnet reaching its skids.
+N_EVENTS = 3
+
+#: An extremum between two observations is located only if a rate exceeds RATE_FLOOR_FACTOR
+#: times solver.atol.velocity on one side: below that the rate is integration ripple (within the
+#: tolerance, its sign flips from step to step at rest), and the function moves by at most about
+#: floor * observe_dt / 4 (~1e-10 m at the defaults) between the two observations.
+RATE_FLOOR_FACTOR = 10.0
+#: Located extrema and crossings are found to this width [s].
+LOCATE_TOL_S = 1e-9
+
+# Compiled functions passed as values must be reached as module attributes, not bare globals:
+# numba lowers a global dispatcher value as a pointer to the Python object ("dynamic global"),
+# which makes the caller uncacheable.
+_self = sys.modules[__name__]
+
+
+# ---------------------------------------------------------------------------------------------
+# The vector field
+# ---------------------------------------------------------------------------------------------
+
+
+@leaf
+def exogenous(p, w, t, ts):
+    """Time-only signals at t into the work array (decisions on the side of ts)."""
+    xd, xd1, xd2, done = S.reference(p, t, ts)
+    w[W_EX + E_XD] = xd
+    w[W_EX + E_XD1] = xd1
+    w[W_EX + E_XD2] = xd2
+    w[W_EX + E_DONE] = 1.0 if done else 0.0
+    zg1, zgd1, zg2, zgd2 = S.track(p, w[W_TRACK:], t)
+    w[W_EX + E_ZG1] = zg1
+    w[W_EX + E_ZGD1] = zgd1
+    w[W_EX + E_ZG2] = zg2
+    w[W_EX + E_ZGD2] = zgd2
+    w1, w2, s1, s2 = S.faults(p, t, ts)
+    w[W_EX + E_W1] = w1
+    w[W_EX + E_W2] = w2
+    w[W_EX + E_S1] = s1
+    w[W_EX + E_S2] = s2
+    w[W_REF] = xd
+    w[W_REF + 1] = xd1
+    w[W_REF + 2] = xd2
+
+
+@leaf
+def _exact_measurement(p, w, y):
+    """The law's input from the true state (continuous-time control)."""
+    zg1 = w[W_EX + E_ZG1]
+    zg2 = w[W_EX + E_ZG2]
+    gap1 = y[0] - zg1
+    gap2 = y[2] - zg2
+    if p.target_gap == 1:
+        w[W_MEAS] = gap1
+        w[W_MEAS + 1] = y[1] - w[W_EX + E_ZGD1]
+        w[W_MEAS + 2] = gap2
+        w[W_MEAS + 3] = y[3] - w[W_EX + E_ZGD2]
+    else:
+        w[W_MEAS] = y[0]
+        w[W_MEAS + 1] = y[1]
+        w[W_MEAS + 2] = y[2]
+        w[W_MEAS + 3] = y[3]
+    w[W_MEAS + 4] = gap1
+    w[W_MEAS + 5] = gap2
+
+
+@leaf
+def _actuator(p, w, i1, i2):
+    """Commands clipped to [0, i_max], then the fault channel (eq 14 on the current or eq 18 on
+    the force) and the stuck offset, into the plant's input."""
+    # NaN stays NaN (a law that breaks down makes the run diverge, it does not switch off)
+    if i1 == i1:
+        i1 = min(max(i1, 0.0), p.i_max)
+    if i2 == i2:
+        i2 = min(max(i2, 0.0), p.i_max)
+    w[W_ICMD] = i1
+    w[W_ICMD + 1] = i2
+    w1 = w[W_EX + E_W1]
+    w2 = w[W_EX + E_W2]
+    s1 = w[W_EX + E_S1]
+    s2 = w[W_EX + E_S2]
+    if p.fault_current == 1:
+        w[W_PACT] = max(w1 * i1 + s1, 0.0)
+        w[W_PACT + 1] = max(w2 * i2 + s2, 0.0)
+        w[W_PACT + 2] = 1.0
+        w[W_PACT + 3] = 1.0
+    else:
+        w[W_PACT] = max(i1 + s1, 0.0)
+        w[W_PACT + 1] = max(i2 + s2, 0.0)
+        w[W_PACT + 2] = w1
+        w[W_PACT + 3] = w2
+
+
+@leaf
+def closed_loop_rhs(plant, law, t, y, dy, c):
+    """dy/dt of the closed loop at (t, y); the law's and the plant's outputs are left in c."""
+    p = c[0]
+    lp = c[1]
+    w = c[2]
+    exogenous(p, w, t, w[W_TSEG])
+    npl = p.n_plant
+    nl = p.n_law
+    if p.ts == 0.0:
+        _exact_measurement(p, w, y)
+        law(t, w[W_MEAS:W_MEAS + 6], w[W_REF:W_REF + 3], lp, y[npl:npl + nl], dy[npl:npl + nl],
+            w[W_OUT:W_OUT + NOUT])
+        i1 = w[W_OUT]
+        i2 = w[W_OUT + 1]
+    else:
+        i1 = w[W_HELD]
+        i2 = w[W_HELD + 1]
+        for j in range(nl):
+            dy[npl + j] = 0.0
+    _actuator(p, w, i1, i2)
+    plant(p, t, y, w[W_PACT:W_PACT + 4], w[W_EX + E_ZG1:W_EX + E_ZG1 + 4], dy, w[W_PAUX:W_PAUX + 4])
+
+
+# ---------------------------------------------------------------------------------------------
+# Segments: breakpoints and the sampled controller
+# ---------------------------------------------------------------------------------------------
+
+
+@leaf
+def _sample(law, t, y, c):
+    """The sampled controller at its k-th instant t: measure, run the law, update its states
+    (forward Euler over one period), push the command through the delay line."""
+    p = c[0]
+    lp = c[1]
+    w = c[2]
+    ms = c[3]
+    k = int(w[W_SAMPLE_K])
+    exogenous(p, w, t, w[W_TSEG])
+    for side in range(2):
+        zi = 2 * side
+        zg = w[W_EX + E_ZG1 + 2 * side]
+        zgd = w[W_EX + E_ZGD1 + 2 * side]
+        gap = y[zi] - zg
+        if p.noise > 0.0:
+            gap += p.noise * S.normal(p.seed, S.STREAM_NOISE1 + side, k)
+        if p.quant > 0.0:
+            gap = p.quant * math.floor(gap / p.quant + 0.5)
+        if p.target_gap == 1:
+            x = gap
+            v_true = y[zi + 1] - zgd
+        else:
+            x = gap + zg
+            v_true = y[zi + 1]
+        if p.vel_deriv == 1:
+            if k == 0:
+                w[W_VEST + side] = v_true
+            else:
+                w[W_VEST + side] = (p.alpha_v * w[W_VEST + side]
+                                    + (1.0 - p.alpha_v) * (x - w[W_XPREV + side]) / p.ts)
+            v = w[W_VEST + side]
+        else:
+            v = v_true
+        w[W_XPREV + side] = x
+        w[W_MEAS + 2 * side] = x
+        w[W_MEAS + 2 * side + 1] = v
+        w[W_MEAS + 4 + side] = gap
+    npl = p.n_plant
+    nl = p.n_law
+    law(t, w[W_MEAS:W_MEAS + 6], w[W_REF:W_REF + 3], lp, y[npl:npl + nl], w[W_DXS:W_DXS + nl],
+        w[W_OUT:W_OUT + NOUT])
+    slot = k % 256
+    w[W_DBUF + 2 * slot] = w[W_OUT]
+    w[W_DBUF + 2 * slot + 1] = w[W_OUT + 1]
+    old = (k - p.delay) % 256
+    w[W_HELD] = w[W_DBUF + 2 * old]
+    w[W_HELD + 1] = w[W_DBUF + 2 * old + 1]
+    for j in range(nl):
+        y[npl + j] += p.ts * w[W_DXS + j]
+    nd = p.n_diag
+    for q in range(2 * nd):
+        w[W_DIAG_S + q] = w[W_OUT + 2 + q]
+    # the law's diagnostics and feasibility, as they are at its samples
+    for side in range(2):
+        base = side * NJ
+        for d in range(nd):
+            ms[base + J_DIAGMIN + d] = min(ms[base + J_DIAGMIN + d], w[W_OUT + 2 + 2 * d + side])
+        if p.feas >= 0 and w[W_OUT + 2 + 2 * p.feas + side] < 0.0 and t < p.t_end:
+            ms[base + J_INFEAS] += min(p.ts, p.t_end - t)
+    w[W_SAMPLE_K] = k + 1
+    w[W_SAMPLE_NEXT] = (k + 1) * p.ts
+
+
+@leaf
+def segment(law, t, y, c):
+    """Start of a segment at t: its decision time, the sample due at t (if any); returns the
+    next breakpoint."""
+    p = c[0]
+    w = c[2]
+    b = S.next_breakpoint(p, t)
+    w[W_TSEG] = 0.5 * (t + b)
+    if p.ts > 0.0 and t >= w[W_SAMPLE_NEXT] - 1e-9 * p.ts:
+        _sample(law, t, y, c)
+    return b
+
+
+# ---------------------------------------------------------------------------------------------
+# Events
+# ---------------------------------------------------------------------------------------------
+
+
+@leaf
+def events(t, y, c, g):
+    p = c[0]
+    w = c[2]
+    zg1, _, zg2, _ = S.track(p, w[W_TRACK:], t)
+    gap1 = y[0] - zg1
+    gap2 = y[2] - zg2
+    g[0] = min(gap1, gap2) - p.min_gap
+    g[1] = p.rest_gap - gap1
+    g[2] = p.rest_gap - gap2
+
+
+@leaf
+def on_event(k, t, y, c):
+    p = c[0]
+    w = c[2]
+    ms = c[3]
+    if k == 0:
+        return STATUS_CONTACT
+    side = k - 1
+    if ms[side * NJ + J_LIFTED] > 0.0:
+        return STATUS_DROP
+    # A magnet that never lifted off lands on its skids again: inelastic, the run goes on.
+    zg1, _, zg2, _ = S.track(p, w[W_TRACK:], t)
+    y[2 * side] = p.rest_gap + (zg1 if side == 0 else zg2)
+    y[2 * side + 1] = min(y[2 * side + 1], 0.0)
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------
+# Observation
+# ---------------------------------------------------------------------------------------------
+
+
+@leaf
+def no_lyapunov(t, meas, ref, lp, xs, truth):
+    return math.nan
+
+
+@leaf
+def _watched(p, w, t, y, side, which):
+    """One watched function of magnet ``side`` at (t, y), exogenous signals already in w:
+    WA_ERATE de/dt, WA_GRATE d gap/dt, WA_BAND |x - x_s| - band, WA_DRATE d(x - x_s)/dt,
+    WA_FEAS the law's feasibility margin (from its last evaluation)."""
+    zi = 2 * side
+    zg = w[W_EX + E_ZG1 + 2 * side]
+    zgd = w[W_EX + E_ZGD1 + 2 * side]
+    if which == WA_GRATE:
+        return y[zi + 1] - zgd
+    if which == WA_FEAS:
+        return w[W_OUT + 2 + 2 * p.feas + side]
+    if p.target_gap == 1:
+        x = y[zi] - zg
+        v = y[zi + 1] - zgd
+    else:
+        x = y[zi]
+        v = y[zi + 1]
+    if which == WA_ERATE:
+        return v - w[W_EX + E_XD1]
+    xs, xs1 = S.settle_reference(p, t)
+    if which == WA_BAND:
+        return abs(x - xs) - p.band * p.target
+    return v - xs1
+
+
+@leaf
+def _locate_watch(rhs, kind, t0, h, ta, tb, fa, fb, y0, y1, K, n, c, side, which, yt):
+    """A zero of watched function ``which`` between ta (value fa) and tb (value fb), by the
+    Illinois method on the dense output; returns its time (state at it left in yt)."""
+    p = c[0]
+    w = c[2]
+    law_needed = which == WA_FEAS
+    tol = LOCATE_TOL_S * max(1.0, abs(tb))
+    sgn = 0
+    tm = 0.5 * (ta + tb)
+    for _ in range(60):
+        if tb - ta <= tol:
+            break
+        tm = tb - fb * (tb - ta) / (fb - fa)
+        if not (ta < tm < tb):
+            tm = 0.5 * (ta + tb)
+        I.dense(kind, (tm - t0) / h, h, y0, y1, K, n, yt)
+        if law_needed:
+            rhs(tm, yt, w[W_DY:W_DY + NMAX], c)
+        else:
+            exogenous(p, w, tm, w[W_TSEG])
+        fm = _watched(p, w, tm, yt, side, which)
+        if (fm > 0.0) == (fa > 0.0):
+            ta, fa = tm, fm
+            if sgn == 1:
+                fb *= 0.5
+            sgn = 1
+        else:
+            tb, fb = tm, fm
+            if sgn == -1:
+                fa *= 0.5
+            sgn = -1
+    tm = 0.5 * (ta + tb)
+    I.dense(kind, (tm - t0) / h, h, y0, y1, K, n, yt)
+    rhs(tm, yt, w[W_DY:W_DY + NMAX], c)
+    return tm
+
+
+@leaf
+def _band(ms, base, t, inside, entry, p):
+    """Settling-band bookkeeping at an observation of one magnet: reach time (first entry),
+    and, in the window the time falls in, whether it is inside now, ever left, last entry."""
+    if t < p.t_cmd:
+        return
+    if inside and math.isnan(ms[base + J_REACH]):
+        ms[base + J_REACH] = t - p.t_cmd
+    if t < p.t_fault:
+        slot_in, slot_entry, slot_out = J_CMD_IN, J_CMD_ENTRY, J_CMD_OUT
+    else:
+        slot_in, slot_entry, slot_out = J_FLT_IN, J_FLT_ENTRY, J_FLT_OUT
+    if not inside:
+        ms[base + slot_out] = 1.0
+    elif entry or not (ms[base + slot_in] > 0.0):
+        ms[base + slot_entry] = t
+    ms[base + slot_in] = 1.0 if inside else 0.0
+
+
+@leaf
+def _point(lyap, t, y, c):
+    """Update every metric with the observation (t, y); the vector field was evaluated at
+    (t, y) (the outputs in c belong to it). At a located band crossing (w[W_BAND_SIDE] >= 0),
+    w[W_BAND_IN] says on which side of the band that magnet ends (its distance is ~0 there)."""
+    p = c[0]
+    lp = c[1]
+    w = c[2]
+    ms = c[3]
+    band_side = int(w[W_BAND_SIDE])
+    band_inside = w[W_BAND_IN] > 0.0
+    npl = p.n_plant
+    nl = p.n_law
+    xd = w[W_EX + E_XD]
+    travel = p.x_start - p.target
+    xs, _ = S.settle_reference(p, t)
+    band = p.band * p.target
+    ms[O_HAVE] = 1.0
+    for side in range(2):
+        base = side * NJ
+        zi = 2 * side
+        gap = y[zi] - w[W_EX + E_ZG1 + 2 * side]
+        x = gap if p.target_gap == 1 else y[zi]
+        e = x - xd
+        ms[base + J_ELAST] = e
+        ms[base + J_GMIN] = min(ms[base + J_GMIN], gap)
+        ms[base + J_GMAX] = max(ms[base + J_GMAX], gap)
+        if gap < p.lift_gap:
+            ms[base + J_LIFTED] = 1.0
+        ms[base + J_IMAX] = max(ms[base + J_IMAX], w[W_PAUX + side])
+        if p.ts == 0.0:
+            for d in range(p.n_diag):
+                ms[base + J_DIAGMIN + d] = min(ms[base + J_DIAGMIN + d], w[W_OUT + 2 + 2 * d + side])
+        if t >= p.t_fault:
+            ms[base + J_PEAK] = max(ms[base + J_PEAK], 100.0 * abs(e) / xd)
+        if t >= p.tail_start:
+            ms[base + J_TAIL] = max(ms[base + J_TAIL], abs(e))
+        d_s = x - xs
+        crossing = side == band_side
+        inside = band_inside if crossing else abs(d_s) <= band
+        _band(ms, base, t, inside, crossing and band_inside, p)
+        if t >= p.t_cmd and t < p.t_fault and travel != 0.0:
+            o = -d_s if travel > 0.0 else d_s
+            ms[base + J_OVER] = max(ms[base + J_OVER], 100.0 * o / abs(travel))
+    # V (eq 23) and its largest rise inside a constant-fault segment
+    if p.has_v == 1:
+        _exact_measurement(p, w, y)
+        w[W_TRUTH] = w[W_EX + E_W1]
+        w[W_TRUTH + 1] = w[W_EX + E_W2]
+        w[W_TRUTH + 2] = p.m1
+        w[W_TRUTH + 3] = p.m2
+        v = lyap(t, w[W_MEAS:W_MEAS + 6], w[W_REF:W_REF + 3], lp, y[npl:npl + nl],
+                 w[W_TRUTH:W_TRUTH + 4])
+        if math.isnan(ms[O_V0]):
+            ms[O_V0] = v
+        ms[O_VLAST] = v
+        key_done = w[W_EX + E_DONE] if p.ref_kind == S.REF_STEP else 0.0
+        if (w[W_EX + E_W1] != ms[O_KEY_W1] or w[W_EX + E_W2] != ms[O_KEY_W2]
+                or key_done != ms[O_KEY_DONE]):
+            ms[O_VMIN] = v
+            ms[O_KEY_W1] = w[W_EX + E_W1]
+            ms[O_KEY_W2] = w[W_EX + E_W2]
+            ms[O_KEY_DONE] = key_done
+        elif math.isfinite(v):
+            ms[O_VINC] = max(ms[O_VINC], v - ms[O_VMIN])
+            ms[O_VMIN] = min(ms[O_VMIN], v)
+
+
+@leaf
+def _v_here(lyap, t, y, c):
+    """V of the law's certificate at (t, y) (exogenous signals in c belong to t)."""
+    p = c[0]
+    lp = c[1]
+    w = c[2]
+    if p.has_v == 0:
+        return math.nan
+    npl = p.n_plant
+    _exact_measurement(p, w, y)
+    w[W_TRUTH] = w[W_EX + E_W1]
+    w[W_TRUTH + 1] = w[W_EX + E_W2]
+    w[W_TRUTH + 2] = p.m1
+    w[W_TRUTH + 3] = p.m2
+    return lyap(t, w[W_MEAS:W_MEAS + 6], w[W_REF:W_REF + 3], lp, y[npl:npl + p.n_law],
+                w[W_TRUTH:W_TRUTH + 4])
+
+
+@leaf
+def _law_value(p, w, q, v):
+    """Refined law output q at the last evaluation: a current, a diagnostic, or V (given)."""
+    if q < 2:
+        return w[W_PAUX + q]
+    if q == Q_V:
+        return v
+    return w[W_OUT + q]
+
+
+@leaf
+def _refine(rhs, lyap, kind, t0, h, y0, y1, K, n, c, tc, vc):
+    """Parabolic refinement of the law outputs' extrema: where the middle of the last three
+    regular observations (two in the history, (tc, values now in c)) is a local extremum, the
+    vertex of the parabola through them is evaluated on the dense output (this step's or the
+    previous one's) and counted in the metrics. Returns True if the vector field was
+    evaluated elsewhere (the caller re-evaluates it at tc)."""
+    p = c[0]
+    w = c[2]
+    ms = c[3]
+    if ms[O_NHIST] < 2.0:
+        return False
+    evaluated = False
+    yt = w[W_YT2:W_YT2 + NMAX]
+    nq = 2 + 2 * p.n_diag
+    for qi in range(nq + 1):
+        q = Q_V if qi == nq else qi
+        if q == Q_V and p.has_v == 0:
+            continue
+        if q != Q_V and p.ts > 0.0:
+            continue  # held commands and sampled diagnostics are piecewise constant
+        h0 = O_HIST + 4 * q
+        ta, fa, tb, fb = ms[h0], ms[h0 + 1], ms[h0 + 2], ms[h0 + 3]
+        fc = _law_value(p, w, q, vc)
+        if not (math.isfinite(fa) and math.isfinite(fb) and math.isfinite(fc)):
+            continue
+        is_max = fb >= fa and fb >= fc and (fb > fa or fb > fc)
+        is_min = fb <= fa and fb <= fc and (fb < fa or fb < fc)
+        if q < 2 and not is_max:
+            continue
+        if 2 <= q < Q_V and not is_min:
+            continue
+        if q == Q_V and not (is_max or is_min):
+            continue
+        d1 = (tb - ta) * (fb - fc)
+        d2 = (tb - tc) * (fb - fa)
+        den = d1 - d2
+        if den == 0.0:
+            continue
+        ts = tb - 0.5 * ((tb - ta) * d1 - (tb - tc) * d2) / den
+        if not (ta < ts < tc):
+            continue
+        if ts >= t0:
+            I.dense(kind, (ts - t0) / h, h, y0, y1, K, n, yt)
+        else:
+            pt0 = w[W_PREV + 1]
+            ph = w[W_PREV + 2]
+            if not (ph > 0.0 and ts >= pt0):
+                continue
+            I.dense(int(w[W_PREV]), (ts - pt0) / ph, ph, w[W_PREV_Y0:W_PREV_Y0 + NMAX],
+                    w[W_PREV_Y1:W_PREV_Y1 + NMAX], w[W_PREV_K:W_PREV_K + 7 * NMAX], n, yt)
+        rhs(ts, yt, w[W_DY:W_DY + NMAX], c)
+        evaluated = True
+        vs = _v_here(lyap, ts, yt, c) if q == Q_V else 0.0
+        f = _law_value(p, w, q, vs)
+        if q < 2:
+            ms[q * NJ + J_IMAX] = max(ms[q * NJ + J_IMAX], f)
+        elif q < Q_V:
+            d = (q - 2) // 2
+            side = (q - 2) % 2
+            ms[side * NJ + J_DIAGMIN + d] = min(ms[side * NJ + J_DIAGMIN + d], f)
+        elif math.isfinite(f):
+            if is_max:
+                ms[O_VINC] = max(ms[O_VINC], f - ms[O_VMIN])
+            else:
+                ms[O_VMIN] = min(ms[O_VMIN], f)
+    return evaluated
+
+
+@leaf
+def _push_history(p, w, ms, tc, vc):
+    nq = 2 + 2 * p.n_diag
+    for qi in range(nq + 1):
+        q = Q_V if qi == nq else qi
+        h0 = O_HIST + 4 * q
+        ms[h0] = ms[h0 + 2]
+        ms[h0 + 1] = ms[h0 + 3]
+        ms[h0 + 2] = tc
+        ms[h0 + 3] = _law_value(p, w, q, vc)
+    ms[O_NHIST] = min(ms[O_NHIST] + 1.0, 2.0)
+
+
+@leaf
+def _watch_all(p, w, t, y, out):
+    for side in range(2):
+        for q in range(NWATCH):
+            if q == WA_FEAS and (p.feas < 0 or p.ts > 0.0):
+                out[side * NWATCH + q] = 1.0
+            else:
+                out[side * NWATCH + q] = _watched(p, w, t, y, side, q)
+
+
+@leaf
+def _start_point(rhs, lyap, t, y, c):
+    """Observe (t, y) with the current segment's decisions, as the new previous observation
+    (the run's start, the right limit at a breakpoint, or after an event reset)."""
+    p = c[0]
+    w = c[2]
+    ms = c[3]
+    wb = w[W_WB:W_WB + 2 * NWATCH]
+    rhs(t, y, w[W_DY:W_DY + NMAX], c)
+    _watch_all(p, w, t, y, wb)
+    _point(lyap, t, y, c)
+    for side in range(2):
+        for q in range(NWATCH):
+            ms[side * NJ + J_W + q] = wb[side * NWATCH + q]
+    ms[O_TPREV] = t
+    ms[O_SEGT] = w[W_TSEG]
+    ms[O_NHIST] = 0.0  # no refinement across a segment's start
+    _push_history(p, w, ms, t, _v_here(lyap, t, y, c))
+
+
+@leaf
+def _interval(rhs, lyap, kind, t0, h, ta, tb, y0, y1, K, n, c, yb, wb):
+    """From the previous observation (ta, values in ms) to the one at (tb, yb) with watched
+    values wb: locate each sign change of a watched function in between and observe there;
+    account the infeasible time; then observe tb (the vector field is at (tb, yb) on return)."""
+    p = c[0]
+    w = c[2]
+    ms = c[3]
+    yt = w[W_YT2:W_YT2 + NMAX]
+    located = False
+    for side in range(2):
+        base = side * NJ
+        for q in range(NWATCH):
+            fa = ms[base + J_W + q]
+            fb = wb[side * NWATCH + q]
+            if not (math.isfinite(fa) and math.isfinite(fb)):
+                continue
+            if (fa > 0.0) == (fb > 0.0):
+                if q == WA_FEAS and p.feas >= 0 and p.ts == 0.0 and fa < 0.0 and fb < 0.0:
+                    ms[base + J_INFEAS] += tb - ta
+                continue
+            if (q == WA_ERATE or q == WA_GRATE or q == WA_DRATE) and max(abs(fa), abs(fb)) < p.rate_floor:
+                continue
+            tc = _locate_watch(rhs, kind, t0, h, ta, tb, fa, fb, y0, y1, K, n, c, side, q, yt)
+            located = True
+            if q == WA_FEAS and p.feas >= 0 and p.ts == 0.0:
+                ms[base + J_INFEAS] += (tb - tc) if fb <= 0.0 else (tc - ta)
+            if q == WA_BAND:
+                w[W_BAND_SIDE] = side
+                w[W_BAND_IN] = 1.0 if fb <= 0.0 else 0.0
+            _point(lyap, tc, yt, c)
+            w[W_BAND_SIDE] = -1.0
+    if located:  # the vector field was last evaluated at a located point: back to (tb, yb)
+        rhs(tb, yb, w[W_DY:W_DY + NMAX], c)
+    vb = _v_here(lyap, tb, yb, c)
+    if _refine(rhs, lyap, kind, t0, h, y0, y1, K, n, c, tb, vb):
+        rhs(tb, yb, w[W_DY:W_DY + NMAX], c)
+    _point(lyap, tb, yb, c)
+    _push_history(p, w, ms, tb, vb)
+    for side in range(2):
+        for q in range(NWATCH):
+            ms[side * NJ + J_W + q] = wb[side * NWATCH + q]
+    ms[O_TPREV] = tb
+
+
+@leaf
+def _record(rhs, lyap, t, y, c):
+    """One row of the recorded signals at (t, y) (the vector field evaluated there)."""
+    p = c[0]
+    lp = c[1]
+    w = c[2]
+    ms = c[3]
+    rec = c[4]
+    r = int(ms[O_ROWS])
+    if r >= rec.shape[0]:
+        return
+    rhs(t, y, w[W_DY:W_DY + NMAX], c)
+    npl = p.n_plant
+    nl = p.n_law
+    row = rec[r]
+    row[0] = t
+    row[1] = y[0]
+    row[2] = y[2]
+    row[3] = y[0] - w[W_EX + E_ZG1]
+    row[4] = y[2] - w[W_EX + E_ZG2]
+    row[5] = y[1]
+    row[6] = y[3]
+    row[7] = w[W_EX + E_XD]
+    row[8] = w[W_ICMD]
+    row[9] = w[W_ICMD + 1]
+    row[10] = w[W_PAUX]
+    row[11] = w[W_PAUX + 1]
+    row[12] = w[W_PAUX + 2]
+    row[13] = w[W_PAUX + 3]
+    v = math.nan
+    if p.has_v == 1:
+        _exact_measurement(p, w, y)
+        w[W_TRUTH] = w[W_EX + E_W1]
+        w[W_TRUTH + 1] = w[W_EX + E_W2]
+        w[W_TRUTH + 2] = p.m1
+        w[W_TRUTH + 3] = p.m2
+        v = lyap(t, w[W_MEAS:W_MEAS + 6], w[W_REF:W_REF + 3], lp, y[npl:npl + nl], w[W_TRUTH:W_TRUTH + 4])
+    row[14] = v
+    row[15] = w[W_EX + E_W1]
+    row[16] = w[W_EX + E_W2]
+    row[17] = w[W_EX + E_ZG1]
+    row[18] = w[W_EX + E_ZG2]
+    col = N_CORE_SIGNALS
+    for j in range(nl):
+        row[col + j] = y[npl + j]
+    col += nl
+    src = W_DIAG_S if p.ts > 0.0 else W_OUT + 2
+    for q in range(2 * p.n_diag):
+        row[col + q] = w[src + q]
+    ms[O_ROWS] = r + 1
+
+
+@leaf
+def _restore_step_end(w):
+    for q in range(NOUT):
+        w[W_OUT + q] = w[W_SAVE + q]
+    for q in range(4):
+        w[W_PAUX + q] = w[W_SAVE + NOUT + q]
+    w[W_ICMD] = w[W_SAVE + NOUT + 4]
+    w[W_ICMD + 1] = w[W_SAVE + NOUT + 5]
+
+
+@leaf
+def observe(rhs, lyap, kind, t0, h, t_stop, y0, y1, K, n, c):
+    """The integrator's observation hook for the accepted step [t0, t0 + h] (see module doc)."""
+    p = c[0]
+    w = c[2]
+    ms = c[3]
+    rec = c[4]
+    t1 = t0 + h
+    end_is_step_end = t_stop >= t1
+    if end_is_step_end:  # the outputs at the step's end, before evaluations overwrite them
+        for q in range(NOUT):
+            w[W_SAVE + q] = w[W_OUT + q]
+        for q in range(4):
+            w[W_SAVE + NOUT + q] = w[W_PAUX + q]
+        w[W_SAVE + NOUT + 4] = w[W_ICMD]
+        w[W_SAVE + NOUT + 5] = w[W_ICMD + 1]
+    # A new segment (the run's start, a breakpoint, an event reset): observe its start first,
+    # with its own decisions (the right limit of whatever jumped there).
+    if w[W_TSEG] != ms[O_SEGT]:
+        _start_point(rhs, lyap, t0, y0, c)
+    # recorded rows in [t0, t_stop]
+    if rec.shape[0] > 0:
+        yr = w[W_YR:W_YR + NMAX]
+        while ms[O_ROWS] < rec.shape[0]:
+            tr = ms[O_KREC] * p.record_dt
+            if tr > t_stop:
+                break
+            if tr >= t0:
+                I.dense(kind, (tr - t0) / h, h, y0, y1, K, n, yr)
+                _record(rhs, lyap, tr, yr, c)
+            ms[O_KREC] += 1.0
+    # observation points in (t0, t_stop]: a uniform grid no coarser than observe_dt, the tail
+    # window's start, and t_stop itself
+    span = t_stop - t0
+    m = 1
+    if span > p.observe_dt:
+        m = int(math.ceil(span / p.observe_dt))
+    tail = p.tail_start
+    wb = w[W_WB:W_WB + 2 * NWATCH]
+    yb = w[W_YT:W_YT + NMAX]
+    ta = ms[O_TPREV]
+    for i in range(1, m + 1):
+        tb = t_stop if i == m else t0 + span * i / m
+        for rep in range(2):
+            if rep == 0:
+                if not (ta < tail < tb):
+                    continue
+                tq = tail
+            else:
+                tq = tb
+            if tq >= t1 and end_is_step_end:
+                for j in range(n):
+                    yb[j] = y1[j]
+                exogenous(p, w, tq, w[W_TSEG])
+                _restore_step_end(w)
+            else:
+                I.dense(kind, (tq - t0) / h, h, y0, y1, K, n, yb)
+                rhs(tq, yb, w[W_DY:W_DY + NMAX], c)
+            _watch_all(p, w, tq, yb, wb)
+            _interval(rhs, lyap, kind, t0, h, ta, tq, y0, y1, K, n, c, yb, wb)
+            ta = tq
+    # this step's dense output, for refinements that fall into it from the next step
+    w[W_PREV] = kind
+    w[W_PREV + 1] = t0
+    w[W_PREV + 2] = h
+    for j in range(n):
+        w[W_PREV_Y0 + j] = y0[j]
+        w[W_PREV_Y1 + j] = y1[j]
+    for i in range(7):
+        for j in range(n):
+            w[W_PREV_K + i * NMAX + j] = K[i * NMAX + j]
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------
+# One run
+# ---------------------------------------------------------------------------------------------
+
+
+@leaf
+def _settled(inside_at_end, ever_out, last_entry, t_from):
+    """Time from t_from to the last entry into the band: 0 if it never left the band, NaN if it
+    is outside at the end of the window (or the window never started)."""
+    if math.isnan(inside_at_end):
+        return math.nan
+    if ever_out == 0.0:
+        return 0.0
+    if inside_at_end == 0.0:
+        return math.nan
+    return max(last_entry - t_from, 0.0)
+
+
+@leaf
+def prologue(law, plant_init, p, lp, w, ms, y):
+    """Everything before the integration starts: the initial state, the observer's state, the
+    track's harmonics, and the law's first command (from the true state, continuous), which
+    starts the plant (coil currents, frame) and fills a sampled controller's delay line."""
+    npl = p.n_plant
+    nl = p.n_law
+    y[0] = p.z01
+    y[1] = p.v01
+    y[2] = p.z02
+    y[3] = p.v02
+    for j in range(nl):
+        y[npl + j] = p.xs0[j]
+    if p.track_on == 1:
+        S.track_tables(p, w[W_TRACK:])
+    for side in range(2):
+        base = side * NJ
+        ms[base + J_GMIN] = math.inf
+        ms[base + J_GMAX] = -math.inf
+        ms[base + J_REACH] = math.nan
+        ms[base + J_CMD_IN] = math.nan
+        ms[base + J_FLT_IN] = math.nan
+        for d in range(NDIAG_MAX):
+            ms[base + J_DIAGMIN + d] = math.inf
+    ms[O_V0] = math.nan
+    ms[O_VLAST] = math.nan
+    ms[O_KEY_W1] = -1.0
+    ms[O_VMIN] = math.inf
+    ms[O_SEGT] = -1.0
+    w[W_BAND_SIDE] = -1.0
+    b = S.next_breakpoint(p, 0.0)
+    w[W_TSEG] = 0.5 * b
+    exogenous(p, w, 0.0, w[W_TSEG])
+    _exact_measurement(p, w, y)
+    law(0.0, w[W_MEAS:W_MEAS + 6], w[W_REF:W_REF + 3], lp, y[npl:npl + nl], w[W_DXS:W_DXS + nl],
+        w[W_OUT:W_OUT + NOUT])
+    i1 = w[W_OUT]
+    i2 = w[W_OUT + 1]
+    plant_init(p, y, min(max(i1, 0.0), p.i_max), min(max(i2, 0.0), p.i_max))
+    w[W_HELD] = i1
+    w[W_HELD + 1] = i2
+    for j in range(256):
+        w[W_DBUF + 2 * j] = i1
+        w[W_DBUF + 2 * j + 1] = i2
+    w[W_SAMPLE_NEXT] = 0.0
+    w[W_SAMPLE_K] = 0.0
+
+
+@_jit
+def run_one(rhs, seg, obs, lyap, law, plant_init, p, lp, rec, mout):
+    """Integrate one trajectory; metrics into ``mout`` (CORE_METRICS, MAGNET_METRICS per magnet,
+    then the law's), signals into ``rec`` when it has rows. Returns the rows recorded."""
+    npl = p.n_plant
+    nl = p.n_law
+    n = npl + nl
+    w = np.zeros(NW)
+    ms = np.zeros(NMS)
+    y = np.zeros(NMAX)
+    c = (p, lp, w, ms, rec)
+    prologue(law, plant_init, p, lp, w, ms, y)
+    atol = np.zeros(NMAX)
+    for j in range(n):
+        atol[j] = p.atol[j]
+    opt = np.zeros(I.NOPT)
+    opt[I.O_METHOD] = p.method
+    opt[I.O_RTOL] = p.rtol
+    opt[I.O_MAX_STEPS] = p.max_steps
+    opt[I.O_DT] = p.dt
+    opt[I.O_N] = n
+    opt[I.O_NEV] = N_EVENTS
+    opt[I.O_T_END] = p.t_end
+    st = np.zeros(I.NSTAT)
+    status = I.solve(rhs, seg, _self.events, _self.on_event, obs, c, y, 0.0, atol, opt, st)
+    t_final = st[I.S_T]
+    if ms[O_HAVE] == 0.0:  # no step was accepted: observe where the run stands
+        _start_point(rhs, lyap, t_final, y, c)
+    if status == STATUS_OK and p.wants_lift == 1 and (ms[J_LIFTED] == 0.0 or ms[NJ + J_LIFTED] == 0.0):
+        status = STATUS_NO_LIFTOFF
+    # the last recorded row: the final state, wherever the run ended
+    if rec.shape[0] > 0:
+        r = int(ms[O_ROWS])
+        if r == 0 or rec[r - 1, 0] < t_final:
+            _record(rhs, lyap, t_final, y, c)
+    # -- metrics ----------------------------------------------------------------------------
+    mout[M_STATUS] = status
+    mout[M_T_EVENT] = t_final
+    mout[M_LIFTED1] = ms[J_LIFTED]
+    mout[M_LIFTED2] = ms[NJ + J_LIFTED]
+    mout[M_V0] = ms[O_V0]
+    mout[M_VF] = ms[O_VLAST]
+    mout[M_VINC] = ms[O_VINC] if p.has_v == 1 else math.nan
+    mout[M_STEPS] = st[I.S_ACCEPTED]
+    mout[M_REJ] = st[I.S_REJECTED]
+    mout[M_NFEV] = st[I.S_NFEV]
+    mout[M_NJEV] = st[I.S_NJEV]
+    mout[M_STIFF] = st[I.S_STIFF_STEPS]
+    mout[M_SWITCHES] = st[I.S_SWITCHES]
+    mout[M_MINSTEP] = st[I.S_MIN_STEP] if st[I.S_MIN_STEP] < math.inf else math.nan
+    mout[M_ERRCTL] = 0.0 if p.method == I.METHOD_RK4 else 1.0
+    mout[M_ROWS] = ms[O_ROWS]
+    has_fault = p.t_fault < math.inf
+    reached_end = status == STATUS_OK or status == STATUS_NO_LIFTOFF
+    cmd_closed = reached_end or (has_fault and t_final >= p.t_fault)
+    for side in range(2):
+        base = side * NJ
+        o = N_CORE + side * N_MAG
+        mout[o + G_PEAK] = ms[base + J_PEAK] if (has_fault and t_final >= p.t_fault) else math.nan
+        mout[o + G_FINAL] = abs(ms[base + J_ELAST])
+        mout[o + G_TAIL] = ms[base + J_TAIL] if reached_end else math.nan
+        mout[o + G_GMIN] = ms[base + J_GMIN]
+        mout[o + G_GMAX] = ms[base + J_GMAX]
+        mout[o + G_REACH] = ms[base + J_REACH]
+        mout[o + G_SETTLE] = (_settled(ms[base + J_CMD_IN], ms[base + J_CMD_OUT], ms[base + J_CMD_ENTRY], p.t_cmd)
+                              if cmd_closed else math.nan)
+        mout[o + G_SETTLE_F] = (_settled(ms[base + J_FLT_IN], ms[base + J_FLT_OUT], ms[base + J_FLT_ENTRY], p.t_fault)
+                                if (has_fault and reached_end) else math.nan)
+        mout[o + G_OVER] = ms[base + J_OVER] if (p.x_start != p.target and t_final >= p.t_cmd) else math.nan
+        mout[o + G_IMAX] = ms[base + J_IMAX]
+        mout[o + G_INFEAS] = ms[base + J_INFEAS]
+    ns = nl // 2
+    k = M_LAW
+    for s in range(ns):
+        for side in range(2):
+            mout[k] = y[npl + side * ns + s]
+            k += 1
+    for d in range(p.n_diag):
+        for side in range(2):
+            v = ms[side * NJ + J_DIAGMIN + d]
+            mout[k] = v if v < math.inf else math.nan
+            k += 1
+    return int(ms[O_ROWS])

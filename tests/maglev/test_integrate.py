@@ -1,0 +1,175 @@
+"""The integrator apart from any physics: problems with exact solutions.
+
+One set of compiled hooks serves every problem (the problem id and its data travel in the
+context), so the integrator is compiled once for this module. Errors are judged against the
+tolerance they were asked for (scipy's ivp tests do the same): a global error of a few times
+the local tolerance is right for these problems; much more would mean the step control is
+broken, much less would mean the test cannot see it.
+"""
+
+import math
+
+import numba as nb
+import numpy as np
+import pytest
+
+from maglev import integrate as I
+
+# problem ids
+DECAY, OSCILLATOR, STIFF, JUMP, FALL, BLOWUP = range(6)
+
+
+@nb.njit(cache=False)
+def f(t, y, dy, c):
+    prob = int(c[0][0])
+    if prob == DECAY:
+        dy[0] = -y[0]
+    elif prob == OSCILLATOR:
+        w = c[0][1]
+        dy[0] = y[1]
+        dy[1] = -w * w * y[0]
+    elif prob == STIFF:
+        # y1' = -y1 + y2 (slow), y2' = -1e4 (y2 - cos t) (fast, follows cos t)
+        dy[0] = -y[0] + y[1]
+        dy[1] = -1e4 * (y[1] - math.cos(t))
+    elif prob == JUMP:
+        # y' = 1 before t_jump, -2 after: decided on the segment's side (c[0][3] = segment time)
+        dy[0] = 1.0 if c[0][3] < c[0][1] else -2.0
+    elif prob == FALL:
+        dy[0] = y[1]
+        dy[1] = -9.81
+    else:
+        dy[0] = y[0] * y[0]
+
+
+@nb.njit(cache=False)
+def seg(t, y, c):
+    d = c[0]
+    b = d[2]  # t_end
+    if int(d[0]) == JUMP and t < d[1]:
+        b = d[1]
+    d[3] = 0.5 * (t + b)
+    return b
+
+
+@nb.njit(cache=False)
+def events(t, y, c, g):
+    g[0] = y[0] if int(c[0][0]) == FALL else 1.0
+
+
+@nb.njit(cache=False)
+def on_event(k, t, y, c):
+    return 7
+
+
+@nb.njit(cache=False)
+def observe(kind, t0, h, t_stop, y0, y1, K, n, c):
+    # record every step's end and the dense output at its middle
+    log = c[1]
+    i = int(log[0, 0]) + 1
+    if i < log.shape[0]:
+        log[i, 0] = t_stop
+        log[i, 1] = y1[0]
+        out = np.zeros(I.NMAX)
+        I.dense(kind, 0.5, h, y0, y1, K, n, out)
+        log[i, 2] = t0 + 0.5 * h
+        log[i, 3] = out[0]
+        log[0, 0] = i
+    return 0
+
+
+@nb.njit(cache=False)
+def _run(data, y, atol, opt, stats, log):
+    return I.solve(f, seg, events, on_event, observe, (data, log), y, 0.0, atol, opt, stats)
+
+
+def run(problem, y0, t_end, method="auto", rtol=1e-8, atol=1e-12, n_events=0, max_steps=10**7, dt=0.0,
+        extra=0.0):
+    n = len(y0)
+    data = np.array([problem, extra, t_end, 0.0])
+    y = np.zeros(I.NMAX)
+    y[:n] = y0
+    at = np.full(I.NMAX, atol)
+    opt = I.new_options(I.METHODS.index(method), rtol, max_steps, dt, n, n_events, t_end)
+    stats = I.new_stats()
+    log = np.zeros((200_000, 4))
+    status = _run(data, y, at, opt, stats, log)
+    k = int(log[0, 0])
+    return status, y[:n].copy(), stats, log[1:k + 1]
+
+
+@pytest.mark.parametrize("method", ["tsit5", "rodas4", "auto"])
+@pytest.mark.parametrize("rtol", [1e-6, 1e-8, 1e-10])
+def test_decay_meets_the_tolerance_it_was_asked_for(method, rtol):
+    status, y, stats, _ = run(DECAY, [1.0], 5.0, method, rtol, atol=rtol * 1e-3)
+    assert status == I.STATUS_OK
+    err = abs(y[0] - math.exp(-5.0)) / (rtol * math.exp(-5.0))
+    assert err < 50.0, f"global error {err:.3g} x tolerance"
+    assert stats[I.S_ACCEPTED] > 3
+
+
+@pytest.mark.parametrize("method", ["tsit5", "rodas4", "auto"])
+def test_oscillator_error_falls_with_the_tolerance(method):
+    errs = []
+    for rtol in (1e-6, 1e-9):
+        status, y, _, _ = run(OSCILLATOR, [1.0, 0.0], 10.0, method, rtol, atol=rtol * 1e-2, extra=3.0)
+        assert status == I.STATUS_OK
+        errs.append(abs(y[0] - math.cos(30.0)))
+    assert errs[1] < errs[0] / 100.0, errs
+    assert errs[1] < 1e-7
+
+
+def test_dense_output_is_accurate_between_steps():
+    _, _, _, log = run(OSCILLATOR, [1.0, 0.0], 10.0, "tsit5", 1e-9, atol=1e-11, extra=3.0)
+    tm, ym = log[:, 2], log[:, 3]
+    assert np.max(np.abs(ym - np.cos(3.0 * tm))) < 1e-7
+
+
+def test_a_stiff_system_switches_to_rodas4_and_takes_far_fewer_steps():
+    exact_slow = None
+    res = {m: run(STIFF, [0.0, 1.0], 20.0, m, 1e-7, atol=1e-10) for m in ("tsit5", "auto", "rodas4")}
+    for m, (status, y, stats, _) in res.items():
+        assert status == I.STATUS_OK, m
+        # particular solution of the slow state: y1 -> (cos t + sin t)/2 for large t (y2 ~ cos t)
+        exact_slow = 0.5 * (math.cos(20.0) + math.sin(20.0))
+        assert abs(y[0] - exact_slow) < 1e-4, (m, y[0], exact_slow)
+    steps = {m: r[2][I.S_ACCEPTED] for m, r in res.items()}
+    assert res["auto"][2][I.S_SWITCHES] >= 1 and res["auto"][2][I.S_STIFF_STEPS] > 0
+    assert steps["auto"] < steps["tsit5"] / 10, steps
+    assert res["tsit5"][2][I.S_STIFF_STEPS] == 0
+
+
+def test_the_integrator_stops_exactly_at_a_breakpoint():
+    t_jump = 0.3141592653589793
+    status, y, _, log = run(JUMP, [0.0], 1.0, "tsit5", 1e-8, atol=1e-12, extra=t_jump)
+    assert status == I.STATUS_OK
+    assert t_jump in log[:, 0]  # a step ends on it, bit for bit
+    assert y[0] == pytest.approx(t_jump - 2.0 * (1.0 - t_jump), abs=1e-12)
+
+
+def test_an_event_is_located_on_the_dense_output():
+    # a body dropped from 1 m reaches 0 at sqrt(2/9.81) s
+    status, y, stats, log = run(FALL, [1.0, 0.0], 2.0, "tsit5", 1e-8, atol=1e-12, n_events=1)
+    assert status == 7
+    t_hit = math.sqrt(2.0 / 9.81)
+    assert stats[I.S_T] == pytest.approx(t_hit, abs=1e-9)
+    assert stats[I.S_T] <= t_hit + 1e-12  # the located time is on the g > 0 side
+    assert y[0] >= 0.0 and y[0] < 1e-9
+    assert log[-1, 0] == stats[I.S_T]  # the last observation stops at the event
+
+
+def test_budgets_end_a_run_with_a_status_not_an_exception():
+    status, _, stats, _ = run(DECAY, [1.0], 100.0, "tsit5", 1e-10, atol=1e-14, max_steps=20)
+    assert status == I.STATUS_STEP_LIMIT and stats[I.S_ACCEPTED] + stats[I.S_REJECTED] == 20
+    # y' = y^2 from 1 blows up at t = 1: the step shrinks below its floor (or the state turns inf)
+    status, y, stats, _ = run(BLOWUP, [1.0], 2.0, "tsit5", 1e-8)
+    assert status in (I.STATUS_STEP_LIMIT, I.STATUS_DIVERGED)
+    assert stats[I.S_T] < 1.0 + 1e-6
+
+
+def test_rk4_is_fixed_step_and_stops_at_breakpoints_too():
+    t_jump = 0.3141592653589793
+    status, y, stats, log = run(JUMP, [0.0], 1.0, "rk4", dt=0.01, extra=t_jump)
+    assert status == I.STATUS_OK and stats[I.S_REJECTED] == 0
+    assert t_jump in log[:, 0]
+    assert y[0] == pytest.approx(t_jump - 2.0 * (1.0 - t_jump), abs=1e-12)
