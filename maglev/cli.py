@@ -1,26 +1,29 @@
-"""``maglev-ftc``: a thin shell over the packages' functions.
+"""``maglev-ftc``: the command-line host.
 
-Every number printed here comes from a function a test can call. Bad input ends with a
-one-line message naming the parameter and what is allowed, exit code 2, no traceback.
+It defines the two commands of the core (``simulate``, ``params``) and hosts the others, which
+each package contributes through the entry-point group ``maglev_ftc.commands`` (``lmi``,
+``verify``, ``reproduce``, ``study``, ``bench``): the core never imports those packages, it finds
+them. Every number printed comes from a function a test can call. Bad input ends with one line
+on stderr naming the parameter or flag and what is allowed, exit code 2, no traceback; an
+interrupted command exits 130.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
 import math
+import os
 import sys
 from typing import Any, Sequence
 
-from .params import ParameterError, Scenario, parse_value, settable_parameters
+from .errors import ParameterError, UsageError
+from .params import Scenario, parse_value, settable_parameters
 
-# Subcommands that live in the other top-level packages: each module has register(subparsers).
-_PLUGIN_MODULES = ("maglev.bench", "lmi.cli", "verify.cli", "verify.reproduce", "studies.cli")
+__all__ = ["main", "build_parser", "add_scenario_arguments", "scenario_from_args", "parse_set",
+           "COMMAND_GROUP", "UsageError", "fault_updates"]
 
-
-class UsageError(Exception):
-    """A command-line mistake: printed as one line, exit code 2."""
+COMMAND_GROUP = "maglev_ftc.commands"
 
 
 class _Parser(argparse.ArgumentParser):
@@ -28,7 +31,14 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(f"{self.prog}: {message}")
 
 
-def _fault_updates(spec: str) -> dict[str, Any]:
+_FORMATTER = argparse.RawDescriptionHelpFormatter
+
+
+def _examples(*lines: str) -> str:
+    return "examples:\n" + "\n".join(f"  {ln}" for ln in lines)
+
+
+def fault_updates(spec: str) -> dict[str, Any]:
     """``SIDE:DEGREE@TIME[,ramp=S][,period=S,duty=F][,stuck=A]`` to parameter updates."""
     head, *opts = spec.split(",")
     try:
@@ -41,8 +51,14 @@ def _fault_updates(spec: str) -> dict[str, Any]:
         raise UsageError(f"--fault: side must be left|right, got {side!r}")
     sec = f"fault_{side}"
     upd: dict[str, Any] = {f"{sec}.kind": "abrupt", f"{sec}.degree": degree, f"{sec}.time": time}
+    seen: set[str] = set()
     for opt in opts:
-        key, _, val = opt.partition("=")
+        key, sep, val = opt.partition("=")
+        if not sep:
+            raise UsageError(f"--fault: option {opt!r} needs a value (ramp=S, period=S, duty=F, stuck=A)")
+        if key in seen:
+            raise UsageError(f"--fault: option {key!r} given twice in {spec!r}")
+        seen.add(key)
         try:
             num = float(val)
         except ValueError:
@@ -55,54 +71,82 @@ def _fault_updates(spec: str) -> dict[str, Any]:
             upd[f"{sec}.stuck"] = num
         else:
             raise UsageError(f"--fault: unknown option {key!r} (allowed: ramp, period, duty, stuck)")
+    if "ramp" in seen and seen & {"period", "duty"}:
+        raise UsageError(f"--fault: ramp= and period=/duty= are different fault kinds; give one, got {spec!r}")
     return upd
 
 
 def parse_set(items: Sequence[str]) -> dict[str, Any]:
+    """``--set KEY=VALUE`` items to updates; the same key twice with different values is a
+    conflict."""
     out: dict[str, Any] = {}
     for item in items:
         name, sep, text = item.partition("=")
-        if not sep:
+        name = name.strip()
+        if not sep or not name:
             raise UsageError(f"--set: expected KEY=VALUE, got {item!r}")
-        out[name.strip()] = parse_value(name.strip(), text.strip())
+        value = parse_value(name, text.strip())
+        if name in out and out[name] != value:
+            raise UsageError(f"--set: {name} given twice ({out[name]!r} and {value!r})")
+        out[name] = value
     return out
 
 
 def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
     """The options that build a Scenario, shared by every subcommand that simulates."""
-    p.add_argument("--controller", choices=("adaptive", "passive"), default=None)
-    p.add_argument("--reference", choices=("liftoff", "step", "sine"), default=None)
-    p.add_argument("--model", choices=("simplified", "full"), default=None)
+    p.add_argument("--controller", default=None, metavar="LAW",
+                   help="control law: adaptive (eqs 19-21), passive (eq 27), a registered name, "
+                        "or package.module:NAME / file.py:NAME (default: adaptive)")
+    p.add_argument("--reference", choices=("liftoff", "step", "sine"), default=None,
+                   help="reference x_d: liftoff quintic, step, or the Experiment-2 sine (default: liftoff)")
+    p.add_argument("--model", choices=("simplified", "full"), default=None,
+                   help="plant: simplified = design model eq (12), full = eq (9) (default: simplified)")
     p.add_argument("--fault", action="append", default=[], metavar="SIDE:DEGREE@TIME",
-                   help="e.g. left:0.5@5; options ,ramp=S ,period=S,duty=F ,stuck=A; one per side")
-    p.add_argument("--t-end", type=float, default=None, metavar="SECONDS")
-    p.add_argument("--seed", type=int, default=None)
+                   help="actuator fault, e.g. left:0.5@5 (degree in [0, 1], time in s); options "
+                        ",ramp=S | ,period=S,duty=F ; ,stuck=A; one per side (default: none)")
+    p.add_argument("--t-end", type=float, default=None, metavar="S",
+                   help="simulated horizon [s] (default: 15)")
+    p.add_argument("--seed", type=int, default=None, metavar="N",
+                   help="root seed of noise and track phases (default: 0)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="any parameter by dotted name (see 'maglev-ftc params')")
+                   help="any parameter by dotted name, repeatable (see 'maglev-ftc params'; default: none)")
 
 
 def scenario_from_args(args, base: Scenario | None = None) -> Scenario:
-    upd: dict[str, Any] = {}
+    """The scenario a command line describes; a flag and a --set that disagree are a conflict."""
+    flags: dict[str, tuple[str, Any]] = {}
+
+    def put(name: str, value: Any, flag: str) -> None:
+        if name in flags and flags[name][1] != value:
+            raise UsageError(f"{flag} conflicts with {flags[name][0]} ({name})")
+        flags[name] = (flag, value)
+
     if args.controller:
-        upd["controller"] = args.controller
+        put("controller", args.controller, "--controller")
     if args.reference:
-        upd["reference.kind"] = args.reference
+        put("reference.kind", args.reference, "--reference")
     if args.model:
-        upd["model.plant"] = args.model
+        put("model.plant", args.model, "--model")
     if args.t_end is not None:
-        upd["solver.t_end"] = args.t_end
+        put("solver.t_end", args.t_end, "--t-end")
     if args.seed is not None:
-        upd["seed"] = args.seed
+        put("seed", args.seed, "--seed")
     sides = set()
     for spec in args.fault:
-        f = _fault_updates(spec)
+        f = fault_updates(spec)
         side = next(iter(f)).split(".")[0]
         if side in sides:
             raise UsageError(f"--fault: one fault per side ({side} given twice)")
         sides.add(side)
-        upd.update(f)
-    upd.update(parse_set(args.set))
-    return (base or Scenario()).with_updates(upd)
+        for k, v in f.items():
+            put(k, v, "--fault")
+    for k, v in parse_set(args.set).items():
+        put(k, v, f"--set {k}")
+    upd = {k: v for k, (_, v) in flags.items()}
+    base = base or Scenario()
+    if "controller" in upd:  # a user's law first, so that its own --set names resolve
+        base = base.with_updates({"controller": upd.pop("controller")})
+    return base.with_updates(upd)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -114,53 +158,89 @@ def _cmd_simulate(args) -> int:
     from . import output
     from .simulate import simulate
 
-    sc = scenario_from_args(args)
-    res = simulate(sc, record=True)
-    doc = dict(res.metrics)
-    doc["params"] = res.params()
-    doc["versions"] = output.versions()
-    if args.out:
-        from pathlib import Path
-
-        out = Path(args.out)
-        output.write_csv(out / "trajectory.csv", res.signals)
-        output.write_json(out / "metrics.json", {**doc, "provenance": output.provenance()})
-        output.plot_trajectory(res, out / "trajectory.png")
+    sc = _scenario_from_file(args.from_file, args) if args.from_file else scenario_from_args(args)
+    out_dir = output.check_out_dir(args.out, "--out") if args.out is not None else None
+    with output.locked(out_dir, "simulate"):
+        res = simulate(sc, record=out_dir is not None)
+        doc = dict(res.metrics)
+        doc["params"] = res.params()
+        doc["versions"] = output.versions()
+        if out_dir is not None:
+            output.write_csv(out_dir / "trajectory.csv", res.signals)
+            output.write_json(out_dir / "metrics.json", {**doc, "provenance": output.provenance()})
+            output.plot_trajectory(res, out_dir / "trajectory.png")
     if args.json:
         print(json.dumps(output.to_jsonable(doc), indent=2))
     else:
         _print_metrics(res)
-        if args.out:
-            print(f"wrote {args.out}/trajectory.csv, metrics.json, trajectory.png")
+        if out_dir is not None:
+            print(f"wrote {out_dir}/trajectory.csv, metrics.json, trajectory.png")
     return 0
+
+
+def _scenario_from_file(path: str, args) -> Scenario:
+    """A scenario from a JSON file: a counterexample record ({"params": {...}}) or a plain
+    {dotted name: value} mapping; no other scenario flag may be given with it."""
+    from pathlib import Path
+
+    if args.controller or args.reference or args.model or args.fault or args.set or args.t_end is not None or args.seed is not None:
+        raise UsageError("--from: give the scenario either in the file or with flags, not both")
+    p = Path(path)
+    try:
+        doc = json.loads(p.read_text())
+    except FileNotFoundError:
+        raise UsageError(f"--from: no such file {path!r}") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise UsageError(f"--from: {path!r} is not a readable JSON file ({type(err).__name__})") from None
+    params = doc.get("params", doc) if isinstance(doc, dict) else None
+    if not isinstance(params, dict):
+        raise UsageError(f"--from: {path!r} holds no scenario (expected an object with 'params')")
+    return Scenario.from_dict(params)
 
 
 def _fmt(v, unit="", scale=1.0, digits=4):
     if v is None:
         return "-"
+    if isinstance(v, float) and not math.isfinite(v):
+        return str(v)
     return f"{v * scale:.{digits}g}{unit}"
 
 
 def _print_metrics(res) -> None:
     m = res.metrics
-    print(f"status: {m['status']} (t = {m['t_end_s']:.4g} s, RK4 dt = {res.dt:.3g} s); "
-          f"Assumption 1 held: {m['assumption1_held']}")
+    sv = m["solver"]
+    acc = (f"{sv['method']}, rtol {sv['rtol']:g}, {sv['steps']} steps" if sv["error_controlled"]
+           else f"rk4 fixed step, NOT error-controlled, {sv['steps']} steps")
+    print(f"status: {m['status']} (t = {m['t_end_s']:.6g} s; {acc}); Assumption 1 held: {m['assumption1_held']}")
     rows = [("peak error after fault", "peak_error_pct_after_fault", " %", 1.0),
             ("final error", "final_error_m", " mm", 1e3), ("tail error", "tail_error_m", " mm", 1e3),
             ("min gap", "min_gap_m", " mm", 1e3), ("max gap", "max_gap_m", " mm", 1e3),
             ("reach time", "reach_time_s", " s", 1.0), ("settling time", "settling_time_s", " s", 1.0),
             ("settling after fault", "settling_time_after_fault_s", " s", 1.0),
             ("overshoot", "overshoot_pct", " %", 1.0), ("max current", "max_current_a", " A", 1.0),
-            ("final zeta_hat", "zeta_hat_final", " kg", 1.0), ("infeasible steps", "infeasible_steps", "", 1.0)]
+            ("infeasible time", "infeasible_time_s", " s", 1.0)]
     left, right = m["magnets"]
+    extra = [k for k in left if k not in {r[1] for r in rows} and k != "side"]
     print(f"{'':24s}{'left':>14s}{'right':>14s}")
     for label, key, unit, scale in rows:
         print(f"{label:24s}{_fmt(left[key], unit, scale):>14s}{_fmt(right[key], unit, scale):>14s}")
+    for key in extra:  # the law's own metrics (final states, minimum diagnostics)
+        print(f"{key:24s}{_fmt(left[key]):>14s}{_fmt(right[key]):>14s}")
     print(f"Lyapunov V: initial {_fmt(m['v_initial'])}, final {_fmt(m['v_final'])}, "
           f"largest increase inside a constant-fault segment {_fmt(m['v_max_increase'])}")
 
 
 def _cmd_params(args) -> int:
+    from . import registry
+
+    if args.controller:
+        Scenario(controller=args.controller)  # registers a user's law, or raises naming it
+    if args.laws:
+        for name in registry.law_names():
+            law = registry.get_law(name)
+            tags = ",".join(sorted(law.tags)) or "-"
+            print(f"{name:20s} section {law.section + '.*':14s} tags {tags:28s} {law.description}")
+        return 0
     rows = settable_parameters()
     if args.json:
         print(json.dumps([{k: (("inf" if isinstance(v, float) and math.isinf(v) else v))
@@ -168,36 +248,93 @@ def _cmd_params(args) -> int:
         return 0
     for r in rows:
         d = r["default"]
-        d = "unset" if d is None else d
-        print(f"{r['name']:30s} {str(d):>12s} {r['unit']:12s} {r['doc']}")
+        d = "unset" if d is None else ("inf" if isinstance(d, float) and math.isinf(d) else d)
+        print(f"{r['name']:30s} {str(d):>12s} {r['unit']:12s} {r['allowed']:32s} {r['doc']}")
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="maglev-ftc", description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    p = sub.add_parser("simulate", help="simulate one scenario and print its metrics")
-    add_scenario_arguments(p)
-    p.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
-    p.add_argument("--out", metavar="DIR", help="write trajectory.csv, metrics.json and trajectory.png")
-    p.set_defaults(func=_cmd_simulate)
-    p = sub.add_parser("params", help="list every settable parameter with unit and default")
-    p.add_argument("--json", action="store_true")
-    p.set_defaults(func=_cmd_params)
-    for name in _PLUGIN_MODULES:
+def _versions_line() -> str:
+    from importlib import metadata
+
+    parts = []
+    for pkg in ("maglev-ftc", "numba", "numpy", "scipy"):
         try:
-            mod = importlib.import_module(name)
-        except ModuleNotFoundError as err:
-            if err.name != name:  # a real missing dependency, not an absent plugin
-                raise
-            continue
-        mod.register(sub)
+            parts.append(f"{pkg} {metadata.version(pkg)}")
+        except metadata.PackageNotFoundError:
+            parts.append(f"{pkg} (not installed)")
+    return ", ".join(parts)
+
+
+class _Version(argparse.Action):
+    def __init__(self, option_strings, dest, **kw):
+        super().__init__(option_strings, dest, nargs=0, help="print the versions of maglev-ftc, numba, numpy and scipy and exit")
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(_versions_line())
+        parser.exit(0)
+
+
+def _command_entry_points():
+    from importlib import metadata
+
+    try:
+        return sorted(metadata.entry_points(group=COMMAND_GROUP), key=lambda ep: ep.name)
+    except Exception:  # noqa: BLE001 - a broken environment leaves the core's own commands
+        return []
+
+
+def _unavailable(name: str, reason: str):
+    def run(args) -> int:
+        raise UsageError(f"maglev-ftc {name}: this command is unavailable here ({reason})")
+    return run
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="maglev-ftc", description=__doc__.splitlines()[0], formatter_class=_FORMATTER,
+                     epilog=_examples("maglev-ftc verify", "maglev-ftc simulate --fault left:0.5@5",
+                                      "maglev-ftc params"))
+    parser.add_argument("--version", action=_Version)
+    parser.add_argument("-q", "--quiet", action="store_true", help="no progress bars, only results and errors (default: off)")
+    parser.add_argument("-v", "--verbose", action="store_true", help="also say what is being done, step by step (default: off)")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
+    p = sub.add_parser("simulate", help="simulate one scenario and print its metrics", formatter_class=_FORMATTER,
+                       description="Simulate one scenario (the paper's Section 5 values unless changed) and "
+                                   "print its metrics.",
+                       epilog=_examples("maglev-ftc simulate --fault left:0.5@5",
+                                        "maglev-ftc simulate --reference step --set reference.t_command=0 --json",
+                                        "maglev-ftc simulate --controller passive --model full --out run1"))
+    add_scenario_arguments(p)
+    p.add_argument("--from", dest="from_file", metavar="FILE", default=None,
+                   help="replay the scenario of a JSON file (a counterexample record or a parameter map; default: none)")
+    p.add_argument("--json", action="store_true", help="print the metrics as one JSON object (default: a table)")
+    p.add_argument("--out", metavar="DIR", default=None,
+                   help="also write trajectory.csv, metrics.json and trajectory.png into DIR (default: write nothing)")
+    p.set_defaults(func=_cmd_simulate)
+    p = sub.add_parser("params", help="list every settable parameter with unit, default and allowed values",
+                       formatter_class=_FORMATTER, description="Every dotted parameter name --set accepts.",
+                       epilog=_examples("maglev-ftc params", "maglev-ftc params --laws",
+                                        "maglev-ftc params --controller mypkg.laws:ISM --json"))
+    p.add_argument("--json", action="store_true", help="print the list as JSON (default: a table)")
+    p.add_argument("--laws", action="store_true", help="list the registered control laws instead (default: off)")
+    p.add_argument("--controller", default=None, metavar="LAW",
+                   help="load a user's law first, so that its parameters are listed (default: none)")
+    p.set_defaults(func=_cmd_params)
+    for ep in _command_entry_points():
+        try:
+            register = ep.load()
+            register(sub)
+        except Exception as err:  # noqa: BLE001 - a broken plugin must not break the others
+            q = sub.add_parser(ep.name, help=f"(unavailable: {type(err).__name__})", add_help=False)
+            q.add_argument("rest", nargs=argparse.REMAINDER, help="(ignored)")
+            q.set_defaults(func=_unavailable(ep.name, f"{type(err).__name__}: {' '.join(str(err).split())}"))
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
+        if getattr(args, "quiet", False):
+            os.environ["MAGLEV_FTC_QUIET"] = "1"
         return int(args.func(args) or 0)
     except (UsageError, ParameterError) as err:
         print(f"maglev-ftc: error: {err}", file=sys.stderr)
@@ -205,6 +342,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("maglev-ftc: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        return 1
 
 
 if __name__ == "__main__":

@@ -19,7 +19,13 @@ from typing import Any
 import numpy as np
 
 __all__ = ["versions", "provenance", "to_jsonable", "write_json", "write_csv", "atomic_write_text",
-           "plot_trajectory", "repo_root"]
+           "plot_trajectory", "save_figure", "repo_root", "check_out_dir", "locked", "default_out_dir",
+           "MIN_FREE_BYTES", "LOCK_NAME"]
+
+#: An output directory needs at least this much free space to be accepted.
+MIN_FREE_BYTES = 20 * 2**20
+#: The lock file a command holds in its output directory while it writes there.
+LOCK_NAME = ".maglev-ftc.lock"
 
 
 def versions() -> dict[str, str]:
@@ -33,6 +39,98 @@ def versions() -> dict[str, str]:
         except metadata.PackageNotFoundError:
             out[pkg] = "not installed"
     return out
+
+
+def default_out_dir(command: str) -> Path:
+    """Where a command writes when no --out is given: ``./results/<command>`` of the current
+    directory (never the installed package's location)."""
+    return Path.cwd() / "results" / command
+
+
+def check_out_dir(path: str | os.PathLike | None, flag: str = "--out") -> Path:
+    """An output directory that can be used, created if needed, before any computation; a
+    UsageError naming ``flag`` and the reason otherwise (empty, a file, under a file, not
+    writable, no space)."""
+    from .errors import UsageError
+
+    if path is None or str(path).strip() == "":
+        raise UsageError(f"{flag}: must name a directory, got {str(path)!r}")
+    p = Path(path).expanduser()
+    for parent in [p, *p.parents]:
+        if parent.exists() and not parent.is_dir():
+            where = "is a file" if parent == p else f"is under a file ({parent})"
+            raise UsageError(f"{flag}: {str(p)!r} {where}; give a directory")
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(dir=p, prefix=".probe-")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as err:
+        raise UsageError(f"{flag}: cannot write into {str(p)!r} ({err.strerror or type(err).__name__})") from None
+    import shutil
+
+    free = shutil.disk_usage(p).free
+    if free < MIN_FREE_BYTES:
+        raise UsageError(f"{flag}: only {free / 2**20:.1f} MiB free in {str(p)!r}, need {MIN_FREE_BYTES / 2**20:.0f} MiB")
+    return p
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+class locked:
+    """Hold ``directory/.maglev-ftc.lock`` (pid and command) while writing there: a second run
+    into the same directory is refused naming the holder; a lock whose process is gone is taken
+    over. ``directory`` None: nothing to lock."""
+
+    def __init__(self, directory: Path | None, command: str = ""):
+        self.path = None if directory is None else Path(directory) / LOCK_NAME
+        self.command = command
+
+    def __enter__(self):
+        from .errors import UsageError
+
+        if self.path is None:
+            return self
+        text = f"{os.getpid()} {self.command}\n"
+        for _ in range(3):
+            try:
+                fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+            except FileExistsError:
+                try:
+                    holder = self.path.read_text().split()
+                    pid = int(holder[0])
+                except (OSError, ValueError, IndexError):
+                    pid = -1
+                if pid > 0 and pid != os.getpid() and _pid_alive(pid):
+                    what = " ".join(holder[1:]) or "a maglev-ftc command"
+                    raise UsageError(f"--out: {str(self.path.parent)!r} is in use by process {pid} "
+                                     f"(maglev-ftc {what}); wait for it or choose another directory") from None
+                try:  # stale (its process is gone) or unreadable: take it over
+                    self.path.unlink()
+                except FileNotFoundError:
+                    pass
+                continue
+            with os.fdopen(fd, "w") as fh:
+                fh.write(text)
+            return self
+        raise UsageError(f"--out: could not take the lock {str(self.path)!r}")
+
+    def __exit__(self, *exc):
+        if self.path is not None:
+            try:
+                if self.path.read_text().split()[0] == str(os.getpid()):
+                    self.path.unlink()
+            except (OSError, IndexError):
+                pass
+        return False
 
 
 def repo_root() -> Path:
@@ -112,6 +210,22 @@ def write_csv(path: str | os.PathLike, columns: dict[str, np.ndarray], fmt: str 
     atomic_write_text(path, "\n".join(lines) + "\n")
 
 
+def save_figure(fig, path: str | os.PathLike, **kwargs) -> None:
+    """Save a matplotlib figure so that its final name never holds half a file (temp + rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
+    os.close(fd)
+    try:
+        fig.savefig(tmp, **kwargs)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
 def plot_trajectory(result, path: str | os.PathLike, title: str | None = None) -> None:
     """The paper's layout for one run: air gap, coil current and zeta_hat against time."""
     import matplotlib
@@ -127,16 +241,16 @@ def plot_trajectory(result, path: str | os.PathLike, title: str | None = None) -
     ax.plot(t, 1e3 * s["gap1"], label="left gap")
     ax.plot(t, 1e3 * s["gap2"], label="right gap", alpha=0.7)
     ax.plot(t, 1e3 * s["x_d"], "k--", lw=1, label="target x_d")
-    ax.set_ylabel("air gap [mm]")
+    ax.set_ylabel("air gap [mm] (track at 0, down)")
     ax.invert_yaxis()
     ax = axes[1]
     ax.plot(t, s["i_act1"], label="left current")
     ax.plot(t, s["i_act2"], label="right current", alpha=0.7)
     ax.set_ylabel("coil current [A]")
     ax = axes[2]
-    ax.plot(t, s["zeta_hat1"], label="left zeta_hat")
-    ax.plot(t, s["zeta_hat2"], label="right zeta_hat", alpha=0.7)
-    ax.set_ylabel("zeta_hat [kg]")
+    for name in sc.law.state_names():
+        ax.plot(t, s[name], label=name)
+    ax.set_ylabel("law states")
     ax.set_xlabel("time [s]")
     tf = sc.first_fault_time
     for ax in axes:
@@ -146,6 +260,5 @@ def plot_trajectory(result, path: str | os.PathLike, title: str | None = None) -
         ax.legend(loc="best", fontsize=8)
     fig.suptitle(title or f"{sc.controller} controller, {sc.reference.kind} reference: {result.status}")
     fig.tight_layout()
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)

@@ -52,7 +52,8 @@ class Plant(Section):
     kappa1: float = _p(paper.PLANT["kappa"], "N m^2/A^2", "Force constant mu0 N^2 A / 4 of the left magnet (paper).", ("range", 1e-6, 1.0))
     kappa2: float = _p(paper.PLANT["kappa"], "N m^2/A^2", "Force constant of the right magnet (paper).", ("range", 1e-6, 1.0))
     g: float = _p(paper.PLANT["g"], "m/s^2", "Gravitational acceleration (paper).", ("range", 0.1, 100.0))
-    rest_gap: float = _p(paper.INITIAL_GAP_M, "m", "Gap at which the magnet rests on its landing skids; the paper's initial gap.", ("range", 1e-3, 0.1))
+    rest_gap: float = _p(paper.INITIAL_GAP_M, "m", "Gap at which the magnet rests on its landing skids; the paper's initial gap "
+                         "(values far beyond a few cm are not a rig: verify uses 1 m to take the skids out of reach).", ("range", 1e-3, 1.0))
 
 
 @dataclass(frozen=True)
@@ -83,8 +84,8 @@ class Initial(Section):
     """Initial state. Gaps unset: the rest gap (the paper starts both magnets at 20 mm, at rest)."""
 
     SECTION = "initial"
-    gap1: float | None = _p(None, "m", "Initial gap of the left magnet (unset: plant.rest_gap).", ("range", 0.0, 0.1, "open_lo", "optional"))
-    gap2: float | None = _p(None, "m", "Initial gap of the right magnet (unset: plant.rest_gap).", ("range", 0.0, 0.1, "open_lo", "optional"))
+    gap1: float | None = _p(None, "m", "Initial gap of the left magnet (unset: plant.rest_gap).", ("range", 0.0, 1.0, "open_lo", "optional"))
+    gap2: float | None = _p(None, "m", "Initial gap of the right magnet (unset: plant.rest_gap).", ("range", 0.0, 1.0, "open_lo", "optional"))
     velocity1: float = _p(0.0, "m/s", "Initial velocity of the left magnet (positive: away from the track).", ("range", -10.0, 10.0))
     velocity2: float = _p(0.0, "m/s", "Initial velocity of the right magnet.", ("range", -10.0, 10.0))
 

@@ -25,7 +25,7 @@ from .params import Scenario
 
 __all__ = ["SimulationResult", "Packed", "pack", "simulate", "simulate_batch", "fastest_rate",
            "holding_current_a", "RK4_STABLE", "metric_names", "signal_names", "nested_metrics",
-           "STATUS_NAMES", "ERROR_STATUS", "kernel", "MAX_RECORD_BYTES", "flat_metrics"]
+           "STATUS_NAMES", "ERROR_STATUS", "kernel", "MAX_RECORD_BYTES", "flat_metrics", "error_metrics"]
 
 STATUS_NAMES = L.STATUS_NAMES
 ERROR_STATUS = "error"
@@ -272,6 +272,11 @@ def flat_metrics(row: np.ndarray, names: list[str], sc: Scenario) -> dict[str, A
     out["max_abs_xdd"] = peak
     out["method"] = sc.solver.method
     out["rtol"] = sc.solver.rtol if sc.solver.method != "rk4" else math.nan
+    out["controller"] = sc.controller
+    # The law's feasibility margin under one name whatever the law calls it (NaN: it has none).
+    feas = sc.law.feasibility
+    for j in (1, 2):
+        out[f"min_feasibility_margin_{j}"] = out[f"min_{feas}_{j}"] if feas else math.nan
     return out
 
 
@@ -355,6 +360,16 @@ def simulate(sc: Scenario, record: bool = True) -> SimulationResult:
     return SimulationResult(sc, flat["status"], nested_metrics(flat, sc), signals, flat)
 
 
+def error_metrics(law: registry.Law, err: BaseException | str) -> dict[str, Any]:
+    """The flat metric dict of a scenario the core refused: every metric NaN, the status
+    ``error`` and the one-line message."""
+    out: dict[str, Any] = {name: math.nan for name in metric_names(law)}
+    out.update({"status": ERROR_STATUS, "error": " ".join(str(err).split()), "controller": law.name,
+                "assumption1_held": False, "max_abs_xdd": math.nan, "min_feasibility_margin_1": math.nan,
+                "min_feasibility_margin_2": math.nan})
+    return out
+
+
 def default_threads() -> int:
     """Threads a batch uses by default: the cores this process may run on."""
     try:
@@ -422,7 +437,7 @@ def simulate_batch(scenarios: Iterable[Scenario], n_threads: int | None = None) 
                 _pack_into(scenarios[i], P, Lr, k, law, plant)
                 good.append(k)
             except (ParameterError, ValueError, OverflowError, ZeroDivisionError) as err:
-                out[i] = {"status": ERROR_STATUS, "error": " ".join(str(err).split())}
+                out[i] = error_metrics(law, err)
         if not good:
             continue
         P, Lr = P[good], Lr[good]

@@ -32,7 +32,7 @@ from typing import Any
 
 import numpy as np
 
-from verify.paper import PAPER_NUMBERS
+from maglev.paper import REPORTED as PAPER_NUMBERS
 
 #: The fitted quantities: (controller, experiment, key of PAPER_NUMBERS).
 TARGETS = (

@@ -17,29 +17,45 @@ from . import tolerances as T
 
 Metrics = Mapping[str, Any]
 
-#: A stopped run (contact with the track, fall back onto the skids, numerical blow-up) is
-#: further from "converged" than any running one: its margin is this, minus the fraction of the
-#: horizon it did not survive (so that earlier stops rank worse).
+#: A stopped run (contact with the track, fall back onto the skids, a magnet that never lifted
+#: off, numerical blow-up) is further from "converged" than any running one: its margin is this,
+#: minus the fraction of the horizon it did not survive (so that earlier stops rank worse).
 STOPPED_MARGIN = -10.0
+
+#: Physical ends of a run: every status but ok and the two below.
+PHYSICAL_STOPS = ("contact", "drop", "no-liftoff", "diverged")
+#: Runs that say nothing about the claim: the integrator could not meet its tolerance within its
+#: budget (step-limit), or the core refused the scenario (error). Counted and reported, never
+#: taken as a success or as a counterexample.
+UNDECIDED = ("step-limit", "error")
+
+
+def undecided(m: Metrics) -> bool:
+    return m["status"] in UNDECIDED
 
 
 def stopped(m: Metrics) -> bool:
-    return m["status"] != "ok"
+    """The run ended physically before its horizon (or the magnet never lifted off)."""
+    return m["status"] in PHYSICAL_STOPS
 
 
 def tail_error(m: Metrics) -> float:
-    """Largest |e_j| over the last tail window, either magnet [m]."""
+    """Largest |e_j| over the last tail window, either magnet [m] (NaN for a run that stopped)."""
     return max(m["tail_error_m_1"], m["tail_error_m_2"])
 
 
 def infeasible(m: Metrics) -> bool:
-    """Did the square root of eq (20) have a negative argument at any evaluated instant?"""
-    return (m["infeasible_steps_1"] + m["infeasible_steps_2"]) > 0
+    """Did the law have no value (the square root of eq 20 a negative argument) at any time?"""
+    if m["status"] == "error":
+        return False
+    margin = min(m.get("min_feasibility_margin_1", math.nan), m.get("min_feasibility_margin_2", math.nan))
+    return (m["infeasible_time_s_1"] + m["infeasible_time_s_2"]) > 0.0 or margin < 0.0
 
 
 def sqrt_margin(m: Metrics) -> float:
-    """min over the run of the argument of the square root in eq (20) [A^2] (< 0: infeasible)."""
-    return min(m["min_sqrt_arg_1"], m["min_sqrt_arg_2"])
+    """min over the run of the law's feasibility margin (the argument of the square root in
+    eq 20 [A^2] for the paper's law; < 0: infeasible). NaN for a law without one."""
+    return min(m["min_feasibility_margin_1"], m["min_feasibility_margin_2"])
 
 
 def convergence_margin(m: Metrics, t_end: float) -> float:
@@ -47,17 +63,22 @@ def convergence_margin(m: Metrics, t_end: float) -> float:
     if stopped(m):
         t_ev = m["t_event"] if math.isfinite(m["t_event"]) else 0.0
         return STOPPED_MARGIN - (1.0 - t_ev / t_end)
+    if undecided(m):
+        return math.nan
     return math.log10(T.TOL_ERROR_M / max(tail_error(m), 1e-300))
 
 
 def converged(m: Metrics) -> bool:
-    return not stopped(m) and tail_error(m) <= T.TOL_ERROR_M
+    return m["status"] == "ok" and tail_error(m) <= T.TOL_ERROR_M
 
 
 def lyapunov_margin(m: Metrics) -> float:
     """log10(TOL_V_INCREASE / largest rise of V inside a constant-fault segment): >= 0 when V
-    never rose by more than the tolerance (eq 25 says it never rises)."""
-    return math.log10(T.TOL_V_INCREASE / max(m["v_max_increase"], 1e-300))
+    never rose by more than the tolerance (eq 25 says it never rises). NaN without a V."""
+    v = m["v_max_increase"]
+    if m["status"] == "error" or not math.isfinite(v):
+        return math.nan
+    return math.log10(T.TOL_V_INCREASE / max(v, 1e-300))
 
 
 def gap_margin(m: Metrics, min_gap: float) -> float:
@@ -66,8 +87,9 @@ def gap_margin(m: Metrics, min_gap: float) -> float:
 
 
 def outcome(m: Metrics) -> str:
-    """One word for the report: converged, slow (ok but above tolerance), or the stop status."""
-    if stopped(m):
+    """One word for the report: converged, slow (ok but above tolerance), or the status
+    (a physical stop, or step-limit/error: undecided)."""
+    if m["status"] != "ok":
         return m["status"]
     return "converged" if converged(m) else "slow"
 

@@ -32,11 +32,12 @@ from maglev.simulate import simulate
 from . import checks as C
 from . import tolerances as T
 from .commands import command
-from .confirm import confirm, plot, public
+from .confirm import confirm, evidence_numbers, plot, public
 from .corpus import corpus_points
 from .evaluate import evaluate
-from .falsify import departures, falsify, flat_metrics, hypothesis_search, minimize_departure
-from .paper import PAPER_NUMBERS, experiment
+from .falsify import departures, falsify, hypothesis_search, minimize_departure
+from maglev.experiments import experiment
+from maglev.paper import REPORTED as PAPER_NUMBERS
 from .space import FULL, GLOBAL, PAPER, THEOREM, Space
 
 VERDICTS = ("holds", "holds-under-premises", "falsified", "not-reproduced")
@@ -215,7 +216,7 @@ def _counterexample(ctx: Context, claim_id: str, space: Space | None, candidates
     for j, sc in enumerate(candidates[:3]):
         conf = confirm(sc, kind)
         ctx.simulations += 2
-        tried.append(public(conf))
+        tried.append({**public(conf), "command": command(sc), "reported_numbers": evidence_numbers(conf)})
         if conf["confirmed"]:
             fig = None
             if ctx.figures:
@@ -261,11 +262,15 @@ def _convergence_over(ctx: Context, claim_id: str, space: Space, select=None, se
     fail_premises, fail_infeasible, fail_stop = [], [], []
     worst = None
     de_cex = None
+    n_undecided = 0
     for i in idx:
         ok, m_dec = _final_convergence(ms[i], ext.get(i))
         if ok:
             n_conv += 1
             n_slow_conv += C.outcome(ms[i]) == "slow"
+            continue
+        if C.undecided(ms[i]) or C.undecided(m_dec):
+            n_undecided += 1  # neither a success nor a failure (step budget hit, or refused)
             continue
         marg = C.convergence_margin(m_dec, scs[i].solver.t_end)
         if worst is None or marg < worst[0]:
@@ -288,6 +293,7 @@ def _convergence_over(ctx: Context, claim_id: str, space: Space, select=None, se
         "failed_with_negative_sqrt_argument": len(fail_infeasible),
         "failed_by_stop_while_feasible": len(fail_stop),
         "fraction_satisfying": n_conv / max(1, n),
+        "undecided_step_limit_or_refused": n_undecided,
         "corpus_points": n_corpus,
         "slow_not_rerun": mc["slow_capped"],
     }
@@ -317,7 +323,7 @@ def _convergence_over(ctx: Context, claim_id: str, space: Space, select=None, se
     extra_fails: list[Scenario] = []
     if extra_scenarios:
         for sc in extra_scenarios:
-            m = flat_metrics(simulate(sc, record=False).metrics)
+            m = simulate(sc, record=False).flat
             details.setdefault("paper_scenarios", []).append(
                 {"command": command(sc), "outcome": C.outcome(m), "tail_error_m": C.tail_error(m),
                  "infeasible": C.infeasible(m)})
@@ -342,7 +348,7 @@ def _convergence_over(ctx: Context, claim_id: str, space: Space, select=None, se
     cand = [i for i in fail_premises if i is not None] or fail_infeasible + fail_stop
     cand = [i for i in cand if i is not None]
     if extra_fails:  # one of the paper's own scenarios fails: that is the counterexample to show
-        m0 = flat_metrics(simulate(extra_fails[0], record=False).metrics)
+        m0 = simulate(extra_fails[0], record=False).flat
         cex = _counterexample(ctx, claim_id, None, extra_fails, "stop" if C.stopped(m0) else "not-converged",
                               note="one of the paper's own scenarios")
     elif cand:
@@ -374,7 +380,8 @@ def _convergence_over(ctx: Context, claim_id: str, space: Space, select=None, se
           f"over the last {T.TAIL_WINDOW_S:g} s ({n_slow_conv} only within {T.EXTENDED_FACTOR:g}x the horizon or still "
           f"decaying there; {n_long} decided over {T.LONG_FACTOR:g}x the horizon); "
           f"failures: {len(fail_infeasible)} with a negative sqrt argument, {len(fail_stop)} stopped "
-          f"(contact/drop) while feasible, {len(fail_premises)} meeting both implicit premises.{unconfirmed}")
+          f"(contact/drop/no lift-off) while feasible, {len(fail_premises)} meeting both implicit premises.{unconfirmed}"
+          + (f" {n_undecided} undecided (the integrator's step budget, or a refused scenario)." if n_undecided else ""))
     if search:
         f = details["falsification"]
         fr = details["falsification_as_stated"]
@@ -418,10 +425,10 @@ def _premised_convergence_margin(m: dict, sc: Scenario) -> float:
     if C.infeasible(m) or C.stopped(m) or C.converged(m):
         return 1.0
     long = _longer(sc, T.EXTENDED_FACTOR)
-    m2 = flat_metrics(simulate(long, record=False).metrics)
+    m2 = simulate(long, record=False).flat
     if not (C.infeasible(m2) or C.stopped(m2)) and _needs_long_look(m, m2):
         long = _longer(sc, T.LONG_FACTOR)
-        m2 = {**flat_metrics(simulate(long, record=False).metrics), "_long": True}
+        m2 = {**simulate(long, record=False).flat, "_long": True}
     if C.infeasible(m2) or C.stopped(m2):
         return 1.0
     if _final_convergence(m, m2)[0]:
@@ -500,7 +507,7 @@ def check_sqrt(ctx: Context) -> Outcome:
     out_d["falsification_paper_gains"] = rep.summary()
     if rep.rate > 0:
         out_d["falsification_paper_gains"]["best_params"] = PAPER.point(rep.best().best_u)
-    papers = {f"exp{a}-case{b}": flat_metrics(simulate(experiment(a, b), record=False).metrics)
+    papers = {f"exp{a}-case{b}": simulate(experiment(a, b), record=False).flat
               for a in (1, 2) for b in (1, 2)}
     out_d["paper_experiments_min_sqrt_arg_a2"] = {k: C.sqrt_margin(m) for k, m in papers.items()}
     cex = _counterexample(ctx, "sqrt-feasibility", PAPER, cands_all, "infeasible",
@@ -522,13 +529,13 @@ def check_global(ctx: Context) -> Outcome:
     U, scs, ms, ext = mc["U"], mc["scenarios"], mc["metrics"], mc["extended"]
     fails = [i for i in range(len(ms)) if not _final_convergence(ms[i], ext.get(i))[0]]
     paper_start = GLOBAL.scenario(GLOBAL.nominal_u())
-    pm = flat_metrics(simulate(paper_start, record=False).metrics)
+    pm = simulate(paper_start, record=False).flat
     details = {"space": GLOBAL.name, "space_description": GLOBAL.description, "samples": len(ms),
                "converged": len(ms) - len(fails),
                "outcomes": {k: sum(C.outcome(m) == k for m in ms) for k in ("converged", "slow", "contact", "drop", "diverged")},
                "failed_with_negative_sqrt_argument": sum(C.infeasible(ms[i]) for i in fails),
                "paper_start": {"command": command(paper_start), "outcome": C.outcome(pm), "t_event_s": pm["t_event"],
-                               "infeasible_steps": pm["infeasible_steps_1"] + pm["infeasible_steps_2"]}}
+                               "infeasible_time_s": pm["infeasible_time_s_1"] + pm["infeasible_time_s_2"]}}
     cands = ([paper_start] if not C.converged(pm) else []) + _sorted_candidates(GLOBAL, U, scs, fails)
     cex = None
     if cands:
@@ -540,19 +547,19 @@ def check_global(ctx: Context) -> Outcome:
     ev = (f"From {len(ms)} initial states (gaps 1-20 mm, velocities +-0.2 m/s, constant target 8-16 mm, paper's "
           f"gains) {len(ms) - len(fails)} converge; {details['outcomes']['contact']} hit the track. The paper's own "
           f"start (20 mm at rest, constant 12-mm target) ends in {pm['status']} at t = {pm['t_event']:.3g} s "
-          f"after {details['paper_start']['infeasible_steps']} steps with a negative sqrt argument: the "
+          f"after {details['paper_start']['infeasible_time_s'] * 1e3:.3g} ms (both magnets) with a negative sqrt argument: the "
           f"stability the proof gives is not global.")
     return Outcome(verdict, ev, details, cex)
 
 
 def _metrics(sc: Scenario) -> dict:
-    return flat_metrics(simulate(sc, record=False).metrics)
+    return simulate(sc, record=False).flat
 
 
 def check_exp1_liftoff(ctx: Context) -> Outcome:
     sc = experiment(1, 1)
     res = simulate(sc, record=True)
-    m = flat_metrics(res.metrics)
+    m = res.flat
     chat = C.chattering_index(res.signals["t"], res.signals["i_act1"])
     step = experiment(1, 1).with_updates({"reference.kind": "step"})
     ms = _metrics(step)
@@ -770,7 +777,7 @@ def check_no_fault_info(ctx: Context) -> Outcome:
     t = runs[0].signals["t"]
     pre = t < 5.0 - 1e-9
     same_pre = all(np.array_equal(r.signals["i_cmd1"][pre], runs[0].signals["i_cmd1"][pre]) for r in runs[1:])
-    conv = [C.converged(flat_metrics(r.metrics)) for r in runs]
+    conv = [C.converged(r.flat) for r in runs]
     zh = [r.metrics["magnets"][0]["zeta_hat_final"] for r in runs]
     verdict = "holds" if (same_pre and all(conv)) else "falsified"
     ev = (f"The law's inputs are e, de/dt, the other magnet's position, the gap, x_d and its derivatives and zeta_hat; "

@@ -1,11 +1,18 @@
 """Re-run a counterexample with an independent integrator before it is reported.
 
-The kernel's fixed-step RK4 trajectory is compared with :func:`maglev.oracle.oracle_trajectory`
-(scipy ``solve_ivp``, LSODA, rtol 1e-10, atol 1e-13, piecewise between the discontinuities). From
-the oracle's states this module recomputes, with the kernel's own pointwise functions but none
-of its integration, what each kind of counterexample rests on: the stop status, the tail error
-(eq 22), the square-root argument of eq (20) and the Lyapunov function V of eq (23). A
-counterexample is reported only if the oracle shows the same failure.
+The kernel's run is compared with :func:`maglev.oracle.oracle` (scipy ``solve_ivp``, LSODA at
+rtol 1e-11, on the kernel's own vector field, segments and discrete updates) **as trajectories**:
+the largest gap difference up to where the first of the two ended, and the difference of their
+end times when both ended in an event. A counterexample is *confirmed* only when
+
+1. the oracle shows the failure (from its own states, with the kernel's pointwise maps but none
+   of its integration: the stop status, the tail error of eq 22, the law's feasibility margin of
+   eq 20, the rise of V of eq 23), and
+2. the kernel's trajectory agrees with the oracle's up to the failure: gap difference at most
+   ``tolerances.CONFIRM_GAP_M``, end times within ``tolerances.CONFIRM_EVENT_S``.
+
+Where the two disagree the candidate is not reported as a counterexample, and what is written
+about it uses the oracle's numbers and says so (:func:`evidence_numbers`).
 """
 
 from __future__ import annotations
@@ -15,38 +22,44 @@ from typing import Any
 
 import numpy as np
 
-from maglev import kernel as K
-from maglev.oracle import oracle_trajectory
+from maglev.oracle import ORACLE_METHOD, ORACLE_RTOL, oracle
 from maglev.params import Scenario
-from maglev.simulate import pack, simulate
+from maglev.pointwise import ClosedLoop
+from maglev.simulate import simulate
 
 from . import tolerances as T
 
 KINDS = ("stop", "not-converged", "infeasible", "v-increase", "metric")
 
 
-def _pointwise(sc: Scenario, o: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """x_d, sqrt arguments, V and varpi at the oracle's samples (the kernel's pointwise maps)."""
-    p = pack(sc)[0]
-    n = len(o["t"])
-    y = np.zeros(K.NX)
-    ex = np.zeros(K.NEX)
-    aux = np.zeros(K.NAUX)
-    dy = np.zeros(K.NX)
-    held = np.full(2, -1.0)
-    out = {k: np.zeros(n) for k in ("x_d", "arg1", "arg2", "V", "w1", "w2", "done")}
+def _pointwise(sc: Scenario, o) -> dict[str, np.ndarray]:
+    """x_d, the law's feasibility margin, V and varpi at the oracle's samples (the kernel's
+    pointwise maps), each sample evaluated on its own segment's side of any jump."""
+    cl = ClosedLoop(sc)
+    law = cl.law
+    n = len(o.t)
+    keys = ("x_d", "feas1", "feas2", "V", "w1", "w2", "done")
+    out = {k: np.full(n, np.nan) for k in keys}
+    feas = law.feasibility
+    # The segment of each sample: between the breakpoints around it.
+    bps = [0.0]
+    while bps[-1] < sc.solver.t_end:
+        bps.append(cl.next_breakpoint(bps[-1]))
+    bps = np.asarray(bps)
     for i in range(n):
-        t = float(o["t"][i])
-        y[K.Z1], y[K.V1], y[K.Z2], y[K.V2] = o["z1"][i], o["v1"][i], o["z2"][i], o["v2"][i]
-        y[K.ZH1], y[K.ZH2] = o["zeta_hat1"][i], o["zeta_hat2"][i]
-        K.exogenous(p, t, t, ex)
-        K.deriv(p, ex, y, held, dy, aux)
-        out["x_d"][i] = ex[K.E_XD]
-        out["arg1"][i], out["arg2"][i] = aux[K.A_ARG1], aux[K.A_ARG2]
-        out["w1"][i], out["w2"][i] = ex[K.E_W1], ex[K.E_W2]
-        out["done"][i] = ex[K.E_DONE]
-        out["V"][i] = K.lyapunov(p, y, ex[K.E_XD], ex[K.E_XDD], ex[K.E_W1], ex[K.E_W2],
-                                 ex[K.E_ZG1], ex[K.E_ZG2], ex[K.E_ZGD1], ex[K.E_ZGD2])
+        t = float(o.t[i])
+        k = int(np.searchsorted(bps, t, side="right")) - 1
+        k = min(max(k, 0), len(bps) - 2)
+        if t == bps[k] and k > 0:
+            k -= 1  # a sample on a breakpoint is the left limit (the kernel observes it so)
+        tseg = 0.5 * (bps[k] + bps[k + 1])
+        v = cl.outputs(t, o.y[:, i], tseg)
+        out["x_d"][i] = v["x_d"]
+        out["w1"][i], out["w2"][i] = v["varpi1"], v["varpi2"]
+        out["done"][i] = v["done"]
+        out["V"][i] = v["V"]
+        if feas:
+            out["feas1"][i], out["feas2"][i] = v[f"{feas}1"], v[f"{feas}2"]
     return out
 
 
@@ -63,52 +76,75 @@ def _v_max_increase(V, w1, w2, done, step_ref: bool) -> float:
     return inc
 
 
-def confirm(sc: Scenario, kind: str) -> dict[str, Any]:
-    """Kernel and oracle side by side for scenario ``sc``; ``confirmed`` says whether the oracle
-    shows the failure ``kind`` (one of :data:`KINDS`)."""
-    if kind not in KINDS:
-        raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
+def compare(sc: Scenario) -> dict[str, Any]:
+    """Kernel and oracle side by side for ``sc``: both runs' numbers and their agreement."""
     res = simulate(sc, record=True)
     s = res.signals
-    o = oracle_trajectory(sc, s["t"])
-    n = len(o["t"])
+    o = oracle(sc, s["t"])
+    n = len(o.t)
+    g1o, g2o = o.gaps(sc)
+    diff = max(float(np.max(np.abs(g1o - s["gap1"][:n]), initial=0.0)),
+               float(np.max(np.abs(g2o - s["gap2"][:n]), initial=0.0)))
     pw = _pointwise(sc, o)
-    diff = max(float(np.max(np.abs(o["z1"] - s["z1"][:n]), initial=0.0)),
-               float(np.max(np.abs(o["z2"] - s["z2"][:n]), initial=0.0)))
     tail_from = sc.solver.t_end - sc.solver.tail_window
-    sel = o["t"] >= tail_from - 1e-12
-    e1 = np.abs(o["z1"] - pw["x_d"])
-    e2 = np.abs(o["z2"] - pw["x_d"])
-    oracle_tail = float(max(np.max(e1[sel], initial=0.0), np.max(e2[sel], initial=0.0))) if o["status"] == "ok" else math.nan
-    min_arg = float(min(np.min(pw["arg1"], initial=math.inf), np.min(pw["arg2"], initial=math.inf)))
-    finite_v = np.isfinite(pw["V"])
-    v_inc = _v_max_increase(pw["V"][finite_v], pw["w1"][finite_v], pw["w2"][finite_v],
-                            pw["done"][finite_v], sc.reference.kind == "step")
-    m = res.metrics
-    kernel_tail = max(mg["tail_error_m"] or 0.0 for mg in m["magnets"]) if res.status == "ok" else math.nan
-    kernel_arg = min(mg["min_sqrt_arg_a2"] for mg in m["magnets"])
-    half = None
-    if kind == "v-increase":
-        # A real rise of V persists when the step is halved; an integration artefact shrinks ~dt^4.
-        half = simulate(sc.with_updates({"solver.dt": 0.5 * res.dt}), record=False).metrics["v_max_increase"]
-    confirmed = {
-        "stop": res.status != "ok" and o["status"] == res.status,
-        "not-converged": o["status"] != "ok" or oracle_tail > T.TOL_ERROR_M,
-        "infeasible": min_arg < 0.0,
-        "v-increase": v_inc > T.TOL_V_INCREASE and half is not None and half > T.TOL_V_INCREASE,
-        "metric": diff <= T.ORACLE_AGREE_M and o["status"] == res.status,
-    }[kind]
+    sel = o.t >= tail_from - 1e-12
+    if o.status == "ok" and sel.any():
+        e1 = np.abs((g1o if sc.model.target == "gap" else o["z1"]) - pw["x_d"])
+        e2 = np.abs((g2o if sc.model.target == "gap" else o["z2"]) - pw["x_d"])
+        oracle_tail = float(max(np.max(e1[sel]), np.max(e2[sel])))
+    else:
+        oracle_tail = math.nan
+    feas = np.concatenate([pw["feas1"], pw["feas2"]])
+    oracle_margin = float(np.nanmin(feas)) if np.isfinite(feas).any() else math.nan
+    fin = np.isfinite(pw["V"])
+    oracle_vinc = (_v_max_increase(pw["V"][fin], pw["w1"][fin], pw["w2"][fin], pw["done"][fin],
+                                   sc.reference.kind == "step") if fin.any() else math.nan)
+    m = res.flat
+    kernel_tail = max(m["tail_error_m_1"], m["tail_error_m_2"]) if res.status == "ok" else math.nan
+    kernel_margin = min(m["min_feasibility_margin_1"], m["min_feasibility_margin_2"])
+    both_stopped = res.status != "ok" and o.status != "ok"
+    dt_event = abs(m["t_event"] - o.t_end) if both_stopped else math.nan
+    agree = (diff <= T.CONFIRM_GAP_M and res.status == o.status
+             and (not both_stopped or dt_event <= T.CONFIRM_EVENT_S))
     return {
-        "kind": kind, "confirmed": bool(confirmed),
-        "kernel": {"status": res.status, "t_end_s": m["t_end_s"], "tail_error_m": kernel_tail,
-                   "min_sqrt_arg_a2": kernel_arg, "v_max_increase": m["v_max_increase"], "dt_s": res.dt},
-        "oracle": {"status": o["status"], "t_end_s": float(o["t"][-1]) if n else 0.0,
-                   "tail_error_m": oracle_tail, "min_sqrt_arg_a2": min_arg, "v_max_increase": v_inc,
-                   "method": "scipy solve_ivp LSODA rtol=1e-10 atol=1e-13"},
+        "kernel": {"status": res.status, "t_end_s": m["t_event"], "tail_error_m": kernel_tail,
+                   "min_feasibility_margin": kernel_margin, "v_max_increase": m["v_max_increase"],
+                   "method": m["method"], "rtol": m["rtol"], "steps": m["steps"],
+                   "error_controlled": m["error_controlled"]},
+        "oracle": {"status": o.status, "t_end_s": o.t_end, "tail_error_m": oracle_tail,
+                   "min_feasibility_margin": oracle_margin, "v_max_increase": oracle_vinc,
+                   "method": f"scipy solve_ivp {ORACLE_METHOD} rtol={ORACLE_RTOL:g} on the kernel's vector field"},
         "max_gap_difference_m": diff,
-        "kernel_half_step_v_max_increase": half,
-        "_result": res, "_oracle": o,
+        "event_time_difference_s": dt_event,
+        "trajectories_agree": bool(agree),
+        "_result": res, "_oracle": o, "_oracle_gaps": (g1o, g2o),
     }
+
+
+def confirm(sc: Scenario, kind: str) -> dict[str, Any]:
+    """:func:`compare`, and whether it confirms a failure of ``kind`` (one of :data:`KINDS`)."""
+    if kind not in KINDS:
+        raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
+    c = compare(sc)
+    o = c["oracle"]
+    shows = {
+        "stop": o["status"] not in ("ok", "step-limit"),
+        "not-converged": o["status"] != "ok" or not (o["tail_error_m"] <= T.TOL_ERROR_M),
+        "infeasible": o["min_feasibility_margin"] < 0.0,
+        "v-increase": o["v_max_increase"] > T.TOL_V_INCREASE,
+        "metric": True,
+    }[kind]
+    c["kind"] = kind
+    c["oracle_shows_failure"] = bool(shows)
+    c["confirmed"] = bool(shows and c["trajectories_agree"])
+    return c
+
+
+def evidence_numbers(conf: dict[str, Any]) -> dict[str, Any]:
+    """The numbers to report for a compared candidate: the kernel's where the trajectories
+    agree, else the oracle's, and which."""
+    src = "kernel" if conf["trajectories_agree"] else "oracle"
+    return {"source": src, **conf[src]}
 
 
 def public(conf: dict[str, Any]) -> dict[str, Any]:
@@ -123,34 +159,37 @@ def plot(conf: dict[str, Any], path, title: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from maglev.output import save_figure
+
     res, o = conf["_result"], conf["_oracle"]
+    g1o, g2o = conf["_oracle_gaps"]
     s = res.signals
     fig, ax = plt.subplots(4, 1, figsize=(7.5, 9.0), sharex=True)
-    ax[0].plot(s["t"], 1e3 * s["gap1"], label="left gap (RK4 kernel)")
-    ax[0].plot(s["t"], 1e3 * s["gap2"], label="right gap (RK4 kernel)", alpha=0.7)
-    ax[0].plot(o["t"], 1e3 * o["z1"], "k:", lw=1.2, label="left (solve_ivp oracle)")
-    ax[0].plot(o["t"], 1e3 * o["z2"], ":", color="0.4", lw=1.2, label="right (solve_ivp oracle)")
+    ax[0].plot(s["t"], 1e3 * s["gap1"], label="left gap (kernel)")
+    ax[0].plot(s["t"], 1e3 * s["gap2"], label="right gap (kernel)", alpha=0.7)
+    ax[0].plot(o.t, 1e3 * g1o, "k:", lw=1.2, label="left (scipy oracle)")
+    ax[0].plot(o.t, 1e3 * g2o, ":", color="0.4", lw=1.2, label="right (scipy oracle)")
     ax[0].plot(s["t"], 1e3 * s["x_d"], "k--", lw=0.8, label="x_d")
     ax[0].axhline(1e3 * res.scenario.solver.min_gap, color="r", lw=0.8)
-    ax[0].set_ylabel("air gap [mm]")
+    ax[0].set_ylabel("air gap [mm] (track at 0, down)")
     ax[0].invert_yaxis()
     ax[1].plot(s["t"], s["i_act1"], label="left")
     ax[1].plot(s["t"], s["i_act2"], label="right", alpha=0.7)
     ax[1].set_ylabel("current [A]")
-    ax[2].plot(s["t"], s["zeta_hat1"], label="left")
-    ax[2].plot(s["t"], s["zeta_hat2"], label="right", alpha=0.7)
-    ax[2].set_ylabel("zeta_hat [kg]")
+    names = res.scenario.law.state_names()
+    for name in names:
+        ax[2].plot(s["t"], s[name], label=name)
+    ax[2].set_ylabel("law states")
     v = np.where(np.isfinite(s["V"]), s["V"], np.nan)
-    ax[3].semilogy(s["t"], np.maximum(v, 1e-30), label="V (eq 23)")
+    if np.isfinite(v).any():
+        ax[3].semilogy(s["t"], np.maximum(v, 1e-30), label="V (eq 23)")
     ax[3].set_ylabel("V")
     ax[3].set_xlabel("time [s]")
     for a in ax:
         a.grid(alpha=0.3)
-        a.legend(fontsize=7, loc="best")
+        if a.get_legend_handles_labels()[0]:
+            a.legend(fontsize=7, loc="best")
     fig.suptitle(title, fontsize=9)
     fig.tight_layout()
-    from pathlib import Path
-
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
+    save_figure(fig, path, dpi=100)
     plt.close(fig)

@@ -1,9 +1,9 @@
 """Batch evaluation of scenarios: the one place verify/ runs many simulations.
 
-Uses the study runner ``studies.runner.evaluate`` (joblib workers over the batch kernel) when it
-is importable, else the core's ``maglev.simulate_batch``. Both give, per scenario, one flat dict
-of the kernel's metric record (:data:`maglev.kernel.METRIC_DTYPE` field names, ``status`` by
-name, or ``status == "error"`` with a message for a scenario that could not be packed).
+Large batches go through the study runner (``studies.runner.evaluate``: joblib workers, Dask
+when configured), small ones through the core's ``maglev.simulate.simulate_batch`` (threads).
+Both give, per scenario, the flat metric dict of :func:`maglev.simulate.flat_metrics`, or
+``{"status": "error", "error": ...}`` for a scenario the core refuses.
 """
 
 from __future__ import annotations
@@ -20,23 +20,9 @@ MIN_FOR_RUNNER = 200
 def _runner():
     if os.environ.get("MAGLEV_VERIFY_NO_RUNNER"):
         return None
-    try:
-        from studies.runner import evaluate as runner_evaluate  # type: ignore
-    except ImportError:
-        return None
+    from studies.runner import evaluate as runner_evaluate
+
     return runner_evaluate
-
-
-def record_to_dict(rec) -> dict[str, Any]:
-    from maglev import kernel as K
-
-    out: dict[str, Any] = {"status": K.STATUS_NAMES[int(rec["status"])]}
-    for name in K.METRIC_DTYPE.names:
-        if name == "status":
-            continue
-        kind = K.METRIC_DTYPE.fields[name][0].kind
-        out[name] = int(rec[name]) if kind in "iu" else float(rec[name])
-    return out
 
 
 def evaluate(scenarios: Sequence[Scenario], n_jobs: int | None = None) -> list[dict[str, Any]]:
@@ -49,10 +35,9 @@ def evaluate(scenarios: Sequence[Scenario], n_jobs: int | None = None) -> list[d
         return list(runner(scenarios, n_jobs=n_jobs, progress=False))
     from maglev.simulate import simulate_batch
 
-    out = simulate_batch(scenarios, n_threads=n_jobs)
-    return [record_to_dict(rec) for rec in out]
+    return simulate_batch(scenarios, n_threads=n_jobs)
 
 
 def engine() -> str:
     """Which engine :func:`evaluate` uses for large batches (for the report)."""
-    return "studies.runner.evaluate" if _runner() is not None else "maglev.simulate_batch"
+    return "studies.runner.evaluate" if _runner() is not None else "maglev.simulate.simulate_batch"

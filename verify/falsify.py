@@ -38,6 +38,10 @@ class SearchRun:
     sims_to_falsify: int | None = None
     best_margin: float = math.inf
     best_u: list[float] | None = None
+    #: samples the core refused (status error) and samples whose margin is undefined (a run
+    #: that hit its step budget): neither counts as satisfying nor as falsifying the claim.
+    errors: int = 0
+    undecided: int = 0
 
     @property
     def falsified(self) -> bool:
@@ -61,19 +65,24 @@ class SearchReport:
     def summary(self) -> dict[str, Any]:
         sims = [r.sims_to_falsify for r in self.runs if r.falsified]
         b = self.best()
+        total = sum(r.simulations for r in self.runs)
+        errors = sum(r.errors for r in self.runs)
         return {"searcher": "scipy differential_evolution", "space": self.space,
                 "runs": len(self.runs), "budget_per_run": self.budget,
                 "falsification_rate": self.rate, "simulations_to_falsify": sims,
                 "median_simulations_to_falsify": float(np.median(sims)) if sims else None,
                 "best_margin": None if b is None else b.best_margin,
-                "simulations_total": sum(r.simulations for r in self.runs)}
+                "simulations_total": total, "refused_samples": errors,
+                "refused_rate": errors / total if total else 0.0,
+                "undecided_samples": sum(r.undecided for r in self.runs)}
 
 
 def margins(space: Space, U: np.ndarray, margin: Margin) -> tuple[np.ndarray, list[dict], list[Scenario]]:
-    """Margins of the points U (rows of the unit cube), their metrics and scenarios."""
+    """Margins of the points U (rows of the unit cube), their metrics and scenarios. A refused
+    scenario (status error) or an undefined margin (NaN) is NaN here; the caller counts it."""
     scs = [space.scenario(u) for u in U]
     ms = evaluate(scs)
-    vals = np.array([margin(m, sc) if m.get("status") != "error" else math.inf for m, sc in zip(ms, scs)])
+    vals = np.array([margin(m, sc) if m.get("status") != "error" else math.nan for m, sc in zip(ms, scs)])
     return vals, ms, scs
 
 
@@ -94,9 +103,16 @@ def falsify(space: Space, margin: Margin, n_runs: int, budget: int, root_seed: i
             if left <= 0:
                 raise _Falsified()  # budget exhausted: stop the search the same way
             xs_eval = xs[:left]
-            vals, _, _ = margins(space, xs_eval, margin)
+            vals, ms_eval, _ = margins(space, xs_eval, margin)
             for j, v in enumerate(vals):
                 run.simulations += 1
+                if math.isnan(v):
+                    if ms_eval[j].get("status") == "error":
+                        run.errors += 1
+                    else:
+                        run.undecided += 1
+                    vals[j] = math.inf  # the search moves away from it; it is counted, not passed
+                    continue
                 if v < run.best_margin:
                     run.best_margin, run.best_u = float(v), [float(x) for x in xs_eval[j]]
                 if v < 0 and run.sims_to_falsify is None:
@@ -125,7 +141,8 @@ def hypothesis_search(space: Space, margin: Margin, max_examples: int, derandomi
     from hypothesis import seed as hseed
     from maglev.simulate import simulate
 
-    state: dict[str, Any] = {"n": 0, "fail_u": None, "fail_margin": None, "min_margin": math.inf}
+    state: dict[str, Any] = {"n": 0, "fail_u": None, "fail_margin": None, "min_margin": math.inf,
+                             "undecided": 0}
 
     @settings(max_examples=max_examples, derandomize=derandomize, deadline=None, database=None,
               suppress_health_check=list(HealthCheck), print_blob=False, report_multiple_bugs=False)
@@ -133,10 +150,11 @@ def hypothesis_search(space: Space, margin: Margin, max_examples: int, derandomi
     def prop(u):
         state["n"] += 1
         sc = space.scenario(u)
-        res = simulate(sc, record=False)
-        from .evaluate import record_to_dict  # noqa: F401  (flat keys from the nested metrics)
-        m = flat_metrics(res.metrics)
+        m = simulate(sc, record=False).flat
         v = margin(m, sc)
+        if math.isnan(v):
+            state["undecided"] += 1
+            return
         state["min_margin"] = min(state["min_margin"], v)
         target(-max(min(v, 50.0), -50.0), label="negative margin")
         if v < 0:
@@ -150,23 +168,10 @@ def hypothesis_search(space: Space, margin: Margin, max_examples: int, derandomi
     except AssertionError:
         pass
     return {"searcher": "hypothesis (target + shrinking)", "space": space.name,
-            "examples": state["n"], "falsified": state["fail_u"] is not None,
+            "examples": state["n"], "undecided_examples": state["undecided"],
+            "falsified": state["fail_u"] is not None,
             "min_margin": state["min_margin"], "minimal_failing_u": state["fail_u"],
             "minimal_failing_margin": state["fail_margin"]}
-
-
-def flat_metrics(metrics: dict[str, Any]) -> dict[str, Any]:
-    """``simulate().metrics`` (nested per magnet) as the flat dict of :mod:`verify.evaluate`."""
-    names = {"min_sqrt_arg_a2": "min_sqrt_arg"}
-    out: dict[str, Any] = {"status": metrics["status"], "t_event": metrics["t_end_s"],
-                           "v_max_increase": metrics["v_max_increase"],
-                           "v_initial": metrics["v_initial"], "v_final": metrics["v_final"]}
-    for j, mg in enumerate(metrics["magnets"], start=1):
-        for k, v in mg.items():
-            if k == "side":
-                continue
-            out[f"{names.get(k, k)}_{j}"] = math.nan if v is None else v
-    return out
 
 
 def minimize_departure(space: Space, u: Sequence[float], fails: Callable[[dict, Scenario], bool],
@@ -189,7 +194,7 @@ def minimize_departure(space: Space, u: Sequence[float], fails: Callable[[dict, 
             trial[i] = nominal[i]
             sc = space.scenario(trial)
             sims += 1
-            if fails(flat_metrics(simulate(sc, record=False).metrics), sc):
+            if fails(simulate(sc, record=False).flat, sc):
                 u, changed = trial, True
         if not changed:
             break

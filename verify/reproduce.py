@@ -36,7 +36,9 @@ from typing import Any
 import numpy as np
 
 from maglev.params import Scenario
-from verify.paper import PAPER_KF, PAPER_NUMBERS, experiment
+from maglev.experiments import experiment
+from maglev.paper import PASSIVE_KF as PAPER_KF
+from maglev.paper import REPORTED as PAPER_NUMBERS
 
 #: Controllers of the comparison: label -> description.
 CONTROLLERS = {

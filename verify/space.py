@@ -25,11 +25,13 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from maglev import paper
 from maglev.params import Scenario
 
 from . import tolerances as T
 
-PAPER_GAINS = {"gains.k": 200.0, "gains.c": 500.0, "gains.lam": 4000.0}
+PAPER_GAINS = {f"gains.{k}": v for k, v in paper.GAINS.items()}
+_G = paper.PLANT["g"]
 
 
 @dataclass(frozen=True)
@@ -67,12 +69,26 @@ class Dim:
 
 @dataclass(frozen=True)
 class Space:
-    """A named parameter space: coordinates and the map from a point to a Scenario."""
+    """A named parameter space: coordinates and the map from a point to a Scenario.
+
+    ``laws`` says which control laws the space applies to: ``"paper-law"`` (it has coordinates
+    only the paper's law has, its gains) or ``"any"`` (every coordinate is the plant's, the
+    fault's, the reference's or the initial state's; the law is given, with its own defaults).
+    ``controller`` is the law its scenarios use (:meth:`with_controller`).
+    """
 
     name: str
     dims: tuple[Dim, ...]
     build: Callable[[Mapping[str, Any]], Scenario]
     description: str = ""
+    laws: str = "any"
+    controller: str = "adaptive"
+
+    def with_controller(self, controller: str) -> "Space":
+        """The same space, its scenarios run with ``controller``."""
+        from dataclasses import replace
+
+        return replace(self, controller=controller)
 
     @property
     def ndim(self) -> int:
@@ -84,7 +100,8 @@ class Space:
         return {d.name: d.value(x) for d, x in zip(self.dims, u)}
 
     def scenario(self, u: Sequence[float]) -> Scenario:
-        return self.build(self.point(u))
+        sc = self.build(self.point(u))
+        return sc if sc.controller == self.controller else sc.with_updates({"controller": self.controller})
 
     def sample(self, n: int, seed: int | np.random.SeedSequence) -> np.ndarray:
         """n uniform points of the unit cube (rows), from a SeedSequence."""
@@ -159,8 +176,8 @@ def _reference_updates(pt: Mapping[str, Any]) -> dict[str, Any]:
     if pt["reference"] == "sine":
         amp = pt["amplitude"]
         omega = pt["omega"]
-        if amp > 0 and amp * omega ** 2 > 9.8:  # Assumption 1 with the paper's g
-            omega = math.sqrt(9.8 / amp)
+        if amp > 0 and amp * omega ** 2 > _G:  # Assumption 1 with the paper's g
+            omega = math.sqrt(_G / amp)
         upd["reference.amplitude"] = amp
         upd["reference.omega"] = omega
     return upd
@@ -171,12 +188,13 @@ def _horizon() -> dict[str, Any]:
 
 
 def _build_theorem(pt: Mapping[str, Any], gains: Mapping[str, float] | None = None) -> Scenario:
-    upd: dict[str, Any] = {"controller": "adaptive", **_horizon()}
-    upd.update({"plant.m1": 350.0 * pt["m1_scale"], "plant.m2": 350.0 * pt["m2_scale"],
-                "plant.load_mass": 2100.0 * pt["load_scale"], "plant.ks": 1.236e7 * pt["ks_scale"]})
+    upd: dict[str, Any] = {**_horizon()}
+    pl = paper.PLANT
+    upd.update({"plant.m1": pl["m1"] * pt["m1_scale"], "plant.m2": pl["m2"] * pt["m2_scale"],
+                "plant.load_mass": pl["load_mass"] * pt["load_scale"], "plant.ks": pl["ks"] * pt["ks_scale"]})
     if gains is None:
         upd.update({"gains.k": pt["k"], "gains.c": pt["c"], "gains.lam": pt["lam"]})
-    else:
+    elif gains:
         upd.update(gains)
     upd.update(_fault_updates(pt))
     upd.update(_reference_updates(pt))
@@ -186,15 +204,16 @@ def _build_theorem(pt: Mapping[str, Any], gains: Mapping[str, float] | None = No
 THEOREM = Space(
     "theorem", _FAULT + _PLANT + _GAINS + _REFERENCE, _build_theorem,
     "design model eq (12); constant varpi on one or both sides; masses, load, K_s, gains and "
-    "an Assumption-1 reference drawn from the ranges of verify/space.py")
+    "an Assumption-1 reference drawn from the ranges of verify/space.py", laws="paper-law")
 
 PAPER = Space(
-    "paper-gains", _FAULT + _PLANT + _REFERENCE, lambda pt: _build_theorem(pt, PAPER_GAINS),
-    "as 'theorem' but with the paper's gains k = 200, c = 500, lambda = 4000")
+    "paper-gains", _FAULT + _PLANT + _REFERENCE, lambda pt: _build_theorem(pt, {}),
+    "as 'theorem' but with the law's own default gains (the paper's k = 200, c = 500, "
+    "lambda = 4000 for the paper's law)")
 
 
 def _build_full(pt: Mapping[str, Any]) -> Scenario:
-    upd: dict[str, Any] = {"controller": "adaptive", "model.plant": "full", **_horizon()}
+    upd: dict[str, Any] = {"model.plant": "full", **_horizon()}
     upd.update(_fault_updates(pt))
     upd.update(_reference_updates(pt))
     return Scenario().with_updates(upd)
@@ -218,7 +237,7 @@ _GLOBAL = (
 def _build_global(pt: Mapping[str, Any]) -> Scenario:
     # A constant target from t = 0: a step at t = 0 has x_d' = x_d'' = 0, so Assumption 1 holds.
     return Scenario().with_updates({
-        "controller": "adaptive", **_horizon(), "solver.t_end": 10.0,
+        **_horizon(), "solver.t_end": 10.0,
         "reference.kind": "step", "reference.t_command": 0.0, "reference.target": pt["target"],
         "initial.gap1": pt["gap1"], "initial.gap2": pt["gap2"],
         "initial.velocity1": pt["velocity1"], "initial.velocity2": pt["velocity2"]})

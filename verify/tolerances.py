@@ -1,18 +1,18 @@
 """Every tolerance a verdict depends on, in one place, with the reason for its value.
 
 "→ 0" (eq 22) is asymptotic; a finite simulation can only show that an error is below a
-tolerance at the end of a horizon. The tolerances below are tied to what the integrator can
-resolve, measured, not assumed: on the paper's scenarios (Experiments 1 and 2, case 2) at the
-default RK4 step (1 ms) the kernel's gap differs from scipy ``solve_ivp`` (LSODA, rtol 1e-10) by
-at most ~1.1e-8 m, and halving the step changes it by ~1.1e-8 m (the fault onset snaps to the
-grid). ``tests/verify/test_tolerances.py`` re-measures this and fails if the margin shrinks
-below a factor 10.
+tolerance at the end of a horizon. The tolerances below are tied to what the integrator
+resolves, measured, not assumed: on the paper's scenarios (Experiments 1 and 2, case 2, the
+design and the full model) the error-controlled kernel at its default tolerances (solver.rtol
+1e-8, solver.atol.*) differs from the scipy oracle (LSODA, rtol 1e-11, on the same vector field)
+by at most ~1e-10 m in gap. ``tests/verify/test_tolerances.py`` re-measures this and fails if the
+margin to the tolerances below shrinks under a factor 100.
 """
 
 from __future__ import annotations
 
-#: Integrator accuracy on the paper's scenarios at the default step [m] (measured, see above).
-RK4_GAP_ERROR_M = 1.2e-8
+#: Integrator accuracy on the paper's scenarios at the default tolerances [m] (measured, above).
+KERNEL_GAP_ERROR_M = 1.0e-10
 
 #: An error "→ 0" when its largest magnitude over the last ``TAIL_WINDOW_S`` of the horizon is
 #: at most this [m]: ~100x the integrator's error, 0.008 % of the 12-mm target gap.
@@ -71,8 +71,17 @@ CHATTER_SMOOTH_S = 0.02
 #: feeds back: "→ 0" then means tail error <= TOL_ERROR_M + NOISE_SIGMAS * sigma.
 NOISE_SIGMAS = 6.0
 
-#: The oracle confirms a counterexample's gap error when it agrees with the kernel to this [m].
-ORACLE_AGREE_M = 1.0e-6
+#: A counterexample is confirmed only if the kernel's gaps agree with the oracle's to this [m]
+#: at every sample up to the failure: the claims' own resolution (TOL_ERROR_M). Runs that pass
+#: near an unstable manifold amplify any integration error (a global-space point measured here
+#: grows 2e-10 m to 7e-7 m over 5 s at the default tolerances, 8e-10 m at rtol 1e-10), so a
+#: tighter bound would reject real counterexamples for a property of the dynamics, not of the
+#: integration.
+CONFIRM_GAP_M = 1.0e-6
+
+#: ... and, when both runs end in an event, their end times agree to this [s] (events are
+#: located to 1e-12 s; contact at 7 m/s moves 0.1 mm in 1.4e-5 s).
+CONFIRM_EVENT_S = 1.0e-4
 
 
 def as_dict() -> dict[str, float]:
