@@ -114,10 +114,13 @@ W_DY = W_SAVE + NSAVE          # NMAX: dy of the observer's own evaluations
 W_YT = W_DY + NMAX             # NMAX: the state at an observation point
 W_YT2 = W_YT + NMAX            # NMAX: the state at a located point
 W_YR = W_YT2 + NMAX            # NMAX: the state at a recorded time
-W_WB = W_YR + NMAX             # 2 NWATCH: watched values at an observation point
+W_YV = W_YR + NMAX             # NMAX: perturbed state for V's resolution
+W_WB = W_YV + NMAX             # 2 NWATCH: watched values at an observation point
 W_BAND_SIDE = W_WB + 10        # a located band crossing: its magnet (-1: none) ...
 W_BAND_IN = W_BAND_SIDE + 1    # ... and whether it ends inside the band
-W_PREV = W_BAND_IN + 1         # the previous step's dense output: kind, t0, h, then y0, y1, K
+W_LOC = W_BAND_IN + 1          # located points of one interval: (t, code) x NLOC, sorted by time
+NLOC = 24
+W_PREV = W_LOC + 2 * NLOC      # the previous step's dense output: kind, t0, h, then y0, y1, K
 W_PREV_Y0 = W_PREV + 3
 W_PREV_Y1 = W_PREV_Y0 + NMAX
 W_PREV_K = W_PREV_Y1 + NMAX    # 7 NMAX
@@ -129,10 +132,10 @@ NW = W_TRACK + 3 * S.NTRACK
 # Metrics: the output vector, and the running state of the observer
 # ---------------------------------------------------------------------------------------------
 CORE_METRICS = ("status", "t_event", "lifted_1", "lifted_2", "v_initial", "v_final", "v_max_increase",
-                "steps", "rejected_steps", "rhs_evaluations", "jacobian_evaluations", "stiff_steps",
-                "method_switches", "min_step_s", "error_controlled", "recorded_rows")
-(M_STATUS, M_T_EVENT, M_LIFTED1, M_LIFTED2, M_V0, M_VF, M_VINC, M_STEPS, M_REJ, M_NFEV, M_NJEV,
- M_STIFF, M_SWITCHES, M_MINSTEP, M_ERRCTL, M_ROWS) = range(len(CORE_METRICS))
+                "v_rise_resolution", "v_rise_time_s", "steps", "rejected_steps", "rhs_evaluations", "jacobian_evaluations",
+                "stiff_steps", "method_switches", "min_step_s", "error_controlled", "recorded_rows")
+(M_STATUS, M_T_EVENT, M_LIFTED1, M_LIFTED2, M_V0, M_VF, M_VINC, M_VRES, M_VTIME, M_STEPS, M_REJ,
+ M_NFEV, M_NJEV, M_STIFF, M_SWITCHES, M_MINSTEP, M_ERRCTL, M_ROWS) = range(len(CORE_METRICS))
 MAGNET_METRICS = ("peak_error_pct_after_fault", "final_error_m", "tail_error_m", "min_gap_m",
                   "max_gap_m", "reach_time_s", "settling_time_s", "settling_time_after_fault_s",
                   "overshoot_pct", "max_current_a", "infeasible_time_s")
@@ -151,13 +154,15 @@ WA_ERATE, WA_GRATE, WA_BAND, WA_DRATE, WA_FEAS = range(NWATCH)
 J_DIAGMIN = J_W + NWATCH      # NDIAG_MAX
 NJ = J_DIAGMIN + NDIAG_MAX
 O_TPREV = 2 * NJ
+_SCALARS = ("O_VMIN", "O_VINC", "O_V0", "O_VLAST", "O_KEY_W1", "O_KEY_W2", "O_KEY_DONE", "O_ROWS",
+            "O_KREC", "O_HAVE", "O_SEGT", "O_NHIST", "O_VRES", "O_VTIME")
 (O_VMIN, O_VINC, O_V0, O_VLAST, O_KEY_W1, O_KEY_W2, O_KEY_DONE, O_ROWS, O_KREC, O_HAVE,
- O_SEGT, O_NHIST) = range(O_TPREV + 1, O_TPREV + 13)
+ O_SEGT, O_NHIST, O_VRES, O_VTIME) = range(O_TPREV + 1, O_TPREV + 1 + len(_SCALARS))
 # The last two regular observations of each law output whose extremum is refined: the two
 # currents (maxima), each diagnostic of each magnet (minima), V (both): (t_a, f_a, t_b, f_b).
 NQ = 2 + 2 * NDIAG_MAX + 1
 Q_V = NQ - 1
-O_HIST = O_NHIST + 1
+O_HIST = O_TPREV + 1 + len(_SCALARS)  # after every scalar above
 NMS = O_HIST + 4 * NQ
 
 CORE_SIGNALS = ("t", "z1", "z2", "gap1", "gap2", "v1", "v2", "x_d", "i_cmd1", "i_cmd2", "i_act1",
@@ -554,7 +559,11 @@ def _point(lyap, t, y, c):
             ms[O_KEY_W2] = w[W_EX + E_W2]
             ms[O_KEY_DONE] = key_done
         elif math.isfinite(v):
-            ms[O_VINC] = max(ms[O_VINC], v - ms[O_VMIN])
+            inc = v - ms[O_VMIN]
+            if inc > ms[O_VINC]:
+                ms[O_VINC] = inc
+                ms[O_VRES] = _v_resolution(lyap, t, y, c, v)
+                ms[O_VTIME] = t
             ms[O_VMIN] = min(ms[O_VMIN], v)
 
 
@@ -577,6 +586,27 @@ def _v_here(lyap, t, y, c):
 
 
 @leaf
+def _v_resolution(lyap, t, y, c, v):
+    """How much V can move for state errors within the integration tolerance at (t, y): the sum
+    over the states of |V(y + tol_i e_i) - V(y)|, tol_i = atol_i + rtol |y_i| (forward
+    differences; the exogenous signals in c belong to t). A rise of V smaller than a few times
+    this is not resolved by the integration."""
+    p = c[0]
+    w = c[2]
+    n = p.n_plant + p.n_law
+    yv = w[W_YV:W_YV + NMAX]
+    for j in range(n):
+        yv[j] = y[j]
+    total = 0.0
+    for j in range(n):
+        tol = p.atol[j] + p.rtol * abs(y[j])
+        yv[j] = y[j] + tol
+        total += abs(_v_here(lyap, t, yv, c) - v)
+        yv[j] = y[j]
+    return total
+
+
+@leaf
 def _law_value(p, w, q, v):
     """Refined law output q at the last evaluation: a current, a diagnostic, or V (given)."""
     if q < 2:
@@ -591,14 +621,17 @@ def _refine(rhs, lyap, kind, t0, h, y0, y1, K, n, c, tc, vc):
     """Parabolic refinement of the law outputs' extrema: where the middle of the last three
     regular observations (two in the history, (tc, values now in c)) is a local extremum, the
     vertex of the parabola through them is evaluated on the dense output (this step's or the
-    previous one's) and counted in the metrics. Returns True if the vector field was
-    evaluated elsewhere (the caller re-evaluates it at tc)."""
+    previous one's). A current's or a diagnostic's extremum is counted at once (their metrics
+    do not depend on the order of observations); V's vertex time is returned, for the caller to
+    observe in time order (-1: none), and whether the vector field was evaluated elsewhere
+    (then it is left at some refined point)."""
     p = c[0]
     w = c[2]
     ms = c[3]
-    if ms[O_NHIST] < 2.0:
-        return False
+    t_v = -1.0
     evaluated = False
+    if ms[O_NHIST] < 2.0:
+        return t_v, evaluated
     yt = w[W_YT2:W_YT2 + NMAX]
     nq = 2 + 2 * p.n_diag
     for qi in range(nq + 1):
@@ -628,6 +661,9 @@ def _refine(rhs, lyap, kind, t0, h, y0, y1, K, n, c, tc, vc):
         ts = tb - 0.5 * ((tb - ta) * d1 - (tb - tc) * d2) / den
         if not (ta < ts < tc):
             continue
+        if q == Q_V:
+            t_v = ts  # observed by the caller, in order, if it falls in the current interval
+            continue
         if ts >= t0:
             I.dense(kind, (ts - t0) / h, h, y0, y1, K, n, yt)
         else:
@@ -639,20 +675,14 @@ def _refine(rhs, lyap, kind, t0, h, y0, y1, K, n, c, tc, vc):
                     w[W_PREV_Y1:W_PREV_Y1 + NMAX], w[W_PREV_K:W_PREV_K + 7 * NMAX], n, yt)
         rhs(ts, yt, w[W_DY:W_DY + NMAX], c)
         evaluated = True
-        vs = _v_here(lyap, ts, yt, c) if q == Q_V else 0.0
-        f = _law_value(p, w, q, vs)
+        f = _law_value(p, w, q, 0.0)
         if q < 2:
             ms[q * NJ + J_IMAX] = max(ms[q * NJ + J_IMAX], f)
-        elif q < Q_V:
+        else:
             d = (q - 2) // 2
             side = (q - 2) % 2
             ms[side * NJ + J_DIAGMIN + d] = min(ms[side * NJ + J_DIAGMIN + d], f)
-        elif math.isfinite(f):
-            if is_max:
-                ms[O_VINC] = max(ms[O_VINC], f - ms[O_VMIN])
-            else:
-                ms[O_VMIN] = min(ms[O_VMIN], f)
-    return evaluated
+    return t_v, evaluated
 
 
 @leaf
@@ -699,15 +729,32 @@ def _start_point(rhs, lyap, t, y, c):
 
 
 @leaf
+def _add_point(w, n_loc, t, code):
+    """Insert (t, code) into the interval's located points, kept sorted by time."""
+    if n_loc >= NLOC:
+        return n_loc
+    i = n_loc
+    while i > 0 and w[W_LOC + 2 * (i - 1)] > t:
+        w[W_LOC + 2 * i] = w[W_LOC + 2 * (i - 1)]
+        w[W_LOC + 2 * i + 1] = w[W_LOC + 2 * (i - 1) + 1]
+        i -= 1
+    w[W_LOC + 2 * i] = t
+    w[W_LOC + 2 * i + 1] = code
+    return n_loc + 1
+
+
+@leaf
 def _interval(rhs, lyap, kind, t0, h, ta, tb, y0, y1, K, n, c, yb, wb):
     """From the previous observation (ta, values in ms) to the one at (tb, yb) with watched
-    values wb: locate each sign change of a watched function in between and observe there;
-    account the infeasible time; then observe tb (the vector field is at (tb, yb) on return)."""
+    values wb: locate each sign change of a watched function in between, refine the law
+    outputs' extrema, observe all those points in time order (the running minimum of V and the
+    band's entries and exits depend on the order), account the infeasible time, then observe tb.
+    The vector field is at (tb, yb) on return."""
     p = c[0]
     w = c[2]
     ms = c[3]
     yt = w[W_YT2:W_YT2 + NMAX]
-    located = False
+    n_loc = 0
     for side in range(2):
         base = side * NJ
         for q in range(NWATCH):
@@ -722,18 +769,29 @@ def _interval(rhs, lyap, kind, t0, h, ta, tb, y0, y1, K, n, c, yb, wb):
             if (q == WA_ERATE or q == WA_GRATE or q == WA_DRATE) and max(abs(fa), abs(fb)) < p.rate_floor:
                 continue
             tc = _locate_watch(rhs, kind, t0, h, ta, tb, fa, fb, y0, y1, K, n, c, side, q, yt)
-            located = True
             if q == WA_FEAS and p.feas >= 0 and p.ts == 0.0:
                 ms[base + J_INFEAS] += (tb - tc) if fb <= 0.0 else (tc - ta)
-            if q == WA_BAND:
-                w[W_BAND_SIDE] = side
-                w[W_BAND_IN] = 1.0 if fb <= 0.0 else 0.0
-            _point(lyap, tc, yt, c)
-            w[W_BAND_SIDE] = -1.0
-    if located:  # the vector field was last evaluated at a located point: back to (tb, yb)
-        rhs(tb, yb, w[W_DY:W_DY + NMAX], c)
+            # code: 1 + side * NWATCH + q, negative when the crossing ends on the non-positive side
+            code = 1.0 + side * NWATCH + q
+            n_loc = _add_point(w, n_loc, tc, -code if fb <= 0.0 else code)
+    # refinements of the law outputs' extrema (V's, if in this interval, join the ordered points)
+    rhs(tb, yb, w[W_DY:W_DY + NMAX], c)
     vb = _v_here(lyap, tb, yb, c)
-    if _refine(rhs, lyap, kind, t0, h, y0, y1, K, n, c, tb, vb):
+    tv, evaluated = _refine(rhs, lyap, kind, t0, h, y0, y1, K, n, c, tb, vb)
+    if ta < tv < tb:
+        n_loc = _add_point(w, n_loc, tv, 0.0)
+    for k in range(n_loc):
+        tc = w[W_LOC + 2 * k]
+        code = w[W_LOC + 2 * k + 1]
+        I.dense(kind, (tc - t0) / h, h, y0, y1, K, n, yt)
+        rhs(tc, yt, w[W_DY:W_DY + NMAX], c)
+        q_code = int(abs(code)) - 1
+        if code != 0.0 and q_code % NWATCH == WA_BAND:
+            w[W_BAND_SIDE] = q_code // NWATCH
+            w[W_BAND_IN] = 1.0 if code < 0.0 else 0.0
+        _point(lyap, tc, yt, c)
+        w[W_BAND_SIDE] = -1.0
+    if n_loc > 0 or evaluated:  # the vector field was evaluated elsewhere: back to (tb, yb)
         rhs(tb, yb, w[W_DY:W_DY + NMAX], c)
     _point(lyap, tb, yb, c)
     _push_history(p, w, ms, tb, vb)
@@ -988,6 +1046,8 @@ def run_one(rhs, seg, obs, lyap, law, plant_init, p, lp, rec, mout):
     mout[M_V0] = ms[O_V0]
     mout[M_VF] = ms[O_VLAST]
     mout[M_VINC] = ms[O_VINC] if p.has_v == 1 else math.nan
+    mout[M_VRES] = ms[O_VRES] if p.has_v == 1 else math.nan
+    mout[M_VTIME] = ms[O_VTIME] if (p.has_v == 1 and ms[O_VINC] > 0.0) else math.nan
     mout[M_STEPS] = st[I.S_ACCEPTED]
     mout[M_REJ] = st[I.S_REJECTED]
     mout[M_NFEV] = st[I.S_NFEV]

@@ -241,8 +241,7 @@ def plot_trajectory(result, path: str | os.PathLike, title: str | None = None) -
     ax.plot(t, 1e3 * s["gap1"], label="left gap")
     ax.plot(t, 1e3 * s["gap2"], label="right gap", alpha=0.7)
     ax.plot(t, 1e3 * s["x_d"], "k--", lw=1, label="target x_d")
-    ax.set_ylabel("air gap [mm] (track at 0, down)")
-    ax.invert_yaxis()
+    ax.set_ylabel("air gap [mm] (up: farther from the track)")
     ax = axes[1]
     ax.plot(t, s["i_act1"], label="left current")
     ax.plot(t, s["i_act2"], label="right current", alpha=0.7)

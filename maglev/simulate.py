@@ -302,6 +302,8 @@ def nested_metrics(flat: dict[str, Any], sc: Scenario) -> dict[str, Any]:
         "v_initial": val(flat["v_initial"]),
         "v_final": val(flat["v_final"]),
         "v_max_increase": val(flat["v_max_increase"]),
+        "v_rise_resolution": val(flat["v_rise_resolution"]),
+        "v_rise_time_s": val(flat["v_rise_time_s"]),
         "solver": {"method": flat["method"], "error_controlled": flat["error_controlled"],
                    "rtol": val(flat["rtol"]), "steps": flat["steps"],
                    "rejected_steps": flat["rejected_steps"], "rhs_evaluations": flat["rhs_evaluations"],

@@ -91,10 +91,8 @@ def _seeds(grid: CalibrationGrid, n: int) -> list[int]:
 
 
 def available_targets() -> list[tuple[str, int, str]]:
-    """The targets whose controller has gains (the LMI ones wait for maglev/lmi_gains.py)."""
-    from verify.reproduce import controller_updates
-
-    return [t for t in TARGETS if controller_updates(t[0]) is not None]
+    """The fitted targets (every controller has its gains: the LMI ones are committed data)."""
+    return list(TARGETS)
 
 
 def evaluate(points: list[dict[str, Any]], targets, seed: int, n_threads: int | None = None) -> np.ndarray:
@@ -264,7 +262,6 @@ def calibrate(quick: bool = False, n_threads: int | None = None, grid: Calibrati
         "base_values": {k: REALISTIC.get(k) for k in (*UNITS, "control.rate_hz")},
         "tolerance_rel": TOLERANCE.rel_error,
         "objective": "RMS over the targets of (simulated / paper - 1); a point whose run fails is excluded",
-        "pending_targets": [{"controller": c, "experiment": e} for c, e, _ in TARGETS if (c, e, _) not in avail],
         "fits": {},
     }
     points = grid.points()
@@ -309,10 +306,6 @@ def render_md(doc: dict[str, Any]) -> str:
                  f"`{k}`{_unit(doc['units'][k])} in {{{', '.join(_fmt(x) for x in v)}}}"
                  for k, v in doc["grid"].items() if k in doc["units"]) + ".",
              f"Objective: {doc['objective']}. Tolerance: every |residual| <= {doc['tolerance_rel']:g}.", ""]
-    if doc["pending_targets"]:
-        lines.append("Pending (no certified LMI gains yet): "
-                     + ", ".join(f"{t['controller']} Exp {t['experiment']}" for t in doc["pending_targets"]) + ".")
-        lines.append("")
     for name, f in doc["fits"].items():
         lines.append(f"## Fit: {name}")
         lines.append("")

@@ -72,13 +72,20 @@ def converged(m: Metrics) -> bool:
     return m["status"] == "ok" and tail_error(m) <= T.TOL_ERROR_M
 
 
+def v_rise_threshold(m: Metrics) -> float:
+    """The smallest rise of V that counts: TOL_V_INCREASE, or V_RESOLUTION_FACTOR times the
+    kernel's resolution of V where it rose, whichever is larger."""
+    res = m.get("v_rise_resolution", math.nan)
+    return max(T.TOL_V_INCREASE, T.V_RESOLUTION_FACTOR * res) if math.isfinite(res) else T.TOL_V_INCREASE
+
+
 def lyapunov_margin(m: Metrics) -> float:
-    """log10(TOL_V_INCREASE / largest rise of V inside a constant-fault segment): >= 0 when V
-    never rose by more than the tolerance (eq 25 says it never rises). NaN without a V."""
+    """log10(threshold / largest rise of V inside a constant-fault segment): >= 0 when V never
+    rose by more than it can be resolved (eq 25 says it never rises). NaN without a V."""
     v = m["v_max_increase"]
     if m["status"] == "error" or not math.isfinite(v):
         return math.nan
-    return math.log10(T.TOL_V_INCREASE / max(v, 1e-300))
+    return math.log10(v_rise_threshold(m) / max(v, 1e-300))
 
 
 def gap_margin(m: Metrics, min_gap: float) -> float:
@@ -125,8 +132,7 @@ def chattering_index(t: np.ndarray, i: np.ndarray, smooth_s: float = T.CHATTER_S
 
 
 def reported_matches(simulated: float | None, reported: float) -> bool:
-    """Is a simulated percentage 'about' the paper's (tolerances.REPORTED_REL / _ABS_PP)?"""
+    """Is a simulated percentage 'about' the paper's (within tolerances.REPORTED_REL of it)?"""
     if simulated is None or not math.isfinite(simulated):
         return False
-    band = max(T.REPORTED_REL * abs(reported), T.REPORTED_ABS_PP)
-    return abs(simulated - reported) <= band
+    return abs(simulated - reported) <= T.REPORTED_REL * abs(reported)

@@ -27,6 +27,7 @@ from maglev.params import Scenario
 from maglev.pointwise import ClosedLoop
 from maglev.simulate import simulate
 
+from . import checks as C
 from . import tolerances as T
 
 KINDS = ("stop", "not-converged", "infeasible", "v-increase", "metric")
@@ -131,7 +132,7 @@ def confirm(sc: Scenario, kind: str) -> dict[str, Any]:
         "stop": o["status"] not in ("ok", "step-limit"),
         "not-converged": o["status"] != "ok" or not (o["tail_error_m"] <= T.TOL_ERROR_M),
         "infeasible": o["min_feasibility_margin"] < 0.0,
-        "v-increase": o["v_max_increase"] > T.TOL_V_INCREASE,
+        "v-increase": o["v_max_increase"] > C.v_rise_threshold(c["_result"].flat),
         "metric": True,
     }[kind]
     c["kind"] = kind
@@ -171,8 +172,7 @@ def plot(conf: dict[str, Any], path, title: str) -> None:
     ax[0].plot(o.t, 1e3 * g2o, ":", color="0.4", lw=1.2, label="right (scipy oracle)")
     ax[0].plot(s["t"], 1e3 * s["x_d"], "k--", lw=0.8, label="x_d")
     ax[0].axhline(1e3 * res.scenario.solver.min_gap, color="r", lw=0.8)
-    ax[0].set_ylabel("air gap [mm] (track at 0, down)")
-    ax[0].invert_yaxis()
+    ax[0].set_ylabel("air gap [mm] (up: farther from the track)")
     ax[1].plot(s["t"], s["i_act1"], label="left")
     ax[1].plot(s["t"], s["i_act2"], label="right", alpha=0.7)
     ax[1].set_ylabel("current [A]")

@@ -33,7 +33,7 @@ _LABELS = {"adaptive": "adaptive", "passive-lmi": "passive, LMI gains", "passive
 _STYLE = {("design", 0): dict(color="tab:blue", lw=1.6), ("realistic", 0): dict(color="tab:orange", lw=1.0, alpha=0.85),
           ("design", 1): dict(color="tab:green", lw=1.6, ls="--"),
           ("realistic", 1): dict(color="tab:red", lw=1.0, ls="--", alpha=0.85)}
-_YLABEL = {"gap": "air gap $\\delta_1$ [mm]", "current": "coil current $i_1$ [A]",
+_YLABEL = {"gap": "air gap $\\delta_1$ [mm] (up: farther from the track)", "current": "coil current $i_1$ [A]",
            "zeta": "adaptation estimate $\\hat\\zeta_1$ [kg]"}
 
 
@@ -73,14 +73,15 @@ def draw_figure(number: int, runs: dict[str, Any], path: Path) -> dict[str, Any]
     for ci, ctl in enumerate(controllers):
         for model in MODELS:
             run = runs.get(run_key(exp, case, ctl, model))
-            if run is None or run.result is None:
-                notes.append(f"{_LABELS[ctl]}, {model} model: pending (no gains yet)")
+            if run is None:
                 continue
             s, sc = run.result.signals, run.scenario
             t_fault = sc.first_fault_time
             t_cmd = sc.reference.t_command
             t = s["t"]
-            y = {"gap": 1e3 * s["gap1"], "current": s["i_act1"], "zeta": s["zeta_hat1"]}[qty]
+            if qty == "zeta" and "zeta_hat1" not in s:
+                continue
+            y = 1e3 * s["gap1"] if qty == "gap" else (s["i_act1"] if qty == "current" else s["zeta_hat1"])
             ok = run.result.status == "ok"
             label = f"{_LABELS[ctl]}, {model} model"
             if not ok:
@@ -139,10 +140,11 @@ def draw_figure(number: int, runs: dict[str, Any], path: Path) -> dict[str, Any]
     if notes:
         fig.text(0.01, 0.005, "; ".join(notes), fontsize=7.5, color="0.3", va="bottom")
     fig.tight_layout(rect=(0, 0.03, 1, 1))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    from maglev.output import save_figure
+
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
-    return {"figure": number, "file": path.name, "caption": caption, "runs": used, "pending": notes}
+    return {"figure": number, "file": path.name, "caption": caption, "runs": used}
 
 
 def draw_all(runs: dict[str, Any], out_dir: Path) -> list[dict[str, Any]]:

@@ -14,11 +14,13 @@ Choices where the paper is silent (all here, all configurable through :class:`To
 
 * "air-gap error at 5 s" is the largest |e_1| / x_d (eq 16, left magnet) in the
   ``fault_window_s`` = 1 s after the fault onset: the kernel's ``peak_error_pct_after_fault``
-  of a run that ends at t_fault + 1 s (same RK4 step as the full run, counter-based noise: the
-  same trajectory up to its end). Of x_d(t) or of the 12-mm target: ``error_denominator``.
-* "reach the target within 0.5 s" and "tends to 0 within 1.1 s" are the kernel's
-  ``settling_time_s``: time from the command after which the gap stays within
-  ``solver.band`` (2 %) of the settled reference; "basically tends to 0 at 9 s" is
+  of a run that ends at t_fault + 1 s (the horizon is a breakpoint and every step before it is
+  the full run's, the noise counter-based: the same trajectory up to its end). Of x_d(t) or of
+  the 12-mm target: ``error_denominator``.
+* "reach the target within 0.5 s" is the kernel's ``reach_time_s`` (first entry into the
+  ``solver.band`` = 2 % band around the settled reference after the command, the same metric
+  the claim ``exp1-liftoff`` uses); "tends to 0 within 1.1 s" is ``settling_time_s`` (from the
+  command to the last entry into that band); "basically tends to 0 at 9 s" is
   t_fault + ``settling_time_after_fault_s`` with the same band.
 * "without overshooting": overshoot past the target at most ``overshoot_max_pct`` of the travel.
 """
@@ -35,15 +37,19 @@ from typing import Any
 
 import numpy as np
 
-from maglev.params import Scenario
+from maglev import paper
+from maglev.errors import UsageError
 from maglev.experiments import experiment
+from maglev.params import Scenario
 from maglev.paper import PASSIVE_KF as PAPER_KF
 from maglev.paper import REPORTED as PAPER_NUMBERS
+
+from . import tolerances as T
 
 #: Controllers of the comparison: label -> description.
 CONTROLLERS = {
     "adaptive": "adaptive FTC, eqs (19)-(21), paper gains k=200, c=500, lambda=4000",
-    "passive-lmi": "passive FTC, eq (27), certified LMI gains (maglev/lmi_gains.py)",
+    "passive-lmi": "passive FTC, eq (27), certified LMI gains (maglev/data/passive_gains.json)",
     "passive-paper-kf": "passive FTC, eq (27), the paper's K_f = [1233.1 897] read as SI (A/m, A s/m)",
 }
 #: Plant models: label -> preset name of maglev.presets.
@@ -59,8 +65,9 @@ class Tolerance:
 
     rel_error : float
         A simulated percentage error reproduces the paper's if within this fraction of it
-        (0.2: 5.5 % is reproduced by 4.4-6.6 %). The paper reads its numbers off hardware
-        traces to two digits and says "about"; 20 % is about one digit of that.
+        (``verify.tolerances.REPORTED_REL`` = 0.2: 5.5 % is reproduced by 4.4-6.6 %). The paper
+        reads its numbers off hardware traces to two digits and says "about"; 20 % is about one
+        digit of that. The claims registry uses the same value.
     overshoot_max_pct : float
         "Without overshooting": overshoot past the target at most this % of the lift-off travel
         (1 % of 8 mm = 80 um, eight times the realistic model's sensor-noise std).
@@ -75,7 +82,7 @@ class Tolerance:
     at most the paper's, with no slack.
     """
 
-    rel_error: float = 0.20
+    rel_error: float = T.REPORTED_REL
     overshoot_max_pct: float = 1.0
     fault_window_s: float = 1.0
     error_denominator: str = "reference"
@@ -104,28 +111,19 @@ TOLERANCE = Tolerance()
 # ---------------------------------------------------------------------------------------------
 
 
-def lmi_gains() -> dict[str, float] | None:
-    """The certified LMI gains as passive.* updates, or None while ``maglev/lmi_gains.py`` is absent.
-
-    The one place the LMI column's gains are read from.
-    """
-    try:
-        import maglev.lmi_gains as g
-    except ModuleNotFoundError as err:
-        if err.name != "maglev.lmi_gains":
-            raise
-        return None
-    return {"passive.kp": float(g.KP), "passive.kd": float(g.KD),
-            "passive.kp_cross": float(g.KP_CROSS), "passive.kd_cross": float(g.KD_CROSS)}
+def lmi_gains() -> dict[str, float]:
+    """The certified LMI gains (maglev/data/passive_gains.json) as passive.* updates."""
+    g = paper.passive_gains()
+    return {"passive.kp": float(g["kp"]), "passive.kd": float(g["kd"]),
+            "passive.kp_cross": float(g["kp_cross"]), "passive.kd_cross": float(g["kd_cross"])}
 
 
-def controller_updates(controller: str) -> dict[str, Any] | None:
-    """Scenario updates that select ``controller``; None if its gains are pending."""
+def controller_updates(controller: str) -> dict[str, Any]:
+    """Scenario updates that select ``controller``."""
     if controller == "adaptive":
         return {"controller": "adaptive"}
     if controller == "passive-lmi":
-        g = lmi_gains()
-        return None if g is None else {"controller": "passive", **g}
+        return {"controller": "passive", **lmi_gains()}
     if controller == "passive-paper-kf":
         return {"controller": "passive", "passive.kp": PAPER_KF[0], "passive.kd": PAPER_KF[1],
                 "passive.kp_cross": 0.0, "passive.kd_cross": 0.0}
@@ -133,13 +131,11 @@ def controller_updates(controller: str) -> dict[str, Any] | None:
 
 
 def case_scenario(number: int, case: int, controller: str, model: str,
-                  extra: dict[str, Any] | None = None) -> Scenario | None:
-    """The scenario of one run (None if the controller's gains are pending)."""
+                  extra: dict[str, Any] | None = None) -> Scenario:
+    """The scenario of one run."""
     from maglev.presets import apply_preset
 
     upd = controller_updates(controller)
-    if upd is None:
-        return None
     if model not in MODELS:
         raise ValueError(f"model must be one of {'|'.join(MODELS)}, got {model!r}")
     base = apply_preset(Scenario(), MODELS[model])
@@ -160,7 +156,7 @@ class CaseRun:
     case: int
     controller: str
     model: str
-    scenario: Scenario | None
+    scenario: Scenario
     result: Any = field(default=None, repr=False)
     summary: dict[str, Any] = field(default_factory=dict)
 
@@ -177,30 +173,24 @@ def error_at_fault_pct(scenarios: list[Scenario], tol: Tolerance = TOLERANCE,
                        n_threads: int | None = None) -> list[dict[str, Any]]:
     """Peak |e_1| / x_d [%] in the ``tol.fault_window_s`` after the fault, for each scenario.
 
-    Each run is truncated at the first step at or after t_fault + window, with the full run's
-    RK4 step pinned (the step otherwise divides the horizon, so it would change with t_end), so it
-    is the same trajectory as the full run up to its end and the kernel's
-    ``peak_error_pct_after_fault`` is exactly the windowed peak, evaluated at every step. Returns
-    dicts with the value (None unless the truncated run ended "ok") and the status.
+    Each run ends at t_fault + window: the horizon is a breakpoint, every step before it is the
+    full run's, so it is the same trajectory up to there, and the kernel's (located)
+    ``peak_error_pct_after_fault`` is exactly the windowed peak. Returns dicts with the value
+    (None unless the truncated run ended "ok") and the status.
     """
-    from maglev import pack, simulate_batch
-    from maglev.kernel import STATUS_NAMES
+    from maglev.simulate import simulate_batch
 
     trunc = []
     for sc in scenarios:
         tf = sc.first_fault_time
         if tf is None:
             raise ValueError("error_at_fault_pct needs a scenario with a fault")
-        dt = float(pack(sc)["dt"][0])
-        n = math.ceil((tf + tol.fault_window_s) / dt - 1e-9)
-        trunc.append(sc.with_updates({"solver.t_end": n * dt, "solver.dt": dt}))
-    out = simulate_batch(trunc, n_threads=n_threads)
+        trunc.append(sc.with_updates({"solver.t_end": tf + tol.fault_window_s}))
     res = []
-    for rec in out:
-        status = STATUS_NAMES[int(rec["status"])]
-        v = float(rec["peak_error_pct_after_fault_1"])
-        res.append({"value": v if status == "ok" and math.isfinite(v) else None, "status": status,
-                    "t_event_s": float(rec["t_event"])})
+    for m in simulate_batch(trunc, n_threads=n_threads):
+        v = m["peak_error_pct_after_fault_1"]
+        res.append({"value": v if m["status"] == "ok" and math.isfinite(v) else None, "status": m["status"],
+                    "t_event_s": m["t_event"]})
     return res
 
 
@@ -213,7 +203,7 @@ def summarize(run: CaseRun, tol: Tolerance = TOLERANCE) -> dict[str, Any]:
     out = {
         "status": res.status,
         "t_end_s": m["t_end_s"],
-        "dt_s": res.dt,
+        "solver": m["solver"],
         "settling_time_s": left["settling_time_s"],
         "reach_time_s": left["reach_time_s"],
         "overshoot_pct": left["overshoot_pct"],
@@ -223,8 +213,8 @@ def summarize(run: CaseRun, tol: Tolerance = TOLERANCE) -> dict[str, Any]:
         "max_current_a": left["max_current_a"],
         "min_gap_m": left["min_gap_m"],
         "max_gap_m": left["max_gap_m"],
-        "zeta_hat_final_kg": left["zeta_hat_final"] if sc.controller == "adaptive" else None,
-        "infeasible_steps": left["infeasible_steps"],
+        "zeta_hat_final_kg": left.get("zeta_hat_final"),
+        "infeasible_time_s": left["infeasible_time_s"],
     }
     tf = sc.first_fault_time
     if tf is not None:
@@ -241,7 +231,7 @@ def summarize(run: CaseRun, tol: Tolerance = TOLERANCE) -> dict[str, Any]:
 
 def run_matrix(models=tuple(MODELS), controllers=tuple(CONTROLLERS), tol: Tolerance = TOLERANCE,
                n_threads: int | None = None, n_seeds: int = 8) -> dict[str, CaseRun]:
-    """Every run of the comparison, keyed by :func:`run_key`; pending controllers have no result."""
+    """Every run of the comparison, keyed by :func:`run_key`."""
     from maglev import simulate
 
     runs: dict[str, CaseRun] = {}
@@ -252,13 +242,10 @@ def run_matrix(models=tuple(MODELS), controllers=tuple(CONTROLLERS), tol: Tolera
                 for ctl in controllers:
                     sc = case_scenario(number, case, ctl, model)
                     run = CaseRun(number, case, ctl, model, sc)
-                    if sc is not None:
-                        run.result = simulate(sc, record=True)
-                        run.summary = summarize(run, tol)
-                        if case == 2:
-                            faulted.append(run)
-                    else:
-                        run.summary = {"status": "pending"}
+                    run.result = simulate(sc, record=True)
+                    run.summary = summarize(run, tol)
+                    if case == 2:
+                        faulted.append(run)
                     runs[run.key] = run
     if faulted:
         errs = error_at_fault_pct([r.scenario for r in faulted], tol, n_threads)
@@ -299,7 +286,7 @@ def spawn_seeds(n: int, root: int = SEED_ROOT) -> list[int]:
 #: Table rows: (row id, paper-number key, experiment, case, controller, quantity, kind, text).
 #: kind: "pct" (relative tolerance), "bound" (simulated <= paper), "overshoot".
 ROWS = (
-    ("exp1_reach", "exp1_liftoff_reach_s", 1, 1, "adaptive", "settling_time_s", "bound",
+    ("exp1_reach", "exp1_liftoff_reach_s", 1, 1, "adaptive", "reach_time_s", "bound",
      "Exp 1 case 1, adaptive (Figs 4-5): reaches 12 mm within [s]"),
     ("exp1_overshoot", None, 1, 1, "adaptive", "overshoot_pct", "overshoot",
      "Exp 1 case 1, adaptive (Fig 4): overshoot [% of travel]"),
@@ -335,9 +322,7 @@ def judge(kind: str, paper: float | None, sim: float | None, tol: Tolerance = TO
     raise ValueError(f"unknown row kind {kind!r}")
 
 
-def _cell(run: CaseRun | None, quantity: str, kind: str, paper, tol: Tolerance) -> dict[str, Any]:
-    if run is None or run.scenario is None:
-        return {"value": None, "status": "pending", "reproduced": None}
+def _cell(run: CaseRun, quantity: str, kind: str, paper, tol: Tolerance) -> dict[str, Any]:
     s = run.summary
     value = s.get(quantity)
     if quantity == "error_at_fault_pct" and tol.error_denominator == "target":
@@ -378,8 +363,6 @@ def claim_rows(runs: dict[str, CaseRun], tol: Tolerance = TOLERANCE) -> list[dic
 
 
 def _fmt_cell(c: dict[str, Any]) -> str:
-    if c["status"] == "pending":
-        return "pending (no maglev/lmi_gains.py yet)"
     t = c.get("t_event_s")
     if c["status"].startswith("ok-then-"):
         return f"{c['value']:.3g} (then {c['status'][8:]} at {t:.2f} s)"
@@ -401,7 +384,7 @@ def _fmt_cell(c: dict[str, Any]) -> str:
 
 
 def _verdict(c: dict[str, Any]) -> str:
-    return {True: "yes", False: "no", None: "pending"}[c["reproduced"]]
+    return "yes" if c["reproduced"] else "no"
 
 
 def render_table_md(rows: list[dict[str, Any]], tol: Tolerance = TOLERANCE) -> str:
@@ -440,7 +423,7 @@ def runs_document(runs: dict[str, CaseRun]) -> dict[str, Any]:
     doc = {}
     for k, r in runs.items():
         doc[k] = {"experiment": r.experiment, "case": r.case, "controller": r.controller, "model": r.model,
-                  "summary": r.summary, "params": None if r.scenario is None else r.scenario.to_dict()}
+                  "summary": r.summary, "params": r.scenario.to_dict()}
     return doc
 
 
@@ -463,7 +446,7 @@ def reproduce(out_dir: Path, quick: bool = False, figures: bool = True, calibrat
     runs = run_matrix(n_threads=n_threads)
     rows = claim_rows(runs)
     t_runs = time.perf_counter() - t0
-    log(f"simulated {sum(r.scenario is not None for r in runs.values())} runs in {t_runs:.1f} s")
+    log(f"simulated {len(runs)} runs in {t_runs:.1f} s")
     doc: dict[str, Any] = {
         "tolerance": {**asdict(TOLERANCE), "text": TOLERANCE.describe()},
         "paper_numbers": PAPER_NUMBERS,
@@ -568,7 +551,6 @@ def update_readme(block: str, readme: Path | None = None) -> None:
 
 def _cmd_reproduce(args) -> int:
     from maglev import output
-    from maglev.cli import UsageError
 
     if args.threads is not None and args.threads < 1:
         raise UsageError("--threads: must be a positive integer")

@@ -48,15 +48,23 @@ LONG_FACTOR = 16.0
 TOL_ZETA_REL = 1.0e-3
 
 #: Largest rise of V (eq 23) inside a constant-fault segment that counts as "does not increase"
-#: [m^2/s^2]. On the paper's scenarios the kernel's rise is ~1e-14 (round-off); V right after the
-#: paper's fault is ~2e-2, so 1e-9 is ~1e-7 of it. A reported rise must also persist when the
-#: step is halved and in the oracle's states (see :mod:`verify.confirm`).
+#: [m^2/s^2], as a floor: V right after the paper's fault is ~2e-2, so 1e-9 is ~1e-7 of it.
 TOL_V_INCREASE = 1.0e-9
 
+#: ... and a rise must also exceed this many times the kernel's own resolution of V where it
+#: rose (``v_rise_resolution``: how far V moves for state errors within the integration
+#: tolerance there). With large gains V is large and steep, and the absolute floor above can fall
+#: below what the integration resolves: at a measured theorem-space point (c = 3478, a 1-% fault)
+#: V = 20 right after the fault is resolved only to 2.7e-6 at the default tolerances (1.2e-7 at
+#: V = 0.58, 7e-9 at V = 2e-3). On the paper's scenarios the kernel's rises are ~1e-18 and this
+#: bound is ~1e-9. A reported rise must also show in the oracle's states (:mod:`verify.confirm`).
+V_RESOLUTION_FACTOR = 10.0
+
 #: A number the paper reports ("about 9.0 %") is reproduced when the simulated value lies within
-#: this relative band of it, or within REPORTED_ABS_PP percentage points, whichever is wider.
-REPORTED_REL = 0.25
-REPORTED_ABS_PP = 0.5
+#: this relative band of it: the paper reads its numbers off hardware traces to two digits and
+#: says "about"; 20 % is about one digit of that. The one reproduction tolerance of the suite:
+#: the claims here and ``maglev-ftc reproduce`` (verify/reproduce.py) both use it.
+REPORTED_REL = 0.20
 
 #: "Without overshooting": overshoot below this percentage of the travel.
 OVERSHOOT_PCT = 1.0

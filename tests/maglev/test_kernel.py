@@ -11,7 +11,7 @@ from maglev import Scenario, pack, simulate, simulate_batch
 from maglev import kernel as K
 from maglev.oracle import oracle_trajectory
 from maglev.simulate import metrics_from_record
-from verify.paper import experiment
+from maglev.experiments import experiment
 
 PAPER_SCENARIOS = {
     "exp1-case1": experiment(1, 1),

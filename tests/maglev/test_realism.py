@@ -10,7 +10,7 @@ import pytest
 
 from maglev import Scenario, simulate
 from maglev.presets import REALISTIC, apply_preset
-from verify.paper import experiment
+from maglev.experiments import experiment
 
 BASE = experiment(1, 2).with_updates({"solver.t_end": 8.0})
 

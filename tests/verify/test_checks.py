@@ -5,7 +5,7 @@ import numpy as np
 from verify import checks as C
 from verify import tolerances as T
 from verify.evaluate import evaluate
-from verify.paper import experiment
+from maglev.experiments import experiment
 
 
 def test_margins_have_the_sign_of_the_claim():

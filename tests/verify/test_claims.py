@@ -6,7 +6,7 @@ from maglev.simulate import simulate
 from verify import checks as C
 from verify.claims import BY_ID, CLAIMS, VERDICTS, Outcome, premise_verdict, unconstrained
 from verify.falsify import departures, flat_metrics, minimize_departure
-from verify.paper import experiment
+from maglev.experiments import experiment
 from verify.space import GLOBAL, PAPER
 
 

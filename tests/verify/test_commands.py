@@ -7,7 +7,7 @@ from hypothesis import given, settings
 from maglev.cli import main
 from maglev.simulate import simulate
 from verify.commands import command, parse_command
-from verify.paper import experiment
+from maglev.experiments import experiment
 from verify.space import THEOREM
 
 

@@ -2,7 +2,7 @@
 
 from maglev import Scenario
 from verify.confirm import confirm
-from verify.paper import experiment
+from maglev.experiments import experiment
 
 
 def test_contact_from_the_papers_start_is_confirmed():

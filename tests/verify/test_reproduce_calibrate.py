@@ -11,7 +11,7 @@ import pytest
 
 from maglev import output
 from verify import calibrate as C
-from verify.paper import PAPER_NUMBERS
+from maglev.paper import REPORTED as PAPER_NUMBERS
 
 COMMITTED = output.repo_root() / "results" / "paper" / "calibration.json"
 ADAPTIVE = [t for t in C.TARGETS if t[0] == "adaptive"]

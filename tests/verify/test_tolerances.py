@@ -5,7 +5,7 @@ import numpy as np
 from maglev import simulate
 from maglev.oracle import oracle_trajectory
 from verify import tolerances as T
-from verify.paper import experiment
+from maglev.experiments import experiment
 
 
 def test_rk4_error_on_the_papers_scenarios_is_far_below_the_tolerance():
