@@ -25,7 +25,8 @@ i* = i_0 / sqrt(varpi) if the gap returns near delta_0. Linearising there, the s
 effectiveness sqrt(varpi) lies inside [varpi_min, 1] whenever varpi does, so the box in varpi
 covers it (conservatively). The constant force offset (1 - varpi) W_j of the fault is a
 disturbance, not a change of the dynamics: it sets the passive law's steady-state error, not
-its stability. Tests check both linearisations against the compiled kernel's own vector field.
+its stability. Tests check both linearisations against the compiled kernel's own vector field
+(:func:`kernel_jacobian`, through :class:`maglev.pointwise.ClosedLoop`).
 
 :func:`rational_model` gives the same model in exact rational arithmetic from the decimal
 parameters, with k_i enclosed between two rationals (it is irrational: sqrt(4 W kappa)/delta_0),
@@ -41,8 +42,9 @@ from fractions import Fraction
 import numpy as np
 
 from maglev import Scenario
+from maglev.pointwise import ClosedLoop
 
-__all__ = ["LinearModel", "linearize", "rational_model", "RationalModel", "kernel_jacobian"]
+__all__ = ["LinearModel", "linearize", "rational_model", "RationalModel", "kernel_jacobian", "reference_at"]
 
 
 @dataclass(frozen=True)
@@ -142,25 +144,19 @@ def rational_model(sc: Scenario | None = None) -> RationalModel:
 def kernel_jacobian(sc: Scenario, currents: tuple[float, float], t: float = 4.0,
                     eps_state: float = 1e-7, eps_current: float = 1e-5) -> tuple[np.ndarray, np.ndarray]:
     """Central-difference Jacobian of the compiled kernel's design-model vector field (eq 12)
-    with respect to x = [e1, e1', e2, e2'] and the applied currents, at e = 0 and time t
-    (after the lift-off, so x_d = target). Faults in ``sc`` act as the kernel applies them."""
-    from maglev import kernel, pack
-
-    p = pack(sc)[0]
-    ex = np.zeros(kernel.NEX)
-    kernel.exogenous(p, t, t, ex)
-    xd = ex[kernel.E_XD]
-    idx = (kernel.Z1, kernel.V1, kernel.Z2, kernel.V2)
+    with respect to x = [e1, e1', e2, e2'] and the coil-current commands, at e = 0 and time t
+    (after the lift-off, so x_d = target). The field is the kernel's own, evaluated through
+    :meth:`maglev.pointwise.ClosedLoop.plant_rhs`: faults and current limits in ``sc`` act as
+    in the closed loop."""
+    if sc.model.plant != "simplified":
+        raise ValueError(f"kernel_jacobian linearises the design model (model.plant=simplified), "
+                         f"got model.plant={sc.model.plant!r}")
+    cl = ClosedLoop(sc)
+    xd = reference_at(cl, t)
 
     def f(x, cur):
-        y = np.zeros(kernel.NX)
-        y[kernel.Z1], y[kernel.Z2] = xd + x[0], xd + x[2]
-        y[kernel.V1], y[kernel.V2] = x[1], x[3]
-        y[kernel.ZH1] = y[kernel.ZH2] = sc.plant.m1
-        dy = np.zeros(kernel.NX)
-        aux = np.zeros(kernel.NAUX)
-        kernel.deriv(p, ex, y, np.asarray(cur, dtype=float), dy, aux)
-        return np.array([dy[i] for i in idx])
+        y = np.array([xd + x[0], x[1], xd + x[2], x[3]])
+        return cl.plant_rhs(t, y, cur)
 
     x0 = np.zeros(4)
     c0 = np.asarray(currents, dtype=float)
@@ -176,3 +172,8 @@ def kernel_jacobian(sc: Scenario, currents: tuple[float, float], t: float = 4.0,
         dc[k] = eps_current
         B[:, k] = (f(x0, c0 + dc) - f(x0, c0 - dc)) / (2 * eps_current)
     return A, B
+
+
+def reference_at(cl: ClosedLoop, t: float) -> float:
+    """x_d(t) as the kernel computes it (the reference is exogenous: any state will do)."""
+    return float(cl.outputs(t, cl.initial_state())["x_d"])

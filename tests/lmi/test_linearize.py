@@ -8,7 +8,8 @@ import pytest
 from hypothesis import given, strategies as st
 
 from maglev import Scenario
-from lmi.linearize import kernel_jacobian, linearize, rational_model
+from maglev.pointwise import ClosedLoop
+from lmi.linearize import kernel_jacobian, linearize, rational_model, reference_at
 
 
 def _rel(a, b):
@@ -23,19 +24,27 @@ def test_matches_kernel_jacobian_at_nominal_equilibrium():
 
 
 def test_equilibrium_is_an_equilibrium_of_the_kernel():
-    from maglev import kernel, pack
-
     sc = Scenario()
     m = linearize(sc)
-    p = pack(sc)[0]
-    ex = np.zeros(kernel.NEX)
-    kernel.exogenous(p, 4.0, 4.0, ex)
-    assert ex[kernel.E_XD] == pytest.approx(0.012, abs=1e-15)  # after the lift-off
-    y = np.zeros(kernel.NX)
-    y[kernel.Z1] = y[kernel.Z2] = 0.012
-    dy = np.zeros(kernel.NX)
-    kernel.deriv(p, ex, y, np.array(m.holding_current_a), dy, np.zeros(kernel.NAUX))
-    assert abs(dy[kernel.V1]) < 1e-9 and abs(dy[kernel.V2]) < 1e-9
+    cl = ClosedLoop(sc)
+    assert reference_at(cl, 4.0) == pytest.approx(0.012, abs=1e-15)  # after the lift-off
+    dy = cl.plant_rhs(4.0, [0.012, 0.0, 0.012, 0.0], m.holding_current_a)
+    assert abs(dy[1]) < 1e-9 and abs(dy[3]) < 1e-9
+    assert dy[0] == 0.0 and dy[2] == 0.0
+
+
+def test_equilibrium_of_the_closed_loop_with_the_passive_law():
+    """The whole loop (the passive law computes its own i_hold(x_d) from the nominal plant):
+    at e = 0 after the lift-off the law commands the holding currents and nothing moves."""
+    sc = Scenario().with_updates({"controller": "passive"})
+    m = linearize(sc)
+    cl = ClosedLoop(sc)
+    y = np.zeros(len(cl.states))
+    y[:4] = [0.012, 0.0, 0.012, 0.0]
+    dy = cl.rhs(4.0, y)
+    out = cl.outputs(4.0, y)
+    assert (out["i_cmd1"], out["i_cmd2"]) == pytest.approx(m.holding_current_a, rel=1e-12)
+    assert abs(dy[1]) < 1e-9 and abs(dy[3]) < 1e-9
 
 
 @given(st.floats(0.1, 1.0))
