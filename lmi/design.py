@@ -20,6 +20,7 @@ Why the default (varpi_min = 0.4, alpha = 10 1/s, decentralized):
 from __future__ import annotations
 
 import datetime as _dt
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -32,7 +33,8 @@ from .linearize import LinearModel, linearize, rational_model
 from .synthesis import DesignSpec, Synthesis, synthesize
 
 __all__ = ["DEFAULT", "DesignResult", "design_and_certify", "round_sig", "K_DIGITS", "P_DIGITS",
-           "gains_document", "write_default", "GAINS_PATH", "CONSTANTS_PATH", "constants_module_text"]
+           "gains_document", "write_default", "GAINS_PATH", "DATA_PATH", "passive_gains_document",
+           "passive_gains_text"]
 
 #: The committed design (see the module docstring for why).
 DEFAULT = DesignSpec(varpi_min=0.4, alpha=10.0, structure="decentralized")
@@ -42,7 +44,9 @@ K_DIGITS = 6
 P_DIGITS = 12
 
 GAINS_PATH = Path("results/lmi/gains.json")
-CONSTANTS_PATH = Path("maglev/lmi_gains.py")
+#: The core's copy of the certified gains (read by maglev.paper.passive_gains(); the passive
+#: law's defaults), relative to the repository root.
+DATA_PATH = Path("maglev/data/passive_gains.json")
 
 
 def round_sig(a, digits: int) -> np.ndarray:
@@ -137,28 +141,33 @@ def gains_document(res: DesignResult) -> dict:
     }
 
 
-def constants_module_text(doc: dict) -> str:
-    """maglev/lmi_gains.py, generated from the gains document (the core imports only this)."""
+def passive_gains_document(doc: dict) -> dict:
+    """maglev/data/passive_gains.json, derived from the gains document (the core reads only this,
+    through :func:`maglev.paper.passive_gains`)."""
     g = doc["gains"]
-    return (
-        '"""LMI baseline gains of the passive fault-tolerant controller (eq 27), generated.\n\n'
-        "Do not edit: regenerate with `maglev-ftc lmi --write-default` (lmi/design.py), which\n"
-        f"writes {GAINS_PATH.as_posix()} and this file from the same certified design.\n"
-        'Delta i_j = KP e_j + KD de_j/dt + KP_CROSS e_other + KD_CROSS de_other/dt  (SI: A/m, A s/m).\n"""\n\n'
-        f"KP = {g['kp']!r}\n"
-        f"KD = {g['kd']!r}\n"
-        f"KP_CROSS = {g['kp_cross']!r}\n"
-        f"KD_CROSS = {g['kd_cross']!r}\n"
-        f"VARPI_MIN = {doc['varpi_min']!r}\n"
-        f"ALPHA = {doc['alpha']!r}\n"
-        f"STRUCTURE = {doc['structure']!r}\n"
-        f"CERTIFIED = {doc['status'] == 'certified'!r}\n"
-        f'SOURCE = "{GAINS_PATH.as_posix()}"\n'
-    )
+    return {
+        "source": f"{GAINS_PATH.as_posix()} (maglev-ftc lmi --write-default)",
+        "status": doc["status"],
+        "structure": doc["structure"],
+        "varpi_min": doc["varpi_min"],
+        "alpha": doc["alpha"],
+        "gains": {k: g[k] for k in ("kp", "kd", "kp_cross", "kd_cross")},
+        "units": {"kp": "A/m", "kd": "A s/m", "kp_cross": "A/m", "kd_cross": "A s/m"},
+        "law": ("Delta i_j = kp e_j + kd de_j/dt + kp_cross e_other + kd_cross de_other/dt "
+                "around i_hold(x_d)"),
+    }
+
+
+def passive_gains_text(doc: dict) -> str:
+    """The data file's exact text (as :func:`maglev.output.write_json` writes it)."""
+    from maglev import output
+
+    return json.dumps(output.to_jsonable(passive_gains_document(doc)), indent=2) + "\n"
 
 
 def write_default(root: Path | None = None) -> DesignResult:
-    """Design the default, refuse anything but a certified result, write both files."""
+    """Design the default, refuse anything but a certified result, write both files from the
+    same document: results/lmi/gains.json and the core's maglev/data/passive_gains.json."""
     from maglev import output
 
     root = Path(root) if root is not None else output.repo_root()
@@ -167,5 +176,5 @@ def write_default(root: Path | None = None) -> DesignResult:
         raise RuntimeError(f"the default design is {res.status}; nothing written")
     doc = gains_document(res)
     output.write_json(root / GAINS_PATH, doc)
-    output.atomic_write_text(root / CONSTANTS_PATH, constants_module_text(doc))
+    output.atomic_write_text(root / DATA_PATH, passive_gains_text(doc))
     return res

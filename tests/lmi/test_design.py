@@ -1,14 +1,14 @@
-"""The committed gains (results/lmi/gains.json, maglev/lmi_gains.py) against a regeneration."""
+"""The committed gains (results/lmi/gains.json, maglev/data/passive_gains.json) against a regeneration."""
 
-import importlib
 import json
 
 import numpy as np
 import pytest
 
-from maglev import output
+from maglev import output, paper
+from maglev.params import Scenario
 from lmi.certify import certify
-from lmi.design import CONSTANTS_PATH, DEFAULT, GAINS_PATH, constants_module_text, design_and_certify
+from lmi.design import DATA_PATH, DEFAULT, GAINS_PATH, design_and_certify, passive_gains_text
 from lmi.linearize import rational_model
 
 ROOT = output.repo_root()
@@ -60,14 +60,20 @@ def test_committed_values_certify_exactly(committed):
     assert c.achieved_margin == pytest.approx(committed["certificate"]["achieved_relative_margin"], rel=1e-6)
 
 
-def test_constants_module_equals_json(committed):
-    mod = importlib.import_module("maglev.lmi_gains")
-    g = committed["gains"]
-    assert (mod.KP, mod.KD, mod.KP_CROSS, mod.KD_CROSS) == (g["kp"], g["kd"], g["kp_cross"], g["kd_cross"])
-    assert (mod.VARPI_MIN, mod.ALPHA, mod.STRUCTURE) == (committed["varpi_min"], committed["alpha"], committed["structure"])
-    assert mod.KP == committed["K"][0][0] and mod.KD == committed["K"][0][1]
-    assert mod.CERTIFIED is True and mod.SOURCE == GAINS_PATH.as_posix()
-    assert (ROOT / CONSTANTS_PATH).read_text() == constants_module_text(committed)
+def test_data_file_equals_json(committed):
+    """The core's copy (maglev.paper.passive_gains(), the passive law's defaults) is the
+    certified document's, byte for byte as write_default writes it."""
+    assert paper.PASSIVE_GAINS_PATH.resolve() == (ROOT / DATA_PATH).resolve()
+    assert (ROOT / DATA_PATH).read_text() == passive_gains_text(committed)
+    g, core = committed["gains"], paper.passive_gains()
+    assert {k: core[k] for k in g} == g
+    assert (core["kp"], core["kd"]) == (committed["K"][0][0], committed["K"][0][1])
+    assert (core["kp_cross"], core["kd_cross"]) == (committed["K"][0][2], committed["K"][0][3])
+    assert (core["varpi_min"], core["alpha"], core["structure"]) == \
+        (committed["varpi_min"], committed["alpha"], committed["structure"])
+    assert core["status"] == "certified"
+    ps = Scenario().passive
+    assert (ps.kp, ps.kd, ps.kp_cross, ps.kd_cross) == (g["kp"], g["kd"], g["kp_cross"], g["kd_cross"])
 
 
 def test_write_default_writes_both_files(tmp_path, committed):
@@ -75,6 +81,11 @@ def test_write_default_writes_both_files(tmp_path, committed):
 
     res = write_default(tmp_path)
     doc = json.loads((tmp_path / GAINS_PATH).read_text())
-    assert doc["K"] == res.K.tolist()
-    assert (tmp_path / CONSTANTS_PATH).read_text() == constants_module_text(doc)
+    assert doc["K"] == res.K.tolist() and doc["status"] == "certified"
+    assert (tmp_path / DATA_PATH).read_text() == passive_gains_text(doc)
+    data = json.loads((tmp_path / DATA_PATH).read_text())
+    assert data["gains"] == res.gains() == doc["gains"]
     assert np.allclose(doc["K"], committed["K"], rtol=K_RTOL)
+    # the same format the core reads: every key of the committed data file, nothing else
+    committed_data = json.loads((ROOT / DATA_PATH).read_text())
+    assert set(data) == set(committed_data) and set(data["gains"]) == set(committed_data["gains"])
