@@ -12,7 +12,8 @@ i_j = i_0(x_d) + kp e_j + kd e_j'):
 
 That makes 8 readings; "SI" (A/m, A s/m) is the one the core's defaults use. Each is evaluated
 by the linearisation (:mod:`lmi.linearize`) at varpi_1 in {1, 0.5} (varpi_2 = 1) and by the
-nonlinear design model (Experiment 1, case 2 of :mod:`verify.paper`). The model is not adjusted.
+nonlinear design model (Experiment 1, case 2 of :func:`maglev.experiments.experiment`). The model
+is not adjusted.
 
 An observation, not an interpretation: k_i = 2 kappa i_0 / delta_0^2 = 1234.68 N/A at 12 mm is
 within 0.13 % of K_f[0] = 1233.1. If K_f[0] were that plant constant it would not be a gain.
@@ -26,13 +27,15 @@ from itertools import product
 import numpy as np
 
 from maglev import Scenario
-
-from verify.paper import PAPER_KF  # the one place the paper's numbers are written down
+from maglev.paper import PASSIVE_KF  # the one place the paper's numbers are written down
 
 from .linearize import LinearModel, linearize
 
+#: K_f of eq (27) as printed (the name this module has always exported).
+PAPER_KF = PASSIVE_KF
+
 __all__ = ["PAPER_KF", "Interpretation", "interpretations", "evaluate_linear", "evaluate_nonlinear",
-           "nonlinear_verdict"]
+           "nonlinear_verdict", "solver_stats", "SOLVER_KEYS"]
 
 
 @dataclass(frozen=True)
@@ -80,23 +83,33 @@ def evaluate_linear(model: LinearModel | None = None) -> list[dict]:
     return rows
 
 
-def nonlinear_verdict(metrics: dict, sc: Scenario) -> str:
-    """The simulator's status, except that a run that never left the skids is called so
-    (the core reports it as "ok": a magnet that never lifted off cannot drop)."""
-    if metrics["status"] != "ok":
-        return metrics["status"]
-    lifted = min(m["min_gap_m"] for m in metrics["magnets"]) < sc.plant.rest_gap - sc.solver.liftoff_margin
-    return "ok" if lifted else "never lifted off"
+#: Statuses of the core as the words of the report (the core itself says ``no-liftoff`` for a
+#: run in which a magnet never left its skids).
+_VERDICTS = {"no-liftoff": "never lifted off"}
+
+#: Solver statistics reported per simulated row (steps are adaptive: there is no one dt).
+SOLVER_KEYS = ("steps", "rejected_steps", "rhs_evaluations", "min_step_s", "error_controlled")
+
+
+def nonlinear_verdict(metrics: dict) -> str:
+    """The simulator's status in the report's words: ``ok``, ``contact``, ``drop``, ``diverged``,
+    ``step-limit``, ``never lifted off``, or ``error`` (a scenario the core refused)."""
+    return _VERDICTS.get(metrics["status"], metrics["status"])
+
+
+def solver_stats(flat: dict) -> dict:
+    """The solver statistics of one flat metric dict (None for a refused scenario)."""
+    return {k: flat.get(k) for k in SOLVER_KEYS}
 
 
 def evaluate_nonlinear(n_threads: int = 2, base: Scenario | None = None, stiff: bool = True) -> list[dict]:
     """Experiment 1 case 2 (varpi_1 = 0.5 at 5 s) with the passive law under every reading.
 
-    The two readings with the rate gain per mm/s need RK4 steps near 1.6e-7 s (about 1e8 steps,
-    1-3 minutes); ``stiff=False`` leaves them out."""
-    from maglev import pack, simulate_batch
-    from maglev.simulate import metrics_from_record
-    from verify.paper import experiment
+    ``stiff=False`` leaves out the two readings with the rate gain per mm/s (kd ~ 9e5 A s/m,
+    closed-loop poles near 1e7 1/s). They once needed about 1e8 fixed RK4 steps; the core's
+    error-controlled integrator (stiffness switching to Rodas4) now takes a few hundred."""
+    from maglev import simulate_batch
+    from maglev.experiments import experiment
 
     model = linearize(base)
     its = [it for it in interpretations(model)
@@ -105,12 +118,11 @@ def evaluate_nonlinear(n_threads: int = 2, base: Scenario | None = None, stiff: 
            for it in its]
     recs = simulate_batch(scs, n_threads=n_threads)
     rows = []
-    for it, sc, rec in zip(its, scs, recs):
-        m = metrics_from_record(rec, sc)
-        left = m["magnets"][0]
+    for it, m in zip(its, recs):
         rows.append({"interpretation": it.name, "kp_si": it.kp, "kd_si": it.kd, "status": m["status"],
-                     "verdict": nonlinear_verdict(m, sc), "dt_s": float(pack(sc)["dt"][0]),
-                     "t_end_s": m["t_end_s"], "peak_error_pct_after_fault_left": left["peak_error_pct_after_fault"],
-                     "final_error_m_left": left["final_error_m"], "max_current_a_left": left["max_current_a"],
-                     "min_gap_m_left": left["min_gap_m"], "max_gap_m_left": left["max_gap_m"], "steps": m["steps"]})
+                     "verdict": nonlinear_verdict(m), "t_end_s": m.get("t_event"),
+                     "peak_error_pct_after_fault_left": m.get("peak_error_pct_after_fault_1"),
+                     "final_error_m_left": m.get("final_error_m_1"), "max_current_a_left": m.get("max_current_a_1"),
+                     "min_gap_m_left": m.get("min_gap_m_1"), "max_gap_m_left": m.get("max_gap_m_1"),
+                     "solver": solver_stats(m), **({"error": m["error"]} if "error" in m else {})})
     return rows

@@ -4,28 +4,30 @@ linear certificate, which speaks only of the linearisation."""
 import numpy as np
 from hypothesis import given, settings, strategies as st
 
-from maglev import simulate_batch
-from maglev.simulate import metrics_from_record
-from verify.paper import experiment
+from maglev import paper, simulate_batch
+from maglev.experiments import experiment
 
-import maglev.lmi_gains as G
+#: The committed certified design (maglev/data/passive_gains.json, what the passive law defaults to).
+G = paper.passive_gains()
 
 
 def _passive(exp=1):
-    return experiment(exp, 2, "passive").with_updates({
-        "passive.kp": G.KP, "passive.kd": G.KD, "passive.kp_cross": G.KP_CROSS, "passive.kd_cross": G.KD_CROSS})
+    sc = experiment(exp, 2, "passive", passive_gains="lmi")
+    ps = sc.passive
+    assert (ps.kp, ps.kd, ps.kp_cross, ps.kd_cross) == (G["kp"], G["kd"], G["kp_cross"], G["kd_cross"])
+    return sc
 
 
 @settings(max_examples=10)
-@given(st.floats(G.VARPI_MIN, 1.0), st.floats(G.VARPI_MIN, 1.0), st.sampled_from([1, 2]))
+@given(st.floats(G["varpi_min"], 1.0), st.floats(G["varpi_min"], 1.0), st.sampled_from([1, 2]))
 def test_levitates_for_both_actuators_anywhere_in_the_box(w1, w2, exp):
     sc = _passive(exp).with_updates({"fault_right.kind": "abrupt", "fault_right.degree": w2,
                                      "fault_right.time": 6.0, "fault_left.degree": w1})
-    m = metrics_from_record(simulate_batch([sc], n_threads=1)[0], sc)
+    m = simulate_batch([sc], n_threads=1)[0]
     assert m["status"] == "ok"
-    for mag in m["magnets"]:
-        assert mag["min_gap_m"] < 0.019                    # it lifted off
-        assert mag["final_error_m"] < 0.25 * 0.012           # a bounded offset, not a drop
+    for j in (1, 2):
+        assert m[f"lifted_{j}"] and m[f"min_gap_m_{j}"] < 0.019   # it lifted off
+        assert m[f"final_error_m_{j}"] < 0.25 * 0.012             # a bounded offset, not a drop
 
 
 def test_time_varying_effectiveness_inside_the_box_is_tolerated():
@@ -34,11 +36,11 @@ def test_time_varying_effectiveness_inside_the_box_is_tolerated():
     scs = []
     for period in (0.02, 0.1, 0.5):
         scs.append(_passive().with_updates({
-            "fault_left.kind": "intermittent", "fault_left.degree": G.VARPI_MIN, "fault_left.period": period,
-            "fault_left.duty": 0.5, "fault_right.kind": "intermittent", "fault_right.degree": G.VARPI_MIN,
+            "fault_left.kind": "intermittent", "fault_left.degree": G["varpi_min"], "fault_left.period": period,
+            "fault_left.duty": 0.5, "fault_right.kind": "intermittent", "fault_right.degree": G["varpi_min"],
             "fault_right.time": 5.0, "fault_right.period": period * 1.37, "fault_right.duty": 0.3}))
     out = simulate_batch(scs, n_threads=1)
-    assert [metrics_from_record(r, sc)["status"] for r, sc in zip(out, scs)] == ["ok"] * 3
+    assert [r["status"] for r in out] == ["ok"] * 3
 
 
 def test_steady_offset_is_the_static_balance_of_eq_12():
@@ -48,17 +50,18 @@ def test_steady_offset_is_the_static_balance_of_eq_12():
     from scipy.optimize import fsolve
 
     sc = _passive()
-    m = metrics_from_record(simulate_batch([sc], n_threads=1)[0], sc)
+    m = simulate_batch([sc], n_threads=1)[0]
+    assert m["status"] == "ok"
     kap, W, ks, d0 = 0.004, 1400.0 * 9.8, 1.236e7, 0.012
     i0 = d0 * np.sqrt(W / kap)
     w = (0.5, 1.0)
 
     def residual(e):
         d = d0 + e
-        i = i0 + G.KP * e + G.KP_CROSS * e[::-1]
+        i = i0 + G["kp"] * e + G["kp_cross"] * e[::-1]
         return [w[j] * kap * (i[j] / d[j]) ** 2 - W - 0.5 * ks * (d[1 - j] - d[j]) for j in (0, 1)]
 
     e = fsolve(residual, [1e-3, 1e-4], xtol=1e-12)
     assert e[0] > 0
     for j in (0, 1):
-        assert abs(m["magnets"][j]["final_error_m"] - abs(e[j])) < 1e-3 * abs(e[0])
+        assert abs(m[f"final_error_m_{j + 1}"] - abs(e[j])) < 1e-3 * abs(e[0])
