@@ -1,8 +1,9 @@
 """results/lmi/report.json: the limits of the passive LMI design, the designed gains in the
 nonlinear design model (eq 12), and the paper's K_f (eq 27) under every unit reading.
 
-Regenerate with ``maglev-ftc lmi --report`` (about 4-5 minutes on 2 shared cores: two
-readings of K_f need RK4 steps near 1.6e-7 s, about 1e8 steps each).
+Regenerate with ``maglev-ftc lmi --report``. Each simulated row carries the error-controlled
+integrator's statistics (steps, rejected steps, right-hand-side evaluations, the smallest step)
+instead of a fixed step.
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ from pathlib import Path
 
 from .design import DEFAULT, design_and_certify
 from .limits import largest_alpha, smallest_varpi_min
-from .paper_kf import evaluate_linear, evaluate_nonlinear, nonlinear_verdict
+from .paper_kf import evaluate_linear, evaluate_nonlinear, nonlinear_verdict, solver_stats
 
 __all__ = ["limits_table", "designed_gains_in_simulation", "build_report", "write_report", "REPORT_PATH",
            "LIMIT_ALPHAS", "LIMIT_VARPI_MINS", "SIM_FAULT_DEGREES"]
@@ -35,11 +36,10 @@ def limits_table() -> list[dict]:
 
 
 def designed_gains_in_simulation(n_threads: int = 2) -> list[dict]:
-    """Experiments 1 and 2 (verify.paper) with the default design of each structure, the left
-    actuator failing to each of SIM_FAULT_DEGREES at 5 s."""
+    """Experiments 1 and 2 (:func:`maglev.experiments.experiment`) with the default design of
+    each structure, the left actuator failing to each of SIM_FAULT_DEGREES at 5 s."""
     from maglev import simulate_batch
-    from maglev.simulate import metrics_from_record
-    from verify.paper import experiment
+    from maglev.experiments import experiment
 
     cases = []
     for st in ("decentralized", "full"):
@@ -55,16 +55,15 @@ def designed_gains_in_simulation(n_threads: int = 2) -> list[dict]:
                 cases.append((st, exp, w, g, sc))
     recs = simulate_batch([c[-1] for c in cases], n_threads=n_threads)
     rows = []
-    for (st, exp, w, g, sc), rec in zip(cases, recs):
-        m = metrics_from_record(rec, sc)
-        left, right = m["magnets"]
+    for (st, exp, w, g, sc), m in zip(cases, recs):
         rows.append({"structure": st, "experiment": exp, "varpi1": w, "gains": g, "status": m["status"],
-                     "verdict": nonlinear_verdict(m, sc),
-                     "peak_error_pct_after_fault_left": left["peak_error_pct_after_fault"],
-                     "final_error_m_left": left["final_error_m"],
-                     "final_error_m_right": right["final_error_m"],
-                     "max_current_a_left": left["max_current_a"], "min_gap_m_left": left["min_gap_m"],
-                     "max_gap_m_left": left["max_gap_m"]})
+                     "verdict": nonlinear_verdict(m),
+                     "peak_error_pct_after_fault_left": m.get("peak_error_pct_after_fault_1"),
+                     "final_error_m_left": m.get("final_error_m_1"),
+                     "final_error_m_right": m.get("final_error_m_2"),
+                     "max_current_a_left": m.get("max_current_a_1"), "min_gap_m_left": m.get("min_gap_m_1"),
+                     "max_gap_m_left": m.get("max_gap_m_1"), "solver": solver_stats(m),
+                     **({"error": m["error"]} if "error" in m else {})})
     return rows
 
 

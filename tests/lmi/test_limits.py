@@ -69,22 +69,25 @@ def test_committed_report_matches_cheap_regeneration():
     for a, b in zip(rep["paper_kf_linear"], evaluate_linear()):
         assert a["interpretation"] == b["interpretation"] and a["stabilizes"] == b["stabilizes"]
         assert a["max_real_eig_nominal"] == pytest.approx(b["max_real_eig_nominal"], rel=1e-9, abs=1e-12)
-    fresh = {r["interpretation"]: r for r in evaluate_nonlinear(stiff=False)}
-    for r in rep["paper_kf_nonlinear_experiment1_case2"]:
-        if r["interpretation"] in fresh:
-            f = fresh[r["interpretation"]]
-            assert (r["status"], r["verdict"]) == (f["status"], f["verdict"])
+    # all eight readings: the two stiff ones (kd ~ 9e5 A s/m) cost the error-controlled core
+    # a few hundred steps (the fixed-step kernel needed ~1e8 and left them to a slow test)
+    fresh = {r["interpretation"]: r for r in evaluate_nonlinear()}
+    committed = rep["paper_kf_nonlinear_experiment1_case2"]
+    assert {r["interpretation"] for r in committed} == set(fresh)
+    for r in committed:
+        f = fresh[r["interpretation"]]
+        assert r["verdict"] == f["verdict"]
+        if "dt_s" in r:
+            # Written by the old fixed-step RK4 kernel, which reported "ok" for a run that never
+            # lifted off (the verdict said so) and saw an event at the end of the step it fell
+            # in: its event time is the true one to within that step.
+            assert r["status"] == ("ok" if f["status"] == "no-liftoff" else f["status"])
+            assert abs(r["t_end_s"] - f["t_end_s"]) <= r["dt_s"]
+        else:
+            assert r["status"] == f["status"]
             assert r["t_end_s"] == pytest.approx(f["t_end_s"], rel=1e-12)
     lim = {(d["quantity"], d["at"]["structure"], d["at"].get("alpha", d["at"].get("varpi_min"))): d
            for d in rep["limits"]}
     d = lim[("varpi_min", "decentralized", DEFAULT.alpha)]
     assert d["feasible"] == pytest.approx(smallest_varpi_min(DEFAULT.alpha).feasible, abs=1e-3)
     assert rep["default_design"]["gains"] == design_and_certify().gains()
-
-
-@pytest.mark.slow
-def test_stiff_readings_regenerate():
-    rep = json.loads((ROOT / REPORT_PATH).read_text())
-    fresh = {r["interpretation"]: r for r in evaluate_nonlinear()}
-    for r in rep["paper_kf_nonlinear_experiment1_case2"]:
-        assert r["verdict"] == fresh[r["interpretation"]]["verdict"]
