@@ -3,11 +3,12 @@
     maglev-ftc lmi [--varpi-min X] [--alpha A] [--structure decentralized|full] [--out FILE] [--json]
     maglev-ftc lmi --limits [--alpha A] [--varpi-min X] [--structure S] [--json]
                                       # smallest certified varpi_min at A, largest alpha at X
-    maglev-ftc lmi --write-default    # regenerate results/lmi/gains.json and maglev/lmi_gains.py
-    maglev-ftc lmi --report           # regenerate results/lmi/report.json (limits, paper's K_f; ~4-5 min)
+    maglev-ftc lmi --write-default    # regenerate results/lmi/gains.json and maglev/data/passive_gains.json
+    maglev-ftc lmi --report           # regenerate results/lmi/report.json (limits, paper's K_f in simulation)
 
 Exit codes: 0 certified; 1 infeasible or uncertified (the message names the limit found);
-2 bad arguments.
+2 bad arguments (raised as :class:`maglev.errors.UsageError`, which the CLI host prints as one
+line).
 """
 
 from __future__ import annotations
@@ -16,7 +17,29 @@ import json
 import math
 import sys
 
+from maglev.errors import UsageError
+
 __all__ = ["register", "cli_document"]
+
+
+def _usage_error(message: str) -> UsageError:
+    """A :class:`maglev.errors.UsageError` that the CLI host in use also catches.
+
+    Workaround: the current ``maglev/cli.py`` still defines and catches its own ``UsageError``
+    (not ``maglev.errors.UsageError``). Until the rewritten host catches the core's class, the
+    error raised here is an instance of both; once the host uses ``maglev.errors.UsageError``
+    this is a plain ``UsageError``."""
+    hosts = []
+    for mod in (sys.modules.get("maglev.cli"), sys.modules.get("__main__")):  # also python -m maglev.cli
+        if getattr(getattr(mod, "__spec__", None), "name", None) != "maglev.cli":
+            continue
+        host = getattr(mod, "UsageError", None)
+        if (isinstance(host, type) and issubclass(host, Exception) and not issubclass(UsageError, host)
+                and host not in hosts):
+            hosts.append(host)
+    if not hosts:
+        return UsageError(message)
+    return type("UsageError", (*hosts, UsageError), {"__module__": __name__})(message)
 
 
 def register(subparsers) -> None:
@@ -31,15 +54,13 @@ def register(subparsers) -> None:
     p.add_argument("--limits", action="store_true",
                    help="bisect the smallest certified varpi_min at --alpha and the largest alpha at --varpi-min")
     p.add_argument("--write-default", action="store_true",
-                   help="regenerate results/lmi/gains.json and maglev/lmi_gains.py from the default design")
+                   help="regenerate results/lmi/gains.json and maglev/data/passive_gains.json from the default design")
     p.add_argument("--report", action="store_true",
                    help="regenerate results/lmi/report.json (limits, designed gains and the paper's K_f in simulation)")
     p.set_defaults(func=_cmd_lmi)
 
 
 def _validated(args):
-    from maglev.cli import UsageError
-
     from .design import DEFAULT
     from .synthesis import STRUCTURES
 
@@ -47,14 +68,14 @@ def _validated(args):
     al = DEFAULT.alpha if args.alpha is None else args.alpha
     st = DEFAULT.structure if args.structure is None else args.structure
     if not (math.isfinite(wm) and 0.0 < wm <= 1.0):
-        raise UsageError(f"--varpi-min: must be in (0, 1] (effectiveness of a partly failed actuator), got {wm:g}")
+        raise _usage_error(f"--varpi-min: must be in (0, 1] (effectiveness of a partly failed actuator), got {wm:g}")
     if not (math.isfinite(al) and al >= 0.0):
-        raise UsageError(f"--alpha: must be a finite decay rate >= 0 [1/s], got {al:g}")
+        raise _usage_error(f"--alpha: must be a finite decay rate >= 0 [1/s], got {al:g}")
     if st not in STRUCTURES:
-        raise UsageError(f"--structure: must be {'|'.join(STRUCTURES)}, got {st!r}")
+        raise _usage_error(f"--structure: must be {'|'.join(STRUCTURES)}, got {st!r}")
     if (args.write_default or args.report) and (args.varpi_min is not None or args.alpha is not None
                                                 or args.structure is not None):
-        raise UsageError("--write-default/--report: use the default design (lmi/design.py DEFAULT); "
+        raise _usage_error("--write-default/--report: use the default design (lmi/design.py DEFAULT); "
                          "drop --varpi-min/--alpha/--structure")
     return wm, al, st
 
@@ -119,7 +140,7 @@ def _cmd_lmi(args) -> int:
     wm, al, st = _validated(args)
     from maglev import output
 
-    from .design import GAINS_PATH, CONSTANTS_PATH, design_and_certify, gains_document, write_default
+    from .design import DATA_PATH, GAINS_PATH, design_and_certify, gains_document, write_default
 
     if args.limits:
         from .limits import largest_alpha, smallest_varpi_min
@@ -145,7 +166,7 @@ def _cmd_lmi(args) -> int:
         return 0
     if args.write_default:
         res = write_default()
-        print(f"wrote {GAINS_PATH} and {CONSTANTS_PATH} ({res.status}; kp = {res.gains()['kp']:g} A/m, "
+        print(f"wrote {GAINS_PATH} and {DATA_PATH} ({res.status}; kp = {res.gains()['kp']:g} A/m, "
               f"kd = {res.gains()['kd']:g} A s/m)")
         return 0
     res = design_and_certify(wm, al, st)

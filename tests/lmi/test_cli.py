@@ -73,3 +73,18 @@ def test_limits_mode(capsys):
     a, b = doc["smallest_varpi_min"], doc["largest_alpha"]
     assert a["infeasible"] < a["feasible"] < 0.4 and a["at"]["alpha"] == 10.0
     assert b["feasible"] < b["infeasible"] and b["feasible"] > 10.0 and b["at"]["varpi_min"] == 0.4
+
+
+def test_register_on_any_host_raises_the_cores_usage_error():
+    """register(subparsers) is the whole interface to the CLI host; bad values come back as
+    maglev.errors.UsageError, which any host prints as one line with exit code 2."""
+    import argparse
+
+    from maglev.errors import UsageError
+    from lmi import cli
+
+    parser = argparse.ArgumentParser(prog="host")
+    cli.register(parser.add_subparsers())
+    args = parser.parse_args(["lmi", "--varpi-min", "1.5"])
+    with pytest.raises(UsageError, match="--varpi-min"):
+        args.func(args)
