@@ -1,15 +1,17 @@
 """Evaluate many scenarios in parallel: joblib (loky by default, Dask on a cluster) over chunks of
-the compiled batch kernel.
+scenarios, each chunk run by the core's :func:`maglev.simulate.simulate_batch`.
 
-Every scenario is simulated by :func:`maglev.simulate_batch` with ``n_threads=1`` inside a worker
-process, so parallelism comes from the workers and never from numba threads fighting over the
-same cores. A trajectory's result depends only on its own scenario (the kernel has no state
-shared between trajectories and each scenario carries its own ``seed``), so the results are the
-same bit for bit whatever the number of jobs and the chunk size.
+Every chunk is simulated with ``n_threads=1`` inside a worker process, so parallelism comes
+from the workers and never from the core's threads fighting over the same cores. A
+trajectory's result depends only on its own scenario (the kernels share no state between
+trajectories, each scenario carries its own ``seed``, and the error-controlled integrator
+chooses its steps from that trajectory alone), so the results are the same bit for bit
+whatever the number of jobs and the chunk size.
 
-A scenario that cannot be packed (for example a user step too large for RK4 stability, checked
-in :func:`maglev.simulate.pack`) is recorded as ``{"status": "error", "error": "..."}`` and the
-other samples run on.
+``simulate_batch`` packs each scenario on its own and records one the core refuses (for example
+an RK4 step too large for stability) as ``{"status": "error", "error": "<one line>"}``; the
+other samples run on. Should the batch itself raise, the chunk is re-run one scenario at a time
+so that only the culprit is recorded as an error.
 """
 
 from __future__ import annotations
@@ -22,34 +24,17 @@ from typing import Any, Callable, Iterator, Sequence
 
 import numpy as np
 
-__all__ = ["evaluate", "evaluate_chunks", "metric_fields", "record_to_dict", "default_chunk_size",
-           "resolve_n_jobs", "progress_enabled", "map_chunks", "benchmark", "ERROR_STATUS"]
+from maglev.errors import ParameterError
+from maglev.simulate import ERROR_STATUS, STATUS_NAMES
 
-ERROR_STATUS = "error"
+__all__ = ["evaluate", "evaluate_chunks", "default_chunk_size", "resolve_n_jobs", "progress_enabled",
+           "map_chunks", "benchmark", "error_message", "ERROR_STATUS", "STATUS_NAMES"]
 
 # Chunks big enough that the per-task overhead (pickling scenarios, a round trip to the worker)
 # is small against the simulation, small enough that checkpoints are frequent and the last
 # chunks do not leave a core idle for long.
 _MAX_CHUNK = 256
 _CHUNKS_PER_JOB = 4
-
-
-def metric_fields() -> list[str]:
-    """METRIC_DTYPE fields in kernel order, without ``status`` (which is reported by name)."""
-    from maglev import kernel as K
-
-    return [n for n in K.METRIC_DTYPE.names if n != "status"]
-
-
-def record_to_dict(rec) -> dict[str, Any]:
-    """One METRIC_DTYPE record as a flat dict: status by name, integers as int, floats as float."""
-    from maglev import kernel as K
-
-    out: dict[str, Any] = {"status": K.STATUS_NAMES[int(rec["status"])]}
-    for name in metric_fields():
-        kind = K.METRIC_DTYPE.fields[name][0].kind
-        out[name] = int(rec[name]) if kind in "iu" else float(rec[name])
-    return out
 
 
 def resolve_n_jobs(n_jobs: int | None) -> int:
@@ -81,36 +66,29 @@ def progress_enabled(requested: bool = True) -> bool:
 
 
 def _evaluate_chunk(scenarios: Sequence) -> list[dict[str, Any]]:
-    """Worker task: pack each scenario on its own (so one bad sample cannot sink its chunk),
-    run the packable ones through the batch kernel in one call, merge in input order."""
-    from maglev.simulate import pack, simulate_batch
+    """Worker task: one flat metric dict per scenario, in input order (the core's
+    :func:`~maglev.simulate.simulate_batch` on one thread)."""
+    from maglev.simulate import simulate_batch
 
-    packed, where, out = [], [], [None] * len(scenarios)
-    for i, sc in enumerate(scenarios):
+    scenarios = list(scenarios)
+    try:
+        return simulate_batch(scenarios, n_threads=1)
+    except Exception:  # noqa: BLE001 - isolate the culprit by running one at a time
+        pass
+    out = []
+    for sc in scenarios:
         try:
-            packed.append(pack(sc))
-            where.append(i)
+            out.extend(simulate_batch([sc], n_threads=1))
         except Exception as err:  # noqa: BLE001 - a sample that raises is data, not a crash
-            out[i] = {"status": ERROR_STATUS, "error": _one_line(err)}
-    if packed:
-        try:
-            records = simulate_batch(np.concatenate(packed), n_threads=1)
-        except Exception:  # noqa: BLE001 - isolate the culprit by running one at a time
-            records = None
-        if records is not None:
-            for i, rec in zip(where, records):
-                out[i] = record_to_dict(rec)
-        else:
-            for i, p in zip(where, packed):
-                try:
-                    out[i] = record_to_dict(simulate_batch(p, n_threads=1)[0])
-                except Exception as err:  # noqa: BLE001
-                    out[i] = {"status": ERROR_STATUS, "error": _one_line(err)}
+            out.append({"status": ERROR_STATUS, "error": error_message(err)})
     return out
 
 
-def _one_line(err: BaseException) -> str:
-    text = f"{type(err).__name__}: {err}"
+def error_message(err: BaseException) -> str:
+    """One line for a sample's ``error`` column, in the core's form: a
+    :class:`~maglev.errors.ParameterError` as ``name: what is wrong`` (as ``simulate_batch``
+    records a refused scenario), anything else prefixed with its type."""
+    text = str(err) if isinstance(err, ParameterError) else f"{type(err).__name__}: {err}"
     return " ".join(text.split())
 
 
@@ -150,9 +128,12 @@ def evaluate(scenarios: list, n_jobs: int | None = None, chunk_size: int | None 
              progress: bool = False) -> list[dict[str, Any]]:
     """Simulate ``scenarios`` in joblib loky workers; one flat dict per scenario, in input order.
 
-    Keys: ``status`` (``ok``/``contact``/``drop``/``diverged``, or ``error`` with an ``error``
-    message when the scenario raised), and every :data:`maglev.kernel.METRIC_DTYPE` field but
-    ``status`` as a Python int or float (NaN kept as ``float('nan')``).
+    Each dict is the core's (:func:`maglev.simulate.simulate_batch`): ``status`` (one of
+    :data:`maglev.simulate.STATUS_NAMES`, or ``error`` with an ``error`` message when the core
+    refused the scenario or it raised), every metric of
+    :func:`maglev.simulate.metric_names` for the scenario's law (counts as int, flags as bool,
+    undefined values as ``float('nan')``), and ``assumption1_held``, ``max_abs_xdd``,
+    ``method``, ``rtol``.
 
     ``n_jobs``: workers (None: all cores). ``chunk_size``: scenarios per task (None: about four
     tasks per worker, at most 256). ``progress``: a tqdm bar with rate and ETA, shown only on a
@@ -190,8 +171,8 @@ def _bar(total: int, desc: str, initial: int = 0):
 def benchmark(n_samples: int = 2000, t_end: float = 15.0) -> dict[str, Any]:
     """Throughput of :func:`evaluate` against the bare batch kernel, and its 2-job/1-job scaling.
 
-    ``kernel_s``: :func:`maglev.simulate_batch` on all cores (numba threads) of the same
-    scenarios; ``runner_s``: :func:`evaluate` with all cores; ``runner_1job_s`` and
+    ``kernel_s``: :func:`maglev.simulate_batch` on all cores (the core's GIL-free threads) of
+    the same scenarios; ``runner_s``: :func:`evaluate` with all cores; ``runner_1job_s`` and
     ``runner_2job_s`` for the scaling. Workers are warmed up (compiled kernel loaded) first, so
     the figures are steady-state throughput. Goals from issue 6: ratio >= 0.8, scaling >= 1.8.
     Wall-clock figures need an otherwise idle machine (``load_average_1min`` is reported);
@@ -209,7 +190,7 @@ def benchmark(n_samples: int = 2000, t_end: float = 15.0) -> dict[str, Any]:
     degrees = rng.uniform(0.2, 1.0, n_samples)
     scs = [base.with_updates({"fault_left.degree": float(d)}) for d in degrees]
     cores = resolve_n_jobs(None)
-    # warm-up: compile/load the kernel here and in the loky workers
+    # warm-up: compile/load the (plant, law) kernel here and in the loky workers
     simulate_batch(scs[: min(8, n_samples)])
     evaluate(scs[: min(4 * cores, n_samples)], n_jobs=cores, chunk_size=1)
 

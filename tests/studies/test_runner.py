@@ -5,8 +5,8 @@ import math
 import pytest
 
 from maglev import Scenario, simulate_batch
-from maglev import kernel as K
-from studies.runner import evaluate, metric_fields, record_to_dict
+from maglev.simulate import ERROR_STATUS, STATUS_NAMES, metric_names
+from studies.runner import evaluate
 
 BASE = Scenario().with_updates({"solver.t_end": 3.0, "reference.t_command": 0.5,
                                 "fault_left.kind": "abrupt", "fault_left.time": 2.0})
@@ -35,11 +35,14 @@ def test_evaluate_matches_the_batch_kernel_in_input_order():
     got = evaluate(scs, n_jobs=1)
     ref = simulate_batch(scs, n_threads=1)
     assert len(got) == len(scs)
+    # the degrees differ, so the results do too: a reordering would show
+    assert len({g["zeta_hat_final_1"] for g in got}) == len(scs)
     for g, r in zip(got, ref):
-        assert _same(g, record_to_dict(r))
-        assert set(g) == {"status", *metric_fields()}
-        assert g["status"] in K.STATUS_NAMES
+        assert _same(g, r)
+        assert set(g) == {*metric_names(BASE.law), "assumption1_held", "max_abs_xdd", "method", "rtol"}
+        assert g["status"] in STATUS_NAMES
         assert isinstance(g["steps"], int) and isinstance(g["v_final"], float)
+        assert g["error_controlled"] is True and g["method"] == "auto"
 
 
 def test_evaluate_is_independent_of_jobs_and_chunks():
@@ -50,12 +53,38 @@ def test_evaluate_is_independent_of_jobs_and_chunks():
 
 
 def test_a_sample_that_raises_is_recorded_not_fatal():
-    bad = BASE.with_updates({"solver.dt": 0.05})  # passes field validation, refused by pack (RK4 stability)
+    # a valid scenario that the core refuses when packing it: an RK4 step beyond RK4's stability
+    bad = BASE.with_updates({"solver.method": "rk4", "solver.dt": 0.05})
     scs = [BASE, bad, BASE]
     got = evaluate(scs, n_jobs=1)
-    assert got[1]["status"] == "error" and "solver.dt" in got[1]["error"]
+    assert got[1]["status"] == ERROR_STATUS and "solver.dt" in got[1]["error"] and "stab" in got[1]["error"]
     assert got[0]["status"] == got[2]["status"] != "error"
     assert _same(got[0], got[2])
+
+
+def test_a_batch_that_raises_sinks_only_its_culprit(monkeypatch):
+    # should the core raise for a whole batch (not a refusal it records itself), the chunk is
+    # re-run one scenario at a time: only the culprit becomes an error
+    import sys
+
+    S = sys.modules["maglev.simulate"]   # the module (maglev.simulate the attribute is the function)
+
+    real = S.simulate_batch
+
+    def flaky(scenarios, n_threads=None):
+        if any(sc.fault_left.degree == 0.3 for sc in scenarios):
+            raise RuntimeError("boom\nsecond line")
+        return real(scenarios, n_threads=n_threads)
+
+    scs = _scenarios()
+    ref = evaluate(scs, n_jobs=1)
+    monkeypatch.setattr(S, "simulate_batch", flaky)
+    got = evaluate(scs, n_jobs=1, chunk_size=len(scs))
+    for sc, g, r in zip(scs, got, ref):
+        if sc.fault_left.degree == 0.3:
+            assert g == {"status": ERROR_STATUS, "error": "RuntimeError: boom second line"}
+        else:
+            assert _same(g, r)
 
 
 def test_nan_metrics_stay_nan():
