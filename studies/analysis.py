@@ -13,13 +13,13 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .spec import Dimension, StudySpec
+from .spec import STATUS_VALUES, Dimension, StudySpec
 
 __all__ = ["is_failure", "status_counts", "quantiles", "failure_boundary", "rank_correlations",
            "levels", "sobol", "saltelli_jansen", "QUANTILES"]
 
 QUANTILES = (0.0, 0.05, 0.25, 0.5, 0.75, 0.95, 1.0)
-_STATUS_ORDER = ("ok", "contact", "drop", "diverged", "error")
+_STATUS_ORDER = STATUS_VALUES   # the core's statuses, then "error" (a sample the core refused)
 
 
 def _finite(x) -> bool:

@@ -21,7 +21,8 @@ __all__ = ["write_outputs", "summarize", "render_readme", "draw_figures", "CHECK
 #: samples stored in summary.json whole, so a test can re-simulate them and compare
 CHECK_SAMPLES = 4
 _STATUS_COLORS = {"ok": "tab:green", "contact": "tab:red", "drop": "tab:blue", "diverged": "tab:purple",
-                  "error": "black", "threshold": "tab:orange"}
+                  "step-limit": "tab:brown", "no-liftoff": "tab:olive", "error": "black",
+                  "threshold": "tab:orange"}
 
 
 def _check_indices(n: int) -> list[int]:
@@ -211,7 +212,10 @@ def _scatter(spec, rows, fig_spec: Figure, ax, plt):
     px, _, tx, lx = _axis(dx, rows)
     py, _, ty, ly = _axis(dy, rows)
     outc = np.array([_outcome(spec, r) for r in rows])
-    for name, color in _STATUS_COLORS.items():
+    # every outcome gets a marker: a status without a colour of its own (none today) in grey
+    names = list(_STATUS_COLORS) + sorted(set(outc) - set(_STATUS_COLORS))
+    for name in names:
+        color = _STATUS_COLORS.get(name, "tab:gray")
         sel = outc == name
         if sel.any():
             label = (f"ok but {spec.failure.metric} > {spec.failure.above:g}" if name == "threshold" else name)

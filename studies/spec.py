@@ -27,12 +27,12 @@ Sobol sensitivity indices. Format (every key but ``question`` and ``dimensions``
     [dimensions."reference.kind"]      # ...or explicit values
     values = ["liftoff", "step"]
 
-    [output]
+    [output]                           # default: every metric of the law(s) simulated
     metrics = ["peak_error_pct_after_fault_1", "settling_time_after_fault_s_1"]
     primary = "peak_error_pct_after_fault_1"
 
     [failure]                          # default: any status but ok
-    statuses = ["contact", "drop", "diverged", "error"]
+    statuses = ["contact", "drop", "diverged", "step-limit", "no-liftoff", "error"]
     metric = "tail_error_m_1"          # optional: also a failure when this metric is above
     above = 6e-4                       # the threshold (or NaN)
 
@@ -50,6 +50,14 @@ Sobol sensitivity indices. Format (every key but ``question`` and ``dimensions``
     [sobol]                            # first-order and total indices (sampler kind sobol or random)
     metrics = ["peak_error_pct_after_fault_1"]
 
+Metrics are the keys of the core's flat metric dict (:func:`maglev.simulate.simulate_batch`):
+the kernel's metrics of the law (:func:`maglev.simulate.metric_names`), which depend on the law
+(``zeta_hat_final_1`` is the adaptive law's), and ``assumption1_held``, ``max_abs_xdd``,
+``method``, ``rtol``. A spec may name any metric of the law of its base scenario or of a value of
+its ``controller`` dimension; a sample whose law has no such metric records NaN. A failure
+threshold, a figure's metric and Sobol indices need a numeric metric (not a flag or ``method``).
+Statuses: :data:`maglev.simulate.STATUS_NAMES` and ``error`` (a sample the core refused).
+
 A bad spec raises :class:`SpecError` (a :class:`maglev.ParameterError`, one line naming the key).
 """
 
@@ -66,16 +74,17 @@ from typing import Any
 
 import numpy as np
 
-from maglev.params import ParameterError, Scenario, settable_parameters
+from maglev.params import ParameterError, Scenario, section_classes, settable_parameters
+from maglev.simulate import ERROR_STATUS, STATUS_NAMES
 
 __all__ = ["SpecError", "Dimension", "Sampler", "Failure", "Figure", "StudySpec", "load_spec",
-           "parse_spec", "builtin_names", "builtin_path", "resolve_spec", "design", "sample_seeds",
+           "parse_spec", "result_metrics", "builtin_names", "builtin_path", "resolve_spec", "design", "sample_seeds",
            "SAMPLER_KINDS", "FIGURE_KINDS"]
 
 SAMPLER_KINDS = ("grid", "random", "sobol", "lhs")
 DISTRIBUTIONS = ("uniform", "log-uniform")
 FIGURE_KINDS = ("heatmap", "cdf", "failure-scatter")
-STATUS_VALUES = ("ok", "contact", "drop", "diverged", "error")
+STATUS_VALUES = (*STATUS_NAMES, ERROR_STATUS)
 # The sampler's own stream is a SeedSequence child that no per-sample spawn can reach: spawned
 # children carry spawn keys (0,), (1,), ... (n-1,), this one (2**32,).
 _SAMPLER_SPAWN_KEY = 2**32
@@ -87,10 +96,21 @@ class SpecError(ParameterError):
     """A spec the runner refuses; ``str(err)`` is ``KEY: what is wrong`` on one line."""
 
 
-def _metric_names() -> tuple[str, ...]:
-    from maglev import kernel as K
+def result_metrics(controllers) -> dict[str, bool]:
+    """Every metric a sample of these controllers can record (the keys of the core's flat
+    metric dict but ``status``), in the core's order, each with whether it is numeric (not a
+    flag or a name). The flat dict's keys beyond the kernel's metrics come from the core's own
+    :func:`maglev.simulate.flat_metrics`, applied to a placeholder row."""
+    from maglev.simulate import flat_metrics, metric_names
 
-    return tuple(n for n in K.METRIC_DTYPE.names if n != "status")
+    out: dict[str, bool] = {}
+    for c in controllers:
+        sc = Scenario().with_updates({"controller": c})
+        names = metric_names(sc.law)
+        for k, v in flat_metrics(np.zeros(len(names)), names, sc).items():
+            if k != "status":
+                out.setdefault(k, not isinstance(v, (bool, str)))
+    return out
 
 
 def _param_kinds() -> dict[str, str]:
@@ -165,7 +185,7 @@ class Sampler:
 
 @dataclass(frozen=True)
 class Failure:
-    statuses: tuple[str, ...] = ("contact", "drop", "diverged", "error")
+    statuses: tuple[str, ...] = tuple(s for s in STATUS_VALUES if s != "ok")
     metric: str | None = None
     above: float | None = None
 
@@ -330,13 +350,23 @@ def _check_param(key: str, name: str, base: Scenario, value=None) -> None:
         if name in ("controller", "seed"):
             base.with_updates({name: value})
             return
-        section, _, field_name = name.partition(".")
+        section, field_name = _split(name)
         try:
-            dataclasses.replace(getattr(base, section), **{field_name: value})
+            dataclasses.replace(base.section(section), **{field_name: value})
         except ParameterError as err:
-            raise ParameterError(f"{section}.{err.name.partition('.')[2]}", err.detail) from None
+            raise ParameterError(f"{section}.{err.name.rpartition('.')[2]}", err.detail) from None
     except ParameterError as err:
         raise SpecError(key, str(err)) from None
+
+
+def _split(name: str) -> tuple[str, str]:
+    """A dotted parameter name as (section prefix, field): the longest registered prefix, so
+    ``solver.atol.position`` is field ``position`` of section ``solver.atol``."""
+    for prefix in sorted(section_classes(), key=len, reverse=True):
+        if name.startswith(prefix + "."):
+            return prefix, name[len(prefix) + 1:]
+    section, _, field_name = name.partition(".")
+    return section, field_name
 
 
 def _parse_dimension(name: str, t: dict, base: Scenario, kinds: dict[str, str], sampler_kind: str) -> Dimension:
@@ -452,15 +482,18 @@ def parse_spec(doc: dict[str, Any], default_name: str = "study", source: str = "
     if dup:
         raise SpecError(f"dimensions.{dup}", "set by more than one dimension")
 
-    metric_names = _metric_names()
+    controllers = [base.controller] + [v for d in dims if d.name == "controller" for v in d.values]
+    known = result_metrics(dict.fromkeys(controllers))
+    numeric = {m for m, is_num in known.items() if is_num}
     out_t = _table("output", doc.get("output", {}))
     _unknown("output", out_t, {"metrics", "primary"})
-    metrics = out_t.get("metrics", list(metric_names))
+    metrics = out_t.get("metrics", list(known))
     if not isinstance(metrics, list) or not metrics:
         raise SpecError("output.metrics", "must be a non-empty list of metric names")
     for m in metrics:
-        if m not in metric_names:
-            raise SpecError("output.metrics", f"unknown metric {m!r} (see maglev.kernel.METRIC_DTYPE)")
+        if m not in known:
+            raise SpecError("output.metrics", f"unknown metric {m!r} for controller "
+                            f"{'|'.join(dict.fromkeys(controllers))} (see maglev.simulate.metric_names)")
     primary = out_t.get("primary", metrics[0])
     if primary not in metrics:
         raise SpecError("output.primary", f"must be one of output.metrics, got {primary!r}")
@@ -477,6 +510,8 @@ def parse_spec(doc: dict[str, Any], default_name: str = "study", source: str = "
     if fmetric is not None:
         if fmetric not in metrics:
             raise SpecError("failure.metric", f"must be one of output.metrics, got {fmetric!r}")
+        if fmetric not in numeric:
+            raise SpecError("failure.metric", f"a threshold needs a numeric metric, {fmetric!r} is not")
         above = _num("failure.above", above)
     failure = Failure(statuses=tuple(statuses), metric=fmetric, above=above)
 
@@ -523,6 +558,8 @@ def parse_spec(doc: dict[str, Any], default_name: str = "study", source: str = "
                 raise SpecError(f"{key}.{k}", f"must name a dimension ({', '.join(names)}), got {ft_[k]!r}")
         if "metric" in ft_ and ft_["metric"] not in (*metrics, "failure"):
             raise SpecError(f"{key}.metric", f"must be one of output.metrics or 'failure', got {ft_['metric']!r}")
+        if "metric" in ft_ and ft_["metric"] != "failure" and ft_["metric"] not in numeric:
+            raise SpecError(f"{key}.metric", f"a {fk} figure needs a numeric metric, {ft_['metric']!r} is not")
         figures.append(Figure(kind=fk, x=ft_.get("x"), y=ft_.get("y"), metric=ft_.get("metric"),
                               group=ft_.get("group"), file=ft_.get("file"), where=tuple(where.items())))
 
@@ -536,6 +573,8 @@ def parse_spec(doc: dict[str, Any], default_name: str = "study", source: str = "
         for m in sm:
             if m not in metrics:
                 raise SpecError("sobol.metrics", f"must be among output.metrics, got {m!r}")
+            if m not in numeric:
+                raise SpecError("sobol.metrics", f"Sobol indices need a numeric metric, {m!r} is not")
         if kind not in ("sobol", "random"):
             raise SpecError("sampler.kind", "Sobol indices need a sobol or random sampler (Saltelli design)")
         if kind == "sobol" and not _pow2(samples):

@@ -6,7 +6,6 @@ import textwrap
 import numpy as np
 import pytest
 
-from maglev.cli import main
 from studies.spec import (SpecError, builtin_names, builtin_path, design, load_spec, parse_spec,
                           sample_seeds)
 
@@ -74,6 +73,11 @@ def test_malformed_toml_is_refused(tmp_path):
     ('[output]\nmetrics = ["steps"]\n[sobol]\nmetrics = ["v_final"]\n', "sobol.metrics"),
     ('[failure]\nmetric = "steps"\n', "failure.above"),
     ('bogus = 1\n', "bogus"),
+    ('[output]\nmetrics = ["infeasible_steps_1"]\n', "output.metrics"),         # the old kernel's name
+    ('[failure]\nstatuses = ["ok"]\n', "failure.statuses"),
+    ('[failure]\nstatuses = ["timeout"]\n', "failure.statuses"),
+    ('[output]\nmetrics = ["method", "steps"]\n[failure]\nmetric = "method"\nabove = 1.0\n', "failure.metric"),
+    ('[output]\nmetrics = ["lifted_1"]\n[[figures]]\nkind = "cdf"\nmetric = "lifted_1"\n', "figures\\[0\\].metric"),
 ])
 def test_bad_sections_are_refused(tmp_path, extra, key):
     head, _, tail = GOOD.partition("[base]")
@@ -81,7 +85,8 @@ def test_bad_sections_are_refused(tmp_path, extra, key):
         load_spec(_write(tmp_path, head + extra + "[base]" + tail))
 
 
-def test_the_cli_rejects_a_bad_spec_with_one_line_and_exit_2(tmp_path, capsys):
+def test_the_cli_rejects_a_bad_spec_with_one_line_and_exit_2(tmp_path, capsys, study_main):
+    main = study_main
     p = _write(tmp_path, GOOD.replace("samples = 8", "samples = 0"))
     assert main(["study", str(p)]) == 2
     err = capsys.readouterr().err.strip()
@@ -89,6 +94,46 @@ def test_the_cli_rejects_a_bad_spec_with_one_line_and_exit_2(tmp_path, capsys):
     assert main(["study", str(_write(tmp_path, GOOD)), "--samples", "0"]) == 2
     assert "--samples" in capsys.readouterr().err
     assert main(["study", "no-such-study"]) == 2
+
+
+def test_failure_statuses_are_the_cores_and_error(tmp_path):
+    from maglev.simulate import ERROR_STATUS, STATUS_NAMES
+
+    head, _, tail = GOOD.partition("[base]")
+    every = [st for st in (*STATUS_NAMES, ERROR_STATUS) if st != "ok"]
+    assert {"step-limit", "no-liftoff", "error"} <= set(every)
+    sp = load_spec(_write(tmp_path, head + f"[failure]\nstatuses = {every!r}\n".replace("'", '"') + "[base]" + tail))
+    assert sp.failure.statuses == tuple(every)
+    assert load_spec(_write(tmp_path, GOOD)).failure.statuses == tuple(every)   # default: any status but ok
+
+
+def test_metrics_are_those_of_the_law_simulated(tmp_path):
+    from maglev import Scenario
+    from maglev.simulate import metric_names
+
+    head, _, tail = GOOD.partition("[base]")
+    # the default: every metric of the base's law, without status, plus the core's extra keys
+    sp = load_spec(_write(tmp_path, GOOD))
+    assert sp.metrics == tuple(metric_names(Scenario().law)[1:]) + ("assumption1_held", "max_abs_xdd", "method", "rtol")
+    assert "infeasible_time_s_1" in sp.metrics and "zeta_hat_final_1" in sp.metrics
+    zeta = head + '[output]\nmetrics = ["zeta_hat_final_1"]\n[base]' + tail
+    load_spec(_write(tmp_path, zeta))
+    with pytest.raises(SpecError, match="output.metrics.*zeta_hat_final_1.*passive"):   # not a passive-law metric
+        load_spec(_write(tmp_path, zeta.replace("[base]\n", '[base]\n"controller" = "passive"\n')))
+    # a controller dimension: the metrics of any of its laws (NaN for the samples of the others)
+    both = zeta.replace("[base]\n", '[base]\n"controller" = "passive"\n') + '[dimensions."controller"]\nvalues = ["passive", "adaptive"]\n'
+    assert load_spec(_write(tmp_path, both)).metrics == ("zeta_hat_final_1",)
+
+
+def test_the_new_solver_parameters_are_settable_and_dt_needs_rk4(tmp_path):
+    sp = load_spec(_write(tmp_path, GOOD + '[dimensions."solver.atol.position"]\nvalues = [1.0e-10, 1.0e-9]\n'
+                          '[dimensions."solver.method"]\nvalues = ["auto", "rodas4"]\n'))
+    assert sp.base_scenario().with_updates({"solver.atol.position": 1e-9}).atol.position == 1e-9
+    with pytest.raises(SpecError, match="solver.atol.position"):
+        load_spec(_write(tmp_path, GOOD + '[dimensions."solver.atol.position"]\nvalues = [0.1]\n'))
+    with pytest.raises(SpecError, match="base.solver.dt.*rk4"):     # a fixed step without rk4
+        load_spec(_write(tmp_path, GOOD.replace('"solver.t_end" = 3.0', '"solver.t_end" = 3.0\n"solver.dt" = 0.001')))
+    load_spec(_write(tmp_path, GOOD.replace('"solver.t_end" = 3.0', '"solver.t_end" = 3.0\n"solver.dt" = 0.001\n"solver.method" = "rk4"')))
 
 
 def test_every_builtin_spec_is_valid():
