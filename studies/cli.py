@@ -10,7 +10,7 @@ __all__ = ["register"]
 def register(subparsers) -> None:
     p = subparsers.add_parser(
         "study", help="run a parameter study (a built-in name or a TOML spec file)",
-        description="Run a study spec through the batch kernel in parallel (joblib loky, or Dask), "
+        description="Run a study spec through the compiled simulation core in parallel (joblib loky, or Dask), "
                     "checkpointing every chunk; write samples.csv, summary.json, figures and README.md.")
     p.add_argument("study", nargs="?", metavar="NAME|FILE", help="built-in study name or path to a .toml spec")
     p.add_argument("--list", action="store_true", help="list the built-in studies and their questions")
@@ -28,7 +28,7 @@ def register(subparsers) -> None:
 
 
 def _cmd_study(args) -> int:
-    from maglev.cli import UsageError
+    from maglev.errors import UsageError
 
     from .spec import builtin_names, builtin_path, load_spec, resolve_spec
 

@@ -1,8 +1,9 @@
-"""Run a study spec: design -> chunks through the batch kernel -> checkpoints -> samples.csv.
+"""Run a study spec: design -> chunks through the core's batch simulation -> checkpoints -> samples.csv.
 
 Each chunk is a contiguous range of sample indices. A worker builds the chunk's scenarios
-(base + the sample's dimension values + its own seed from ``SeedSequence(root).spawn(N)``),
-simulates them with :func:`maglev.simulate_batch` and returns finished CSV lines; the parent
+(base + the sample's dimension values + its own seed from ``SeedSequence(root).spawn(N)``; a
+combination the core refuses becomes that sample's error), simulates them with
+:func:`maglev.simulate_batch` on one thread and returns finished CSV lines; the parent
 writes each chunk atomically to ``<out>/chunks/`` as it arrives. ``resume=True`` keeps the
 chunks that match the spec (hash), sample count and root seed and computes only the missing
 indices; ``samples.csv`` is assembled from the chunks in index order, so an interrupted and
@@ -24,8 +25,8 @@ from typing import Any, Sequence
 
 from maglev.params import ParameterError, Scenario
 
-from .runner import (ERROR_STATUS, _evaluate_chunk, _one_line, default_chunk_size, map_chunks,
-                     progress_enabled, resolve_n_jobs, _bar)
+from .runner import (ERROR_STATUS, _bar, _evaluate_chunk, default_chunk_size, error_message, map_chunks,
+                     progress_enabled, resolve_n_jobs)
 from .spec import StudySpec, design, sample_seeds, updates_for
 
 __all__ = ["StudyError", "StudyRun", "run_study", "columns_of", "read_samples", "default_out_dir"]
@@ -86,7 +87,7 @@ def _run_chunk(base: Scenario, spec_fields: tuple, items: list[tuple]) -> str:
             scenarios.append(base.with_updates(upd))
             slots.append(k)
         except Exception as err:  # noqa: BLE001 - an invalid combination is a sample's error
-            results[k] = {"status": ERROR_STATUS, "error": _one_line(err)}
+            results[k] = {"status": ERROR_STATUS, "error": error_message(err)}
     for k, res in zip(slots, _evaluate_chunk(scenarios)):
         results[k] = res
     rows = []

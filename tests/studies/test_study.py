@@ -15,6 +15,8 @@ import pytest
 from studies.spec import load_spec
 from studies.study import StudyError, read_samples, run_study
 
+ROOT = Path(__file__).resolve().parents[2]
+
 TINY = """
 question = "tiny"
 [base]
@@ -22,6 +24,7 @@ question = "tiny"
 "reference.t_command" = 0.3
 "fault_left.kind" = "abrupt"
 "fault_left.time" = 1.0
+"solver.max_steps" = 1500
 [sampler]
 kind = "lhs"
 samples = {n}
@@ -33,8 +36,8 @@ high = 1.0
 low = 1.0
 high = 1.0e5
 distribution = "log-uniform"
-[dimensions."solver.dt"]
-values = [0.0005, 0.001, 0.05]
+[dimensions."solver.method"]
+values = ["auto", "tsit5", "rk4"]
 [output]
 metrics = ["peak_error_pct_after_fault_1", "tail_error_m_1", "zeta_hat_final_1", "steps"]
 [failure]
@@ -54,7 +57,7 @@ metric = "peak_error_pct_after_fault_1"
 [[figures]]
 kind = "failure-scatter"
 x = "fault_left.degree"
-y = "solver.dt"
+y = "solver.method"
 """
 
 
@@ -78,19 +81,24 @@ def test_outputs_and_per_sample_errors(tmp_path):
     _, sp = _spec(tmp_path)
     run = run_study(sp, tmp_path / "out", n_jobs=1, progress=False)
     header, rows = read_samples(run.out_dir / "samples.csv")
-    assert header[:4] == ["sample", "fault_left.degree", "gains.lam", "solver.dt"]
+    assert header[:4] == ["sample", "fault_left.degree", "gains.lam", "solver.method"]
     assert [r["sample"] for r in rows] == list(range(24))
-    # dt = 0.05 s is refused by the core (RK4 stability) for every sample that drew it:
-    # recorded as an error with the reason, the other samples ran
-    errs = [r for r in rows if r["solver.dt"] == 0.05]
-    assert errs and all(r["status"] == "error" and "solver.dt" in r["error"] for r in errs)
-    assert all(r["status"] != "error" for r in rows if r["solver.dt"] != 0.05)
+    # rk4 at its default step (courant / fastest rate) needs 2000 steps over the 2-s horizon, more
+    # than the budget solver.max_steps = 1500, so the core refuses every sample that drew it:
+    # recorded as an error with the reason; the error-controlled samples ran (well inside it)
+    errs = [r for r in rows if r["solver.method"] == "rk4"]
+    assert errs and all(r["status"] == "error" and "max_steps" in r["error"] for r in errs)
+    ran = [r for r in rows if r["solver.method"] != "rk4"]
+    assert ran and all(r["status"] != "error" and 0 < r["steps"] < 1500 for r in ran)
     s = json.loads((run.out_dir / "summary.json").read_text())
     assert s["counts"]["error"] == len(errs) and s["n_samples"] == 24
+    assert sum(s["counts"].values()) == 24
     assert s["spec_hash"] == sp.hash() and s["root_seed"] == 11
     n_ok_fail = sum(1 for r in rows if r["status"] == "ok" and r["tail_error_m_1"] > 2.4e-4)
     assert s["quantiles_succeeded"]["zeta_hat_final_1"]["n_finite"] == s["counts"]["ok"] - n_ok_fail
-    assert s["n_failures"] == s["counts"]["error"] + n_ok_fail
+    # the default failure definition: any status but ok (step-limit and no-liftoff included)
+    assert s["failure_definition"]["statuses"] == ["contact", "drop", "diverged", "step-limit", "no-liftoff", "error"]
+    assert s["n_failures"] == 24 - s["counts"]["ok"] + n_ok_fail
     assert "versions" in s["provenance"]
     assert s["failure_boundary"] and all("direction" in e for e in s["failure_boundary"])
     for f in s["figures"]:
@@ -104,10 +112,13 @@ def test_resume_after_sigkill_reproduces_the_uninterrupted_run(tmp_path):
     path, sp = _spec(tmp_path, n=n)
     ref = run_study(sp, tmp_path / "ref", n_jobs=1, progress=False, analyse=False)
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "maglev.cli", "study", str(path), "--out", str(out), "--n-jobs", "1",
-           "--chunk-size", "1", "--json"]
+    # what 'maglev-ftc study PATH --out OUT --n-jobs 1 --chunk-size 1 --json' runs, in a process
+    # of its own, started from the repository root so that its packages are the ones tested
+    child = ("import sys; from studies.spec import load_spec; from studies.study import run_study; "
+             "run_study(load_spec(sys.argv[1]), sys.argv[2], n_jobs=1, chunk_size=1, progress=False)")
+    cmd = [sys.executable, "-c", child, str(path), str(out)]
     env = {**os.environ, "CI": "1"}
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env, cwd=ROOT)
     chunks = out / "chunks"
     deadline = time.time() + 120
     try:
@@ -118,8 +129,9 @@ def test_resume_after_sigkill_reproduces_the_uninterrupted_run(tmp_path):
         os.kill(proc.pid, signal.SIGKILL)
     finally:
         proc.wait()
+    child_err = proc.stderr.read().decode(errors="replace")[-2000:]
     before = {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in chunks.glob("chunk-*.csv")}
-    assert 5 <= len(before) < n, "the kill must land mid-run"
+    assert 5 <= len(before) < n, f"the kill must land mid-run; the child said: {child_err}"
     assert not (out / "samples.csv").exists()
     resumed = run_study(sp, out, n_jobs=2, chunk_size=7, resume=True, progress=False, analyse=False)
     assert resumed.computed == n - len(before)           # nothing recomputed
@@ -151,9 +163,8 @@ def test_dask_backend_equals_loky(tmp_path):
     assert (dask.out_dir / "samples.csv").read_bytes() == (loky.out_dir / "samples.csv").read_bytes()
 
 
-def test_cli_list_json_and_usage_errors(tmp_path, capsys):
-    from maglev.cli import main
-
+def test_cli_list_json_and_usage_errors(tmp_path, capsys, study_main):
+    main = study_main
     assert main(["study", "--list"]) == 0
     assert "fault-gain-map" in capsys.readouterr().out
     path, _ = _spec(tmp_path, n=4)
@@ -166,9 +177,8 @@ def test_cli_list_json_and_usage_errors(tmp_path, capsys):
     assert main(["study"]) == 2
 
 
-def test_a_builtin_study_runs_end_to_end_from_the_cli(tmp_path, capsys):
-    from maglev.cli import main
-
+def test_a_builtin_study_runs_end_to_end_from_the_cli(tmp_path, capsys, study_main):
+    main = study_main
     out = tmp_path / "liftoff"
     assert main(["study", "liftoff", "--samples", "12", "--n-jobs", "1", "--out", str(out)]) == 0
     assert "liftoff:" in capsys.readouterr().out
