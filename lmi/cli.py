@@ -22,26 +22,6 @@ from maglev.errors import UsageError
 __all__ = ["register", "cli_document"]
 
 
-def _usage_error(message: str) -> UsageError:
-    """A :class:`maglev.errors.UsageError` that the CLI host in use also catches.
-
-    Workaround: the current ``maglev/cli.py`` still defines and catches its own ``UsageError``
-    (not ``maglev.errors.UsageError``). Until the rewritten host catches the core's class, the
-    error raised here is an instance of both; once the host uses ``maglev.errors.UsageError``
-    this is a plain ``UsageError``."""
-    hosts = []
-    for mod in (sys.modules.get("maglev.cli"), sys.modules.get("__main__")):  # also python -m maglev.cli
-        if getattr(getattr(mod, "__spec__", None), "name", None) != "maglev.cli":
-            continue
-        host = getattr(mod, "UsageError", None)
-        if (isinstance(host, type) and issubclass(host, Exception) and not issubclass(UsageError, host)
-                and host not in hosts):
-            hosts.append(host)
-    if not hosts:
-        return UsageError(message)
-    return type("UsageError", (*hosts, UsageError), {"__module__": __name__})(message)
-
-
 def register(subparsers) -> None:
     p = subparsers.add_parser("lmi", help="LMI design + exact certificate of the passive fault-tolerant gains")
     p.add_argument("--varpi-min", type=float, default=None, metavar="X",
@@ -68,14 +48,14 @@ def _validated(args):
     al = DEFAULT.alpha if args.alpha is None else args.alpha
     st = DEFAULT.structure if args.structure is None else args.structure
     if not (math.isfinite(wm) and 0.0 < wm <= 1.0):
-        raise _usage_error(f"--varpi-min: must be in (0, 1] (effectiveness of a partly failed actuator), got {wm:g}")
+        raise UsageError(f"--varpi-min: must be in (0, 1] (effectiveness of a partly failed actuator), got {wm:g}")
     if not (math.isfinite(al) and al >= 0.0):
-        raise _usage_error(f"--alpha: must be a finite decay rate >= 0 [1/s], got {al:g}")
+        raise UsageError(f"--alpha: must be a finite decay rate >= 0 [1/s], got {al:g}")
     if st not in STRUCTURES:
-        raise _usage_error(f"--structure: must be {'|'.join(STRUCTURES)}, got {st!r}")
+        raise UsageError(f"--structure: must be {'|'.join(STRUCTURES)}, got {st!r}")
     if (args.write_default or args.report) and (args.varpi_min is not None or args.alpha is not None
                                                 or args.structure is not None):
-        raise _usage_error("--write-default/--report: use the default design (lmi/design.py DEFAULT); "
+        raise UsageError("--write-default/--report: use the default design (lmi/design.py DEFAULT); "
                          "drop --varpi-min/--alpha/--structure")
     return wm, al, st
 

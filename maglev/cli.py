@@ -290,7 +290,9 @@ def _unavailable(name: str, reason: str):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="maglev-ftc", description=__doc__.splitlines()[0], formatter_class=_FORMATTER,
+    parser = _Parser(prog="maglev-ftc", formatter_class=_FORMATTER,
+                     description="maglev-ftc: verify, by computation, the claims of an adaptive fault-tolerant "
+                                 "maglev suspension controller, and study where they stop holding.",
                      epilog=_examples("maglev-ftc verify", "maglev-ftc simulate --fault left:0.5@5",
                                       "maglev-ftc params"))
     parser.add_argument("--version", action=_Version)

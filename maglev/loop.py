@@ -116,9 +116,11 @@ W_YT2 = W_YT + NMAX            # NMAX: the state at a located point
 W_YR = W_YT2 + NMAX            # NMAX: the state at a recorded time
 W_YV = W_YR + NMAX             # NMAX: perturbed state for V's resolution
 W_WB = W_YV + NMAX             # 2 NWATCH: watched values at an observation point
-W_BAND_SIDE = W_WB + 10        # a located band crossing: its magnet (-1: none) ...
+NQ_WORK = 2 + 2 * NDIAG_MAX + 1  # = NQ below
+W_BAND_SIDE = W_WB + 10        # -1: a regular observation; >= 0: that magnet's located band crossing; -2: another located point
 W_BAND_IN = W_BAND_SIDE + 1    # ... and whether it ends inside the band
-W_LOC = W_BAND_IN + 1          # located points of one interval: (t, code) x NLOC, sorted by time
+W_QC = W_BAND_IN + 1           # NQ: the refined law outputs at the current observation (snapshot)
+W_LOC = W_QC + NQ_WORK         # located points of one interval: (t, code) x NLOC, sorted by time
 NLOC = 24
 W_PREV = W_LOC + 2 * NLOC      # the previous step's dense output: kind, t0, h, then y0, y1, K
 W_PREV_Y0 = W_PREV + 3
@@ -498,8 +500,10 @@ def _band(ms, base, t, inside, entry, p):
 @leaf
 def _point(lyap, t, y, c):
     """Update every metric with the observation (t, y); the vector field was evaluated at
-    (t, y) (the outputs in c belong to it). At a located band crossing (w[W_BAND_SIDE] >= 0),
-    w[W_BAND_IN] says on which side of the band that magnet ends (its distance is ~0 there)."""
+    (t, y) (the outputs in c belong to it). The band bookkeeping (reach, settling) changes only at
+    regular observations (w[W_BAND_SIDE] = -1) and at a magnet's own located band crossing
+    (w[W_BAND_SIDE] = that magnet, w[W_BAND_IN] the side it ends on: its distance to the band is
+    ~0 there, so the state cannot say); at other located points (-2) it is left alone."""
     p = c[0]
     lp = c[1]
     w = c[2]
@@ -534,8 +538,9 @@ def _point(lyap, t, y, c):
             ms[base + J_TAIL] = max(ms[base + J_TAIL], abs(e))
         d_s = x - xs
         crossing = side == band_side
-        inside = band_inside if crossing else abs(d_s) <= band
-        _band(ms, base, t, inside, crossing and band_inside, p)
+        if band_side == -1 or crossing:
+            inside = band_inside if crossing else abs(d_s) <= band
+            _band(ms, base, t, inside, crossing and band_inside, p)
         if t >= p.t_cmd and t < p.t_fault and travel != 0.0:
             o = -d_s if travel > 0.0 else d_s
             ms[base + J_OVER] = max(ms[base + J_OVER], 100.0 * o / abs(travel))
@@ -617,14 +622,110 @@ def _law_value(p, w, q, v):
 
 
 @leaf
+def _q_at(rhs, lyap, kind, t0, h, y0, y1, K, n, c, q, t, yt):
+    """Law output q at time t on the dense output of this step or of the previous one (NaN if
+    t is in neither); the vector field is left at (t, yt)."""
+    w = c[2]
+    if t >= t0:
+        I.dense(kind, (t - t0) / h, h, y0, y1, K, n, yt)
+    else:
+        pt0 = w[W_PREV + 1]
+        ph = w[W_PREV + 2]
+        if not (ph > 0.0 and t >= pt0 - 1e-12 * max(1.0, abs(pt0))):
+            return math.nan
+        I.dense(int(w[W_PREV]), (t - pt0) / ph, ph, w[W_PREV_Y0:W_PREV_Y0 + NMAX],
+                w[W_PREV_Y1:W_PREV_Y1 + NMAX], w[W_PREV_K:W_PREV_K + 7 * NMAX], n, yt)
+    rhs(t, yt, w[W_DY:W_DY + NMAX], c)
+    v = _v_here(lyap, t, yt, c) if q == Q_V else 0.0
+    return _law_value(c[0], w, q, v)
+
+
+_GOLD = 0.3819660112501051
+
+
+@leaf
+def _brent(rhs, lyap, kind, t0, h, y0, y1, K, n, c, q, sgn, a, x, b, fx_raw, yt):
+    """The extremum of law output q (sgn = +1: a minimum, -1: a maximum) in the bracket (a, b)
+    around the sample x, by Brent's method (parabolic steps where the output is smooth, golden
+    sections where it is not); returns (its time, its value)."""
+    fx = sgn * fx_raw
+    w_ = x
+    v = x
+    fw = fx
+    fv = fx
+    d = 0.0
+    e = 0.0
+    best_t = x
+    best_f = fx
+    for _ in range(40):
+        xm = 0.5 * (a + b)
+        tol1 = 1e-10 * abs(x) + 1e-12
+        tol2 = 2.0 * tol1
+        if abs(x - xm) <= tol2 - 0.5 * (b - a):
+            break
+        if abs(e) > tol1:
+            r = (x - w_) * (fx - fv)
+            qq = (x - v) * (fx - fw)
+            pp = (x - v) * qq - (x - w_) * r
+            qq = 2.0 * (qq - r)
+            if qq > 0.0:
+                pp = -pp
+            qq = abs(qq)
+            etemp = e
+            e = d
+            if abs(pp) >= abs(0.5 * qq * etemp) or pp <= qq * (a - x) or pp >= qq * (b - x):
+                e = (a - x) if x >= xm else (b - x)
+                d = _GOLD * e
+            else:
+                d = pp / qq
+                u = x + d
+                if u - a < tol2 or b - u < tol2:
+                    d = tol1 if xm - x >= 0.0 else -tol1
+        else:
+            e = (a - x) if x >= xm else (b - x)
+            d = _GOLD * e
+        u = x + d if abs(d) >= tol1 else x + (tol1 if d >= 0.0 else -tol1)
+        fu = sgn * _q_at(rhs, lyap, kind, t0, h, y0, y1, K, n, c, q, u, yt)
+        if not math.isfinite(fu):
+            break
+        if fu < best_f:
+            best_f = fu
+            best_t = u
+        if fu <= fx:
+            if u >= x:
+                a = x
+            else:
+                b = x
+            v = w_
+            fv = fw
+            w_ = x
+            fw = fx
+            x = u
+            fx = fu
+        else:
+            if u < x:
+                a = u
+            else:
+                b = u
+            if fu <= fw or w_ == x:
+                v = w_
+                fv = fw
+                w_ = u
+                fw = fu
+            elif fu <= fv or v == x or v == w_:
+                v = u
+                fv = fu
+    return best_t, sgn * best_f
+
+
+@leaf
 def _refine(rhs, lyap, kind, t0, h, y0, y1, K, n, c, tc, vc):
-    """Parabolic refinement of the law outputs' extrema: where the middle of the last three
-    regular observations (two in the history, (tc, values now in c)) is a local extremum, the
-    vertex of the parabola through them is evaluated on the dense output (this step's or the
-    previous one's). A current's or a diagnostic's extremum is counted at once (their metrics
-    do not depend on the order of observations); V's vertex time is returned, for the caller to
-    observe in time order (-1: none), and whether the vector field was evaluated elsewhere
-    (then it is left at some refined point)."""
+    """Refinement of the law outputs' extrema: where the middle of the last three regular
+    observations (two in the history, (tc, values now in c)) is a local extremum, the extremum is
+    found between the outer two by Brent's method on the dense output (this step's or the
+    previous one's). A current's or a diagnostic's extremum is counted at once (their metrics do
+    not depend on the order of observations); V's is returned as a time for the caller to
+    observe in time order (-1: none); and whether the vector field was evaluated elsewhere."""
     p = c[0]
     w = c[2]
     ms = c[3]
@@ -634,6 +735,10 @@ def _refine(rhs, lyap, kind, t0, h, y0, y1, K, n, c, tc, vc):
         return t_v, evaluated
     yt = w[W_YT2:W_YT2 + NMAX]
     nq = 2 + 2 * p.n_diag
+    # the values at tc, before any evaluation elsewhere overwrites the outputs they come from
+    for qi in range(nq + 1):
+        q = Q_V if qi == nq else qi
+        w[W_QC + q] = _law_value(p, w, q, vc)
     for qi in range(nq + 1):
         q = Q_V if qi == nq else qi
         if q == Q_V and p.has_v == 0:
@@ -642,8 +747,8 @@ def _refine(rhs, lyap, kind, t0, h, y0, y1, K, n, c, tc, vc):
             continue  # held commands and sampled diagnostics are piecewise constant
         h0 = O_HIST + 4 * q
         ta, fa, tb, fb = ms[h0], ms[h0 + 1], ms[h0 + 2], ms[h0 + 3]
-        fc = _law_value(p, w, q, vc)
-        if not (math.isfinite(fa) and math.isfinite(fb) and math.isfinite(fc)):
+        fc = w[W_QC + q]
+        if not (math.isfinite(fa) and math.isfinite(fb) and math.isfinite(fc)) or not (ta < tb < tc):
             continue
         is_max = fb >= fa and fb >= fc and (fb > fa or fb > fc)
         is_min = fb <= fa and fb <= fc and (fb < fa or fb < fc)
@@ -653,35 +758,22 @@ def _refine(rhs, lyap, kind, t0, h, y0, y1, K, n, c, tc, vc):
             continue
         if q == Q_V and not (is_max or is_min):
             continue
-        d1 = (tb - ta) * (fb - fc)
-        d2 = (tb - tc) * (fb - fa)
-        den = d1 - d2
-        if den == 0.0:
+        if q == Q_V and is_max:
+            # V's peaks only matter as rises; found here, observed by the caller in time order
+            ts, _ = _brent(rhs, lyap, kind, t0, h, y0, y1, K, n, c, q, -1.0, ta, tb, tc, fb, yt)
+            evaluated = True
+            t_v = ts
             continue
-        ts = tb - 0.5 * ((tb - ta) * d1 - (tb - tc) * d2) / den
-        if not (ta < ts < tc):
-            continue
-        if q == Q_V:
-            t_v = ts  # observed by the caller, in order, if it falls in the current interval
-            continue
-        if ts >= t0:
-            I.dense(kind, (ts - t0) / h, h, y0, y1, K, n, yt)
-        else:
-            pt0 = w[W_PREV + 1]
-            ph = w[W_PREV + 2]
-            if not (ph > 0.0 and ts >= pt0):
-                continue
-            I.dense(int(w[W_PREV]), (ts - pt0) / ph, ph, w[W_PREV_Y0:W_PREV_Y0 + NMAX],
-                    w[W_PREV_Y1:W_PREV_Y1 + NMAX], w[W_PREV_K:W_PREV_K + 7 * NMAX], n, yt)
-        rhs(ts, yt, w[W_DY:W_DY + NMAX], c)
+        ts, f = _brent(rhs, lyap, kind, t0, h, y0, y1, K, n, c, q, 1.0 if is_min else -1.0, ta, tb, tc, fb, yt)
         evaluated = True
-        f = _law_value(p, w, q, 0.0)
         if q < 2:
             ms[q * NJ + J_IMAX] = max(ms[q * NJ + J_IMAX], f)
-        else:
+        elif q < Q_V:
             d = (q - 2) // 2
             side = (q - 2) % 2
             ms[side * NJ + J_DIAGMIN + d] = min(ms[side * NJ + J_DIAGMIN + d], f)
+        elif math.isfinite(f):
+            ms[O_VMIN] = min(ms[O_VMIN], f)
     return t_v, evaluated
 
 
@@ -786,6 +878,7 @@ def _interval(rhs, lyap, kind, t0, h, ta, tb, y0, y1, K, n, c, yb, wb):
         I.dense(kind, (tc - t0) / h, h, y0, y1, K, n, yt)
         rhs(tc, yt, w[W_DY:W_DY + NMAX], c)
         q_code = int(abs(code)) - 1
+        w[W_BAND_SIDE] = -2.0
         if code != 0.0 and q_code % NWATCH == WA_BAND:
             w[W_BAND_SIDE] = q_code // NWATCH
             w[W_BAND_IN] = 1.0 if code < 0.0 else 0.0
