@@ -1,0 +1,123 @@
+"""The peer comparison (verify/peers.py): a missing peer is reported, the JAX transcription is the
+kernel's vector field, numbalsoda on the kernel's vector field reproduces the oracle."""
+
+import builtins
+import importlib.util
+import json
+import math
+
+import numpy as np
+import pytest
+
+from maglev.experiments import experiment, hold_scenario
+from maglev.pointwise import ClosedLoop
+from verify import peers
+
+_HAS_NUMBALSODA = importlib.util.find_spec("numbalsoda") is not None
+_HAS_DIFFRAX = importlib.util.find_spec("jax") is not None and importlib.util.find_spec("diffrax") is not None
+
+
+@pytest.fixture
+def no_optional_peers(monkeypatch):
+    """Every import of numbalsoda, jax or diffrax fails, as on a machine without the extras."""
+    real = builtins.__import__
+
+    def fake(name, *args, **kwargs):
+        if name.split(".")[0] in ("numbalsoda", "jax", "jaxlib", "diffrax"):
+            raise ImportError(f"No module named {name!r}")
+        return real(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", fake)
+
+
+def test_a_missing_peer_is_reported_not_raised(no_optional_peers):
+    sc = experiment(1, 2)
+    for fn in (peers.peer_numbalsoda, peers.peer_diffrax):
+        out = fn(sc, "e1c2", repeats=1)
+        assert out["available"] is False
+        assert "pip install -e '.[peers]'" in out["note"]
+        assert math.isnan(out["time_s"])
+    assert "gfortran" in peers.peer_numbalsoda(sc)["note"]
+    assert peers.diffrax_batch([sc], 1e-8)["available"] is False
+
+
+def test_compare_single_reports_missing_peers_side_by_side_as_json(no_optional_peers):
+    sc = experiment(1, 2).with_updates({"solver.t_end": 6.0})
+    doc = peers.compare_single({"short": sc}, repeats=1, ladder=(1e-8,), scipy_repeats=1)
+    json.dumps(doc, allow_nan=False)  # JSON-ready: no NaN, no numpy
+    rows = {p["peer"]: p for p in doc["scenarios"][0]["peers"]}
+    assert len(rows) == 5
+    kern = next(p for name, p in rows.items() if name.startswith("maglev-ftc"))
+    assert kern["available"] and kern["meets_target"] and kern["max_gap_error_m"] <= peers.TARGET_GAP_ERROR_M
+    assert kern["time_vs_kernel"] == 1.0
+    lsoda = next(p for name, p in rows.items() if name.startswith("scipy solve_ivp LSODA"))
+    assert lsoda["available"] and lsoda["max_gap_error_m"] <= 1e-8
+    missing = [p for p in rows.values() if not p["available"]]
+    assert len(missing) == 2 and all("pip install" in p["note"] for p in missing)
+    assert doc["load_avg_start"] is None or len(doc["load_avg_start"]) == 3
+
+
+def _random_states(rng, sc, m):
+    cl = ClosedLoop(sc)
+    p = cl.P[0]
+    rest = float(p["rest_gap"])
+    y0 = cl.initial_state()
+    ys = []
+    for i in range(m):
+        z = rng.uniform(0.3 * rest, 1.1 * rest, 2)
+        v = rng.uniform(-0.3, 0.3, 2)
+        zh = y0[4:6] * rng.uniform(0.3, 3.0, 2)
+        if i % 5 == 1:  # resting on the skids (moving down or at rest): the skids carry it
+            z[0], v[0] = rest + rng.uniform(0.0, 1e-3), abs(v[0]) * (i % 2)
+        if i % 7 == 2:  # a negative estimate: the square root's argument < 0, zero command
+            zh[1] = -zh[1]
+        ys.append(np.array([z[0], v[0], z[1], v[1], zh[0], zh[1]]))
+    return cl, ys
+
+
+@pytest.mark.skipif(not _HAS_DIFFRAX, reason="jax/diffrax not installed (pip install -e '.[peers]')")
+@pytest.mark.parametrize("which", ["experiment1_case2", "hold"])
+def test_jax_transcription_is_the_kernels_vector_field(which):
+    jax = peers._jax()
+    import jax.numpy as jnp
+
+    sc = experiment(1, 2) if which == "experiment1_case2" else hold_scenario()
+    vf, y0_of = peers.jax_model(peers._structure(sc))
+    params = {k: jnp.asarray(v) for k, v in peers._jax_params(sc).items()}
+    cl, ys = _random_states(np.random.default_rng(12), sc, 40)
+    np.testing.assert_array_equal(np.asarray(y0_of(params)), cl.initial_state())
+    f = jax.jit(vf)
+    t_end = sc.solver.t_end
+    bps = peers._breakpoints(sc)
+    times = list(np.random.default_rng(3).uniform(0.0, t_end, len(ys) - 2 * len(bps)))
+    for b in bps:  # on both sides of every jump and at it
+        times += [b * (1 - 1e-12), b]
+    got = np.array([np.asarray(f(jnp.asarray(t), jnp.asarray(y), params)) for t, y in zip(times, ys)])
+    want = np.array([cl.rhs(float(t), y) for t, y in zip(times, ys)])
+    assert np.all(np.isfinite(want))
+    # 1e-12 relative, component by component (measured: ~2e-13 at worst; XLA may fuse a
+    # multiply-add or reassociate, so bitwise equality is not expected)
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=0.0)
+    # the cases the random states were built to reach did occur
+    assert any(w[0] == 0.0 for w in want) and any(y[5] < 0 for y in ys)
+
+
+@pytest.mark.skipif(not _HAS_NUMBALSODA, reason="numbalsoda not installed (pip install -e '.[peers]', needs gfortran)")
+def test_numbalsoda_on_the_kernels_vector_field_reproduces_the_oracle():
+    sc = experiment(1, 2)
+    err = peers.numbalsoda_error(sc, 1e-8)
+    assert err <= 1e-8
+    # and the timed form (segment ends only) ends where the grid run ends
+    Y, y_end, segments = peers._lsoda_solve(sc, 1e-8, peers.reference(sc).t)
+    _, y_end2, _ = peers._lsoda_solve(sc, 1e-8)
+    assert segments == len(peers._breakpoints(sc)) + 1
+    np.testing.assert_allclose(y_end2[[0, 2]], Y[-1, [0, 2]], rtol=0, atol=1e-9)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not (_HAS_NUMBALSODA and _HAS_DIFFRAX), reason="the optional peers are not installed")
+def test_every_peer_meets_the_target_on_the_papers_case():
+    doc = peers.compare_single({"e1c2": experiment(1, 2)}, repeats=1)
+    for p in doc["scenarios"][0]["peers"]:
+        assert p["available"], p["note"]
+        assert p["max_gap_error_m"] <= peers.TARGET_GAP_ERROR_M, p
