@@ -11,9 +11,10 @@ way:
   scenario's own scaled by rtol / solver.rtol, so the ratios the suite chose per state are kept),
   the loosest rung whose accuracy is <= :data:`TARGET_GAP_ERROR_M`; if no rung meets it the
   tightest is timed and the dict says ``meets_target: False``;
-* **time**: the median wall time of ``repeats`` runs at that setting with minimal output (only
-  each segment's end state), measured apart from the accuracy run (the machines are shared and
-  noisy: medians, and the load average is recorded).
+* **time**: the median wall time of ``repeats`` runs at that setting with minimal output (the
+  kernel: its metrics only; LSODA and diffrax: the end state of each segment or of the run;
+  scipy: its own steps), measured apart from the accuracy run, after compilation (the machines
+  are shared and noisy: medians, and the load average is recorded).
 
 The peers:
 
@@ -72,7 +73,7 @@ RTOL_LADDER = (1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12)
 TARGET_GAP_ERROR_M = 1e-9
 #: The oracle the peers are measured against.
 ORACLE_METHOD, ORACLE_RTOL, ORACLE_ATOL_FACTOR = "DOP853", 1e-13, 1e-4
-#: Its self-check: the same oracle one decade looser (their difference bounds its own error).
+#: Its self-check: the same oracle one decade looser (their difference estimates its own error).
 ORACLE_CHECK_RTOL = 1e-12
 
 INSTALL_HINT = "pip install -e '.[peers]'"
@@ -104,6 +105,18 @@ def _median_time(fn: Callable[[], Any], repeats: int) -> tuple[float, list[float
         fn()
         times.append(time.perf_counter() - t0)
     return statistics.median(times), times
+
+
+def _median_times_interleaved(fns: Mapping[Any, Callable[[], Any]], repeats: int) -> dict[Any, tuple[float, list[float]]]:
+    """Median wall time of each function, the repeats interleaved (a, b, a, b, ...) so that a
+    change of the machine's load during the measurement falls on all of them alike."""
+    times: dict[Any, list[float]] = {k: [] for k in fns}
+    for _ in range(max(1, int(repeats))):
+        for k, fn in fns.items():
+            t0 = time.perf_counter()
+            fn()
+            times[k].append(time.perf_counter() - t0)
+    return {k: (statistics.median(v), v) for k, v in times.items()}
 
 
 def _key(sc: Scenario) -> str:
@@ -375,8 +388,8 @@ def batch_scenarios(n: int, t_end: float, base: Scenario | None = None) -> list[
 
 def kernel_batch(scenarios: list[Scenario], rtol: float | None = None, threads: Iterable[int] | None = None,
                  repeats: int = 3) -> dict[str, Any]:
-    """Batch rate of ``simulate_batch`` (metrics only) on each thread count, in trajectory-
-    seconds per second."""
+    """Batch rate of ``simulate_batch`` (metrics only) on each thread count (repeats
+    interleaved), in trajectory-seconds per second."""
     from maglev.simulate import simulate_batch
 
     peer = "maglev-ftc kernel simulate_batch"
@@ -386,12 +399,12 @@ def kernel_batch(scenarios: list[Scenario], rtol: float | None = None, threads: 
         cores = os.cpu_count() or 1
         threads = sorted(set(threads or (1, cores)))
         traj_s = sum(s.solver.t_end for s in scenarios)
-        rates = {}
-        for k in threads:
-            failed = sum(m["status"] != "ok" for m in simulate_batch(scenarios, n_threads=k))
-            t_med, times = _median_time(lambda: simulate_batch(scenarios, n_threads=k), repeats)
-            rates[str(k)] = {"threads": k, "time_s": t_med, "times_s": times,
-                             "traj_seconds_per_s": traj_s / t_med, "failed_runs": int(failed)}
+        failed = {k: sum(m["status"] != "ok" for m in simulate_batch(scenarios, n_threads=k)) for k in threads}
+        timed = _median_times_interleaved(
+            {k: (lambda k=k: simulate_batch(scenarios, n_threads=k)) for k in threads}, repeats)
+        rates = {str(k): {"threads": k, "time_s": timed[k][0], "times_s": timed[k][1],
+                          "traj_seconds_per_s": traj_s / timed[k][0], "failed_runs": int(failed[k])}
+                 for k in threads}
         out = {"peer": peer, "available": True, "note": "", "trajectories": len(scenarios),
                "simulated_seconds": traj_s, "setting": {"rtol": scenarios[0].solver.rtol},
                "by_threads": rates, "cores": cores}
@@ -686,12 +699,11 @@ def numbalsoda_batch(scenarios: list[Scenario], rtol: float, threads: Iterable[i
         cores = os.cpu_count() or 1
         threads = sorted(set(threads or (1, cores)))
         traj_s = float(np.sum(t_end))
-        rates = {}
-        for nt in threads:
-            failed = run(nt)
-            t_med, times = _median_time(lambda: run(nt), repeats)
-            rates[str(nt)] = {"threads": nt, "time_s": t_med, "times_s": times,
-                              "traj_seconds_per_s": traj_s / t_med, "failed_runs": int(failed)}
+        failed = {nt: run(nt) for nt in threads}
+        timed = _median_times_interleaved({nt: (lambda nt=nt: run(nt)) for nt in threads}, repeats)
+        rates = {str(nt): {"threads": nt, "time_s": timed[nt][0], "times_s": timed[nt][1],
+                           "traj_seconds_per_s": traj_s / timed[nt][0], "failed_runs": int(failed[nt])}
+                 for nt in threads}
         # the batch's trajectories are the single runs': check one end state against the single form
         _, y_single, _ = _lsoda_solve(scenarios[-1], rtol)
         out = {"peer": peer, "available": True, "note": "", "trajectories": N, "simulated_seconds": traj_s,
@@ -1205,9 +1217,12 @@ def compare_single(scenarios=None, repeats: int = 7, ladder: Iterable[float] = R
             _with_load(lambda: peer_diffrax(sc, name, repeats, ladder)),
         ]
         k_time = peers[0].get("time_s", math.nan)
+        k_run = peers[0].get("time_s_run_only", math.nan)
         for p in peers:
             t = p.get("time_s", math.nan)
-            p["time_vs_kernel"] = t / k_time if (k_time and math.isfinite(k_time) and math.isfinite(t)) else math.nan
+            ok = math.isfinite(t)
+            p["time_vs_kernel"] = t / k_time if (ok and k_time and math.isfinite(k_time)) else math.nan
+            p["time_vs_kernel_run_only"] = t / k_run if (ok and k_run and math.isfinite(k_run)) else math.nan
         doc["scenarios"].append({"name": name, "t_end_s": sc.solver.t_end, "breakpoints": _breakpoints(sc),
                                  "reference": ref, "peers": peers})
     doc["load_avg_end"] = machine_load()
