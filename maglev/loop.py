@@ -115,9 +115,9 @@ W_YT = W_DY + NMAX             # NMAX: the state at an observation point
 W_YT2 = W_YT + NMAX            # NMAX: the state at a located point
 W_YR = W_YT2 + NMAX            # NMAX: the state at a recorded time
 W_YV = W_YR + NMAX             # NMAX: perturbed state for V's resolution
-W_WB = W_YV + NMAX             # 2 NWATCH: watched values at an observation point
+W_WB = W_YV + NMAX             # 2 NWATCH: watched values at an observation point (NWATCH below)
 NQ_WORK = 2 + 2 * NDIAG_MAX + 1  # = NQ below
-W_BAND_SIDE = W_WB + 10        # -1: a regular observation; >= 0: that magnet's located band crossing; -2: another located point
+W_BAND_SIDE = W_WB + 12        # -1: a regular observation; >= 0: that magnet's located band crossing; -2: another located point
 W_BAND_IN = W_BAND_SIDE + 1    # ... and whether it ends inside the band
 W_QC = W_BAND_IN + 1           # NQ: the refined law outputs at the current observation (snapshot)
 W_LOC = W_QC + NQ_WORK         # located points of one interval: (t, code) x NLOC, sorted by time
@@ -138,10 +138,10 @@ CORE_METRICS = ("status", "t_event", "lifted_1", "lifted_2", "v_initial", "v_fin
                 "stiff_steps", "method_switches", "min_step_s", "error_controlled", "recorded_rows")
 (M_STATUS, M_T_EVENT, M_LIFTED1, M_LIFTED2, M_V0, M_VF, M_VINC, M_VRES, M_VTIME, M_STEPS, M_REJ,
  M_NFEV, M_NJEV, M_STIFF, M_SWITCHES, M_MINSTEP, M_ERRCTL, M_ROWS) = range(len(CORE_METRICS))
-MAGNET_METRICS = ("peak_error_pct_after_fault", "final_error_m", "tail_error_m", "min_gap_m",
+MAGNET_METRICS = ("peak_error_pct_after_fault", "peak_error_m_after_fault", "final_error_m", "tail_error_m", "min_gap_m",
                   "max_gap_m", "reach_time_s", "settling_time_s", "settling_time_after_fault_s",
                   "overshoot_pct", "max_current_a", "infeasible_time_s")
-(G_PEAK, G_FINAL, G_TAIL, G_GMIN, G_GMAX, G_REACH, G_SETTLE, G_SETTLE_F, G_OVER, G_IMAX,
+(G_PEAK, G_PEAK_M, G_FINAL, G_TAIL, G_GMIN, G_GMAX, G_REACH, G_SETTLE, G_SETTLE_F, G_OVER, G_IMAX,
  G_INFEAS) = range(len(MAGNET_METRICS))
 N_CORE = len(CORE_METRICS)
 N_MAG = len(MAGNET_METRICS)
@@ -149,17 +149,17 @@ M_LAW = N_CORE + 2 * N_MAG     # law metrics: each state's final value, each dia
 
 # Observer state, per magnet (stride NJ) then global.
 J_PEAK, J_TAIL, J_GMIN, J_GMAX, J_REACH, J_OVER, J_IMAX, J_INFEAS, J_ELAST = range(9)
-J_CMD_IN, J_CMD_ENTRY, J_CMD_OUT, J_FLT_IN, J_FLT_ENTRY, J_FLT_OUT, J_LIFTED = range(9, 16)
-J_W = 16                      # 5 watched values at the previous observation
-NWATCH = 5
-WA_ERATE, WA_GRATE, WA_BAND, WA_DRATE, WA_FEAS = range(NWATCH)
+J_CMD_IN, J_CMD_ENTRY, J_CMD_OUT, J_FLT_IN, J_FLT_ENTRY, J_FLT_OUT, J_LIFTED, J_PEAK_M = range(9, 17)
+J_W = 17                      # NWATCH watched values at the previous observation
+NWATCH = 6
+WA_ERATE, WA_GRATE, WA_BAND, WA_DRATE, WA_FEAS, WA_PRATE = range(NWATCH)
 J_DIAGMIN = J_W + NWATCH      # NDIAG_MAX
 NJ = J_DIAGMIN + NDIAG_MAX
 O_TPREV = 2 * NJ
 _SCALARS = ("O_VMIN", "O_VINC", "O_V0", "O_VLAST", "O_KEY_W1", "O_KEY_W2", "O_KEY_DONE", "O_ROWS",
-            "O_KREC", "O_HAVE", "O_SEGT", "O_NHIST", "O_VRES", "O_VTIME")
+            "O_KREC", "O_HAVE", "O_SEGT", "O_NHIST", "O_VRES", "O_VTIME", "O_VMIN_A", "O_VMIN_B")
 (O_VMIN, O_VINC, O_V0, O_VLAST, O_KEY_W1, O_KEY_W2, O_KEY_DONE, O_ROWS, O_KREC, O_HAVE,
- O_SEGT, O_NHIST, O_VRES, O_VTIME) = range(O_TPREV + 1, O_TPREV + 1 + len(_SCALARS))
+ O_SEGT, O_NHIST, O_VRES, O_VTIME, O_VMIN_A, O_VMIN_B) = range(O_TPREV + 1, O_TPREV + 1 + len(_SCALARS))
 # The last two regular observations of each law output whose extremum is refined: the two
 # currents (maxima), each diagnostic of each magnet (minima), V (both): (t_a, f_a, t_b, f_b).
 NQ = 2 + 2 * NDIAG_MAX + 1
@@ -418,7 +418,9 @@ def no_lyapunov(t, meas, ref, lp, xs, truth):
 def _watched(p, w, t, y, side, which):
     """One watched function of magnet ``side`` at (t, y), exogenous signals already in w:
     WA_ERATE de/dt, WA_GRATE d gap/dt, WA_BAND |x - x_s| - band, WA_DRATE d(x - x_s)/dt,
-    WA_FEAS the law's feasibility margin (from its last evaluation)."""
+    WA_FEAS the law's feasibility margin (from its last evaluation), WA_PRATE the sign of
+    d(e/x_d)/dt times x_d^2 (the peak percentage error sits there, not at de/dt = 0, when x_d
+    moves)."""
     zi = 2 * side
     zg = w[W_EX + E_ZG1 + 2 * side]
     zgd = w[W_EX + E_ZGD1 + 2 * side]
@@ -434,6 +436,10 @@ def _watched(p, w, t, y, side, which):
         v = y[zi + 1]
     if which == WA_ERATE:
         return v - w[W_EX + E_XD1]
+    if which == WA_PRATE:
+        xd = w[W_EX + E_XD]
+        xd1 = w[W_EX + E_XD1]
+        return (v - xd1) * xd - (x - xd) * xd1
     xs, xs1 = S.settle_reference(p, t)
     if which == WA_BAND:
         return abs(x - xs) - p.band * p.target
@@ -534,6 +540,7 @@ def _point(lyap, t, y, c):
                 ms[base + J_DIAGMIN + d] = min(ms[base + J_DIAGMIN + d], w[W_OUT + 2 + 2 * d + side])
         if t >= p.t_fault:
             ms[base + J_PEAK] = max(ms[base + J_PEAK], 100.0 * abs(e) / xd)
+            ms[base + J_PEAK_M] = max(ms[base + J_PEAK_M], abs(e))
         if t >= p.tail_start:
             ms[base + J_TAIL] = max(ms[base + J_TAIL], abs(e))
         d_s = x - xs
@@ -759,10 +766,17 @@ def _refine(rhs, lyap, kind, t0, h, y0, y1, K, n, c, tc, vc):
         if q == Q_V and not (is_max or is_min):
             continue
         if q == Q_V and is_max:
-            # V's peaks only matter as rises; found here, observed by the caller in time order
-            ts, _ = _brent(rhs, lyap, kind, t0, h, y0, y1, K, n, c, q, -1.0, ta, tb, tc, fb, yt)
+            # V's peaks only matter as rises: in this interval the caller observes it in time
+            # order; in the previous one it is a rise above the running minimum as it was then
+            ts, f = _brent(rhs, lyap, kind, t0, h, y0, y1, K, n, c, q, -1.0, ta, tb, tc, fb, yt)
             evaluated = True
-            t_v = ts
+            if ts > tb:
+                t_v = ts
+            elif math.isfinite(f) and f - ms[O_VMIN_A] > ms[O_VINC]:
+                ms[O_VINC] = f - ms[O_VMIN_A]
+                f = _q_at(rhs, lyap, kind, t0, h, y0, y1, K, n, c, q, ts, yt)  # the state at ts
+                ms[O_VRES] = _v_resolution(lyap, ts, yt, c, f)
+                ms[O_VTIME] = ts
             continue
         ts, f = _brent(rhs, lyap, kind, t0, h, y0, y1, K, n, c, q, 1.0 if is_min else -1.0, ta, tb, tc, fb, yt)
         evaluated = True
@@ -779,6 +793,8 @@ def _refine(rhs, lyap, kind, t0, h, y0, y1, K, n, c, tc, vc):
 
 @leaf
 def _push_history(p, w, ms, tc, vc):
+    ms[O_VMIN_A] = ms[O_VMIN_B]
+    ms[O_VMIN_B] = ms[O_VMIN]
     nq = 2 + 2 * p.n_diag
     for qi in range(nq + 1):
         q = Q_V if qi == nq else qi
@@ -859,6 +875,8 @@ def _interval(rhs, lyap, kind, t0, h, ta, tb, y0, y1, K, n, c, yb, wb):
                     ms[base + J_INFEAS] += tb - ta
                 continue
             if (q == WA_ERATE or q == WA_GRATE or q == WA_DRATE) and max(abs(fa), abs(fb)) < p.rate_floor:
+                continue
+            if q == WA_PRATE and max(abs(fa), abs(fb)) < p.rate_floor * p.target:
                 continue
             tc = _locate_watch(rhs, kind, t0, h, ta, tb, fa, fb, y0, y1, K, n, c, side, q, yt)
             if q == WA_FEAS and p.feas >= 0 and p.ts == 0.0:
@@ -1157,6 +1175,7 @@ def run_one(rhs, seg, obs, lyap, law, plant_init, p, lp, rec, mout):
         base = side * NJ
         o = N_CORE + side * N_MAG
         mout[o + G_PEAK] = ms[base + J_PEAK] if (has_fault and t_final >= p.t_fault) else math.nan
+        mout[o + G_PEAK_M] = ms[base + J_PEAK_M] if (has_fault and t_final >= p.t_fault) else math.nan
         mout[o + G_FINAL] = abs(ms[base + J_ELAST])
         mout[o + G_TAIL] = ms[base + J_TAIL] if reached_end else math.nan
         mout[o + G_GMIN] = ms[base + J_GMIN]

@@ -25,7 +25,8 @@ from .params import Scenario
 
 __all__ = ["SimulationResult", "Packed", "pack", "simulate", "simulate_batch", "fastest_rate",
            "holding_current_a", "RK4_STABLE", "metric_names", "signal_names", "nested_metrics",
-           "STATUS_NAMES", "ERROR_STATUS", "kernel", "MAX_RECORD_BYTES", "flat_metrics", "error_metrics"]
+           "STATUS_NAMES", "ERROR_STATUS", "kernel", "MAX_RECORD_BYTES", "flat_metrics", "error_metrics",
+           "result_fields", "EXTRA_FIELDS"]
 
 STATUS_NAMES = L.STATUS_NAMES
 ERROR_STATUS = "error"
@@ -46,6 +47,16 @@ def metric_names(law: registry.Law) -> list[str]:
     """The kernel's metric vector, in order: the run's, each magnet's, the law's."""
     return (list(L.CORE_METRICS) + [f"{m}_{j}" for j in (1, 2) for m in L.MAGNET_METRICS]
             + law.metric_names())
+
+
+#: Keys of the flat metric dict beyond the kernel's metric vector (see :func:`flat_metrics`).
+EXTRA_FIELDS = ("assumption1_held", "max_abs_xdd", "method", "rtol", "controller",
+                "min_feasibility_margin_1", "min_feasibility_margin_2")
+
+
+def result_fields(law: registry.Law) -> list[str]:
+    """Every key of the flat metric dict of a run with ``law``, in order."""
+    return metric_names(law) + list(EXTRA_FIELDS)
 
 
 def signal_names(law: registry.Law) -> list[str]:

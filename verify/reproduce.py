@@ -187,10 +187,15 @@ def error_at_fault_pct(scenarios: list[Scenario], tol: Tolerance = TOLERANCE,
             raise ValueError("error_at_fault_pct needs a scenario with a fault")
         trunc.append(sc.with_updates({"solver.t_end": tf + tol.fault_window_s}))
     res = []
-    for m in simulate_batch(trunc, n_threads=n_threads):
+    for sc, m in zip(scenarios, simulate_batch(trunc, n_threads=n_threads)):
+        ok = m["status"] == "ok"
         v = m["peak_error_pct_after_fault_1"]
-        res.append({"value": v if m["status"] == "ok" and math.isfinite(v) else None, "status": m["status"],
-                    "t_event_s": m["t_event"]})
+        # The other reading of the paper's percentage: of the target gap, not of x_d(t). Both
+        # are located peaks (the kernel's observer), not samples of the recorded signals.
+        vt = 100.0 * m["peak_error_m_after_fault_1"] / sc.reference.target
+        res.append({"value": v if ok and math.isfinite(v) else None,
+                    "of_target": vt if ok and math.isfinite(vt) else None,
+                    "status": m["status"], "t_event_s": m["t_event"]})
     return res
 
 
@@ -217,12 +222,6 @@ def summarize(run: CaseRun, tol: Tolerance = TOLERANCE) -> dict[str, Any]:
         "infeasible_time_s": left["infeasible_time_s"],
     }
     tf = sc.first_fault_time
-    if tf is not None:
-        # The other reading of the paper's percentage: of the target gap, not of x_d(t).
-        sig = res.signals
-        w = (sig["t"] >= tf - 1e-9) & (sig["t"] <= tf + tol.fault_window_s + 1e-9)
-        out["error_at_fault_pct_of_target"] = (float(100.0 * np.max(np.abs(sig["z1"][w] - sig["x_d"][w]))
-                                                     / sc.reference.target) if w.any() else None)
     sf = left["settling_time_after_fault_s"]
     out["converged_after_fault_at_s"] = (tf + sf) if (tf is not None and sf is not None
                                                        and res.status == "ok") else None
@@ -251,6 +250,7 @@ def run_matrix(models=tuple(MODELS), controllers=tuple(CONTROLLERS), tol: Tolera
         errs = error_at_fault_pct([r.scenario for r in faulted], tol, n_threads)
         for run, e in zip(faulted, errs):
             run.summary["error_at_fault_pct"] = e["value"]
+            run.summary["error_at_fault_pct_of_target"] = e["of_target"]
             run.summary["error_at_fault_status"] = e["status"]
         # With sensor noise the error depends on the draw: the table's value is the drawn run's
         # (seed of the scenario, the one in the figures); its spread over other seeds is shown beside.
@@ -322,7 +322,9 @@ def judge(kind: str, paper: float | None, sim: float | None, tol: Tolerance = TO
     raise ValueError(f"unknown row kind {kind!r}")
 
 
-def _cell(run: CaseRun, quantity: str, kind: str, paper, tol: Tolerance) -> dict[str, Any]:
+def _cell(run: CaseRun | None, quantity: str, kind: str, paper, tol: Tolerance) -> dict[str, Any]:
+    if run is None:  # that model was not part of this matrix (run_matrix(models=...))
+        return {"value": None, "status": "not-run", "reproduced": False}
     s = run.summary
     value = s.get(quantity)
     if quantity == "error_at_fault_pct" and tol.error_denominator == "target":
@@ -449,7 +451,7 @@ def reproduce(out_dir: Path, quick: bool = False, figures: bool = True, calibrat
     log(f"simulated {len(runs)} runs in {t_runs:.1f} s")
     doc: dict[str, Any] = {
         "tolerance": {**asdict(TOLERANCE), "text": TOLERANCE.describe()},
-        "paper_numbers": PAPER_NUMBERS,
+        "paper_numbers": dict(PAPER_NUMBERS),
         "controllers": CONTROLLERS,
         "lmi_gains": lmi_gains(),
         "models": {"design": "eq (12), current as input (maglev defaults)",

@@ -22,11 +22,15 @@ def test_simulate_json_has_the_documented_shape(capsys):
     assert doc["status"] == "ok"
     assert [m["side"] for m in doc["magnets"]] == ["left", "right"]
     for key in ("peak_error_pct_after_fault", "final_error_m", "min_gap_m", "max_gap_m", "settling_time_s",
-                "overshoot_pct", "max_current_a", "zeta_hat_final", "infeasible_steps"):
+                "overshoot_pct", "max_current_a", "zeta_hat_final", "infeasible_time_s", "min_sqrt_arg"):
         assert key in doc["magnets"][0]
     assert doc["assumption1_held"] is True
     assert doc["params"]["fault_left.degree"] == 0.5 and doc["params"]["solver.t_end"] == 8.0
     assert "numpy" in doc["versions"]
+    sv = doc["solver"]
+    assert sv["method"] == "auto" and sv["error_controlled"] is True and sv["rtol"] == 1e-8
+    assert sv["steps"] > 0 and sv["rhs_evaluations"] > sv["steps"] and sv["min_step_s"] > 0
+    assert doc["t_end_s"] == 8.0  # the horizon exactly, not 8.000000000000002
 
 
 def test_no_fault_gives_null_peak_error(capsys):
@@ -59,14 +63,25 @@ def test_out_writes_csv_json_and_png(tmp_path, capsys):
     (["simulate", "--fault", "up:0.5@5"], "--fault: side must be left|right"),
     (["simulate", "--fault", "left:0.5@20"], "fault_left.time: must be inside the horizon"),
     (["simulate", "--fault", "left:0.5@5", "--fault", "left:0.3@6"], "one fault per side"),
-    (["simulate", "--set", "plant.m1=-350"], "plant.m1: must be finite and > 0"),
+    (["simulate", "--set", "plant.m1=-350"], "plant.m1: must be in [1, 100000] kg, got -350"),
+    (["simulate", "--set", "plant.m1=1e-30"], "plant.m1: must be in [1, 100000] kg"),
+    (["simulate", "--set", "solver.rtol=0"], "solver.rtol: must be in [1e-14, 0.01)"),
+    (["simulate", "--set", "solver.rtol=0.01"], "solver.rtol: must be in [1e-14, 0.01)"),
+    (["simulate", "--set", "solver.atol.position=0"], "solver.atol.position: must be in (0, 0.001] m"),
+    (["simulate", "--set", "solver.method=euler"], "solver.method: must be one of auto|tsit5|rodas4|rk4"),
+    (["simulate", "--set", "solver.max_steps=0"], "solver.max_steps: must be an integer in [1, 2000000000]"),
+    (["simulate", "--set", "solver.dt=1e-4"], "solver.dt: a fixed step needs solver.method=rk4"),
     (["simulate", "--set", "plant.load_mass=0"], "plant.load_mass"),
     (["simulate", "--set", "gains.k=0"], "gains.k"),
     (["simulate", "--set", "plant.nope=1"], "plant.nope: unknown parameter"),
     (["simulate", "--set", "plant.m1"], "--set: expected KEY=VALUE"),
     (["simulate", "--t-end", "-1"], "solver.t_end"),
-    (["simulate", "--set", "solver.dt=0.5"], "solver.dt: must be <="),
-    (["simulate", "--controller", "pid"], "invalid choice"),
+    (["simulate", "--set", "solver.method=rk4", "--set", "solver.dt=0.5"], "solver.dt: must be <="),
+    (["simulate", "--controller", "pid"], "controller: unknown law 'pid'"),
+    (["simulate", "--controller", "no_such_module:LAW"], "its module failed to import"),
+    (["simulate", "--t-end", "5", "--set", "solver.t_end=6"], "--set solver.t_end conflicts with --t-end"),
+    (["simulate", "--fault", "left:0.5@5,ramp=3,period=2"], "ramp= and period=/duty= are different fault kinds"),
+    (["simulate", "--out", ""], "--out: must name a directory"),
 ])
 def test_bad_input_is_one_line_exit_2(argv, match, capsys):
     code, out, err = run(argv, capsys)

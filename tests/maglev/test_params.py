@@ -24,7 +24,15 @@ def test_nominal_follows_the_plant_until_set():
 
 
 @pytest.mark.parametrize("name, value, match", [
-    ("plant.m1", -1.0, r"plant\.m1: must be finite and > 0"),
+    ("plant.m1", -1.0, r"plant\.m1: must be in \[1, 100000\] kg, got -1"),
+    ("plant.m1", 1e-30, r"plant\.m1: must be in \[1, 100000\] kg"),
+    ("plant.m1", 1e308, r"plant\.m1"),
+    ("plant.m1", math.inf, r"plant\.m1"),
+    ("reference.omega", math.inf, r"reference\.omega"),
+    ("sensor.noise_std", math.inf, r"sensor\.noise_std"),
+    ("track.roughness", math.inf, r"track\.roughness"),
+    ("solver.rtol", 0.0, r"solver\.rtol"),
+    ("solver.atol.velocity", -1.0, r"solver\.atol\.velocity"),
     ("plant.m2", 0.0, r"plant\.m2"),
     ("plant.load_mass", math.nan, r"plant\.load_mass"),
     ("plant.ks", -5.0, r"plant\.ks"),
@@ -35,6 +43,7 @@ def test_nominal_follows_the_plant_until_set():
     ("fault_right.degree", -0.1, r"fault_right\.degree"),
     ("solver.t_end", 0.0, r"solver\.t_end"),
     ("solver.dt", -1e-4, r"solver\.dt"),
+    ("solver.method", "euler", r"solver\.method: must be one of auto\|tsit5\|rodas4\|rk4"),
     ("reference.kind", "ramp", r"reference\.kind: must be one of liftoff\|step\|sine"),
     ("control.delay_steps", -1, r"control\.delay_steps"),
     ("control.delay_steps", 1.5, r"control\.delay_steps"),

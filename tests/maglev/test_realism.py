@@ -61,10 +61,13 @@ def test_a_slower_current_loop_or_a_voltage_limit_hurts():
     assert res.status == "ok"
 
 
-def test_hover_frame_damping_changes_the_response():
-    _, undamped = left(BASE.with_updates({"model.plant": "full"}))
-    _, damped = left(BASE.with_updates({"model.plant": "full", "full.damping": 2e4}))
-    assert damped["peak_error_pct_after_fault"] != undamped["peak_error_pct_after_fault"]
+def test_hover_frame_damping_calms_the_fault_transient():
+    """Damping of the hover frame's suspension dissipates the frame's ringing after the abrupt
+    loss: the peak error falls monotonically with it (measured 1.692, 1.675, 1.475 % for 0, 2e4,
+    2e5 N s/m), by far more than the integration tolerance (~1e-8 %)."""
+    peaks = [left(BASE.with_updates({"model.plant": "full", "full.damping": c}))[1]["peak_error_pct_after_fault"]
+             for c in (0.0, 2e4, 2e5)]
+    assert peaks[0] - peaks[1] > 1e-3 and peaks[1] - peaks[2] > 1e-2, peaks
 
 
 # ---- sampled-data control ------------------------------------------------------------------------
@@ -164,7 +167,9 @@ def test_mismatch_is_one_setting_away_and_changes_the_response():
     for name, value in (("nominal.m1", 300.0), ("nominal.load_mass", 1800.0), ("nominal.kappa1", 0.0035),
                         ("nominal.ks", 2.4e7)):
         res, mis = left(BASE.with_updates({name: value}))
-        assert mis["peak_error_pct_after_fault"] != matched["peak_error_pct_after_fault"], name
+        # Measured: 1.589 % matched against 1.625, 1.554, 1.526, 1.696 %: changes of >= 0.03 % where
+        # the integration error is ~1e-8 %.
+        assert abs(mis["peak_error_pct_after_fault"] - matched["peak_error_pct_after_fault"]) > 1e-2, name
     # A wrong nominal mass is absorbed by zeta_hat, which adapts to whatever gain closes the loop.
     res, mis = left(BASE.with_updates({"nominal.m1": 300.0}))
     assert res.status == "ok" and mis["tail_error_m"] < 1e-9
@@ -182,12 +187,14 @@ def test_realistic_preset_is_all_of_the_layer_at_once():
 def test_track_profile_has_the_variance_of_its_one_sided_psd():
     """Harmonic superposition of a one-sided PSD S: the profile's variance is the integral of S
     over the band, k A_v [-1/W - atan(W/W_c)/W_c] between the band's ends."""
-    from maglev import kernel as K
-    from maglev import pack
+    from maglev import signals as S
+    from maglev.simulate import pack
 
     sc = Scenario().with_updates({"track.roughness": 1e-7, "track.harmonics": 64, "seed": 11})
-    p = pack(sc)[0]
-    z = np.array([K._track_at(p, x)[0] for x in np.arange(0.0, 20000.0, 0.05)])
+    p = pack(sc).P[0]
+    tab = np.zeros(3 * S.NTRACK)
+    S.track_tables(p, tab)
+    z = np.array([S._track_at(p, tab, x)[0] for x in np.arange(0.0, 20000.0, 0.05)])
     k, a_v, wc = 0.25, 1e-7, 0.8245
     prim = lambda w: -1.0 / w - np.arctan(w / wc) / wc  # noqa: E731
     expected = k * a_v * (prim(float(p["w_hi"])) - prim(float(p["w_lo"])))

@@ -5,7 +5,7 @@ import math
 import pytest
 
 from maglev import Scenario, simulate_batch
-from maglev.simulate import ERROR_STATUS, STATUS_NAMES, metric_names
+from maglev.simulate import result_fields, ERROR_STATUS, STATUS_NAMES, metric_names
 from studies.runner import evaluate
 
 BASE = Scenario().with_updates({"solver.t_end": 3.0, "reference.t_command": 0.5,
@@ -39,7 +39,7 @@ def test_evaluate_matches_the_batch_kernel_in_input_order():
     assert len({g["zeta_hat_final_1"] for g in got}) == len(scs)
     for g, r in zip(got, ref):
         assert _same(g, r)
-        assert set(g) == {*metric_names(BASE.law), "assumption1_held", "max_abs_xdd", "method", "rtol"}
+        assert set(g) == set(result_fields(BASE.law))
         assert g["status"] in STATUS_NAMES
         assert isinstance(g["steps"], int) and isinstance(g["v_final"], float)
         assert g["error_controlled"] is True and g["method"] == "auto"

@@ -114,7 +114,9 @@ def test_metrics_are_those_of_the_law_simulated(tmp_path):
     head, _, tail = GOOD.partition("[base]")
     # the default: every metric of the base's law, without status, plus the core's extra keys
     sp = load_spec(_write(tmp_path, GOOD))
-    assert sp.metrics == tuple(metric_names(Scenario().law)[1:]) + ("assumption1_held", "max_abs_xdd", "method", "rtol")
+    from maglev.simulate import result_fields
+
+    assert sp.metrics == tuple(f for f in result_fields(Scenario().law) if f != "status")
     assert "infeasible_time_s_1" in sp.metrics and "zeta_hat_final_1" in sp.metrics
     zeta = head + '[output]\nmetrics = ["zeta_hat_final_1"]\n[base]' + tail
     load_spec(_write(tmp_path, zeta))

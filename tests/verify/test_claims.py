@@ -5,7 +5,7 @@ import pytest
 from maglev.simulate import simulate
 from verify import checks as C
 from verify.claims import BY_ID, CLAIMS, VERDICTS, Outcome, premise_verdict, unconstrained
-from verify.falsify import departures, flat_metrics, minimize_departure
+from verify.falsify import departures, minimize_departure
 from maglev.experiments import experiment
 from verify.space import GLOBAL, PAPER
 
@@ -32,7 +32,7 @@ def test_minimize_departure_keeps_the_failure_and_drops_what_it_does_not_need():
     u = GLOBAL.nominal_u()
     u[2] = 0.6  # velocity1 = +0.04 m/s
     fails = lambda m, sc: C.stopped(m)  # noqa: E731
-    assert fails(flat_metrics(simulate(GLOBAL.scenario(u)).metrics), None)
+    assert fails(simulate(GLOBAL.scenario(u)).flat, None)
     red, sims = minimize_departure(GLOBAL, u, fails)
     assert departures(GLOBAL, red) == {} and sims >= 1
 
@@ -41,18 +41,19 @@ def test_unconstrained_moves_the_stops_only():
     sc = experiment(1, 2)
     free = unconstrained(sc)
     assert free.plant.rest_gap == 1.0 and free.initial_gaps == sc.initial_gaps and free.solver.min_gap == 1e-9
-    assert C.converged(flat_metrics(simulate(free).metrics))
+    assert C.converged(simulate(free).flat)
 
 
 def test_nominal_paper_point_is_feasible():
-    m = flat_metrics(simulate(PAPER.scenario(PAPER.nominal_u())).metrics)
+    m = simulate(PAPER.scenario(PAPER.nominal_u())).flat
     assert C.sqrt_margin(m) > 0 and C.converged(m)
 
 
 def _m(tail, status="ok"):
     """A metrics dict with what the convergence rule reads."""
     return {"status": status, "tail_error_m_1": tail, "tail_error_m_2": 0.0,
-            "infeasible_steps_1": 0, "infeasible_steps_2": 0}
+            "infeasible_time_s_1": 0.0, "infeasible_time_s_2": 0.0,
+            "min_feasibility_margin_1": 1.0, "min_feasibility_margin_2": 1.0}
 
 
 def test_slow_runs_get_a_longer_look_and_stalled_ones_do_not():
@@ -106,3 +107,10 @@ def test_the_corpus_joins_the_monte_carlo_sample_of_its_space():
     mc = Context(tiny).monte_carlo(FULL)
     assert mc["n"] == 2 and len(mc["scenarios"]) == 2 + len(CORPUS["full-model"]) == len(mc["U"])
     assert mc["scenarios"][2].reference.omega == pytest.approx(CORPUS["full-model"][0]["point"]["omega"])
+
+
+def test_undecided_runs_are_neither_successes_nor_failures():
+    for status in ("step-limit", "error"):
+        m = _m(0.0, status)
+        assert C.undecided(m) and not C.stopped(m) and not C.converged(m)
+    assert C.stopped(_m(0.0, "no-liftoff")) and C.stopped(_m(0.0, "contact"))

@@ -41,7 +41,11 @@ def cheap_doc(tmp_path_factory):
 def test_json_document_shape(cheap_doc):
     doc, out = cheap_doc
     assert doc["profile"] == "quick" and "numpy" in doc["versions"]
-    assert [c["id"] for c in doc["claims"]] == CHEAP[:0] + [c["id"] for c in json.loads((out / "claims.json").read_text())["claims"]]
+    from verify.claims import CLAIMS
+
+    # --only runs exactly the claims asked for, in the registry's order, and writes what it printed
+    assert [c["id"] for c in doc["claims"]] == [c.id for c in CLAIMS if c.id in CHEAP]
+    assert [c["id"] for c in json.loads((out / "claims.json").read_text())["claims"]] == [c["id"] for c in doc["claims"]]
     for c in doc["claims"]:
         assert {"id", "statement", "verdict", "evidence", "counterexample"} <= set(c)
         assert c["verdict"] in ("holds", "holds-under-premises", "falsified", "not-reproduced")
@@ -70,15 +74,20 @@ def test_committed_counterexamples_reproduce(capsys):
     committed = json.loads((repo_root() / "results" / "verify" / "claims.json").read_text())
     from verify.commands import parse_command
 
+    n = 0
     for c in committed["claims"]:
         cx = c["counterexample"]
-        if not cx or cx["oracle"]["kernel"]["t_end_s"] > 25.0:
+        if not cx:
             continue
+        n += 1
         capsys.readouterr()
         assert main(parse_command(cx["command"]) + ["--json"]) == 0
         doc = json.loads(capsys.readouterr().out)
         assert doc["status"] == cx["oracle"]["kernel"]["status"], c["id"]
         if cx["kind"] == "infeasible":
-            assert min(m["min_sqrt_arg_a2"] for m in doc["magnets"]) < 0, c["id"]
+            assert min(m["min_sqrt_arg"] for m in doc["magnets"]) < 0, c["id"]
         if cx["kind"] == "v-increase":
-            assert doc["v_max_increase"] > 1e-9, c["id"]
+            assert doc["v_max_increase"] > max(1e-9, 10 * (doc["v_rise_resolution"] or 0.0)), c["id"]
+        if cx["kind"] == "not-converged":
+            assert doc["status"] != "ok" or max(m["tail_error_m"] for m in doc["magnets"]) > 1e-6, c["id"]
+    assert n >= 3, "the committed results name fewer counterexamples than the claims have"

@@ -11,7 +11,8 @@ import pytest
 
 from maglev import output, simulate
 from verify import reproduce as R
-from verify.paper import PAPER_KF, PAPER_NUMBERS
+from maglev.paper import PASSIVE_KF as PAPER_KF
+from maglev.paper import REPORTED as PAPER_NUMBERS
 
 COMMITTED = output.repo_root() / "results" / "paper" / "table.json"
 
@@ -68,7 +69,8 @@ def test_judge_rejects_unknown_kind():
 
 def test_scenarios_are_the_paper_experiments():
     sc = R.case_scenario(2, 2, "passive-paper-kf", "realistic")
-    assert sc.controller == "passive" and (sc.passive.kp, sc.passive.kd) == PAPER_KF
+    passive = sc.section("passive")
+    assert sc.controller == "passive" and (passive.kp, passive.kd) == PAPER_KF
     assert sc.reference.kind == "sine" and sc.fault_left.kind == "abrupt" and sc.fault_left.degree == 0.5
     assert sc.first_fault_time == 5.0 and sc.model.plant == "full"
     sc = R.case_scenario(1, 1, "adaptive", "design")
@@ -84,12 +86,15 @@ def test_bad_names_say_what_is_allowed():
         R.error_at_fault_pct([R.case_scenario(1, 1, "adaptive", "design")])
 
 
-def test_lmi_column_is_pending_exactly_when_the_gains_are_absent(design_runs):
-    rows = R.claim_rows(design_runs)
-    lmi_rows = [r for r in rows if r["controller"] == "passive-lmi"]
-    assert lmi_rows
-    for r in lmi_rows:
-        assert (r["design"]["status"] == "pending") is (R.lmi_gains() is None)
+def test_lmi_column_uses_the_certified_gains_of_the_data_file(design_runs):
+    """The passive-LMI runs use exactly maglev/data/passive_gains.json (written by 'lmi design')."""
+    from maglev import paper
+
+    g = paper.passive_gains()
+    for run in design_runs.values():
+        if run.controller == "passive-lmi":
+            p = run.scenario.section("passive")
+            assert (p.kp, p.kd, p.kp_cross, p.kd_cross) == (g["kp"], g["kd"], g["kp_cross"], g["kd_cross"])
 
 
 @pytest.mark.parametrize("model,controller", [("design", "adaptive"), ("realistic", "passive-lmi"),
@@ -103,25 +108,24 @@ def test_error_at_fault_is_the_peak_in_the_window_after_the_fault(model, control
     from_signals = float(np.max(100 * np.abs(s["z1"][w] - s["x_d"][w]) / s["x_d"][w]))
     got = R.error_at_fault_pct([sc])[0]
     assert got["status"] == "ok"
-    # Same trajectory; the kernel takes the peak at every RK4 step, the signals every
+    # Same trajectory; the kernel locates the peak between steps, the signals sample it every
     # solver.record_dt: the kernel's is at least as large, and close.
     assert got["value"] >= from_signals * (1 - 1e-9)
     assert got["value"] == pytest.approx(from_signals, rel=0.02)
 
 
-def test_the_truncated_run_is_the_full_run_up_to_its_end():
-    """Pinning the step makes the truncated run bit-identical to the full one (a step that
-    divides the horizon would differ)."""
-    from maglev import pack
-
+def test_the_truncated_run_is_the_full_run_up_to_its_last_step():
+    """The horizon only clips the step that crosses it: every recorded point before the last
+    few is bit-identical to the full run's, and the last ones agree to the tolerance."""
     sc = R.case_scenario(2, 2, "passive-paper-kf", "design")
     full = simulate(sc)
-    dt = float(pack(sc)["dt"][0])
-    n = int(np.ceil(6.0 / dt - 1e-9))
-    short = simulate(sc.with_updates({"solver.t_end": n * dt, "solver.dt": dt}))
-    k = len(short.signals["t"]) - 1
-    assert short.dt == full.dt
-    np.testing.assert_array_equal(short.signals["z1"][:k], full.signals["z1"][:k])
+    short = simulate(sc.with_updates({"solver.t_end": 6.0}))
+    k = len(short.signals["t"])
+    np.testing.assert_array_equal(short.signals["t"], full.signals["t"][:k])
+    a, b = short.signals["z1"], full.signals["z1"][:k]
+    same = np.flatnonzero(a != b)
+    assert same.size == 0 or short.signals["t"][same[0]] > 5.9, "a step well before the horizon changed"
+    assert np.max(np.abs(a - b)) < 1e-9
 
 
 def test_a_run_that_drops_reproduces_nothing(design_runs):
