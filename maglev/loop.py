@@ -504,9 +504,9 @@ def _band(ms, base, t, inside, entry, p):
 
 
 @leaf
-def _point(lyap, t, y, c):
-    """Update every metric with the observation (t, y); the vector field was evaluated at
-    (t, y) (the outputs in c belong to it). The band bookkeeping (reach, settling) changes only at
+def _point(lyap, t, y, c, v):
+    """Update every metric with the observation (t, y) and V there (``v``, from :func:`_v_here`);
+    the vector field was evaluated at (t, y) (the outputs in c belong to it). The band bookkeeping (reach, settling) changes only at
     regular observations (w[W_BAND_SIDE] = -1) and at a magnet's own located band crossing
     (w[W_BAND_SIDE] = that magnet, w[W_BAND_IN] the side it ends on: its distance to the band is
     ~0 there, so the state cannot say); at other located points (-2) it is left alone."""
@@ -553,13 +553,6 @@ def _point(lyap, t, y, c):
             ms[base + J_OVER] = max(ms[base + J_OVER], 100.0 * o / abs(travel))
     # V (eq 23) and its largest rise inside a constant-fault segment
     if p.has_v == 1:
-        _exact_measurement(p, w, y)
-        w[W_TRUTH] = w[W_EX + E_W1]
-        w[W_TRUTH + 1] = w[W_EX + E_W2]
-        w[W_TRUTH + 2] = p.m1
-        w[W_TRUTH + 3] = p.m2
-        v = lyap(t, w[W_MEAS:W_MEAS + 6], w[W_REF:W_REF + 3], lp, y[npl:npl + nl],
-                 w[W_TRUTH:W_TRUTH + 4])
         if math.isnan(ms[O_V0]):
             ms[O_V0] = v
         ms[O_VLAST] = v
@@ -826,14 +819,15 @@ def _start_point(rhs, lyap, t, y, c):
     wb = w[W_WB:W_WB + 2 * NWATCH]
     rhs(t, y, w[W_DY:W_DY + NMAX], c)
     _watch_all(p, w, t, y, wb)
-    _point(lyap, t, y, c)
+    v = _v_here(lyap, t, y, c)
+    _point(lyap, t, y, c, v)
     for side in range(2):
         for q in range(NWATCH):
             ms[side * NJ + J_W + q] = wb[side * NWATCH + q]
     ms[O_TPREV] = t
     ms[O_SEGT] = w[W_TSEG]
     ms[O_NHIST] = 0.0  # no refinement across a segment's start
-    _push_history(p, w, ms, t, _v_here(lyap, t, y, c))
+    _push_history(p, w, ms, t, v)
 
 
 @leaf
@@ -857,12 +851,13 @@ def _interval(rhs, lyap, kind, t0, h, ta, tb, y0, y1, K, n, c, yb, wb):
     values wb: locate each sign change of a watched function in between, refine the law
     outputs' extrema, observe all those points in time order (the running minimum of V and the
     band's entries and exits depend on the order), account the infeasible time, then observe tb.
-    The vector field is at (tb, yb) on return."""
+    The vector field is at (tb, yb) on entry and on return."""
     p = c[0]
     w = c[2]
     ms = c[3]
     yt = w[W_YT2:W_YT2 + NMAX]
     n_loc = 0
+    moved = False  # whether the vector field was evaluated away from (tb, yb)
     for side in range(2):
         base = side * NJ
         for q in range(NWATCH):
@@ -879,13 +874,15 @@ def _interval(rhs, lyap, kind, t0, h, ta, tb, y0, y1, K, n, c, yb, wb):
             if q == WA_PRATE and max(abs(fa), abs(fb)) < p.rate_floor * p.target:
                 continue
             tc = _locate_watch(rhs, kind, t0, h, ta, tb, fa, fb, y0, y1, K, n, c, side, q, yt)
+            moved = True
             if q == WA_FEAS and p.feas >= 0 and p.ts == 0.0:
                 ms[base + J_INFEAS] += (tb - tc) if fb <= 0.0 else (tc - ta)
             # code: 1 + side * NWATCH + q, negative when the crossing ends on the non-positive side
             code = 1.0 + side * NWATCH + q
             n_loc = _add_point(w, n_loc, tc, -code if fb <= 0.0 else code)
     # refinements of the law outputs' extrema (V's, if in this interval, join the ordered points)
-    rhs(tb, yb, w[W_DY:W_DY + NMAX], c)
+    if moved:
+        rhs(tb, yb, w[W_DY:W_DY + NMAX], c)
     vb = _v_here(lyap, tb, yb, c)
     tv, evaluated = _refine(rhs, lyap, kind, t0, h, y0, y1, K, n, c, tb, vb)
     if ta < tv < tb:
@@ -900,11 +897,11 @@ def _interval(rhs, lyap, kind, t0, h, ta, tb, y0, y1, K, n, c, yb, wb):
         if code != 0.0 and q_code % NWATCH == WA_BAND:
             w[W_BAND_SIDE] = q_code // NWATCH
             w[W_BAND_IN] = 1.0 if code < 0.0 else 0.0
-        _point(lyap, tc, yt, c)
+        _point(lyap, tc, yt, c, _v_here(lyap, tc, yt, c))
         w[W_BAND_SIDE] = -1.0
     if n_loc > 0 or evaluated:  # the vector field was evaluated elsewhere: back to (tb, yb)
         rhs(tb, yb, w[W_DY:W_DY + NMAX], c)
-    _point(lyap, tb, yb, c)
+    _point(lyap, tb, yb, c, vb)
     _push_history(p, w, ms, tb, vb)
     for side in range(2):
         for q in range(NWATCH):

@@ -272,9 +272,10 @@ class Solver(Section):
         "Refused if larger than RK4 can integrate stably.", ("range", 1e-9, 1.0, "optional"))
     courant: float = _p(0.5, "1", "rk4 only: step-size factor, dt = courant / fastest rate.", ("range", 0.0, 1.0, "open_lo"))
     observe_dt: float = _p(
-        0.05, "s", "Longest interval between two metric observations: a step longer than this "
-        "is also observed at interior points of its dense output (maxima and minima of the "
-        "state are located exactly whatever the step).", ("range", 1e-6, 10.0))
+        0.2, "s", "Longest interval between two metric observations: a step longer than this "
+        "is also observed at interior points of its dense output. Extrema are located between "
+        "observations whatever the step; one approached at a rate below the observer's floor "
+        "(10 x atol.velocity) may be missed by at most floor x observe_dt (2e-8 m).", ("range", 1e-6, 10.0))
     record_dt: float = _p(1e-3, "s", "Interval of the recorded signals.", ("range", 1e-6, 1e3))
     min_gap: float = _p(5e-4, "m", "Contact: the run ends when a gap falls to this value (located to 1e-9 s).", ("range", 0.0, 0.05, "open_lo"))
     liftoff_margin: float = _p(

@@ -111,3 +111,32 @@ def test_located_metrics_bracket_the_finely_sampled_ones(i):
             rise = max(rise, V[k] - run_min)
             run_min = min(run_min, V[k])
         assert rise <= m["v_max_increase"] + 10 * (m["v_rise_resolution"] or 0.0) + 1e-15
+
+
+@pytest.mark.parametrize("i", range(len(CASES)))
+def test_metrics_do_not_depend_on_the_observation_density(i):
+    """The same trajectory observed every solver.observe_dt (default) and every 5 ms: the
+    observations do not change the steps, so the metrics may differ only by what the observer
+    cannot locate: an extremum approached at a rate below its floor (10 x atol.velocity) moves
+    by at most floor x observe_dt between two observations."""
+    sc = CASES[i]
+    a = simulate(sc, record=False)
+    b = simulate(sc.with_updates({"solver.observe_dt": 0.005}), record=False)
+    assert a.status == b.status and a.flat["steps"] == b.flat["steps"]
+    slack_m = 10 * sc.atol.velocity * sc.solver.observe_dt
+    for j in (1, 2):
+        for key in ("min_gap_m", "max_gap_m", "tail_error_m", "peak_error_m_after_fault"):
+            x, y = a.flat[f"{key}_{j}"], b.flat[f"{key}_{j}"]
+            if math.isnan(x) and math.isnan(y):
+                continue
+            assert abs(x - y) <= slack_m, f"case {i} {key}_{j}: {x} vs {y}"
+        x, y = a.flat[f"peak_error_pct_after_fault_{j}"], b.flat[f"peak_error_pct_after_fault_{j}"]
+        if not (math.isnan(x) and math.isnan(y)):
+            assert abs(x - y) <= 100 * slack_m / sc.reference.target * 1.01, f"case {i} magnet {j}"
+        for key, (fa, fr) in (("max_current_a", FLOOR["max_current_a"]),):
+            x, y = a.flat[f"{key}_{j}"], b.flat[f"{key}_{j}"]
+            assert abs(x - y) <= 2 * (fa + fr * abs(x)), f"case {i} {key}_{j}: {x} vs {y}"
+    va, vb = a.flat["v_max_increase"], b.flat["v_max_increase"]
+    if not math.isnan(va):
+        thr = max(1e-9, 10 * a.flat["v_rise_resolution"])
+        assert (va <= thr) == (vb <= thr), f"case {i}: V rise {va} vs {vb}"
