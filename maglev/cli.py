@@ -162,6 +162,9 @@ def _cmd_simulate(args) -> int:
     out_dir = output.check_out_dir(args.out, "--out") if args.out is not None else None
     with output.locked(out_dir, "simulate"):
         res = simulate(sc, record=out_dir is not None)
+        if res.status == "law-nonfinite":
+            raise ParameterError("controller", f"law {sc.controller!r} returns a non-finite command or state rate "
+                                 "at the first step (t = 0, the scenario's initial state): nothing was simulated")
         doc = dict(res.metrics)
         doc["params"] = res.params()
         doc["versions"] = output.versions()

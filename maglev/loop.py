@@ -49,7 +49,10 @@ _f8, _i8 = np.float64, np.int64
 STATUS_OK, STATUS_CONTACT, STATUS_DROP = 0, 1, 2
 STATUS_DIVERGED, STATUS_STEP_LIMIT = I.STATUS_DIVERGED, I.STATUS_STEP_LIMIT
 STATUS_NO_LIFTOFF = 5
-STATUS_NAMES = ("ok", "contact", "drop", "diverged", "step-limit", "no-liftoff")
+STATUS_LAW_NONFINITE = 6  # the law's first command or state rate is not finite: nothing was integrated
+STATUS_NAMES = ("ok", "contact", "drop", "diverged", "step-limit", "no-liftoff", "law-nonfinite")
+#: Two magnets whose gaps are within this of the skids when one lands land together [m].
+SKID_SAME_INSTANT_M = 1e-9
 
 PARAM_DTYPE = np.dtype([
     # plant (true values)
@@ -397,10 +400,18 @@ def on_event(k, t, y, c):
     side = k - 1
     if ms[side * NJ + J_LIFTED] > 0.0:
         return STATUS_DROP
-    # A magnet that never lifted off lands on its skids again: inelastic, the run goes on.
+    # A magnet that never lifted off lands on its skids again: inelastic, the run goes on. The
+    # other magnet may land at the same instant (before a fault the two are symmetric): its
+    # surface is crossed too, and it would never trigger an event of its own.
     zg1, _, zg2, _ = S.track(p, w[W_TRACK:], t)
-    y[2 * side] = p.rest_gap + (zg1 if side == 0 else zg2)
-    y[2 * side + 1] = min(y[2 * side + 1], 0.0)
+    for j in range(2):
+        zg = zg1 if j == 0 else zg2
+        landing = j == side or (y[2 * j] - zg >= p.rest_gap - SKID_SAME_INSTANT_M and y[2 * j + 1] > 0.0)
+        if landing:
+            if j != side and ms[j * NJ + J_LIFTED] > 0.0:
+                return STATUS_DROP
+            y[2 * j] = p.rest_gap + zg
+            y[2 * j + 1] = min(y[2 * j + 1], 0.0)
     return 0
 
 
@@ -1135,9 +1146,16 @@ def run_one(rhs, seg, obs, lyap, law, plant_init, p, lp, rec, mout):
     opt[I.O_NEV] = N_EVENTS
     opt[I.O_T_END] = p.t_end
     st = np.zeros(I.NSTAT)
-    status = I.solve(rhs, seg, _self.events, _self.on_event, obs, c, y, 0.0, atol, opt, st)
+    first_ok = math.isfinite(w[W_OUT]) and math.isfinite(w[W_OUT + 1])
+    for j in range(nl):
+        first_ok = first_ok and math.isfinite(w[W_DXS + j])
+    if first_ok:
+        status = I.solve(rhs, seg, _self.events, _self.on_event, obs, c, y, 0.0, atol, opt, st)
+    else:
+        status = STATUS_LAW_NONFINITE
+        st[I.S_MIN_STEP] = math.inf
     t_final = st[I.S_T]
-    if ms[O_HAVE] == 0.0:  # no step was accepted: observe where the run stands
+    if ms[O_HAVE] == 0.0 and first_ok:  # no step was accepted: observe where the run stands
         _start_point(rhs, lyap, t_final, y, c)
     if status == STATUS_OK and p.wants_lift == 1 and (ms[J_LIFTED] == 0.0 or ms[NJ + J_LIFTED] == 0.0):
         status = STATUS_NO_LIFTOFF

@@ -135,10 +135,16 @@ def oracle(sc: Scenario, t_eval, method: str = ORACLE_METHOD, rtol: float = ORAC
     status = "ok"
     t = 0.0
     segments = 0
+    sampled = float(p["ts"]) > 0.0
+    nd = len(law.diagnostics)
+    samples: list[tuple[float, np.ndarray]] = []  # a sampled law's diagnostics at its samples
     while t < t_end:
         yfull[:n] = y
+        k_before = w[L.W_SAMPLE_K]
         b = float(k.segment_at(P, Lr, w, ms, t, yfull))
         y = yfull[:n].copy()
+        if sampled and w[L.W_SAMPLE_K] != k_before:
+            samples.append((t, w[L.W_DIAG_S:L.W_DIAG_S + 2 * nd].copy()))
         segments += 1
         last = b >= t_end
         sel = t_eval[(t_eval >= t) & ((t_eval <= b) if last else (t_eval < b))]
@@ -169,11 +175,18 @@ def oracle(sc: Scenario, t_eval, method: str = ORACLE_METHOD, rtol: float = ORAC
             if lifted[side]:
                 status, t = "drop", t_ev
                 break
-            # a magnet that never lifted off lands on its skids again: reset and go on
-            zg = k.track_at(P, w, t_ev)[2 * side]
-            y_ev[2 * side] = rest + zg
-            y_ev[2 * side + 1] = min(y_ev[2 * side + 1], 0.0)
+            # a magnet that never lifted off lands on its skids again: reset and go on; the
+            # other one too if it lands at the same instant (as the kernel's on_event does)
+            zgs = k.track_at(P, w, t_ev)
+            for j in (0, 1):
+                if j == side or (y_ev[2 * j] - zgs[2 * j] >= rest - L.SKID_SAME_INSTANT_M and y_ev[2 * j + 1] > 0.0):
+                    if j != side and lifted[j]:
+                        status = "drop"
+                    y_ev[2 * j] = rest + zgs[2 * j]
+                    y_ev[2 * j + 1] = min(y_ev[2 * j + 1], 0.0)
             y, t = y_ev, t_ev
+            if status == "drop":
+                break
             continue
         y = sol.y[:, -1].copy()
         t = b
@@ -181,7 +194,11 @@ def oracle(sc: Scenario, t_eval, method: str = ORACLE_METHOD, rtol: float = ORAC
     Y = np.concatenate(ys, axis=1) if ys else np.zeros((n, 0))
     if status == "ok" and not all(lifted):
         status = "no-liftoff"
-    return OracleResult(T, Y, states, status, min(t, t_end), method, rtol, segments)
+    extra = {}
+    if sampled:
+        extra["sample_times"] = np.array([s[0] for s in samples])
+        extra["sample_diagnostics"] = np.array([s[1] for s in samples]).reshape(len(samples), 2 * nd)
+    return OracleResult(T, Y, states, status, min(t, t_end), method, rtol, segments, extra)
 
 
 def oracle_trajectory(sc: Scenario, t_eval, method: str = ORACLE_METHOD, rtol: float = ORACLE_RTOL,

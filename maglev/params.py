@@ -500,6 +500,11 @@ class Scenario:
         """A copy with dotted-name values replaced, validated as a whole."""
         top: dict[str, Any] = {}
         per_section: dict[str, dict[str, Any]] = {}
+        ctl = updates.get("controller")
+        if isinstance(ctl, str):  # a user's law: registered before its section's names are looked up
+            from . import registry
+
+            registry.get_law(ctl)
         for name, value in updates.items():
             if name in ("controller", "seed"):
                 top[name] = value
@@ -507,10 +512,6 @@ class Scenario:
             self.get(name)  # raises on an unknown name
             prefix, key = _split(name)
             per_section.setdefault(prefix, {})[key] = value
-        if "controller" in top:  # a user's law: registered before its section is looked up
-            from . import registry
-
-            registry.get_law(top["controller"]) if isinstance(top["controller"], str) else None
         laws = dict(self.law_params)
         for prefix, values in per_section.items():
             try:

@@ -375,3 +375,4 @@ def law_values(law: Law, sc, dtype) -> tuple:
     if law.derived is not None:
         v.update(law.derived(sc))
     return tuple(v[name] for name in dtype.names)
+

@@ -78,6 +78,23 @@ def kernel(sc: Scenario):
     return k
 
 
+def _run(kern, law: registry.Law, *args) -> int:
+    """``kern.run(*args)``; numba's compilation errors (a law whose compiled functions do not
+    fit the interface) become a one-line ParameterError naming the law."""
+    try:
+        return kern.run(*args)
+    except Exception as err:  # noqa: BLE001 - only numba's own errors are translated
+        from numba.core.errors import NumbaError
+
+        if not isinstance(err, NumbaError):
+            raise
+        lines = [ln.strip() for ln in str(err).splitlines() if ln.strip()]
+        first = next((ln for ln in lines if not ln.startswith(("Failed in", "During:", "File"))), type(err).__name__)
+        raise ParameterError(
+            "controller", f"law {law.name!r} ({law.origin}): its compiled functions do not fit the kernel's interface "
+            f"control(t, meas, ref, lp, xs, dxs, out) (see maglev.registry): {first[:240]}") from None
+
+
 def fastest_rate(sc: Scenario) -> float:
     """The fastest rate [rad/s] of the closed loop, from which the RK4 step is chosen: the
     law's (c, k and the adaptation loop for the paper's law; the poles of its linearisation for
@@ -367,7 +384,7 @@ def simulate(sc: Scenario, record: bool = True) -> SimulationResult:
     rows = _record_rows(sc, len(sig)) if record else 0
     rec = np.full((rows, len(sig)), np.nan)
     M = np.zeros((1, len(names)))
-    n = k.run(pk.P, pk.L, rec, M, 0, 1)
+    n = _run(k, law, pk.P, pk.L, rec, M, 0, 1)
     signals = {name: rec[:n, i].copy() for i, name in enumerate(sig)}
     flat = flat_metrics(M[0], names, sc)
     return SimulationResult(sc, flat["status"], nested_metrics(flat, sc), signals, flat)
@@ -391,17 +408,19 @@ def default_threads() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def _run_threads(kern, P, Lr, M, n_threads: int, nsig: int) -> None:
+def _run_threads(kern, law, P, Lr, M, n_threads: int, nsig: int) -> None:
     """Run a batch through the kernel's GIL-free entry point on ``n_threads`` threads, in
     chunks pulled from a shared counter (trajectories differ in cost)."""
     n = len(P)
     empty = np.zeros((0, nsig))
     chunk = max(1, min(16, n // (4 * n_threads) or 1))
     if n_threads <= 1 or n <= chunk:
-        kern.run(P, Lr, empty, M, 0, n)
+        _run(kern, law, P, Lr, empty, M, 0, n)
         return
+    _run(kern, law, P, Lr, empty, M, 0, chunk)  # compiled (or loaded) here, errors raised here
+    done = chunk
     lock = threading.Lock()
-    nxt = [0]
+    nxt = [done]
     errors: list[BaseException] = []
 
     def worker():
@@ -456,7 +475,7 @@ def simulate_batch(scenarios: Iterable[Scenario], n_threads: int | None = None) 
         P, Lr = P[good], Lr[good]
         names = metric_names(law)
         M = np.zeros((len(good), len(names)))
-        _run_threads(kernel(scenarios[idx[0]]), P, Lr, M, threads, len(signal_names(law)))
+        _run_threads(kernel(scenarios[idx[0]]), law, P, Lr, M, threads, len(signal_names(law)))
         for row, k in zip(M, good):
             i = idx[k]
             out[i] = flat_metrics(row, names, scenarios[i])

@@ -22,8 +22,9 @@ Metrics = Mapping[str, Any]
 #: minus the fraction of the horizon it did not survive (so that earlier stops rank worse).
 STOPPED_MARGIN = -10.0
 
-#: Physical ends of a run: every status but ok and the two below.
-PHYSICAL_STOPS = ("contact", "drop", "no-liftoff", "diverged")
+#: Ends of a run short of its horizon (physical, or a law with no finite command at its first
+#: step): every status but ok and the two below.
+PHYSICAL_STOPS = ("contact", "drop", "no-liftoff", "diverged", "law-nonfinite")
 #: Runs that say nothing about the claim: the integrator could not meet its tolerance within its
 #: budget (step-limit), or the core refused the scenario (error). Counted and reported, never
 #: taken as a success or as a counterexample.

@@ -103,19 +103,69 @@ class Claim:
 
 
 class Context:
-    """What the checks share within one run: the profile, Monte Carlo caches, the output dir."""
+    """What the checks share within one run: the profile, the law under test, Monte Carlo
+    caches, the output dir."""
 
-    def __init__(self, profile: Profile, out_dir=None, figures: bool = True):
+    def __init__(self, profile: Profile, out_dir=None, figures: bool = True, controller: str = "adaptive"):
+        from maglev.registry import get_law
+
         self.profile = profile
         self.out_dir = out_dir
         self.figures = figures and out_dir is not None
-        self._mc: dict[str, dict[str, Any]] = {}
+        self.controller = controller
+        self.law = get_law(controller)
+        self._mc: dict[tuple[str, str], dict[str, Any]] = {}
         self.simulations = 0
+
+    # -- the law under test ----------------------------------------------------------------------
+    @property
+    def paper_law(self) -> bool:
+        """Whether the law under test is the paper's (its spaces with the paper's gains apply)."""
+        return "paper-law" in self.law.tags
+
+    def space(self, space: Space) -> Space:
+        """``space`` with this run's law: a space of any law runs it; a paper-law space (it has
+        the paper law's gains as coordinates) is only ever used with the paper's law."""
+        if space.laws == "any":
+            return space.with_controller(self.controller)
+        if not self.paper_law:
+            raise ValueError(f"space {space.name!r} is the paper's law's; law {self.controller!r} cannot use it")
+        return space
+
+    def theorem_space(self) -> Space:
+        """Theorem 1's setting for this law: the theorem space (gains drawn) for the paper's
+        law, the paper-gains space (the law's own defaults) for any other."""
+        return THEOREM if self.paper_law else PAPER.with_controller(self.controller)
+
+    def experiment(self, number: int, case: int) -> Scenario:
+        """One of the paper's experiments, with this run's law at its own defaults."""
+        return experiment(number, case, self.controller)
+
+    @property
+    def law_label(self) -> str:
+        return "the paper's law" if self.paper_law else f"law {self.controller!r}"
+
+    @property
+    def defaults_label(self) -> str:
+        return "paper's gains" if self.paper_law else f"{self.controller}'s default parameters"
+
+    @property
+    def feasible_premise(self) -> str:
+        f = self.law.feasibility
+        return FEASIBLE if self.paper_law else f"the law's feasibility margin {f} stays >= 0 (the command exists)"
+
+    @property
+    def infeasible_label(self) -> str:
+        f = self.law.feasibility
+        if self.paper_law:
+            return "a negative sqrt argument"
+        return f"the law infeasible ({f} < 0)" if f else "the law infeasible"
 
     # -- Monte Carlo over a space, with the extended-horizon re-run of slow trajectories -------
     def monte_carlo(self, space: Space) -> dict[str, Any]:
-        if space.name in self._mc:
-            return self._mc[space.name]
+        key = (space.name, space.controller)
+        if key in self._mc:
+            return self._mc[key]
         n = self.profile.mc[space.name]
         ss = np.random.SeedSequence(self.profile.root_seed).spawn(len(PROFILES["quick"].mc) + 1)
         idx = list(self.profile.mc).index(space.name)
@@ -133,7 +183,7 @@ class Context:
         ext.update({i: {**m, "_long": True} for i, m in self._rerun(scs, again, T.LONG_FACTOR).items()})
         rec = {"space": space, "U": U, "scenarios": scs, "metrics": ms, "extended": ext,
                "n": n, "slow_capped": max(0, sum(C.outcome(m) == "slow" for m in ms) - len(slow))}
-        self._mc[space.name] = rec
+        self._mc[key] = rec
         return rec
 
     def _rerun(self, scs: list[Scenario], which: list[int], factor: float) -> dict[int, dict]:
@@ -342,7 +392,7 @@ def _convergence_over(ctx: Context, claim_id: str, space: Space, select=None, se
             "still_stopped": sum(C.stopped(m) for m in mf),
             "how": "plant.rest_gap = 1 m (skids out of reach), solver.min_gap = 1e-9 m, same start"}
     verdict = premise_verdict(len(fail_premises), len(fail_infeasible) + len(fail_stop))
-    violated = ([FEASIBLE] if fail_infeasible else []) + ([IN_GAP] if fail_stop else [])
+    violated = ([ctx.feasible_premise] if fail_infeasible else []) + ([IN_GAP] if fail_stop else [])
     premise = "; ".join(violated) if verdict == "holds-under-premises" else None
     cex = None
     cand = [i for i in fail_premises if i is not None] or fail_infeasible + fail_stop
@@ -379,7 +429,7 @@ def _convergence_over(ctx: Context, claim_id: str, space: Space, select=None, se
     ev = (f"{n_conv}/{n} sampled trajectories ({space.name} space{corpus_note}) reach |e| <= {T.TOL_ERROR_M:g} m "
           f"over the last {T.TAIL_WINDOW_S:g} s ({n_slow_conv} only within {T.EXTENDED_FACTOR:g}x the horizon or still "
           f"decaying there; {n_long} decided over {T.LONG_FACTOR:g}x the horizon); "
-          f"failures: {len(fail_infeasible)} with a negative sqrt argument, {len(fail_stop)} stopped "
+          f"failures: {len(fail_infeasible)} with {ctx.infeasible_label}, {len(fail_stop)} stopped "
           f"(contact/drop/no lift-off) while feasible, {len(fail_premises)} meeting both implicit premises.{unconfirmed}"
           + (f" {n_undecided} undecided (the integrator's step budget, or a refused scenario)." if n_undecided else ""))
     if search:
@@ -444,13 +494,15 @@ def _hyp_public(space: Space, hyp: dict) -> dict:
 
 
 def check_both_actuators(ctx: Context) -> Outcome:
-    both = experiment(1, 2).with_updates({"fault_right.kind": "abrupt", "fault_right.degree": 0.5, "fault_right.time": 5.0})
-    return _convergence_over(ctx, "both-actuators", THEOREM, select=lambda sc: sc.fault_right.kind != "none" and sc.fault_left.kind != "none",
+    both = ctx.experiment(1, 2).with_updates({"fault_right.kind": "abrupt", "fault_right.degree": 0.5, "fault_right.time": 5.0})
+    return _convergence_over(ctx, "both-actuators", ctx.theorem_space(),
+                             select=lambda sc: sc.fault_right.kind != "none" and sc.fault_left.kind != "none",
                              search=False, extra_scenarios=[both], label="both sides faulty,")
 
 
 def check_paper_gains(ctx: Context) -> Outcome:
-    return _convergence_over(ctx, "paper-gains-convergence", PAPER, search=True, label="paper's gains,")
+    return _convergence_over(ctx, "paper-gains-convergence", ctx.space(PAPER), search=True,
+                             label=f"{ctx.defaults_label},")
 
 
 def check_lyapunov(ctx: Context) -> Outcome:
@@ -525,30 +577,34 @@ def check_sqrt(ctx: Context) -> Outcome:
 
 
 def check_global(ctx: Context) -> Outcome:
-    mc = ctx.monte_carlo(GLOBAL)
+    space = ctx.space(GLOBAL)
+    mc = ctx.monte_carlo(space)
     U, scs, ms, ext = mc["U"], mc["scenarios"], mc["metrics"], mc["extended"]
     fails = [i for i in range(len(ms)) if not _final_convergence(ms[i], ext.get(i))[0]]
-    paper_start = GLOBAL.scenario(GLOBAL.nominal_u())
+    paper_start = space.scenario(space.nominal_u())
     pm = simulate(paper_start, record=False).flat
-    details = {"space": GLOBAL.name, "space_description": GLOBAL.description, "samples": len(ms),
+    details = {"space": space.name, "space_description": space.description, "samples": len(ms),
                "converged": len(ms) - len(fails),
                "outcomes": {k: sum(C.outcome(m) == k for m in ms) for k in ("converged", "slow", "contact", "drop", "diverged")},
                "failed_with_negative_sqrt_argument": sum(C.infeasible(ms[i]) for i in fails),
                "paper_start": {"command": command(paper_start), "outcome": C.outcome(pm), "t_event_s": pm["t_event"],
                                "infeasible_time_s": pm["infeasible_time_s_1"] + pm["infeasible_time_s_2"]}}
-    cands = ([paper_start] if not C.converged(pm) else []) + _sorted_candidates(GLOBAL, U, scs, fails)
+    cands = ([paper_start] if not C.converged(pm) else []) + _sorted_candidates(space, U, scs, fails)
     cex = None
     if cands:
         first_m = pm if not C.converged(pm) else ms[fails[0]]
-        cex = _counterexample(ctx, "global-stability", GLOBAL, cands,
+        cex = _counterexample(ctx, "global-stability", space, cands,
                               "stop" if C.stopped(first_m) else "not-converged",
                               "the paper's own start: 20 mm at rest, constant 12-mm target")
     verdict = "falsified" if (cex and cex.get("command")) else "holds"
-    ev = (f"From {len(ms)} initial states (gaps 1-20 mm, velocities +-0.2 m/s, constant target 8-16 mm, paper's "
-          f"gains) {len(ms) - len(fails)} converge; {details['outcomes']['contact']} hit the track. The paper's own "
-          f"start (20 mm at rest, constant 12-mm target) ends in {pm['status']} at t = {pm['t_event']:.3g} s "
-          f"after {details['paper_start']['infeasible_time_s'] * 1e3:.3g} ms (both magnets) with a negative sqrt argument: the "
-          f"stability the proof gives is not global.")
+    infeasible_ms = details["paper_start"]["infeasible_time_s"] * 1e3
+    ends = (f"ends in {pm['status']} at t = {pm['t_event']:.3g} s" if pm["status"] != "ok"
+            else f"ends {C.outcome(pm)} at the {pm['t_event']:.3g}-s horizon")
+    ev = (f"From {len(ms)} initial states (gaps 1-20 mm, velocities +-0.2 m/s, constant target 8-16 mm, "
+          f"{ctx.defaults_label}) {len(ms) - len(fails)} converge; {details['outcomes']['contact']} hit the track. "
+          f"The paper's own start (20 mm at rest, constant 12-mm target) {ends}"
+          + (f" after {infeasible_ms:.3g} ms (both magnets) with {ctx.infeasible_label}" if infeasible_ms > 0 else "")
+          + (": the stability is not global." if fails or not C.converged(pm) else "."))
     return Outcome(verdict, ev, details, cex)
 
 
@@ -643,7 +699,8 @@ def check_exp2(ctx: Context) -> Outcome:
 
 
 def check_adaptation(ctx: Context) -> Outcome:
-    mc = ctx.monte_carlo(THEOREM)
+    space = ctx.theorem_space()
+    mc = ctx.monte_carlo(space)
     scs, ms, ext = mc["scenarios"], mc["metrics"], mc["extended"]
     rel = []
     bad = []
@@ -672,13 +729,13 @@ def check_adaptation(ctx: Context) -> Outcome:
                 slow += 1
             else:
                 bad.append(i)
-    pm = _metrics(experiment(1, 2))
+    pm = _metrics(ctx.experiment(1, 2))
     details = {"converged_trajectories_checked": len(rel), "still_approaching_at_extended_horizon": slow, "max_relative_error": max(rel) if rel else None,
                "over_1e-3": len(set(bad)), "paper_exp1_zeta_hat_final_kg": pm["zeta_hat_final_1"], "paper_exp1_zeta_kg": 700.0}
     verdict = "holds" if not bad else "falsified"
     cex = None
     if bad:
-        cex = _counterexample(ctx, "adaptation-estimate", THEOREM, [scs[i] for i in bad], "metric", "zeta_hat away from M/varpi")
+        cex = _counterexample(ctx, "adaptation-estimate", space, [scs[i] for i in bad], "metric", "zeta_hat away from M/varpi")
         if not (cex and cex.get("command")):
             verdict = "holds"
     ev = (f"Of {details['converged_trajectories_checked']} converged sampled trajectories, zeta_hat_j ends within "
@@ -695,10 +752,13 @@ def md_horizon(sc: Scenario, md: dict) -> float:
 
 
 def check_full_model(ctx: Context) -> Outcome:
-    out = _convergence_over(ctx, "full-model", FULL, search=False, extra_scenarios=[
-        experiment(1, 2).with_updates({"model.plant": "full"}), experiment(2, 2).with_updates({"model.plant": "full"}),
-        experiment(1, 2).with_updates({"model.plant": "full", "full.current_loop": "ideal"})], label="full model,")
-    mc = ctx.monte_carlo(FULL)
+    space = ctx.space(FULL)
+    out = _convergence_over(ctx, "full-model", space, search=False, extra_scenarios=[
+        ctx.experiment(1, 2).with_updates({"model.plant": "full"}), ctx.experiment(2, 2).with_updates({"model.plant": "full"}),
+        ctx.experiment(1, 2).with_updates({"model.plant": "full", "full.current_loop": "ideal"})], label="full model,")
+    if ctx.law.lyapunov is None:
+        return out
+    mc = ctx.monte_carlo(space)
     vr = [m["v_max_increase"] for m in mc["metrics"] if not C.infeasible(m)]
     out.details["v_rise_feasible_runs"] = {"count_above_tol": sum(v > T.TOL_V_INCREASE for v in vr), "of": len(vr),
                                           "largest": max(vr) if vr else None}
@@ -715,7 +775,7 @@ def check_realistic(ctx: Context) -> Outcome:
     rows = {}
     fails = []
     for a, b in ((1, 1), (1, 2), (2, 1), (2, 2)):
-        sc = apply_preset(experiment(a, b), "realistic")
+        sc = apply_preset(ctx.experiment(a, b), "realistic")
         m = _metrics(sc)
         tol = T.TOL_ERROR_M + T.NOISE_SIGMAS * sc.sensor.noise_std
         ok = not C.stopped(m) and C.tail_error(m) <= tol
@@ -727,7 +787,7 @@ def check_realistic(ctx: Context) -> Outcome:
     # Which assumed non-ideality decides the outcome: remove each one in turn (Experiment 1, case 2).
     default = Scenario().to_dict()
     ablation = {}
-    base = experiment(1, 2)
+    base = ctx.experiment(1, 2)
     for key in REALISTIC:
         if key == "model.plant":
             continue
@@ -773,17 +833,24 @@ def check_passive(ctx: Context) -> Outcome:
 
 def check_no_fault_info(ctx: Context) -> Outcome:
     degrees = (0.2, 0.5, 0.9)
-    runs = [simulate(experiment(1, 2).with_updates({"fault_left.degree": d}), record=True) for d in degrees]
+    runs = [simulate(ctx.experiment(1, 2).with_updates({"fault_left.degree": d}), record=True) for d in degrees]
     t = runs[0].signals["t"]
     pre = t < 5.0 - 1e-9
     same_pre = all(np.array_equal(r.signals["i_cmd1"][pre], runs[0].signals["i_cmd1"][pre]) for r in runs[1:])
     conv = [C.converged(r.flat) for r in runs]
-    zh = [r.metrics["magnets"][0]["zeta_hat_final"] for r in runs]
     verdict = "holds" if (same_pre and all(conv)) else "falsified"
-    ev = (f"The law's inputs are e, de/dt, the other magnet's position, the gap, x_d and its derivatives and zeta_hat; "
-          f"varpi enters only the plant. Runs with varpi_1 = {degrees} give bit-identical commands before the fault "
-          f"({same_pre}), all converge ({all(conv)}), zeta_hat_1 ends at {[round(z, 3) for z in zh]} kg = 350/varpi_1.")
-    return Outcome(verdict, ev, {"identical_before_fault": same_pre, "converged": conv, "zeta_hat_final": zh})
+    details: dict[str, Any] = {"identical_before_fault": same_pre, "converged": conv}
+    if ctx.paper_law:
+        zh = [r.metrics["magnets"][0]["zeta_hat_final"] for r in runs]
+        details["zeta_hat_final"] = zh
+        ev = (f"The law's inputs are e, de/dt, the other magnet's position, the gap, x_d and its derivatives and zeta_hat; "
+              f"varpi enters only the plant. Runs with varpi_1 = {degrees} give bit-identical commands before the fault "
+              f"({same_pre}), all converge ({all(conv)}), zeta_hat_1 ends at {[round(z, 3) for z in zh]} kg = 350/varpi_1.")
+    else:
+        ev = (f"{ctx.law_label} sees the measurements, the reference and its own states only (the kernel's law interface); "
+              f"varpi enters only the plant. Runs with varpi_1 = {degrees} give bit-identical commands before the fault "
+              f"({same_pre}); converged: {conv}.")
+    return Outcome(verdict, ev, details)
 
 
 def check_superior(ctx: Context) -> Outcome:
@@ -819,7 +886,7 @@ def check_chattering(ctx: Context) -> Outcome:
     rows = {}
     for model in ("simplified", "full"):
         for a, b in ((1, 1), (2, 1), (1, 2), (2, 2)):
-            res = simulate(experiment(a, b).with_updates({"model.plant": model}), record=True)
+            res = simulate(ctx.experiment(a, b).with_updates({"model.plant": model}), record=True)
             rows[f"{model} exp{a}-case{b}"] = C.chattering_index(res.signals["t"], res.signals["i_act1"])
     # The paper says it of Figs 5 and 12: the fault-free cases. The fault cases are reported, not decisive.
     scope = {k: v for k, v in rows.items() if k.endswith("case1")}
@@ -900,23 +967,69 @@ CLAIMS: tuple[Claim, ...] = (
 
 BY_ID = {c.id: c for c in CLAIMS}
 
+#: Which laws each claim applies to, in one place:
+#:
+#: * ``paper-law``: a statement about the paper's law itself (its gains, eq 20's square root, V of
+#:   eq 23, the figures its experiments report, its comparison with the passive baseline); runs
+#:   only for a law tagged ``paper-law`` (the built-in ``adaptive``);
+#: * ``any``: a property any suspension law can be asked to have (convergence after a fault at
+#:   its own defaults, with both actuators faulty, from any initial state, on the full model,
+#:   on the realistic rig, without fault information, without chattering); runs for every law;
+#: * ``estimate``: a statement about an adaptive estimate ``zeta_hat`` of M_j / varpi_j; runs for
+#:   laws tagged ``estimate``.
+APPLIES_TO: dict[str, str] = {
+    "theorem1-convergence": "paper-law", "paper-gains-convergence": "any", "both-actuators": "any",
+    "lyapunov-decrease": "paper-law", "sqrt-feasibility": "paper-law", "global-stability": "any",
+    "exp1-liftoff": "paper-law", "exp1-fault": "paper-law", "exp2-tracking": "paper-law",
+    "adaptation-estimate": "estimate", "full-model": "any", "realistic-model": "any",
+    "passive-kf-baseline": "paper-law", "no-fault-information": "any", "superior-to-passive": "paper-law",
+    "no-chattering": "any",
+}
+LAW_CLASSES = ("paper-law", "any", "estimate")
 
-def run_claims(ids: list[str] | None, profile: Profile, out_dir=None, figures: bool = True) -> tuple[list[dict], dict]:
-    """Run the checks of ``ids`` (all if None); return one JSON-ready row per claim and run info."""
-    ctx = Context(profile, out_dir, figures)
+
+def not_applicable(claim_id: str, controller: str) -> str | None:
+    """Why claim ``claim_id`` does not apply to law ``controller`` (None if it does)."""
+    from maglev.registry import get_law
+
+    kind = APPLIES_TO[claim_id]
+    if kind == "any":
+        return None
+    law = get_law(controller)
+    if kind in law.tags:
+        return None
+    if kind == "paper-law":
+        return f"a statement about the paper's law (eqs 19-21, its gains and reported figures); {controller!r} is not tagged paper-law"
+    return f"a statement about an adaptive estimate zeta_hat of M_j/varpi_j; {controller!r} has none (not tagged estimate)"
+
+
+def run_claims(ids: list[str] | None, profile: Profile, out_dir=None, figures: bool = True,
+               controller: str = "adaptive", progress: Callable[[str], None] | None = None) -> tuple[list[dict], dict]:
+    """Run the checks of ``ids`` (all if None) that apply to ``controller``; return one
+    JSON-ready row per claim run, and run info (with the claims skipped and why)."""
+    ctx = Context(profile, out_dir, figures, controller)
     rows = []
+    skipped = []
     t0 = time.time()
     for claim in CLAIMS:
         if ids is not None and claim.id not in ids:
             continue
+        why = not_applicable(claim.id, controller)
+        if why is not None:
+            skipped.append({"id": claim.id, "applies_to": APPLIES_TO[claim.id], "reason": why})
+            continue
+        if progress is not None:
+            progress(claim.id)
         t = time.time()
         out = claim.check(ctx)
         cex = out.counterexample if (out.counterexample and out.counterexample.get("command")) else None
         rows.append({"id": claim.id, "source": claim.source, "statement": claim.statement,
                      "premises": list(claim.premises), "implicit_premises": list(claim.implicit),
                      "verdict": out.verdict, "premise_needed": out.premise, "evidence": out.evidence,
-                     "details": out.details, "counterexample": cex,
+                     "details": out.details, "counterexample": cex, "applies_to": APPLIES_TO[claim.id],
                      "unconfirmed_candidates": (out.counterexample or {}).get("unconfirmed") if not cex else None,
                      "seconds": round(time.time() - t, 2)})
-    info = {"profile": profile.name, "simulations": ctx.simulations, "seconds": round(time.time() - t0, 1)}
+    info = {"profile": profile.name, "simulations": ctx.simulations, "seconds": round(time.time() - t0, 1),
+            "controller": controller, "law": ctx.law.description or controller, "law_origin": ctx.law.origin,
+            "skipped": skipped}
     return rows, info

@@ -95,7 +95,14 @@ def compare(sc: Scenario) -> dict[str, Any]:
         oracle_tail = float(max(np.max(e1[sel]), np.max(e2[sel])))
     else:
         oracle_tail = math.nan
-    feas = np.concatenate([pw["feas1"], pw["feas2"]])
+    law = res.scenario.law
+    if sc.control.rate_hz and law.feasibility:
+        # A sampled law's feasibility is its diagnostic at its samples (as the kernel counts it).
+        d = law.diagnostics.index(law.feasibility)
+        diag = o.extra.get("sample_diagnostics", np.zeros((0, 2)))
+        feas = diag[:, 2 * d:2 * d + 2].ravel() if len(diag) else np.zeros(0)
+    else:
+        feas = np.concatenate([pw["feas1"], pw["feas2"]])
     oracle_margin = float(np.nanmin(feas)) if np.isfinite(feas).any() else math.nan
     fin = np.isfinite(pw["V"])
     oracle_vinc = (_v_max_increase(pw["V"][fin], pw["w1"][fin], pw["w2"][fin], pw["done"][fin],
