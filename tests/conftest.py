@@ -9,6 +9,9 @@ import os
 
 from hypothesis import HealthCheck, settings
 
+# pytester runs pytest sessions inside a test: tests/testing drives maglev-ftc's own plugin with it.
+pytest_plugins = ["pytester"]
+
 settings.register_profile(
     "ci", max_examples=25, derandomize=True, deadline=None, print_blob=True,
     suppress_health_check=[HealthCheck.too_slow])

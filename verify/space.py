@@ -19,6 +19,7 @@ lower end) explore exactly the same set. Ranges, and why:
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping, Sequence
@@ -183,6 +184,13 @@ def _reference_updates(pt: Mapping[str, Any]) -> dict[str, Any]:
     return upd
 
 
+@functools.cache
+def _paper() -> Scenario:
+    """The paper's scenario every point starts from (built once: a Scenario is immutable, and
+    building it validates every section, ~40 % of the cost of a point)."""
+    return Scenario()
+
+
 def _horizon() -> dict[str, Any]:
     return {"solver.t_end": T.HORIZON_S, "solver.tail_window": T.TAIL_WINDOW_S}
 
@@ -198,7 +206,7 @@ def _build_theorem(pt: Mapping[str, Any], gains: Mapping[str, float] | None = No
         upd.update(gains)
     upd.update(_fault_updates(pt))
     upd.update(_reference_updates(pt))
-    return Scenario().with_updates(upd)
+    return _paper().with_updates(upd)
 
 
 THEOREM = Space(
@@ -216,7 +224,7 @@ def _build_full(pt: Mapping[str, Any]) -> Scenario:
     upd: dict[str, Any] = {"model.plant": "full", **_horizon()}
     upd.update(_fault_updates(pt))
     upd.update(_reference_updates(pt))
-    return Scenario().with_updates(upd)
+    return _paper().with_updates(upd)
 
 
 FULL = Space(
@@ -236,7 +244,7 @@ _GLOBAL = (
 
 def _build_global(pt: Mapping[str, Any]) -> Scenario:
     # A constant target from t = 0: a step at t = 0 has x_d' = x_d'' = 0, so Assumption 1 holds.
-    return Scenario().with_updates({
+    return _paper().with_updates({
         **_horizon(), "solver.t_end": 10.0,
         "reference.kind": "step", "reference.t_command": 0.0, "reference.target": pt["target"],
         "initial.gap1": pt["gap1"], "initial.gap2": pt["gap2"],

@@ -272,20 +272,26 @@ def _converged(m: dict, tol: float) -> bool:
     return m["status"] == "ok" and C.tail_error(m) <= tol
 
 
-def _decide(sc: Scenario, m: dict, tol: float, extend: bool) -> tuple[bool, dict, Scenario, float]:
+def _flat(sc: Scenario) -> dict:
+    return simulate(sc, record=False).flat
+
+
+def _decide(sc: Scenario, m: dict, tol: float, extend: bool,
+            run: Callable[[Scenario], dict] = _flat) -> tuple[bool, dict, Scenario, float]:
     """The claims' convergence rule (verify/claims.py: _final_convergence, _needs_long_look) at
-    tolerance ``tol``: (converged, the deciding metrics, the deciding scenario, horizon factor)."""
+    tolerance ``tol``: (converged, the deciding metrics, the deciding scenario, horizon factor).
+    ``run`` simulates the longer re-runs (the bench records them through it)."""
     if _converged(m, tol) or m["status"] != "ok" or not extend:
         return _converged(m, tol), m, sc, 1.0
     sc4 = _longer(sc, T.EXTENDED_FACTOR)
-    m4 = simulate(sc4, record=False).flat
+    m4 = run(sc4)
     if _converged(m4, tol):
         return True, m4, sc4, T.EXTENDED_FACTOR
     tail0 = C.tail_error(m)
     md, scd, factor = m4, sc4, T.EXTENDED_FACTOR
     if not C.stopped(m4) and T.SLOW_DECAY * tail0 < C.tail_error(m4) < tail0:
         scd = _longer(sc, T.LONG_FACTOR)
-        md, factor = simulate(scd, record=False).flat, T.LONG_FACTOR
+        md, factor = run(scd), T.LONG_FACTOR
         if _converged(md, tol):
             return True, md, scd, factor
     still_decaying = md["status"] == "ok" and C.tail_error(md) <= T.SLOW_DECAY * tail0
@@ -449,10 +455,9 @@ def assert_estimate_converges(result: SimulationResult | Scenario, rel_tol: floa
             return m2
         md, scd, err = m2, long, err2
     _undecided("assert_estimate_converges", md, scd)
-    z = ", ".join(f"zeta_hat_{j} = {md[f'zeta_hat_final_{j}']:.6g} kg vs zeta_{j} = {zeta[j - 1]:.6g} kg"
-                  for j in (1, 2))
-    raise _counterexample("assert_estimate_converges", f"at t = {scd.solver.t_end:g} s {z}: relative error "
-                          f"{err:.3g} > {rel_tol:g}", scd, "metric", confirm)
+    z = ", ".join(f"zeta_hat_{j} = {md[f'zeta_hat_final_{j}']:.9g} kg (zeta_{j} = {zeta[j - 1]:.9g} kg)" for j in (1, 2))
+    raise _counterexample("assert_estimate_converges", f"at t = {scd.solver.t_end:g} s {z}: largest relative "
+                          f"error {err:.3g} > {rel_tol:g}", scd, "metric", confirm)
 
 
 def assert_current_bounded(result: SimulationResult | Scenario, i_max: float, *, confirm: bool = True) -> dict:

@@ -1,0 +1,116 @@
+"""What the testing API costs over the simulations it runs: the figure ``maglev-ftc bench`` reports.
+
+The downstream property test measured is the one docs/testing.md starts with: scenarios of a
+claim space drawn by :func:`verify.testing.scenarios`, each simulated (metrics only) and checked
+by :func:`verify.testing.assert_converges` with the theorem's premises, under the ``ci``
+hypothesis profile with ``n_examples`` examples. Its time is compared with the bare kernel calls
+for the same examples: every scenario the test simulated (the examples hypothesis rejected for a
+violated premise and the longer re-runs of slow examples included), run again
+
+* through the compiled kernel alone, on records packed beforehand (``kernel_s``: the floor), and
+* through :func:`maglev.simulate.simulate` (``simulate_s``: plus packing and the metric dicts).
+
+The three are timed interleaved, ``repeats`` times, so that a load change on a shared machine
+hits all of them; each ratio is the median of the per-repeat ratios. ``hypothesis_s`` is the
+same strategy with an empty test body (hypothesis's engine, the draws and the scenario
+construction, no simulation): what the test costs before any of this package's code runs.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from typing import Any
+
+import numpy as np
+
+#: The goal of issue 16: the property test takes at most this many times its kernel calls.
+GOAL_RATIO = 1.2
+
+
+def measure_overhead(n_examples: int = 25, t_end: float = 20.0, repeats: int = 5,
+                     space: str = "paper-gains") -> dict[str, Any]:
+    """Time the property test and its bare kernel calls (module docstring); medians in seconds."""
+    from hypothesis import given, settings
+
+    from maglev.simulate import kernel, metric_names, pack, signal_names, simulate
+
+    from . import _assertions as A
+    from ._profiles import hypothesis_settings
+    from ._strategies import SPACES, scenarios
+
+    if n_examples < 1 or repeats < 1:
+        raise ValueError("n_examples and repeats must be >= 1")
+    strategy = scenarios(space)
+    sp = SPACES[space]
+    if t_end != sp.scenario(sp.nominal_u()).solver.t_end:  # the claim spaces' horizon is 20 s
+        strategy = strategy.map(lambda sc: sc.with_updates({"solver.t_end": t_end}))
+    profile = settings(**{**hypothesis_settings("ci"), "max_examples": n_examples})
+    seen: list = []
+    passed = [0]
+
+    @profile
+    @given(strategy)
+    def downstream_test(sc):
+        seen.append(sc)
+        res = simulate(sc, record=False)
+        A.assert_converges(res, premises=True)
+        passed[0] += 1
+
+    @profile
+    @given(strategy)
+    def hypothesis_only(sc):
+        pass
+
+    downstream_test()  # compiles or loads the kernel; fixes the examples (the profile is derandomized)
+    examples = list(seen)
+    # The longer re-runs assert_converges made, by the same rule, recorded instead of timed.
+    reruns: list = []
+
+    def recording_run(sc):
+        reruns.append(sc)
+        return simulate(sc, record=False).flat
+
+    for sc in examples:
+        A._decide(sc, simulate(sc, record=False).flat, A.default_tolerance(sc), True, run=recording_run)
+    calls = examples + reruns
+    packed = [(kernel(sc), pack(sc), len(metric_names(sc.law)), len(signal_names(sc.law))) for sc in calls]
+
+    def bare_kernel() -> None:
+        for k, pk, n_metrics, n_signals in packed:
+            k.run(pk.P, pk.L, np.zeros((0, n_signals)), np.zeros((1, n_metrics)), 0, 1)
+
+    def bare_simulate() -> None:
+        for sc in calls:
+            simulate(sc, record=False)
+
+    def timed(fn) -> float:
+        t0 = time.perf_counter()
+        fn()
+        return time.perf_counter() - t0
+
+    rows = []
+    for _ in range(repeats):
+        seen.clear()
+        passed[0] = 0
+        row = {"property": timed(downstream_test)}
+        if seen != examples:
+            raise RuntimeError("the derandomized property test drew different examples on a second run")
+        row["kernel"] = timed(bare_kernel)
+        row["simulate"] = timed(bare_simulate)
+        row["hypothesis"] = timed(hypothesis_only)
+        rows.append(row)
+    med = {k: statistics.median(r[k] for r in rows) for k in rows[0]}
+    ratio_kernel = statistics.median(r["property"] / r["kernel"] for r in rows)
+    ratio_simulate = statistics.median(r["property"] / r["simulate"] for r in rows)
+    return {
+        "space": space, "n_examples": n_examples, "t_end_s": t_end, "repeats": repeats,
+        "examples_run": len(examples), "examples_passed": passed[0],
+        "examples_rejected": len(examples) - passed[0], "longer_reruns": len(reruns), "kernel_calls": len(calls),
+        "property_s": med["property"], "kernel_s": med["kernel"], "simulate_s": med["simulate"],
+        "hypothesis_s": med["hypothesis"],
+        "ratio_to_kernel": ratio_kernel, "ratio_to_simulate": ratio_simulate,
+        "overhead_per_example_ms": 1e3 * (med["property"] - med["kernel"]) / len(examples),
+        "hypothesis_per_example_ms": 1e3 * med["hypothesis"] / n_examples,
+        "goal_ratio": GOAL_RATIO, "goal_met": bool(ratio_kernel <= GOAL_RATIO),
+    }
