@@ -307,6 +307,8 @@ def _check_tol(name: str, value: float) -> float:
 
 def _convergence(check: str, res: SimulationResult, tol: float | None, extend: bool, confirm_it: bool,
                  premises: bool) -> tuple[dict, Scenario]:
+    """Decide eq (22) on ``res``; return (the deciding metrics, their scenario), or reject the
+    example (``premises``), or raise the counterexample in ``check``'s name."""
     sc = res.scenario
     tol = default_tolerance(sc) if tol is None else _check_tol("tol", tol)
     m = res.flat
@@ -368,10 +370,12 @@ def assert_no_contact(result: SimulationResult | Scenario, *, clearance: float =
         raise ValueError(f"clearance must be a finite number >= 0 [m], got {clearance!r}")
     _undecided("assert_no_contact", m, sc)
     min_gap = sc.solver.min_gap
-    if m["status"] in ("contact", "diverged"):
-        what = ("contact with the track" if m["status"] == "contact" else "the state blew up (diverged)")
-        raise _counterexample("assert_no_contact", f"{what} at t = {m['t_event']:.6g} s (contact: a gap at "
-                              f"solver.min_gap = {min_gap:g} m)", sc, "stop", confirm)
+    if m["status"] == "contact":
+        raise _counterexample("assert_no_contact", f"contact with the track at t = {m['t_event']:.6g} s (a gap "
+                              f"reached solver.min_gap = {min_gap:g} m)", sc, "stop", confirm)
+    if m["status"] == "diverged":
+        raise _counterexample("assert_no_contact", f"the state blew up at t = {m['t_event']:.6g} s (status "
+                              "diverged): contact cannot be excluded", sc, "stop", confirm)
     gap = min(m["min_gap_m_1"], m["min_gap_m_2"])
     if clearance > 0.0 and gap < min_gap + clearance:
         raise _counterexample("assert_no_contact", f"smallest gap {gap:.6g} m, less than the clearance "
@@ -415,6 +419,9 @@ def _true_zeta(sc: Scenario) -> tuple[float, float]:
             raise ValueError(f"fault_{side}: zeta = M/varpi is constant only for a fault that settles to one "
                              f"degree without a stuck offset (kind none, abrupt or ramp; stuck = 0), got kind "
                              f"{f.kind!r}, stuck {f.stuck:g}")
+        if f.kind == "ramp" and f.time + f.duration > sc.solver.t_end:
+            raise ValueError(f"fault_{side}: the ramp ends at {f.time + f.duration:g} s, after the horizon "
+                             f"solver.t_end = {sc.solver.t_end:g} s: zeta has no final value to compare with")
         w = 1.0 if f.kind == "none" else f.degree
         if sc.model.fault_channel == "current":
             w = w * w
