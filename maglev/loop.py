@@ -1146,9 +1146,15 @@ def run_one(rhs, seg, obs, lyap, law, plant_init, p, lp, rec, mout):
     opt[I.O_NEV] = N_EVENTS
     opt[I.O_T_END] = p.t_end
     st = np.zeros(I.NSTAT)
+    # A law with no finite command at a finite initial state is the law's failure, not the
+    # plant's (a non-finite initial state is the integrator's "diverged").
+    state_ok = True
+    for j in range(n):
+        state_ok = state_ok and math.isfinite(y[j])
     first_ok = math.isfinite(w[W_OUT]) and math.isfinite(w[W_OUT + 1])
     for j in range(nl):
         first_ok = first_ok and math.isfinite(w[W_DXS + j])
+    first_ok = first_ok or not state_ok
     if first_ok:
         status = I.solve(rhs, seg, _self.events, _self.on_event, obs, c, y, 0.0, atol, opt, st)
     else:

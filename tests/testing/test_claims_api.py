@@ -12,13 +12,14 @@ def test_the_ids_are_the_registrys():
     assert ACCEPTED == ("holds", "holds-under-premises")
 
 
-def test_which_law_each_claim_is_checked_on():
+def test_which_laws_each_claim_applies_to():
     assert claim_applies("global-stability") is None
     assert claim_applies("global-stability", "adaptive") is None
-    reason = claim_applies("global-stability", "passive")
-    assert reason.startswith("claim 'global-stability' is checked on the 'adaptive' law only")
-    assert claim_applies("passive-kf-baseline", "passive") is None
-    assert "checked on the 'passive' law only" in claim_applies("passive-kf-baseline", "adaptive")
+    assert claim_applies("global-stability", "passive") is None  # any law
+    reason = claim_applies("exp1-liftoff", "passive")
+    assert reason.startswith("claim 'exp1-liftoff' does not apply") and "paper-law" in reason
+    assert "estimate" in claim_applies("adaptation-estimate", "passive")
+    assert claim_applies("passive-kf-baseline", "adaptive") is None  # about the paper's comparison
 
 
 def test_unknown_claims_and_laws_are_refused():
@@ -26,7 +27,7 @@ def test_unknown_claims_and_laws_are_refused():
         claim_applies("nope")
     with pytest.raises(ParameterError, match="controller: unknown law 'nope'"):
         claim_applies("global-stability", "nope")
-    with pytest.raises(ValueError, match="is checked on the 'adaptive' law only"):
+    with pytest.raises(ValueError, match="does not apply"):
         check_claim("exp1-liftoff", controller="passive")
     with pytest.raises(ValueError, match="profile must be one of ci\\|thorough"):
         check_claim("exp1-liftoff", profile="quick")

@@ -37,4 +37,4 @@ def test_the_docs_examples_pass(pytester):
     finally:
         settings.load_profile(outer)
     res.assert_outcomes(passed=7, skipped=1)
-    assert "checked on the 'adaptive' law only" in res.stdout.str()
+    assert "does not apply" in res.stdout.str()

@@ -33,7 +33,7 @@ def test_falsified():
 def test_expected_falsified():
     pass
 
-@pytest.mark.maglev_claim("global-stability", controller="passive")
+@pytest.mark.maglev_claim("exp1-liftoff", controller="passive")
 def test_not_checked_for_that_law():
     raise RuntimeError("a skipped claim's body must not run")
 ''', "-rs")
@@ -42,7 +42,7 @@ def test_not_checked_for_that_law():
     assert "expected holds or holds-under-premises, the registry says falsified" in out
     assert "counterexample (oracle-confirmed): maglev-ftc simulate --controller passive" in out
     assert "the body must not run" not in out and "Traceback" not in out
-    assert "claim 'global-stability' is checked on the 'adaptive' law only" in out
+    assert "claim 'exp1-liftoff' does not apply" in out
 
 
 def test_a_wrong_marker_fails_in_one_line(pytester):

@@ -20,11 +20,6 @@ from ._profiles import CLAIM_PROFILE, check_profile
 #: implicit premises its check names.
 ACCEPTED = ("holds", "holds-under-premises")
 
-#: The control law each check of verify/claims.py simulates (its spaces and experiments are
-#: built with it); every claim not listed checks the paper's adaptive law.
-_CHECKED_LAW = {"passive-kf-baseline": "passive"}
-
-
 @dataclass(frozen=True)
 class ClaimOutcome:
     """A claim's verdict as the registry decided it, with the evidence and, where there is one,
@@ -73,16 +68,17 @@ def _claim(claim_id: str):
 
 
 def claim_applies(claim_id: str, controller: str | None = None) -> str | None:
-    """None if the registry can check ``claim_id`` for ``controller`` (None: the law the
-    registry checks it on), else the reason it cannot, in one line."""
+    """None if the registry checks ``claim_id`` for ``controller`` (None: the paper's law),
+    else the reason it does not, in one line (``verify.claims.APPLIES_TO``: the paper's law
+    only, any law, or laws with an adaptive estimate)."""
+    from ..claims import not_applicable
+
     _claim(claim_id)
     if controller is None:
         return None
-    checked = _CHECKED_LAW.get(claim_id, "adaptive")
-    if get_law(controller) is get_law(checked):  # an unknown or broken law raises, naming it
-        return None
-    return (f"claim {claim_id!r} is checked on the {checked!r} law only (verify/claims.py builds its spaces "
-            f"and experiments with it); the registry has no check of it for controller {controller!r}")
+    get_law(controller)  # an unknown or broken law raises, naming it
+    why = not_applicable(claim_id, controller)
+    return None if why is None else f"claim {claim_id!r} does not apply: {why}"
 
 
 def check_claim(claim_id: str, *, controller: str | None = None, profile: str = "ci") -> ClaimOutcome:
@@ -92,15 +88,17 @@ def check_claim(claim_id: str, *, controller: str | None = None, profile: str = 
     reason = claim_applies(claim_id, controller)
     if reason:
         raise ValueError(reason)
-    key = (claim_id, check_profile(profile))
+    law = controller or "adaptive"
+    key = (claim_id, check_profile(profile), law)
     if key not in _OUTCOMES:
         import time
 
         from ..claims import PROFILES, Context
 
-        ctx = _CONTEXTS.get(profile)
+        ctx = _CONTEXTS.get((profile, law))
         if ctx is None:
-            ctx = _CONTEXTS[profile] = Context(PROFILES[CLAIM_PROFILE[profile]], out_dir=None, figures=False)
+            ctx = _CONTEXTS[(profile, law)] = Context(PROFILES[CLAIM_PROFILE[profile]], out_dir=None, figures=False,
+                                                      controller=law)
         t0 = time.perf_counter()
         out = claim.check(ctx)
         cex = out.counterexample if (out.counterexample and out.counterexample.get("command")) else None
