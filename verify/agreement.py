@@ -148,7 +148,9 @@ def points(n_space: int = 8, n_study: int = 2, n_realistic: int = 2, seed: int =
     """``n_space`` points of every verify space, ``n_study`` of every built-in study spec and
     ``n_realistic`` realistic-preset runs, drawn from one seed (each source from its own
     stream: adding points to one source does not move the others)."""
-    ss = np.random.SeedSequence(seed).spawn(3)
+    from maglev.seeds import streams
+
+    ss = streams(seed, 3)
     return (_space_points(n_space, np.random.default_rng(ss[0]))
             + _study_points(n_study, np.random.default_rng(ss[1]))
             + _realistic_points(n_realistic, np.random.default_rng(ss[2])))

@@ -1,26 +1,69 @@
-"""``maglev-ftc bench``: speed and memory, as ratios against scipy measured in the same run.
+"""``maglev-ftc bench``: speed, memory and accuracy, side by side with the peers, in one run.
 
-The machines are shared and noisy, so every timing is the median of several repeats and the
-headline figures are ratios. Nothing here is asserted in tests.
+Every figure is measured in this run, on this machine: timings are medians of repeats (the
+machines are shared and noisy; the load average is recorded with each section) and the goals
+are ratios against peers measured in the same run. Nothing here is asserted in tests.
+
+Sections (``--only`` selects some; ``--quick`` shrinks every sample):
+
+* ``single``: one trajectory, the hold scenario and Experiment 1 case 2, each integrator at the
+  loosest tolerance that meets 1e-9 m against a tight oracle (:mod:`verify.peers`): this kernel,
+  LSODA compiled in numba (numbalsoda) on the kernel's own vector field, scipy ``solve_ivp``
+  (LSODA, DOP853), diffrax (JAX). Goals: >= 2x faster than numbalsoda, >= 100x than solve_ivp.
+* ``batch``: trajectory-seconds per second of a batch of Experiment 1 case 2 variants, at the
+  default tolerances and at the ladder's setting; numbalsoda's compiled loop and diffrax's vmap
+  beside it. Goals: >= 20 000 traj-s/s on 2 cores, ahead of diffrax, 2 threads / 1 >= 1.8.
+* ``memory``: peak RSS of a fresh process running 10 000 trajectories (goal <= 500 MB).
+* ``transients``: cost per trajectory-second of the global space's violent transients, of the
+  full model and of 10-kHz sampled control, against the design model's hold.
+* ``agreement``: :mod:`verify.agreement` over random points of every space and study spec
+  (target: 100 % agreement on status and convergence class).
+* ``external-law``: the paper's law registered from a file outside the package against the same
+  law built in (goal >= 0.9 of its throughput).
+* ``testing``: a downstream property test of :mod:`verify.testing` against the bare kernel calls
+  for the same examples (goal <= 1.2x).
+* ``runner``: the study runner's throughput against the bare batch kernel and its scaling.
+* ``lmi``: the LMI design and its exact certificate.
 """
 
 from __future__ import annotations
 
 import json
+import math
+import os
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
 
-GOALS = {"speedup_vs_solve_ivp": 50.0, "max_gap_diff_m": 1e-7, "traj_seconds_per_s": 5000.0,
-         "scaling_2_vs_1": 1.8, "peak_rss_mb": 500.0, "full_vs_design_cost": 3.0, "lmi_design_s": 2.0,
-         "runner_vs_kernel": 0.8, "runner_scaling_2_vs_1": 1.8}
+SECTIONS = ("single", "batch", "memory", "transients", "agreement", "external-law", "testing", "runner", "lmi")
+
+GOALS = {
+    "single_vs_numbalsoda": 2.0,        # numbalsoda time / kernel time, same accuracy
+    "single_vs_solve_ivp": 100.0,       # fastest solve_ivp time / kernel time
+    "batch_traj_s_per_s": 20000.0,      # default tolerances, all cores
+    "batch_vs_diffrax": 1.0,            # kernel rate / diffrax vmap rate
+    "batch_scaling": 1.8,               # all threads / 1 thread
+    "peak_rss_mb_10000": 500.0,
+    "agreement_status_pct": 100.0,
+    "agreement_class_pct": 100.0,
+    "external_law_ratio": 0.9,
+    "testing_overhead_ratio": 1.2,
+    "runner_vs_kernel": 0.8,
+    "runner_scaling": 1.8,
+}
 
 
-def _median_time(fn: Callable[[], Any], repeats: int) -> float:
+def _load() -> float:
+    return os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
+
+
+def _median(fn: Callable[[], Any], repeats: int) -> float:
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -29,161 +72,364 @@ def _median_time(fn: Callable[[], Any], repeats: int) -> float:
     return statistics.median(times)
 
 
-def bench_single(repeats: int = 7) -> dict[str, float]:
-    """Experiment 1 with the fault at 5 s (15 s): kernel vs solve_ivp LSODA rtol 1e-9 atol 1e-12."""
-    from .oracle import oracle_trajectory
-    from .simulate import simulate
-    from verify.paper import experiment
-
-    sc = experiment(1, 2)
-    res = simulate(sc)  # compiled (or loaded from cache) before timing
-    t_kernel = _median_time(lambda: simulate(sc, record=False), repeats)
-    t_scipy = _median_time(lambda: oracle_trajectory(sc, res.signals["t"], method="LSODA", rtol=1e-9, atol=1e-12),
-                           max(3, repeats // 2))
-    ref = oracle_trajectory(sc, res.signals["t"], method="LSODA", rtol=1e-9, atol=1e-12)
-    diff = max(float(np.max(np.abs(res.signals[k] - ref[k]))) for k in ("z1", "z2"))
-    return {"kernel_s": t_kernel, "solve_ivp_s": t_scipy, "speedup_vs_solve_ivp": t_scipy / t_kernel,
-            "max_gap_diff_m": diff, "kernel_ms_per_traj_second": 1e3 * t_kernel / sc.solver.t_end}
+# ---------------------------------------------------------------------------------------------
+# Sections
+# ---------------------------------------------------------------------------------------------
 
 
-def _batch(n: int, t_end: float, threads: int, updates: dict | None = None, repeats: int = 3) -> float:
-    """Median wall time of an n-trajectory metrics-only batch of Experiment 1 case 2 variants."""
-    from .simulate import pack, simulate_batch
-    from verify.paper import experiment
+def bench_single(quick: bool) -> dict[str, Any]:
+    from . import peers
 
-    base = experiment(1, 2).with_updates({"solver.t_end": t_end, **(updates or {})})
-    degrees = np.linspace(0.3, 1.0, n)
-    params = pack([base.with_updates({"fault_left.degree": float(d)}) for d in degrees])
-    simulate_batch(params[:2], n_threads=threads)
-    return _median_time(lambda: simulate_batch(params, n_threads=threads), repeats)
-
-
-def bench_batch(n: int = 2000, t_end: float = 15.0) -> dict[str, float]:
-    import numba
-
-    cores = numba.config.NUMBA_NUM_THREADS
-    t_all = _batch(n, t_end, cores)
-    t_one = _batch(n, t_end, 1)
-    return {"trajectories": n, "t_end_s": t_end, "threads": cores,
-            "traj_seconds_per_s": n * t_end / t_all, "traj_seconds_per_s_1_thread": n * t_end / t_one,
-            "scaling_2_vs_1": t_one / t_all}
+    doc = peers.compare_single(repeats=5 if quick else 9)
+    for s in doc["scenarios"]:
+        by = {p["peer"]: p for p in s["peers"]}
+        kern = next(p for p in s["peers"] if p["peer"].startswith("maglev-ftc"))
+        nb = next((p for p in s["peers"] if p["peer"].startswith("numbalsoda") and p.get("time_s")), None)
+        ivp = [p for p in s["peers"] if p["peer"].startswith("scipy") and p.get("time_s")]
+        k = kern.get("time_s", math.nan)
+        s["ratios"] = {
+            "numbalsoda_over_kernel": (nb["time_s"] / k) if nb else None,
+            "numbalsoda_over_kernel_run_only": (nb["time_s"] / kern["time_s_run_only"]) if nb else None,
+            "fastest_solve_ivp_over_kernel": (min(p["time_s"] for p in ivp) / k) if ivp else None,
+        }
+        del by
+    return doc
 
 
-def bench_models(n: int = 200, t_end: float = 15.0) -> dict[str, float]:
-    """Cost per trajectory-second of the full model and of sampled-data control, vs the design model."""
-    design = _batch(n, t_end, 1) / (n * t_end)
-    full = _batch(n, t_end, 1, {"model.plant": "full"}) / (n * t_end)
-    sampled = _batch(n, t_end, 1, {"control.rate_hz": 10000.0}) / (n * t_end)
-    return {"design_ms_per_traj_second": 1e3 * design, "full_ms_per_traj_second": 1e3 * full,
-            "sampled_10khz_ms_per_traj_second": 1e3 * sampled, "full_vs_design_cost": full / design,
-            "sampled_vs_design_cost": sampled / design}
+def bench_batch(quick: bool) -> dict[str, Any]:
+    from . import peers
+
+    n = 300 if quick else 1000
+    doc = peers.compare_batch(n=n, t_end=15.0, repeats=3)
+    # ... and the kernel at the default tolerances, which is what every command uses
+    scs = peers.batch_scenarios(n, 15.0)
+    doc["kernel_default_tolerances"] = peers.kernel_batch(scs, rtol=None, repeats=3)
+    return doc
 
 
 _RSS_CHILD = """
 import resource, sys
+from maglev.experiments import experiment
+from maglev.simulate import simulate_batch
 import numpy as np
-from maglev.simulate import pack, simulate_batch
-from verify.paper import experiment
 n = int(sys.argv[1])
-base = experiment(1, 2).with_updates({"reference.t_command": 0.1, "fault_left.time": 0.6, "solver.t_end": 1.0})
-params = pack([base.with_updates({"fault_left.degree": float(d)}) for d in np.linspace(0.3, 1.0, n)])
-out = simulate_batch(params)
-assert len(out) == n
+base = experiment(1, 2).with_updates({"reference.t_command": 0.1, "reference.liftoff_duration": 0.3,
+                                      "fault_left.time": 0.6, "solver.t_end": 1.0})
+out = simulate_batch([base.with_updates({"fault_left.degree": float(d)}) for d in np.linspace(0.3, 1.0, n)])
+assert len(out) == n and all(m["status"] == "ok" for m in out)
 print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
 """
 
 
-def bench_memory(n: int = 10000) -> dict[str, float]:
-    """Peak RSS of a fresh process running an n-trajectory metrics-only batch (memory does not
-    depend on the horizon when only metrics are kept, so each trajectory is Experiment 1 case 2
-    compressed into 1 s: command at 0.1 s, fault at 0.6 s)."""
-    res = subprocess.run([sys.executable, "-c", _RSS_CHILD, str(n)], capture_output=True, text=True, check=True)
+def bench_memory(quick: bool) -> dict[str, Any]:
+    """Peak RSS of a fresh process running an n-trajectory metrics-only batch. Memory does not
+    grow with the horizon when only metrics are kept, so each trajectory is Experiment 1 case 2
+    compressed into 1 s (command at 0.1 s, fault at 0.6 s)."""
+    n = 10000
+    res = subprocess.run([sys.executable, "-c", _RSS_CHILD, str(n)], capture_output=True, text=True, timeout=1800)
+    if res.returncode != 0:
+        return {"trajectories": n, "error": res.stderr.strip().splitlines()[-1] if res.stderr else "failed"}
     return {"trajectories": n, "peak_rss_mb": float(res.stdout.strip().splitlines()[-1])}
 
 
-def bench_lmi(repeats: int = 3) -> dict[str, float] | None:
-    try:
-        import lmi
-    except ImportError:
-        return None
-    fn = getattr(lmi, "design_and_certify", None)
-    if fn is None:
-        return None
-    fn()
-    return {"lmi_design_s": _median_time(fn, repeats)}
+def _rate(scs, repeats: int) -> tuple[float, dict[str, int]]:
+    """Median seconds per simulated second of a batch on all cores, and its status counts."""
+    from maglev.simulate import simulate_batch
+
+    out = simulate_batch(scs[:4])  # compiled / loaded before timing
+    out = simulate_batch(scs)
+    counts: dict[str, int] = {}
+    for m in out:
+        counts[m["status"]] = counts.get(m["status"], 0) + 1
+    sim_s = sum(m["t_event"] for m in out if math.isfinite(m.get("t_event", math.nan)))
+    t = _median(lambda: simulate_batch(scs), repeats)
+    return t / max(sim_s, 1e-12), counts
 
 
-def bench_runner() -> dict[str, float] | None:
-    try:
-        from studies import runner
-    except ImportError:
-        return None
-    fn = getattr(runner, "benchmark", None)
-    return None if fn is None else fn(n_samples=2000, t_end=15.0)
+def bench_transients(quick: bool) -> dict[str, Any]:
+    from maglev.experiments import experiment, hold_scenario
 
+    from .space import FULL, GLOBAL, THEOREM
 
-def run_all(quick: bool = False) -> dict[str, Any]:
-    from . import output
-
-    n = 600 if quick else 2000
-    doc: dict[str, Any] = {
-        "single": bench_single(3 if quick else 7),
-        "batch": bench_batch(n=n),
-        "models": bench_models(n=60 if quick else 200),
-        "peak_rss_mb": bench_memory()["peak_rss_mb"],
+    n = 60 if quick else 200
+    rows = {}
+    hold = [hold_scenario().with_updates({"fault_left.degree": float(d)}) for d in np.linspace(0.3, 1.0, n)]
+    cases = {
+        "hold (design model, paper's gains)": hold,
+        "global space (large initial errors, step targets)": [GLOBAL.scenario(u) for u in GLOBAL.sample(n, 1)],
+        "theorem space (gains, masses, faults drawn)": [THEOREM.scenario(u) for u in THEOREM.sample(n, 2)],
+        "full model eq (9), full-model space": [FULL.scenario(u) for u in FULL.sample(n, 3)],
+        "Experiment 1 case 2, 10-kHz sampled control": [
+            experiment(1, 2).with_updates({"control.rate_hz": 10000.0, "fault_left.degree": float(d)})
+            for d in np.linspace(0.3, 1.0, max(4, n // 10))],
     }
-    lmi_res = bench_lmi()
-    if lmi_res:
-        doc["lmi"] = lmi_res
-    runner_res = bench_runner()
-    if runner_res:
-        doc["runner"] = runner_res
+    base = None
+    for label, scs in cases.items():
+        per_s, counts = _rate(scs, 3)
+        rows[label] = {"trajectories": len(scs), "ms_per_trajectory_second": 1e3 * per_s, "statuses": counts}
+        if base is None:
+            base = per_s
+        rows[label]["cost_vs_hold"] = per_s / base
+    return {"rows": rows, "load_avg": _load()}
+
+
+def bench_agreement(quick: bool) -> dict[str, Any]:
+    from . import agreement as A
+
+    pts = A.points(n_space=6 if quick else 25, n_study=1 if quick else 3, n_realistic=2 if quick else 6)
+    t0 = time.perf_counter()
+    rows = A.run(pts)
+    s = A.summarize(rows)
+    s["wall_s"] = time.perf_counter() - t0
+    s["sample"] = {"per_space": 6 if quick else 25, "per_study": 1 if quick else 3,
+                   "realistic": 2 if quick else 6, "seed": 2026}
+    return s
+
+
+def _external_copy(folder: Path) -> str:
+    """The built-in adaptive law's module, copied into ``folder`` as a user's file (its own
+    name and section prefix): a law registered from outside the package."""
+    from maglev.laws import adaptive
+
+    text = Path(adaptive.__file__).read_text()
+    text = (text.replace("from .. import paper", "from maglev import paper")
+            .replace("from ..registry import", "from maglev.registry import")
+            .replace("from ..sections import", "from maglev.sections import")
+            .replace("from ..errors import", "from maglev.errors import")
+            .replace('SECTION = "gains"', 'SECTION = "extgains"')
+            .replace('name="adaptive"', 'name="external-adaptive"')
+            .replace("sc.gains.", 'sc.section("extgains").'))
+    path = folder / "maglev_bench_external_law.py"
+    path.write_text(text)
+    return f"{path}:LAW"
+
+
+def bench_external_law(quick: bool) -> dict[str, Any]:
+    from maglev.experiments import experiment
+    from maglev.simulate import simulate, simulate_batch
+
+    n = 200 if quick else 600
+    folder = Path(tempfile.mkdtemp(prefix="maglev-bench-law-"))
+    spec = _external_copy(folder)
+    degrees = np.linspace(0.3, 1.0, n)
+    built = [experiment(1, 2).with_updates({"fault_left.degree": float(d)}) for d in degrees]
+    ext = [b.with_updates({"controller": spec}) for b in built]
+    same = simulate(built[n // 2], record=False).flat, simulate(ext[n // 2], record=False).flat
+    simulate_batch(built[:4])
+    simulate_batch(ext[:4])
+    tb, te = [], []
+    for _ in range(3):  # interleaved
+        tb.append(_median(lambda: simulate_batch(built), 1))
+        te.append(_median(lambda: simulate_batch(ext), 1))
+    keys = ("t_event", "peak_error_pct_after_fault_1", "tail_error_m_1", "steps")
+    return {"trajectories": n, "built_in_s": statistics.median(tb), "external_s": statistics.median(te),
+            "throughput_ratio": statistics.median(tb) / statistics.median(te),
+            "same_metrics": all(same[0][k] == same[1][k] for k in keys), "external_spec": "file.py:LAW (a copy of "
+            "maglev/laws/adaptive.py with its own name and section)", "load_avg": _load()}
+
+
+def bench_testing(quick: bool) -> dict[str, Any]:
+    from .testing._bench import measure_overhead
+
+    return measure_overhead(n_examples=25, t_end=20.0, repeats=3 if quick else 7)
+
+
+def bench_runner(quick: bool) -> dict[str, Any]:
+    from studies import runner
+
+    return runner.benchmark(n_samples=600 if quick else 2000, t_end=15.0)
+
+
+def bench_lmi(quick: bool) -> dict[str, Any]:
+    from lmi.design import design_and_certify
+
+    design_and_certify()
+    return {"design_and_certify_s": _median(design_and_certify, 2 if quick else 3)}
+
+
+_RUNNERS = {"single": bench_single, "batch": bench_batch, "memory": bench_memory, "transients": bench_transients,
+            "agreement": bench_agreement, "external-law": bench_external_law, "testing": bench_testing,
+            "runner": bench_runner, "lmi": bench_lmi}
+
+
+# ---------------------------------------------------------------------------------------------
+# The summary: every goal with its measured figure
+# ---------------------------------------------------------------------------------------------
+
+
+def _peer(doc, prefix):
+    return next((p for p in doc.get("peers", []) if p.get("peer", "").startswith(prefix)), None)
+
+
+def headline(doc: dict[str, Any]) -> list[dict[str, Any]]:
+    """Rows (what, measured, goal, met) from the sections that ran."""
+    rows: list[dict[str, Any]] = []
+
+    def add(what, value, goal, met, unit=""):
+        rows.append({"what": what, "measured": value, "unit": unit, "goal": goal, "met": met})
+
+    s = doc.get("single")
+    if s:
+        for sc in s["scenarios"]:
+            r = sc["ratios"]
+            kern = _peer(sc, "maglev-ftc")
+            if kern:
+                add(f"single {sc['name']}: kernel time (simulate, at 1e-9 m)", 1e3 * kern["time_s"], None, None, "ms")
+            if r["numbalsoda_over_kernel"] is not None:
+                g = GOALS["single_vs_numbalsoda"]
+                add(f"single {sc['name']}: numbalsoda LSODA time / kernel time", r["numbalsoda_over_kernel"], f">= {g:g}",
+                    r["numbalsoda_over_kernel"] >= g)
+                add(f"single {sc['name']}: ... / kernel's compiled run alone", r["numbalsoda_over_kernel_run_only"],
+                    f">= {g:g}", r["numbalsoda_over_kernel_run_only"] >= g)
+            if r["fastest_solve_ivp_over_kernel"] is not None:
+                g = GOALS["single_vs_solve_ivp"]
+                add(f"single {sc['name']}: fastest solve_ivp time / kernel time", r["fastest_solve_ivp_over_kernel"],
+                    f">= {g:g}", r["fastest_solve_ivp_over_kernel"] >= g)
+            dx = _peer(sc, "diffrax")
+            if dx and dx.get("time_s") and kern:
+                add(f"single {sc['name']}: diffrax time / kernel time", dx["time_s"] / kern["time_s"], None, None)
+    b = doc.get("batch")
+    if b:
+        kd = b.get("kernel_default_tolerances", {}).get("by_threads", {})
+        if kd:
+            top = kd[max(kd, key=int)]
+            g = GOALS["batch_traj_s_per_s"]
+            add(f"batch, default tolerances, {top['threads']} threads", top["traj_seconds_per_s"], f">= {g:g}",
+                top["traj_seconds_per_s"] >= g, "traj-s/s")
+            sc_ = b["kernel_default_tolerances"].get("scaling_all_vs_1")
+            if sc_ is not None:
+                g = GOALS["batch_scaling"]
+                add("batch scaling, all threads / 1 thread", sc_, f">= {g:g}", sc_ >= g)
+        kl = _peer(b, "maglev-ftc")
+        dx = _peer(b, "diffrax")
+        nbp = _peer(b, "numbalsoda")
+        if kl and kl.get("by_threads"):
+            ktop = kl["by_threads"][max(kl["by_threads"], key=int)]["traj_seconds_per_s"]
+            if dx and dx.get("traj_seconds_per_s"):
+                g = GOALS["batch_vs_diffrax"]
+                ratio = ktop / dx["traj_seconds_per_s"]
+                add("batch at 1e-9 m: kernel rate / diffrax vmap rate", ratio, f">= {g:g}", ratio >= g)
+            if nbp and nbp.get("by_threads"):
+                ntop = nbp["by_threads"][max(nbp["by_threads"], key=int)]["traj_seconds_per_s"]
+                add("batch at 1e-9 m: kernel rate / numbalsoda rate", ktop / ntop, None, None)
+    m = doc.get("memory")
+    if m and "peak_rss_mb" in m:
+        g = GOALS["peak_rss_mb_10000"]
+        add("peak RSS, 10 000 trajectories", m["peak_rss_mb"], f"<= {g:g}", m["peak_rss_mb"] <= g, "MB")
+    t = doc.get("transients")
+    if t:
+        for label, r in t["rows"].items():
+            add(f"cost per trajectory-second: {label}", r["ms_per_trajectory_second"], None, None, "ms")
+    a = doc.get("agreement")
+    if a:
+        al = a["by_source"]["all"]
+        for crit, key in (("status", "agreement_status_pct"), ("convergence class", "agreement_class_pct")):
+            g = GOALS[key]
+            add(f"agreement with the oracle: {crit} ({al[crit]['compared']} points)", al[crit]["pct"], f"{g:g} %",
+                al[crit]["pct"] >= g, "%")
+        add("agreement: largest gap difference", al["max_gap_difference_m"], None, None, "m")
+    e = doc.get("external-law")
+    if e:
+        g = GOALS["external_law_ratio"]
+        add("law from outside / built in, throughput", e["throughput_ratio"], f">= {g:g}", e["throughput_ratio"] >= g)
+    te = doc.get("testing")
+    if te and "ratio" in te:
+        g = GOALS["testing_overhead_ratio"]
+        add("downstream property test / bare kernel calls", te["ratio"], f"<= {g:g}", te["ratio"] <= g)
+    r = doc.get("runner")
+    if r:
+        g = GOALS["runner_vs_kernel"]
+        add("study runner / bare batch kernel throughput", r["throughput_ratio"], f">= {g:g}", r["throughput_ratio"] >= g)
+        g = GOALS["runner_scaling"]
+        add("study runner 2 jobs / 1 job", r["scaling_2_over_1"], f">= {g:g}", r["scaling_2_over_1"] >= g)
+    lm = doc.get("lmi")
+    if lm:
+        add("LMI design + exact certificate", lm["design_and_certify_s"], None, None, "s")
+    return rows
+
+
+def run_all(quick: bool = False, only: list[str] | None = None, log: Callable[[str], None] | None = None) -> dict[str, Any]:
+    from maglev.output import provenance, to_jsonable
+
+    doc: dict[str, Any] = {"quick": quick, "load_avg_start": _load(), "cores": os.cpu_count(), "sections": {}}
+    for name in only or SECTIONS:
+        if log:
+            log(f"bench: {name} ...")
+        t0 = time.perf_counter()
+        try:
+            doc[name] = _RUNNERS[name](quick)
+        except ImportError as exc:  # an optional peer or extra that is not installed
+            doc[name] = {"skipped": f"{exc} (pip install -e '.[peers]')"}
+        doc["sections"][name] = {"wall_s": time.perf_counter() - t0, "load_avg_after": _load()}
+    doc["headline"] = headline(doc)
     doc["goals"] = GOALS
-    doc["provenance"] = output.provenance()
-    return doc
+    doc["load_avg_end"] = _load()
+    doc["provenance"] = provenance(command="maglev-ftc bench" + (" --quick" if quick else "")
+                                   + (f" --only {' '.join(only)}" if only else ""))
+    return to_jsonable(doc)
 
 
-def _print_table(doc: dict[str, Any]) -> None:
-    s, b, m = doc["single"], doc["batch"], doc["models"]
-    rows = [
-        ("single 15-s run, kernel", f"{1e3 * s['kernel_s']:.2f} ms", ""),
-        ("single 15-s run, solve_ivp LSODA 1e-9", f"{1e3 * s['solve_ivp_s']:.1f} ms", ""),
-        ("speedup vs solve_ivp", f"{s['speedup_vs_solve_ivp']:.1f}x", f">= {GOALS['speedup_vs_solve_ivp']:g}x"),
-        ("max gap difference", f"{s['max_gap_diff_m']:.2e} m", f"<= {GOALS['max_gap_diff_m']:g} m"),
-        (f"batch throughput ({b['threads']} threads)", f"{b['traj_seconds_per_s']:.0f} traj-s/s",
-         f">= {GOALS['traj_seconds_per_s']:g}"),
-        ("batch scaling all / 1 thread", f"{b['scaling_2_vs_1']:.2f}", f">= {GOALS['scaling_2_vs_1']:g}"),
-        ("peak RSS, 10 000-trajectory batch", f"{doc['peak_rss_mb']:.0f} MB", f"<= {GOALS['peak_rss_mb']:g} MB"),
-        ("full model cost / design model", f"{m['full_vs_design_cost']:.2f}x", f"<= {GOALS['full_vs_design_cost']:g}x"),
-        ("10-kHz sampled cost / design model", f"{m['sampled_vs_design_cost']:.2f}x", ""),
-    ]
-    if "lmi" in doc:
-        rows.append(("LMI design + certificate", f"{doc['lmi']['lmi_design_s']:.2f} s", f"<= {GOALS['lmi_design_s']:g} s"))
-    if "runner" in doc:
-        r = doc["runner"]
-        for key, val in r.items():
-            if isinstance(val, (int, float)):
-                rows.append((f"runner: {key}", f"{val:.3g}", ""))
-    for label, value, goal in rows:
-        print(f"{label:42s} {value:>18s}   {goal}")
+def _fmt(v, unit: str) -> str:
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "-"
+    if unit == "m":
+        return f"{v:.2e} m"
+    if abs(v) >= 1000:
+        return f"{v:,.0f} {unit}".strip()
+    return f"{v:.3g} {unit}".strip()
+
+
+def markdown(doc: dict[str, Any]) -> str:
+    lines = ["# maglev-ftc bench", "",
+             f"`{doc['provenance'].get('command', 'maglev-ftc bench')}` on {doc['cores']} cores; load average "
+             f"{doc['load_avg_start']:.2f} at the start, {doc['load_avg_end']:.2f} at the end (the machine is shared: "
+             "medians and ratios measured in the same run).", "",
+             "| what | measured | goal | met |", "|---|---|---|---|"]
+    for r in doc["headline"]:
+        met = "-" if r["met"] is None else ("yes" if r["met"] else "**no**")
+        lines.append(f"| {r['what']} | {_fmt(r['measured'], r['unit'])} | {r['goal'] or '-'} | {met} |")
+    for name in doc["sections"]:
+        sec = doc.get(name) or {}
+        if "skipped" in sec:
+            lines.append(f"\n`{name}` skipped: {sec['skipped']}")
+    a = doc.get("agreement")
+    if a and a.get("disagreements"):
+        lines += ["", "## Disagreements with the oracle", ""]
+        lines += [f"- `{d['label']}` ({', '.join(d['criteria'])}): `{d['command']}`" for d in a["disagreements"]]
+    lines += ["", "Details (every peer's setting, accuracy ladder, solver statistics): `bench.json`.", ""]
+    return "\n".join(lines)
 
 
 def _cmd_bench(args) -> int:
-    from . import output
+    from maglev import output
+    from maglev.errors import UsageError
 
-    doc = run_all(quick=args.quick)
-    if args.out:
-        output.write_json(args.out, doc)
+    only = args.only
+    if only:
+        bad = [s for s in only if s not in SECTIONS]
+        if bad:
+            raise UsageError(f"--only: unknown section {bad[0]!r} (allowed: {', '.join(SECTIONS)})")
+    out_dir = output.check_out_dir(args.out if args.out is not None else output.default_out_dir("bench"), "--out")
+    quiet = args.json or getattr(args, "quiet", False)
+    with output.locked(out_dir, "bench"):
+        doc = run_all(quick=args.quick, only=only, log=None if quiet else (lambda m: print(m, file=sys.stderr)))
+        output.write_json(out_dir / "bench.json", doc)
+        output.atomic_write_text(out_dir / "bench.md", markdown(doc))
     if args.json:
-        print(json.dumps(output.to_jsonable(doc), indent=2))
+        print(json.dumps(doc, indent=2))
     else:
-        _print_table(doc)
+        for r in doc["headline"]:
+            met = "" if r["met"] is None else ("  ok" if r["met"] else "  NOT MET")
+            print(f"{r['what'][:70]:70s} {_fmt(r['measured'], r['unit']):>16s}  {r['goal'] or '':>8s}{met}")
+        print(f"wrote {out_dir}/bench.md and bench.json")
     return 0
 
 
 def register(sub) -> None:
-    p = sub.add_parser("bench", help="speed and memory against scipy, measured in the same run")
-    p.add_argument("--json", action="store_true")
-    p.add_argument("--quick", action="store_true", help="fewer repeats and smaller batches")
-    p.add_argument("--out", metavar="FILE", help="also write the JSON here")
+    p = sub.add_parser("bench", help="speed, memory and accuracy against the peers, measured in one run",
+                       description=__doc__.split("\n\n")[0])
+    p.add_argument("--quick", action="store_true", help="smaller samples and fewer repeats (minutes, not tens of minutes)")
+    p.add_argument("--only", nargs="+", metavar="SECTION", help=f"run only these sections ({', '.join(SECTIONS)})")
+    p.add_argument("--json", action="store_true", help="print the whole document as JSON")
+    p.add_argument("--out", metavar="DIR", help="where bench.md and bench.json go (default: ./results/bench of the current directory)")
     p.set_defaults(func=_cmd_bench)

@@ -87,7 +87,9 @@ QUICK_GRID = CalibrationGrid(loop_bandwidth=(400.0, 500.0, 1000.0, 3000.0), u_ma
 def _seeds(grid: CalibrationGrid, n: int) -> list[int]:
     """n independent scenario seeds from the grid's root (spawned, never root + i)."""
     # The scenario seed must lie in [0, 2^63): drop the top bit of the spawned 64-bit state.
-    return [int(c.generate_state(1, dtype=np.uint64)[0]) >> 1 for c in np.random.SeedSequence(grid.seed_root).spawn(n)]
+    from maglev.seeds import spawn_seeds
+
+    return spawn_seeds(grid.seed_root, n)
 
 
 def available_targets() -> list[tuple[str, int, str]]:

@@ -167,7 +167,9 @@ class Context:
         if key in self._mc:
             return self._mc[key]
         n = self.profile.mc[space.name]
-        ss = np.random.SeedSequence(self.profile.root_seed).spawn(len(PROFILES["quick"].mc) + 1)
+        from maglev.seeds import streams
+
+        ss = streams(self.profile.root_seed, len(PROFILES["quick"].mc) + 1)
         idx = list(self.profile.mc).index(space.name)
         U = space.sample(n, ss[idx])
         extra = corpus_points(space.name)  # hard cases found by deeper searches (verify/corpus.py)

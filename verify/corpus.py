@@ -16,15 +16,19 @@ from __future__ import annotations
 
 from typing import Any
 
+from maglev import paper
+
 from .space import SPACES, Space
+
+_PL = paper.PLANT
 
 #: space name -> list of {"point": departures, "found": how, "shows": what it exhibits}
 CORPUS: dict[str, list[dict[str, Any]]] = {
     "theorem": [
         {"point": {"sides": "both", "varpi_left": 0.011700774584972784, "varpi_right": 0.13727125630719414,
-                   "fault_time": 9.357380124578814, "m1_scale": 320.15557269647496 / 350.0,
-                   "m2_scale": 242.0710719074996 / 350.0, "load_scale": 1207.893372777065 / 2100.0,
-                   "ks_scale": 68024904.25474894 / 1.236e7, "k": 479.0685348509736, "c": 98.44289919055046,
+                   "fault_time": 9.357380124578814, "m1_scale": 320.15557269647496 / _PL["m1"],
+                   "m2_scale": 242.0710719074996 / _PL["m2"], "load_scale": 1207.893372777065 / _PL["load_mass"],
+                   "ks_scale": 68024904.25474894 / _PL["ks"], "k": 479.0685348509736, "c": 98.44289919055046,
                    "lam": 607.4241687977963, "target": 0.013873337175062981,
                    "liftoff_duration": 0.5796273044341478},
          "found": "maglev-ftc verify --profile thorough (2026-12-13), theorem-space Monte Carlo",

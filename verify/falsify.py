@@ -92,7 +92,9 @@ def falsify(space: Space, margin: Margin, n_runs: int, budget: int, root_seed: i
     from scipy.optimize import differential_evolution
 
     rep = SearchReport(space.name, budget=budget)
-    seeds = np.random.SeedSequence(root_seed).spawn(n_runs)
+    from maglev.seeds import streams
+
+    seeds = streams(root_seed, n_runs)
     popsize = max(2, math.ceil(popsize_total / space.ndim))
     for ss in seeds:
         run = SearchRun(seed_entropy=int(ss.generate_state(1)[0]))

@@ -275,8 +275,10 @@ SEED_ROOT = 20260614
 
 
 def spawn_seeds(n: int, root: int = SEED_ROOT) -> list[int]:
-    """n independent scenario seeds in [0, 2^63) from ``root`` via numpy SeedSequence.spawn."""
-    return [int(c.generate_state(1, dtype=np.uint64)[0]) >> 1 for c in np.random.SeedSequence(root).spawn(n)]
+    """n independent scenario seeds from ``root`` (:func:`maglev.seeds.spawn_seeds`)."""
+    from maglev.seeds import spawn_seeds as _spawn
+
+    return _spawn(root, n)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -147,11 +147,9 @@ _PLANT = (
     Dim("load_scale", 0.5, 2.0, "log", nominal=1.0),
     Dim("ks_scale", 0.1, 10.0, "log", nominal=1.0),
 )
-_GAINS = (
-    Dim("k", 20.0, 2000.0, "log", nominal=200.0),
-    Dim("c", 50.0, 5000.0, "log", nominal=500.0),
-    Dim("lam", 400.0, 40000.0, "log", nominal=4000.0),
-)
+_GAINS = tuple(  # a decade either side of the paper's gains
+    Dim(name, 0.1 * paper.GAINS[name], 10.0 * paper.GAINS[name], "log", nominal=paper.GAINS[name])
+    for name in ("k", "c", "lam"))
 _REFERENCE = (
     Dim("reference", scale="choice", choices=("liftoff", "sine"), nominal="liftoff"),
     Dim("target", 0.008, 0.016, nominal=0.012),

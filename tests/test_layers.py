@@ -1,0 +1,82 @@
+"""The packages layer: every import, at module level or inside a function, follows the graph
+
+    maglev (the core: params, laws, plants, integrator, kernel, oracle, CLI host)
+      <- lmi, studies (each uses the core only)
+      <- verify (claims, reproduction, peers, bench: the application layer, uses all three)
+
+and nothing imports ``verify``. The command line host lives in the core but imports no
+command: the other packages' subcommands come in through the ``maglev_ftc.commands`` entry
+points (pyproject.toml), so the graph stays acyclic.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ("maglev", "lmi", "studies", "verify")
+ALLOWED = {
+    "maglev": set(),
+    "lmi": {"maglev"},
+    "studies": {"maglev"},
+    "verify": {"maglev", "lmi", "studies"},
+}
+
+
+def _imports(path: Path) -> set[str]:
+    """Top-level package names imported anywhere in a module (relative imports stay inside)."""
+    tree = ast.parse(path.read_text(), filename=str(path))
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out |= {a.name.split(".")[0] for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            out.add(node.module.split(".")[0])
+    return out
+
+
+@pytest.mark.parametrize("pkg", PACKAGES)
+def test_imports_follow_the_layers(pkg):
+    bad = []
+    for path in sorted((ROOT / pkg).rglob("*.py")):
+        for dep in _imports(path) & set(PACKAGES):
+            if dep != pkg and dep not in ALLOWED[pkg]:
+                bad.append(f"{path.relative_to(ROOT)} imports {dep}")
+    assert not bad, "\n".join(bad)
+
+
+def test_the_graph_has_no_cycle():
+    seen, stack = set(), set()
+
+    def visit(p):
+        assert p not in stack, f"import cycle through {p}"
+        if p in seen:
+            return
+        stack.add(p)
+        for q in ALLOWED[p]:
+            visit(q)
+        stack.discard(p)
+        seen.add(p)
+
+    for p in PACKAGES:
+        visit(p)
+
+
+def test_the_paper_data_lives_in_one_module():
+    """The paper's numbers (plant, gains, experiments, the figures it reports) are read from
+    maglev/paper.py: its gains and masses are not literals anywhere else in the packages."""
+    literals = ("1233.1", "4000.0", "13720", "2100.0", "1.236e7")
+    offenders = []
+    for pkg in PACKAGES:
+        for path in sorted((ROOT / pkg).rglob("*.py")):
+            if path.name == "paper.py" or "testing" in path.parts:
+                continue
+            tree = ast.parse(path.read_text())
+            for node in ast.walk(tree):
+                if isinstance(node, ast.Constant) and isinstance(node.value, float):
+                    if repr(node.value) in literals:
+                        offenders.append(f"{path.relative_to(ROOT)}:{node.lineno} {node.value!r}")
+    assert not offenders, "\n".join(offenders)
