@@ -308,6 +308,12 @@ def flat_metrics(row: np.ndarray, names: list[str], sc: Scenario) -> dict[str, A
     return out
 
 
+#: Times in the JSON output are rounded to 1 ns, the width to which the observer locates events
+#: and crossings (``maglev.loop.LOCATE_TOL_S``): "15.000000000000002" says nothing "15.0" does not.
+TIME_DECIMALS = 9
+_TIME_METRICS = frozenset(("reach_time_s", "settling_time_s", "settling_time_after_fault_s", "infeasible_time_s"))
+
+
 def nested_metrics(flat: dict[str, Any], sc: Scenario) -> dict[str, Any]:
     """The flat dict as ``maglev-ftc simulate --json`` prints it: per magnet, NaN as None."""
     def val(x):
@@ -315,14 +321,21 @@ def nested_metrics(flat: dict[str, Any], sc: Scenario) -> dict[str, Any]:
             return None
         return x
 
+    def time(x):  # located to L.LOCATE_TOL_S: more digits than that are integration noise
+        return None if math.isnan(x) else round(x, TIME_DECIMALS)
+
+    def mag(m, j):
+        x = flat[f"{m}_{j}"]
+        return time(x) if m in _TIME_METRICS else val(x)
+
     law = sc.law
     magnets = []
     per_magnet = list(L.MAGNET_METRICS) + [n[:-2] for n in law.metric_names() if n.endswith("_1")]
     for j, side in ((1, "left"), (2, "right")):
-        magnets.append({"side": side, **{m: val(flat[f"{m}_{j}"]) for m in per_magnet}})
+        magnets.append({"side": side, **{m: mag(m, j) for m in per_magnet}})
     return {
         "status": flat["status"],
-        "t_end_s": val(flat["t_event"]),
+        "t_end_s": time(flat["t_event"]),
         "lifted_off": [flat["lifted_1"], flat["lifted_2"]],
         "magnets": magnets,
         "assumption1_held": flat["assumption1_held"],
@@ -331,7 +344,7 @@ def nested_metrics(flat: dict[str, Any], sc: Scenario) -> dict[str, Any]:
         "v_final": val(flat["v_final"]),
         "v_max_increase": val(flat["v_max_increase"]),
         "v_rise_resolution": val(flat["v_rise_resolution"]),
-        "v_rise_time_s": val(flat["v_rise_time_s"]),
+        "v_rise_time_s": time(flat["v_rise_time_s"]),
         "solver": {"method": flat["method"], "error_controlled": flat["error_controlled"],
                    "rtol": val(flat["rtol"]), "steps": flat["steps"],
                    "rejected_steps": flat["rejected_steps"], "rhs_evaluations": flat["rhs_evaluations"],

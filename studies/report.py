@@ -132,6 +132,33 @@ def _outcome(spec: StudySpec, r) -> str:
     return "threshold" if A.is_failure(spec, r) else "ok"
 
 
+def cell_values(spec, rows, ix, iy, shape: tuple[int, int], metric: str):
+    """A heatmap's cells: the failure fraction, or the median of ``metric`` over the ok runs in
+    the cell; and the cells without a value, told apart: ``none_ok`` (samples, none of which
+    ended ok: grey) and ``undefined`` (ok runs for which the metric is undefined, e.g. the
+    error after a fault at ϖ = 1, where there is no fault: hatched). Cells with no sample at
+    all are in neither (white)."""
+    grid = np.full(shape, np.nan)
+    none_ok = np.zeros(shape, bool)
+    undefined = np.zeros(shape, bool)
+    cells: dict[tuple[int, int], list] = {}
+    for r, a, b in zip(rows, ix, iy):
+        cells.setdefault((b, a), []).append(r)
+    for (b, a), sel in cells.items():
+        if metric == "failure":
+            grid[b, a] = np.mean([A.is_failure(spec, r) for r in sel])
+            continue
+        ok = [r for r in sel if r["status"] == "ok"]
+        v = [r[metric] for r in ok if A._finite(r[metric])]
+        if v:
+            grid[b, a] = np.median(v)
+        elif ok:
+            undefined[b, a] = True
+        else:
+            none_ok[b, a] = True
+    return grid, none_ok, undefined
+
+
 def _heatmap(spec, rows, fig_spec: Figure, ax, plt):
     from matplotlib import colors
 
@@ -140,29 +167,20 @@ def _heatmap(spec, rows, fig_spec: Figure, ax, plt):
     py, ey, ty, ly = _axis(dy, rows)
     ix = np.clip(np.searchsorted(ex, px, side="right") - 1, 0, len(ex) - 2)
     iy = np.clip(np.searchsorted(ey, py, side="right") - 1, 0, len(ey) - 2)
-    grid = np.full((len(ey) - 1, len(ex) - 1), np.nan)
-    occupied = np.zeros(grid.shape, bool)
-    cells: dict[tuple[int, int], list] = {}
-    for r, a, b in zip(rows, ix, iy):
-        cells.setdefault((b, a), []).append(r)
     metric = fig_spec.metric
-    for (b, a), sel in cells.items():
-        occupied[b, a] = True
-        if metric == "failure":
-            grid[b, a] = np.mean([A.is_failure(spec, r) for r in sel])
-        else:
-            v = [r[metric] for r in sel if r["status"] == "ok" and A._finite(r[metric])]
-            grid[b, a] = np.median(v) if v else np.nan
+    grid, none_ok, undefined = cell_values(spec, rows, ix, iy, (len(ey) - 1, len(ex) - 1), metric)
     cmap = plt.get_cmap("viridis" if metric != "failure" else "Reds")
     finite = grid[np.isfinite(grid)]
     norm = colors.Normalize(0.0, 1.0) if metric == "failure" else None
     if metric != "failure" and finite.size and finite.min() > 0 and finite.max() / finite.min() > 100:
         norm = colors.LogNorm(finite.min(), finite.max())
     mesh = ax.pcolormesh(ex, ey, np.ma.masked_invalid(grid), cmap=cmap, norm=norm, shading="flat")
-    no_value = occupied & ~np.isfinite(grid)
-    if no_value.any():  # cells with samples but none that ended ok: grey; empty cells stay white
-        ax.pcolormesh(ex, ey, np.ma.masked_where(~no_value, np.ones(grid.shape)),
+    if none_ok.any():
+        ax.pcolormesh(ex, ey, np.ma.masked_where(~none_ok, np.ones(grid.shape)),
                       cmap=colors.ListedColormap(["0.7"]), shading="flat")
+    if undefined.any():
+        ax.pcolor(ex, ey, np.ma.masked_where(~undefined, np.ones(grid.shape)), hatch="//",
+                  cmap=colors.ListedColormap(["white"]), edgecolor="0.5", linewidth=0.0)
     cb = plt.colorbar(mesh, ax=ax)
     cb.set_label("fraction failed" if metric == "failure" else f"median {metric} (ok runs)")
     for lab, ticks, setter, log, setscale in ((tx, ex, ax.set_xticks, lx, ax.set_xscale),
@@ -177,7 +195,8 @@ def _heatmap(spec, rows, fig_spec: Figure, ax, plt):
     ax.set_xlabel(_label(spec, dx.name))
     ax.set_ylabel(_label(spec, dy.name))
     ax.set_title(f"{spec.name}: {'failure fraction' if metric == 'failure' else metric}"
-                 + ("" if metric == "failure" else "\n(grey: samples, none ended ok; white: no sample)"), fontsize=9)
+                 + ("" if metric == "failure" else
+                    "\n(grey: samples, none ended ok; hatched: ok, metric undefined; white: no sample)"), fontsize=9)
 
 
 def _cdf(spec, rows, fig_spec: Figure, ax, plt):

@@ -66,6 +66,8 @@ def _fmt(v) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, float):
+        if math.isnan(v):
+            return ""  # undefined for this run (e.g. the tail error of a run that stopped): empty, never 0
         return repr(v)  # shortest round-trip text: parsing it back gives the same double
     return str(v)
 
@@ -249,6 +251,8 @@ def read_samples(path: str | Path) -> tuple[list[str], list[dict[str, Any]]]:
 def _parse(key: str, text: str):
     if key in ("status", "error", "block"):
         return text
+    if text == "":
+        return math.nan  # an undefined metric (written empty by _fmt)
     try:
         return int(text)
     except ValueError:

@@ -24,10 +24,11 @@ scipy LSODA at rtol 1e-11 on the kernel's own vector field, through
 
 Cost control, stated here once: the oracle makes a Python call per evaluation and a
 ``solve_ivp`` call per segment (one per controller sample), so a sampled controller costs it
-about a millisecond per sample. A point with more than :data:`MAX_SAMPLES` samples is
-**time-compressed** (:func:`compress`): the same events (command, lift-off, fault) in the same
-order, earlier, over a horizon of :data:`MAX_SAMPLES` samples; the point's record says so
-(``compressed``) and its command reproduces the compressed scenario.
+about a millisecond per sample, and a wound-up ζ̂ makes the loop stiff enough that it needs
+~40 s per simulated second. A point with more than :data:`MAX_SAMPLES` samples or a horizon
+longer than :data:`MAX_T_END` is **time-compressed** (:func:`compress`): the same events
+(command, lift-off, fault) in the same order, earlier, over the shorter horizon; the point's
+record says so (``compressed``) and its command reproduces the compressed scenario.
 """
 
 from __future__ import annotations
@@ -43,10 +44,16 @@ from maglev.params import Scenario
 
 from . import tolerances as T
 
-__all__ = ["Point", "points", "compare_point", "run", "summarize", "compress", "MAX_SAMPLES", "SOURCES"]
+__all__ = ["Point", "points", "compare_point", "run", "summarize", "compress", "MAX_SAMPLES", "MAX_T_END", "SOURCES"]
 
 #: The most controller samples a point's horizon may hold before it is time-compressed.
 MAX_SAMPLES = 10_000
+
+#: The longest horizon of a point [s] before it is time-compressed. On a wound-up ζ̂ (the
+#: global space: ζ̂ ~ 3e5 kg) the closed loop is stiff and the oracle (LSODA at rtol 1e-11,
+#: a Python call per evaluation) needs ~40 s of wall time per simulated second on this
+#: machine, while the violent part of such a run (contact or capture) is over in < 0.1 s.
+MAX_T_END = 2.0
 
 #: The kinds of source a point is drawn from.
 SOURCES = ("space", "study", "realistic")
@@ -67,15 +74,18 @@ class Point:
         return f"{self.source}:{self.name}#{self.index}"
 
 
-def compress(sc: Scenario) -> tuple[Scenario, bool]:
-    """``sc`` if its horizon holds at most :data:`MAX_SAMPLES` controller samples; otherwise
-    the same scenario over T = MAX_SAMPLES / rate with its events moved earlier, in order: the
-    command at <= 0.1 T, the lift-off over <= 0.3 T, each fault at <= 0.5 T (faults keep their
-    kind, degree and shape; the track starts with the run)."""
+def compress(sc: Scenario, max_samples: int = MAX_SAMPLES, max_t_end: float | None = None) -> tuple[Scenario, bool]:
+    """``sc`` if its horizon holds at most ``max_samples`` controller samples and is at most
+    ``max_t_end`` long; otherwise the same scenario over the shorter horizon T (max_samples /
+    rate, or max_t_end) with its events moved earlier, in order: the command at <= 0.1 T, the
+    lift-off over <= 0.3 T, each fault at <= 0.5 T (faults keep their kind, degree and shape;
+    the track starts with the run), the convergence window at <= 0.2 T."""
     rate = sc.control.rate_hz
-    if not rate or rate * sc.solver.t_end <= MAX_SAMPLES:
+    T = max_samples / rate if rate else math.inf
+    if max_t_end is not None:
+        T = min(T, max_t_end)
+    if sc.solver.t_end <= T:
         return sc, False
-    T = MAX_SAMPLES / rate
     r = sc.reference
     t_cmd = min(r.t_command, 0.1 * T)
     upd: dict[str, object] = {"solver.t_end": T, "reference.t_command": t_cmd,
@@ -86,22 +96,23 @@ def compress(sc: Scenario) -> tuple[Scenario, bool]:
             upd[f"{side}.time"] = min(f.time, 0.5 * T)
     if sc.track.t_start > 0:
         upd["track.t_start"] = min(sc.track.t_start, 0.5 * T)
+    upd["solver.tail_window"] = min(sc.solver.tail_window, 0.2 * T)
     return sc.with_updates(upd), True
 
 
-def _space_points(n: int, rng: np.random.Generator) -> list[Point]:
+def _space_points(n: int, rng: np.random.Generator, max_samples: int, max_t_end: float | None) -> list[Point]:
     from .space import SPACES
 
     out = []
     for name, sp in SPACES.items():
         seed = int(rng.integers(2**63))
         for i, u in enumerate(sp.sample(n, seed)):
-            sc, cut = compress(sp.scenario(u))
+            sc, cut = compress(sp.scenario(u), max_samples, max_t_end)
             out.append(Point("space", name, i, sc, cut))
     return out
 
 
-def _study_points(n: int, rng: np.random.Generator) -> list[Point]:
+def _study_points(n: int, rng: np.random.Generator, max_samples: int, max_t_end: float | None) -> list[Point]:
     from studies.spec import builtin_names, resolve_spec
 
     out = []
@@ -123,12 +134,12 @@ def _study_points(n: int, rng: np.random.Generator) -> list[Point]:
                 sc = base.with_updates(upd)
             except Exception:  # noqa: BLE001 - an invalid combination of the spec: not a point
                 continue
-            sc, cut = compress(sc)
+            sc, cut = compress(sc, max_samples, max_t_end)
             out.append(Point("study", name, i, sc, cut))
     return out
 
 
-def _realistic_points(n: int, rng: np.random.Generator) -> list[Point]:
+def _realistic_points(n: int, rng: np.random.Generator, max_samples: int, max_t_end: float | None) -> list[Point]:
     from maglev.experiments import experiment
     from maglev.presets import REALISTIC
 
@@ -139,21 +150,24 @@ def _realistic_points(n: int, rng: np.random.Generator) -> list[Point]:
             "fault_left.degree": float(rng.uniform(0.3, 1.0)),
             "seed": int(rng.integers(2**31)),
         })
-        sc, cut = compress(sc)
+        sc, cut = compress(sc, max_samples, max_t_end)
         out.append(Point("realistic", f"experiment{number}", i, sc, cut))
     return out
 
 
-def points(n_space: int = 8, n_study: int = 2, n_realistic: int = 2, seed: int = 2026) -> list[Point]:
+def points(n_space: int = 8, n_study: int = 2, n_realistic: int = 2, seed: int = 2026,
+           max_samples: int = MAX_SAMPLES, max_t_end: float | None = MAX_T_END) -> list[Point]:
     """``n_space`` points of every verify space, ``n_study`` of every built-in study spec and
     ``n_realistic`` realistic-preset runs, drawn from one seed (each source from its own
-    stream: adding points to one source does not move the others)."""
+    stream: adding points to one source does not move the others); sampled-control points
+    time-compressed to ``max_samples`` samples and every point to ``max_t_end`` seconds
+    (:func:`compress`; None: the full horizon)."""
     from maglev.seeds import streams
 
     ss = streams(seed, 3)
-    return (_space_points(n_space, np.random.default_rng(ss[0]))
-            + _study_points(n_study, np.random.default_rng(ss[1]))
-            + _realistic_points(n_realistic, np.random.default_rng(ss[2])))
+    return (_space_points(n_space, np.random.default_rng(ss[0]), max_samples, max_t_end)
+            + _study_points(n_study, np.random.default_rng(ss[1]), max_samples, max_t_end)
+            + _realistic_points(n_realistic, np.random.default_rng(ss[2]), max_samples, max_t_end))
 
 
 def _class(tail: float) -> str | None:

@@ -176,13 +176,15 @@ def bench_transients(quick: bool) -> dict[str, Any]:
 def bench_agreement(quick: bool) -> dict[str, Any]:
     from . import agreement as A
 
-    pts = A.points(n_space=6 if quick else 25, n_study=1 if quick else 3, n_realistic=2 if quick else 6)
+    sample = {"per_space": 3 if quick else 10, "per_study": 1 if quick else 3,
+              "realistic": 2 if quick else 6, "seed": 2026, "max_t_end_s": 0.5 if quick else 1.0}
+    pts = A.points(n_space=sample["per_space"], n_study=sample["per_study"], n_realistic=sample["realistic"],
+                   seed=sample["seed"], max_t_end=sample["max_t_end_s"])
     t0 = time.perf_counter()
     rows = A.run(pts)
     s = A.summarize(rows)
     s["wall_s"] = time.perf_counter() - t0
-    s["sample"] = {"per_space": 6 if quick else 25, "per_study": 1 if quick else 3,
-                   "realistic": 2 if quick else 6, "seed": 2026}
+    s["sample"] = sample
     return s
 
 

@@ -101,3 +101,19 @@ def test_console_script_exits_2_without_traceback():
                          capture_output=True, text=True)
     assert res.returncode == 2 and "Traceback" not in res.stderr
     assert res.stderr.strip().count("\n") == 0
+
+
+def test_times_are_printed_to_the_observers_resolution_and_undefined_metrics_are_null(capsys):
+    import importlib
+
+    S = importlib.import_module("maglev.simulate")
+    from maglev import loop
+
+    assert 10.0 ** -S.TIME_DECIMALS == loop.LOCATE_TOL_S
+    code, out, err = run(["simulate", "--reference", "step", "--set", "reference.t_command=0", "--json"], capsys)
+    doc = json.loads(out)
+    assert doc["status"] == "contact"
+    for x in (doc["t_end_s"], doc["magnets"][0]["reach_time_s"]):
+        assert x == round(x, S.TIME_DECIMALS) and x > 0
+    assert doc["magnets"][0]["tail_error_m"] is None  # a run that stopped has no tail, not a tail of 0
+    assert doc["assumption1_held"] is True  # a constant target from t = 0 satisfies Assumption 1

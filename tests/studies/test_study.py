@@ -1,6 +1,7 @@
 """The study runner: results independent of jobs and chunks, resume after SIGKILL, errors per
 sample, Dask equals loky."""
 
+import math
 import json
 import os
 import signal
@@ -207,3 +208,27 @@ def test_a_combination_the_core_refuses_is_that_samples_error(tmp_path):
     bad = [r for r in rows if r["control.rate_hz"] == 0.0 and r["control.delay_steps"] == 1]
     assert len(bad) == 1 and bad[0]["status"] == "error" and "control.delay_steps" in bad[0]["error"]
     assert all(r["status"] != "error" for r in rows if r is not bad[0])
+
+
+def test_an_undefined_metric_is_an_empty_csv_cell_and_reads_back_as_nan(tmp_path):
+    from studies.study import _csv_lines, read_samples
+
+    path = tmp_path / "s.csv"
+    path.write_text(_csv_lines([["sample", "status", "error", "tail_error_m_1"], [0, "contact", "", math.nan],
+                                [1, "ok", "", 1.5e-9]]))
+    assert path.read_text().splitlines()[1] == "0,contact,,"  # empty, never 0 or 'nan'
+    _, rows = read_samples(path)
+    assert math.isnan(rows[0]["tail_error_m_1"]) and rows[1]["tail_error_m_1"] == 1.5e-9
+    assert rows[0]["error"] == ""
+
+
+def test_heatmap_cells_tell_no_sample_none_ok_and_undefined_apart():
+    import numpy as np
+    from studies.report import cell_values
+
+    rows = [{"status": "contact", "m": math.nan}, {"status": "ok", "m": math.nan}, {"status": "ok", "m": 2.0},
+            {"status": "ok", "m": 4.0}]
+    grid, none_ok, undefined = cell_values(None, rows, ix=[0, 1, 2, 2], iy=[0, 0, 0, 0], shape=(1, 4), metric="m")
+    assert none_ok.tolist() == [[True, False, False, False]]
+    assert undefined.tolist() == [[False, True, False, False]]
+    assert grid[0, 2] == 3.0 and np.isnan(grid[0, 3]) and not none_ok[0, 3] and not undefined[0, 3]

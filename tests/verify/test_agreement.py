@@ -1,0 +1,84 @@
+"""The agreement harness (verify/agreement.py) on a small sample: the kernel against the oracle
+over random points of every verify space, every built-in study spec and the realistic preset.
+The target is 100 % agreement; ``maglev-ftc bench`` runs a larger sample."""
+
+import math
+
+import pytest
+
+from maglev import Scenario
+from maglev.experiments import experiment
+from maglev.presets import REALISTIC
+from verify import agreement as A
+
+
+@pytest.fixture(scope="module")
+def rows():
+    pts = A.points(n_space=2, n_study=1, n_realistic=1, seed=7, max_samples=2000, max_t_end=0.5)
+    assert {p.source for p in pts} == set(A.SOURCES)
+    return A.run(pts, n_jobs=2)
+
+
+#: The disagreements this sample shows, each with what was measured. Equality is asserted: a
+#: new one fails the test, and so does one that goes away (then delete it here).
+KNOWN = {
+    # Lift-off from the skids under a noisy 10-kHz current (full model, derivative velocity, one
+    # sample of delay): the kernel steps over the kink of the skid law (resting while the net
+    # force points down, plants._skid) without locating it; its lift-off velocity is off by
+    # ~6e-8 m/s (oracle self-consistent to 2e-10 m across rtol 1e-9..1e-12; the kernel at
+    # rtol 1e-8..1e-11 within 5e-7 m of itself and 1.2e-5 m of the oracle). The unstable
+    # magnet grows it to 1.2e-5 m in gap by the drop at 0.18 s. Status (drop) and event time
+    # (2.1e-5 s apart) agree.
+    "study:fault-gain-map-realistic#0": ["gap within CONFIRM_GAP_M"],
+}
+
+
+def test_the_kernel_agrees_with_the_oracle_everywhere_sampled(rows):
+    s = A.summarize(rows)
+    assert not s["errors"], s["errors"]
+    al = s["by_source"]["all"]
+    assert al["points"] == len(rows) >= 17
+    for crit in ("status", "event time", "convergence class", "feasibility"):
+        assert al[crit]["agree"] == al[crit]["compared"], (crit, s["disagreements"])
+    assert {d["label"]: d["criteria"] for d in s["disagreements"]} == KNOWN, s["disagreements"]
+
+
+def test_every_disagreement_would_be_reported_with_its_command():
+    good = {"label": "x", "source": "space", "name": "n", "command": "maglev-ftc simulate", "status_agrees": True,
+            "event_time_agrees": True, "class_compared": True, "class_agrees": True, "feasibility_compared": True,
+            "feasibility_agrees": True, "gap_agrees": True, "max_gap_difference_m": 1e-11, "wall_s": 0.1,
+            "kernel_status": "ok", "oracle_status": "ok", "kernel_tail_error_m": 1e-9, "oracle_tail_error_m": 1e-9,
+            "event_time_difference_s": math.nan}
+    bad = {**good, "label": "y", "status_agrees": False, "oracle_status": "contact", "max_gap_difference_m": 1e-3,
+           "gap_agrees": False}
+    s = A.summarize([good, bad])
+    assert s["by_source"]["all"]["status"] == {"compared": 2, "agree": 1, "pct": 50.0}
+    assert [d["label"] for d in s["disagreements"]] == ["y"]
+    assert s["disagreements"][0]["criteria"] == ["status", "gap within CONFIRM_GAP_M"]
+    assert s["worst_gap"][0]["label"] == "y"
+
+
+def test_compression_keeps_the_events_in_order_within_the_sample_budget():
+    sc = experiment(1, 2).with_updates(REALISTIC)  # 10 kHz over 15 s
+    short, cut = A.compress(sc, max_samples=3000)
+    assert cut and short.solver.t_end == pytest.approx(0.3)
+    r = short.reference
+    assert r.t_command <= 0.03 + 1e-12 and r.t_command + r.liftoff_duration <= short.fault_left.time
+    assert short.fault_left.time < short.solver.t_end and short.fault_left.degree == sc.fault_left.degree
+    same, cut = A.compress(Scenario(), max_samples=10)  # continuous control: no sample budget
+    assert same == Scenario() and not cut
+    short, cut = A.compress(experiment(1, 2), max_t_end=1.0)  # continuous control, 15 s
+    assert cut and short.solver.t_end == 1.0 and short.fault_left.time == 0.5
+    assert short.solver.tail_window <= 0.2
+
+
+@pytest.mark.slow
+def test_the_kernel_agrees_with_the_oracle_at_the_default_horizon():
+    """The default sample at the default 2-s horizon cap: ~10 min. Statuses, event times,
+    convergence classes and feasibility must all agree (gap differences: see KNOWN)."""
+    rows = A.run(A.points(n_space=2, n_study=1, n_realistic=1, seed=2026), n_jobs=2)
+    s = A.summarize(rows)
+    assert not s["errors"], s["errors"]
+    al = s["by_source"]["all"]
+    for crit in ("status", "event time", "convergence class", "feasibility"):
+        assert al[crit]["agree"] == al[crit]["compared"], (crit, s["disagreements"])
