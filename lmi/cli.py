@@ -3,8 +3,10 @@
     maglev-ftc lmi [--varpi-min X] [--alpha A] [--structure decentralized|full] [--out FILE] [--json]
     maglev-ftc lmi --limits [--alpha A] [--varpi-min X] [--structure S] [--json]
                                       # smallest certified varpi_min at A, largest alpha at X
-    maglev-ftc lmi --write-default    # regenerate results/lmi/gains.json and maglev/data/passive_gains.json
-    maglev-ftc lmi --report           # regenerate results/lmi/report.json (limits, paper's K_f in simulation)
+    maglev-ftc lmi --write-default    # developer action, from the root of a source checkout:
+                                      # regenerate results/lmi/gains.json and maglev/data/passive_gains.json
+    maglev-ftc lmi --report           # write ./results/lmi/report.json of the current directory
+                                      # (limits, designed gains and the paper's K_f in simulation)
 
 Exit codes: 0 certified; 1 infeasible or uncertified (the message names the limit found);
 2 bad arguments (raised as :class:`maglev.errors.UsageError`, which the CLI host prints as one
@@ -23,21 +25,50 @@ __all__ = ["register", "cli_document"]
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("lmi", help="LMI design + exact certificate of the passive fault-tolerant gains")
+    from maglev import progress
+
+    p = subparsers.add_parser(
+        "lmi", help="LMI design + exact certificate of the passive fault-tolerant gains",
+        description="Design the passive fault-tolerant gains by LMI and certify them exactly (rational arithmetic).\n"
+                    "--limits, --report and --write-default are separate actions: give at most one.\n"
+                    "Exit 0 certified, 1 infeasible or uncertified (the message names the limit), 2 bad arguments.",
+        epilog="examples:\n  maglev-ftc lmi\n  maglev-ftc lmi --varpi-min 0.3 --alpha 5 --json\n"
+               "  maglev-ftc lmi --limits --structure full")
     p.add_argument("--varpi-min", type=float, default=None, metavar="X",
-                   help="lower end of the effectiveness box [X, 1] for both actuators (default: lmi.DEFAULT)")
-    p.add_argument("--alpha", type=float, default=None, metavar="A", help="decay rate [1/s] (default: lmi.DEFAULT)")
+                   help="lower end of the effectiveness box [X, 1] for both actuators, dimensionless "
+                        "(default: 0.4, lmi.design.DEFAULT)")
+    p.add_argument("--alpha", type=float, default=None, metavar="A",
+                   help="decay rate [1/s] (default: 10, lmi.design.DEFAULT)")
     p.add_argument("--structure", default=None, metavar="decentralized|full",
-                   help="decentralized (eq 27) or full (mirror-symmetric full state feedback)")
-    p.add_argument("--out", metavar="FILE", help="write the full design document (gains.json shape)")
-    p.add_argument("--json", action="store_true", help="print one JSON object")
+                   help="decentralized (eq 27) or full (mirror-symmetric full state feedback) "
+                        "(default: decentralized, lmi.design.DEFAULT)")
+    p.add_argument("--out", metavar="FILE",
+                   help="also write the full design document (gains.json shape) to FILE (default: write nothing)")
+    p.add_argument("--json", action="store_true", help="print one JSON object (default: a readable summary)")
     p.add_argument("--limits", action="store_true",
-                   help="bisect the smallest certified varpi_min at --alpha and the largest alpha at --varpi-min")
+                   help="bisect the smallest certified varpi_min at --alpha and the largest alpha at --varpi-min "
+                        "(default: off)")
     p.add_argument("--write-default", action="store_true",
-                   help="regenerate results/lmi/gains.json and maglev/data/passive_gains.json from the default design")
+                   help="developer action, from a source checkout's root: regenerate results/lmi/gains.json and "
+                        "maglev/data/passive_gains.json from the default design (default: off)")
     p.add_argument("--report", action="store_true",
-                   help="regenerate results/lmi/report.json (limits, designed gains and the paper's K_f in simulation)")
+                   help="write ./results/lmi/report.json of the current directory (limits, designed gains and "
+                        "the paper's K_f in simulation) (default: off)")
+    progress.add_arguments(p)
     p.set_defaults(func=_cmd_lmi)
+
+
+def _refuse_conflicts(args) -> None:
+    """At most one action; an action's output flags only where it has that output."""
+    actions = [f for f, on in (("--limits", args.limits), ("--report", args.report),
+                               ("--write-default", args.write_default)) if on]
+    if len(actions) > 1:
+        raise UsageError(f"{actions[0]} conflicts with {actions[1]}: give one action")
+    if actions and args.out is not None:
+        raise UsageError(f"--out conflicts with {actions[0]}: --out takes the design document of a plain "
+                         "'maglev-ftc lmi' run")
+    if args.json and actions and actions[0] != "--limits":
+        raise UsageError(f"--json conflicts with {actions[0]}: it writes files and prints where")
 
 
 def _validated(args):
@@ -117,6 +148,7 @@ def _print_human(res, doc) -> None:
 
 
 def _cmd_lmi(args) -> int:
+    _refuse_conflicts(args)
     wm, al, st = _validated(args)
     from maglev import output
 
@@ -141,11 +173,13 @@ def _cmd_lmi(args) -> int:
     if args.report:
         from .report import write_report
 
-        path = write_report()
+        from pathlib import Path
+
+        path = write_report(Path.cwd())
         print(f"wrote {path}")
         return 0
     if args.write_default:
-        res = write_default()
+        res = write_default(output.require_source_checkout("lmi --write-default"))
         print(f"wrote {GAINS_PATH} and {DATA_PATH} ({res.status}; kp = {res.gains()['kp']:g} A/m, "
               f"kd = {res.gains()['kd']:g} A s/m)")
         return 0

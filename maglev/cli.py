@@ -13,7 +13,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import sys
 from typing import Any, Sequence
 
@@ -27,6 +26,14 @@ COMMAND_GROUP = "maglev_ftc.commands"
 
 
 class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (exit 2 through UsageError) and help that keeps the
+    layout of the description and of the examples in the epilog (also for the parsers the
+    packages add through the entry-point group)."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", argparse.RawDescriptionHelpFormatter)
+        super().__init__(*args, **kwargs)
+
     def error(self, message: str):  # one line instead of usage + message
         raise UsageError(f"{self.prog}: {message}")
 
@@ -335,11 +342,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def configure_verbosity(args) -> None:
+    """-q and -v (before or after the command name) and --json to :mod:`maglev.progress`:
+    -q with -v is a conflict; --json turns the bars off (its stdout is the document)."""
+    from . import progress
+
+    quiet, verbose = bool(getattr(args, "quiet", False)), bool(getattr(args, "verbose", False))
+    if quiet and verbose:
+        raise UsageError("-q/--quiet conflicts with -v/--verbose: give one")
+    progress.configure(quiet=quiet, verbose=verbose, bars=not getattr(args, "json", False))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
-        if getattr(args, "quiet", False):
-            os.environ["MAGLEV_FTC_QUIET"] = "1"
+        configure_verbosity(args)
         return int(args.func(args) or 0)
     except (UsageError, ParameterError) as err:
         print(f"maglev-ftc: error: {err}", file=sys.stderr)

@@ -20,7 +20,8 @@ import numpy as np
 
 __all__ = ["versions", "provenance", "to_jsonable", "write_json", "write_csv", "atomic_write_text",
            "plot_trajectory", "save_figure", "repo_root", "check_out_dir", "locked", "default_out_dir",
-           "MIN_FREE_BYTES", "LOCK_NAME"]
+           "MIN_FREE_BYTES", "LOCK_NAME", "source_checkout", "require_source_checkout", "partial_dir",
+           "refuse_partial_over_complete", "remove_stale"]
 
 #: An output directory needs at least this much free space to be accepted.
 MIN_FREE_BYTES = 20 * 2**20
@@ -43,8 +44,62 @@ def versions() -> dict[str, str]:
 
 def default_out_dir(command: str) -> Path:
     """Where a command writes when no --out is given: ``./results/<command>`` of the current
-    directory (never the installed package's location)."""
+    directory (never the installed package's location). ``command`` is the name of the
+    directory, which for ``reproduce`` is ``paper`` and for ``study`` is ``studies/NAME``, the
+    layout of the committed results (docs/regenerate.md)."""
     return Path.cwd() / "results" / command
+
+
+def partial_dir(base: Path, selection: dict[str, Any]) -> Path:
+    """The subdirectory of ``base`` a partial run writes to when no --out is given:
+    ``partial-<selection>``, e.g. ``partial-only-exp1-liftoff``, so that it never lands beside
+    (or over) the complete report in ``base``. A selection too long for a readable name is
+    named by a hash of it (the report itself lists the selection)."""
+    import hashlib
+    import re
+
+    words = []
+    for key, val in selection.items():
+        vals = val if isinstance(val, (list, tuple)) else ([] if val is True else [val])
+        words.append("-".join([key, *map(str, vals)]))
+    slug = re.sub(r"[^A-Za-z0-9_.-]+", "-", "-".join(words)).strip("-.") or "selection"
+    if len(slug) > 64:
+        digest = hashlib.sha256(json.dumps(selection, sort_keys=True, default=str).encode()).hexdigest()
+        slug = slug[:40].rstrip("-.") + "-" + digest[:10]
+    return Path(base) / f"partial-{slug}"
+
+
+def refuse_partial_over_complete(out_dir: Path, report: str, partial: bool, flag: str = "--out") -> None:
+    """A partial run never replaces a complete report: UsageError naming ``flag`` when
+    ``out_dir/report`` (a JSON report) exists and does not say ``"partial": true`` while this run
+    is ``partial``. A report that cannot be read is treated as complete (nothing is lost by
+    refusing)."""
+    from .errors import UsageError
+
+    path = Path(out_dir) / report
+    if not partial or not path.exists():
+        return
+    try:
+        was_partial = json.loads(path.read_text()).get("partial") is True
+    except (OSError, ValueError, AttributeError):
+        was_partial = False
+    if not was_partial:
+        raise UsageError(f"{flag}: {str(path)!r} is a complete report and this run is partial; "
+                         "give another --out (or no --out: partial runs go to their own partial-* subdirectory)")
+
+
+def remove_stale(out_dir: Path, names: set[str], keep: set[str]) -> list[Path]:
+    """Delete from ``out_dir`` the files this suite writes (``names``, the names a complete run
+    may write there) that the run just finished did not write (``keep``): a figure of a claim
+    that was not run, or no longer has a counterexample, must not sit beside the new report.
+    Nothing outside ``names`` is touched."""
+    removed = []
+    for name in sorted(names - keep):
+        path = Path(out_dir) / name
+        if path.is_file():
+            path.unlink()
+            removed.append(path)
+    return removed
 
 
 def check_out_dir(path: str | os.PathLike | None, flag: str = "--out") -> Path:
@@ -134,8 +189,39 @@ class locked:
 
 
 def repo_root() -> Path:
-    """The checkout this package was imported from (results/ lives there)."""
+    """The directory above the imported package: the source checkout for an editable install,
+    site-packages otherwise. Only developer actions and the tests of the committed results use
+    it; a command's default output is :func:`default_out_dir` of the current directory."""
     return Path(__file__).resolve().parent.parent
+
+
+def source_checkout() -> Path | None:
+    """The source checkout this package is imported from, or None when it is installed from a
+    wheel: :func:`repo_root` when it holds git metadata and this project's pyproject.toml."""
+    root = repo_root()
+    pp = root / "pyproject.toml"
+    try:
+        ours = pp.is_file() and 'name = "maglev-ftc"' in pp.read_text()
+    except OSError:
+        ours = False
+    return root if ours and (root / ".git").exists() else None
+
+
+def require_source_checkout(what: str) -> Path:
+    """The checkout's root for a developer action ``what`` that rewrites files of the source
+    (package data, committed results); UsageError unless maglev-ftc runs from a source checkout
+    and the current directory is its root."""
+    from .errors import UsageError
+
+    root = source_checkout()
+    if root is None:
+        raise UsageError(f"{what}: a developer action that rewrites files of the source checkout, but this "
+                         f"maglev-ftc is installed at {str(repo_root())!r}, not in a checkout (git clone the "
+                         "repository, pip install -e it and run this from its root)")
+    if Path.cwd().resolve() != root:
+        raise UsageError(f"{what}: a developer action that rewrites files of the source checkout; run it from "
+                         f"the checkout's root {str(root)!r} (current directory {str(Path.cwd())!r})")
+    return root
 
 
 def _git_commit() -> str | None:

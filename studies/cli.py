@@ -8,22 +8,34 @@ __all__ = ["register"]
 
 
 def register(subparsers) -> None:
+    from maglev import progress
+
     p = subparsers.add_parser(
         "study", help="run a parameter study (a built-in name or a TOML spec file)",
         description="Run a study spec through the compiled simulation core in parallel (joblib loky, or Dask), "
-                    "checkpointing every chunk; write samples.csv, summary.json, figures and README.md.")
-    p.add_argument("study", nargs="?", metavar="NAME|FILE", help="built-in study name or path to a .toml spec")
-    p.add_argument("--list", action="store_true", help="list the built-in studies and their questions")
+                    "checkpointing every chunk;\nwrite samples.csv, summary.json, figures and README.md into "
+                    "./results/studies/NAME of the current directory\n(a run with --samples/--seed changed is "
+                    "partial: it goes to partial-<selection>/ there and says so).",
+        epilog="examples:\n  maglev-ftc study --list\n  maglev-ftc study liftoff\n"
+               "  maglev-ftc study my-study.toml --samples 64 --n-jobs 2 --out my-results")
+    p.add_argument("study", nargs="?", metavar="NAME|FILE", help="built-in study name or path to a .toml spec (default: none)")
+    p.add_argument("--list", action="store_true", help="list the built-in studies and their questions (default: off)")
     p.add_argument("--samples", type=int, default=None, metavar="N",
-                   help="number of samples (grid: total, points per dimension rescaled; Sobol indices: base N)")
-    p.add_argument("--seed", type=int, default=None, metavar="S", help="root seed (overrides sampler.seed)")
+                   help="number of samples (grid: total, points per dimension rescaled; Sobol indices: base N) "
+                        "(default: the spec's)")
+    p.add_argument("--seed", type=int, default=None, metavar="S", help="root seed (default: the spec's sampler.seed)")
     p.add_argument("--n-jobs", type=int, default=None, metavar="J", help="worker processes (default: all cores)")
     p.add_argument("--chunk-size", type=int, default=None, metavar="K", help="samples per task (default: automatic)")
-    p.add_argument("--resume", action="store_true", help="continue from the checkpoints in the output directory")
-    p.add_argument("--backend", choices=("loky", "dask"), default="loky")
-    p.add_argument("--scheduler", default=None, metavar="ADDR", help="Dask scheduler address (with --backend dask)")
-    p.add_argument("--out", default=None, metavar="DIR", help="output directory (default: results/studies/NAME)")
-    p.add_argument("--json", action="store_true", help="print the summary as JSON (no progress bar)")
+    p.add_argument("--resume", action="store_true",
+                   help="continue from the checkpoints in the output directory (default: off, start afresh)")
+    p.add_argument("--backend", choices=("loky", "dask"), default="loky",
+                   help="loky worker processes here, or a Dask cluster (default: loky)")
+    p.add_argument("--scheduler", default=None, metavar="ADDR",
+                   help="Dask scheduler address, with --backend dask (default: none)")
+    p.add_argument("--out", default=None, metavar="DIR",
+                   help="output directory (default: ./results/studies/NAME of the current directory)")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON, no progress bar (default: a line)")
+    progress.add_arguments(p)
     p.set_defaults(func=_cmd_study)
 
 
@@ -32,6 +44,9 @@ def _cmd_study(args) -> int:
 
     from .spec import builtin_names, builtin_path, load_spec, resolve_spec
 
+    if args.list and (args.study or args.samples is not None or args.seed is not None or args.resume
+                      or args.out is not None):
+        raise UsageError("--list conflicts with a study name, --samples, --seed, --resume and --out: it only lists")
     if args.list:
         rows = []
         for name in builtin_names():
@@ -53,12 +68,15 @@ def _cmd_study(args) -> int:
         raise UsageError("--scheduler: only with --backend dask")
     if args.backend == "dask" and not args.scheduler:
         raise UsageError("--scheduler: the dask backend needs a scheduler address (e.g. tcp://host:8786)")
-    spec = resolve_spec(args.study).with_overrides(samples=args.samples, seed=args.seed)
+    own = resolve_spec(args.study)
+    spec = own.with_overrides(samples=args.samples, seed=args.seed)
+    changed = {k: v for k, v in (("samples", args.samples), ("seed", args.seed)) if v is not None}
+    partial = changed if spec.hash() != own.hash() else None
 
     from .study import run_study
 
     run = run_study(spec, out_dir=args.out, n_jobs=args.n_jobs, resume=args.resume, backend=args.backend,
-                    scheduler=args.scheduler, chunk_size=args.chunk_size, progress=not args.json)
+                    scheduler=args.scheduler, chunk_size=args.chunk_size, progress=True, partial=partial)
     summary = json.loads((run.out_dir / "summary.json").read_text())
     if args.json:
         print(json.dumps(summary, indent=2))
@@ -71,5 +89,6 @@ def _cmd_study(args) -> int:
         how = "all from checkpoints"
     print(f"{spec.name}: {run.n_samples} samples ({how}): {counts}; {summary['n_failures']} failures")
     print(f"wrote {run.out_dir}/samples.csv, summary.json, README.md"
-          + (f" and {len(summary['figures'])} figures" if summary["figures"] else ""))
+          + (f" and {len(summary['figures'])} figures" if summary["figures"] else "")
+          + (" (a partial run: " + ", ".join(f"--{k} {v}" for k, v in partial.items()) + ")" if partial else ""))
     return 0

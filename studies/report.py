@@ -58,6 +58,8 @@ def summarize(run, rows: Sequence[dict], csv_sha256: str) -> dict[str, Any]:
         "sobol": A.sobol(spec, rows),
         "figures": [f.filename for f in spec.figures],
         "check_samples": [rows[i] for i in _check_indices(len(rows))],
+        "partial": run.partial is not None,
+        "selection": run.partial,
         "samples_csv_sha256": csv_sha256,
         "spec": spec.canonical(),
         "run": _run_info(run),
@@ -285,7 +287,12 @@ def _key_of(entry: dict, names: Sequence[str]):
 def render_readme(spec: StudySpec, s: dict[str, Any], command: str) -> str:
     n = s["n_samples"]
     c = {k: v for k, v in s["counts"].items() if v}
-    lines = [f"# Study `{spec.name}`", "", f"**Question.** {spec.question}", ""]
+    lines = [f"# Study `{spec.name}`", ""]
+    if s.get("partial"):
+        changed = ", ".join(f"{k} {v}" for k, v in s["selection"].items())
+        lines += [f"**Partial run**: the spec's design changed on the command line ({changed}); not the study "
+                  "the spec defines.", ""]
+    lines += [f"**Question.** {spec.question}", ""]
     if spec.description:
         lines += [spec.description, ""]
     dims = []

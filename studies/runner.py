@@ -54,15 +54,11 @@ def default_chunk_size(n: int, n_jobs: int) -> int:
 
 
 def progress_enabled(requested: bool = True) -> bool:
-    """A bar only for a person at a terminal: not in CI (env CI set) and not into a pipe."""
-    if not requested:
-        return False
-    if os.environ.get("CI"):
-        return False
-    try:
-        return sys.stderr.isatty()
-    except (AttributeError, ValueError):
-        return False
+    """A bar only for a person at a terminal, as :func:`maglev.progress.enabled` decides (not
+    with -q or --json, not in CI (env CI set), not into a pipe)."""
+    from maglev import progress
+
+    return bool(requested) and progress.enabled()
 
 
 def _evaluate_chunk(scenarios: Sequence) -> list[dict[str, Any]]:

@@ -47,12 +47,17 @@ class StudyRun:
     wall_s: float
     n_jobs: int
     backend: str
+    #: What a partial run changed from the spec (e.g. ``{"samples": 64}``), None for the spec's own design.
+    partial: dict | None = None
 
 
-def default_out_dir(spec: StudySpec) -> Path:
-    from maglev.output import repo_root
+def default_out_dir(spec: StudySpec, partial: dict | None = None) -> Path:
+    """``./results/studies/<name>`` of the current directory; a partial run (the spec with
+    ``--samples``/``--seed`` changed) in its ``partial-<selection>`` subdirectory."""
+    from maglev import output
 
-    return repo_root() / "results" / "studies" / spec.name
+    out = output.default_out_dir("studies") / spec.name
+    return output.partial_dir(out, partial) if partial else out
 
 
 def columns_of(spec: StudySpec) -> list[str]:
@@ -158,16 +163,22 @@ def _missing_ranges(n: int, done: dict[tuple[int, int], Path], size: int) -> lis
 
 def run_study(spec: StudySpec, out_dir: str | Path | None = None, n_jobs: int | None = None,
               resume: bool = False, backend: str = "loky", scheduler: str | None = None,
-              chunk_size: int | None = None, progress: bool = True, analyse: bool = True) -> StudyRun:
-    """Run ``spec`` into ``out_dir`` (default ``results/studies/<name>``): samples.csv and, with
-    ``analyse``, summary.json, the figures and README.md (see :mod:`studies.report`)."""
+              chunk_size: int | None = None, progress: bool = True, analyse: bool = True,
+              partial: dict | None = None) -> StudyRun:
+    """Run ``spec`` into ``out_dir`` (default :func:`default_out_dir`): samples.csv and, with
+    ``analyse``, summary.json, the figures and README.md (see :mod:`studies.report`).
+    ``partial``: what the command line changed from the spec's own design (the reports say
+    they are partial and list it; a partial run never replaces a complete summary.json)."""
     if backend not in ("loky", "dask"):
         raise StudyError("--backend", f"must be loky|dask, got {backend!r}")
     if backend == "dask" and not scheduler:
         raise StudyError("--scheduler", "the dask backend needs a scheduler address (e.g. tcp://host:8786)")
     if chunk_size is not None and (isinstance(chunk_size, bool) or chunk_size < 1):
         raise StudyError("chunk_size", f"must be a positive integer, got {chunk_size!r}")
-    out = Path(out_dir) if out_dir is not None else default_out_dir(spec)
+    from maglev.output import refuse_partial_over_complete
+
+    out = Path(out_dir) if out_dir is not None else default_out_dir(spec, partial)
+    refuse_partial_over_complete(out, "summary.json", partial is not None)
     chunk_dir = out / "chunks"
     rows, blocks = design(spec)
     n = len(rows)
@@ -227,7 +238,7 @@ def run_study(spec: StudySpec, out_dir: str | Path | None = None, n_jobs: int | 
     body = "".join(done[k].read_text() for k in sorted(done))
     atomic_write_text(out / "samples.csv", header + body)
     run = StudyRun(spec=spec, out_dir=out, n_samples=n, computed=sum(b - a for a, b in todo),
-                   wall_s=wall, n_jobs=jobs, backend=backend)
+                   wall_s=wall, n_jobs=jobs, backend=backend, partial=partial)
     if analyse:
         from .report import write_outputs
 

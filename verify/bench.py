@@ -401,7 +401,7 @@ def markdown(doc: dict[str, Any]) -> str:
 
 
 def _cmd_bench(args) -> int:
-    from maglev import output
+    from maglev import output, progress
     from maglev.errors import UsageError
 
     only = args.only
@@ -409,10 +409,27 @@ def _cmd_bench(args) -> int:
         bad = [s for s in only if s not in SECTIONS]
         if bad:
             raise UsageError(f"--only: unknown section {bad[0]!r} (allowed: {', '.join(SECTIONS)})")
-    out_dir = output.check_out_dir(args.out if args.out is not None else output.default_out_dir("bench"), "--out")
-    quiet = args.json or getattr(args, "quiet", False)
-    with output.locked(out_dir, "bench"):
-        doc = run_all(quick=args.quick, only=only, log=None if quiet else (lambda m: print(m, file=sys.stderr)))
+    sections = [s for s in SECTIONS if not only or s in only]
+    partial = {k: v for k, v in (("quick", args.quick), ("only", sections if only and len(sections) < len(SECTIONS)
+                                                         else None)) if v} or None
+    default = output.default_out_dir("bench")
+    out_dir = output.check_out_dir(args.out if args.out is not None else
+                                   (output.partial_dir(default, partial) if partial else default), "--out")
+    output.refuse_partial_over_complete(out_dir, "bench.json", partial is not None)
+    with output.locked(out_dir, "bench"), progress.bar(len(sections), "bench", unit="section") as bar:
+        started = []
+
+        def log(message: str) -> None:  # run_all calls it before each section
+            if started:
+                bar.update(1)
+            started.append(message)
+            bar.set_description_str(message.rstrip(" ."))
+            progress.say(message)
+
+        doc = run_all(quick=args.quick, only=only, log=log)
+        bar.update(len(sections) - bar.n)
+        doc["partial"] = partial is not None
+        doc["selection"] = partial
         output.write_json(out_dir / "bench.json", doc)
         output.atomic_write_text(out_dir / "bench.md", markdown(doc))
     if args.json:
@@ -421,15 +438,25 @@ def _cmd_bench(args) -> int:
         for r in doc["headline"]:
             met = "" if r["met"] is None else ("  ok" if r["met"] else "  NOT MET")
             print(f"{r['what'][:70]:70s} {_fmt(r['measured'], r['unit']):>16s}  {r['goal'] or '':>8s}{met}")
-        print(f"wrote {out_dir}/bench.md and bench.json")
+        print(f"wrote {out_dir}/bench.md and bench.json" + (" (a partial run)" if partial else ""))
     return 0
 
 
 def register(sub) -> None:
+    from maglev import progress
+
     p = sub.add_parser("bench", help="speed, memory and accuracy against the peers, measured in one run",
-                       description=__doc__.split("\n\n")[0])
-    p.add_argument("--quick", action="store_true", help="smaller samples and fewer repeats (minutes, not tens of minutes)")
-    p.add_argument("--only", nargs="+", metavar="SECTION", help=f"run only these sections ({', '.join(SECTIONS)})")
-    p.add_argument("--json", action="store_true", help="print the whole document as JSON")
-    p.add_argument("--out", metavar="DIR", help="where bench.md and bench.json go (default: ./results/bench of the current directory)")
+                       description=__doc__.split("\n\n")[0].replace("``maglev-ftc bench``: ", "")
+                       + "\nWithout --out: ./results/bench of the current directory; a partial run (--quick, "
+                         "--only) goes to partial-<selection>/ there\nand says so in bench.json (\"partial\": true).",
+                       epilog="examples:\n  maglev-ftc bench\n  maglev-ftc bench --quick --only single batch\n"
+                              "  maglev-ftc bench --only lmi --json --out /tmp/bench")
+    p.add_argument("--quick", action="store_true",
+                   help="smaller samples and fewer repeats, minutes not tens of minutes; a partial run (default: off)")
+    p.add_argument("--only", nargs="+", metavar="SECTION",
+                   help=f"run only these sections, a partial run ({', '.join(SECTIONS)}) (default: all)")
+    p.add_argument("--json", action="store_true", help="print the whole document as JSON, no progress bar (default: a table)")
+    p.add_argument("--out", metavar="DIR",
+                   help="where bench.md and bench.json go (default: ./results/bench of the current directory)")
+    progress.add_arguments(p)
     p.set_defaults(func=_cmd_bench)

@@ -1006,9 +1006,11 @@ def not_applicable(claim_id: str, controller: str) -> str | None:
 
 
 def run_claims(ids: list[str] | None, profile: Profile, out_dir=None, figures: bool = True,
-               controller: str = "adaptive", progress: Callable[[str], None] | None = None) -> tuple[list[dict], dict]:
+               controller: str = "adaptive", progress: Callable[[str], None] | None = None,
+               done: Callable[[dict], None] | None = None) -> tuple[list[dict], dict]:
     """Run the checks of ``ids`` (all if None) that apply to ``controller``; return one
-    JSON-ready row per claim run, and run info (with the claims skipped and why)."""
+    JSON-ready row per claim run, and run info (with the claims skipped and why).
+    ``progress(claim id)`` is called before each check, ``done(row)`` after it."""
     ctx = Context(profile, out_dir, figures, controller)
     rows = []
     skipped = []
@@ -1031,6 +1033,8 @@ def run_claims(ids: list[str] | None, profile: Profile, out_dir=None, figures: b
                      "details": out.details, "counterexample": cex, "applies_to": APPLIES_TO[claim.id],
                      "unconfirmed_candidates": (out.counterexample or {}).get("unconfirmed") if not cex else None,
                      "seconds": round(time.time() - t, 2)})
+        if done is not None:
+            done(rows[-1])
     info = {"profile": profile.name, "simulations": ctx.simulations, "seconds": round(time.time() - t0, 1),
             "controller": controller, "law": ctx.law.description or controller, "law_origin": ctx.law.origin,
             "skipped": skipped}

@@ -3,9 +3,13 @@
 ``--profile quick`` (the README's main job, <= 3 min on 2 cores) or ``thorough``; ``--only ID``
 restricts to some claims; ``--controller LAW`` runs the claims that apply to another law (a
 registered name, an entry point, ``package.module:NAME`` or ``file.py:NAME``) and lists the
-ones skipped, with why; ``--json`` prints the document; ``--out DIR`` (default results/verify,
-results/verify/controller-<law> for another law) receives claims.md, claims.json and one figure
-per counterexample.
+ones skipped, with why; ``--json`` prints the document; ``--out DIR`` receives claims.md,
+claims.json and one figure per counterexample. Without ``--out``: ``./results/verify`` of the
+current directory (``.../thorough`` for the thorough profile, ``.../controller-<law>`` for
+another law), and a partial run (``--only`` a subset) goes to its own ``partial-<ids>``
+subdirectory. A partial report says so (``"partial": true`` and the selection) and never
+replaces a complete one; figures of claims the run did not produce are removed from the
+directory the report owns.
 """
 
 from __future__ import annotations
@@ -14,28 +18,66 @@ import json
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("verify", help="check the paper's claims; print the verdict table")
-    p.add_argument("--profile", choices=("quick", "thorough"), default="quick")
-    p.add_argument("--only", nargs="+", metavar="ID", default=None, help="claim ids (see --list)")
-    p.add_argument("--list", action="store_true", help="list the claim ids (and which laws they apply to) and exit")
+    from maglev import progress
+
+    p = subparsers.add_parser(
+        "verify", help="check the paper's claims; print the verdict table",
+        description="Run the checks of the paper's claims and print the verdict table; write claims.md, claims.json\n"
+                    "and one figure per counterexample. Without --out: ./results/verify (thorough: .../thorough,\n"
+                    "another law: .../controller-<law>); a partial run (--only a subset) goes to partial-<ids>/ there,\n"
+                    "says so in its report and never replaces a complete report.",
+        epilog=("examples:\n  maglev-ftc verify\n  maglev-ftc verify --only exp1-liftoff global-stability\n"
+                "  maglev-ftc verify --profile thorough --json > claims.json"))
+    p.add_argument("--profile", choices=("quick", "thorough"), default="quick",
+                   help="sampling effort: quick (<= 3 min on 2 cores) or thorough (default: quick)")
+    p.add_argument("--only", nargs="+", metavar="ID", default=None,
+                   help="run only these claim ids, see --list (default: all; a subset is a partial report)")
+    p.add_argument("--list", action="store_true",
+                   help="list the claim ids (and which laws they apply to) and exit (default: off)")
     p.add_argument("--controller", metavar="LAW", default="adaptive",
-                   help="the law whose claims are checked (default: adaptive, the paper's); claims that do "
-                        "not apply to it are skipped and listed")
-    p.add_argument("--json", action="store_true", help="print the result document as JSON")
-    p.add_argument("--out", metavar="DIR", default=None, help="output directory (default: results/verify)")
+                   help="the law whose claims are checked; claims that do not apply to it are skipped and "
+                        "listed (default: adaptive, the paper's)")
+    p.add_argument("--json", action="store_true", help="print the result document as JSON, no progress bar (default: a table)")
+    p.add_argument("--out", metavar="DIR", default=None,
+                   help="output directory (default: ./results/verify of the current directory; see above)")
+    progress.add_arguments(p)
     p.set_defaults(func=_cmd_verify)
 
 
-def _cmd_verify(args) -> int:
+def _default_out(profile: str, controller: str, partial: dict | None):
+    """``./results/verify[/thorough][/controller-<law>][/partial-<ids>]``."""
     import re
 
     from maglev import output
+
+    out = output.default_out_dir("verify")
+    if profile != "quick":
+        out = out / profile
+    if controller != "adaptive":
+        out = out / ("controller-" + re.sub(r"[^A-Za-z0-9_.-]+", "_", controller).strip("_"))
+    return output.partial_dir(out, partial) if partial else out
+
+
+def _figure_names() -> set[str]:
+    """Every figure name verify may write into its output directory (one per claim)."""
+    from .claims import BY_ID
+
+    return {f"counterexample-{cid}.png" for cid in BY_ID}
+
+
+def _cmd_verify(args) -> int:
+    from pathlib import Path
+
+    from maglev import output, progress
     from maglev.errors import UsageError
     from maglev.registry import get_law
 
-    from .claims import APPLIES_TO, BY_ID, CLAIMS, PROFILES, run_claims
+    from .claims import APPLIES_TO, BY_ID, CLAIMS, PROFILES, not_applicable, run_claims
     from .report import document, write
 
+    if args.list and (args.only or args.json or args.out is not None or args.profile != "quick"
+                      or args.controller != "adaptive"):
+        raise UsageError("--list conflicts with --only/--json/--out/--profile/--controller: it only lists the claims")
     if args.list:
         for c in CLAIMS:
             print(f"{c.id:26s} {APPLIES_TO[c.id]:10s} {c.source}")
@@ -45,13 +87,23 @@ def _cmd_verify(args) -> int:
         unknown = [i for i in args.only if i not in BY_ID]
         if unknown:
             raise UsageError(f"--only: unknown claim id {unknown[0]!r} (allowed: {', '.join(BY_ID)})")
-    default = output.repo_root() / "results" / "verify"
-    if args.controller != "adaptive":
-        default = default / ("controller-" + re.sub(r"[^A-Za-z0-9_.-]+", "_", args.controller).strip("_"))
-    out_dir = args.out or str(default)
-    rows, info = run_claims(args.only, PROFILES[args.profile], out_dir=out_dir, controller=args.controller)
-    doc = document(rows, info)
-    write(doc, out_dir)
+    applicable = [c.id for c in CLAIMS if not_applicable(c.id, args.controller) is None]
+    chosen = [i for i in applicable if args.only is None or i in args.only]
+    partial = {"only": chosen} if args.only and set(chosen) != set(applicable) else None
+    out_dir = output.check_out_dir(args.out if args.out is not None else _default_out(args.profile, args.controller,
+                                                                                       partial), "--out")
+    output.refuse_partial_over_complete(out_dir, "claims.json", partial is not None)
+    with output.locked(out_dir, "verify"), _ClaimsBar(len(chosen)) as bar:
+        rows, info = run_claims(args.only, PROFILES[args.profile], out_dir=str(out_dir), controller=args.controller,
+                                progress=bar.start, done=bar.done)
+        doc = document(rows, info)
+        doc["partial"] = partial is not None
+        doc["selection"] = partial
+        write(doc, out_dir)
+        written = {Path(c["counterexample"]["figure"]).name for c in doc["claims"]
+                   if c["counterexample"] and c["counterexample"]["figure"]}
+        for path in output.remove_stale(out_dir, _figure_names(), written):
+            progress.say(f"verify: removed {path} (a figure this run did not produce)")
     if args.json:
         print(json.dumps(output.to_jsonable(doc), indent=2))
         return 0
@@ -63,5 +115,35 @@ def _cmd_verify(args) -> int:
     for sk in info["skipped"]:
         print(f"{sk['id']:26s} {'skipped':22s} {sk['reason']}")
     print(f"\n{info['simulations']} simulations in {info['seconds']:g} s (profile {info['profile']}); "
-          f"wrote {out_dir}/claims.md and claims.json")
+          f"wrote {out_dir}/claims.md and claims.json" + (" (a partial report: --only)" if partial else ""))
     return 0
+
+
+class _ClaimsBar:
+    """One bar over the claims with the running verdict counts (on a terminal only; see
+    :mod:`maglev.progress`); the simulation batches of each claim have their own bar
+    (:mod:`verify.evaluate`)."""
+
+    def __init__(self, total: int):
+        from maglev import progress
+
+        self._progress = progress
+        self.bar = progress.bar(total, "claims", unit="claim")
+        self.counts: dict[str, int] = {}
+
+    def start(self, claim_id: str) -> None:
+        self.bar.set_description_str(f"claim {claim_id}")
+        self._progress.say(f"verify: {claim_id} ...")
+
+    def done(self, row: dict) -> None:
+        self.counts[row["verdict"]] = self.counts.get(row["verdict"], 0) + 1
+        self.bar.update(1)
+        self.bar.set_postfix_str(", ".join(f"{v} {k}" for k, v in sorted(self.counts.items())))
+        self._progress.say(f"verify: {row['id']}: {row['verdict']} ({row['seconds']:g} s)")
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.bar.close()
+        return False

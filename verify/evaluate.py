@@ -27,15 +27,22 @@ def _runner():
 
 def evaluate(scenarios: Sequence[Scenario], n_jobs: int | None = None) -> list[dict[str, Any]]:
     """Flat metric dicts of every scenario, in input order."""
+    from maglev import progress
+
     scenarios = list(scenarios)
     if not scenarios:
         return []
     runner = _runner()
+    progress.say(f"verify: a batch of {len(scenarios)} simulations")
     if runner is not None and len(scenarios) >= MIN_FOR_RUNNER:
-        return list(runner(scenarios, n_jobs=n_jobs, progress=False))
+        # The runner's bar (rate, ETA, per chunk), on a terminal only (maglev.progress).
+        return list(runner(scenarios, n_jobs=n_jobs, progress=True))
     from maglev.simulate import simulate_batch
 
-    return simulate_batch(scenarios, n_threads=n_jobs)
+    with progress.bar(len(scenarios), "simulate", unit="sim", leave=False) as bar:
+        out = simulate_batch(scenarios, n_threads=n_jobs)
+        bar.update(len(out))
+    return out
 
 
 def engine() -> str:

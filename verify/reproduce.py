@@ -442,8 +442,10 @@ def design_column(rows: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def reproduce(out_dir: Path, quick: bool = False, figures: bool = True, calibrate: bool = True,
-              n_threads: int | None = None, log=print) -> dict[str, Any]:
-    """Run everything, write table.md/table.json (+ figures, calibration) to ``out_dir``."""
+              n_threads: int | None = None, log=print, partial: dict | None = None) -> dict[str, Any]:
+    """Run everything, write table.md/table.json (+ figures, calibration) to ``out_dir``.
+    ``log(message)`` after each stage (runs, figures, calibration). ``partial``: the flags that
+    made this a partial run (None: complete), recorded in table.json and table.md."""
     from maglev import output
 
     t0 = time.perf_counter()
@@ -486,9 +488,13 @@ def reproduce(out_dir: Path, quick: bool = False, figures: bool = True, calibrat
                              (" --no-calibrate", not calibrate)) if on]
     doc["provenance"] = output.provenance(command="maglev-ftc reproduce" + "".join(flags),
                                           elapsed_s=time.perf_counter() - t0)
+    doc["partial"] = partial is not None
+    doc["selection"] = partial
     output.write_json(out_dir / "table.json", doc)
+    note = ("**Partial run** (" + ", ".join("--" + k for k in partial) + "): not the complete reproduction "
+            "(`maglev-ftc reproduce`).\n\n") if partial else ""
     output.atomic_write_text(out_dir / "table.md", "# Paper reproduction: the paper's figures against simulation\n\n"
-                             + render_table_md(rows))
+                             + note + render_table_md(rows))
     return doc
 
 
@@ -554,42 +560,84 @@ def update_readme(block: str, readme: Path | None = None) -> None:
 
 
 def _cmd_reproduce(args) -> int:
-    from maglev import output
+    from maglev import output, progress
+
+    from .figures import PAPER_FIGURES, figure_file
 
     if args.threads is not None and args.threads < 1:
         raise UsageError("--threads: must be a positive integer")
-    out = Path(args.out) if args.out else output.repo_root() / "results" / "paper"
     if args.readme_only:
+        given = [f for f, on in (("--quick", args.quick), ("--no-figures", args.no_figures),
+                                 ("--no-calibrate", args.no_calibrate), ("--threads", args.threads is not None),
+                                 ("--json", args.json)) if on]
+        if given:
+            raise UsageError(f"--readme-only conflicts with {given[0]}: it runs nothing, it rebuilds README.md's block")
+    if args.quick and args.no_calibrate:
+        raise UsageError("--quick conflicts with --no-calibrate: --quick only coarsens the calibration grid")
+    if args.readme_only:
+        root = output.require_source_checkout("reproduce --readme-only")
+        out = Path(args.out) if args.out else root / "results" / "paper"
         interp = out / "interpretation.md"
         if not (out / "table.md").exists() or not interp.exists():
             raise UsageError(f"--readme-only: needs {out}/table.md (run 'maglev-ftc reproduce') and a "
                              f"hand-written {interp}")
-        update_readme(readme_block(out.resolve(), interp.read_text()))
+        update_readme(readme_block(out.resolve(), interp.read_text()), root / "README.md")
         print("updated the reproduce block of README.md")
         return 0
-    log = (lambda *a, **k: None) if args.json else print
-    doc = reproduce(out, quick=args.quick, figures=not args.no_figures, calibrate=not args.no_calibrate,
-                    n_threads=args.threads, log=log)
+    partial = {k: True for k, on in (("quick", args.quick), ("no-figures", args.no_figures),
+                                     ("no-calibrate", args.no_calibrate)) if on} or None
+    default = output.default_out_dir("paper")
+    out = output.check_out_dir(args.out if args.out is not None else
+                               (output.partial_dir(default, partial) if partial else default), "--out")
+    output.refuse_partial_over_complete(out, "table.json", partial is not None)
+    stages = 1 + (not args.no_figures) + (not args.no_calibrate)
+    with output.locked(out, "reproduce"), progress.bar(stages, "reproduce", unit="stage") as bar:
+        def log(message: str) -> None:
+            bar.update(1)
+            progress.say(f"reproduce: {message}")
+
+        doc = reproduce(out, quick=args.quick, figures=not args.no_figures, calibrate=not args.no_calibrate,
+                        n_threads=args.threads, log=log, partial=partial)
+        drawn = {Path(f["file"]).name for f in doc.get("figures", []) if isinstance(f, dict) and f.get("file")}
+        for path in output.remove_stale(out, {figure_file(n) for n in PAPER_FIGURES}, drawn):
+            progress.say(f"reproduce: removed {path} (a figure this run did not draw)")
     if args.json:
-        print(json.dumps(output.to_jsonable({k: doc[k] for k in ("tolerance", "rows", "calibration")
-                                             if k in doc}), indent=2))
+        print(json.dumps(output.to_jsonable({k: doc[k] for k in ("tolerance", "rows", "calibration", "partial",
+                                                                 "selection") if k in doc}), indent=2))
     else:
         print(render_table_md(doc["rows"]))
         print(f"wrote {out}/table.md, table.json" + (", fig*.png" if not args.no_figures else "")
-              + (", calibration.json/.md" if not args.no_calibrate else ""))
+              + (", calibration.json/.md" if not args.no_calibrate else "")
+              + (" (a partial run: " + ", ".join("--" + k for k in partial) + ")" if partial else ""))
     return 0
 
 
+def _first_line() -> str:
+    line = __doc__.splitlines()[0].replace("``maglev-ftc reproduce``: ", "")
+    return line[:1].upper() + line[1:]
+
+
 def register(sub) -> None:
+    from maglev import progress
+
     p = sub.add_parser("reproduce", help="the paper's Experiments 1-2 against the design and realistic models",
-                       description=__doc__.splitlines()[0])
-    p.add_argument("--out", metavar="DIR", help="output directory (default: results/paper/ of the checkout)")
-    p.add_argument("--json", action="store_true", help="print the table (and calibration) as JSON")
-    p.add_argument("--quick", action="store_true", help="coarse calibration grid (<= 2 min on 2 cores)")
-    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    p.add_argument("--no-calibrate", action="store_true", help="skip the calibration search")
-    p.add_argument("--threads", type=int, default=None, help="threads for batch runs (default: numba's)")
+                       description=_first_line() + ".\nWithout --out: ./results/paper of the current "
+                       "directory; a partial run (--quick, --no-figures, --no-calibrate)\ngoes to "
+                       "partial-<flags>/ there and says so in table.json (\"partial\": true) and table.md.",
+                       epilog="examples:\n  maglev-ftc reproduce\n  maglev-ftc reproduce --quick --out /tmp/paper\n"
+                              "  maglev-ftc reproduce --no-calibrate --json")
+    p.add_argument("--out", metavar="DIR",
+                   help="output directory (default: ./results/paper of the current directory)")
+    p.add_argument("--json", action="store_true", help="print the table (and calibration) as JSON, no progress bar "
+                                                       "(default: a markdown table)")
+    p.add_argument("--quick", action="store_true",
+                   help="coarse calibration grid, <= 2 min on 2 cores; a partial run (default: off, the full grid)")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures; a partial run (default: off)")
+    p.add_argument("--no-calibrate", action="store_true", help="skip the calibration search; a partial run (default: off)")
+    p.add_argument("--threads", type=int, default=None, metavar="N",
+                   help="threads for batch runs (default: numba's, all cores)")
     p.add_argument("--readme-only", action="store_true",
-                   help="only rebuild README.md's reproduce block from the results in --out and their "
-                        "interpretation.md")
+                   help="developer action, from the source checkout's root: only rebuild README.md's reproduce "
+                        "block from the results in --out and their interpretation.md (default: off)")
+    progress.add_arguments(p)
     p.set_defaults(func=_cmd_reproduce)
