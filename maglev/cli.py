@@ -120,7 +120,9 @@ def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def scenario_from_args(args, base: Scenario | None = None) -> Scenario:
-    """The scenario a command line describes; a flag and a --set that disagree are a conflict."""
+    """The scenario a command line describes. A flag and a --set that disagree are a conflict,
+    and so is a --set inside the fault section of a side a --fault gives (the --fault defines
+    all of it: kind, degree, time and the options)."""
     flags: dict[str, tuple[str, Any]] = {}
 
     def put(name: str, value: Any, flag: str) -> None:
@@ -148,6 +150,10 @@ def scenario_from_args(args, base: Scenario | None = None) -> Scenario:
         for k, v in f.items():
             put(k, v, "--fault")
     for k, v in parse_set(args.set).items():
+        section = k.split(".")[0]
+        if section in sides:  # --fault defines the whole section: a --set inside it is a second definition
+            raise UsageError(f"--set {k} conflicts with --fault {section[len('fault_'):]}:...: give the "
+                             f"{section} fault either with --fault or with --set {section}.*, not both")
         put(k, v, f"--set {k}")
     upd = {k: v for k, (_, v) in flags.items()}
     base = base or Scenario()
@@ -245,6 +251,8 @@ def _cmd_params(args) -> int:
 
     if args.controller:
         Scenario(controller=args.controller)  # registers a user's law, or raises naming it
+    if args.laws and args.json:
+        raise UsageError("--laws conflicts with --json: the list of laws is a table only")
     if args.laws:
         for name in registry.law_names():
             law = registry.get_law(name)

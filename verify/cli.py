@@ -88,6 +88,9 @@ def _cmd_verify(args) -> int:
         if unknown:
             raise UsageError(f"--only: unknown claim id {unknown[0]!r} (allowed: {', '.join(BY_ID)})")
     applicable = [c.id for c in CLAIMS if not_applicable(c.id, args.controller) is None]
+    if args.only and not set(args.only) & set(applicable):
+        raise UsageError(f"--only conflicts with --controller {args.controller}: none of "
+                         f"{', '.join(args.only)} applies to that law (see --list)")
     chosen = [i for i in applicable if args.only is None or i in args.only]
     partial = {"only": chosen} if args.only and set(chosen) != set(applicable) else None
     out_dir = output.check_out_dir(args.out if args.out is not None else _default_out(args.profile, args.controller,

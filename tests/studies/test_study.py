@@ -207,3 +207,26 @@ def test_a_combination_the_core_refuses_is_that_samples_error(tmp_path):
     bad = [r for r in rows if r["control.rate_hz"] == 0.0 and r["control.delay_steps"] == 1]
     assert len(bad) == 1 and bad[0]["status"] == "error" and "control.delay_steps" in bad[0]["error"]
     assert all(r["status"] != "error" for r in rows if r is not bad[0])
+
+
+def test_a_changed_design_is_a_partial_run_in_its_own_subdirectory(tmp_path, monkeypatch, capsys, study_main):
+    """No --out: ./results/studies/NAME of the current directory; --samples other than the
+    spec's is partial (its own subdirectory, marked in summary.json and README.md) and never
+    replaces the complete summary."""
+    main = study_main
+    path, _ = _spec(tmp_path, n=4)
+    monkeypatch.chdir(tmp_path)
+    assert main(["study", str(path), "--n-jobs", "1", "-q"]) == 0
+    full = tmp_path / "results" / "studies" / "tiny"
+    assert json.loads((full / "summary.json").read_text())["partial"] is False
+    assert main(["study", str(path), "--samples", "3", "--n-jobs", "1", "-q"]) == 0
+    part = full / "partial-samples-3"
+    s = json.loads((part / "summary.json").read_text())
+    assert s["partial"] is True and s["selection"] == {"samples": 3} and s["n_samples"] == 3
+    assert "**Partial run**" in (part / "README.md").read_text()
+    assert json.loads((full / "summary.json").read_text())["n_samples"] == 4
+    assert main(["study", str(path), "--samples", "4", "--n-jobs", "1", "-q"]) == 0  # the spec's own: complete
+    assert not (full / "partial-samples-4").exists()
+    capsys.readouterr()
+    assert main(["study", str(path), "--samples", "3", "--n-jobs", "1", "--out", str(full)]) == 2
+    assert "complete report" in capsys.readouterr().err

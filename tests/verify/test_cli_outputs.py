@@ -1,0 +1,52 @@
+"""Where verify writes a partial run, what its report says, and the figures it leaves (issue 13)."""
+
+from __future__ import annotations
+
+import json
+
+from maglev.cli import main
+
+ONE = "exp1-liftoff"  # two simulations: the cheapest claim, and it has a counterexample figure
+
+
+def test_a_partial_run_goes_to_its_own_subdirectory_and_says_so(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert main(["verify", "--only", ONE, "-q"]) == 0
+    out = tmp_path / "results" / "verify" / f"partial-only-{ONE}"
+    doc = json.loads((out / "claims.json").read_text())
+    assert doc["partial"] is True and doc["selection"] == {"only": [ONE]}
+    assert [c["id"] for c in doc["claims"]] == [ONE]
+    md = (out / "claims.md").read_text()
+    assert "**Partial report**" in md and f"--only {ONE}" in md
+    assert not (tmp_path / "results" / "verify" / "claims.json").exists()
+    assert str(out) in capsys.readouterr().out
+
+
+def test_figures_of_claims_not_run_are_removed_and_a_complete_report_is_kept(tmp_path, capsys):
+    stale = tmp_path / "counterexample-global-stability.png"
+    mine = tmp_path / "notes.png"
+    stale.write_text("old")
+    mine.write_text("not the suite's")
+    assert main(["verify", "--only", ONE, "--out", str(tmp_path), "-q"]) == 0
+    assert not stale.exists() and mine.exists()
+    doc = json.loads((tmp_path / "claims.json").read_text())
+    figures = {c["counterexample"]["figure"] for c in doc["claims"] if c["counterexample"]}
+    assert all((tmp_path / f).exists() for f in figures)
+
+    complete = tmp_path / "complete"
+    complete.mkdir()
+    (complete / "claims.json").write_text(json.dumps({"claims": [], "profile": "quick"}))
+    capsys.readouterr()
+    assert main(["verify", "--only", ONE, "--out", str(complete)]) == 2
+    assert "complete report" in capsys.readouterr().err
+    assert json.loads((complete / "claims.json").read_text()) == {"claims": [], "profile": "quick"}
+
+
+def test_only_claims_that_do_not_apply_to_the_law_is_a_conflict(tmp_path, monkeypatch, capsys):
+    from verify.claims import APPLIES_TO, CLAIMS, not_applicable
+
+    paper_only = [c.id for c in CLAIMS if not_applicable(c.id, "passive") is not None]
+    assert paper_only, APPLIES_TO
+    monkeypatch.chdir(tmp_path)
+    assert main(["verify", "--controller", "passive", "--only", paper_only[0]]) == 2
+    assert "conflicts with --controller passive" in capsys.readouterr().err
