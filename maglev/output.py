@@ -29,12 +29,19 @@ MIN_FREE_BYTES = 20 * 2**20
 LOCK_NAME = ".maglev-ftc.lock"
 
 
+#: The packages whose versions every result's provenance names: the numerics (numpy, scipy, numba
+#: and its code generator llvmlite), the LMI solvers, the sampling and parallel machinery, the
+#: figures. constraints.txt pins all but maglev-ftc itself (tests/test_constraints.py).
+VERSIONED = ("maglev-ftc", "numpy", "scipy", "numba", "llvmlite", "cvxpy", "clarabel", "hypothesis", "joblib",
+             "matplotlib")
+
+
 def versions() -> dict[str, str]:
     """Versions of Python and of every package a number here depends on."""
     from importlib import metadata
 
     out = {"python": platform.python_version()}
-    for pkg in ("maglev-ftc", "numpy", "scipy", "numba", "cvxpy", "clarabel", "hypothesis", "joblib"):
+    for pkg in VERSIONED:
         try:
             out[pkg] = metadata.version(pkg)
         except metadata.PackageNotFoundError:
