@@ -85,9 +85,10 @@ def build_report(n_threads: int = 2) -> dict:
 
 
 def write_report(root: Path | None = None) -> Path:
+    """Write ``root/results/lmi/report.json`` (``root`` default: the current directory)."""
     from maglev import output
 
-    root = Path(root) if root is not None else output.repo_root()
+    root = Path(root) if root is not None else Path.cwd()
     path = root / REPORT_PATH
     output.write_json(path, build_report())
     return path

@@ -232,12 +232,18 @@ def require_source_checkout(what: str) -> Path:
 
 
 def _git_commit() -> str | None:
+    """The commit of the source checkout the code runs from (``+dirty`` with local changes);
+    None when installed from a wheel (no checkout: not the git state of whatever directory
+    holds site-packages)."""
+    root = source_checkout()
+    if root is None:
+        return None
     try:
-        res = subprocess.run(["git", "rev-parse", "HEAD"], cwd=repo_root(), capture_output=True,
+        res = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True,
                              text=True, timeout=5)
         if res.returncode == 0:
             dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
-                                   cwd=repo_root(), capture_output=True, text=True, timeout=5).stdout.strip()
+                                   cwd=root, capture_output=True, text=True, timeout=5).stdout.strip()
             return res.stdout.strip() + ("+dirty" if dirty else "")
     except (OSError, subprocess.SubprocessError):
         pass

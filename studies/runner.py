@@ -144,7 +144,7 @@ def evaluate(scenarios: list, n_jobs: int | None = None, chunk_size: int | None 
         raise ValueError(f"chunk_size must be a positive integer, got {chunk_size!r}")
     size = int(chunk_size) if chunk_size is not None else default_chunk_size(n, jobs)
     chunks = [scenarios[a:a + size] for a in range(0, n, size)]
-    bar = _bar(n, "simulate") if progress_enabled(progress) else None
+    bar = _bar(n, "simulate", leave=False) if progress_enabled(progress) else None
     out: list[dict[str, Any]] = []
     try:
         for _, res in evaluate_chunks(chunks, n_jobs=jobs):
@@ -157,10 +157,10 @@ def evaluate(scenarios: list, n_jobs: int | None = None, chunk_size: int | None 
     return out
 
 
-def _bar(total: int, desc: str, initial: int = 0):
+def _bar(total: int, desc: str, initial: int = 0, leave: bool = True):
     from tqdm import tqdm
 
-    return tqdm(total=total, initial=initial, desc=desc, unit="sim", dynamic_ncols=True,
+    return tqdm(total=total, initial=initial, desc=desc, unit="sim", dynamic_ncols=True, leave=leave,
                 smoothing=0.1, file=sys.stderr)
 
 

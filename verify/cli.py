@@ -148,5 +148,6 @@ class _ClaimsBar:
         return self
 
     def __exit__(self, *exc):
+        self.bar.set_description_str("claims", refresh=False)
         self.bar.close()
         return False
