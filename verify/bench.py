@@ -428,6 +428,7 @@ def _cmd_bench(args) -> int:
 
         doc = run_all(quick=args.quick, only=only, log=log)
         bar.update(len(sections) - bar.n)
+        bar.set_description_str("bench", refresh=False)
         doc["partial"] = partial is not None
         doc["selection"] = partial
         output.write_json(out_dir / "bench.json", doc)
