@@ -13,7 +13,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 import sys
 from typing import Any, Sequence
 
@@ -27,6 +26,14 @@ COMMAND_GROUP = "maglev_ftc.commands"
 
 
 class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (exit 2 through UsageError) and help that keeps the
+    layout of the description and of the examples in the epilog (also for the parsers the
+    packages add through the entry-point group)."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", argparse.RawDescriptionHelpFormatter)
+        super().__init__(*args, **kwargs)
+
     def error(self, message: str):  # one line instead of usage + message
         raise UsageError(f"{self.prog}: {message}")
 
@@ -113,7 +120,9 @@ def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def scenario_from_args(args, base: Scenario | None = None) -> Scenario:
-    """The scenario a command line describes; a flag and a --set that disagree are a conflict."""
+    """The scenario a command line describes. A flag and a --set that disagree are a conflict,
+    and so is a --set inside the fault section of a side a --fault gives (the --fault defines
+    all of it: kind, degree, time and the options)."""
     flags: dict[str, tuple[str, Any]] = {}
 
     def put(name: str, value: Any, flag: str) -> None:
@@ -141,6 +150,10 @@ def scenario_from_args(args, base: Scenario | None = None) -> Scenario:
         for k, v in f.items():
             put(k, v, "--fault")
     for k, v in parse_set(args.set).items():
+        section = k.split(".")[0]
+        if section in sides:  # --fault defines the whole section: a --set inside it is a second definition
+            raise UsageError(f"--set {k} conflicts with --fault {section[len('fault_'):]}:...: give the "
+                             f"{section} fault either with --fault or with --set {section}.*, not both")
         put(k, v, f"--set {k}")
     upd = {k: v for k, (_, v) in flags.items()}
     base = base or Scenario()
@@ -238,6 +251,8 @@ def _cmd_params(args) -> int:
 
     if args.controller:
         Scenario(controller=args.controller)  # registers a user's law, or raises naming it
+    if args.laws and args.json:
+        raise UsageError("--laws conflicts with --json: the list of laws is a table only")
     if args.laws:
         for name in registry.law_names():
             law = registry.get_law(name)
@@ -335,11 +350,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def configure_verbosity(args) -> None:
+    """-q and -v (before or after the command name) and --json to :mod:`maglev.progress`:
+    -q with -v is a conflict; --json turns the bars off (its stdout is the document)."""
+    from . import progress
+
+    quiet, verbose = bool(getattr(args, "quiet", False)), bool(getattr(args, "verbose", False))
+    if quiet and verbose:
+        raise UsageError("-q/--quiet conflicts with -v/--verbose: give one")
+    progress.configure(quiet=quiet, verbose=verbose, bars=not getattr(args, "json", False))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
-        if getattr(args, "quiet", False):
-            os.environ["MAGLEV_FTC_QUIET"] = "1"
+        configure_verbosity(args)
         return int(args.func(args) or 0)
     except (UsageError, ParameterError) as err:
         print(f"maglev-ftc: error: {err}", file=sys.stderr)

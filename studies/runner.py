@@ -54,15 +54,11 @@ def default_chunk_size(n: int, n_jobs: int) -> int:
 
 
 def progress_enabled(requested: bool = True) -> bool:
-    """A bar only for a person at a terminal: not in CI (env CI set) and not into a pipe."""
-    if not requested:
-        return False
-    if os.environ.get("CI"):
-        return False
-    try:
-        return sys.stderr.isatty()
-    except (AttributeError, ValueError):
-        return False
+    """A bar only for a person at a terminal, as :func:`maglev.progress.enabled` decides (not
+    with -q or --json, not in CI (env CI set), not into a pipe)."""
+    from maglev import progress
+
+    return bool(requested) and progress.enabled()
 
 
 def _evaluate_chunk(scenarios: Sequence) -> list[dict[str, Any]]:
@@ -148,7 +144,7 @@ def evaluate(scenarios: list, n_jobs: int | None = None, chunk_size: int | None 
         raise ValueError(f"chunk_size must be a positive integer, got {chunk_size!r}")
     size = int(chunk_size) if chunk_size is not None else default_chunk_size(n, jobs)
     chunks = [scenarios[a:a + size] for a in range(0, n, size)]
-    bar = _bar(n, "simulate") if progress_enabled(progress) else None
+    bar = _bar(n, "simulate", leave=False) if progress_enabled(progress) else None
     out: list[dict[str, Any]] = []
     try:
         for _, res in evaluate_chunks(chunks, n_jobs=jobs):
@@ -161,10 +157,10 @@ def evaluate(scenarios: list, n_jobs: int | None = None, chunk_size: int | None 
     return out
 
 
-def _bar(total: int, desc: str, initial: int = 0):
+def _bar(total: int, desc: str, initial: int = 0, leave: bool = True):
     from tqdm import tqdm
 
-    return tqdm(total=total, initial=initial, desc=desc, unit="sim", dynamic_ncols=True,
+    return tqdm(total=total, initial=initial, desc=desc, unit="sim", dynamic_ncols=True, leave=leave,
                 smoothing=0.1, file=sys.stderr)
 
 
