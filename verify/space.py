@@ -1,9 +1,9 @@
 """The parameter spaces the claims quantify over, shared by the three kinds of check.
 
 A point of a space is a dict of named values; every space maps the unit cube [0, 1]^d onto its
-points, so that Monte Carlo (uniform draws), falsification (scipy differential evolution over
-the cube) and hypothesis (floats in [0, 1], which shrink towards 0, i.e. towards each range's
-lower end) explore exactly the same set. Ranges, and why:
+points, so that Monte Carlo (scrambled Sobol points or uniform draws, :meth:`Space.sample`),
+falsification (scipy differential evolution over the cube) and hypothesis (floats in [0, 1],
+which shrink towards 0, i.e. towards each range's lower end) explore exactly the same set. Ranges, and why:
 
 * fault degree varpi in [0.01, 1], log-uniform: eq (18) allows (0, 1]; the lower end is the
   explicit choice that ζ = M/varpi stays <= 100 M (a 1-% actuator). Sides: left, right or both
@@ -104,10 +104,29 @@ class Space:
         sc = self.build(self.point(u))
         return sc if sc.controller == self.controller else sc.with_updates({"controller": self.controller})
 
-    def sample(self, n: int, seed: int | np.random.SeedSequence) -> np.ndarray:
-        """n uniform points of the unit cube (rows), from a SeedSequence."""
+    def sample(self, n: int, seed: int | np.random.SeedSequence, sampler: str = "uniform") -> np.ndarray:
+        """n points of the unit cube (rows), from a SeedSequence.
+
+        ``sampler``: ``"uniform"``, independent uniform draws; ``"sobol"``, the first n points of
+        a scrambled (Owen, linear matrix + digital shift) Sobol sequence whose scrambling is drawn
+        from the same SeedSequence. Each Sobol point is uniform on the cube, as a uniform draw is,
+        but the points are not independent: they fill the cube more evenly (see
+        :func:`discrepancy`). The prefix of the sequence is used as it is when n is not a power of
+        two (scipy warns that the balance of the net then holds only approximately).
+        """
         ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
-        return np.random.default_rng(ss).random((n, self.ndim))
+        if sampler == "uniform":
+            return np.random.default_rng(ss).random((n, self.ndim))
+        if sampler == "sobol":
+            import warnings
+
+            from scipy.stats import qmc
+
+            engine = qmc.Sobol(self.ndim, scramble=True, rng=np.random.default_rng(ss))
+            with warnings.catch_warnings():
+                warnings.filterwarnings("ignore", message=".*balance properties of Sobol.*")
+                return engine.random(n)
+        raise ValueError(f"sampler must be one of {SAMPLERS}, got {sampler!r}")
 
     def nominal_u(self) -> list[float]:
         """The cube point of the paper's own values (its Section 5 scenario, where defined)."""
@@ -257,3 +276,22 @@ GLOBAL = Space(
     "paper's plant and gains, no fault")
 
 SPACES = {s.name: s for s in (THEOREM, PAPER, FULL, GLOBAL)}
+
+#: The Monte Carlo samplers of :meth:`Space.sample`.
+SAMPLERS = ("sobol", "uniform")
+
+#: Above this many points the centred discrepancy (O(n^2 d)) is computed on the first this many.
+DISCREPANCY_MAX_POINTS = 4096
+
+
+def discrepancy(U: np.ndarray) -> dict[str, Any]:
+    """Centred L2 discrepancy (scipy.stats.qmc.discrepancy, method "CD") of a sample of the
+    unit cube: 0 for a perfectly even spread, smaller is more even. It costs O(n^2 d), so a
+    sample of more than :data:`DISCREPANCY_MAX_POINTS` points is measured on its first that many
+    (a prefix of a Sobol sequence is itself a low-discrepancy set)."""
+    from scipy.stats import qmc
+
+    U = np.asarray(U, dtype=float)
+    m = min(len(U), DISCREPANCY_MAX_POINTS)
+    return {"method": "CD", "points": m, "of": len(U),
+            "value": float(qmc.discrepancy(U[:m], method="CD")) if m >= 2 else None}
