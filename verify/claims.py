@@ -33,12 +33,13 @@ from . import checks as C
 from . import tolerances as T
 from .commands import command
 from .confirm import confirm, evidence_numbers, plot, public
+from .bounds import Tally
 from .corpus import corpus_points
 from .evaluate import evaluate
 from .falsify import departures, falsify, hypothesis_search, minimize_departure
 from maglev.experiments import experiment
 from maglev.paper import REPORTED as PAPER_NUMBERS
-from .space import FULL, GLOBAL, PAPER, THEOREM, Space
+from .space import FULL, GLOBAL, PAPER, THEOREM, Space, discrepancy
 
 VERDICTS = ("holds", "holds-under-premises", "falsified", "not-reproduced")
 
@@ -63,6 +64,8 @@ class Profile:
     derandomize: bool
     max_extended: int
     root_seed: int = 20240601
+    #: how the Monte Carlo sample is drawn (verify.space.SAMPLERS): scrambled Sobol or uniform
+    sampler: str = "sobol"
 
 
 PROFILES = {
@@ -71,6 +74,11 @@ PROFILES = {
     "thorough": Profile("thorough", {"theorem": 3000, "paper-gains": 2000, "full-model": 500, "global": 2000},
                         de_runs=10, de_budget=1000, hypothesis_examples=400, derandomize=False,
                         max_extended=600),
+    # >= 10^5 samples per space through verify.deep's resumable engine; every slow run re-run
+    # (no cap); the falsifiers at the thorough budget, hypothesis derandomised (reproducible).
+    "deep": Profile("deep", {"theorem": 100_000, "paper-gains": 100_000, "full-model": 100_000, "global": 100_000},
+                    de_runs=10, de_budget=1000, hypothesis_examples=400, derandomize=True,
+                    max_extended=10**9),
 }
 
 
@@ -106,7 +114,8 @@ class Context:
     """What the checks share within one run: the profile, the law under test, Monte Carlo
     caches, the output dir."""
 
-    def __init__(self, profile: Profile, out_dir=None, figures: bool = True, controller: str = "adaptive"):
+    def __init__(self, profile: Profile, out_dir=None, figures: bool = True, controller: str = "adaptive",
+                 engine=None):
         from maglev.registry import get_law
 
         self.profile = profile
@@ -116,6 +125,10 @@ class Context:
         self.law = get_law(controller)
         self._mc: dict[tuple[str, str], dict[str, Any]] = {}
         self.simulations = 0
+        #: evaluates points of a space (verify.deep.DeepEngine for the deep profile; None: in memory)
+        self.engine = engine
+        #: claim id -> the per-sample tallies its verdict rests on (verify.bounds)
+        self.tallies: dict[str, list[Tally]] = {}
 
     # -- the law under test ----------------------------------------------------------------------
     @property
@@ -169,29 +182,53 @@ class Context:
         n = self.profile.mc[space.name]
         ss = np.random.SeedSequence(self.profile.root_seed).spawn(len(PROFILES["quick"].mc) + 1)
         idx = list(self.profile.mc).index(space.name)
-        U = space.sample(n, ss[idx])
+        U = space.sample(n, ss[idx], self.profile.sampler)
+        disc = discrepancy(U)
         extra = corpus_points(space.name)  # hard cases found by deeper searches (verify/corpus.py)
         if extra:
             U = np.vstack([U, np.asarray(extra)])
-        scs = [space.scenario(u) for u in U]
-        ms = evaluate(scs)
+        if self.engine is None:
+            scs = [space.scenario(u) for u in U]
+            ms = evaluate(scs)
+        else:
+            scs, ms = self.engine.points(space, U)
         self.simulations += len(scs)
         slow = [i for i, m in enumerate(ms) if C.outcome(m) == "slow"][: self.profile.max_extended]
-        ext = self._rerun(scs, slow, T.EXTENDED_FACTOR)
+        rec = {"space": space, "U": U, "scenarios": scs, "metrics": ms,
+               "n": n, "slow_capped": max(0, sum(C.outcome(m) == "slow" for m in ms) - len(slow)),
+               "sampler": self.profile.sampler, "discrepancy": disc}
+        ext = self._rerun(rec, slow, T.EXTENDED_FACTOR)
         # Second look for runs that were still decaying, too slowly to halve (T.LONG_FACTOR).
         again = [i for i in ext if _needs_long_look(ms[i], ext[i])]
-        ext.update({i: {**m, "_long": True} for i, m in self._rerun(scs, again, T.LONG_FACTOR).items()})
-        rec = {"space": space, "U": U, "scenarios": scs, "metrics": ms, "extended": ext,
-               "n": n, "slow_capped": max(0, sum(C.outcome(m) == "slow" for m in ms) - len(slow))}
+        ext.update({i: {**m, "_long": True} for i, m in self._rerun(rec, again, T.LONG_FACTOR).items()})
+        rec["extended"] = ext
         self._mc[key] = rec
         return rec
 
-    def _rerun(self, scs: list[Scenario], which: list[int], factor: float) -> dict[int, dict]:
-        """Metrics of ``scs[i]`` for each i in ``which``, over ``factor`` times its horizon."""
+    def _rerun(self, rec: dict, which: list[int], factor: float) -> dict[int, dict]:
+        """Metrics of sample i of the Monte Carlo record ``rec`` for each i in ``which``, over
+        ``factor`` times its horizon."""
+        scs = rec["scenarios"]
+        return self.run_at(rec, which, [factor * scs[i].solver.t_end for i in which])
+
+    def run_at(self, rec: dict, which: list[int], t_ends: list[float]) -> dict[int, dict]:
+        """Metrics of sample i of the Monte Carlo record ``rec`` run to ``t_ends[k]`` for the
+        k-th i in ``which`` (one batch; through the engine's checkpoints for the deep profile)."""
         if not which:
             return {}
         self.simulations += len(which)
-        return dict(zip(which, evaluate([_longer(scs[i], factor) for i in which])))
+        if self.engine is None:
+            scs = rec["scenarios"]
+            return dict(zip(which, evaluate([scs[i].with_updates({"solver.t_end": t})
+                                             for i, t in zip(which, t_ends)])))
+        _, ms = self.engine.points(rec["space"], rec["U"][list(which)], t_ends=list(t_ends))
+        return {i: ms[k] for k, i in enumerate(which)}
+
+    def tally(self, claim_id: str, rec: dict, population: str = "every sample of the space") -> Tally:
+        """A new per-sample tally of ``claim_id`` over the Monte Carlo record ``rec``."""
+        t = Tally(rec["space"].name, rec["n"], rec["sampler"], population, discrepancy=rec["discrepancy"], record=rec)
+        self.tallies.setdefault(claim_id, []).append(t)
+        return t
 
     def figure_path(self, claim_id: str):
         from pathlib import Path
@@ -313,15 +350,24 @@ def _convergence_over(ctx: Context, claim_id: str, space: Space, select=None, se
     worst = None
     de_cex = None
     n_undecided = 0
+    tally = ctx.tally(claim_id, mc, population=label.rstrip(", ") if select is not None else "every sample of the space")
+
+    def violated(i: int, m_dec) -> list[str]:
+        feas = not (C.infeasible(ms[i]) or C.infeasible(m_dec))
+        return ([] if feas else [ctx.feasible_premise]) + ([IN_GAP] if C.stopped(m_dec) else [])
+
     for i in idx:
         ok, m_dec = _final_convergence(ms[i], ext.get(i))
         if ok:
             n_conv += 1
             n_slow_conv += C.outcome(ms[i]) == "slow"
+            tally.add(i, False, violated(i, m_dec))
             continue
         if C.undecided(ms[i]) or C.undecided(m_dec):
             n_undecided += 1  # neither a success nor a failure (step budget hit, or refused)
+            tally.skip(i)
             continue
+        tally.add(i, True, violated(i, m_dec))
         marg = C.convergence_margin(m_dec, scs[i].solver.t_end)
         if worst is None or marg < worst[0]:
             worst = (marg, i)
@@ -511,6 +557,12 @@ def check_lyapunov(ctx: Context) -> Outcome:
     rise = [i for i, m in enumerate(ms) if C.lyapunov_margin(m) < 0]
     rise_feasible = [i for i in rise if not C.infeasible(ms[i])]
     n = len(ms)
+    tally = ctx.tally("lyapunov-decrease", mc)
+    for i, m in enumerate(ms):
+        if C.undecided(m):
+            tally.skip(i)
+        else:
+            tally.add(i, C.lyapunov_margin(m) < 0, [FEASIBLE] if C.infeasible(m) else [])
     worst = max(range(n), key=lambda i: ms[i]["v_max_increase"])
     details = {"space": THEOREM.name, "samples": n, "v_rise_above_tolerance": len(rise),
                "v_rise_while_feasible": len(rise_feasible),
@@ -548,6 +600,12 @@ def check_sqrt(ctx: Context) -> Outcome:
         U, scs, ms = mc["U"], mc["scenarios"], mc["metrics"]
         bad = [i for i, m in enumerate(ms) if C.infeasible(m)]
         bad_conv = [i for i in bad if _final_convergence(ms[i], mc["extended"].get(i))[0]]
+        tally = ctx.tally("sqrt-feasibility", mc)
+        for i, m in enumerate(ms):
+            if C.undecided(m):
+                tally.skip(i)
+            else:
+                tally.add(i, C.infeasible(m))
         out_d[space.name] = {"samples": len(ms), "negative_sqrt_argument": len(bad),
                              "of_which_still_converged": len(bad_conv),
                              "fraction_feasible": 1 - len(bad) / max(1, len(ms))}
@@ -581,6 +639,13 @@ def check_global(ctx: Context) -> Outcome:
     mc = ctx.monte_carlo(space)
     U, scs, ms, ext = mc["U"], mc["scenarios"], mc["metrics"], mc["extended"]
     fails = [i for i in range(len(ms)) if not _final_convergence(ms[i], ext.get(i))[0]]
+    tally = ctx.tally("global-stability", mc)
+    failed = set(fails)
+    for i in range(len(ms)):
+        if C.undecided(ms[i]) or C.undecided(ext.get(i) or ms[i]):
+            tally.skip(i)
+        else:
+            tally.add(i, i in failed)
     paper_start = space.scenario(space.nominal_u())
     pm = simulate(paper_start, record=False).flat
     details = {"space": space.name, "space_description": space.description, "samples": len(ms),
@@ -713,22 +778,31 @@ def check_adaptation(ctx: Context) -> Outcome:
         return max(out)
 
     slow = 0
-    for i, (sc, m) in enumerate(zip(scs, ms)):
+    tally = ctx.tally("adaptation-estimate", mc, population="trajectories whose error tends to 0")
+    far: dict[int, tuple[float, float]] = {}  # sample -> (relative error, longer horizon) to re-run
+    for i, m in enumerate(ms):
         ok, md = _final_convergence(m, ext.get(i))
         if not ok:
             continue
+        sc = scs[i]
         err = zeta_errors(sc, md)
         rel.append(err)
         if err > T.TOL_ZETA_REL:
-            # Asymptotic claim: re-run over the extended horizon; still approaching zeta is not a failure.
-            long = sc.with_updates({"solver.t_end": T.EXTENDED_FACTOR * md_horizon(sc, md)})
-            m2 = _metrics(long)
-            ctx.simulations += 1
-            err2 = zeta_errors(long, m2)
-            if err2 <= T.TOL_ZETA_REL or err2 <= T.SLOW_DECAY * err:
-                slow += 1
-            else:
-                bad.append(i)
+            far[i] = (err, T.EXTENDED_FACTOR * md_horizon(sc, md))
+        else:
+            tally.add(i, False)
+    # Asymptotic claim: re-run those over the extended horizon (one batch); still approaching zeta
+    # is not a failure.
+    longer = ctx.run_at(mc, list(far), [t for _, t in far.values()])
+    for i, m2 in longer.items():
+        err = far[i][0]
+        err2 = zeta_errors(scs[i], m2)  # M_j and varpi_j do not depend on the horizon
+        if err2 <= T.TOL_ZETA_REL or err2 <= T.SLOW_DECAY * err:
+            slow += 1
+            tally.add(i, False)
+        else:
+            bad.append(i)
+            tally.add(i, True)
     pm = _metrics(ctx.experiment(1, 2))
     details = {"converged_trajectories_checked": len(rel), "still_approaching_at_extended_horizon": slow, "max_relative_error": max(rel) if rel else None,
                "over_1e-3": len(set(bad)), "paper_exp1_zeta_hat_final_kg": pm["zeta_hat_final_1"], "paper_exp1_zeta_kg": 700.0}
@@ -1004,10 +1078,17 @@ def not_applicable(claim_id: str, controller: str) -> str | None:
 
 
 def run_claims(ids: list[str] | None, profile: Profile, out_dir=None, figures: bool = True,
-               controller: str = "adaptive", progress: Callable[[str], None] | None = None) -> tuple[list[dict], dict]:
+               controller: str = "adaptive", progress: Callable[[str], None] | None = None,
+               engine=None) -> tuple[list[dict], dict]:
     """Run the checks of ``ids`` (all if None) that apply to ``controller``; return one
-    JSON-ready row per claim run, and run info (with the claims skipped and why)."""
-    ctx = Context(profile, out_dir, figures, controller)
+    JSON-ready row per claim run, and run info (with the claims skipped and why).
+
+    ``engine``: what evaluates the Monte Carlo points (a :class:`verify.deep.DeepEngine` for
+    the deep profile; None: in memory). Each row's ``bounds`` (verify/bounds.py) say how many
+    sampled trajectories its verdict rests on and the failure probability they still allow."""
+    from .bounds import claim_bounds
+
+    ctx = Context(profile, out_dir, figures, controller, engine=engine)
     rows = []
     skipped = []
     t0 = time.time()
@@ -1029,7 +1110,9 @@ def run_claims(ids: list[str] | None, profile: Profile, out_dir=None, figures: b
                      "details": out.details, "counterexample": cex, "applies_to": APPLIES_TO[claim.id],
                      "unconfirmed_candidates": (out.counterexample or {}).get("unconfirmed") if not cex else None,
                      "seconds": round(time.time() - t, 2)})
+        rows[-1]["bounds"] = claim_bounds(ctx, claim.id, out.details)
     info = {"profile": profile.name, "simulations": ctx.simulations, "seconds": round(time.time() - t0, 1),
+            "sampler": profile.sampler, "monte_carlo_samples": dict(profile.mc),
             "controller": controller, "law": ctx.law.description or controller, "law_origin": ctx.law.origin,
             "skipped": skipped}
     return rows, info

@@ -53,6 +53,7 @@ class SearchReport:
     space: str
     runs: list[SearchRun] = field(default_factory=list)
     budget: int = 0
+    root_seed: int | None = None
 
     @property
     def rate(self) -> float:
@@ -74,7 +75,8 @@ class SearchReport:
                 "best_margin": None if b is None else b.best_margin,
                 "simulations_total": total, "refused_samples": errors,
                 "refused_rate": errors / total if total else 0.0,
-                "undecided_samples": sum(r.undecided for r in self.runs)}
+                "undecided_samples": sum(r.undecided for r in self.runs),
+                "root_seed": self.root_seed, "seeds": [r.seed_entropy for r in self.runs]}
 
 
 def margins(space: Space, U: np.ndarray, margin: Margin) -> tuple[np.ndarray, list[dict], list[Scenario]]:
@@ -91,7 +93,7 @@ def falsify(space: Space, margin: Margin, n_runs: int, budget: int, root_seed: i
     """Minimise ``margin`` over ``space`` with differential evolution, ``n_runs`` seeds."""
     from scipy.optimize import differential_evolution
 
-    rep = SearchReport(space.name, budget=budget)
+    rep = SearchReport(space.name, budget=budget, root_seed=root_seed)
     seeds = np.random.SeedSequence(root_seed).spawn(n_runs)
     popsize = max(2, math.ceil(popsize_total / space.ndim))
     for ss in seeds:
@@ -169,6 +171,7 @@ def hypothesis_search(space: Space, margin: Margin, max_examples: int, derandomi
         pass
     return {"searcher": "hypothesis (target + shrinking)", "space": space.name,
             "examples": state["n"], "undecided_examples": state["undecided"],
+            "seed": None if derandomize else seed, "derandomize": derandomize,
             "falsified": state["fail_u"] is not None,
             "min_margin": state["min_margin"], "minimal_failing_u": state["fail_u"],
             "minimal_failing_margin": state["fail_margin"]}
