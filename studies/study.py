@@ -29,7 +29,8 @@ from .runner import (ERROR_STATUS, _bar, _evaluate_chunk, default_chunk_size, er
                      progress_enabled, resolve_n_jobs)
 from .spec import StudySpec, design, sample_seeds, updates_for
 
-__all__ = ["StudyError", "StudyRun", "run_study", "columns_of", "read_samples", "default_out_dir"]
+__all__ = ["StudyError", "StudyRun", "run_study", "columns_of", "read_samples", "default_out_dir",
+           "load_checkpoints", "missing_ranges", "write_checkpoint"]
 
 _CHUNK_RE = re.compile(r"^chunk-(\d{8})-(\d{8})\.csv$")
 
@@ -156,6 +157,34 @@ def _missing_ranges(n: int, done: dict[tuple[int, int], Path], size: int) -> lis
     return out
 
 
+# -- the checkpoint machinery, public for other resumable runs (verify --profile deep) ------------
+#
+# A checkpoint directory holds manifest.json (what the run is: a hash of its definition, the
+# number of samples, the root seed, the columns) and one CSV file per finished chunk of sample
+# indices [a, b), with b - a lines and no header, written atomically.
+
+
+def write_checkpoint(chunk_dir: Path, a: int, b: int, text: str) -> Path:
+    """Write the finished chunk [a, b) (``text``: its b - a CSV lines) atomically; its path."""
+    from maglev.output import atomic_write_text
+
+    path = Path(chunk_dir) / f"chunk-{a:08d}-{b:08d}.csv"
+    atomic_write_text(path, text)
+    return path
+
+
+def load_checkpoints(chunk_dir: Path, manifest: dict[str, Any]) -> dict[tuple[int, int], Path]:
+    """The chunks in ``chunk_dir`` that belong to the run ``manifest`` describes (keys
+    ``spec_hash``, ``n_samples``, ``root_seed``, ``columns``), as {(a, b): path}; a
+    :class:`StudyError` if the directory holds another run's checkpoints."""
+    return _load_resumable(Path(chunk_dir), manifest)
+
+
+def missing_ranges(n: int, done: dict[tuple[int, int], Path], size: int) -> list[tuple[int, int]]:
+    """The index ranges of at most ``size`` samples that no chunk in ``done`` covers."""
+    return _missing_ranges(n, done, size)
+
+
 def run_study(spec: StudySpec, out_dir: str | Path | None = None, n_jobs: int | None = None,
               resume: bool = False, backend: str = "loky", scheduler: str | None = None,
               chunk_size: int | None = None, progress: bool = True, analyse: bool = True) -> StudyRun:
@@ -213,8 +242,7 @@ def run_study(spec: StudySpec, out_dir: str | Path | None = None, n_jobs: int | 
             for k, text in map_chunks(_run_chunk, tasks, n_jobs=jobs if backend == "loky" else n_jobs,
                                       backend=backend):
                 a, b = todo[k]
-                atomic_write_text(chunk_dir / f"chunk-{a:08d}-{b:08d}.csv", text)
-                done[(a, b)] = chunk_dir / f"chunk-{a:08d}-{b:08d}.csv"
+                done[(a, b)] = write_checkpoint(chunk_dir, a, b, text)
                 if bar is not None:
                     bar.update(b - a)
     finally:

@@ -1,6 +1,9 @@
 """``maglev-ftc verify``: run the claim checks and print the verdict table.
 
-``--profile quick`` (the README's main job, <= 3 min on 2 cores) or ``thorough``; ``--only ID``
+``--profile quick`` (the README's main job, <= 3 min on 2 cores), ``thorough`` or ``deep`` (>= 10^5
+samples per space through :mod:`verify.deep`, resumable with ``--resume``, on a Dask cluster with
+``--scheduler``; default output results/verify/deep); ``--sampler sobol|uniform`` draws the Monte
+Carlo points (scrambled Sobol by default); ``--only ID``
 restricts to some claims; ``--controller LAW`` runs the claims that apply to another law (a
 registered name, an entry point, ``package.module:NAME`` or ``file.py:NAME``) and lists the
 ones skipped, with why; ``--json`` prints the document; ``--out DIR`` (default results/verify,
@@ -15,7 +18,17 @@ import json
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("verify", help="check the paper's claims; print the verdict table")
-    p.add_argument("--profile", choices=("quick", "thorough"), default="quick")
+    p.add_argument("--profile", choices=("quick", "thorough", "deep"), default="quick",
+                   help="quick (the main job), thorough, or deep (>= 1e5 samples per space, resumable; "
+                        "writes results/verify/deep by default; see docs/verify-bounds.md)")
+    p.add_argument("--sampler", choices=("sobol", "uniform"), default=None,
+                   help="how the Monte Carlo points are drawn: scrambled Sobol (default) or independent uniform")
+    p.add_argument("--resume", action="store_true",
+                   help="deep profile: keep the finished chunks of an interrupted run of the same points and code")
+    p.add_argument("--scheduler", metavar="ADDR", default=None,
+                   help="deep profile: run the chunks on a Dask cluster (e.g. tcp://host:8786) instead of local workers")
+    p.add_argument("--jobs", type=int, default=None, metavar="N",
+                   help="deep profile: local worker processes (default: all cores)")
     p.add_argument("--only", nargs="+", metavar="ID", default=None, help="claim ids (see --list)")
     p.add_argument("--list", action="store_true", help="list the claim ids (and which laws they apply to) and exit")
     p.add_argument("--controller", metavar="LAW", default="adaptive",
@@ -45,11 +58,33 @@ def _cmd_verify(args) -> int:
         unknown = [i for i in args.only if i not in BY_ID]
         if unknown:
             raise UsageError(f"--only: unknown claim id {unknown[0]!r} (allowed: {', '.join(BY_ID)})")
+    deep = args.profile == "deep"
+    for flag, given in (("--resume", args.resume), ("--scheduler", args.scheduler), ("--jobs", args.jobs)):
+        if given and not deep:
+            raise UsageError(f"{flag}: only with --profile deep (the other profiles run in memory)")
+    if args.jobs is not None and args.jobs < 1:
+        raise UsageError(f"--jobs: must be a positive integer, got {args.jobs}")
     default = output.repo_root() / "results" / "verify"
     if args.controller != "adaptive":
         default = default / ("controller-" + re.sub(r"[^A-Za-z0-9_.-]+", "_", args.controller).strip("_"))
+    if deep:
+        default = default / "deep"
     out_dir = args.out or str(default)
-    rows, info = run_claims(args.only, PROFILES[args.profile], out_dir=out_dir, controller=args.controller)
+    profile = PROFILES[args.profile]
+    if args.sampler:
+        from dataclasses import replace
+
+        profile = replace(profile, sampler=args.sampler)
+    if deep:
+        from .deep import DeepEngine, load_average
+
+        load0 = load_average()
+        with DeepEngine(out_dir, resume=args.resume, n_jobs=args.jobs, scheduler=args.scheduler,
+                        root_seed=profile.root_seed) as engine:
+            rows, info = run_claims(args.only, profile, out_dir=out_dir, controller=args.controller, engine=engine)
+        info["deep"] = {**engine.info(), "load_average_at_start": load0, "load_average_at_end": load_average()}
+    else:
+        rows, info = run_claims(args.only, profile, out_dir=out_dir, controller=args.controller)
     doc = document(rows, info)
     write(doc, out_dir)
     if args.json:
