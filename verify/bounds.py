@@ -39,6 +39,13 @@ MEASURE = ("uniform on the unit cube of verify/space.py, i.e. uniform in the lin
 
 CONFIDENCE = 0.95
 
+#: How the bounds are computed, as the report names it.
+METHOD = ("exact one-sided Clopper-Pearson 95 % upper bound (scipy.stats.binomtest, method 'exact'); "
+          "with no failure in N samples it is 1 - 0.05^(1/N), about 3/N (the rule of three)")
+
+#: How many failing samples per claim and space the report lists as corpus candidates.
+CORPUS_CANDIDATES = 5
+
 
 def upper_bound(failures: int, n: int, confidence: float = CONFIDENCE) -> float | None:
     """Exact one-sided Clopper-Pearson upper confidence bound on p from ``failures`` in ``n``
@@ -115,7 +122,7 @@ class Tally:
         corpus = self.corpus_indices()
         return {
             "space": self.space, "population": self.population, "sampler": self.sampler, "measure": MEASURE,
-            "confidence": CONFIDENCE, "random_samples": n + sum(1 for i in self.undecided if i < self.n_random),
+            "confidence": CONFIDENCE, "method": METHOD, "random_samples": n + sum(1 for i in self.undecided if i < self.n_random),
             "undecided": sum(1 for i in self.undecided if i < self.n_random),
             "stated": {"n": n, "failed": k, "fraction": k / n if n else None, "upper_bound": upper_bound(k, n)},
             "implicit": {"n": len(imp), "failed": k_imp, "fraction": k_imp / len(imp) if imp else None,
@@ -170,9 +177,24 @@ def claim_bounds(ctx, claim_id: str, details: dict[str, Any]) -> dict[str, Any] 
                 path = ctx.figure_path(claim_id).with_name(f"failures-{claim_id}-{space.name}.png")
                 regions.plot(space, U, failed, reg, path,
                              f"{claim_id} on {space.name}: {int(failed.sum())} failures in {len(rnd)} samples "
-                             f"({t.sampler}); dashed: failure leaves of the depth-3 tree")
+                             f"({t.sampler})\ndashed: failure leaves of the depth-3 tree, projected")
                 reg["figure"] = path.name
             reg.pop("_plot")
             summ["failure_region"] = reg
+            summ["corpus_candidates"] = corpus_candidates(t)
         spaces.append(summ)
-    return {"measure": MEASURE, "confidence": CONFIDENCE, "spaces": spaces, "search_effort": effort}
+    return {"measure": MEASURE, "confidence": CONFIDENCE, "method": METHOD, "spaces": spaces,
+            "search_effort": effort}
+
+
+def corpus_candidates(t: Tally, limit: int = CORPUS_CANDIDATES) -> list[dict[str, Any]]:
+    """Up to ``limit`` failing random samples of ``t`` as departures from the paper's values
+    (the form of :data:`verify.corpus.CORPUS`), those meeting every implicit premise first:
+    the points a deeper profile found that a regression corpus entry would keep."""
+    from .falsify import departures
+
+    space = t.record["space"]
+    fails = t.failures()
+    fails.sort(key=lambda i: (bool(t.violated[i]), i))
+    return [{"sample": i, "violated_premises": list(t.violated[i]),
+             "point": departures(space, t.record["U"][i])} for i in fails[:limit]]

@@ -2,7 +2,7 @@
 
 ``--profile quick`` (the README's main job, <= 3 min on 2 cores), ``thorough`` or ``deep`` (>= 10^5
 samples per space through :mod:`verify.deep`, resumable with ``--resume``, on a Dask cluster with
-``--scheduler``; default output results/verify/deep); ``--sampler sobol|uniform`` draws the Monte
+``--scheduler``; default output results/verify/deep); ``--samples N`` sets its samples per space; ``--sampler sobol|uniform`` draws the Monte
 Carlo points (scrambled Sobol by default); ``--only ID``
 restricts to some claims; ``--controller LAW`` runs the claims that apply to another law (a
 registered name, an entry point, ``package.module:NAME`` or ``file.py:NAME``) and lists the
@@ -27,6 +27,8 @@ def register(subparsers) -> None:
                    help="deep profile: keep the finished chunks of an interrupted run of the same points and code")
     p.add_argument("--scheduler", metavar="ADDR", default=None,
                    help="deep profile: run the chunks on a Dask cluster (e.g. tcp://host:8786) instead of local workers")
+    p.add_argument("--samples", type=int, default=None, metavar="N",
+                   help="deep profile: Monte Carlo samples per space (default 100000; smaller to measure its cost)")
     p.add_argument("--jobs", type=int, default=None, metavar="N",
                    help="deep profile: local worker processes (default: all cores)")
     p.add_argument("--only", nargs="+", metavar="ID", default=None, help="claim ids (see --list)")
@@ -59,22 +61,26 @@ def _cmd_verify(args) -> int:
         if unknown:
             raise UsageError(f"--only: unknown claim id {unknown[0]!r} (allowed: {', '.join(BY_ID)})")
     deep = args.profile == "deep"
-    for flag, given in (("--resume", args.resume), ("--scheduler", args.scheduler), ("--jobs", args.jobs)):
+    for flag, given in (("--resume", args.resume), ("--scheduler", args.scheduler), ("--jobs", args.jobs),
+                        ("--samples", args.samples)):
         if given and not deep:
             raise UsageError(f"{flag}: only with --profile deep (the other profiles run in memory)")
-    if args.jobs is not None and args.jobs < 1:
-        raise UsageError(f"--jobs: must be a positive integer, got {args.jobs}")
+    for flag, v in (("--jobs", args.jobs), ("--samples", args.samples)):
+        if v is not None and v < 1:
+            raise UsageError(f"{flag}: must be a positive integer, got {v}")
     default = output.repo_root() / "results" / "verify"
     if args.controller != "adaptive":
         default = default / ("controller-" + re.sub(r"[^A-Za-z0-9_.-]+", "_", args.controller).strip("_"))
     if deep:
         default = default / "deep"
     out_dir = args.out or str(default)
+    from dataclasses import replace
+
     profile = PROFILES[args.profile]
     if args.sampler:
-        from dataclasses import replace
-
         profile = replace(profile, sampler=args.sampler)
+    if args.samples:
+        profile = replace(profile, mc={name: args.samples for name in profile.mc})
     if deep:
         from .deep import DeepEngine, load_average
 

@@ -196,16 +196,15 @@ def describe(space: Space, U: np.ndarray, failed: np.ndarray, violated: list[tup
                         "share_of_failures": lf.k / k if k else None, "violated_premises": prem})
     regions.sort(key=lambda r: -r["failures"])
     order = [int(j) for j in np.argsort(-imp) if imp[j] > 0]
+    # The failures' range on each coordinate the tree split on (the others are not informative).
     intervals = {}
-    if k:
-        for j, d in enumerate(space.dims):
-            a, b = float(U[y, j].min()), float(U[y, j].max())
-            if d.scale == "choice":
-                seen = sorted({d.value(u) for u in U[y, j]}, key=d.choices.index)
-                if len(seen) < len(d.choices):
-                    intervals[d.name] = [str(c) for c in seen]
-            elif b - a < 0.9:  # the failures use less than 90 % of the coordinate's range
-                intervals[d.name] = [d.value(a), d.value(b)]
+    for j in order:
+        d = space.dims[j]
+        if d.scale == "choice":
+            intervals[d.name] = sorted({str(d.value(u)) for u in U[y, j]})
+        else:
+            intervals[d.name] = [float(f"{d.value(float(U[y, j].min())):.4g}"),
+                                 float(f"{d.value(float(U[y, j].max())):.4g}")]
     prem_all: dict[str, int] = {}
     for i in np.flatnonzero(y):
         for p in violated[i] or ("none (meets every implicit premise)",):
@@ -268,7 +267,7 @@ def plot(space: Space, U: np.ndarray, failed: np.ndarray, region: dict, path, ti
             v = v + jitter.uniform(-0.3, 0.3, len(v))
         return x, v
 
-    ax.scatter(*xy(ok), s=2, c="0.6", alpha=0.35, lw=0,
+    ax.scatter(*xy(ok), s=4, c="0.45", alpha=0.5, lw=0,
                label=f"success ({(~y).sum()}{', %d shown' % len(ok) if len(ok) < (~y).sum() else ''})")
     ax.scatter(*xy(np.flatnonzero(y)), s=9, c="tab:red", lw=0, label=f"failure ({y.sum()})")
     from matplotlib.patches import Rectangle

@@ -23,7 +23,7 @@ def document(rows: list[dict], info: dict) -> dict[str, Any]:
                                             "note": r["counterexample"].get("note")} if r["counterexample"] else None),
                         "applies_to": r.get("applies_to"),
                         "premises": r["premises"], "implicit_premises": r["implicit_premises"],
-                        "details": r["details"], "seconds": r["seconds"]} for r in rows],
+                        "details": r["details"], "bounds": r.get("bounds"), "seconds": r["seconds"]} for r in rows],
             "profile": info["profile"], "controller": info.get("controller", "adaptive"),
             "skipped": info.get("skipped", []), "versions": output.versions(),
             "run": {**info, "engine": engine()}, "tolerances": T.as_dict()}
@@ -85,10 +85,78 @@ def markdown(doc: dict) -> str:
                   f"confirmed {o['confirmed']}.", ""]
         if cx["figure"]:
             lines += [f"![{c['id']}]({cx['figure']})", ""]
+    lines += bounds_section(doc)
     lines += ["## Tolerances", "", "| name | value |", "|---|---|"]
     lines += [f"| `{k}` | {v:g} |" for k, v in doc["tolerances"].items()]
     lines += ["", "See `verify/tolerances.py` for the reason behind each value.", ""]
     return "\n".join(lines)
+
+
+def _bound(b: dict) -> str:
+    return _num(b["upper_bound"], ".2g") if b["upper_bound"] is not None else "-"
+
+
+def bounds_section(doc: dict) -> list[str]:
+    """The claims.md section that says how much failure each sampled verdict still allows
+    (verify/bounds.py): counts, the bound and its method, the sampler, the corpus points re-checked,
+    the falsifiers' effort and, where the sample failed, the failure region (verify/regions.py)."""
+    from .bounds import CONFIDENCE, MEASURE, METHOD
+
+    rows = [c for c in doc["claims"] if c.get("bounds")]
+    if not rows:
+        return []
+    lines = ["## How strong is each verdict", "",
+             f"For every verdict that rests on sampling: N, the random samples that met the claim's stated "
+             f"premises (the space is built to meet them; samples the integrator could not decide are left out), "
+             f"and how many of them the claim fails; the same for the samples that also met the implicit "
+             f"premises; and the {METHOD}. The probability is under the space's sampling measure: {MEASURE}. "
+             f"The corpus points (verify/corpus.py) are re-checked beside the random sample and are not counted "
+             f"in N. Confidence {CONFIDENCE:g}.", "",
+             "| claim | space (population) | sampler, centred discrepancy | N stated | failed | upper bound | "
+             "N implicit too | failed | upper bound | corpus re-checked (failed) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for c in rows:
+        for sp in c["bounds"]["spaces"]:
+            st, im, co, disc = sp["stated"], sp["implicit"], sp["corpus"], sp.get("discrepancy") or {}
+            pop = f" ({sp['population']})" if sp["population"] != "every sample of the space" else ""
+            dtxt = (f"{_num(disc.get('value'), '.3g')}" + (f" (first {disc['points']})" if disc.get("points") != disc.get("of") else "")
+                    if disc.get("value") is not None else "-")
+            lines.append(f"| `{c['id']}` | {sp['space']}{_cell(pop)} | {sp['sampler']}, {dtxt} | {st['n']} | {st['failed']} | "
+                         f"{_bound(st)} | {im['n']} | {im['failed']} | {_bound(im)} | {co['points']} ({co['failed']}) |")
+    effort = [(c["id"], e) for c in rows for e in c["bounds"]["search_effort"]]
+    if effort:
+        lines += ["", "Falsifiers' effort (besides the sample):", "",
+                  "| claim | search | searcher | space | runs x budget | simulations | seeds | falsified |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for cid, e in effort:
+            runs = f"{e['runs']} x {e['budget_per_run']}" if e.get("runs") else "-"
+            seeds = f"root {e['root_seed']}" if e.get("root_seed") is not None else "derandomised"
+            lines.append(f"| `{cid}` | {e['search']} | {_cell(e['searcher'])} | {e.get('space') or '-'} | {runs} | "
+                         f"{_num(e.get('simulations'))} | {seeds} | {e['falsified']} |")
+    regions = [(c["id"], sp) for c in rows for sp in c["bounds"]["spaces"] if sp.get("failure_region")]
+    if regions:
+        lines += ["", "### Where the failures live", ""]
+        for cid, sp in regions:
+            r = sp["failure_region"]
+            ci = r["failure_measure_ci95"]
+            lines += [f"`{cid}` on {sp['space']}: {r['failures']} failures in {r['samples']} samples, measure "
+                      f"{_num(r['failure_measure'], '.3g')} (95 % CI {_num(ci[0], '.2g')}-{_num(ci[1], '.2g')}); "
+                      f"violated premises: {_cell(r['violated_premises'] or 'none')}. Depth-{r['tree']['max_depth']} tree "
+                      f"on the cube coordinates, failure leaves (where failures are denser than in the space):", ""]
+            for g in r["regions"]:
+                gci = g["failure_rate_ci95"]
+                lines.append(f"- {_cell(' and '.join(g['conditions']))}: measure {_num(g['measure'], '.3g')}, "
+                             f"{g['failures']} of {g['samples']} samples fail (rate {_num(g['failure_rate'], '.3g')}, "
+                             f"95 % CI {_num(gci[0], '.2g')}-{_num(gci[1], '.2g')}), "
+                             f"{_num(100 * g['share_of_failures'], '.3g')} % of the failures; premises violated: "
+                             f"{_cell(g['violated_premises'] or 'none')}")
+            if r.get("failure_intervals"):
+                lines.append(f"- the failures' range on the coordinates the tree splits on: "
+                             f"{_cell(r['failure_intervals'])}")
+            if r.get("figure"):
+                lines += ["", f"![failures of {cid} on {sp['space']}]({r['figure']})"]
+            lines.append("")
+    return lines + [""]
 
 
 def write(doc: dict, out_dir) -> list[Path]:

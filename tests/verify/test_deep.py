@@ -1,0 +1,94 @@
+"""The deep profile's engine (verify/deep.py): the same metrics as the in-memory path, through
+checkpoints; a resumed run keeps the finished chunks and gives the same table; the CLI's
+deep-only flags. The 10^5-sample run itself is not run here (see docs/verify-bounds.md)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from maglev.cli import main
+from maglev.seeds import streams
+from verify import deep
+from verify.evaluate import evaluate
+from verify.space import GLOBAL
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
+    return a == b
+
+
+@pytest.fixture
+def points():
+    return GLOBAL.sample(20, streams(5, 1)[0], "sobol")
+
+
+def _run(root, U, resume=False, **kw):
+    with deep.DeepEngine(root, resume=resume, n_jobs=1, progress=False) as eng:
+        scs, table = eng.points(GLOBAL, U, **kw)
+    return eng, scs, table
+
+
+def test_engine_gives_the_in_memory_metrics_bit_for_bit(tmp_path, points, monkeypatch):
+    monkeypatch.setattr(deep, "CHUNK", 8)
+    eng, scs, table = _run(tmp_path, points)
+    ref = evaluate([GLOBAL.scenario(u) for u in points], n_jobs=1)
+    assert len(table) == len(ref) == 20 and len(scs) == 20
+    assert scs[3] == GLOBAL.scenario(points[3])
+    for row, want in zip(table, ref):
+        assert set(row) == set(want)
+        bad = [k for k in want if not _same(row[k], want[k])]
+        assert not bad, bad
+    (st,) = eng.info()["stages"]
+    assert st["computed"] == 20 and st["from_checkpoints"] == 0
+    assert len(list((tmp_path / "chunks").glob("*/chunk-*.csv"))) == 3  # 8 + 8 + 4
+
+
+def test_resume_keeps_finished_chunks_and_gives_the_same_table(tmp_path, points, monkeypatch):
+    monkeypatch.setattr(deep, "CHUNK", 8)
+    _, _, full = _run(tmp_path, points)
+    (chunk_dir,) = (tmp_path / "chunks").iterdir()
+    killed = sorted(chunk_dir.glob("chunk-*.csv"))[1]
+    killed.unlink()  # as if the run had been killed before this chunk was written
+    eng, _, resumed = _run(tmp_path, points, resume=True)
+    (st,) = eng.info()["stages"]
+    assert (st["computed"], st["from_checkpoints"]) == (8, 12)
+    for a, b in zip(full, resumed):
+        assert all(_same(a[k], b[k]) for k in a)
+    # other points in the same directory: refused with a one-line reason, not mixed in
+    from studies.study import StudyError
+
+    with pytest.raises(StudyError, match="different"):
+        _run(tmp_path, points[::-1].copy(), resume=True)
+
+
+def test_rerun_at_longer_horizons_is_its_own_stage(tmp_path, points):
+    with deep.DeepEngine(tmp_path, n_jobs=1, progress=False) as eng:
+        eng.points(GLOBAL, points[:2])
+        scs, table = eng.points(GLOBAL, points[:2], t_ends=[20.0, 30.0])
+    assert [s["stage"] for s in eng.info()["stages"]] == ["mc", "rerun-1"]
+    assert [sc.solver.t_end for sc in scs] == [20.0, 30.0]
+    assert len(table) == 2
+
+
+@pytest.mark.parametrize("argv,flag", [(["--resume"], "--resume"), (["--samples", "10"], "--samples"),
+                                       (["--jobs", "2"], "--jobs"), (["--scheduler", "tcp://x:1"], "--scheduler")])
+def test_deep_only_flags_are_refused_elsewhere(capsys, argv, flag):
+    assert main(["verify", "--only", "exp1-fault", *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert flag in err and "deep" in err and "\n" not in err
+
+
+def test_bad_sample_count_is_a_one_line_error(capsys):
+    assert main(["verify", "--profile", "deep", "--samples", "0", "--only", "exp1-fault"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "--samples" in err and "positive" in err and "\n" not in err
+
+
+def test_deep_profile_has_at_least_1e5_samples_per_space():
+    from verify.claims import PROFILES
+
+    assert set(PROFILES["deep"].mc) == set(PROFILES["quick"].mc)
+    assert min(PROFILES["deep"].mc.values()) >= 100_000
