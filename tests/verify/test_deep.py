@@ -92,3 +92,16 @@ def test_deep_profile_has_at_least_1e5_samples_per_space():
 
     assert set(PROFILES["deep"].mc) == set(PROFILES["quick"].mc)
     assert min(PROFILES["deep"].mc.values()) >= 100_000
+
+
+def test_dask_backend_gives_the_loky_table(tmp_path, points, monkeypatch):
+    distributed = pytest.importorskip("dask.distributed")
+    monkeypatch.setattr(deep, "CHUNK", 7)
+    _, _, local = _run(tmp_path / "loky", points)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        with deep.DeepEngine(tmp_path / "dask", scheduler=cluster.scheduler_address, progress=False) as eng:
+            _, remote = eng.points(GLOBAL, points)
+    assert eng.info()["stages"][0]["backend"] == "dask"
+    for a, b in zip(local, remote):
+        assert all(_same(a[k], b[k]) for k in a)
