@@ -16,8 +16,10 @@ Metrics come back as a :class:`MetricTable` (one numpy column per metric, rows r
 mappings) and scenarios as :class:`LazyScenarios` (built on access), so that 10^5 samples
 per space fit in memory and the checks read them as they read the quick profile's lists.
 
-Checkpoints live in ``<out>/chunks/<space>-<law>-<stage>/`` (not committed); stages are
-``mc`` (the sample), ``rerun-<k>`` (a slow trajectory re-run over a longer horizon).
+Checkpoints live in ``<out>/chunks/<space>-<law>-{mc,rerun}-<hash>/`` (not committed; delete
+the directory to reclaim the space): ``mc`` holds the sample, ``rerun`` the slow trajectories
+re-run over a longer horizon; the hash is of the points, horizons, metric fields and the code
+they depend on, so a stage is found again by what it computes, not by the order it ran in.
 """
 
 from __future__ import annotations
@@ -245,8 +247,9 @@ class DeepEngine:
     def points(self, space: Space, U: np.ndarray, t_ends: Sequence[float] | None = None,
                stage: str | None = None) -> tuple[LazyScenarios, MetricTable]:
         """Scenarios and metrics of the points ``U`` of ``space`` (horizons ``t_ends``, or the
-        space's own). ``stage`` names the checkpoint directory (default: ``mc`` for the first
-        call per space, ``rerun-1``, ``rerun-2``, ... after)."""
+        space's own). ``stage`` labels the call in :meth:`info` (default: ``mc`` for the first
+        call per space, ``rerun-1``, ``rerun-2``, ... after); the checkpoint directory is named by
+        a hash of the points, horizons, fields and code, so that ``--resume`` finds it again."""
         from maglev.output import write_json
         from maglev.simulate import result_fields
         from studies.runner import _bar, progress_enabled
@@ -258,12 +261,15 @@ class DeepEngine:
             k = self._counts.get(key, 0)
             stage = "mc" if k == 0 else f"rerun-{k}"
             self._counts[key] = k + 1
-        chunk_dir = self.root / "chunks" / "".join(c if c.isalnum() or c in "-_." else "_" for c in f"{key}-{stage}")
         fields = list(result_fields(space.scenario(space.nominal_u()).law))
         h = hashlib.sha256(json.dumps([space.name, space.controller, _code_key(space), fields]).encode())
         h.update(U.tobytes())
         if t_ends is not None:
             h.update(np.asarray(t_ends, dtype=float).tobytes())
+        # The directory is named by what it holds, so a resumed run finds each stage's chunks
+        # whatever order the checks ask for them in (e.g. with another --only).
+        name = f"{key}-{'mc' if t_ends is None else 'rerun'}-{h.hexdigest()[:12]}"
+        chunk_dir = self.root / "chunks" / "".join(c if c.isalnum() or c in "-_." else "_" for c in name)
         manifest = {"spec_hash": h.hexdigest()[:32], "n_samples": len(U), "root_seed": self.root_seed,
                     "columns": ["error"] + fields}
         if self.resume:

@@ -2,6 +2,7 @@
 checkpoints; a resumed run keeps the finished chunks and gives the same table; the CLI's
 deep-only flags. The 10^5-sample run itself is not run here (see docs/verify-bounds.md)."""
 
+import json
 import math
 
 import numpy as np
@@ -57,11 +58,23 @@ def test_resume_keeps_finished_chunks_and_gives_the_same_table(tmp_path, points,
     assert (st["computed"], st["from_checkpoints"]) == (8, 12)
     for a, b in zip(full, resumed):
         assert all(_same(a[k], b[k]) for k in a)
-    # other points in the same directory: refused with a one-line reason, not mixed in
+    # other points: their own checkpoints, computed anew; the first run's are still found after
+    eng, _, _ = _run(tmp_path, points[::-1].copy(), resume=True)
+    assert eng.info()["stages"][0]["computed"] == 20
+    eng, _, _ = _run(tmp_path, points, resume=True)
+    assert eng.info()["stages"][0]["from_checkpoints"] == 20
+
+
+def test_checkpoints_of_another_run_are_refused_with_a_reason(tmp_path, points, monkeypatch):
     from studies.study import StudyError
 
-    with pytest.raises(StudyError, match="different"):
-        _run(tmp_path, points[::-1].copy(), resume=True)
+    monkeypatch.setattr(deep, "CHUNK", 8)
+    _run(tmp_path, points)
+    (chunk_dir,) = (tmp_path / "chunks").iterdir()
+    m = json.loads((chunk_dir / "manifest.json").read_text())
+    (chunk_dir / "manifest.json").write_text(json.dumps({**m, "root_seed": m["root_seed"] + 1}))
+    with pytest.raises(StudyError, match="different root seed"):
+        _run(tmp_path, points, resume=True)
 
 
 def test_rerun_at_longer_horizons_is_its_own_stage(tmp_path, points):
