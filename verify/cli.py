@@ -1,14 +1,14 @@
 """``maglev-ftc verify``: run the claim checks and print the verdict table.
 
-``--profile quick`` (the README's main job, <= 3 min on 2 cores), ``thorough`` or ``deep`` (>= 10^5
-samples per space through :mod:`verify.deep`, resumable with ``--resume``, on a Dask cluster with
-``--scheduler``; default output results/verify/deep); ``--samples N`` sets its samples per space; ``--sampler sobol|uniform`` draws the Monte
-Carlo points (scrambled Sobol by default); ``--only ID``
-restricts to some claims; ``--controller LAW`` runs the claims that apply to another law (a
-registered name, an entry point, ``package.module:NAME`` or ``file.py:NAME``) and lists the
-ones skipped, with why; ``--json`` prints the document; ``--out DIR`` (default results/verify,
-results/verify/controller-<law> for another law) receives claims.md, claims.json and one figure
-per counterexample.
+``--profile quick`` (the README's main job, <= 3 min on 2 cores), ``thorough`` or ``deep``
+(>= 10^5 samples per space through :mod:`verify.deep`, resumable with ``--resume``, on a Dask
+cluster with ``--scheduler``, ``--samples N`` per space to measure its cost at a smaller size;
+default output results/verify/deep); ``--sampler sobol|uniform`` draws the Monte Carlo points
+(scrambled Sobol by default); ``--only ID`` restricts to some claims; ``--controller LAW`` runs
+the claims that apply to another law (a registered name, an entry point, ``package.module:NAME``
+or ``file.py:NAME``) and lists the ones skipped, with why; ``--json`` prints the document;
+``--out DIR`` (default results/verify, results/verify/controller-<law> for another law)
+receives claims.md, claims.json and one figure per counterexample and per failure region.
 """
 
 from __future__ import annotations

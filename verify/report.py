@@ -111,7 +111,9 @@ def bounds_section(doc: dict) -> list[str]:
              f"and how many of them the claim fails; the same for the samples that also met the implicit "
              f"premises; and the {METHOD}. The probability is under the space's sampling measure: {MEASURE}. "
              f"The corpus points (verify/corpus.py) are re-checked beside the random sample and are not counted "
-             f"in N. Confidence {CONFIDENCE:g}.", "",
+             f"in N. Scrambled Sobol points are uniform but not independent: for them the bound is the binomial "
+             f"one of the same counts, a stated convention (docs/verify-bounds.md); `--sampler uniform` makes it "
+             f"exact. Confidence {CONFIDENCE:g}.", "",
              "| claim | space (population) | sampler, centred discrepancy | N stated | failed | upper bound | "
              "N implicit too | failed | upper bound | corpus re-checked (failed) |",
              "|---|---|---|---|---|---|---|---|---|---|"]
