@@ -92,6 +92,17 @@ def markdown(doc: dict) -> str:
     return "\n".join(lines)
 
 
+def _counts(d: dict) -> str:
+    """{premise: count} as 'premise (count); ...' ('none' if empty)."""
+    return "; ".join(f"{k} ({v})" for k, v in d.items()) if d else "none"
+
+
+def _ranges(d: dict) -> str:
+    """{coordinate: [lo, hi] or [choices]} as 'name in [lo, hi]; ...'."""
+    return "; ".join(f"{k} in {{{', '.join(v)}}}" if v and isinstance(v[0], str) else f"{k} in [{v[0]:.4g}, {v[1]:.4g}]"
+                     for k, v in d.items())
+
+
 def _bound(b: dict) -> str:
     return _num(b["upper_bound"], ".2g") if b["upper_bound"] is not None else "-"
 
@@ -134,7 +145,7 @@ def bounds_section(doc: dict) -> list[str]:
             runs = f"{e['runs']} x {e['budget_per_run']}" if e.get("runs") else "-"
             seeds = f"root {e['root_seed']}" if e.get("root_seed") is not None else "derandomised"
             lines.append(f"| `{cid}` | {e['search']} | {_cell(e['searcher'])} | {e.get('space') or '-'} | {runs} | "
-                         f"{_num(e.get('simulations'))} | {seeds} | {e['falsified']} |")
+                         f"{_num(e.get('simulations'), 'd' if isinstance(e.get('simulations'), int) else '.3g')} | {seeds} | {e['falsified']} |")
     regions = [(c["id"], sp) for c in rows for sp in c["bounds"]["spaces"] if sp.get("failure_region")]
     if regions:
         lines += ["", "### Where the failures live", ""]
@@ -143,7 +154,7 @@ def bounds_section(doc: dict) -> list[str]:
             ci = r["failure_measure_ci95"]
             lines += [f"`{cid}` on {sp['space']}: {r['failures']} failures in {r['samples']} samples, measure "
                       f"{_num(r['failure_measure'], '.3g')} (95 % CI {_num(ci[0], '.2g')}-{_num(ci[1], '.2g')}); "
-                      f"violated premises: {_cell(r['violated_premises'] or 'none')}. Depth-{r['tree']['max_depth']} tree "
+                      f"violated premises: {_cell(_counts(r['violated_premises']))}. Depth-{r['tree']['max_depth']} tree "
                       f"on the cube coordinates, failure leaves (where failures are denser than in the space):", ""]
             for g in r["regions"]:
                 gci = g["failure_rate_ci95"]
@@ -151,10 +162,10 @@ def bounds_section(doc: dict) -> list[str]:
                              f"{g['failures']} of {g['samples']} samples fail (rate {_num(g['failure_rate'], '.3g')}, "
                              f"95 % CI {_num(gci[0], '.2g')}-{_num(gci[1], '.2g')}), "
                              f"{_num(100 * g['share_of_failures'], '.3g')} % of the failures; premises violated: "
-                             f"{_cell(g['violated_premises'] or 'none')}")
+                             f"{_cell(_counts(g['violated_premises']))}")
             if r.get("failure_intervals"):
                 lines.append(f"- the failures' range on the coordinates the tree splits on: "
-                             f"{_cell(r['failure_intervals'])}")
+                             f"{_cell(_ranges(r['failure_intervals']))}")
             if r.get("figure"):
                 lines += ["", f"![failures of {cid} on {sp['space']}]({r['figure']})"]
             lines.append("")
