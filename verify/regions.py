@@ -8,7 +8,8 @@ split with the smallest weighted Gini impurity is kept. The classes are weighted
 exceeds its share of the successes, i.e. when failures are denser there than in the space as a
 whole. The failure region is the union of the failure leaves; each is a box of per-coordinate
 intervals, given in the space's own units. Its measure under the sampling measure is exactly
-the box's volume in the cube (the sampling measure is uniform there); the counts give the
+the box's volume in the cube (the sampling measure is uniform there; a claim about part of the
+space, e.g. both sides faulty, measures within that part); the counts give the
 failure rate inside it with an exact 95 % interval.
 
 A choice coordinate (sides, reference) is split only between its choices. A leaf has at least
@@ -150,14 +151,17 @@ def conditions(space: Space, lo: np.ndarray, hi: np.ndarray) -> list[str]:
     return out
 
 
-def _volume(space: Space, lo: np.ndarray, hi: np.ndarray) -> float:
-    """The box's measure under the sampling measure (uniform on the cube); a choice coordinate
-    counts the share of its choices in the box."""
+def _volume(space: Space, lo: np.ndarray, hi: np.ndarray, present: dict[int, list[int]]) -> float:
+    """The box's measure under the sampling measure (uniform on the cube), within the claim's
+    population: a choice coordinate counts the share of the choices present in the sample
+    (``present``: coordinate -> choice indices; e.g. only 'both' for a claim about two faulty
+    sides) that lie in the box."""
     vol = 1.0
     for j, d in enumerate(space.dims):
         if d.scale == "choice":
             L = len(d.choices)
-            vol *= sum(lo[j] < (m + 0.5) / L <= hi[j] for m in range(L)) / L
+            seen = present[j]
+            vol *= sum(lo[j] < (m + 0.5) / L <= hi[j] for m in seen) / len(seen)
         else:
             vol *= max(0.0, min(1.0, hi[j]) - max(0.0, lo[j]))
     return vol
@@ -177,6 +181,8 @@ def describe(space: Space, U: np.ndarray, failed: np.ndarray, violated: list[tup
     n, k = len(y), int(y.sum())
     root, imp = fit_tree(space, U, y)
     X = _coords(space, U)
+    present = {j: sorted({int(x * len(d.choices)) for x in X[:, j]}) for j, d in enumerate(space.dims)
+               if d.scale == "choice"}
     regions = []
     base = k / n if n else 0.0
     in_region = np.zeros(n, dtype=bool)
@@ -190,7 +196,7 @@ def describe(space: Space, U: np.ndarray, failed: np.ndarray, violated: list[tup
             for p in violated[i] or ("none (meets every implicit premise)",):
                 prem[p] = prem.get(p, 0) + 1
         regions.append({"conditions": conditions(space, lf.lo, lf.hi) or ["the whole space"],
-                        "measure": _volume(space, lf.lo, lf.hi), "samples": lf.n,
+                        "measure": _volume(space, lf.lo, lf.hi, present), "samples": lf.n,
                         "sample_share": lf.n / n, "sample_share_ci95": _ci(lf.n, n),
                         "failures": lf.k, "failure_rate": lf.k / lf.n, "failure_rate_ci95": _ci(lf.k, lf.n),
                         "share_of_failures": lf.k / k if k else None, "violated_premises": prem})

@@ -171,3 +171,21 @@ def test_report_prints_the_bounds_it_computed(tmp_path):
     if sp["stated"]["failed"]:
         assert (tmp_path / sp["failure_region"]["figure"]).exists()
         assert sp["corpus_candidates"] and all(c["point"] is not None for c in sp["corpus_candidates"])
+
+
+def test_region_measure_is_within_the_claims_population():
+    """A claim about part of a space (here: a left or both-sided fault): a failure box on one of
+    its two choices measures half of that population, not a third of the cube."""
+    from verify import regions
+
+    U = THEOREM.sample(4000, streams(4, 1)[0], "uniform")
+    names = [d.name for d in THEOREM.dims]
+    js, jk = names.index("sides"), names.index("k")
+    ch = THEOREM.dims[js].choices
+    pick = np.where(U[:, js] < 0.5, ch.index("left"), ch.index("both"))
+    U[:, js] = (pick + 0.5) / len(ch)
+    failed = (pick == ch.index("both")) & (U[:, jk] < 0.25)
+    reg = regions.describe(THEOREM, U, failed, [() for _ in U], "a left or both-sided fault")
+    (box,) = reg["regions"]
+    assert box["measure"] == pytest.approx(0.5 * 0.25, abs=0.01)
+    assert "sides in {both}" in box["conditions"]
