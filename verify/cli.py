@@ -1,16 +1,18 @@
 """``maglev-ftc verify``: run the claim checks and print the verdict table.
 
-``--profile quick`` (the README's main job, <= 3 min on 2 cores) or ``thorough``; ``--only ID``
-restricts to some claims; ``--controller LAW`` runs the claims that apply to another law (a
+``--profile quick`` (the README's main job, <= 3 min on 2 cores), ``thorough`` or ``deep``
+(>= 10^5 samples per space through :mod:`verify.deep`, resumable with ``--resume``, on a Dask
+cluster with ``--scheduler``, ``--samples N`` per space to measure its cost at a smaller size);
+``--sampler sobol|uniform`` draws the Monte Carlo points (scrambled Sobol by default); ``--only
+ID`` restricts to some claims; ``--controller LAW`` runs the claims that apply to another law (a
 registered name, an entry point, ``package.module:NAME`` or ``file.py:NAME``) and lists the
 ones skipped, with why; ``--json`` prints the document; ``--out DIR`` receives claims.md,
-claims.json and one figure per counterexample. Without ``--out``: ``./results/verify`` of the
-current directory (``.../thorough`` for the thorough profile, ``.../controller-<law>`` for
-another law), and a partial run (``--only`` a subset) goes to its own ``partial-<ids>``
-subdirectory. A partial report says so (``"partial": true`` and the selection) and never
-replaces a complete one; figures of claims the run did not produce are removed from the
-directory the report owns.
-"""
+claims.json and one figure per counterexample and per failure region. Without ``--out``:
+``./results/verify`` of the current directory (``.../thorough``, ``.../deep`` for those
+profiles, ``.../controller-<law>`` for another law), and a partial run (``--only`` a subset)
+goes to its own ``partial-<ids>`` subdirectory. A partial report says so (``"partial": true``
+and the selection) and never replaces a complete one; figures of claims the run did not
+produce are removed from the directory the report owns."""
 
 from __future__ import annotations
 
@@ -27,9 +29,23 @@ def register(subparsers) -> None:
                     "another law: .../controller-<law>); a partial run (--only a subset) goes to partial-<ids>/ there,\n"
                     "says so in its report and never replaces a complete report.",
         epilog=("examples:\n  maglev-ftc verify\n  maglev-ftc verify --only exp1-liftoff global-stability\n"
-                "  maglev-ftc verify --profile thorough --json > claims.json"))
-    p.add_argument("--profile", choices=("quick", "thorough"), default="quick",
-                   help="sampling effort: quick (<= 3 min on 2 cores) or thorough (default: quick)")
+                "  maglev-ftc verify --profile thorough --json > claims.json\n"
+                "  maglev-ftc verify --profile deep --samples 4096 --resume"))
+    p.add_argument("--profile", choices=("quick", "thorough", "deep"), default="quick",
+                   help="sampling effort: quick (<= 3 min on 2 cores), thorough, or deep (>= 1e5 samples per "
+                        "space, resumable; see docs/verify-bounds.md) (default: quick)")
+    p.add_argument("--sampler", choices=("sobol", "uniform"), default=None,
+                   help="how the Monte Carlo points are drawn: scrambled Sobol or independent uniform "
+                        "(default: the profile's, sobol)")
+    p.add_argument("--resume", action="store_true",
+                   help="deep profile: keep the finished chunks of an interrupted run of the same points and code "
+                        "(default: off)")
+    p.add_argument("--scheduler", metavar="ADDR", default=None,
+                   help="deep profile: run the chunks on a Dask cluster, e.g. tcp://host:8786 (default: local workers)")
+    p.add_argument("--samples", type=int, default=None, metavar="N",
+                   help="deep profile: Monte Carlo samples per space (default: 100000)")
+    p.add_argument("--jobs", type=int, default=None, metavar="N",
+                   help="deep profile: local worker processes (default: all usable cores)")
     p.add_argument("--only", nargs="+", metavar="ID", default=None,
                    help="run only these claim ids, see --list (default: all; a subset is a partial report)")
     p.add_argument("--list", action="store_true",
@@ -59,14 +75,31 @@ def _default_out(profile: str, controller: str, partial: dict | None):
 
 
 def _figure_names() -> set[str]:
-    """Every figure name verify may write into its output directory (one per claim)."""
+    """Every figure name verify may write into its output directory: one counterexample per
+    claim, one failure-region figure per claim and space."""
     from .claims import BY_ID
+    from .space import SPACES
 
-    return {f"counterexample-{cid}.png" for cid in BY_ID}
+    return ({f"counterexample-{cid}.png" for cid in BY_ID}
+            | {f"failures-{cid}-{sp}.png" for cid in BY_ID for sp in SPACES})
+
+
+def _written_figures(doc: dict) -> set[str]:
+    """The figures of this report: its counterexamples' and its failure regions'."""
+    from pathlib import Path
+
+    out = {Path(c["counterexample"]["figure"]).name for c in doc["claims"]
+           if c["counterexample"] and c["counterexample"]["figure"]}
+    for c in doc["claims"]:
+        for sp in (c.get("bounds") or {}).get("spaces", []):
+            fig = (sp.get("failure_region") or {}).get("figure")
+            if fig:
+                out.add(fig)
+    return out
 
 
 def _cmd_verify(args) -> int:
-    from pathlib import Path
+    from dataclasses import replace
 
     from maglev import output, progress
     from maglev.errors import UsageError
@@ -75,6 +108,14 @@ def _cmd_verify(args) -> int:
     from .claims import APPLIES_TO, BY_ID, CLAIMS, PROFILES, not_applicable, run_claims
     from .report import document, write
 
+    deep = args.profile == "deep"
+    for flag, given in (("--resume", args.resume), ("--scheduler", args.scheduler), ("--jobs", args.jobs),
+                        ("--samples", args.samples)):
+        if given and not deep:
+            raise UsageError(f"{flag} conflicts with --profile {args.profile}: only the deep profile takes it")
+    for flag, v in (("--jobs", args.jobs), ("--samples", args.samples)):
+        if v is not None and v < 1:
+            raise UsageError(f"{flag}: must be a positive integer, got {v}")
     if args.list and (args.only or args.json or args.out is not None or args.profile != "quick"
                       or args.controller != "adaptive"):
         raise UsageError("--list conflicts with --only/--json/--out/--profile/--controller: it only lists the claims")
@@ -96,16 +137,29 @@ def _cmd_verify(args) -> int:
     out_dir = output.check_out_dir(args.out if args.out is not None else _default_out(args.profile, args.controller,
                                                                                        partial), "--out")
     output.refuse_partial_over_complete(out_dir, "claims.json", partial is not None)
+    profile = PROFILES[args.profile]
+    if args.sampler:
+        profile = replace(profile, sampler=args.sampler)
+    if args.samples:
+        profile = replace(profile, mc={name: args.samples for name in profile.mc})
     with output.locked(out_dir, "verify"), _ClaimsBar(len(chosen)) as bar:
-        rows, info = run_claims(args.only, PROFILES[args.profile], out_dir=str(out_dir), controller=args.controller,
-                                progress=bar.start, done=bar.done)
+        if deep:
+            from .deep import DeepEngine, load_average
+
+            load0 = load_average()
+            with DeepEngine(str(out_dir), resume=args.resume, n_jobs=args.jobs, scheduler=args.scheduler,
+                            root_seed=profile.root_seed) as engine:
+                rows, info = run_claims(args.only, profile, out_dir=str(out_dir), controller=args.controller,
+                                        progress=bar.start, done=bar.done, engine=engine)
+            info["deep"] = {**engine.info(), "load_average_at_start": load0, "load_average_at_end": load_average()}
+        else:
+            rows, info = run_claims(args.only, profile, out_dir=str(out_dir), controller=args.controller,
+                                    progress=bar.start, done=bar.done)
         doc = document(rows, info)
         doc["partial"] = partial is not None
         doc["selection"] = partial
         write(doc, out_dir)
-        written = {Path(c["counterexample"]["figure"]).name for c in doc["claims"]
-                   if c["counterexample"] and c["counterexample"]["figure"]}
-        for path in output.remove_stale(out_dir, _figure_names(), written):
+        for path in output.remove_stale(out_dir, _figure_names(), _written_figures(doc)):
             progress.say(f"verify: removed {path} (a figure this run did not produce)")
     if args.json:
         print(json.dumps(output.to_jsonable(doc), indent=2))

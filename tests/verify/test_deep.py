@@ -1,0 +1,120 @@
+"""The deep profile's engine (verify/deep.py): the same metrics as the in-memory path, through
+checkpoints; a resumed run keeps the finished chunks and gives the same table; the CLI's
+deep-only flags. The 10^5-sample run itself is not run here (see docs/verify-bounds.md)."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from maglev.cli import main
+from maglev.seeds import streams
+from verify import deep
+from verify.evaluate import evaluate
+from verify.space import GLOBAL
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
+    return a == b
+
+
+@pytest.fixture
+def points():
+    return GLOBAL.sample(20, streams(5, 1)[0], "sobol")
+
+
+def _run(root, U, resume=False, **kw):
+    with deep.DeepEngine(root, resume=resume, n_jobs=1, progress=False) as eng:
+        scs, table = eng.points(GLOBAL, U, **kw)
+    return eng, scs, table
+
+
+def test_engine_gives_the_in_memory_metrics_bit_for_bit(tmp_path, points, monkeypatch):
+    monkeypatch.setattr(deep, "CHUNK", 8)
+    eng, scs, table = _run(tmp_path, points)
+    ref = evaluate([GLOBAL.scenario(u) for u in points], n_jobs=1)
+    assert len(table) == len(ref) == 20 and len(scs) == 20
+    assert scs[3] == GLOBAL.scenario(points[3])
+    for row, want in zip(table, ref):
+        assert set(row) == set(want)
+        bad = [k for k in want if not _same(row[k], want[k])]
+        assert not bad, bad
+    (st,) = eng.info()["stages"]
+    assert st["computed"] == 20 and st["from_checkpoints"] == 0
+    assert len(list((tmp_path / "chunks").glob("*/chunk-*.csv"))) == 3  # 8 + 8 + 4
+
+
+def test_resume_keeps_finished_chunks_and_gives_the_same_table(tmp_path, points, monkeypatch):
+    monkeypatch.setattr(deep, "CHUNK", 8)
+    _, _, full = _run(tmp_path, points)
+    (chunk_dir,) = (tmp_path / "chunks").iterdir()
+    killed = sorted(chunk_dir.glob("chunk-*.csv"))[1]
+    killed.unlink()  # as if the run had been killed before this chunk was written
+    eng, _, resumed = _run(tmp_path, points, resume=True)
+    (st,) = eng.info()["stages"]
+    assert (st["computed"], st["from_checkpoints"]) == (8, 12)
+    for a, b in zip(full, resumed):
+        assert all(_same(a[k], b[k]) for k in a)
+    # other points: their own checkpoints, computed anew; the first run's are still found after
+    eng, _, _ = _run(tmp_path, points[::-1].copy(), resume=True)
+    assert eng.info()["stages"][0]["computed"] == 20
+    eng, _, _ = _run(tmp_path, points, resume=True)
+    assert eng.info()["stages"][0]["from_checkpoints"] == 20
+
+
+def test_checkpoints_of_another_run_are_refused_with_a_reason(tmp_path, points, monkeypatch):
+    from studies.study import StudyError
+
+    monkeypatch.setattr(deep, "CHUNK", 8)
+    _run(tmp_path, points)
+    (chunk_dir,) = (tmp_path / "chunks").iterdir()
+    m = json.loads((chunk_dir / "manifest.json").read_text())
+    (chunk_dir / "manifest.json").write_text(json.dumps({**m, "root_seed": m["root_seed"] + 1}))
+    with pytest.raises(StudyError, match="different root seed"):
+        _run(tmp_path, points, resume=True)
+
+
+def test_rerun_at_longer_horizons_is_its_own_stage(tmp_path, points):
+    with deep.DeepEngine(tmp_path, n_jobs=1, progress=False) as eng:
+        eng.points(GLOBAL, points[:2])
+        scs, table = eng.points(GLOBAL, points[:2], t_ends=[20.0, 30.0])
+    assert [s["stage"] for s in eng.info()["stages"]] == ["mc", "rerun-1"]
+    assert [sc.solver.t_end for sc in scs] == [20.0, 30.0]
+    assert len(table) == 2
+
+
+@pytest.mark.parametrize("argv,flag", [(["--resume"], "--resume"), (["--samples", "10"], "--samples"),
+                                       (["--jobs", "2"], "--jobs"), (["--scheduler", "tcp://x:1"], "--scheduler")])
+def test_deep_only_flags_are_refused_elsewhere(capsys, argv, flag):
+    assert main(["verify", "--only", "exp1-fault", *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert flag in err and "deep" in err and "\n" not in err
+
+
+def test_bad_sample_count_is_a_one_line_error(capsys):
+    assert main(["verify", "--profile", "deep", "--samples", "0", "--only", "exp1-fault"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "--samples" in err and "positive" in err and "\n" not in err
+
+
+def test_deep_profile_has_at_least_1e5_samples_per_space():
+    from verify.claims import PROFILES
+
+    assert set(PROFILES["deep"].mc) == set(PROFILES["quick"].mc)
+    assert min(PROFILES["deep"].mc.values()) >= 100_000
+
+
+def test_dask_backend_gives_the_loky_table(tmp_path, points, monkeypatch):
+    distributed = pytest.importorskip("dask.distributed")
+    monkeypatch.setattr(deep, "CHUNK", 7)
+    _, _, local = _run(tmp_path / "loky", points)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        with deep.DeepEngine(tmp_path / "dask", scheduler=cluster.scheduler_address, progress=False) as eng:
+            _, remote = eng.points(GLOBAL, points)
+    assert eng.info()["stages"][0]["backend"] == "dask"
+    for a, b in zip(local, remote):
+        assert all(_same(a[k], b[k]) for k in a)
