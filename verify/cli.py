@@ -29,7 +29,6 @@ def register(subparsers) -> None:
                     "another law: .../controller-<law>); a partial run (--only a subset) goes to partial-<ids>/ there,\n"
                     "says so in its report and never replaces a complete report.",
         epilog=("examples:\n  maglev-ftc verify\n  maglev-ftc verify --only exp1-liftoff global-stability\n"
-                "  maglev-ftc verify --profile thorough --json > claims.json\n"
                 "  maglev-ftc verify --profile deep --samples 4096 --resume"))
     p.add_argument("--profile", choices=("quick", "thorough", "deep"), default="quick",
                    help="sampling effort: quick (<= 3 min on 2 cores), thorough, or deep (>= 1e5 samples per "
