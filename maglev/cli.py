@@ -131,6 +131,7 @@ def scenario_from_args(args, base: Scenario | None = None) -> Scenario:
         flags[name] = (flag, value)
 
     if args.controller:
+        Scenario(controller=args.controller)  # registers a user's law first: its own --set names then parse
         put("controller", args.controller, "--controller")
     if args.reference:
         put("reference.kind", args.reference, "--reference")
