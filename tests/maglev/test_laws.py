@@ -228,3 +228,19 @@ def test_a_law_whose_section_clashes_with_the_core_is_refused(tmp_path):
     """, "clash")
     with pytest.raises(ParameterError, match="clashes with the core"):
         Scenario().with_updates({"controller": spec})
+
+
+def test_a_new_file_law_takes_its_own_set_names_on_the_simulate_line(tmp_path, capsys):
+    """The law named by --controller is registered before --set is parsed (its section did not
+    exist before this command: 'pdfresh.gain: unknown parameter' was the bug)."""
+    spec = _law_file(tmp_path, _HEADER.format(section="pdfresh") + """
+    @law_function
+    def control(t, meas, ref, lp, xs, dxs, out):
+        for j in range(2):
+            out[j] = 37.0 * lp.gain
+
+    LAW = Law(name="pdfresh", params=P, control=control)
+    """, "pdfresh")
+    code = main(["simulate", "--controller", spec, "--set", "pdfresh.gain=2.0", "--t-end", "3", "--json"])
+    out = capsys.readouterr().out
+    assert code == 0 and json.loads(out)["params"]["pdfresh.gain"] == 2.0
