@@ -25,8 +25,10 @@ numerics:
   located on the dense output by the Illinois method to ``EVENT_TOL_S``; the located time is the
   last point on the g > 0 side, so no observed value lies past the event;
 * **budgets**: a run that needs more than ``max_steps`` steps, or a step below ``h_min`` to meet
-  the tolerance, ends with status ``STATUS_STEP_LIMIT`` and what it has; a non-finite state ends
-  it with ``STATUS_DIVERGED``. Neither is an exception.
+  the tolerance, ends with status ``STATUS_STEP_LIMIT`` and what it has; one that runs longer
+  than ``max_wall_s`` seconds of wall-clock time (read from the monotonic clock every
+  ``WALL_CHECK_STEPS`` step attempts) ends with ``STATUS_WALL_LIMIT``; a non-finite state ends
+  it with ``STATUS_DIVERGED``. None is an exception.
 
 Hooks (all compiled; ``c`` is whatever the caller bundles):
 
@@ -54,13 +56,18 @@ as a whole, see :mod:`maglev.kernelgen`).
 from __future__ import annotations
 
 import math
+import time
 
 import numba as nb
 import numpy as np
+from llvmlite import ir
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 __all__ = ["NMAX", "METHOD_AUTO", "METHOD_TSIT5", "METHOD_RODAS4", "METHOD_RK4", "METHODS",
-           "STATUS_OK", "STATUS_STEP_LIMIT", "STATUS_DIVERGED", "DENSE_TSIT5", "DENSE_HERMITE",
-           "O_METHOD", "O_RTOL", "O_MAX_STEPS", "O_DT", "O_N", "O_NEV", "O_T_END", "NOPT",
+           "STATUS_OK", "STATUS_STEP_LIMIT", "STATUS_DIVERGED", "STATUS_WALL_LIMIT", "DENSE_TSIT5",
+           "DENSE_HERMITE", "O_METHOD", "O_RTOL", "O_MAX_STEPS", "O_DT", "O_N", "O_NEV", "O_T_END",
+           "O_MAX_WALL", "NOPT", "WALL_CHECK_STEPS", "monotonic_s",
            "S_ACCEPTED", "S_REJECTED", "S_NFEV", "S_NJEV", "S_STIFF_STEPS", "S_SWITCHES",
            "S_MIN_STEP", "S_STATUS", "S_T", "NSTAT", "EVENT_TOL_S", "leaf", "solve", "dense",
            "new_options", "new_stats"]
@@ -76,12 +83,17 @@ METHODS = ("auto", "tsit5", "rodas4", "rk4")
 STATUS_OK = 0
 STATUS_DIVERGED = 3
 STATUS_STEP_LIMIT = 4
+STATUS_WALL_LIMIT = 6
 
 DENSE_TSIT5, DENSE_HERMITE = 0, 1
 
-# Options vector (float64): method, rtol, max_steps, fixed step (rk4), n, number of events, t_end.
-O_METHOD, O_RTOL, O_MAX_STEPS, O_DT, O_N, O_NEV, O_T_END = range(7)
-NOPT = 7
+# Options vector (float64): method, rtol, max_steps, fixed step (rk4), n, number of events, t_end,
+# wall-clock budget [s] (inf: none).
+O_METHOD, O_RTOL, O_MAX_STEPS, O_DT, O_N, O_NEV, O_T_END, O_MAX_WALL = range(8)
+NOPT = 8
+#: The wall clock is read once every this many step attempts (a read costs ~20 ns, a step
+#: 0.1-5 us: the guard costs nothing and fires within about a millisecond of the budget).
+WALL_CHECK_STEPS = 256
 # Statistics vector (float64).
 (S_ACCEPTED, S_REJECTED, S_NFEV, S_NJEV, S_STIFF_STEPS, S_SWITCHES, S_MIN_STEP, S_STATUS,
  S_T) = range(9)
@@ -147,11 +159,37 @@ R_GAMMA1, R_GAMMA2, R_GAMMA3, R_GAMMA4 = 0.25, -0.1043, 0.1035, -0.0362000000000
 
 
 def new_options(method: int, rtol: float, max_steps: int, dt: float, n: int, n_events: int,
-                t_end: float) -> np.ndarray:
+                t_end: float, max_wall_s: float = math.inf) -> np.ndarray:
     o = np.zeros(NOPT)
     o[O_METHOD], o[O_RTOL], o[O_MAX_STEPS], o[O_DT] = method, rtol, max_steps, dt
-    o[O_N], o[O_NEV], o[O_T_END] = n, n_events, t_end
+    o[O_N], o[O_NEV], o[O_T_END], o[O_MAX_WALL] = n, n_events, t_end, max_wall_s
     return o
+
+
+_CLOCK_MONOTONIC = time.CLOCK_MONOTONIC  # the platform's <time.h> value
+
+
+@intrinsic
+def _clock_monotonic(typingctx):
+    """CLOCK_MONOTONIC in seconds, by a direct call of libc's clock_gettime (numba has no clock
+    of its own; the call is resolved by symbol name, so the kernels that use it stay cacheable)."""
+    def codegen(context, builder, signature, args):
+        i64, i32, dbl = ir.IntType(64), ir.IntType(32), ir.DoubleType()
+        timespec = ir.LiteralStructType([i64, i64])
+        fnty = ir.FunctionType(i32, [i32, timespec.as_pointer()])
+        fn = cgutils.get_or_insert_function(builder.module, fnty, "clock_gettime")
+        ts = cgutils.alloca_once(builder, timespec)
+        builder.call(fn, [ir.Constant(i32, _CLOCK_MONOTONIC), ts])
+        sec = builder.sitofp(builder.load(cgutils.gep_inbounds(builder, ts, 0, 0)), dbl)
+        nsec = builder.sitofp(builder.load(cgutils.gep_inbounds(builder, ts, 0, 1)), dbl)
+        return builder.fadd(sec, builder.fmul(nsec, ir.Constant(dbl, 1e-9)))
+    return nb.types.float64(), codegen
+
+
+@nb.njit(cache=False)
+def monotonic_s() -> float:
+    """The monotonic clock the wall-clock budget reads [s] (arbitrary origin)."""
+    return _clock_monotonic()
 
 
 def new_stats() -> np.ndarray:
@@ -512,7 +550,8 @@ def solve(f, seg, events, on_event, observe, c, y, t0, atol, opt, stats):
     """Integrate from (t0, y) to opt[O_T_END]; y holds the final state on return.
 
     Writes the statistics into ``stats`` (S_* indices) and returns the status: 0 (the horizon
-    was reached), an ``on_event``/``observe`` status, STATUS_DIVERGED or STATUS_STEP_LIMIT.
+    was reached), an ``on_event``/``observe`` status, STATUS_DIVERGED, STATUS_STEP_LIMIT or
+    STATUS_WALL_LIMIT.
     """
     n = int(opt[O_N])
     n_ev = int(opt[O_NEV])
@@ -520,6 +559,9 @@ def solve(f, seg, events, on_event, observe, c, y, t0, atol, opt, stats):
     rtol = opt[O_RTOL]
     max_steps = opt[O_MAX_STEPS]
     t_end = opt[O_T_END]
+    max_wall = opt[O_MAX_WALL]
+    wall_guard = max_wall < math.inf
+    wall0 = _clock_monotonic() if wall_guard else 0.0
     N = NMAX
     K = np.zeros(7 * N)
     U = np.zeros(6 * N)
@@ -567,6 +609,9 @@ def solve(f, seg, events, on_event, observe, c, y, t0, atol, opt, stats):
             break
         if n_steps >= max_steps:
             status = STATUS_STEP_LIMIT
+            break
+        if wall_guard and n_steps % WALL_CHECK_STEPS == 0 and _clock_monotonic() - wall0 > max_wall:
+            status = STATUS_WALL_LIMIT
             break
         # -- the step, clipped to the next breakpoint (and stretched to it past a sliver) -----
         remaining = b - t

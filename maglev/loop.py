@@ -49,7 +49,8 @@ _f8, _i8 = np.float64, np.int64
 STATUS_OK, STATUS_CONTACT, STATUS_DROP = 0, 1, 2
 STATUS_DIVERGED, STATUS_STEP_LIMIT = I.STATUS_DIVERGED, I.STATUS_STEP_LIMIT
 STATUS_NO_LIFTOFF = 5
-STATUS_NAMES = ("ok", "contact", "drop", "diverged", "step-limit", "no-liftoff")
+STATUS_WALL_LIMIT = I.STATUS_WALL_LIMIT
+STATUS_NAMES = ("ok", "contact", "drop", "diverged", "step-limit", "no-liftoff", "wall-limit")
 
 PARAM_DTYPE = np.dtype([
     # plant (true values)
@@ -78,7 +79,7 @@ PARAM_DTYPE = np.dtype([
     ("w_lo", _f8), ("w_hi", _f8), ("spacing", _f8), ("jh", _f8), ("js", _f8), ("jl", _f8),
     ("seed", np.uint64),
     # solver
-    ("method", _i8), ("rtol", _f8), ("atol", _f8, (NMAX,)), ("max_steps", _f8), ("dt", _f8),
+    ("method", _i8), ("rtol", _f8), ("atol", _f8, (NMAX,)), ("max_steps", _f8), ("max_wall", _f8), ("dt", _f8),
     ("t_end", _f8), ("observe_dt", _f8), ("record_dt", _f8),
     # metrics
     ("min_gap", _f8), ("lift_gap", _f8), ("band", _f8), ("tail_start", _f8), ("wants_lift", _i8),
@@ -1130,6 +1131,7 @@ def run_one(rhs, seg, obs, lyap, law, plant_init, p, lp, rec, mout):
     opt[I.O_METHOD] = p.method
     opt[I.O_RTOL] = p.rtol
     opt[I.O_MAX_STEPS] = p.max_steps
+    opt[I.O_MAX_WALL] = p.max_wall
     opt[I.O_DT] = p.dt
     opt[I.O_N] = n
     opt[I.O_NEV] = N_EVENTS

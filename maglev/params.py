@@ -33,6 +33,9 @@ __all__ = [
 
 _INF = math.inf
 SOLVER_METHODS = ("auto", "tsit5", "rodas4", "rk4")
+#: The most observation points a run may ask for (solver.t_end / solver.observe_dt); at ~2.5 us
+#: each (measured, Experiment 1) about 25 s.
+MAX_OBSERVATIONS = 1e7
 
 
 # ---------------------------------------------------------------------------------------------
@@ -267,6 +270,12 @@ class Solver(Section):
     max_steps: int = _p(
         20_000_000, "steps", "Budget of steps (accepted + rejected); a run that needs more ends "
         "with status step-limit and the metrics so far.", ("int", 1, 2_000_000_000))
+    max_wall_s: float = _p(
+        300.0, "s", "Budget of wall-clock time per run; a run that takes longer ends with status "
+        "wall-limit and the metrics so far: the one status that depends on the machine, not on "
+        "the scenario alone (the default is far above the ~70 s the slowest run found needs for "
+        "the default step budget). inf: no limit.",
+        ("range", 0.0, _INF, "open_lo"))
     dt: float | None = _p(
         None, "s", "RK4 step (solver.method=rk4 only); unset: courant / (fastest closed-loop rate). "
         "Refused if larger than RK4 can integrate stably.", ("range", 1e-9, 1.0, "optional"))
@@ -455,6 +464,12 @@ class Scenario:
             raise ParameterError("track.wavelength_min", f"must be < track.wavelength_max = {self.track.wavelength_max:g} m")
         if self.full.hover_mass >= self.plant.load_mass:
             raise ParameterError("full.hover_mass", f"must be < plant.load_mass = {self.plant.load_mass:g} kg")
+        if so.t_end / so.observe_dt > MAX_OBSERVATIONS:
+            # the observer's points between two steps are not steps: the step budget does not
+            # bound them, and one long step at rest may hold all of them
+            raise ParameterError("solver.observe_dt", f"solver.t_end / observe_dt = {so.t_end / so.observe_dt:.3g} "
+                                 f"observations, at most {MAX_OBSERVATIONS:.0e} (about 25 s of observer work): "
+                                 f"set observe_dt >= {so.t_end / MAX_OBSERVATIONS:.3g} s or shorten solver.t_end")
         if so.dt is not None and so.method != "rk4":
             raise ParameterError("solver.dt", f"a fixed step needs solver.method=rk4 (solver.method is "
                                  f"{so.method!r}, which chooses its own steps to meet solver.rtol)")

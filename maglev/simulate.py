@@ -184,6 +184,7 @@ def _core_values(sc: Scenario, law: registry.Law, plant: registry.PlantModel) ->
     atol[: len(classes)] = [getattr(sc.atol, cl) for cl in classes]
     v["atol"] = atol
     v["max_steps"] = so.max_steps
+    v["max_wall"] = so.max_wall_s
     v["dt"] = _rk4_step(sc) if so.method == "rk4" else 0.0
     v["t_end"] = so.t_end
     v["observe_dt"], v["record_dt"] = so.observe_dt, so.record_dt

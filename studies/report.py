@@ -21,7 +21,7 @@ __all__ = ["write_outputs", "summarize", "render_readme", "draw_figures", "CHECK
 #: samples stored in summary.json whole, so a test can re-simulate them and compare
 CHECK_SAMPLES = 4
 _STATUS_COLORS = {"ok": "tab:green", "contact": "tab:red", "drop": "tab:blue", "diverged": "tab:purple",
-                  "step-limit": "tab:brown", "no-liftoff": "tab:olive", "error": "black",
+                  "step-limit": "tab:brown", "no-liftoff": "tab:olive", "wall-limit": "tab:pink", "error": "black",
                   "threshold": "tab:orange"}
 
 

@@ -25,9 +25,9 @@ STOPPED_MARGIN = -10.0
 #: Physical ends of a run: every status but ok and the two below.
 PHYSICAL_STOPS = ("contact", "drop", "no-liftoff", "diverged")
 #: Runs that say nothing about the claim: the integrator could not meet its tolerance within its
-#: budget (step-limit), or the core refused the scenario (error). Counted and reported, never
-#: taken as a success or as a counterexample.
-UNDECIDED = ("step-limit", "error")
+#: budget of steps (step-limit) or of wall-clock time (wall-limit), or the core refused the
+#: scenario (error). Counted and reported, never taken as a success or as a counterexample.
+UNDECIDED = ("step-limit", "wall-limit", "error")
 
 
 def undecided(m: Metrics) -> bool:
