@@ -19,7 +19,8 @@ from typing import Any
 import numpy as np
 
 __all__ = ["versions", "provenance", "to_jsonable", "write_json", "write_csv", "atomic_write_text",
-           "plot_trajectory", "save_figure", "repo_root", "check_out_dir", "locked", "default_out_dir",
+           "plot_trajectory", "save_figure", "repo_root", "check_out_dir", "check_out_file", "locked",
+           "default_out_dir",
            "MIN_FREE_BYTES", "LOCK_NAME"]
 
 #: An output directory needs at least this much free space to be accepted.
@@ -47,19 +48,31 @@ def default_out_dir(command: str) -> Path:
     return Path.cwd() / "results" / command
 
 
+def _check_path(path, flag: str, what: str) -> Path:
+    """``path`` as a Path, refused when empty, not a valid name, or under a file."""
+    from .errors import UsageError
+
+    if path is None or str(path).strip() == "":
+        raise UsageError(f"{flag}: must name a {what}, got {str(path)!r}")
+    text = str(path)
+    if "\0" in text:
+        raise UsageError(f"{flag}: {text!r} is not a valid path (it holds a NUL character)")
+    p = Path(text).expanduser()
+    for parent in p.parents:
+        if parent.exists() and not parent.is_dir():
+            raise UsageError(f"{flag}: {str(p)!r} is under a file ({parent}); give a {what} path")
+    return p
+
+
 def check_out_dir(path: str | os.PathLike | None, flag: str = "--out") -> Path:
     """An output directory that can be used, created if needed, before any computation; a
     UsageError naming ``flag`` and the reason otherwise (empty, a file, under a file, not
     writable, no space)."""
     from .errors import UsageError
 
-    if path is None or str(path).strip() == "":
-        raise UsageError(f"{flag}: must name a directory, got {str(path)!r}")
-    p = Path(path).expanduser()
-    for parent in [p, *p.parents]:
-        if parent.exists() and not parent.is_dir():
-            where = "is a file" if parent == p else f"is under a file ({parent})"
-            raise UsageError(f"{flag}: {str(p)!r} {where}; give a directory")
+    p = _check_path(path, flag, "directory")
+    if p.exists() and not p.is_dir():
+        raise UsageError(f"{flag}: {str(p)!r} is a file; give a directory")
     try:
         p.mkdir(parents=True, exist_ok=True)
         fd, probe = tempfile.mkstemp(dir=p, prefix=".probe-")
@@ -75,61 +88,78 @@ def check_out_dir(path: str | os.PathLike | None, flag: str = "--out") -> Path:
     return p
 
 
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
+def check_out_file(path: str | os.PathLike | None, flag: str = "--out") -> Path:
+    """A file that can be written (its directory created if needed, writable, with space), before
+    any computation; a UsageError naming ``flag`` and the reason otherwise."""
+    from .errors import UsageError
+
+    p = _check_path(path, flag, "file")
+    if p.is_dir():
+        raise UsageError(f"{flag}: {str(p)!r} is a directory; give a file name")
+    check_out_dir(p.parent, flag)
+    return p
 
 
 class locked:
-    """Hold ``directory/.maglev-ftc.lock`` (pid and command) while writing there: a second run
-    into the same directory is refused naming the holder; a lock whose process is gone is taken
-    over. ``directory`` None: nothing to lock."""
+    """Hold ``directory/.maglev-ftc.lock`` while writing there, so that a second run into the same
+    directory is refused naming the holder (its pid and command) instead of interleaving files.
+
+    The lock is an exclusive ``flock`` on the lock file, which the kernel drops when its process
+    ends in any way (SIGKILL included): a lock file left behind by a dead process is simply taken
+    over. The file itself only tells the next comer who holds it. ``directory`` None: nothing to
+    lock.
+    """
 
     def __init__(self, directory: Path | None, command: str = ""):
         self.path = None if directory is None else Path(directory) / LOCK_NAME
         self.command = command
+        self._fd: int | None = None
 
     def __enter__(self):
+        import fcntl
+
         from .errors import UsageError
 
         if self.path is None:
             return self
-        text = f"{os.getpid()} {self.command}\n"
-        for _ in range(3):
+        for _ in range(10):
             try:
-                fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-            except FileExistsError:
-                try:
-                    holder = self.path.read_text().split()
-                    pid = int(holder[0])
-                except (OSError, ValueError, IndexError):
-                    pid = -1
-                if pid > 0 and pid != os.getpid() and _pid_alive(pid):
-                    what = " ".join(holder[1:]) or "a maglev-ftc command"
-                    raise UsageError(f"--out: {str(self.path.parent)!r} is in use by process {pid} "
-                                     f"(maglev-ftc {what}); wait for it or choose another directory") from None
-                try:  # stale (its process is gone) or unreadable: take it over
-                    self.path.unlink()
-                except FileNotFoundError:
-                    pass
+                fd = os.open(self.path, os.O_CREAT | os.O_RDWR, 0o644)
+            except OSError as err:
+                raise UsageError(f"--out: cannot create the lock {str(self.path)!r} ({err.strerror})") from None
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                holder = os.pread(fd, 256, 0).decode(errors="replace").split()
+                os.close(fd)
+                pid = holder[0] if holder else "unknown"
+                what = " ".join(holder[1:]) or "a maglev-ftc command"
+                raise UsageError(f"--out: {str(self.path.parent)!r} is in use by process {pid} "
+                                 f"(maglev-ftc {what}); wait for it or choose another directory") from None
+            # the file may have been removed by its previous holder between our open and our
+            # lock: then the lock is on an orphan inode, and another process could lock the new file
+            try:
+                same = os.fstat(fd).st_ino == os.stat(self.path).st_ino
+            except FileNotFoundError:
+                same = False
+            if not same:
+                os.close(fd)
                 continue
-            with os.fdopen(fd, "w") as fh:
-                fh.write(text)
+            text = f"{os.getpid()} {self.command}\n".encode()
+            os.pwrite(fd, text, 0)
+            os.ftruncate(fd, len(text))
+            self._fd = fd
             return self
         raise UsageError(f"--out: could not take the lock {str(self.path)!r}")
 
     def __exit__(self, *exc):
-        if self.path is not None:
+        if self._fd is not None:
             try:
-                if self.path.read_text().split()[0] == str(os.getpid()):
-                    self.path.unlink()
-            except (OSError, IndexError):
+                os.unlink(self.path)  # while still holding it: nobody can hold the old inode
+            except OSError:
                 pass
+            os.close(self._fd)
+            self._fd = None
         return False
 
 

@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import json
+import sys
 
 __all__ = ["register"]
 
 
 def register(subparsers) -> None:
+    from .runner import DASK_CONNECT_TIMEOUT_S
+
     p = subparsers.add_parser(
         "study", help="run a parameter study (a built-in name or a TOML spec file)",
         description="Run a study spec through the compiled simulation core in parallel (joblib loky, or Dask), "
@@ -17,11 +20,18 @@ def register(subparsers) -> None:
     p.add_argument("--samples", type=int, default=None, metavar="N",
                    help="number of samples (grid: total, points per dimension rescaled; Sobol indices: base N)")
     p.add_argument("--seed", type=int, default=None, metavar="S", help="root seed (overrides sampler.seed)")
-    p.add_argument("--n-jobs", type=int, default=None, metavar="J", help="worker processes (default: all cores)")
+    p.add_argument("--n-jobs", type=int, default=None, metavar="J",
+                   help="worker processes (default: all cores; capped at the usable cores, which is said)")
     p.add_argument("--chunk-size", type=int, default=None, metavar="K", help="samples per task (default: automatic)")
-    p.add_argument("--resume", action="store_true", help="continue from the checkpoints in the output directory")
+    p.add_argument("--resume", action="store_true",
+                   help="continue from the checkpoints in the output directory; a checkpoint that fails its "
+                        "checksum or its sample indices is recomputed (and named on stderr)")
+    p.add_argument("--strict", action="store_true",
+                   help="with --resume: refuse damaged checkpoints (exit 2) instead of recomputing them")
     p.add_argument("--backend", choices=("loky", "dask"), default="loky")
-    p.add_argument("--scheduler", default=None, metavar="ADDR", help="Dask scheduler address (with --backend dask)")
+    p.add_argument("--scheduler", default=None, metavar="ADDR",
+                   help=f"Dask scheduler address (with --backend dask); refused if none answers within "
+                        f"{DASK_CONNECT_TIMEOUT_S:g} s")
     p.add_argument("--out", default=None, metavar="DIR", help="output directory (default: results/studies/NAME)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON (no progress bar)")
     p.set_defaults(func=_cmd_study)
@@ -57,8 +67,15 @@ def _cmd_study(args) -> int:
 
     from .study import run_study
 
+    if args.strict and not args.resume:
+        raise UsageError("--strict: only with --resume")
+
+    def note(text: str) -> None:
+        print(f"maglev-ftc study: {text}", file=sys.stderr, flush=True)
+
     run = run_study(spec, out_dir=args.out, n_jobs=args.n_jobs, resume=args.resume, backend=args.backend,
-                    scheduler=args.scheduler, chunk_size=args.chunk_size, progress=not args.json)
+                    scheduler=args.scheduler, chunk_size=args.chunk_size, progress=not args.json,
+                    strict=args.strict, log=note)
     summary = json.loads((run.out_dir / "summary.json").read_text())
     if args.json:
         print(json.dumps(summary, indent=2))

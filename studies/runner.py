@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 import os
 import sys
+import threading
 import time
 from typing import Any, Callable, Iterator, Sequence
 
@@ -27,8 +28,9 @@ import numpy as np
 from maglev.errors import ParameterError
 from maglev.simulate import ERROR_STATUS, STATUS_NAMES
 
-__all__ = ["evaluate", "evaluate_chunks", "default_chunk_size", "resolve_n_jobs", "progress_enabled",
-           "map_chunks", "benchmark", "error_message", "ERROR_STATUS", "STATUS_NAMES"]
+__all__ = ["evaluate", "evaluate_chunks", "default_chunk_size", "resolve_n_jobs", "n_jobs_note", "progress_enabled",
+           "map_chunks", "benchmark", "error_message", "connect_dask", "DASK_CONNECT_TIMEOUT_S",
+           "ERROR_STATUS", "STATUS_NAMES"]
 
 # Chunks big enough that the per-task overhead (pickling scenarios, a round trip to the worker)
 # is small against the simulation, small enough that checkpoints are frequent and the last
@@ -37,8 +39,11 @@ _MAX_CHUNK = 256
 _CHUNKS_PER_JOB = 4
 
 
-def resolve_n_jobs(n_jobs: int | None) -> int:
-    """``None`` or a non-positive value (joblib's -1 convention) means all cores."""
+def resolve_n_jobs(n_jobs: int | None, cap: bool = True) -> int:
+    """Worker processes for ``n_jobs``: ``None`` or 0 means all usable cores, a negative value
+    joblib's convention (-1: all, -2: all but one). ``cap``: never more than the usable cores
+    (the work is CPU-bound: more local workers only compete for the same cores, and each holds a
+    copy of the compiled kernels); off for a cluster, whose size is the scheduler's business."""
     import joblib
 
     cores = joblib.cpu_count()
@@ -46,7 +51,70 @@ def resolve_n_jobs(n_jobs: int | None) -> int:
         return cores
     if n_jobs < 0:
         return max(1, cores + 1 + n_jobs)
-    return int(n_jobs)
+    return min(int(n_jobs), cores) if cap else int(n_jobs)
+
+
+def n_jobs_note(n_jobs: int | None) -> str | None:
+    """What :func:`resolve_n_jobs` did to an explicit request, in words; None if nothing."""
+    import joblib
+
+    if n_jobs is None or n_jobs <= 0 or n_jobs <= resolve_n_jobs(n_jobs):
+        return None
+    return (f"--n-jobs {n_jobs} capped at {resolve_n_jobs(n_jobs)}: the cores this process may use "
+            f"({joblib.cpu_count()}); more workers would only compete for them")
+
+
+#: How long a Dask client waits for the scheduler before the study is refused [s].
+DASK_CONNECT_TIMEOUT_S = 10.0
+
+
+def connect_dask(address: str):
+    """A ``distributed.Client`` connected to ``address``, or a UsageError naming the address if
+    no scheduler answers within :data:`DASK_CONNECT_TIMEOUT_S` (or the address is malformed)."""
+    from maglev.errors import UsageError
+
+    try:
+        from dask.distributed import Client
+    except ImportError:
+        raise UsageError("--backend dask: needs dask.distributed (pip install 'maglev-ftc[cluster]')") from None
+    try:
+        return Client(address, timeout=DASK_CONNECT_TIMEOUT_S)
+    except Exception as err:  # noqa: BLE001 - OSError/TimeoutError/ValueError: no usable scheduler there
+        why = " ".join(str(err).split())[:160] or type(err).__name__
+        raise UsageError(f"--scheduler: no Dask scheduler answered at {address!r} within "
+                         f"{DASK_CONNECT_TIMEOUT_S:g} s ({why})") from None
+
+
+#: A loky worker polls its parent this often [s], and exits once the parent is gone.
+PARENT_POLL_S = 0.5
+#: The exit code of a worker whose parent is gone.
+PARENT_GONE_EXIT = 70
+_watching = False
+
+
+def _watch_parent(parent: int) -> None:
+    """In a worker process: exit as soon as ``parent`` (the process that submitted the work) is
+    gone. loky keeps idle workers for 300 s and does not notice a parent killed with SIGKILL;
+    they would hold its pipes open and its memory for that long. The check runs in a daemon
+    thread, which can run while the worker is in the compiled kernel (it releases the GIL)."""
+    global _watching
+    if _watching or os.getpid() == parent:
+        return
+    _watching = True
+
+    def watch():
+        while True:
+            if os.getppid() != parent:
+                os._exit(PARENT_GONE_EXIT)
+            time.sleep(PARENT_POLL_S)
+
+    threading.Thread(target=watch, name="maglev-ftc-parent-watch", daemon=True).start()
+
+
+def _in_worker(func: Callable, parent: int, *args):
+    """A task as a loky worker runs it: watching its parent first."""
+    _watch_parent(parent)
+    return func(*args)
 
 
 def default_chunk_size(n: int, n_jobs: int) -> int:
@@ -111,11 +179,14 @@ def map_chunks(func: Callable, tasks: Sequence[tuple], n_jobs: int | None = None
 
     if backend in (None, "loky"):
         par = joblib.Parallel(n_jobs=min(jobs, len(tasks)), backend="loky", return_as="generator")
+        parent = os.getpid()
+        yield from enumerate(par(joblib.delayed(_in_worker)(func, parent, *task) for task in tasks))
     elif backend == "dask":
-        par = joblib.Parallel(n_jobs=-1 if n_jobs is None else jobs, return_as="generator")
+        par = joblib.Parallel(n_jobs=-1 if n_jobs is None else resolve_n_jobs(n_jobs, cap=False),
+                              return_as="generator")
+        yield from enumerate(par(joblib.delayed(func)(*task) for task in tasks))
     else:
         raise ValueError(f"backend must be loky|dask, got {backend!r}")
-    yield from enumerate(par(joblib.delayed(func)(*task) for task in tasks))
 
 
 def evaluate_chunks(chunks: Sequence[Sequence], n_jobs: int | None = None,

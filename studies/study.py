@@ -4,34 +4,50 @@ Each chunk is a contiguous range of sample indices. A worker builds the chunk's 
 (base + the sample's dimension values + its own seed from ``SeedSequence(root).spawn(N)``; a
 combination the core refuses becomes that sample's error), simulates them with
 :func:`maglev.simulate_batch` on one thread and returns finished CSV lines; the parent
-writes each chunk atomically to ``<out>/chunks/`` as it arrives. ``resume=True`` keeps the
-chunks that match the spec (hash), sample count and root seed and computes only the missing
-indices; ``samples.csv`` is assembled from the chunks in index order, so an interrupted and
-resumed study writes the same file, byte for byte, as an uninterrupted one.
+writes each chunk atomically to ``<out>/chunks/`` as it arrives. ``samples.csv`` is assembled
+from the chunks in index order, so an interrupted and resumed study writes the same file, byte
+for byte, as an uninterrupted one.
+
+Checkpoints: ``chunks/manifest.json`` says which study they belong to (spec hash, sample count,
+root seed, columns, checkpoint format); ``chunks/index.jsonl`` has one line per chunk with its
+sample range and the SHA-256 of its bytes, appended and flushed *before* the chunk is renamed
+into place, so every chunk on disk is in the index. ``resume=True`` refuses another study's
+checkpoints and keeps a chunk only if it is in the index, matches its checksum and holds exactly
+its samples' rows, in order, with their seeds; any other chunk (damaged, edited, lines swapped,
+added by hand, from an interrupted write) is recomputed, and said so; ``strict=True`` refuses
+instead. An unreadable manifest means starting over (said so, or refused when strict). Only the
+runner's own files are ever deleted from ``chunks/``, and a directory that holds files no study
+wrote is refused as ``--out``.
 """
 
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
 import json
 import math
+import os
 import re
-import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
+from maglev.output import LOCK_NAME, atomic_write_text, check_out_dir, locked, write_json
 from maglev.params import ParameterError, Scenario
 
-from .runner import (ERROR_STATUS, _bar, _evaluate_chunk, default_chunk_size, error_message, map_chunks,
-                     progress_enabled, resolve_n_jobs)
+from .runner import (ERROR_STATUS, _bar, _evaluate_chunk, connect_dask, default_chunk_size, error_message,
+                     map_chunks, n_jobs_note, progress_enabled, resolve_n_jobs)
 from .spec import StudySpec, design, sample_seeds, updates_for
 
 __all__ = ["StudyError", "StudyRun", "run_study", "columns_of", "read_samples", "default_out_dir"]
 
 _CHUNK_RE = re.compile(r"^chunk-(\d{8})-(\d{8})\.csv$")
+MANIFEST = "manifest.json"
+INDEX = "index.jsonl"
+#: Version of the checkpoint layout; checkpoints of another version are not resumed.
+CHECKPOINT_FORMAT = 2
 
 
 class StudyError(ParameterError):
@@ -47,6 +63,7 @@ class StudyRun:
     wall_s: float
     n_jobs: int
     backend: str
+    notes: tuple[str, ...] = ()   # what was said about the checkpoints and the job count
 
 
 def default_out_dir(spec: StudySpec) -> Path:
@@ -100,36 +117,142 @@ def _run_chunk(base: Scenario, spec_fields: tuple, items: list[tuple]) -> str:
 
 
 def _manifest(spec: StudySpec, n: int) -> dict[str, Any]:
-    return {"spec_hash": spec.hash(), "n_samples": n, "root_seed": spec.sampler.seed,
-            "columns": columns_of(spec)}
+    return {"format": CHECKPOINT_FORMAT, "spec_hash": spec.hash(), "n_samples": n,
+            "root_seed": spec.sampler.seed, "columns": columns_of(spec)}
 
 
-def _existing_chunks(chunk_dir: Path) -> dict[tuple[int, int], Path]:
-    out = {}
-    if chunk_dir.is_dir():
-        for p in chunk_dir.iterdir():
-            m = _CHUNK_RE.match(p.name)
-            if m:
-                out[(int(m.group(1)), int(m.group(2)))] = p
+def _chunk_name(a: int, b: int) -> str:
+    return f"chunk-{a:08d}-{b:08d}.csv"
+
+
+def _sha256(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def _is_ours(p: Path) -> bool:
+    """A file the runner writes into ``chunks/`` (checkpoints, their manifest and index, or the
+    temporary file of an interrupted atomic write of one of them)."""
+    name = p.name
+    if _CHUNK_RE.match(name) or name in (MANIFEST, INDEX):
+        return True
+    return name.startswith(".") and name.endswith(".tmp") and (
+        name.startswith(".chunk-") or name.startswith(f".{MANIFEST}.") or name.startswith(f".{INDEX}."))
+
+
+def _clear_checkpoints(chunk_dir: Path) -> None:
+    """Remove the runner's own files from ``chunk_dir`` (nothing else: never a whole tree)."""
+    if not chunk_dir.is_dir():
+        return
+    for p in chunk_dir.iterdir():
+        if p.is_file() and _is_ours(p):
+            p.unlink()
+
+
+def _check_chunk_dir(chunk_dir: Path) -> None:
+    """Refuse to write checkpoints into a ``chunks/`` directory the runner did not make."""
+    if chunk_dir.exists() and not chunk_dir.is_dir():
+        raise StudyError("--out", f"{chunk_dir} is a file, not the checkpoint directory; choose another --out")
+    if chunk_dir.is_dir() and not (chunk_dir / MANIFEST).exists():
+        foreign = sorted(p.name for p in chunk_dir.iterdir() if not _is_ours(p))
+        if foreign:
+            raise StudyError("--out", f"{chunk_dir} holds files the study runner did not write "
+                             f"({', '.join(foreign[:3])}{' ...' if len(foreign) > 3 else ''}); choose another --out")
+
+
+def _read_index(chunk_dir: Path, notes: list[str]) -> dict[tuple[int, int], str]:
+    """The index of written chunks: (first, last) -> sha256 of the file's bytes. A damaged line
+    (an interrupted append, an edit) is dropped, with a note: its chunk is then recomputed."""
+    path = chunk_dir / INDEX
+    out: dict[tuple[int, int], str] = {}
+    if not path.exists():
+        return out
+    bad = 0
+    for line in path.read_bytes().split(b"\n"):
+        if not line.strip():
+            continue
+        try:
+            e = json.loads(line)
+            a, b, digest = e["first"], e["last"], e["sha256"]
+            if not (isinstance(a, int) and isinstance(b, int) and isinstance(digest, str) and len(digest) == 64):
+                raise ValueError
+        except (ValueError, KeyError, TypeError, UnicodeDecodeError):
+            bad += 1
+            continue
+        out[(a, b)] = digest
+    if bad:
+        notes.append(f"{bad} damaged line(s) in {path.name} ignored; their chunks are recomputed")
     return out
 
 
-def _load_resumable(chunk_dir: Path, manifest: dict[str, Any]) -> dict[tuple[int, int], Path]:
-    """Checkpointed chunks that belong to this exact study; refuse another study's."""
-    mpath = chunk_dir / "manifest.json"
+def _chunk_problem(p: Path, a: int, b: int, digest: str | None, seeds: Sequence[int], seed_col: int) -> str | None:
+    """Why the checkpoint ``p`` of samples a..b-1 cannot be used, or None if it can: it must be
+    listed in the index, match its checksum, and hold exactly the rows a..b-1 in order, each with
+    its own sample's seed."""
+    if digest is None:
+        return "not in the checkpoint index"
+    data = p.read_bytes()
+    if _sha256(data) != digest:
+        return "its checksum does not match the index (modified or damaged)"
+    try:
+        rows = list(csv.reader(io.StringIO(data.decode())))
+    except (UnicodeDecodeError, csv.Error):
+        return "not a CSV file"
+    if len(rows) != b - a:
+        return f"{len(rows)} rows, expected {b - a}"
+    for i, row in zip(range(a, b), rows):
+        if len(row) <= seed_col or row[0] != str(i) or row[seed_col] != str(seeds[i]):
+            return f"its rows are not samples {a}..{b - 1} in order with their seeds"
+    return None
+
+
+def _load_resumable(chunk_dir: Path, manifest: dict[str, Any], seeds: Sequence[int], seed_col: int,
+                    strict: bool, notes: list[str]) -> dict[tuple[int, int], Path]:
+    """Checkpointed chunks that belong to this exact study and pass their checks.
+
+    Another study's checkpoints (a different spec, sample count, root seed or columns) are
+    refused. A manifest that cannot be read means starting over, with a note. A chunk that fails
+    its checks is recomputed, with a note; ``strict`` refuses it instead.
+    """
+    mpath = chunk_dir / MANIFEST
     if not mpath.exists():
+        if any(_CHUNK_RE.match(p.name) for p in chunk_dir.iterdir()) if chunk_dir.is_dir() else False:
+            return _damaged(chunk_dir, f"{MANIFEST} is missing", strict, notes)
         return {}
-    old = json.loads(mpath.read_text())
+    try:
+        old = json.loads(mpath.read_bytes())
+        if not isinstance(old, dict):
+            raise ValueError("not a JSON object")
+    except (ValueError, UnicodeDecodeError) as err:
+        return _damaged(chunk_dir, f"{MANIFEST} is unreadable ({type(err).__name__})", strict, notes)
+    if old.get("format") != CHECKPOINT_FORMAT:
+        return _damaged(chunk_dir, f"{MANIFEST} is of another checkpoint format ({old.get('format')!r}, "
+                        f"this version writes {CHECKPOINT_FORMAT}: chunks without checksums)", strict, notes)
     for key in ("root_seed", "n_samples", "spec_hash", "columns"):
         if old.get(key) != manifest[key]:
             raise StudyError("--resume", f"the checkpoints in {chunk_dir} were made with a different "
                              f"{key.replace('_', ' ')} ({old.get(key)!r}, now {manifest[key]!r}); "
                              "run without --resume to start over")
-    good = {}
-    for (a, b), p in _existing_chunks(chunk_dir).items():
-        # a chunk is written atomically, so it is complete; check its row count all the same
-        if 0 <= a < b <= manifest["n_samples"] and p.read_text().count("\n") == b - a:
+    index = _read_index(chunk_dir, notes)
+    n = manifest["n_samples"]
+    good, rejected = {}, []
+    for p in sorted(chunk_dir.iterdir()):
+        m = _CHUNK_RE.match(p.name)
+        if not m:
+            continue
+        a, b = int(m.group(1)), int(m.group(2))
+        problem = ("its range is outside the study" if not 0 <= a < b <= n
+                   else _chunk_problem(p, a, b, index.get((a, b)), seeds, seed_col))
+        if problem is None:
             good[(a, b)] = p
+        else:
+            rejected.append(f"{p.name}: {problem}")
+    if rejected:
+        if strict:
+            raise StudyError("--strict", f"{len(rejected)} checkpoint(s) in {chunk_dir} fail their checks "
+                             f"({rejected[0]}{'; ...' if len(rejected) > 1 else ''}); run without --strict to "
+                             "recompute them, or without --resume to start over")
+        notes.append(f"{len(rejected)} checkpoint(s) fail their checks and are recomputed: " + "; ".join(rejected[:5])
+                     + ("; ..." if len(rejected) > 5 else ""))
     # overlapping ranges (from runs with different chunk sizes) keep the first of each
     kept, covered = {}, set()
     for (a, b) in sorted(good):
@@ -137,6 +260,15 @@ def _load_resumable(chunk_dir: Path, manifest: dict[str, Any]) -> dict[tuple[int
             kept[(a, b)] = good[(a, b)]
             covered.update(range(a, b))
     return kept
+
+
+def _damaged(chunk_dir: Path, why: str, strict: bool, notes: list[str]) -> dict:
+    if strict:
+        raise StudyError("--strict", f"the checkpoints in {chunk_dir} cannot be trusted: {why}; run without "
+                         "--strict to start over")
+    notes.append(f"the checkpoints in {chunk_dir} cannot be trusted ({why}): starting over")
+    _clear_checkpoints(chunk_dir)
+    return {}
 
 
 def _missing_ranges(n: int, done: dict[tuple[int, int], Path], size: int) -> list[tuple[int, int]]:
@@ -156,35 +288,104 @@ def _missing_ranges(n: int, done: dict[tuple[int, int], Path], size: int) -> lis
     return out
 
 
+def _append_index(chunk_dir: Path, a: int, b: int, digest: str) -> None:
+    """One line per written chunk, appended and flushed to disk before the chunk itself is put in
+    place: a checkpoint on disk is always in the index (an entry whose file never arrived only
+    makes that chunk be recomputed)."""
+    line = json.dumps({"first": a, "last": b, "sha256": digest}, separators=(",", ":")) + "\n"
+    with open(chunk_dir / INDEX, "a", encoding="ascii") as fh:
+        fh.write(line)
+        fh.flush()
+        os.fsync(fh.fileno())
+
+
+def _check_out(out: Path) -> None:
+    """The output directory is usable and, if not empty, one a study wrote (it is about to get a
+    README.md, samples.csv and figures, and its chunks/ emptied): refuse an unrelated directory."""
+    _check_chunk_dir(out / "chunks")
+    entries = sorted(p.name for p in out.iterdir()
+                     if p.name not in (LOCK_NAME, "chunks") and not p.name.startswith(".probe-"))
+    if entries and not ({"samples.csv", "summary.json"} & set(entries) or (out / "chunks" / MANIFEST).exists()):
+        raise StudyError("--out", f"{str(out)!r} holds files no study wrote ({', '.join(entries[:3])}"
+                         f"{' ...' if len(entries) > 3 else ''}); give a new or empty directory")
+
+
 def run_study(spec: StudySpec, out_dir: str | Path | None = None, n_jobs: int | None = None,
               resume: bool = False, backend: str = "loky", scheduler: str | None = None,
-              chunk_size: int | None = None, progress: bool = True, analyse: bool = True) -> StudyRun:
+              chunk_size: int | None = None, progress: bool = True, analyse: bool = True,
+              strict: bool = False, log: Callable[[str], None] | None = None) -> StudyRun:
     """Run ``spec`` into ``out_dir`` (default ``results/studies/<name>``): samples.csv and, with
-    ``analyse``, summary.json, the figures and README.md (see :mod:`studies.report`)."""
+    ``analyse``, summary.json, the figures and README.md (see :mod:`studies.report`).
+
+    The directory is checked (usable, and empty or a study's own) and locked before anything is
+    computed. ``resume``: keep the checkpoints that pass their checks (see the module docstring);
+    ``strict``: refuse damaged ones instead of recomputing them. ``log`` receives each note about
+    the checkpoints as it is made (they are also in :attr:`StudyRun.notes`).
+    """
     if backend not in ("loky", "dask"):
         raise StudyError("--backend", f"must be loky|dask, got {backend!r}")
     if backend == "dask" and not scheduler:
         raise StudyError("--scheduler", "the dask backend needs a scheduler address (e.g. tcp://host:8786)")
     if chunk_size is not None and (isinstance(chunk_size, bool) or chunk_size < 1):
         raise StudyError("chunk_size", f"must be a positive integer, got {chunk_size!r}")
-    out = Path(out_dir) if out_dir is not None else default_out_dir(spec)
+    if strict and not resume:
+        raise StudyError("--strict", "only with --resume (it decides what to do with damaged checkpoints)")
+    out = check_out_dir(default_out_dir(spec) if out_dir is None else out_dir, "--out")
+    _check_out(out)
+    with locked(out, "study"):
+        return _run_locked(spec, out, n_jobs, resume, backend, scheduler, chunk_size, progress, analyse,
+                           strict, log)
+
+
+def _run_locked(spec, out, n_jobs, resume, backend, scheduler, chunk_size, progress, analyse, strict,
+                log) -> StudyRun:
+    # a cluster that is not there is refused before any checkpoint is touched
+    client = connect_dask(scheduler) if backend == "dask" else None
+    try:
+        return _run_connected(spec, out, n_jobs, resume, backend, chunk_size, progress, analyse, strict, log)
+    finally:
+        if client is not None:
+            client.close()
+
+
+def _run_connected(spec, out, n_jobs, resume, backend, chunk_size, progress, analyse, strict, log) -> StudyRun:
     chunk_dir = out / "chunks"
     rows, blocks = design(spec)
     n = len(rows)
     seeds = sample_seeds(spec.sampler.seed, n)
     manifest = _manifest(spec, n)
-    from maglev.output import atomic_write_text, write_json
+    notes: list[str] = []
+
+    def say(text: str) -> None:
+        notes.append(text)
+        if log is not None:
+            log(text)
 
     if resume:
-        done = _load_resumable(chunk_dir, manifest)
+        found: list[str] = []
+        done = _load_resumable(chunk_dir, manifest, seeds, columns_of(spec).index("seed"), strict, found)
+        for text in found:
+            say(text)
+        # chunks that are not kept are rewritten or unused: remove them so that the directory
+        # holds only what samples.csv is made of
+        for p in (chunk_dir.iterdir() if chunk_dir.is_dir() else ()):
+            m = _CHUNK_RE.match(p.name)
+            if m and (int(m.group(1)), int(m.group(2))) not in done:
+                p.unlink()
     else:
         done = {}
-        if chunk_dir.exists():
-            shutil.rmtree(chunk_dir)
+        _clear_checkpoints(chunk_dir)
     chunk_dir.mkdir(parents=True, exist_ok=True)
-    write_json(chunk_dir / "manifest.json", manifest)
+    write_json(chunk_dir / MANIFEST, manifest)
+    # the index lists exactly the chunks kept (rewritten atomically), then grows by appends
+    atomic_write_text(chunk_dir / INDEX, "".join(
+        json.dumps({"first": a, "last": b, "sha256": _sha256(p.read_bytes())}, separators=(",", ":")) + "\n"
+        for (a, b), p in sorted(done.items())))
 
-    jobs = resolve_n_jobs(n_jobs)
+    jobs = resolve_n_jobs(n_jobs, cap=backend == "loky")
+    capped = n_jobs_note(n_jobs) if backend == "loky" else None
+    if capped is not None:
+        say(capped)
     size = chunk_size or default_chunk_size(n, jobs)
     todo = _missing_ranges(n, done, size)
     base = spec.base_scenario()
@@ -197,13 +398,10 @@ def run_study(spec: StudySpec, out_dir: str | Path | None = None, n_jobs: int | 
     n_done = sum(b - a for a, b in done)
     bar = _bar(n, spec.name, initial=n_done) if (progress_enabled(progress) and todo) else None
     t0 = time.perf_counter()
-    client = None
     try:
         if backend == "dask":
             import joblib
-            from dask.distributed import Client
 
-            client = Client(scheduler)
             ctx = joblib.parallel_config(backend="dask")
         else:
             import contextlib
@@ -213,21 +411,20 @@ def run_study(spec: StudySpec, out_dir: str | Path | None = None, n_jobs: int | 
             for k, text in map_chunks(_run_chunk, tasks, n_jobs=jobs if backend == "loky" else n_jobs,
                                       backend=backend):
                 a, b = todo[k]
-                atomic_write_text(chunk_dir / f"chunk-{a:08d}-{b:08d}.csv", text)
-                done[(a, b)] = chunk_dir / f"chunk-{a:08d}-{b:08d}.csv"
+                _append_index(chunk_dir, a, b, _sha256(text.encode()))
+                atomic_write_text(chunk_dir / _chunk_name(a, b), text)
+                done[(a, b)] = chunk_dir / _chunk_name(a, b)
                 if bar is not None:
                     bar.update(b - a)
     finally:
         if bar is not None:
             bar.close()
-        if client is not None:
-            client.close()
     wall = time.perf_counter() - t0
     header = _csv_lines([columns_of(spec)])
     body = "".join(done[k].read_text() for k in sorted(done))
     atomic_write_text(out / "samples.csv", header + body)
     run = StudyRun(spec=spec, out_dir=out, n_samples=n, computed=sum(b - a for a, b in todo),
-                   wall_s=wall, n_jobs=jobs, backend=backend)
+                   wall_s=wall, n_jobs=jobs, backend=backend, notes=tuple(notes))
     if analyse:
         from .report import write_outputs
 

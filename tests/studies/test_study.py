@@ -96,8 +96,9 @@ def test_outputs_and_per_sample_errors(tmp_path):
     assert s["spec_hash"] == sp.hash() and s["root_seed"] == 11
     n_ok_fail = sum(1 for r in rows if r["status"] == "ok" and r["tail_error_m_1"] > 2.4e-4)
     assert s["quantiles_succeeded"]["zeta_hat_final_1"]["n_finite"] == s["counts"]["ok"] - n_ok_fail
-    # the default failure definition: any status but ok (step-limit and no-liftoff included)
-    assert s["failure_definition"]["statuses"] == ["contact", "drop", "diverged", "step-limit", "no-liftoff", "error"]
+    # the default failure definition: any status but ok (step-limit, no-liftoff, wall-limit included)
+    assert s["failure_definition"]["statuses"] == ["contact", "drop", "diverged", "step-limit", "no-liftoff",
+                                                  "wall-limit", "error"]
     assert s["n_failures"] == 24 - s["counts"]["ok"] + n_ok_fail
     assert "versions" in s["provenance"]
     assert s["failure_boundary"] and all("direction" in e for e in s["failure_boundary"])
