@@ -67,6 +67,7 @@ import dataclasses
 import hashlib
 import json
 import math
+import re
 import tomllib
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -79,7 +80,7 @@ from maglev.simulate import ERROR_STATUS, STATUS_NAMES
 
 __all__ = ["SpecError", "Dimension", "Sampler", "Failure", "Figure", "StudySpec", "load_spec",
            "parse_spec", "result_metrics", "builtin_names", "builtin_path", "resolve_spec", "design", "sample_seeds",
-           "SAMPLER_KINDS", "FIGURE_KINDS"]
+           "SAMPLER_KINDS", "FIGURE_KINDS", "MAX_SAMPLES"]
 
 SAMPLER_KINDS = ("grid", "random", "sobol", "lhs")
 DISTRIBUTIONS = ("uniform", "log-uniform")
@@ -88,6 +89,9 @@ STATUS_VALUES = (*STATUS_NAMES, ERROR_STATUS)
 # The sampler's own stream is a SeedSequence child that no per-sample spawn can reach: spawned
 # children carry spawn keys (0,), (1,), ... (n-1,), this one (2**32,).
 _SAMPLER_SPAWN_KEY = 2**32
+#: The most samples a study may have (``design`` and the per-sample seeds of 1e6 samples take
+#: about 1 GB and 15 s on the 2-core development machine).
+MAX_SAMPLES = 1_000_000
 _TOP_KEYS = {"name", "question", "description", "preset", "base", "sampler", "dimensions", "output",
              "failure", "boundary", "figures", "sobol"}
 
@@ -240,9 +244,11 @@ class StudySpec:
         return Scenario().with_updates(self.base)
 
     def n_samples(self) -> int:
-        """Rows of the study: the grid size, N, or N (d + 2) for a Sobol-indices design."""
+        """Rows of the study: the grid size, N, or N (d + 2) for a Sobol-indices design (counted,
+        not built: exact for any size)."""
         if self.sampler.kind == "grid":
-            return int(np.prod([len(d.grid(self._grid_points(d))) for d in self.dimensions]))
+            return math.prod(len(d.values) if d.values is not None else self._grid_points(d)
+                             for d in self.dimensions)
         n = int(self.sampler.samples)
         return n * (len(self.dimensions) + 2) if self.sobol_metrics else n
 
@@ -253,7 +259,7 @@ class StudySpec:
         cap = self.sampler.grid_total
         if cap is None:
             return d.points
-        fixed = int(np.prod([len(x.values) for x in self.dimensions if x.values is not None]))
+        fixed = math.prod(len(x.values) for x in self.dimensions if x.values is not None)
         ranged = sum(1 for x in self.dimensions if x.values is None)
         return max(2, int(math.floor((cap / fixed) ** (1.0 / ranged) + 1e-9)))
 
@@ -271,7 +277,9 @@ class StudySpec:
         if seed is not None:
             _check_seed("--seed", seed)
             sm = replace(sm, seed=int(seed))
-        return replace(self, sampler=sm)
+        out = replace(self, sampler=sm)
+        _check_size("--samples", out)
+        return out
 
     def canonical(self) -> dict[str, Any]:
         """Everything that determines the samples, as JSON-ready data (hashed for resume)."""
@@ -307,8 +315,15 @@ def _pow2(n: int) -> bool:
 
 
 def _check_samples(key: str, n) -> None:
-    if isinstance(n, bool) or not isinstance(n, int) or n <= 0:
-        raise SpecError(key, f"must be a positive integer number of samples, got {n!r}")
+    if isinstance(n, bool) or not isinstance(n, int) or not 0 < n <= MAX_SAMPLES:
+        raise SpecError(key, f"must be a positive integer number of samples, at most {MAX_SAMPLES:.0e}, got {n!r}")
+
+
+def _check_size(key: str, spec: "StudySpec") -> None:
+    n = spec.n_samples()
+    if n > MAX_SAMPLES:
+        raise SpecError(key, f"the study has {n:.3g} samples, at most {MAX_SAMPLES:.0e} (its design alone "
+                        "takes about 1 GB and 15 s at that size): split it into several studies")
 
 
 def _check_seed(key: str, s) -> None:
@@ -407,8 +422,8 @@ def _parse_dimension(name: str, t: dict, base: Scenario, kinds: dict[str, str], 
     if dist == "log-uniform" and low <= 0:
         raise SpecError(f"{key}.low", f"a log-uniform range needs low > 0, got {low:g}")
     points = t.get("points")
-    if points is not None and (isinstance(points, bool) or not isinstance(points, int) or points < 1):
-        raise SpecError(f"{key}.points", f"must be a positive integer, got {points!r}")
+    if points is not None and (isinstance(points, bool) or not isinstance(points, int) or not 1 <= points <= MAX_SAMPLES):
+        raise SpecError(f"{key}.points", f"must be a positive integer, at most {MAX_SAMPLES:.0e}, got {points!r}")
     if sampler_kind == "grid" and points is None:
         raise SpecError(f"{key}.points", "a grid needs the number of points of each ranged dimension")
     for k, v in (("low", low), ("high", high)):
@@ -437,7 +452,7 @@ def parse_spec(doc: dict[str, Any], default_name: str = "study", source: str = "
     if preset is not None:
         from maglev.presets import PRESETS
 
-        if preset not in PRESETS:
+        if not isinstance(preset, str) or preset not in PRESETS:
             raise SpecError("preset", f"must be one of {'|'.join(PRESETS)}, got {preset!r}")
         preset_upd = dict(PRESETS[preset])
     base_upd = _table("base", doc.get("base", {}))
@@ -491,7 +506,7 @@ def parse_spec(doc: dict[str, Any], default_name: str = "study", source: str = "
     if not isinstance(metrics, list) or not metrics:
         raise SpecError("output.metrics", "must be a non-empty list of metric names")
     for m in metrics:
-        if m not in known:
+        if not isinstance(m, str) or m not in known:
             raise SpecError("output.metrics", f"unknown metric {m!r} for controller "
                             f"{'|'.join(dict.fromkeys(controllers))} (see maglev.simulate.metric_names)")
     primary = out_t.get("primary", metrics[0])
@@ -553,6 +568,10 @@ def parse_spec(doc: dict[str, Any], default_name: str = "study", source: str = "
         for k in need:
             if k not in ft_:
                 raise SpecError(f"{key}.{k}", f"a {fk} figure needs {', '.join(need)}")
+        file = ft_.get("file")
+        if file is not None and not (isinstance(file, str) and re.fullmatch(r"[A-Za-z0-9_][A-Za-z0-9_.=+-]*\.png", file)):
+            raise SpecError(f"{key}.file", f"must be a plain file name ending in .png (letters, digits, _.=+-; "
+                            f"no directories), got {file!r}")
         for k in ("x", "y", "group"):
             if k in ft_ and ft_[k] not in names:
                 raise SpecError(f"{key}.{k}", f"must name a dimension ({', '.join(names)}), got {ft_[k]!r}")
@@ -589,15 +608,20 @@ def parse_spec(doc: dict[str, Any], default_name: str = "study", source: str = "
                      description=description.strip(), source=source)
     if kind == "grid" and spec.n_samples() < 1:
         raise SpecError("dimensions", "the grid is empty")
+    _check_size("dimensions" if kind == "grid" else "sampler.samples", spec)
     return spec
 
 
 def load_spec(path: str | Path) -> StudySpec:
     path = Path(path)
     try:
-        text = path.read_text()
+        data = path.read_bytes()
     except OSError as err:
         raise SpecError("spec", f"cannot read {path}: {err.strerror}") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise SpecError(path.name, f"not a TOML text file (not UTF-8 at byte {err.start})") from None
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
