@@ -30,6 +30,7 @@ def test_the_kernel_reads_the_same_monotonic_clock_as_python():
 
 
 def test_a_run_over_its_wall_clock_budget_ends_with_wall_limit_and_the_metrics_so_far():
+    simulate(Scenario().with_updates({"solver.t_end": 2.5}), record=True)   # the kernel compiled, untimed
     t0 = time.monotonic()
     res = simulate(Scenario().with_updates({**SLOW, "solver.max_wall_s": 0.3}), record=True)
     elapsed = time.monotonic() - t0

@@ -108,7 +108,8 @@ def test_any_spec_document_is_refused_by_key_or_runs(doc):
     import io
 
     for row in csv.reader(io.StringIO(text)):
-        assert row[status_col] in ("ok", "contact", "drop", "diverged", "step-limit", "no-liftoff", "wall-limit", "error")
+        assert row[status_col] in ("ok", "contact", "drop", "diverged", "step-limit", "no-liftoff", "law-nonfinite",
+                                   "wall-limit", "error")
         assert not _PY_EXCEPTION.match(row[status_col + 1]), row[status_col + 1]
 
 
