@@ -120,6 +120,13 @@ def _cmd_lmi(args) -> int:
     wm, al, st = _validated(args)
     from maglev import output
 
+    out = None
+    if args.out is not None:
+        if args.limits or args.report or args.write_default:
+            raise UsageError("--out: only the design itself is written there; drop it with "
+                             "--limits/--report/--write-default")
+        out = output.check_out_file(args.out, "--out")   # before the (seconds-long) design
+
     from .design import DATA_PATH, GAINS_PATH, design_and_certify, gains_document, write_default
 
     if args.limits:
@@ -151,8 +158,8 @@ def _cmd_lmi(args) -> int:
         return 0
     res = design_and_certify(wm, al, st)
     doc = cli_document(res)
-    if args.out:
-        output.write_json(args.out, gains_document(res))
+    if out is not None:
+        output.write_json(out, gains_document(res))
     if args.json:
         print(json.dumps(output.to_jsonable(doc), indent=2))
     else:

@@ -28,6 +28,7 @@ def register(subparsers) -> None:
 
 def _cmd_verify(args) -> int:
     import re
+    from pathlib import Path
 
     from maglev import output
     from maglev.errors import UsageError
@@ -48,10 +49,12 @@ def _cmd_verify(args) -> int:
     default = output.repo_root() / "results" / "verify"
     if args.controller != "adaptive":
         default = default / ("controller-" + re.sub(r"[^A-Za-z0-9_.-]+", "_", args.controller).strip("_"))
-    out_dir = args.out or str(default)
-    rows, info = run_claims(args.only, PROFILES[args.profile], out_dir=out_dir, controller=args.controller)
-    doc = document(rows, info)
-    write(doc, out_dir)
+    # an unusable --out is refused before the minutes of claims, and held while they run
+    out_dir = str(output.check_out_dir(default if args.out is None else args.out, "--out"))
+    with output.locked(Path(out_dir), "verify"):
+        rows, info = run_claims(args.only, PROFILES[args.profile], out_dir=out_dir, controller=args.controller)
+        doc = document(rows, info)
+        write(doc, out_dir)
     if args.json:
         print(json.dumps(output.to_jsonable(doc), indent=2))
         return 0

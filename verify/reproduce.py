@@ -558,7 +558,9 @@ def _cmd_reproduce(args) -> int:
 
     if args.threads is not None and args.threads < 1:
         raise UsageError("--threads: must be a positive integer")
-    out = Path(args.out) if args.out else output.repo_root() / "results" / "paper"
+    if args.out is not None and not args.out.strip():
+        raise UsageError(f"--out: must name a directory, got {args.out!r}")
+    out = output.repo_root() / "results" / "paper" if args.out is None else Path(args.out)
     if args.readme_only:
         interp = out / "interpretation.md"
         if not (out / "table.md").exists() or not interp.exists():
@@ -568,8 +570,10 @@ def _cmd_reproduce(args) -> int:
         print("updated the reproduce block of README.md")
         return 0
     log = (lambda *a, **k: None) if args.json else print
-    doc = reproduce(out, quick=args.quick, figures=not args.no_figures, calibrate=not args.no_calibrate,
-                    n_threads=args.threads, log=log)
+    out = output.check_out_dir(out, "--out")   # before the minutes of runs, and held while they go
+    with output.locked(out, "reproduce"):
+        doc = reproduce(out, quick=args.quick, figures=not args.no_figures, calibrate=not args.no_calibrate,
+                        n_threads=args.threads, log=log)
     if args.json:
         print(json.dumps(output.to_jsonable({k: doc[k] for k in ("tolerance", "rows", "calibration")
                                              if k in doc}), indent=2))
