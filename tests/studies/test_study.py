@@ -154,7 +154,7 @@ def test_resume_refuses_another_studys_checkpoints(tmp_path):
 
 
 def test_dask_backend_equals_loky(tmp_path):
-    distributed = pytest.importorskip("dask.distributed")
+    from dask import distributed   # the test extra installs it: missing is a failure, not a skip
     _, sp = _spec(tmp_path, n=12)
     loky = run_study(sp, tmp_path / "loky", n_jobs=2, chunk_size=4, progress=False, analyse=False)
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
