@@ -440,8 +440,20 @@ def _convergence_over(ctx: Context, claim_id: str, space: Space, select=None, se
         ev += (f" Falsifier (differential evolution, {f['runs']} seeds x {f['budget_per_run']} sims) on the claim as "
                f"stated (|e| at the horizon, stops count): rate {fr['falsification_rate']:.2f}, sims to falsify "
                f"{fr['simulations_to_falsify']}; with the implicit premises (feasible, in gap, extended horizon): rate "
-               f"{f['falsification_rate']:.2f}, sims to falsify {f['simulations_to_falsify']}.")
+               f"{f['falsification_rate']:.2f}, sims to falsify {f['simulations_to_falsify']}."
+               + refused_note(f, fr))
     return Outcome(verdict, ev, details, cex, premise)
+
+
+def refused_note(*summaries: dict) -> str:
+    """The falsifier's samples the core refused (status error), as a sentence of the evidence; ""
+    when there were none. A refused sample is counted apart, never read as satisfying the claim."""
+    refused = sum(f["refused_samples"] for f in summaries)
+    total = sum(f["simulations_total"] for f in summaries)
+    if not refused:
+        return ""
+    return (f" {refused}/{total} falsifier samples ({refused / total:.1%}) were refused by the core "
+            f"(status error): counted apart, neither a pass nor a counterexample.")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -537,7 +549,7 @@ def check_lyapunov(ctx: Context) -> Outcome:
     ev = (f"V (eq 23) rose by more than {T.TOL_V_INCREASE:g} inside a constant-fault segment in {len(rise)}/{n} "
           f"sampled trajectories, {len(rise_feasible)} of them with a real-valued law throughout; "
           f"largest rise on a feasible run {details['largest_rise_feasible_run']:.3g}. Feasible-only falsifier rate "
-          f"{rep.rate:.2f}.")
+          f"{rep.rate:.2f}." + refused_note(rep.summary()))
     return Outcome(verdict, ev, details, cex, FEASIBLE if verdict == "holds-under-premises" else None)
 
 
@@ -574,7 +586,8 @@ def check_sqrt(ctx: Context) -> Outcome:
           f"trajectories with the paper's gains ({p['of_which_still_converged']} of them still converged) and "
           f"{t['negative_sqrt_argument']}/{t['samples']} over the theorem's gain range; on the paper's four "
           f"experiments its minimum is {min(out_d['paper_experiments_min_sqrt_arg_a2'].values()):.3g} A^2 (> 0). "
-          f"Falsifier at the paper's gains: rate {rep.rate:.2f}, sims to falsify {rep.summary()['simulations_to_falsify']}.")
+          f"Falsifier at the paper's gains: rate {rep.rate:.2f}, sims to falsify {rep.summary()['simulations_to_falsify']}."
+          + refused_note(rep.summary()))
     return Outcome(verdict, ev, out_d, cex)
 
 

@@ -4,7 +4,7 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
-from hypothesis import given, strategies as st
+from hypothesis import assume, given, strategies as st
 
 from lmi.certify import DEFAULT_MARGIN, certify, is_positive_definite, ldl_pivots, vertex_eigenvalues
 from lmi.design import DEFAULT, design_and_certify
@@ -21,8 +21,7 @@ def test_exact_definiteness_agrees_with_eigenvalues_away_from_the_boundary(entri
     m = np.array(entries).reshape(4, 4)
     x = m @ m.T + shift * np.eye(4)
     lam = np.linalg.eigvalsh(x).min()
-    if abs(lam) < 1e-9:
-        return
+    assume(abs(lam) >= 1e-9)   # at the boundary float eigenvalues cannot decide (tested exactly below)
     assert is_positive_definite(_F(x)) == (lam > 0)
 
 

@@ -91,3 +91,29 @@ def test_committed_counterexamples_reproduce(capsys):
         if cx["kind"] == "not-converged":
             assert doc["status"] != "ok" or max(m["tail_error_m"] for m in doc["magnets"]) > 1e-6, c["id"]
     assert n >= 3, "the committed results name fewer counterexamples than the claims have"
+
+
+@pytest.mark.slow
+def test_every_committed_verdict_and_counterexample_regenerates(tmp_path):
+    """All claims, not only the cheap ones, regenerated now (the full-model counterexample takes
+    about 80 s), equal the committed results/verify copy: verdict, evidence and counterexample."""
+    import contextlib
+    import io
+
+    from verify.claims import CLAIMS
+
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        assert main(["verify", "--json", "--out", str(tmp_path)]) == 0
+    doc = json.loads(buf.getvalue())
+    committed = {c["id"]: c for c in json.loads((repo_root() / "results" / "verify" / "claims.json").read_text())["claims"]}
+    assert [c["id"] for c in doc["claims"]] == [c.id for c in CLAIMS]
+    assert set(committed) == {c.id for c in CLAIMS}, "results/verify lacks claims the registry has"
+    for c in doc["claims"]:
+        old = committed[c["id"]]
+        assert (c["verdict"], c["evidence"]) == (old["verdict"], old["evidence"]), \
+            f"{c['id']}: results/verify is stale: re-run 'maglev-ftc verify'"
+        assert (c["counterexample"] or {}).get("command") == (old["counterexample"] or {}).get("command"), c["id"]
+        if c["counterexample"]:
+            assert c["counterexample"]["oracle"]["confirmed"] is True, c["id"]
+            assert (tmp_path / c["counterexample"]["figure"]).exists(), c["id"]
