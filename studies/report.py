@@ -243,6 +243,8 @@ def draw_figures(spec: StudySpec, rows: Sequence[dict], out: Path) -> list[str]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from maglev.output import save_figure
+
     drawn = []
     for f in spec.figures:
         fig, ax = plt.subplots(figsize=(6.4, 4.8))
@@ -251,7 +253,7 @@ def draw_figures(spec: StudySpec, rows: Sequence[dict], out: Path) -> list[str]:
         if f.where:
             ax.set_title(ax.get_title() + "\n" + ", ".join(f"{k} = {v}" for k, v in f.where), fontsize=8)
         fig.tight_layout()
-        fig.savefig(out / f.filename, dpi=100)
+        save_figure(fig, out / f.filename, dpi=100)   # temp + rename: never half a PNG under its name
         plt.close(fig)
         drawn.append(f.filename)
     return drawn

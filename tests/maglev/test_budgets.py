@@ -88,3 +88,15 @@ def test_total_actuator_failure_is_a_valid_scenario_that_ends_quickly_with_a_sta
                                              "fault_right.degree": 0.0, "fault_right.time": 5.0,
                                              "solver.t_end": 8.0}), record=False)
     assert both.status == "drop" and 5.0 < both.metrics["t_end_s"] < 6.0
+
+
+def test_a_recording_that_would_not_fit_in_memory_is_refused_before_the_run(tmp_path, capsys):
+    """simulate --out records every solver.record_dt: a horizon whose recording exceeds
+    MAX_RECORD_BYTES is refused in one line saying how much it needs and how to decimate."""
+    from maglev.cli import main
+
+    rc = main(["simulate", "--t-end", "1e5", "--set", "solver.record_dt=1e-6", "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1, err
+    assert "solver.record_dt" in err and "GiB" in err and "set solver.record_dt >=" in err
+    assert not any((tmp_path / "o").iterdir())   # nothing was simulated or written
