@@ -88,3 +88,13 @@ def test_register_on_any_host_raises_the_cores_usage_error():
     args = parser.parse_args(["lmi", "--varpi-min", "1.5"])
     with pytest.raises(UsageError, match="--varpi-min"):
         args.func(args)
+
+
+@pytest.mark.parametrize("argv", [["--alpha", "1e308"], ["--varpi-min", "5e-324"],
+                                  ["--structure", "full", "--alpha", "1e30"]])
+def test_extreme_accepted_inputs_end_in_a_verdict_not_an_exception(capsys, argv):
+    """The whole accepted range reaches the solver and the exact certificate without raising:
+    an impossible decay rate or effectiveness is 'infeasible' (exit 1) with the limit that holds."""
+    rc, out, err = _run(capsys, *argv, "--json")
+    assert rc == 1 and json.loads(out)["status"] == "infeasible" and json.loads(out)["K"] is None
+    assert "largest certified alpha" in err or "smallest certified varpi_min" in err
