@@ -103,7 +103,10 @@ def test_noise_is_seeded():
     a = simulate(SAMPLED.with_updates({"sensor.noise_std": 1e-6, "seed": 1}))
     b = simulate(SAMPLED.with_updates({"sensor.noise_std": 1e-6, "seed": 1}))
     c = simulate(SAMPLED.with_updates({"sensor.noise_std": 1e-6, "seed": 2}))
-    assert a.metrics == b.metrics and a.metrics != c.metrics
+    assert a.metrics == b.metrics
+    # another seed is another draw of the same noise: a different tail error of the same size
+    ta, tc = (r.metrics["magnets"][0]["tail_error_m"] for r in (a, c))
+    assert ta != tc and 0.2 < ta / tc < 5.0
 
 
 def test_quantization_leaves_a_residual_of_its_order():
