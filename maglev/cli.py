@@ -184,16 +184,14 @@ def _cmd_simulate(args) -> int:
 def _scenario_from_file(path: str, args) -> Scenario:
     """A scenario from a JSON file: a counterexample record ({"params": {...}}) or a plain
     {dotted name: value} mapping; no other scenario flag may be given with it."""
-    from pathlib import Path
-
     if args.controller or args.reference or args.model or args.fault or args.set or args.t_end is not None or args.seed is not None:
         raise UsageError("--from: give the scenario either in the file or with flags, not both")
-    p = Path(path)
+    from .output import read_input
+
+    data = read_input(path, "--from")   # a regular file of bounded size, or a one-line refusal
     try:
-        doc = json.loads(p.read_text())
-    except FileNotFoundError:
-        raise UsageError(f"--from: no such file {path!r}") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        doc = json.loads(data.decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as err:
         raise UsageError(f"--from: {path!r} is not a readable JSON file ({type(err).__name__})") from None
     params = doc.get("params", doc) if isinstance(doc, dict) else None
     if not isinstance(params, dict):

@@ -20,13 +20,16 @@ import numpy as np
 
 __all__ = ["versions", "provenance", "to_jsonable", "write_json", "write_csv", "atomic_write_text",
            "plot_trajectory", "save_figure", "repo_root", "check_out_dir", "check_out_file", "locked",
-           "default_out_dir",
-           "MIN_FREE_BYTES", "LOCK_NAME"]
+           "default_out_dir", "read_input",
+           "MIN_FREE_BYTES", "LOCK_NAME", "MAX_INPUT_BYTES"]
 
 #: An output directory needs at least this much free space to be accepted.
 MIN_FREE_BYTES = 20 * 2**20
 #: The lock file a command holds in its output directory while it writes there.
 LOCK_NAME = ".maglev-ftc.lock"
+#: The largest input file (a study spec, a scenario given with --from) a command reads: far above
+#: any real one (kilobytes), far below what would exhaust memory.
+MAX_INPUT_BYTES = 16 * 2**20
 
 
 def versions() -> dict[str, str]:
@@ -98,6 +101,39 @@ def check_out_file(path: str | os.PathLike | None, flag: str = "--out") -> Path:
         raise UsageError(f"{flag}: {str(p)!r} is a directory; give a file name")
     check_out_dir(p.parent, flag)
     return p
+
+
+def read_input(path: str | os.PathLike, flag: str, limit: int | None = None) -> bytes:
+    """The bytes of an input file, read only if it is a regular file of at most ``limit`` bytes
+    (default :data:`MAX_INPUT_BYTES`):
+    a device (/dev/zero, /dev/urandom), a FIFO or a directory would otherwise be read forever or
+    fail obscurely. A UsageError naming ``flag`` otherwise."""
+    import stat
+
+    from .errors import UsageError
+
+    limit = MAX_INPUT_BYTES if limit is None else limit
+    text = str(path)
+    if not text.strip() or "\0" in text:
+        raise UsageError(f"{flag}: must name a file, got {text!r}")
+    try:
+        # stat before opening: opening a FIFO for reading would block until someone writes to it
+        mode = os.stat(text).st_mode
+        if not stat.S_ISREG(mode):
+            what = "a directory" if stat.S_ISDIR(mode) else "not a regular file"
+            raise UsageError(f"{flag}: {text!r} is {what}; give a file")
+        with open(text, "rb") as fh:
+            data = fh.read(limit + 1)
+    except FileNotFoundError:
+        raise UsageError(f"{flag}: no such file {text!r}") from None
+    except IsADirectoryError:
+        raise UsageError(f"{flag}: {text!r} is a directory; give a file") from None
+    except OSError as err:
+        raise UsageError(f"{flag}: cannot read {text!r} ({err.strerror or type(err).__name__})") from None
+    if len(data) > limit:
+        size = f"{limit / 2**20:g} MiB" if limit >= 2**20 else f"{limit} bytes"
+        raise UsageError(f"{flag}: {text!r} is larger than {size}; not an input of maglev-ftc")
+    return data
 
 
 class locked:

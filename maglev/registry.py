@@ -248,7 +248,7 @@ def _load_spec(spec: str) -> Law:
             module = importlib.import_module(target)
     except ParameterError:
         raise
-    except Exception as err:  # noqa: BLE001 - any import failure is the user's module's
+    except (Exception, SystemExit) as err:  # noqa: BLE001 - any import failure (a sys.exit too) is the user's module's
         raise ParameterError("controller", f"law {spec!r}: its module failed to import: "
                              f"{type(err).__name__}: {' '.join(str(err).split())}") from None
     law = getattr(module, attr, None)
@@ -269,7 +269,7 @@ def get_law(name: str) -> Law:
         ep = _ENTRY_POINTS[name]
         try:
             law = ep.load()
-        except Exception as err:  # noqa: BLE001
+        except (Exception, SystemExit) as err:  # noqa: BLE001 - a sys.exit at import too
             raise ParameterError("controller", f"law {name!r} (entry point {ep.value}): its module "
                                  f"failed to import: {type(err).__name__}: {' '.join(str(err).split())}") from None
         if isinstance(law, Law):

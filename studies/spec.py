@@ -613,11 +613,14 @@ def parse_spec(doc: dict[str, Any], default_name: str = "study", source: str = "
 
 
 def load_spec(path: str | Path) -> StudySpec:
+    from maglev.errors import UsageError
+    from maglev.output import read_input
+
     path = Path(path)
     try:
-        data = path.read_bytes()
-    except OSError as err:
-        raise SpecError("spec", f"cannot read {path}: {err.strerror}") from None
+        data = read_input(path, "spec")   # a regular file of bounded size (not /dev/zero, a FIFO, ...)
+    except UsageError as err:
+        raise SpecError("spec", str(err).removeprefix("spec: ")) from None
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as err:

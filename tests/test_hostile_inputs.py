@@ -1,0 +1,53 @@
+"""Input files a command reads (a study spec, a scenario given with --from, a user's law module)
+are refused in one line, exit 2, whatever they are: a device that never ends (/dev/zero), a FIFO
+nobody writes to (which would block the open), a directory, a file too large to be an input, or
+a law module that calls sys.exit while it is imported."""
+
+import os
+
+import pytest
+
+from maglev import output
+from maglev.cli import main
+
+READERS = {"spec": lambda p: ["study", p], "--from": lambda p: ["simulate", "--from", p]}
+
+
+def _refused(capsys, argv, *words):
+    rc = main(argv)
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and "Traceback" not in err, (argv, rc, err)
+    for w in words:
+        assert w in err, (argv, err)
+
+
+@pytest.mark.parametrize("flag", sorted(READERS))
+def test_a_device_that_never_ends_is_refused_not_read(flag, capsys):
+    _refused(capsys, READERS[flag]("/dev/zero"), flag, "not a regular file")
+
+
+@pytest.mark.parametrize("flag", sorted(READERS))
+def test_a_fifo_is_refused_without_blocking_on_it(flag, tmp_path, capsys):
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    _refused(capsys, READERS[flag](str(fifo)), flag, "not a regular file")   # an open() would hang here
+
+
+@pytest.mark.parametrize("flag", sorted(READERS))
+def test_a_directory_or_a_missing_file_is_refused(flag, tmp_path, capsys):
+    _refused(capsys, READERS[flag](str(tmp_path)), flag, "is a directory")
+    _refused(capsys, READERS[flag](str(tmp_path / "none.toml")), flag, "no such file")
+
+
+@pytest.mark.parametrize("flag", sorted(READERS))
+def test_a_file_larger_than_any_input_is_refused(flag, tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(output, "MAX_INPUT_BYTES", 1000)
+    big = tmp_path / "big.toml"
+    big.write_text("# " + "x" * 2000 + "\n")
+    _refused(capsys, READERS[flag](str(big)), flag, "larger than")
+
+
+def test_a_law_module_that_exits_at_import_is_a_refusal_naming_the_controller(tmp_path, capsys):
+    law = tmp_path / "exits_at_import.py"
+    law.write_text("import sys\nsys.exit(5)\n")
+    _refused(capsys, ["simulate", "--controller", f"{law}:LAW"], "controller", "SystemExit: 5")
