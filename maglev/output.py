@@ -19,14 +19,17 @@ from typing import Any
 import numpy as np
 
 __all__ = ["versions", "provenance", "to_jsonable", "write_json", "write_csv", "atomic_write_text",
-           "plot_trajectory", "save_figure", "repo_root", "check_out_dir", "locked", "default_out_dir",
-           "MIN_FREE_BYTES", "LOCK_NAME", "source_checkout", "require_source_checkout", "partial_dir",
-           "refuse_partial_over_complete", "remove_stale"]
+           "plot_trajectory", "save_figure", "repo_root", "check_out_dir", "check_out_file", "locked",
+           "default_out_dir", "read_input", "MIN_FREE_BYTES", "LOCK_NAME", "MAX_INPUT_BYTES", "source_checkout",
+           "require_source_checkout", "partial_dir", "refuse_partial_over_complete", "remove_stale"]
 
 #: An output directory needs at least this much free space to be accepted.
 MIN_FREE_BYTES = 20 * 2**20
 #: The lock file a command holds in its output directory while it writes there.
 LOCK_NAME = ".maglev-ftc.lock"
+#: The largest input file (a study spec, a scenario given with --from) a command reads: far above
+#: any real one (kilobytes), far below what would exhaust memory.
+MAX_INPUT_BYTES = 16 * 2**20
 
 
 #: The packages whose versions every result's provenance names: the numerics (numpy, scipy, numba
@@ -107,6 +110,20 @@ def remove_stale(out_dir: Path, names: set[str], keep: set[str]) -> list[Path]:
             path.unlink()
             removed.append(path)
     return removed
+def _check_path(path, flag: str, what: str) -> Path:
+    """``path`` as a Path, refused when empty, not a valid name, or under a file."""
+    from .errors import UsageError
+
+    if path is None or str(path).strip() == "":
+        raise UsageError(f"{flag}: must name a {what}, got {str(path)!r}")
+    text = str(path)
+    if "\0" in text:
+        raise UsageError(f"{flag}: {text!r} is not a valid path (it holds a NUL character)")
+    p = Path(text).expanduser()
+    for parent in p.parents:
+        if parent.exists() and not parent.is_dir():
+            raise UsageError(f"{flag}: {str(p)!r} is under a file ({parent}); give a {what} path")
+    return p
 
 
 def check_out_dir(path: str | os.PathLike | None, flag: str = "--out") -> Path:
@@ -115,13 +132,9 @@ def check_out_dir(path: str | os.PathLike | None, flag: str = "--out") -> Path:
     writable, no space)."""
     from .errors import UsageError
 
-    if path is None or str(path).strip() == "":
-        raise UsageError(f"{flag}: must name a directory, got {str(path)!r}")
-    p = Path(path).expanduser()
-    for parent in [p, *p.parents]:
-        if parent.exists() and not parent.is_dir():
-            where = "is a file" if parent == p else f"is under a file ({parent})"
-            raise UsageError(f"{flag}: {str(p)!r} {where}; give a directory")
+    p = _check_path(path, flag, "directory")
+    if p.exists() and not p.is_dir():
+        raise UsageError(f"{flag}: {str(p)!r} is a file; give a directory")
     try:
         p.mkdir(parents=True, exist_ok=True)
         fd, probe = tempfile.mkstemp(dir=p, prefix=".probe-")
@@ -137,61 +150,111 @@ def check_out_dir(path: str | os.PathLike | None, flag: str = "--out") -> Path:
     return p
 
 
-def _pid_alive(pid: int) -> bool:
+def check_out_file(path: str | os.PathLike | None, flag: str = "--out") -> Path:
+    """A file that can be written (its directory created if needed, writable, with space), before
+    any computation; a UsageError naming ``flag`` and the reason otherwise."""
+    from .errors import UsageError
+
+    p = _check_path(path, flag, "file")
+    if p.is_dir():
+        raise UsageError(f"{flag}: {str(p)!r} is a directory; give a file name")
+    check_out_dir(p.parent, flag)
+    return p
+
+
+def read_input(path: str | os.PathLike, flag: str, limit: int | None = None) -> bytes:
+    """The bytes of an input file, read only if it is a regular file of at most ``limit`` bytes
+    (default :data:`MAX_INPUT_BYTES`):
+    a device (/dev/zero, /dev/urandom), a FIFO or a directory would otherwise be read forever or
+    fail obscurely. A UsageError naming ``flag`` otherwise."""
+    import stat
+
+    from .errors import UsageError
+
+    limit = MAX_INPUT_BYTES if limit is None else limit
+    text = str(path)
+    if not text.strip() or "\0" in text:
+        raise UsageError(f"{flag}: must name a file, got {text!r}")
     try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
+        # stat before opening: opening a FIFO for reading would block until someone writes to it
+        mode = os.stat(text).st_mode
+        if not stat.S_ISREG(mode):
+            what = "a directory" if stat.S_ISDIR(mode) else "not a regular file"
+            raise UsageError(f"{flag}: {text!r} is {what}; give a file")
+        with open(text, "rb") as fh:
+            data = fh.read(limit + 1)
+    except FileNotFoundError:
+        raise UsageError(f"{flag}: no such file {text!r}") from None
+    except IsADirectoryError:
+        raise UsageError(f"{flag}: {text!r} is a directory; give a file") from None
+    except OSError as err:
+        raise UsageError(f"{flag}: cannot read {text!r} ({err.strerror or type(err).__name__})") from None
+    if len(data) > limit:
+        size = f"{limit / 2**20:g} MiB" if limit >= 2**20 else f"{limit} bytes"
+        raise UsageError(f"{flag}: {text!r} is larger than {size}; not an input of maglev-ftc")
+    return data
 
 
 class locked:
-    """Hold ``directory/.maglev-ftc.lock`` (pid and command) while writing there: a second run
-    into the same directory is refused naming the holder; a lock whose process is gone is taken
-    over. ``directory`` None: nothing to lock."""
+    """Hold ``directory/.maglev-ftc.lock`` while writing there, so that a second run into the same
+    directory is refused naming the holder (its pid and command) instead of interleaving files.
+
+    The lock is an exclusive ``flock`` on the lock file, which the kernel drops when its process
+    ends in any way (SIGKILL included): a lock file left behind by a dead process is simply taken
+    over. The file itself only tells the next comer who holds it. ``directory`` None: nothing to
+    lock.
+    """
 
     def __init__(self, directory: Path | None, command: str = ""):
         self.path = None if directory is None else Path(directory) / LOCK_NAME
         self.command = command
+        self._fd: int | None = None
 
     def __enter__(self):
+        import fcntl
+
         from .errors import UsageError
 
         if self.path is None:
             return self
-        text = f"{os.getpid()} {self.command}\n"
-        for _ in range(3):
+        for _ in range(10):
             try:
-                fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-            except FileExistsError:
-                try:
-                    holder = self.path.read_text().split()
-                    pid = int(holder[0])
-                except (OSError, ValueError, IndexError):
-                    pid = -1
-                if pid > 0 and pid != os.getpid() and _pid_alive(pid):
-                    what = " ".join(holder[1:]) or "a maglev-ftc command"
-                    raise UsageError(f"--out: {str(self.path.parent)!r} is in use by process {pid} "
-                                     f"(maglev-ftc {what}); wait for it or choose another directory") from None
-                try:  # stale (its process is gone) or unreadable: take it over
-                    self.path.unlink()
-                except FileNotFoundError:
-                    pass
+                fd = os.open(self.path, os.O_CREAT | os.O_RDWR, 0o644)
+            except OSError as err:
+                raise UsageError(f"--out: cannot create the lock {str(self.path)!r} ({err.strerror})") from None
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                holder = os.pread(fd, 256, 0).decode(errors="replace").split()
+                os.close(fd)
+                pid = holder[0] if holder else "unknown"
+                what = " ".join(holder[1:]) or "a maglev-ftc command"
+                raise UsageError(f"--out: {str(self.path.parent)!r} is in use by process {pid} "
+                                 f"(maglev-ftc {what}); wait for it or choose another directory") from None
+            # the file may have been removed by its previous holder between our open and our
+            # lock: then the lock is on an orphan inode, and another process could lock the new file
+            try:
+                same = os.fstat(fd).st_ino == os.stat(self.path).st_ino
+            except FileNotFoundError:
+                same = False
+            if not same:
+                os.close(fd)
                 continue
-            with os.fdopen(fd, "w") as fh:
-                fh.write(text)
+            text = f"{os.getpid()} {self.command}\n".encode()
+            os.pwrite(fd, text, 0)
+            os.ftruncate(fd, len(text))
+            self._fd = fd
             return self
         raise UsageError(f"--out: could not take the lock {str(self.path)!r}")
 
     def __exit__(self, *exc):
-        if self.path is not None:
+        if self._fd is not None:
             try:
-                if self.path.read_text().split()[0] == str(os.getpid()):
-                    self.path.unlink()
-            except (OSError, IndexError):
+                os.unlink(self.path)  # while still holding it: nobody can hold the old inode
+            except OSError:
                 pass
+            os.close(self._fd)
+            self._fd = None
         return False
 
 

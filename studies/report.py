@@ -21,7 +21,8 @@ __all__ = ["write_outputs", "summarize", "render_readme", "draw_figures", "CHECK
 #: samples stored in summary.json whole, so a test can re-simulate them and compare
 CHECK_SAMPLES = 4
 _STATUS_COLORS = {"ok": "tab:green", "contact": "tab:red", "drop": "tab:blue", "diverged": "tab:purple",
-                  "step-limit": "tab:brown", "no-liftoff": "tab:olive", "error": "black",
+                  "step-limit": "tab:brown", "no-liftoff": "tab:olive", "law-nonfinite": "tab:gray",
+                  "wall-limit": "tab:pink", "error": "black",
                   "threshold": "tab:orange"}
 
 
@@ -263,6 +264,8 @@ def draw_figures(spec: StudySpec, rows: Sequence[dict], out: Path) -> list[str]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from maglev.output import save_figure
+
     drawn = []
     for f in spec.figures:
         fig, ax = plt.subplots(figsize=(6.4, 4.8))
@@ -271,7 +274,7 @@ def draw_figures(spec: StudySpec, rows: Sequence[dict], out: Path) -> list[str]:
         if f.where:
             ax.set_title(ax.get_title() + "\n" + ", ".join(f"{k} = {v}" for k, v in f.where), fontsize=8)
         fig.tight_layout()
-        fig.savefig(out / f.filename, dpi=100)
+        save_figure(fig, out / f.filename, dpi=100)   # temp + rename: never half a PNG under its name
         plt.close(fig)
         drawn.append(f.filename)
     return drawn

@@ -253,7 +253,7 @@ class DeepEngine:
         from maglev.output import write_json
         from maglev.simulate import result_fields
         from studies.runner import _bar, progress_enabled
-        from studies.study import load_checkpoints, missing_ranges, write_checkpoint
+        from studies.study import CHECKPOINT_FORMAT, load_checkpoints, missing_ranges, write_checkpoint
 
         U = np.ascontiguousarray(U, dtype=float)
         key = f"{space.name}-{space.controller}"
@@ -270,8 +270,8 @@ class DeepEngine:
         # whatever order the checks ask for them in (e.g. with another --only).
         name = f"{key}-{'mc' if t_ends is None else 'rerun'}-{h.hexdigest()[:12]}"
         chunk_dir = self.root / "chunks" / "".join(c if c.isalnum() or c in "-_." else "_" for c in name)
-        manifest = {"spec_hash": h.hexdigest()[:32], "n_samples": len(U), "root_seed": self.root_seed,
-                    "columns": ["error"] + fields}
+        manifest = {"format": CHECKPOINT_FORMAT, "spec_hash": h.hexdigest()[:32], "n_samples": len(U),
+                    "root_seed": self.root_seed, "columns": ["error"] + fields}
         if self.resume:
             done = load_checkpoints(chunk_dir, manifest)
         else:

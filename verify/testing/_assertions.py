@@ -41,7 +41,8 @@ _EXPERIMENTS = ((1, 1), (1, 2), (2, 1), (2, 2))
 
 #: What each physical stop of a run (verify/checks.py: PHYSICAL_STOPS) means, in words.
 _STOP_WORDS = {"contact": "a magnet hit the track", "drop": "a magnet fell back onto its skids",
-               "no-liftoff": "a magnet never lifted off its skids", "diverged": "the state blew up"}
+               "no-liftoff": "a magnet never lifted off its skids", "diverged": "the state blew up",
+               "law-nonfinite": "the law's first command or state rate was not finite"}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -203,10 +204,12 @@ def _counterexample(check: str, summary: str, sc: Scenario, kind: str, confirm_i
 
 
 def _undecided(check: str, m: dict, sc: Scenario) -> None:
-    """A run that hit the integrator's step budget decides nothing (verify counts it apart)."""
-    if m["status"] == "step-limit":
+    """A run that hit the integrator's step or wall-clock budget decides nothing (verify counts it apart)."""
+    budget = {"step-limit": f"solver.max_steps = {sc.solver.max_steps}",
+              "wall-limit": f"solver.max_wall_s = {sc.solver.max_wall_s:g} s"}.get(m["status"])
+    if budget is not None:
         raise AssertionError(
-            f"{check}: undecided: the integrator hit solver.max_steps = {sc.solver.max_steps} at t = "
+            f"{check}: undecided: the integrator hit {budget} at t = "
             f"{m['t_event']:.6g} s, before the horizon; neither a pass nor a counterexample\n"
             f"reproduce: {reproduce_command(sc)}")
 
