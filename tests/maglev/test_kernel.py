@@ -89,7 +89,8 @@ def test_contact_is_located_and_no_gap_below_the_threshold_is_reported():
     gmin = min(left["min_gap_m"], res.metrics["magnets"][1]["min_gap_m"])
     assert sc.solver.min_gap <= gmin < sc.solver.min_gap + 1e-9
     assert np.min(res.signals["gap1"]) >= sc.solver.min_gap
-    assert res.signals["t"][-1] == res.metrics["t_end_s"]  # the last row is the located event
+    assert res.signals["t"][-1] == res.flat["t_event"]  # the last row is the located event,
+    assert res.metrics["t_end_s"] == round(res.flat["t_event"], 9)  # reported to the observer's 1 ns
     assert left["tail_error_m"] is None  # undefined for a run that stopped
 
 

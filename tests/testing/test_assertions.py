@@ -169,7 +169,7 @@ def test_contact_is_reported_with_a_reproducing_command(paper_start):
     assert cex.departures == {"initial.gap1": 0.02, "initial.gap2": 0.02, "reference.kind": "step",
                               "reference.t_command": 0.0, "solver.t_end": 10.0}
     doc = _cli_status(cex.command)
-    assert doc["status"] == "contact" and doc["t_end_s"] == simulate(paper_start, record=False).flat["t_event"]
+    assert doc["status"] == "contact" and doc["t_end_s"] == round(simulate(paper_start, record=False).flat["t_event"], 9)
     lines = str(cex).splitlines()
     assert lines[0].startswith("assert_no_contact: contact with the track at t = ")
     assert lines[1].startswith("oracle: confirmed")
