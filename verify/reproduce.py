@@ -498,13 +498,15 @@ def reproduce(out_dir: Path, quick: bool = False, figures: bool = True, calibrat
     return doc
 
 
-README_FIGURES = (8, 13)  # the adaptive law's fault transient (Exp 1) and the passive one's (Exp 2)
-README_BEGIN, README_END = "<!-- BEGIN reproduce -->", "<!-- END reproduce -->"
+DOC_FIGURES = (8, 13)  # the adaptive law's fault transient (Exp 1) and the passive one's (Exp 2)
+DOC_BEGIN, DOC_END = "<!-- BEGIN reproduce -->", "<!-- END reproduce -->"
+#: The page whose generated block :func:`update_doc` rewrites, relative to the checkout's root.
+DOC_PAGE = Path("docs") / "reproduce.md"
 
 
-def readme_block(out_dir: Path, interpretation: str) -> str:
-    """The README's ``reproduce`` block: how to run, the table, the calibration, two figures and
-    ``interpretation`` (the paragraph on what the comparison means)."""
+def docs_block(out_dir: Path, interpretation: str) -> str:
+    """The generated block of ``docs/reproduce.md``: how to run, the table, the calibration, two
+    figures and ``interpretation`` (the paragraph on what the comparison means)."""
     table = (out_dir / "table.md").read_text().split("\n", 2)[2].strip()
     cal_path = out_dir / "calibration.json"
     cal_lines = []
@@ -519,19 +521,20 @@ def readme_block(out_dir: Path, interpretation: str) -> str:
             res = ", ".join(f"{100 * r:+.0f} %" for r in b["residual_rel"])
             cal_lines.append(f"- {name}: best {vals}; residuals {res} (RMS {b['rms_rel']:.2f}); "
                              f"{f['n_within_tolerance']} of {f['n_points']} grid points within tolerance")
-    try:  # links relative to the README (the checkout's root) when the results live inside it
-        rel = out_dir.resolve().relative_to(output_root())
+    try:  # links relative to the page (docs/ of the checkout) when the results live inside it
+        rel = Path("..") / out_dir.resolve().relative_to(output_root())
     except ValueError:
         rel = out_dir.resolve()
-    figs = "\n".join(f"![Fig. {n} simulated]({rel.as_posix()}/fig{n:02d}.png)" for n in README_FIGURES)
+    figs = "\n".join(f"![Fig. {n} simulated]({rel.as_posix()}/fig{n:02d}.png)" for n in DOC_FIGURES)
     parts = [
-        "## Paper reproduction (`maglev-ftc reproduce`)", "",
         "`maglev-ftc reproduce` (about 70 s on 2 cores, most of it the calibration grid; `--quick`: coarse grid, "
         "about 15 s; `--no-calibrate`: about 6 s) "
         "runs Experiments 1 and 2, cases 1 and 2, with the adaptive law and the passive law (certified LMI "
         "gains; the paper's K_f read in SI) on the design model (eq 12) and the realistic model "
-        "(`maglev.presets.REALISTIC`), and writes `results/paper/`: `table.md`/`table.json`, `fig04.png` ... "
-        "`fig17.png` (one per paper figure), `calibration.md`/`calibration.json`.", "",
+        "(`maglev.presets.REALISTIC`), and writes `./results/paper/` of the current directory: "
+        "`table.md`/`table.json`, `fig04.png` ... "
+        "`fig17.png` (one per paper figure), `calibration.md`/`calibration.json`. "
+        "The committed copy below is `results/paper/`.", "",
         table, "",
         "Calibration (FITTED values, not measured; `results/paper/calibration.md` has the profiles and ranges):", "",
         *cal_lines, "",
@@ -547,16 +550,17 @@ def output_root() -> Path:
     return output.repo_root()
 
 
-def update_readme(block: str, readme: Path | None = None) -> None:
-    """Replace only the ``reproduce`` block of README.md (read, replace, write in one step)."""
+def update_doc(block: str, page: Path | None = None) -> None:
+    """Replace only the ``reproduce`` block of ``docs/reproduce.md`` (read, replace, write in one
+    step); everything outside the markers is hand-written and kept."""
     from maglev import output
 
-    readme = readme or output.repo_root() / "README.md"
-    text = readme.read_text()
-    i, j = text.find(README_BEGIN), text.find(README_END)
+    page = page or output.repo_root() / DOC_PAGE
+    text = page.read_text()
+    i, j = text.find(DOC_BEGIN), text.find(DOC_END)
     if i < 0 or j < i:
-        raise ValueError(f"{readme}: no {README_BEGIN} ... {README_END} block")
-    output.atomic_write_text(readme, text[:i + len(README_BEGIN)] + "\n" + block.strip() + "\n" + text[j:])
+        raise ValueError(f"{page}: no {DOC_BEGIN} ... {DOC_END} block")
+    output.atomic_write_text(page, text[:i + len(DOC_BEGIN)] + "\n" + block.strip() + "\n" + text[j:])
 
 
 def _cmd_reproduce(args) -> int:
@@ -566,23 +570,23 @@ def _cmd_reproduce(args) -> int:
 
     if args.threads is not None and args.threads < 1:
         raise UsageError("--threads: must be a positive integer")
-    if args.readme_only:
+    if args.docs_only:
         given = [f for f, on in (("--quick", args.quick), ("--no-figures", args.no_figures),
                                  ("--no-calibrate", args.no_calibrate), ("--threads", args.threads is not None),
                                  ("--json", args.json)) if on]
         if given:
-            raise UsageError(f"--readme-only conflicts with {given[0]}: it runs nothing, it rebuilds README.md's block")
+            raise UsageError(f"--docs-only conflicts with {given[0]}: it runs nothing, it rebuilds {DOC_PAGE}'s block")
     if args.quick and args.no_calibrate:
         raise UsageError("--quick conflicts with --no-calibrate: --quick only coarsens the calibration grid")
-    if args.readme_only:
-        root = output.require_source_checkout("reproduce --readme-only")
+    if args.docs_only:
+        root = output.require_source_checkout("reproduce --docs-only")
         out = Path(args.out) if args.out else root / "results" / "paper"
         interp = out / "interpretation.md"
         if not (out / "table.md").exists() or not interp.exists():
-            raise UsageError(f"--readme-only: needs {out}/table.md (run 'maglev-ftc reproduce') and a "
+            raise UsageError(f"--docs-only: needs {out}/table.md (run 'maglev-ftc reproduce') and a "
                              f"hand-written {interp}")
-        update_readme(readme_block(out.resolve(), interp.read_text()), root / "README.md")
-        print("updated the reproduce block of README.md")
+        update_doc(docs_block(out.resolve(), interp.read_text()), root / DOC_PAGE)
+        print(f"updated the reproduce block of {DOC_PAGE}")
         return 0
     partial = {k: True for k, on in (("quick", args.quick), ("no-figures", args.no_figures),
                                      ("no-calibrate", args.no_calibrate)) if on} or None
@@ -636,8 +640,8 @@ def register(sub) -> None:
     p.add_argument("--no-calibrate", action="store_true", help="skip the calibration search; a partial run (default: off)")
     p.add_argument("--threads", type=int, default=None, metavar="N",
                    help="threads for batch runs (default: numba's, all cores)")
-    p.add_argument("--readme-only", action="store_true",
-                   help="developer action, from the source checkout's root: only rebuild README.md's reproduce "
-                        "block from the results in --out and their interpretation.md (default: off)")
+    p.add_argument("--docs-only", action="store_true",
+                   help="developer action, from the source checkout's root: only rebuild docs/reproduce.md's "
+                        "generated block from the results in --out and their interpretation.md (default: off)")
     progress.add_arguments(p)
     p.set_defaults(func=_cmd_reproduce)

@@ -176,30 +176,32 @@ def test_committed_figures_exist():
         assert (COMMITTED.parent / figure_file(n)).exists(), n
 
 
-def test_readme_block_shows_the_committed_table_and_figures():
-    readme = (output.repo_root() / "README.md").read_text()
-    i, j = readme.find(R.README_BEGIN), readme.find(R.README_END)
-    block = readme[i:j]
+def test_docs_block_shows_the_committed_table_and_figures():
+    page = (output.repo_root() / R.DOC_PAGE).read_text()
+    i, j = page.find(R.DOC_BEGIN), page.find(R.DOC_END)
+    assert 0 <= i < j, f"{R.DOC_PAGE}: no generated reproduce block"
+    block = page[i:j]
     table = (COMMITTED.parent / "table.md").read_text()
     for line in table.splitlines():
         if line.startswith("|"):
-            assert line in block, f"README reproduce block is stale (run 'maglev-ftc reproduce --readme-only'): {line}"
-    for n in R.README_FIGURES:
-        assert f"results/paper/fig{n:02d}.png" in block
+            assert line in block, f"{R.DOC_PAGE}'s block is stale (run 'maglev-ftc reproduce --docs-only'): {line}"
+    for n in R.DOC_FIGURES:  # linked relative to docs/, and there
+        assert f"](../results/paper/fig{n:02d}.png)" in block
+        assert (output.repo_root() / "results" / "paper" / f"fig{n:02d}.png").exists()
 
 
-def test_update_readme_touches_only_its_block(tmp_path):
-    readme = tmp_path / "README.md"
+def test_update_doc_touches_only_its_block(tmp_path):
+    page = tmp_path / "reproduce.md"
     other = "<!-- BEGIN core -->\ncore text\n<!-- END core -->\n"
-    readme.write_text("# x\n\n" + other + f"{R.README_BEGIN}\nold\n{R.README_END}\n" + other.replace("core", "lmi"))
-    R.update_readme("new block", readme)
-    text = readme.read_text()
-    assert f"{R.README_BEGIN}\nnew block\n{R.README_END}" in text
+    page.write_text("# x\n\n" + other + f"{R.DOC_BEGIN}\nold\n{R.DOC_END}\n" + other.replace("core", "lmi"))
+    R.update_doc("new block", page)
+    text = page.read_text()
+    assert f"{R.DOC_BEGIN}\nnew block\n{R.DOC_END}" in text
     assert other in text and other.replace("core", "lmi") in text and "old" not in text
     no_block = tmp_path / "other.md"
     no_block.write_text("no blocks here\n")
     with pytest.raises(ValueError, match="no <!-- BEGIN reproduce -->"):
-        R.update_readme("x", no_block)
+        R.update_doc("x", no_block)
 
 
 def test_the_denominator_reading_is_configurable(design_runs):
@@ -220,8 +222,8 @@ def test_the_denominator_reading_is_configurable(design_runs):
         R.Tolerance(rel_error=0.0)
 
 
-def test_readme_block_from_results_outside_the_checkout(tmp_path):
+def test_docs_block_from_results_outside_the_checkout(tmp_path):
     (tmp_path / "table.md").write_text("# title\n\n| a | b |\n|---|---|\n")
-    block = R.readme_block(tmp_path, "What it means.")
+    block = R.docs_block(tmp_path, "What it means.")
     assert "| a | b |" in block and "What it means." in block
     assert f"]({tmp_path.resolve().as_posix()}/fig08.png)" in block
