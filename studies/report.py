@@ -451,7 +451,7 @@ def reproduce_command(spec: StudySpec) -> str:
 
 
 # ---------------------------------------------------------------------------------------------
-# the overview of the built-in studies (for the README block), generated from their summaries
+# the overview of the built-in studies (the generated block of docs/studies.md), from their summaries
 # ---------------------------------------------------------------------------------------------
 
 
@@ -482,7 +482,8 @@ def _compact_boundary(spec: StudySpec, fb: list[dict]) -> str:
 
 def overview_markdown(results_dir: Path | None = None) -> str:
     """One paragraph per built-in study with committed results: the question and what the
-    committed summary says (counts, boundary, Sobol indices, the primary metric)."""
+    committed summary says (counts, boundary, Sobol indices, the primary metric). Links are
+    relative to ``docs/`` (the page the block lives in)."""
     import json
 
     from maglev.output import repo_root
@@ -511,6 +512,23 @@ def overview_markdown(results_dir: Path | None = None) -> str:
         if q.get("n_finite"):
             bits.append(f"`{spec.primary}` (succeeded runs) median {_g(q['q50'], 3)}, 95 % {_g(q['q95'], 3)}, "
                         f"max {_g(q['q100'], 3)}")
-        out.append(f"- **[{name}](results/studies/{name}/README.md)** — {spec.question}\n  "
+        out.append(f"- **[{name}](../results/studies/{name}/README.md)** — {spec.question}\n  "
                    + "; ".join(bits) + ".")
     return "\n".join(out)
+
+
+OVERVIEW_BEGIN, OVERVIEW_END = "<!-- BEGIN studies-overview -->", "<!-- END studies-overview -->"
+
+
+def update_overview(page: Path | None = None, results_dir: Path | None = None) -> None:
+    """Rewrite only the generated block of ``docs/studies.md`` (between :data:`OVERVIEW_BEGIN`
+    and :data:`OVERVIEW_END`) with :func:`overview_markdown` of the committed summaries. A
+    developer action, run from the checkout's root after the built-in studies were re-run."""
+    from maglev.output import atomic_write_text, repo_root
+
+    page = Path(page) if page else repo_root() / "docs" / "studies.md"
+    text = page.read_text()
+    i, j = text.find(OVERVIEW_BEGIN), text.find(OVERVIEW_END)
+    if i < 0 or j < i:
+        raise ValueError(f"{page}: no {OVERVIEW_BEGIN} ... {OVERVIEW_END} block")
+    atomic_write_text(page, text[:i + len(OVERVIEW_BEGIN)] + "\n" + overview_markdown(results_dir) + "\n" + text[j:])
