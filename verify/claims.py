@@ -878,7 +878,7 @@ def check_realistic(ctx: Context) -> Outcome:
     verdict = "holds" if not fails else "not-reproduced"
     ev = ("Realistic rig model (maglev.presets.REALISTIC: full model, PI chopper, "
           f"{REALISTIC.get('control.rate_hz', 0):g}-Hz sampled law, sensor noise, filtered-derivative velocity, limits; all "
-          "assumed, see the README's realism layer): " + "; ".join(
+          "assumed, see docs/realism.md): " + "; ".join(
               f"{k} {v['outcome']}" + (f" at {v['t_event_s']:.3g} s" if v['outcome'] in ('contact', 'drop', 'diverged') else "")
               for k, v in rows.items()) + ". "
           + (f"Removing one assumption at a time from Experiment 1 case 2, only removing {', '.join(decisive)} lets it "
