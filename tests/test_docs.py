@@ -191,3 +191,24 @@ def test_update_overview_touches_only_its_block(tmp_path):
     no_block.write_text("no blocks here\n")
     with pytest.raises(ValueError, match="no <!-- BEGIN studies-overview -->"):
         report.update_overview(no_block)
+
+
+def test_the_readme_verdicts_are_the_committed_ones():
+    """The README's verdict table (hand-written) names every claim of the committed quick
+    profile once, with the verdict of results/verify/claims.json."""
+    import json
+
+    doc = json.loads((ROOT / "results" / "verify" / "claims.json").read_text())
+    committed = {c["id"]: c["verdict"] for c in doc["claims"]}
+    text = (ROOT / "README.md").read_text()
+    table = text[text.index("## Verdicts"):text.index("## Commands")]
+    shown = {}
+    for row in table.splitlines():
+        cells = [c.strip() for c in row.strip("|").split("|")]
+        if len(cells) < 2 or not cells[0].startswith("`"):
+            continue
+        verdict = re.match(r"\**([a-z-]+)", cells[1]).group(1)
+        for claim in re.findall(r"`([a-z0-9-]+)`", cells[0]):
+            assert claim not in shown, f"{claim} twice in the README's verdict table"
+            shown[claim] = verdict
+    assert shown == committed
