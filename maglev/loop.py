@@ -24,6 +24,12 @@ law's feasibility margin are located on the dense output, so peak errors, oversh
 and maximum gaps, reach and settling times and the infeasible time do not depend on where the
 steps fall. Law outputs (currents, the diagnostics, V) are sampled at those points.
 
+Monitors (:func:`_mon_step`, a hook the observer calls after the recorder; see the "Monitors"
+section and :mod:`maglev.monitor`): when the parameter record carries a monitor program
+(``mon_nat > 0``), the minima and maxima of its atoms over the monitor trace are computed while
+the run integrates and returned in a block after the law's metrics (:data:`MONITOR_METRICS`);
+without one nothing runs.
+
 Everything here is compiled into the kernels of :mod:`maglev.kernelgen`; the glue that binds a
 plant and a law to these functions is generated there.
 """
@@ -42,9 +48,13 @@ from .registry import NDIAG_MAX, NLAW_STATES_MAX
 
 __all__ = ["PARAM_DTYPE", "STATUS_NAMES", "CORE_METRICS", "MAGNET_METRICS", "CORE_SIGNALS",
            "closed_loop_rhs", "segment", "events", "on_event", "observe", "run_one",
-           "no_lyapunov", "N_EVENTS"]
+           "no_lyapunov", "N_EVENTS", "MONITOR_METRICS", "MON_PROG", "MON_ATOMS"]
 
 _f8, _i8 = np.float64, np.int64
+
+#: Monitors (see "Monitors" below): floats of a trajectory's monitor program, and its atoms.
+MON_PROG = 256
+MON_ATOMS = 12
 
 STATUS_OK, STATUS_CONTACT, STATUS_DROP = 0, 1, 2
 STATUS_DIVERGED, STATUS_STEP_LIMIT = I.STATUS_DIVERGED, I.STATUS_STEP_LIMIT
@@ -85,6 +95,9 @@ PARAM_DTYPE = np.dtype([
     ("rate_floor", _f8),
     # layout of the state vector and of the law's outputs
     ("n_plant", _i8), ("n_law", _i8), ("n_diag", _i8), ("feas", _i8), ("has_v", _i8),
+    # monitors (see "Monitors" below; mon_nat = 0: none, the observer runs as without them)
+    ("mon_dt", _f8), ("mon_kend", _i8), ("mon_klo", _i8), ("mon_khi", _i8), ("mon_need", _i8),
+    ("mon_vrise", _i8), ("mon_nat", _i8), ("mon_rec", _i8), ("mon_prog", _f8, (MON_PROG,)),
 ])
 
 # ---------------------------------------------------------------------------------------------
@@ -128,7 +141,19 @@ W_PREV_Y1 = W_PREV_Y0 + NMAX
 W_PREV_K = W_PREV_Y1 + NMAX    # 7 NMAX
 W_DBUF = W_PREV_K + 7 * NMAX   # 512: delay line (256 samples x 2)
 W_TRACK = W_DBUF + 512         # 3 NTRACK: track harmonics
-NW = W_TRACK + 3 * S.NTRACK
+W_MON = W_TRACK + 3 * S.NTRACK  # the monitors' state (see "Monitors" below):
+W_MON_K = W_MON                # the next sample of the monitor grid
+W_MON_N = W_MON + 1            # samples evaluated
+W_MON_VMIN = W_MON + 2         # v_rise: running minimum of V in the segment, the segment's key
+W_MON_KEY = W_MON + 3          # 3: (varpi1, varpi2, x_d for a step reference)
+W_MON_HAVE = W_MON + 6         # v_rise: 1 once a segment has started
+W_MON_ACC = W_MON + 8          # MON_ATOMS: each atom's running minimum or maximum
+MON_ROW = 48                   # >= every recorded signal of any law + the derived ones
+W_MON_ROW = W_MON_ACC + MON_ATOMS  # one sample: the recorded row's layout, then v_rise
+MON_STACK = 16
+W_MON_STACK = W_MON_ROW + MON_ROW
+W_MON_Y = W_MON_STACK + MON_STACK  # NMAX: the state at a monitor sample
+NW = W_MON_Y + NMAX
 
 # ---------------------------------------------------------------------------------------------
 # Metrics: the output vector, and the running state of the observer
@@ -170,6 +195,25 @@ NMS = O_HIST + 4 * NQ
 CORE_SIGNALS = ("t", "z1", "z2", "gap1", "gap2", "v1", "v2", "x_d", "i_cmd1", "i_cmd2", "i_act1",
                 "i_act2", "force1", "force2", "V", "varpi1", "varpi2", "z_g1", "z_g2")
 N_CORE_SIGNALS = len(CORE_SIGNALS)
+
+#: The monitors' block of the metric vector, after the law's metrics, present only when the
+#: caller packed monitors (mon_nat > 0) and gave the room: ``monitor_samples``, the samples of
+#: the monitor grid evaluated (the held final state counts once), then ``monitor_atom_<a>``,
+#: atom a's minimum (an 'always' atom) or maximum (an 'eventually' atom) over its window, +inf
+#: or -inf when the window holds no sample, NaN when a sample's value was NaN.
+MONITOR_METRICS = ("monitor_samples",) + tuple(f"monitor_atom_{a}" for a in range(MON_ATOMS))
+N_MON_OUT = len(MONITOR_METRICS)
+#: The signals a monitor sample needs beyond the state (mon_need bits): the time-only signals
+#: (x_d, varpi, z_g, hence the gaps), the vector field (currents, forces, the law's
+#: diagnostics), V of the law's certificate.
+MON_NEED_EXO, MON_NEED_RHS, MON_NEED_V = 1, 2, 4
+#: Opcodes of an atom's program (pairs (opcode, argument)), a stack machine over one sample:
+#: push signal ``argument`` (a column of the sample's row), push the constant ``argument``, and
+#: the arithmetic of RTAMT's predicates, in its order of evaluation.
+(MOP_SIG, MOP_CONST, MOP_ADD, MOP_SUB, MOP_MUL, MOP_DIV, MOP_ABS, MOP_NEG, MOP_MIN,
+ MOP_MAX) = range(1, 11)
+#: An atom's kind: the minimum ('always') or the maximum ('eventually') over its window.
+MON_MIN, MON_MAX = 0, 1
 
 #: contact (either gap at min_gap), and each magnet reaching its skids.
 N_EVENTS = 3
@@ -991,8 +1035,8 @@ def observe(rhs, lyap, kind, t0, h, t_stop, y0, y1, K, n, c):
     # with its own decisions (the right limit of whatever jumped there).
     if w[W_TSEG] != ms[O_SEGT]:
         _start_point(rhs, lyap, t0, y0, c)
-    # recorded rows in [t0, t_stop]
-    if rec.shape[0] > 0:
+    # recorded rows in [t0, t_stop] (unless the monitors record their own samples)
+    if rec.shape[0] > 0 and p.mon_rec == 0:
         yr = w[W_YR:W_YR + NMAX]
         while ms[O_ROWS] < rec.shape[0]:
             tr = ms[O_KREC] * p.record_dt
@@ -1002,6 +1046,9 @@ def observe(rhs, lyap, kind, t0, h, t_stop, y0, y1, K, n, c):
                 I.dense(kind, (tr - t0) / h, h, y0, y1, K, n, yr)
                 _record(rhs, lyap, tr, yr, c)
             ms[O_KREC] += 1.0
+    # monitors: their grid's samples in [t0, t_stop] (a hook; nothing without monitors)
+    if p.mon_nat > 0:
+        _mon_step(rhs, lyap, kind, t0, h, t_stop, y0, y1, K, n, c)
     # observation points in (t0, t_stop]: a uniform grid no coarser than observe_dt, the tail
     # window's start, and t_stop itself
     span = t_stop - t0
@@ -1043,6 +1090,235 @@ def observe(rhs, lyap, kind, t0, h, t_stop, y0, y1, K, n, c):
         for j in range(n):
             w[W_PREV_K + i * NMAX + j] = K[i * NMAX + j]
     return 0
+
+
+# ---------------------------------------------------------------------------------------------
+# Monitors: streaming robustness of STL atoms on a uniform grid (a hook of the observer)
+# ---------------------------------------------------------------------------------------------
+#
+# A monitor program (packed by maglev.monitor from an STL formula, see verify/stl.py) is a list
+# of *atoms*: an 'always' (minimum) or 'eventually' (maximum), over the samples k in [ka, kb]
+# of the grid t_k = k * mon_dt (k = 0 .. mon_kend), of an arithmetic expression of one sample's
+# signals. The samples are exactly those RTAMT's discrete-time semantics sees on signals
+# recorded with solver.record_dt = mon_dt: sample k is the state at t_k from the dense output,
+# with the segment decisions the recorder uses (the left limit at a breakpoint), and every row
+# value is computed as _record computes it; a run that ends before the horizon (an event) holds
+# its final state for the samples after its end (zero-order hold to the horizon). The derived
+# signal v_rise is V minus its running minimum since the segment started (a segment: varpi1,
+# varpi2 and, for a step reference, x_d constant). Only the signal groups the atoms need are
+# evaluated (mon_need), only at samples some atom's window holds (mon_klo .. mon_khi), and
+# nothing at all without monitors: the observer's per-step cost is unchanged then.
+
+
+@leaf
+def _mon_row(rhs, lyap, t, y, c):
+    """The monitored signals of one sample at (t, y) into the monitor's row (the recorded row's
+    columns, as _record computes them; only the groups mon_need asks for)."""
+    p = c[0]
+    lp = c[1]
+    w = c[2]
+    row = w[W_MON_ROW:W_MON_ROW + MON_ROW]
+    need = p.mon_need
+    npl = p.n_plant
+    nl = p.n_law
+    row[0] = t
+    row[1] = y[0]
+    row[2] = y[2]
+    row[5] = y[1]
+    row[6] = y[3]
+    for j in range(nl):
+        row[N_CORE_SIGNALS + j] = y[npl + j]
+    if need & MON_NEED_RHS:
+        rhs(t, y, w[W_DY:W_DY + NMAX], c)
+        row[8] = w[W_ICMD]
+        row[9] = w[W_ICMD + 1]
+        row[10] = w[W_PAUX]
+        row[11] = w[W_PAUX + 1]
+        row[12] = w[W_PAUX + 2]
+        row[13] = w[W_PAUX + 3]
+        src = W_DIAG_S if p.ts > 0.0 else W_OUT + 2
+        for q in range(2 * p.n_diag):
+            row[N_CORE_SIGNALS + nl + q] = w[src + q]
+    elif need & (MON_NEED_EXO | MON_NEED_V):
+        exogenous(p, w, t, w[W_TSEG])
+    if need & (MON_NEED_EXO | MON_NEED_RHS | MON_NEED_V):
+        row[3] = y[0] - w[W_EX + E_ZG1]
+        row[4] = y[2] - w[W_EX + E_ZG2]
+        row[7] = w[W_EX + E_XD]
+        row[15] = w[W_EX + E_W1]
+        row[16] = w[W_EX + E_W2]
+        row[17] = w[W_EX + E_ZG1]
+        row[18] = w[W_EX + E_ZG2]
+    if need & MON_NEED_V:
+        v = math.nan
+        if p.has_v == 1:
+            _exact_measurement(p, w, y)
+            w[W_TRUTH] = w[W_EX + E_W1]
+            w[W_TRUTH + 1] = w[W_EX + E_W2]
+            w[W_TRUTH + 2] = p.m1
+            w[W_TRUTH + 3] = p.m2
+            v = lyap(t, w[W_MEAS:W_MEAS + 6], w[W_REF:W_REF + 3], lp, y[npl:npl + nl], w[W_TRUTH:W_TRUTH + 4])
+        row[14] = v
+
+
+@leaf
+def _nan_min(a, b):
+    """min with NaN propagating (numpy's minimum)."""
+    if a != a or b != b:
+        return math.nan
+    return a if a <= b else b
+
+
+@leaf
+def _mon_eval(prog, start, length, row, stack):
+    """Value of the atom program prog[start : start + 2 length] on one sample's row."""
+    sp = 0
+    for i in range(length):
+        op = int(prog[start + 2 * i])
+        arg = prog[start + 2 * i + 1]
+        if op == MOP_SIG:
+            stack[sp] = row[int(arg)]
+            sp += 1
+        elif op == MOP_CONST:
+            stack[sp] = arg
+            sp += 1
+        elif op == MOP_ABS:
+            stack[sp - 1] = abs(stack[sp - 1])
+        elif op == MOP_NEG:
+            stack[sp - 1] = -stack[sp - 1]
+        else:
+            a = stack[sp - 2]
+            b = stack[sp - 1]
+            sp -= 1
+            if op == MOP_ADD:
+                stack[sp - 1] = a + b
+            elif op == MOP_SUB:
+                stack[sp - 1] = a - b
+            elif op == MOP_MUL:
+                stack[sp - 1] = a * b
+            elif op == MOP_DIV:
+                stack[sp - 1] = a / b
+            elif op == MOP_MIN:
+                stack[sp - 1] = _nan_min(a, b)
+            else:
+                stack[sp - 1] = -_nan_min(-a, -b)
+    return stack[0]
+
+
+@leaf
+def _mon_apply(p, w, k_lo, k_hi):
+    """One sample (its row in the monitor's row) for the grid samples k_lo..k_hi (one sample, or
+    the held final state for every sample after the run's end): the derived v_rise, then every
+    atom whose window meets [k_lo, k_hi]."""
+    row = w[W_MON_ROW:W_MON_ROW + MON_ROW]
+    nsig = N_CORE_SIGNALS + p.n_law + 2 * p.n_diag
+    if p.mon_vrise == 1:
+        v = row[14]
+        kx = row[7] if p.ref_kind == S.REF_STEP else 0.0
+        if (w[W_MON_HAVE] == 0.0 or row[15] != w[W_MON_KEY] or row[16] != w[W_MON_KEY + 1]
+                or kx != w[W_MON_KEY + 2]):
+            w[W_MON_VMIN] = v
+            w[W_MON_KEY] = row[15]
+            w[W_MON_KEY + 1] = row[16]
+            w[W_MON_KEY + 2] = kx
+            w[W_MON_HAVE] = 1.0
+        else:
+            w[W_MON_VMIN] = _nan_min(w[W_MON_VMIN], v)
+        row[nsig] = v - w[W_MON_VMIN]
+    prog = p.mon_prog
+    stack = w[W_MON_STACK:W_MON_STACK + MON_STACK]
+    o = 0
+    for a in range(p.mon_nat):
+        kind = prog[o]
+        ka = prog[o + 1]
+        kb = prog[o + 2]
+        length = int(prog[o + 3])
+        if ka <= k_hi and k_lo <= kb:
+            v = _mon_eval(prog, o + 4, length, row, stack)
+            acc = w[W_MON_ACC + a]
+            if v != v or acc != acc:
+                w[W_MON_ACC + a] = math.nan
+            elif (kind == MON_MIN and v < acc) or (kind == MON_MAX and v > acc):
+                w[W_MON_ACC + a] = v
+        o += 4 + 2 * length
+    w[W_MON_N] += 1.0
+
+
+@leaf
+def _mon_start(p, w):
+    """Empty accumulators (+inf for a minimum, -inf for a maximum) before the run."""
+    prog = p.mon_prog
+    o = 0
+    for a in range(p.mon_nat):
+        w[W_MON_ACC + a] = math.inf if prog[o] == MON_MIN else -math.inf
+        o += 4 + 2 * int(prog[o + 3])
+
+
+@leaf
+def _mon_sample(rhs, lyap, t, y, c, x):
+    """One monitor sample at (t, y), at grid index or time x; recorded too if mon_rec."""
+    p = c[0]
+    _mon_row(rhs, lyap, t, y, c)
+    _mon_apply(p, c[2], x, x)
+    if p.mon_rec == 1:
+        _record(rhs, lyap, t, y, c)
+
+
+@leaf
+def _mon_step(rhs, lyap, kind, t0, h, t_stop, y0, y1, K, n, c):
+    """The monitor's samples in [t0, t_stop] of an accepted step: on the grid (mon_dt > 0, the
+    recorder's rule), or (mon_dt = 0) the integrator's accepted points: the run's start, then
+    the end of every observed step (a step's end, a breakpoint's left limit, a located event)."""
+    p = c[0]
+    w = c[2]
+    ym = w[W_MON_Y:W_MON_Y + NMAX]
+    if p.mon_dt == 0.0:
+        if w[W_MON_K] == 0.0:
+            for j in range(n):
+                ym[j] = y0[j]
+            _mon_sample(rhs, lyap, t0, ym, c, t0)
+            w[W_MON_K] = 1.0
+        if t_stop >= t0 + h:
+            for j in range(n):
+                ym[j] = y1[j]
+        else:
+            I.dense(kind, (t_stop - t0) / h, h, y0, y1, K, n, ym)
+        _mon_sample(rhs, lyap, t_stop, ym, c, t_stop)
+        w[W_MON_K] += 1.0
+        return
+    if w[W_MON_K] < p.mon_klo:  # no atom looks at the samples before mon_klo
+        w[W_MON_K] = float(p.mon_klo)
+    while w[W_MON_K] <= p.mon_khi:
+        k = w[W_MON_K]
+        tm = k * p.mon_dt
+        if tm > t_stop:
+            break
+        if tm >= t0:
+            I.dense(kind, (tm - t0) / h, h, y0, y1, K, n, ym)
+            _mon_sample(rhs, lyap, tm, ym, c, k)
+        w[W_MON_K] = k + 1.0
+
+
+@leaf
+def _mon_finish(rhs, lyap, t_final, y, c, mout, k):
+    """After the run: the final state held to the horizon (on the grid: for its samples after
+    the run's end, if any; at the accepted points: for every window that meets [t_final,
+    t_end], a repeat of the last sample when the run reached its horizon), then the monitors'
+    block of the metric vector from mout[k] on (if it has the room)."""
+    p = c[0]
+    w = c[2]
+    if p.mon_dt == 0.0:
+        _mon_row(rhs, lyap, t_final, y, c)
+        _mon_apply(p, w, t_final, p.t_end)
+    else:
+        k_next = max(w[W_MON_K], float(p.mon_klo))
+        if k_next <= p.mon_kend and k_next <= p.mon_khi:
+            _mon_row(rhs, lyap, t_final, y, c)
+            _mon_apply(p, w, k_next, float(p.mon_kend))
+    if mout.shape[0] >= k + N_MON_OUT:
+        mout[k] = w[W_MON_N]
+        for a in range(MON_ATOMS):
+            mout[k + 1 + a] = w[W_MON_ACC + a] if a < p.mon_nat else math.nan
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1123,6 +1399,8 @@ def run_one(rhs, seg, obs, lyap, law, plant_init, p, lp, rec, mout):
     y = np.zeros(NMAX)
     c = (p, lp, w, ms, rec)
     prologue(law, plant_init, p, lp, w, ms, y)
+    if p.mon_nat > 0:
+        _mon_start(p, w)
     atol = np.zeros(NMAX)
     for j in range(n):
         atol[j] = p.atol[j]
@@ -1196,4 +1474,6 @@ def run_one(rhs, seg, obs, lyap, law, plant_init, p, lp, rec, mout):
             v = ms[side * NJ + J_DIAGMIN + d]
             mout[k] = v if v < math.inf else math.nan
             k += 1
+    if p.mon_nat > 0:  # the monitors' block (MONITOR_METRICS), after the law's metrics
+        _mon_finish(rhs, lyap, t_final, y, c, mout, k)
     return int(ms[O_ROWS])

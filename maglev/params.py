@@ -277,6 +277,11 @@ class Solver(Section):
         "observations whatever the step; one approached at a rate below the observer's floor "
         "(10 x atol.velocity) may be missed by at most floor x observe_dt (2e-8 m).", ("range", 1e-6, 10.0))
     record_dt: float = _p(1e-3, "s", "Interval of the recorded signals.", ("range", 1e-6, 1e3))
+    monitor_dt: float | None = _p(
+        None, "s", "The STL monitors' trace (verify/stl.py: the samples their robustness is computed on): "
+        "unset, the integrator's accepted points; a number, a uniform grid of this step (the horizon must be a "
+        "whole number of samples).",
+        ("range", 1e-6, 1e3, "optional"))
     min_gap: float = _p(5e-4, "m", "Contact: the run ends when a gap falls to this value (located to 1e-9 s).", ("range", 0.0, 0.05, "open_lo"))
     liftoff_margin: float = _p(
         1e-3, "m", "A magnet has lifted off once its gap is this far below rest_gap (at most half "

@@ -21,6 +21,7 @@ from . import loop as L
 from . import registry
 from .errors import ParameterError
 from .laws.passive import holding_current_a
+from .monitor import MonitorSet, no_monitor_fields, pack_fields
 from .params import Scenario
 
 __all__ = ["SimulationResult", "Packed", "pack", "simulate", "simulate_batch", "fastest_rate",
@@ -197,6 +198,7 @@ def _core_values(sc: Scenario, law: registry.Law, plant: registry.PlantModel) ->
     v["n_diag"] = len(law.diagnostics)
     v["feas"] = law.diagnostics.index(law.feasibility) if law.feasibility else -1
     v["has_v"] = 1 if law.lyapunov is not None else 0
+    v.update(no_monitor_fields())
     return v
 
 
@@ -204,9 +206,11 @@ _FIELDS = L.PARAM_DTYPE.names
 
 
 def _pack_into(sc: Scenario, P: np.ndarray, Lr: np.ndarray, i: int, law: registry.Law,
-               plant: registry.PlantModel) -> None:
-    """Row i of the two record arrays from one scenario."""
+               plant: registry.PlantModel, monitors: MonitorSet | None = None) -> None:
+    """Row i of the two record arrays from one scenario (and its monitors' program)."""
     v = _core_values(sc, law, plant)
+    if monitors is not None:
+        v.update(pack_fields(monitors.program(sc), law))
     P[i] = tuple(v[name] for name in _FIELDS)
     Lr[i] = registry.law_values(law, sc, Lr.dtype)
 
@@ -357,19 +361,26 @@ def _record_rows(sc: Scenario, nsig: int) -> int:
     return rows
 
 
-def simulate(sc: Scenario, record: bool = True) -> SimulationResult:
-    """Simulate one scenario; with ``record`` also return the decimated signals."""
+def simulate(sc: Scenario, record: bool = True, monitors: MonitorSet | None = None) -> SimulationResult:
+    """Simulate one scenario; with ``record`` also return the decimated signals; with
+    ``monitors`` (:class:`maglev.monitor.MonitorSet`) the flat metrics also hold what they
+    compute while the kernel integrates."""
     pk = pack(sc)
     law = pk.law
+    if monitors is not None:
+        for name, value in pack_fields(monitors.program(sc), law).items():
+            pk.P[0][name] = value
     names = metric_names(law)
     sig = signal_names(law)
     k = kernel(sc)
     rows = _record_rows(sc, len(sig)) if record else 0
     rec = np.full((rows, len(sig)), np.nan)
-    M = np.zeros((1, len(names)))
+    M = np.zeros((1, len(names) + (L.N_MON_OUT if monitors is not None else 0)))
     n = k.run(pk.P, pk.L, rec, M, 0, 1)
     signals = {name: rec[:n, i].copy() for i, name in enumerate(sig)}
-    flat = flat_metrics(M[0], names, sc)
+    flat = flat_metrics(M[0, :len(names)], names, sc)
+    if monitors is not None:
+        flat.update(monitors.outputs(M[0, len(names):], sc))
     return SimulationResult(sc, flat["status"], nested_metrics(flat, sc), signals, flat)
 
 
@@ -426,12 +437,14 @@ def _run_threads(kern, P, Lr, M, n_threads: int, nsig: int) -> None:
         raise errors[0]
 
 
-def simulate_batch(scenarios: Iterable[Scenario], n_threads: int | None = None) -> list[dict[str, Any]]:
+def simulate_batch(scenarios: Iterable[Scenario], n_threads: int | None = None,
+                   monitors: MonitorSet | None = None) -> list[dict[str, Any]]:
     """Flat metric dicts of many trajectories, in input order, computed in parallel threads.
 
-    A scenario the core refuses at packing is recorded as ``{"status": "error", "error": ...}``.
-    Scenarios of different (plant, law) run through their own kernels. Each trajectory's result
-    depends on its scenario alone: the same for any number of threads and any batch.
+    A scenario the core refuses at packing is recorded as ``{"status": "error", "error": ...}``
+    (so is one its ``monitors`` cannot monitor). Scenarios of different (plant, law) run through
+    their own kernels. Each trajectory's result depends on its scenario alone: the same for any
+    number of threads and any batch.
     """
     scenarios = list(scenarios)
     out: list[dict[str, Any] | None] = [None] * len(scenarios)
@@ -447,7 +460,7 @@ def simulate_batch(scenarios: Iterable[Scenario], n_threads: int | None = None) 
         good = []
         for k, i in enumerate(idx):
             try:
-                _pack_into(scenarios[i], P, Lr, k, law, plant)
+                _pack_into(scenarios[i], P, Lr, k, law, plant, monitors)
                 good.append(k)
             except (ParameterError, ValueError, OverflowError, ZeroDivisionError) as err:
                 out[i] = error_metrics(law, err)
@@ -455,9 +468,12 @@ def simulate_batch(scenarios: Iterable[Scenario], n_threads: int | None = None) 
             continue
         P, Lr = P[good], Lr[good]
         names = metric_names(law)
-        M = np.zeros((len(good), len(names)))
+        nm = len(names)
+        M = np.zeros((len(good), nm + (L.N_MON_OUT if monitors is not None else 0)))
         _run_threads(kernel(scenarios[idx[0]]), P, Lr, M, threads, len(signal_names(law)))
         for row, k in zip(M, good):
             i = idx[k]
-            out[i] = flat_metrics(row, names, scenarios[i])
+            out[i] = flat_metrics(row[:nm], names, scenarios[i])
+            if monitors is not None:
+                out[i].update(monitors.outputs(row[nm:], scenarios[i]))
     return out  # type: ignore[return-value]

@@ -124,7 +124,7 @@ class Context:
         if extra:
             U = np.vstack([U, np.asarray(extra)])
         scs = [space.scenario(u) for u in U]
-        ms = evaluate(scs)
+        ms = evaluate(scs, monitors=space_monitors(space.name))  # with the robustness of its formulas
         self.simulations += len(scs)
         slow = [i for i, m in enumerate(ms) if C.outcome(m) == "slow"][: self.profile.max_extended]
         ext = self._rerun(scs, slow, T.EXTENDED_FACTOR)
@@ -309,7 +309,7 @@ def _convergence_over(ctx: Context, claim_id: str, space: Space, select=None, se
         details["falsification"]["margin"] = ("premised: < 0 only for a feasible, in-gap trajectory whose error "
                                                "does not tend to 0 within the extended horizon")
         # The claim as stated, without the implicit premises, at the horizon (ARCH-COMP's usual setting).
-        raw = falsify(space, lambda m, sc: C.convergence_margin(m, sc.solver.t_end), ctx.profile.de_runs,
+        raw = falsify(space, formula_margin(claim_id), ctx.profile.de_runs,
                       ctx.profile.de_budget, ctx.profile.root_seed + 7)
         ctx.simulations += raw.summary()["simulations_total"]
         details["falsification_as_stated"] = raw.summary()
@@ -464,14 +464,17 @@ def check_lyapunov(ctx: Context) -> Outcome:
                "v_rise_while_feasible": len(rise_feasible),
                "largest_rise": ms[worst]["v_max_increase"], "largest_rise_params": THEOREM.point(U[worst]),
                "largest_rise_feasible_run": max((ms[i]["v_max_increase"] for i in range(n) if not C.infeasible(ms[i])), default=None)}
-    rep = falsify(THEOREM, lambda m, sc: C.lyapunov_margin(m) if not C.infeasible(m) else 10.0,
+    rep = falsify(THEOREM, formula_margin("lyapunov-decrease", premised=True),
                   ctx.profile.de_runs, ctx.profile.de_budget, ctx.profile.root_seed + 1)
     ctx.simulations += rep.summary()["simulations_total"]
     details["falsification_feasible_only"] = rep.summary()
-    n_fp = len(rise_feasible) + (1 if rep.rate > 0 else 0)
+    # the formula sees the law's feasibility at its samples; a point counts only if the observer's
+    # located minimum of the margin says feasible too
+    de_feasible = rep.rate > 0 and not C.infeasible(_metrics(THEOREM.scenario(rep.best().best_u)))
+    n_fp = len(rise_feasible) + (1 if de_feasible else 0)
     verdict = premise_verdict(n_fp, len(rise))
     cex = None
-    if rise_feasible or rep.rate > 0:
+    if rise_feasible or de_feasible:
         cands = _sorted_candidates(THEOREM, U, scs, rise_feasible) if rise_feasible else [THEOREM.scenario(rep.best().best_u)]
         cex = _counterexample(ctx, "lyapunov-decrease", THEOREM, cands, "v-increase", "V rises while the law is feasible")
         if not (cex and cex.get("command")):
@@ -501,7 +504,7 @@ def check_sqrt(ctx: Context) -> Outcome:
                              "fraction_feasible": 1 - len(bad) / max(1, len(ms))}
         if not cands_all and bad:
             cands_all, deps_all = _reduced_candidates(ctx, space, U, bad, infeasible_fails)
-    rep = falsify(PAPER, lambda m, sc: C.sqrt_margin(m), ctx.profile.de_runs, ctx.profile.de_budget,
+    rep = falsify(PAPER, formula_margin("sqrt-feasibility"), ctx.profile.de_runs, ctx.profile.de_budget,
                   ctx.profile.root_seed + 2)
     ctx.simulations += rep.summary()["simulations_total"]
     out_d["falsification_paper_gains"] = rep.summary()
@@ -917,6 +920,161 @@ def run_claims(ids: list[str] | None, profile: Profile, out_dir=None, figures: b
                      "verdict": out.verdict, "premise_needed": out.premise, "evidence": out.evidence,
                      "details": out.details, "counterexample": cex,
                      "unconfirmed_candidates": (out.counterexample or {}).get("unconfirmed") if not cex else None,
+                     "requirement": requirement_row(claim.id, ctx),
                      "seconds": round(time.time() - t, 2)})
     info = {"profile": profile.name, "simulations": ctx.simulations, "seconds": round(time.time() - t0, 1)}
     return rows, info
+
+
+# ---------------------------------------------------------------------------------------------
+# Each claim's temporal requirement in Signal Temporal Logic (verify/stl.py; docs/verify-stl.md)
+# ---------------------------------------------------------------------------------------------
+#
+# Written once here, over the recorded signals (maglev.simulate.signal_names, the derived v_rise,
+# the aliases feas1/feas2), with the named constants of verify.stl.SYMBOLS. ``formula`` is the
+# requirement as the paper states it, over one trajectory (a mapping label -> formula where the
+# claim is checked on several named trajectories); ``premised`` is the claim with those of its
+# implicit premises that are formulas, as an antecedent; ``space`` is the verify space its
+# trajectories are drawn from (``fixed``: coordinates the claim pins); a claim without a formula
+# says why in ``note``. The kernel's monitors compute each formula's robustness; the falsifiers
+# and hypothesis's ``target`` optimise it.
+
+from .stl import Monitors, ROBUSTNESS_PREFIX  # noqa: E402 - the STL block is self-contained
+from .falsify import FormulaMargin  # noqa: E402
+
+
+@dataclass(frozen=True)
+class Requirement:
+    formula: str | dict | None
+    space: str | None = None
+    premised: str | None = None
+    fixed: dict | None = None
+    note: str = ""
+
+
+_CONV = "always[T - w : T]((abs(z1 - x_d) <= TOL_ERROR_M) and (abs(z2 - x_d) <= TOL_ERROR_M))"
+_FEAS = "always((feas1 >= 0) and (feas2 >= 0))"
+_V = "always(v_rise <= TOL_V_INCREASE)"
+
+
+def _about(pct: str, side: int = 1) -> str:
+    """The error after the fault peaks at 'about' the paper's percentage (REPORTED_REL)."""
+    e = f"abs(z{side} - x_d)"
+    return (f"eventually[t_f : T]({e} >= (1 - REPORTED_REL) * {pct} / 100 * x_d) and "
+            f"always[t_f : T]({e} <= (1 + REPORTED_REL) * {pct} / 100 * x_d)")
+
+
+REQUIREMENTS: dict[str, Requirement] = {
+    "theorem1-convergence": Requirement(_CONV, "theorem", f"{_FEAS} implies {_CONV}",
+                                        note="the premise 'in the gap' is not a formula: a stop is located at its "
+                                             "threshold, so 'gap > min_gap' has robustness ~0 at contact"),
+    "paper-gains-convergence": Requirement(_CONV, "paper-gains", f"{_FEAS} implies {_CONV}"),
+    "both-actuators": Requirement(_CONV, "theorem", f"{_FEAS} implies {_CONV}", fixed={"sides": "both"}),
+    "lyapunov-decrease": Requirement(_V, "theorem", f"{_FEAS} implies {_V}",
+                                     note="v_rise is V minus its least value since the constant-fault segment "
+                                          "started (a derived signal); the kernel's own resolution of V is not in it"),
+    "sqrt-feasibility": Requirement(_FEAS, "paper-gains"),
+    "global-stability": Requirement(_CONV, "global"),
+    "exp1-liftoff": Requirement(
+        "eventually[t_cmd : t_cmd + exp1_liftoff_reach_s]((abs(z1 - target) <= band * target) and "
+        "(abs(z2 - target) <= band * target)) and always[t_cmd : T]((z1 >= target - OVERSHOOT_PCT / 100 * "
+        f"(x_start - target)) and (z2 >= target - OVERSHOOT_PCT / 100 * (x_start - target))) and {_CONV}",
+        note="on Experiment 1 case 1; the smoothness of the current is the chattering index, not a formula"),
+    "exp1-fault": Requirement(
+        {"proposed, Experiment 1 case 2": f"{_about('exp1_adaptive_error_pct_at_fault')} and {_CONV}",
+         "passive, Experiment 1 case 2": _about("exp1_passive_error_pct_at_fault")}),
+    "exp2-tracking": Requirement(
+        {"proposed, Experiment 2 case 1": "always[t_cmd + exp2_liftoff_converge_s : T]((abs(z1 - x_d) <= band * "
+                                          "target) and (abs(z2 - x_d) <= band * target))",
+         "proposed, Experiment 2 case 2": f"{_about('exp2_adaptive_error_pct_at_fault')} and "
+                                          "always[exp2_adaptive_converged_by_s : T](abs(z1 - x_d) <= band * target)",
+         "passive, Experiment 2 case 2": _about("exp2_passive_error_pct_at_fault")}),
+    "adaptation-estimate": Requirement(
+        f"{_CONV} implies always[T : T]((abs(zeta_hat1 * varpi1 - M1) <= TOL_ZETA_REL * M1) and "
+        "(abs(zeta_hat2 * varpi2 - M2) <= TOL_ZETA_REL * M2))", "theorem",
+        note="|zeta_hat - M/varpi| / (M/varpi) = |zeta_hat varpi - M| / M; the check also re-runs slow estimates "
+             "over a longer horizon, which no single trace can say"),
+    "full-model": Requirement(_CONV, "full-model", f"{_FEAS} implies {_CONV}"),
+    "realistic-model": Requirement(
+        "always[T - w : T]((abs(z1 - x_d) <= TOL_ERROR_M + NOISE_SIGMAS * noise) and "
+        "(abs(z2 - x_d) <= TOL_ERROR_M + NOISE_SIGMAS * noise))",
+        note="on the four experiments with maglev.presets.REALISTIC; the tolerance includes the sensor noise"),
+    "passive-kf-baseline": Requirement(
+        "always[t_f : T]((abs(z1 - x_d) <= (1 + REPORTED_REL) * exp1_passive_error_pct_at_fault / 100 * x_d) and "
+        "(abs(z2 - x_d) <= (1 + REPORTED_REL) * exp1_passive_error_pct_at_fault / 100 * x_d))",
+        note="'maintain the suspension state' read as: after the fault each magnet stays within the error the paper "
+             "reports for the passive law (about 9.0 %, at most 1.2 x 9.0 % of x_d); a run that stops is held "
+             "where it stopped"),
+    "no-fault-information": Requirement(
+        None, note="a property of pairs of trajectories (the commands before the fault do not depend on varpi): a "
+                   "hyperproperty, outside STL over one trajectory"),
+    "superior-to-passive": Requirement(
+        None, note="compares two trajectories (adaptive and passive law): a hyperproperty, outside STL over one "
+                   "trajectory"),
+    "no-chattering": Requirement(
+        None, note="the chattering index is a ratio of total variations of the whole current signal, not a "
+                   "temporal-logic property (verify.checks.chattering_index)"),
+}
+
+
+def requirement_formulas(claim_id: str) -> dict[str, str]:
+    """The named formulas of a claim: its id for the formula as stated (or 'id/label' for each
+    named trajectory), 'id/premised' for the premised one."""
+    req = REQUIREMENTS[claim_id]
+    out: dict[str, str] = {}
+    if isinstance(req.formula, dict):
+        out.update({f"{claim_id}/{label}": f for label, f in req.formula.items()})
+    elif req.formula:
+        out[claim_id] = req.formula
+    if req.premised:
+        out[f"{claim_id}/premised"] = req.premised
+    return out
+
+
+def space_formulas(space_name: str) -> dict[str, str]:
+    """Every formula over the trajectories of a space (the Monte Carlo of that space monitors them)."""
+    out: dict[str, str] = {}
+    for cid, req in REQUIREMENTS.items():
+        if req.space == space_name:
+            out.update(requirement_formulas(cid))
+    return out
+
+
+_MONITORS: dict[str, Monitors] = {}
+
+
+def space_monitors(space_name: str) -> Monitors | None:
+    """The kernel monitors of a space's formulas (None if no claim has one there)."""
+    if space_name not in _MONITORS:
+        f = space_formulas(space_name)
+        _MONITORS[space_name] = Monitors(f) if f else None
+    return _MONITORS[space_name]
+
+
+def formula_margin(claim_id: str, premised: bool = False) -> FormulaMargin:
+    """The falsifiers' margin of a claim: its formula's robustness (the premised one if asked)."""
+    name = f"{claim_id}/premised" if premised else claim_id
+    return FormulaMargin(name, Monitors({name: requirement_formulas(claim_id)[name]}))
+
+
+def requirement_row(claim_id: str, ctx: "Context | None" = None) -> dict[str, Any]:
+    """What claims.md and claims.json show of a claim's requirement: the formulas, the space,
+    the note, and the robustness over the Monte Carlo sample of its space when it was run."""
+    req = REQUIREMENTS.get(claim_id)
+    if req is None:
+        return {"formulas": {}, "note": "no requirement registered"}
+    row: dict[str, Any] = {"formulas": requirement_formulas(claim_id), "space": req.space, "fixed": req.fixed,
+                           "note": req.note}
+    if ctx is not None and req.space in getattr(ctx, "_mc", {}):
+        mc = ctx._mc[req.space]
+        ms = mc["metrics"]
+        if req.fixed:  # the samples where the claim's pinned coordinates have its values
+            ms = [m for m, u in zip(ms, mc["U"]) if all(mc["space"].point(u)[k] == v for k, v in req.fixed.items())]
+        stats = {}
+        for name in row["formulas"]:
+            vals = [m.get(ROBUSTNESS_PREFIX + name, math.nan) for m in ms]
+            fin = [v for v in vals if v == v]
+            stats[name] = {"samples": len(vals), "negative": sum(v < 0 for v in fin), "undefined": len(vals) - len(fin),
+                           "min": min(fin) if fin else None}
+        row["monte_carlo_robustness"] = stats
+    return row

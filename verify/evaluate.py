@@ -1,9 +1,11 @@
 """Batch evaluation of scenarios: the one place verify/ runs many simulations.
 
-Large batches go through the study runner (``studies.runner.evaluate``: joblib workers, Dask
-when configured), small ones through the core's ``maglev.simulate.simulate_batch`` (threads).
+Large batches go through the study runner (``studies.runner``: joblib workers, Dask when
+configured), small ones through the core's ``maglev.simulate.simulate_batch`` (threads).
 Both give, per scenario, the flat metric dict of :func:`maglev.simulate.flat_metrics`, or
-``{"status": "error", "error": ...}`` for a scenario the core refuses.
+``{"status": "error", "error": ...}`` for a scenario the core refuses; with ``monitors``
+(:class:`verify.stl.Monitors`) each dict also holds the robustness of their formulas
+(``rho:<name>``), computed by the kernel while it integrates.
 """
 
 from __future__ import annotations
@@ -20,22 +22,37 @@ MIN_FOR_RUNNER = 200
 def _runner():
     if os.environ.get("MAGLEV_VERIFY_NO_RUNNER"):
         return None
-    from studies.runner import evaluate as runner_evaluate
+    from studies import runner
 
-    return runner_evaluate
+    return runner
 
 
-def evaluate(scenarios: Sequence[Scenario], n_jobs: int | None = None) -> list[dict[str, Any]]:
+def _monitored_chunk(scenarios: Sequence[Scenario], monitors) -> list[dict[str, Any]]:
+    """Worker task: one chunk with monitors, on one thread (as the runner's own chunks)."""
+    from maglev.simulate import simulate_batch
+
+    return simulate_batch(list(scenarios), n_threads=1, monitors=monitors)
+
+
+def evaluate(scenarios: Sequence[Scenario], n_jobs: int | None = None, monitors=None) -> list[dict[str, Any]]:
     """Flat metric dicts of every scenario, in input order."""
     scenarios = list(scenarios)
     if not scenarios:
         return []
     runner = _runner()
     if runner is not None and len(scenarios) >= MIN_FOR_RUNNER:
-        return list(runner(scenarios, n_jobs=n_jobs, progress=False))
+        if monitors is None:
+            return list(runner.evaluate(scenarios, n_jobs=n_jobs, progress=False))
+        jobs = runner.resolve_n_jobs(n_jobs)
+        size = runner.default_chunk_size(len(scenarios), jobs)
+        tasks = [(scenarios[a:a + size], monitors) for a in range(0, len(scenarios), size)]
+        out: list[dict[str, Any]] = []
+        for _, res in runner.map_chunks(_monitored_chunk, tasks, n_jobs=jobs):
+            out.extend(res)
+        return out
     from maglev.simulate import simulate_batch
 
-    return simulate_batch(scenarios, n_threads=n_jobs)
+    return simulate_batch(scenarios, n_threads=n_jobs, monitors=monitors)
 
 
 def engine() -> str:

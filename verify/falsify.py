@@ -1,7 +1,7 @@
 """Robustness-guided falsification, reported as ARCH-COMP's falsification track does.
 
-A claim's robustness margin (>= 0: satisfied, see :mod:`verify.checks`) is minimised over a
-space's unit cube by scipy's differential evolution, one run per seed (seeds from
+A claim's margin (>= 0: satisfied) is minimised over a space's unit cube by scipy's differential
+evolution, one run per seed (seeds from
 ``numpy.random.SeedSequence(root).spawn(n)``), each with a budget of simulations. Each
 generation is simulated as one batch. Reported per claim: the falsification rate (runs that
 found a margin < 0), the number of simulations each successful run needed, and the most
@@ -9,6 +9,11 @@ falsifying input as a ``maglev-ftc simulate ...`` command.
 
 :func:`hypothesis_search` is the second searcher: hypothesis drives the same margin with
 ``hypothesis.target`` and, on a failure, shrinks it to a minimal example.
+
+The margin is the robustness of the claim's STL formula (:class:`FormulaMargin`, computed by the
+kernel's monitors, see :mod:`verify.stl`) wherever the claim has one; a plain function of the
+metrics is a secondary score (see docs/verify-stl.md for which remain and why). A margin that
+carries ``monitors`` has its simulations run with them.
 """
 
 from __future__ import annotations
@@ -25,6 +30,28 @@ from .evaluate import evaluate
 from .space import Space
 
 Margin = Callable[[dict, Scenario], float]
+
+
+class FormulaMargin:
+    """The margin that is a formula's robustness: ``rho:<name>`` of the flat metrics of a run
+    simulated with ``monitors`` (NaN when the run has none: a refused scenario)."""
+
+    def __init__(self, name: str, monitors):
+        from .stl import robustness_key
+
+        self.name = name
+        self.key = robustness_key(name)
+        self.monitors = monitors
+
+    def __call__(self, m: dict, sc: Scenario) -> float:
+        return float(m.get(self.key, math.nan))
+
+    def __repr__(self) -> str:
+        return f"FormulaMargin({self.name!r})"
+
+
+def _monitors(margin) -> Any:
+    return getattr(margin, "monitors", None)
 
 
 class _Falsified(Exception):
@@ -81,7 +108,7 @@ def margins(space: Space, U: np.ndarray, margin: Margin) -> tuple[np.ndarray, li
     """Margins of the points U (rows of the unit cube), their metrics and scenarios. A refused
     scenario (status error) or an undefined margin (NaN) is NaN here; the caller counts it."""
     scs = [space.scenario(u) for u in U]
-    ms = evaluate(scs)
+    ms = evaluate(scs, monitors=_monitors(margin))
     vals = np.array([margin(m, sc) if m.get("status") != "error" else math.nan for m, sc in zip(ms, scs)])
     return vals, ms, scs
 
@@ -150,7 +177,7 @@ def hypothesis_search(space: Space, margin: Margin, max_examples: int, derandomi
     def prop(u):
         state["n"] += 1
         sc = space.scenario(u)
-        m = simulate(sc, record=False).flat
+        m = simulate(sc, record=False, monitors=_monitors(margin)).flat
         v = margin(m, sc)
         if math.isnan(v):
             state["undecided"] += 1

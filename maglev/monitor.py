@@ -1,0 +1,209 @@
+"""Compiled monitors: the kernel's streaming minima and maxima of per-sample expressions.
+
+The core's half of the Signal Temporal Logic monitors of ``verify/stl.py``. A :class:`Program`
+is a list of :class:`Atom` s; an atom is an 'always' (the minimum) or an 'eventually' (the
+maximum), over the samples of a window, of an arithmetic expression of one sample's signals,
+written for the kernel's stack machine (:data:`maglev.loop.MOP_SIG` ...). The kernel evaluates
+the atoms while it integrates (:func:`maglev.loop._mon_step`), with or without recorded
+signals, and returns each atom's value in the monitors' block of the metric vector
+(:data:`maglev.loop.MONITOR_METRICS`).
+
+What the samples are (the trace the atoms are computed on; ``verify/stl.py`` gives RTAMT the
+same one):
+
+* ``solver.monitor_dt`` unset (the default): **the integrator's accepted points**: the run's
+  start, then the end of every accepted step (a step's end, a breakpoint's left limit, a located
+  event), as a variable-step simulator's output trace is; an atom's window is an interval of
+  time [lo, hi] [s] and holds the samples whose time lies in it;
+* ``solver.monitor_dt = dt``: **a uniform grid** t_k = k dt, k = 0 .. kend (kend dt = the
+  horizon, which must be a whole number of samples): sample k is the row the recorder writes at
+  t_k with ``solver.record_dt = dt``; an atom's window is a range of sample indices lo..hi.
+
+Each sample is the row the recorder would write there (:func:`maglev.loop._record`'s values). A
+run that ends before its horizon holds its final state to the horizon: on the grid, for every
+sample after its end; at the accepted points, for every window that meets [t_final, t_end].
+``v_rise`` (:data:`DERIVED_SIGNALS`) is V minus its running minimum since the current segment
+started; a segment is a stretch of samples over which varpi1, varpi2 and, for a step reference,
+x_d stay the same (NaN propagates).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from . import loop as L
+from .errors import ParameterError
+
+__all__ = ["Atom", "Program", "MonitorSet", "DERIVED_SIGNALS", "signal_columns", "grid", "pack_fields",
+           "no_monitor_fields", "OPCODES"]
+
+#: Signals the monitors derive from the recorded ones (columns after the law's signals).
+DERIVED_SIGNALS = ("v_rise",)
+
+#: Opcode names of the kernel's stack machine.
+OPCODES = {"sig": L.MOP_SIG, "const": L.MOP_CONST, "add": L.MOP_ADD, "sub": L.MOP_SUB, "mul": L.MOP_MUL,
+           "div": L.MOP_DIV, "abs": L.MOP_ABS, "neg": L.MOP_NEG, "min": L.MOP_MIN, "max": L.MOP_MAX}
+_ARITY = {L.MOP_SIG: 0, L.MOP_CONST: 0, L.MOP_ABS: 1, L.MOP_NEG: 1}
+
+#: What each core signal needs beyond the state (maglev.loop.MON_NEED_*).
+_CORE_NEED = {
+    "t": 0, "z1": 0, "z2": 0, "v1": 0, "v2": 0,
+    "gap1": L.MON_NEED_EXO, "gap2": L.MON_NEED_EXO, "x_d": L.MON_NEED_EXO, "varpi1": L.MON_NEED_EXO,
+    "varpi2": L.MON_NEED_EXO, "z_g1": L.MON_NEED_EXO, "z_g2": L.MON_NEED_EXO,
+    "i_cmd1": L.MON_NEED_RHS, "i_cmd2": L.MON_NEED_RHS, "i_act1": L.MON_NEED_RHS, "i_act2": L.MON_NEED_RHS,
+    "force1": L.MON_NEED_RHS, "force2": L.MON_NEED_RHS, "V": L.MON_NEED_V,
+}
+assert set(_CORE_NEED) == set(L.CORE_SIGNALS)
+
+
+@dataclass(frozen=True)
+class Atom:
+    """'min' (always) or 'max' (eventually) of ``code`` over the samples of the window lo..hi
+    (inclusive): sample indices on a grid, times [s] at the accepted points."""
+
+    kind: str
+    lo: int
+    hi: int
+    code: tuple[tuple[str, Any], ...]
+
+    def __post_init__(self):
+        if self.kind not in ("min", "max"):
+            raise ValueError(f"atom kind must be 'min' or 'max', got {self.kind!r}")
+
+
+@dataclass(frozen=True)
+class Program:
+    """The atoms of one trajectory: on a grid (``dt`` [s] > 0, samples 0..``kend``) or at the
+    integrator's accepted points (``dt`` = 0, ``kend`` = -1)."""
+
+    dt: float
+    kend: int
+    atoms: tuple[Atom, ...]
+
+    @property
+    def on_grid(self) -> bool:
+        return self.dt > 0.0
+
+
+class MonitorSet(Protocol):
+    """What :func:`maglev.simulate.simulate` and ``simulate_batch`` take as ``monitors``:
+    ``program(sc)`` the atoms for one scenario (raising ParameterError for a scenario they
+    cannot monitor), ``outputs(values, sc)`` the entries it adds to the flat metric dict from
+    the monitors' block of the metric vector (``values[0]``: samples, ``values[1 + a]``: atom a)."""
+
+    def program(self, sc) -> Program: ...
+
+    def outputs(self, values: np.ndarray, sc) -> dict[str, Any]: ...
+
+
+def signal_columns(law) -> list[str]:
+    """The columns a monitor sample has, in order: the recorded signals, then the derived."""
+    from .simulate import signal_names
+
+    return signal_names(law) + list(DERIVED_SIGNALS)
+
+
+def grid(sc) -> tuple[float, int]:
+    """The monitor trace of a scenario: (dt, kend) with kend dt = solver.t_end on a grid, or
+    (0.0, -1) for the integrator's accepted points (solver.monitor_dt unset)."""
+    so = sc.solver
+    if so.monitor_dt is None:
+        return 0.0, -1
+    dt = so.monitor_dt
+    q = so.t_end / dt
+    kend = int(round(q))
+    if abs(q - kend) > 1e-9 * max(1.0, q):
+        raise ParameterError("solver.monitor_dt", f"must divide the horizon solver.t_end = {so.t_end:g} s into a "
+                             f"whole number of samples, got {dt:g} s")
+    return dt, kend
+
+
+def _need(law, cols: list[str], code) -> tuple[int, bool]:
+    need, vrise = 0, False
+    n_core_law = len(cols) - len(DERIVED_SIGNALS)
+    states = set(law.state_names())
+    for op, arg in code:
+        if op != "sig":
+            continue
+        name = cols[int(arg)]
+        if name in _CORE_NEED:
+            need |= _CORE_NEED[name]
+        elif name in states:
+            pass
+        elif int(arg) < n_core_law:  # a diagnostic of the law
+            need |= L.MON_NEED_RHS
+        else:  # v_rise
+            need |= L.MON_NEED_V | L.MON_NEED_EXO
+            vrise = True
+    return need, vrise
+
+
+_PACKED: dict[tuple, dict[str, Any]] = {}
+
+
+def pack_fields(program: Program, law) -> dict[str, Any]:
+    """The parameter-record fields (``mon_*`` of :data:`maglev.loop.PARAM_DTYPE`) of a program
+    (cached: the scenarios of a batch mostly share their programs)."""
+    key = (program, law.name, law.origin)
+    fields = _PACKED.get(key)
+    if fields is None:
+        fields = _pack_fields(program, law)
+        if len(_PACKED) > 4096:
+            _PACKED.clear()
+        _PACKED[key] = fields
+    return dict(fields)
+
+
+def _pack_fields(program: Program, law) -> dict[str, Any]:
+    if not program.atoms:
+        return no_monitor_fields()
+    if len(program.atoms) > L.MON_ATOMS:
+        raise ParameterError("monitors", f"{len(program.atoms)} atoms, at most {L.MON_ATOMS} per run")
+    cols = signal_columns(law)
+    prog = np.zeros(L.MON_PROG)
+    o = 0
+    need, vrise = 0, False
+    lo, hi = program.kend + 1, -1  # the grid's samples some atom looks at
+    for atom in program.atoms:
+        depth = 0
+        for op, arg in atom.code:
+            if op not in OPCODES:
+                raise ValueError(f"unknown monitor opcode {op!r}")
+            code = OPCODES[op]
+            depth += 1 - _ARITY.get(code, 2)
+            if depth < 1 or depth > L.MON_STACK:
+                raise ValueError(f"monitor atom program is not a well-formed expression (stack {depth})")
+            if op == "sig" and not 0 <= int(arg) < len(cols):
+                raise ValueError(f"monitor signal column {arg} out of range")
+        if depth != 1:
+            raise ValueError("monitor atom program leaves more than one value")
+        size = 4 + 2 * len(atom.code)
+        if o + size > L.MON_PROG:
+            raise ParameterError("monitors", f"the atoms' programs need more than {L.MON_PROG} numbers")
+        prog[o:o + 4] = (L.MON_MIN if atom.kind == "min" else L.MON_MAX, atom.lo, atom.hi, len(atom.code))
+        for i, (op, arg) in enumerate(atom.code):
+            prog[o + 4 + 2 * i] = OPCODES[op]
+            prog[o + 5 + 2 * i] = float(arg) if arg is not None else 0.0
+        o += size
+        n_, v_ = _need(law, cols, atom.code)
+        need |= n_
+        vrise |= v_
+        if program.on_grid and atom.lo <= atom.hi and atom.hi >= 0 and atom.lo <= program.kend:
+            lo, hi = min(lo, max(int(atom.lo), 0)), max(hi, min(int(atom.hi), program.kend))
+    if vrise:
+        lo = 0  # v_rise's running minimum starts with the run
+    if not program.on_grid:
+        lo, hi = 0, -1  # unused: every accepted point is a sample
+    return {"mon_dt": program.dt, "mon_kend": program.kend, "mon_klo": lo, "mon_khi": hi,
+            "mon_need": need, "mon_vrise": int(vrise), "mon_nat": len(program.atoms), "mon_rec": 0,
+            "mon_prog": prog}
+
+
+def no_monitor_fields() -> dict[str, Any]:
+    """The ``mon_*`` fields of a run without monitors."""
+    return {"mon_dt": math.nan, "mon_kend": -1, "mon_klo": 0, "mon_khi": -1, "mon_need": 0, "mon_vrise": 0,
+            "mon_nat": 0, "mon_rec": 0, "mon_prog": np.zeros(L.MON_PROG)}
