@@ -158,6 +158,8 @@ def _cmd_simulate(args) -> int:
     from . import output
     from .simulate import simulate
 
+    if args.record is not None and not args.from_file:
+        raise UsageError("--record: only with --from")
     sc = _scenario_from_file(args.from_file, args) if args.from_file else scenario_from_args(args)
     out_dir = output.check_out_dir(args.out, "--out") if args.out is not None else None
     with output.locked(out_dir, "simulate"):
@@ -172,6 +174,10 @@ def _cmd_simulate(args) -> int:
     if args.json:
         print(json.dumps(output.to_jsonable(doc), indent=2))
     else:
+        if args.from_file:
+            line = _recorded_line(args.from_file, args)
+            if line:
+                print(line)
         _print_metrics(res)
         if out_dir is not None:
             print(f"wrote {out_dir}/trajectory.csv, metrics.json, trajectory.png")
@@ -179,23 +185,66 @@ def _cmd_simulate(args) -> int:
 
 
 def _scenario_from_file(path: str, args) -> Scenario:
-    """A scenario from a JSON file: a counterexample record ({"params": {...}}) or a plain
-    {dotted name: value} mapping; no other scenario flag may be given with it."""
+    """A scenario from a JSON file: a counterexample record (``{"params": {...}}``, or an
+    interchange record with only its ``"set"`` list of ``KEY=VALUE`` items), or a plain {dotted
+    name: value} mapping; a file holding several records (a JSON list, or JSON Lines) needs
+    ``--record N``. No other scenario flag may be given with it."""
     from pathlib import Path
 
     if args.controller or args.reference or args.model or args.fault or args.set or args.t_end is not None or args.seed is not None:
         raise UsageError("--from: give the scenario either in the file or with flags, not both")
     p = Path(path)
     try:
-        doc = json.loads(p.read_text())
+        text = p.read_text()
     except FileNotFoundError:
         raise UsageError(f"--from: no such file {path!r}") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+    except (OSError, UnicodeDecodeError) as err:
         raise UsageError(f"--from: {path!r} is not a readable JSON file ({type(err).__name__})") from None
-    params = doc.get("params", doc) if isinstance(doc, dict) else None
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as err:
+        try:  # JSON Lines: one record per line
+            doc = [json.loads(line) for line in text.splitlines() if line.strip()]
+        except json.JSONDecodeError:
+            raise UsageError(f"--from: {path!r} is not a readable JSON file ({type(err).__name__})") from None
+    if isinstance(doc, list):
+        if args.record is None:
+            raise UsageError(f"--from: {path!r} holds {len(doc)} records; choose one with --record N (1..{len(doc)})")
+        if not 1 <= args.record <= len(doc):
+            raise UsageError(f"--record: must be in 1..{len(doc)} for {path!r}, got {args.record}")
+        doc = doc[args.record - 1]
+    elif args.record is not None and args.record != 1:
+        raise UsageError(f"--record: {path!r} holds one record, got {args.record}")
+    if not isinstance(doc, dict):
+        raise UsageError(f"--from: {path!r} holds no scenario (expected an object with 'params' or 'set')")
+    if "params" in doc:
+        params = doc["params"]
+    elif "set" in doc:
+        items = doc["set"]
+        if not (isinstance(items, list) and all(isinstance(x, str) for x in items)):
+            raise UsageError(f"--from: {path!r}: 'set' must be a list of KEY=VALUE strings")
+        return Scenario().with_updates(parse_set(items))
+    else:
+        params = doc
     if not isinstance(params, dict):
-        raise UsageError(f"--from: {path!r} holds no scenario (expected an object with 'params')")
+        raise UsageError(f"--from: {path!r} holds no scenario (expected an object with 'params' or 'set')")
     return Scenario.from_dict(params)
+
+
+def _recorded_line(path: str, args) -> str | None:
+    """What a counterexample record says of itself (property, formula's robustness), to print
+    beside the replay; None for a plain parameter file."""
+    try:
+        doc = json.loads(open(path).read())
+    except (OSError, ValueError):
+        return None
+    if isinstance(doc, list):
+        doc = doc[(args.record or 1) - 1] if doc else {}
+    if not isinstance(doc, dict) or "property" not in doc:
+        return None
+    rob = doc.get("robustness")
+    return (f"record: property {doc['property']} on {doc.get('instance', '-')}, falsified {doc.get('falsified')}, "
+            f"robustness {rob if rob is not None else '-'} (by {doc.get('falsifier', '-')})")
 
 
 def _fmt(v, unit="", scale=1.0, digits=4):
@@ -307,7 +356,10 @@ def build_parser() -> argparse.ArgumentParser:
                                         "maglev-ftc simulate --controller passive --model full --out run1"))
     add_scenario_arguments(p)
     p.add_argument("--from", dest="from_file", metavar="FILE", default=None,
-                   help="replay the scenario of a JSON file (a counterexample record or a parameter map; default: none)")
+                   help="replay the scenario of a JSON file: a counterexample record ('params', or an interchange "
+                        "record's 'set' list), or a parameter map (default: none)")
+    p.add_argument("--record", type=int, default=None, metavar="N",
+                   help="with --from: the N-th record of a file holding several (a JSON list or JSON Lines)")
     p.add_argument("--json", action="store_true", help="print the metrics as one JSON object (default: a table)")
     p.add_argument("--out", metavar="DIR", default=None,
                    help="also write trajectory.csv, metrics.json and trajectory.png into DIR (default: write nothing)")

@@ -7,7 +7,8 @@ end times when both ended in an event. A counterexample is *confirmed* only when
 
 1. the oracle shows the failure (from its own states, with the kernel's pointwise maps but none
    of its integration: the stop status, the tail error of eq 22, the law's feasibility margin of
-   eq 20, the rise of V of eq 23), and
+   eq 20, the rise of V of eq 23; or, for kind ``stl``, a negative robustness of the formula on
+   the oracle's trajectory sampled where the kernel's monitors sampled it), and
 2. the kernel's trajectory agrees with the oracle's up to the failure: gap difference at most
    ``tolerances.CONFIRM_GAP_M``, end times within ``tolerances.CONFIRM_EVENT_S``.
 
@@ -30,7 +31,7 @@ from maglev.simulate import simulate
 from . import checks as C
 from . import tolerances as T
 
-KINDS = ("stop", "not-converged", "infeasible", "v-increase", "metric")
+KINDS = ("stop", "not-converged", "infeasible", "v-increase", "metric", "stl")
 
 
 def _pointwise(sc: Scenario, o) -> dict[str, np.ndarray]:
@@ -122,10 +123,50 @@ def compare(sc: Scenario) -> dict[str, Any]:
     }
 
 
-def confirm(sc: Scenario, kind: str) -> dict[str, Any]:
-    """:func:`compare`, and whether it confirms a failure of ``kind`` (one of :data:`KINDS`)."""
+def confirm_formula(sc: Scenario, formula) -> dict[str, Any]:
+    """Confirm a violation of an STL formula (text or :class:`verify.stl.Formula`): the oracle's
+    trajectory, sampled where the kernel's monitors sampled it and evaluated by the same
+    semantics (:func:`verify.stl.robustness`), has a negative robustness, and the two
+    trajectories agree at those samples up to the failure (gap difference at most
+    ``CONFIRM_GAP_M``, the same status, end times within ``CONFIRM_EVENT_S``)."""
+    from . import stl
+
+    mons = stl.Monitors({"formula": formula})
+    res = stl.record(sc, mons)
+    s = res.signals
+    o = oracle(sc, s["t"])
+    n = len(o.t)
+    g1o, g2o = o.gaps(sc)
+    diff = max(float(np.max(np.abs(g1o - s["gap1"][:n]), initial=0.0)),
+               float(np.max(np.abs(g2o - s["gap2"][:n]), initial=0.0)))
+    m = res.flat
+    both_stopped = res.status != "ok" and o.status != "ok"
+    dt_event = abs(m["t_event"] - o.t_end) if both_stopped else math.nan
+    agree = (diff <= T.CONFIRM_GAP_M and res.status == o.status
+             and (not both_stopped or dt_event <= T.CONFIRM_EVENT_S))
+    kernel_rho = m[stl.robustness_key("formula")]
+    oracle_rho = stl.robustness(mons.formulas["formula"], stl.oracle_trace(res, o), sc) if n else math.nan
+    return {
+        "kind": "stl", "formula": str(mons.formulas["formula"]),
+        "kernel": {"status": res.status, "t_end_s": m["t_event"], "robustness": kernel_rho, "samples": len(s["t"]),
+                   "method": m["method"], "rtol": m["rtol"], "steps": m["steps"]},
+        "oracle": {"status": o.status, "t_end_s": o.t_end, "robustness": oracle_rho,
+                   "method": f"scipy solve_ivp {ORACLE_METHOD} rtol={ORACLE_RTOL:g} on the kernel's vector field"},
+        "max_gap_difference_m": diff, "event_time_difference_s": dt_event,
+        "trajectories_agree": bool(agree), "oracle_shows_failure": bool(oracle_rho < 0),
+        "confirmed": bool(agree and oracle_rho < 0), "_result": res, "_oracle": o,
+    }
+
+
+def confirm(sc: Scenario, kind: str, formula=None) -> dict[str, Any]:
+    """:func:`compare`, and whether it confirms a failure of ``kind`` (one of :data:`KINDS`;
+    ``stl``: a violation of ``formula``, see :func:`confirm_formula`)."""
     if kind not in KINDS:
         raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
+    if kind == "stl":
+        if formula is None:
+            raise ValueError("kind 'stl' needs the formula")
+        return confirm_formula(sc, formula)
     c = compare(sc)
     o = c["oracle"]
     shows = {

@@ -19,11 +19,14 @@ carries ``monitors`` has its simulations run with them.
 from __future__ import annotations
 
 import math
+import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from maglev.errors import UsageError
 from maglev.params import ParameterError, Scenario
 
 from .evaluate import evaluate
@@ -69,6 +72,8 @@ class SearchRun:
     #: that hit its step budget): neither counts as satisfying nor as falsifying the claim.
     errors: int = 0
     undecided: int = 0
+    #: wall-clock time of the run [s]
+    seconds: float = 0.0
 
     @property
     def falsified(self) -> bool:
@@ -80,6 +85,7 @@ class SearchReport:
     space: str
     runs: list[SearchRun] = field(default_factory=list)
     budget: int = 0
+    searcher: str = "scipy differential_evolution"
 
     @property
     def rate(self) -> float:
@@ -94,7 +100,7 @@ class SearchReport:
         b = self.best()
         total = sum(r.simulations for r in self.runs)
         errors = sum(r.errors for r in self.runs)
-        return {"searcher": "scipy differential_evolution", "space": self.space,
+        return {"searcher": self.searcher, "space": self.space,
                 "runs": len(self.runs), "budget_per_run": self.budget,
                 "falsification_rate": self.rate, "simulations_to_falsify": sims,
                 "median_simulations_to_falsify": float(np.median(sims)) if sims else None,
@@ -113,9 +119,46 @@ def margins(space: Space, U: np.ndarray, margin: Margin) -> tuple[np.ndarray, li
     return vals, ms, scs
 
 
+#: The falsifiers ``maglev-ftc verify --falsifier`` accepts: the built-in differential evolution,
+#: and PSY-TaLiRo's optimisers (``psytaliro`` alone: its global optimiser, dual annealing).
+FALSIFIERS = ("de", "psytaliro", "psytaliro:uniform", "psytaliro:annealing")
+_ACTIVE = ["de"]
+
+
+@contextmanager
+def using(name: str):
+    """Within the block, :func:`falsify` searches with falsifier ``name`` (one of
+    :data:`FALSIFIERS`)."""
+    if name not in FALSIFIERS:
+        raise UsageError(f"--falsifier: unknown falsifier {name!r} (allowed: {', '.join(FALSIFIERS)})")
+    if name.startswith("psytaliro"):
+        from .psytaliro import require
+
+        require()
+    _ACTIVE.append(name)
+    try:
+        yield
+    finally:
+        _ACTIVE.pop()
+
+
+def active() -> str:
+    return _ACTIVE[-1]
+
+
 def falsify(space: Space, margin: Margin, n_runs: int, budget: int, root_seed: int = 2024,
-            popsize_total: int = 32, stop_on_falsify: bool = True) -> SearchReport:
-    """Minimise ``margin`` over ``space`` with differential evolution, ``n_runs`` seeds."""
+            popsize_total: int = 32, stop_on_falsify: bool = True, falsifier: str | None = None) -> SearchReport:
+    """Minimise ``margin`` over ``space``, ``n_runs`` seeds of ``budget`` simulations each, with
+    ``falsifier`` (default: the active one, see :func:`using`; 'de' is differential evolution)."""
+    name = falsifier or active()
+    if name.startswith("psytaliro"):
+        from .psytaliro import psytaliro_falsify
+
+        opt = name.split(":", 1)[1] if ":" in name else "annealing"
+        return psytaliro_falsify(space, margin, n_runs, budget, root_seed, optimizer=opt,
+                                 stop_on_falsify=stop_on_falsify)
+    if name != "de":
+        raise UsageError(f"--falsifier: unknown falsifier {name!r} (allowed: {', '.join(FALSIFIERS)})")
     from scipy.optimize import differential_evolution
 
     rep = SearchReport(space.name, budget=budget)
@@ -149,6 +192,7 @@ def falsify(space: Space, margin: Margin, n_runs: int, budget: int, root_seed: i
             out = list(vals) + [math.inf] * (len(xs) - len(xs_eval))
             return out
 
+        t0 = time.perf_counter()
         try:
             differential_evolution(
                 lambda x: 0.0, [(0.0, 1.0)] * space.ndim, workers=mapper, updating="deferred",
@@ -156,6 +200,7 @@ def falsify(space: Space, margin: Margin, n_runs: int, budget: int, root_seed: i
                 seed=np.random.default_rng(ss))
         except _Falsified:
             pass
+        run.seconds = time.perf_counter() - t0
         rep.runs.append(run)
     return rep
 

@@ -52,7 +52,7 @@ from maglev.params import Scenario
 from . import tolerances as TOL
 
 __all__ = ["Formula", "parse", "Monitors", "SYMBOLS", "ALIASES", "rtamt_robustness", "rtamt_text", "trace",
-           "record", "Trace",
+           "record", "Trace", "robustness", "oracle_trace",
            "signals_of", "check_signals", "measure_monitor_cost", "ROBUSTNESS_PREFIX", "robustness_key",
            "RTAMT_INSTALL"]
 
@@ -385,10 +385,12 @@ def check_signals(formula: Formula, law) -> None:
     """One-line error (exit 2) for a signal the kernel does not record for ``law``."""
     known = set(signals_of(law))
     for name in sorted(formula.signals):
+        if name in ALIASES and not law.feasibility:
+            raise UsageError(f"formula names {name}, the law's feasibility margin, but law {law.name!r} has none")
         if name not in known:
             raise UsageError(f"formula names signal {name!r}, which the kernel does not record for law "
-                             f"{law.name!r} (recorded: {', '.join(signals_of(law))}; constants: "
-                             f"{', '.join(sorted(SYMBOLS))})")
+                             f"{law.name!r} (recorded: {', '.join(signals_of(law))}; named constants: "
+                             f"maglev-ftc verify --list-constants)")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -617,9 +619,9 @@ def _v_rise(out: dict, step_reference: bool) -> np.ndarray:
     return rise
 
 
-def trace(result, sc: Scenario | None = None) -> Trace:
+def trace(result) -> Trace:
     """The discrete-time trace of a run recorded by :func:`record` (the monitors' samples)."""
-    sc = sc or result.scenario
+    sc = result.scenario
     dt, kend = MON.grid(sc)
     sig = {k: np.asarray(v) for k, v in result.signals.items()}
     t = sig["t"]
@@ -731,6 +733,111 @@ def _subst_alias(node, law):
     return node
 
 
+def _values(node, sc, tr: Trace) -> np.ndarray:
+    """A temporal-free subformula's robustness (or an expression's value) at every sample."""
+    n = len(tr)
+    if isinstance(node, Num):
+        return np.full(n, node.value)
+    if isinstance(node, Name):
+        return np.full(n, _const(node, sc)) if node.name in SYMBOLS else np.asarray(tr.data[node.name], dtype=float)
+    if isinstance(node, Un):
+        a = _values(node.a, sc, tr)
+        return np.abs(a) if node.op == "abs" else -a
+    if isinstance(node, Bin):
+        a, b = _values(node.a, sc, tr), _values(node.b, sc, tr)
+        with np.errstate(all="ignore"):
+            return {"+": a + b, "-": a - b, "*": a * b, "/": a / b}[node.op]
+    if isinstance(node, Pred):
+        a, b = _values(node.a, sc, tr), _values(node.b, sc, tr)
+        return b - a if node.op in ("<=", "<") else a - b
+    if isinstance(node, Bool):
+        vals = [_values(p, sc, tr) for p in node.parts]
+        if node.op == "not":
+            return -vals[0]
+        if node.op == "implies":
+            return np.maximum(-vals[0], vals[1])
+        out = vals[0]
+        for v in vals[1:]:
+            out = np.minimum(out, v) if node.op == "and" else np.maximum(out, v)
+        return out
+    raise TypeError(node)
+
+
+def _at0(node, sc, tr: Trace) -> float:
+    if isinstance(node, Bool):
+        vals = [_at0(p, sc, tr) for p in node.parts]
+        if node.op == "not":
+            return -vals[0]
+        if node.op == "implies":
+            return _nan_max(-vals[0], vals[1])
+        out = vals[0]
+        for v in vals[1:]:
+            out = _nan_min(out, v) if node.op == "and" else _nan_max(out, v)
+        return out
+    if isinstance(node, Temporal):
+        dt, kend = MON.grid(sc)
+        a, b = (0, len(tr) - 1) if node.lo is None else tr.window(*_window(node, sc, dt, kend))
+        b = min(b, len(tr) - 1)
+        if b < a:
+            return math.inf if node.op == "always" else -math.inf
+        v = _values(node.child, sc, tr)[a:b + 1]
+        if np.isnan(v).any():
+            return math.nan
+        return float(v.min() if node.op == "always" else v.max())
+    return float(_values(node, sc, tr)[0])
+
+
+def robustness(formula: Formula | str, tr: Trace, sc: Scenario) -> float:
+    """The robustness at time 0 of ``formula`` on a trace, computed with numpy (the third
+    implementation of the same semantics: the oracle's confirmation uses it, RTAMT need not be
+    installed)."""
+    f = formula if isinstance(formula, Formula) else parse(formula)
+    check_signals(f, sc.law)
+    return _at0(_subst_alias(f.tree, sc.law), sc, tr)
+
+
+def oracle_trace(result, oracle_result) -> Trace:
+    """The trace the oracle's trajectory gives at the kernel's samples (``result`` recorded by
+    :func:`record`): every signal from the kernel's pointwise maps at the oracle's states, each
+    sample on its own segment's side of any jump (the left limit at a breakpoint, as the kernel
+    records it), held after the oracle's own end."""
+    from maglev.pointwise import ClosedLoop
+
+    sc = result.scenario
+    o = oracle_result
+    cl = ClosedLoop(sc)
+    law = cl.law
+    bps = [0.0]
+    while bps[-1] < sc.solver.t_end:
+        bps.append(cl.next_breakpoint(bps[-1]))
+    bps = np.asarray(bps)
+    names = list(result.signals)
+    n = len(o.t)
+    sig = {k: np.full(n, np.nan) for k in names}
+    for i in range(n):
+        t = float(o.t[i])
+        k = int(np.searchsorted(bps, t, side="right")) - 1
+        k = min(max(k, 0), len(bps) - 2)
+        if t == bps[k] and k > 0:
+            k -= 1
+        y = o.y[:, i]
+        out = cl.outputs(t, y, 0.5 * (bps[k] + bps[k + 1]))
+        row = {"t": t, "z1": y[0], "v1": y[1], "z2": y[2], "v2": y[3], **out}
+        row["gap1"], row["gap2"] = y[0] - out["z_g1"], y[2] - out["z_g2"]
+        for j, name in enumerate(law.state_names()):
+            row[name] = y[cl.plant.n_states + j]
+        for key in names:
+            sig[key][i] = row[key]
+    flat = {"t_event": o.t_end, "status": o.status}
+
+    class _R:
+        pass
+
+    r = _R()
+    r.scenario, r.signals, r.flat = sc, sig, flat
+    return trace(r)
+
+
 def _import_rtamt():
     try:
         import rtamt  # noqa: F401
@@ -739,14 +846,14 @@ def _import_rtamt():
     return rtamt
 
 
-def rtamt_robustness(formula: Formula | str, result, sc: Scenario | None = None, tr: Trace | None = None) -> float:
+def rtamt_robustness(formula: Formula | str, result, tr: Trace | None = None) -> float:
     """RTAMT's offline discrete-time robustness at time 0 of ``formula`` on a run recorded by
-    :func:`record` (or its :class:`Trace`)."""
+    :func:`record` (its :class:`Trace` may be given, to build it once for many formulas)."""
     rtamt = _import_rtamt()
-    sc = sc or result.scenario
+    sc = result.scenario
     f = formula if isinstance(formula, Formula) else parse(formula)
     check_signals(f, sc.law)
-    tr = tr or trace(result, sc)
+    tr = tr or trace(result)
     spec = rtamt.StlDiscreteTimeSpecification()
     names = sorted({n.name for n in _leaves(_subst_alias(f.tree, sc.law)) if n.name not in SYMBOLS})
     for name in names:
@@ -826,13 +933,13 @@ def measure_monitor_cost(formulas: Mapping[str, str] | None = None, n: int = 600
     except UsageError:
         out["rtamt_s_per_trajectory"] = None
         return out
-    sc = base.with_updates({"solver.record_dt": MON.grid(base)[0]})
-    res = simulate(sc, record=True)
+    res = record(base, mons)
+    tr = trace(res)
     ts = []
     for _ in range(max(1, rtamt_runs)):
         t0 = time.perf_counter()
         for f in mons.formulas.values():
-            rtamt_robustness(f, res, sc)
+            rtamt_robustness(f, res, tr)
         ts.append(time.perf_counter() - t0)
     out["rtamt_s_per_trajectory"] = statistics.median(ts)
     out["kernel_s_per_trajectory_with_monitors"] = on / n * threads

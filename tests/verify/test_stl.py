@@ -1,0 +1,172 @@
+"""STL requirements: the kernel's compiled monitors against RTAMT, the reference semantics.
+
+The main check simulates random points of every verify space (stopped runs included), computes
+each formula's robustness with the kernel's monitors while it integrates (no signals stored)
+and with RTAMT's offline discrete-time interpreter on the signals the same run records at the
+monitors' samples, and asks them to agree to 1e-9 relative. The default run takes a few dozen
+trajectories; ``-m slow`` a few hundred per space.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("rtamt")
+
+from maglev.errors import ParameterError, UsageError
+from maglev.experiments import experiment
+from maglev.simulate import simulate, simulate_batch
+from verify import stl
+from verify.claims import REQUIREMENTS, space_formulas
+from verify.space import SPACES
+
+#: Formulas beyond the claims', so that every operator, kind of signal and window is compared:
+#: eventually, or, not, implies, windows from the fault time, currents, gaps, the time signal.
+EXTRA = {
+    "peak-after-fault": "eventually[t_f : T](abs(z1 - x_d) >= 0.001 * x_d) or eventually[t_f : T](abs(z2 - x_d) >= 0.001 * x_d)",
+    "current-bound": "always[0 : t_f + 1]((i_act1 <= 60) and (i_cmd2 <= 60))",
+    "gap-or-late": "always((gap1 > min_gap) or (t >= T - w))",
+    "not-near-track": "not eventually(gap1 <= 2 * min_gap)",
+    "settle-window": "always[t_f + 0.5 : t_f + 2](abs(z1 - x_d) <= 0.5 * band * target)",
+    "forces": "always[t_cmd : T](force1 + force2 >= 0.5 * (M1 + M2) * 9.8)",
+}
+
+
+def _formulas(space_name: str, law) -> dict:
+    out = dict(space_formulas(space_name))
+    for name, text in EXTRA.items():
+        if "t_f" in text and space_name == "global":
+            continue  # no fault in the global space
+        out[name] = text
+    return {k: v for k, v in out.items() if law.feasibility or "feas" not in v}
+
+
+def _close(a: float, b: float) -> bool:
+    if a == b or (math.isnan(a) and math.isnan(b)):
+        return True
+    return abs(a - b) <= 1e-9 * max(abs(a), abs(b))
+
+
+def _compare(space_name: str, n: int, seed: int, monitor_dt=None) -> dict:
+    space = SPACES[space_name]
+    U = space.sample(n, np.random.SeedSequence(seed))
+    scs = [space.scenario(u) for u in U]
+    if monitor_dt is not None:
+        scs = [sc.with_updates({"solver.monitor_dt": monitor_dt}) for sc in scs]
+    mons = stl.Monitors(_formulas(space_name, scs[0].law))
+    batch = simulate_batch(scs, monitors=mons)  # metrics only, as the Monte Carlo runs them
+    statuses = []
+    for sc, m in zip(scs, batch):
+        if m["status"] == "error":
+            continue
+        res = stl.record(sc, mons)
+        tr = stl.trace(res)
+        statuses.append(m["status"])
+        for name, f in mons.formulas.items():
+            kernel = m[stl.robustness_key(name)]
+            assert res.flat[stl.robustness_key(name)] == kernel  # recording changes nothing
+            ref = stl.rtamt_robustness(f, res, tr)
+            assert _close(kernel, ref), (space_name, name, kernel, ref, sc.to_dict())
+    return {"runs": len(statuses), "stopped": sum(s != "ok" for s in statuses)}
+
+
+@pytest.mark.parametrize("space_name", sorted(SPACES))
+def test_compiled_robustness_is_rtamts_at_the_accepted_points(space_name):
+    n = 12 if space_name != "global" else 16
+    out = _compare(space_name, n, 20260101)
+    assert out["runs"] >= n - 1
+    if space_name == "global":
+        assert out["stopped"] >= 3  # contact runs are in the comparison
+
+
+@pytest.mark.parametrize("space_name", ["theorem", "global"])
+def test_compiled_robustness_is_rtamts_on_a_uniform_grid(space_name):
+    out = _compare(space_name, 6, 20260102, monitor_dt=0.01)
+    if space_name == "global":
+        assert out["stopped"] >= 1
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("space_name", sorted(SPACES))
+@pytest.mark.parametrize("monitor_dt", [None, 0.005])
+def test_compiled_robustness_is_rtamts_thorough(space_name, monitor_dt):
+    out = _compare(space_name, 200 if monitor_dt is None else 60, 20260103, monitor_dt)
+    assert out["runs"] >= (190 if monitor_dt is None else 55)
+
+
+def test_monitors_change_no_other_metric_and_a_batch_equals_single_runs():
+    sc = experiment(1, 2)
+    mons = stl.Monitors(space_formulas("theorem"))
+    plain = simulate(sc, record=False).flat
+    single = simulate(sc, record=False, monitors=mons).flat
+    batch = simulate_batch([sc, sc.with_updates({"fault_left.degree": 0.3})], monitors=mons)[0]
+    for key, v in plain.items():
+        assert single[key] == v or (v != v and single[key] != single[key]), key
+    assert {k: v for k, v in single.items() if k.startswith("rho:")} == {k: v for k, v in batch.items() if k.startswith("rho:")}
+
+
+def test_a_stopped_run_is_held_where_it_stopped():
+    """The passive law with the paper's K_f drops onto its skids: the tail window sees the magnet
+    at the rest gap, 8 mm from its target (not an empty, vacuously satisfied window)."""
+    sc = experiment(1, 2, "passive")
+    m = simulate(sc, record=False, monitors=stl.Monitors({"conv": REQUIREMENTS["global-stability"].formula})).flat
+    assert m["status"] == "drop"
+    assert m["rho:conv"] == pytest.approx(1e-6 - (sc.plant.rest_gap - sc.reference.target), rel=1e-6)
+
+
+def test_robustness_by_hand_on_the_papers_run():
+    """Values a reader can check: 'always t <= T' is 0 at the horizon; the largest current of
+    Experiment 1 case 2 is its max_current_a up to where the samples fall."""
+    sc = experiment(1, 2)
+    m = simulate(sc, record=False, monitors=stl.Monitors({
+        "horizon": "always(t <= T)", "starts": "always[0 : 0](t <= 0)", "current": "eventually(i_act1 >= 0)",
+        "empty": "always[T + 1 : T + 2](z1 <= 0)", "never": "eventually[T + 1 : T + 2](z1 >= 0)"})).flat
+    assert m["rho:horizon"] == 0.0 and m["rho:starts"] == 0.0
+    assert 0.99 * m["max_current_a_1"] <= m["rho:current"] <= m["max_current_a_1"]
+    assert m["rho:empty"] == math.inf and m["rho:never"] == -math.inf
+
+
+def test_bad_formulas_are_one_line_errors():
+    law = experiment(1, 2).law
+    with pytest.raises(UsageError, match="signal 'gap3'.*does not record"):
+        stl.check_signals(stl.parse("always(gap3 >= min_gap)"), law)
+    with pytest.raises(UsageError, match="nested temporal"):
+        stl.parse("always(eventually[0 : 1](z1 >= 0))")
+    with pytest.raises(UsageError, match="expected a comparison"):
+        stl.parse("always(z1)")
+    with pytest.raises(UsageError, match="interval bound may use constants only"):
+        stl.parse("always[0 : z1](z1 >= 0)")
+    passive = experiment(1, 2, "passive").law
+    with pytest.raises(UsageError, match="feasibility margin"):
+        stl.Monitors({"f": "always(feas1 >= 0)"}).program(experiment(1, 2, "passive"))
+    assert "feas1" not in stl.signals_of(passive)
+
+
+def test_the_grid_must_divide_the_horizon():
+    sc = experiment(1, 2).with_updates({"solver.monitor_dt": 0.007})
+    with pytest.raises(ParameterError, match="solver.monitor_dt"):
+        simulate(sc, record=False, monitors=stl.Monitors({"a": "always(z1 >= 0)"}))
+    out = simulate_batch([sc], monitors=stl.Monitors({"a": "always(z1 >= 0)"}))[0]
+    assert out["status"] == "error" and "solver.monitor_dt" in out["error"]
+
+
+def test_every_claim_has_a_requirement_and_its_formulas_parse_for_the_papers_law():
+    from verify.claims import CLAIMS, requirement_formulas
+
+    law = experiment(1, 2).law
+    for c in CLAIMS:
+        req = REQUIREMENTS[c.id]
+        assert req.formula is not None or req.note, c.id
+        for text in requirement_formulas(c.id).values():
+            stl.check_signals(stl.parse(text), law)
+        if req.space:
+            assert req.space in SPACES
+
+
+def test_rtamt_text_is_instantiated_in_samples():
+    sc = experiment(1, 2).with_updates({"solver.monitor_dt": 0.01})
+    res = stl.record(sc, stl.Monitors({"c": REQUIREMENTS["theorem1-convergence"].formula}))
+    text = stl.rtamt_text(REQUIREMENTS["theorem1-convergence"].formula, res.scenario, stl.trace(res))
+    assert text.startswith("(always[1400:1500](")  # [T - w, T] = [14, 15] s on a 10-ms grid
+    assert "1e-06" in text
