@@ -39,6 +39,7 @@ from __future__ import annotations
 import math
 import sys
 
+import numba as nb
 import numpy as np
 
 from . import integrate as I
@@ -1093,7 +1094,7 @@ def observe(rhs, lyap, kind, t0, h, t_stop, y0, y1, K, n, c):
 
 
 # ---------------------------------------------------------------------------------------------
-# Monitors: streaming robustness of STL atoms on a uniform grid (a hook of the observer)
+# Monitors: streaming robustness of STL atoms (a hook of the observer)
 # ---------------------------------------------------------------------------------------------
 #
 # A monitor program (packed by maglev.monitor from an STL formula, see verify/stl.py) is a list
@@ -1107,13 +1108,19 @@ def observe(rhs, lyap, kind, t0, h, t_stop, y0, y1, K, n, c):
 # signal v_rise is V minus its running minimum since the segment started (a segment: varpi1,
 # varpi2 and, for a step reference, x_d constant). Only the signal groups the atoms need are
 # evaluated (mon_need), only at samples some atom's window holds (mon_klo .. mon_khi), and
-# nothing at all without monitors: the observer's per-step cost is unchanged then.
+# nothing at all without monitors: the observer's per-step cost is unchanged then. The per-sample
+# functions are inlined into _mon_step (numba's IR inlining): called once per sample, their call
+# overhead (the closure tuple c passed by value) was half of a sample's cost.
+
+_mon_inline = nb.njit(cache=False, fastmath=False, error_model="numpy", _nrt=False, inline="always")
 
 
-@leaf
-def _mon_row(rhs, lyap, t, y, c):
+@_mon_inline
+def _mon_row(rhs, lyap, t, y, c, step_end):
     """The monitored signals of one sample at (t, y) into the monitor's row (the recorded row's
-    columns, as _record computes them; only the groups mon_need asks for)."""
+    columns, as _record computes them; only the groups mon_need asks for). At an accepted
+    step's end (``step_end``) the vector field's outputs there are the ones the observer saved
+    (the integrator evaluated it last at that point), so it is not evaluated again."""
     p = c[0]
     lp = c[1]
     w = c[2]
@@ -1129,7 +1136,11 @@ def _mon_row(rhs, lyap, t, y, c):
     for j in range(nl):
         row[N_CORE_SIGNALS + j] = y[npl + j]
     if need & MON_NEED_RHS:
-        rhs(t, y, w[W_DY:W_DY + NMAX], c)
+        if step_end:
+            exogenous(p, w, t, w[W_TSEG])
+            _restore_step_end(w)
+        else:
+            rhs(t, y, w[W_DY:W_DY + NMAX], c)
         row[8] = w[W_ICMD]
         row[9] = w[W_ICMD + 1]
         row[10] = w[W_PAUX]
@@ -1161,7 +1172,7 @@ def _mon_row(rhs, lyap, t, y, c):
         row[14] = v
 
 
-@leaf
+@_mon_inline
 def _nan_min(a, b):
     """min with NaN propagating (numpy's minimum)."""
     if a != a or b != b:
@@ -1169,7 +1180,7 @@ def _nan_min(a, b):
     return a if a <= b else b
 
 
-@leaf
+@_mon_inline
 def _mon_eval(prog, start, length, row, stack):
     """Value of the atom program prog[start : start + 2 length] on one sample's row."""
     sp = 0
@@ -1205,7 +1216,7 @@ def _mon_eval(prog, start, length, row, stack):
     return stack[0]
 
 
-@leaf
+@_mon_inline
 def _mon_apply(p, w, k_lo, k_hi):
     """One sample (its row in the monitor's row) for the grid samples k_lo..k_hi (one sample, or
     the held final state for every sample after the run's end): the derived v_rise, then every
@@ -1254,11 +1265,11 @@ def _mon_start(p, w):
         o += 4 + 2 * int(prog[o + 3])
 
 
-@leaf
-def _mon_sample(rhs, lyap, t, y, c, x):
+@_mon_inline
+def _mon_sample(rhs, lyap, t, y, c, x, step_end):
     """One monitor sample at (t, y), at grid index or time x; recorded too if mon_rec."""
     p = c[0]
-    _mon_row(rhs, lyap, t, y, c)
+    _mon_row(rhs, lyap, t, y, c, step_end)
     _mon_apply(p, c[2], x, x)
     if p.mon_rec == 1:
         _record(rhs, lyap, t, y, c)
@@ -1276,14 +1287,15 @@ def _mon_step(rhs, lyap, kind, t0, h, t_stop, y0, y1, K, n, c):
         if w[W_MON_K] == 0.0:
             for j in range(n):
                 ym[j] = y0[j]
-            _mon_sample(rhs, lyap, t0, ym, c, t0)
+            _mon_sample(rhs, lyap, t0, ym, c, t0, False)
             w[W_MON_K] = 1.0
-        if t_stop >= t0 + h:
+        step_end = t_stop >= t0 + h
+        if step_end:
             for j in range(n):
                 ym[j] = y1[j]
         else:
             I.dense(kind, (t_stop - t0) / h, h, y0, y1, K, n, ym)
-        _mon_sample(rhs, lyap, t_stop, ym, c, t_stop)
+        _mon_sample(rhs, lyap, t_stop, ym, c, t_stop, step_end)
         w[W_MON_K] += 1.0
         return
     if w[W_MON_K] < p.mon_klo:  # no atom looks at the samples before mon_klo
@@ -1295,7 +1307,7 @@ def _mon_step(rhs, lyap, kind, t0, h, t_stop, y0, y1, K, n, c):
             break
         if tm >= t0:
             I.dense(kind, (tm - t0) / h, h, y0, y1, K, n, ym)
-            _mon_sample(rhs, lyap, tm, ym, c, k)
+            _mon_sample(rhs, lyap, tm, ym, c, k, False)
         w[W_MON_K] = k + 1.0
 
 
@@ -1308,12 +1320,12 @@ def _mon_finish(rhs, lyap, t_final, y, c, mout, k):
     p = c[0]
     w = c[2]
     if p.mon_dt == 0.0:
-        _mon_row(rhs, lyap, t_final, y, c)
+        _mon_row(rhs, lyap, t_final, y, c, False)
         _mon_apply(p, w, t_final, p.t_end)
     else:
         k_next = max(w[W_MON_K], float(p.mon_klo))
         if k_next <= p.mon_kend and k_next <= p.mon_khi:
-            _mon_row(rhs, lyap, t_final, y, c)
+            _mon_row(rhs, lyap, t_final, y, c, False)
             _mon_apply(p, w, k_next, float(p.mon_kend))
     if mout.shape[0] >= k + N_MON_OUT:
         mout[k] = w[W_MON_N]

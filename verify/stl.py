@@ -398,26 +398,31 @@ def check_signals(formula: Formula, law) -> None:
 # ---------------------------------------------------------------------------------------------
 
 
-def _const(node, sc: Scenario) -> float:
+def _const(node, sc: Scenario, memo: dict | None = None) -> float:
     """Value of an arithmetic expression of constants, evaluated as RTAMT evaluates (left to
-    right, IEEE doubles)."""
+    right, IEEE doubles); ``memo`` keeps the named constants' values for one scenario."""
     if isinstance(node, Num):
         return node.value
     if isinstance(node, Name):
-        return float(SYMBOLS[node.name][0](sc))
+        if memo is None:
+            return float(SYMBOLS[node.name][0](sc))
+        v = memo.get(node.name)
+        if v is None:
+            v = memo[node.name] = float(SYMBOLS[node.name][0](sc))
+        return v
     if isinstance(node, Un):
-        v = _const(node.a, sc)
+        v = _const(node.a, sc, memo)
         return abs(v) if node.op == "abs" else -v
-    a, b = _const(node.a, sc), _const(node.b, sc)
+    a, b = _const(node.a, sc, memo), _const(node.b, sc, memo)
     return {"+": a + b, "-": a - b, "*": a * b, "/": a / b if b != 0 else math.inf}[node.op]
 
 
-def _window(node: Temporal, sc: Scenario, dt: float, kend: int) -> tuple[float, float]:
+def _window(node: Temporal, sc: Scenario, dt: float, kend: int, memo: dict | None = None) -> tuple[float, float]:
     """The window of a temporal operator: on a grid (dt > 0) the sample indices lo..hi of the
     samples with lo <= t_k <= hi; at the accepted points (dt = 0) the times themselves."""
     if node.lo is None:
         return (0, kend) if dt > 0 else (-math.inf, math.inf)
-    lo, hi = _const(node.lo, sc), _const(node.hi, sc)
+    lo, hi = _const(node.lo, sc, memo), _const(node.hi, sc, memo)
     if dt == 0:
         return lo, hi
     return max(math.ceil(lo / dt - 1e-9), 0), math.floor(hi / dt + 1e-9)
@@ -486,15 +491,17 @@ class _Template:
             return ("atom", index[key])
 
         self.plans = {name: plan(f.tree) for name, f in formulas.items()}
+        self.combine = [(name, _compiled(p)) for name, p in self.plans.items()]
         self.consts = sorted({arg for _, _, code in self.atoms for op, arg in code if op == "const"}, key=repr)
         self._cache: dict[tuple, MON.Program] = {}
 
     def program(self, sc: Scenario) -> MON.Program:
         dt, kend = MON.grid(sc)
-        values = {c: _const(c, sc) for c in self.consts}
+        memo: dict[str, float] = {}
+        values = {c: _const(c, sc, memo) for c in self.consts}
         windows = []
         for kind, node, _ in self.atoms:
-            windows.append(((0, 0) if dt > 0 else (0.0, 0.0)) if node is None else _window(node, sc, dt, kend))
+            windows.append(((0, 0) if dt > 0 else (0.0, 0.0)) if node is None else _window(node, sc, dt, kend, memo))
         key = (dt, kend, tuple(values[c] for c in self.consts), tuple(windows))
         prog = self._cache.get(key)
         if prog is None:
@@ -504,6 +511,29 @@ class _Template:
             if len(self._cache) > 4096:
                 self._cache.clear()
         return prog
+
+
+def _compiled(plan):
+    """:func:`_combine` of one plan as a closure (outputs() runs once per trajectory)."""
+    kind = plan[0]
+    if kind == "atom":
+        i = plan[1]
+        return lambda v: float(v[i])
+    if kind == "not":
+        f = _compiled(plan[1])
+        return lambda v: -f(v)
+    fs = [_compiled(p) for p in plan[1]]
+    if kind == "implies":
+        a, b = fs
+        return lambda v: _nan_max(-a(v), b(v))
+    red = _nan_min if kind == "and" else _nan_max
+
+    def comb(v):
+        out = fs[0](v)
+        for f in fs[1:]:
+            out = red(out, f(v))
+        return out
+    return comb
 
 
 def _combine(plan, values) -> float:
@@ -563,10 +593,10 @@ class Monitors:
 
     def outputs(self, values: np.ndarray, sc: Scenario) -> dict[str, Any]:
         tpl = self._template(sc.law)
-        atoms = values[1:]
+        atoms = values[1:].tolist()
         out: dict[str, Any] = {"stl_samples": int(values[0])}
-        for name, plan in tpl.plans.items():
-            out[robustness_key(name)] = _combine(plan, atoms)
+        for name, comb in tpl.combine:
+            out[ROBUSTNESS_PREFIX + name] = comb(atoms)
         return out
 
 
@@ -887,60 +917,73 @@ def _leaves(node) -> list:
 
 def measure_monitor_cost(formulas: Mapping[str, str] | None = None, n: int = 600, t_end: float = 15.0,
                          repeats: int = 3, threads: int | None = None, rtamt_runs: int = 3,
-                         monitor_dt: float | None = None) -> dict[str, Any]:
-    """Throughput of a metrics-only Monte Carlo batch (Experiment 1 case 2 variants, fault
-    degree 0.3-1, as ``maglev-ftc bench`` runs it) without and with the compiled monitors of
-    ``formulas`` (default: every claim's formula over the theorem space), medians of
-    ``repeats`` interleaved runs; and RTAMT's own cost per trajectory (its offline evaluation of
-    the same formulas on recorded signals, median of ``rtamt_runs``), for reference. Nothing is
-    asserted; ``maglev-ftc bench`` prints it."""
+                         grids: Iterable[float | None] = (None, 1e-3)) -> dict[str, Any]:
+    """The cost of the compiled monitors, for ``maglev-ftc bench``: the throughput of a
+    metrics-only Monte Carlo batch (``n`` Experiment 1 case 2 variants, fault degree 0.3-1, as
+    the bench's batch figure runs it) without monitors and with the monitors of ``formulas``
+    (default: every claim formula over the theorem space) on each trace in ``grids`` (None: the
+    integrator's accepted points, the default; a number: a uniform grid of that step), medians of
+    ``repeats`` interleaved runs; and, for reference, RTAMT's own cost per trajectory (its
+    offline evaluation of the same formulas on the recorded trace, median of ``rtamt_runs``).
+    Nothing is asserted; ratios are what to read on a shared machine."""
     import statistics
 
     from maglev.experiments import experiment
-    from maglev.simulate import default_threads, simulate, simulate_batch
+    from maglev.simulate import default_threads, simulate_batch
 
     if formulas is None:
         from .claims import space_formulas
 
         formulas = space_formulas("theorem")
     mons = Monitors(formulas)
-    upd = {"solver.t_end": t_end}
-    if monitor_dt is not None:
-        upd["solver.monitor_dt"] = monitor_dt
-    base = experiment(1, 2).with_updates(upd)
-    scs = [base.with_updates({"fault_left.degree": float(d)}) for d in np.linspace(0.3, 1.0, n)]
+    grids = list(grids)
     threads = threads or default_threads()
-    simulate_batch(scs[:2], n_threads=threads)
-    simulate_batch(scs[:2], n_threads=threads, monitors=mons)
-    t_off, t_on = [], []
+    base = experiment(1, 2).with_updates({"solver.t_end": t_end})
+    degrees = np.linspace(0.3, 1.0, n)
+    batches = {g: [base.with_updates({"fault_left.degree": float(d), "solver.monitor_dt": g}) for d in degrees]
+               for g in grids}
+    plain = [base.with_updates({"fault_left.degree": float(d)}) for d in degrees]
+    simulate_batch(plain[:2], n_threads=threads)
+    samples = {}
+    for g, scs in batches.items():
+        samples[g] = simulate_batch(scs[:1], n_threads=threads, monitors=mons)[0]["stl_samples"]
+    t_off: list[float] = []
+    t_on: dict = {g: [] for g in grids}
     for _ in range(repeats):
         t0 = time.perf_counter()
-        simulate_batch(scs, n_threads=threads)
+        simulate_batch(plain, n_threads=threads)
         t_off.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        simulate_batch(scs, n_threads=threads, monitors=mons)
-        t_on.append(time.perf_counter() - t0)
-    off, on = statistics.median(t_off), statistics.median(t_on)
-    out: dict[str, Any] = {
-        "trajectories": n, "t_end_s": t_end, "threads": threads, "formulas": list(mons.formulas),
-        "monitor_dt_s": MON.grid(base)[0],
-        "traj_seconds_per_s_without_monitors": n * t_end / off,
-        "traj_seconds_per_s_with_monitors": n * t_end / on,
-        "throughput_ratio_with_over_without": off / on,
-    }
+        for g, scs in batches.items():
+            t0 = time.perf_counter()
+            simulate_batch(scs, n_threads=threads, monitors=mons)
+            t_on[g].append(time.perf_counter() - t0)
+    off = statistics.median(t_off)
+    have_rtamt = True
     try:
         _import_rtamt()
     except UsageError:
-        out["rtamt_s_per_trajectory"] = None
-        return out
-    res = record(base, mons)
-    tr = trace(res)
-    ts = []
-    for _ in range(max(1, rtamt_runs)):
-        t0 = time.perf_counter()
-        for f in mons.formulas.values():
-            rtamt_robustness(f, res, tr)
-        ts.append(time.perf_counter() - t0)
-    out["rtamt_s_per_trajectory"] = statistics.median(ts)
-    out["kernel_s_per_trajectory_with_monitors"] = on / n * threads
-    return out
+        have_rtamt = False
+    modes = []
+    for g in grids:
+        on = statistics.median(t_on[g])
+        mode = {"trace": "the integrator's accepted points" if g is None else f"uniform grid, {g:g} s",
+                "monitor_dt_s": g, "samples_per_trajectory": samples[g],
+                "traj_seconds_per_s_without_monitors": n * t_end / off,
+                "traj_seconds_per_s_with_monitors": n * t_end / on,
+                "throughput_ratio_with_over_without": off / on}
+        if have_rtamt:
+            res = record(batches[g][0], mons)
+            tr = trace(res)
+            ts = []
+            for _ in range(max(1, rtamt_runs)):
+                t0 = time.perf_counter()
+                for f in mons.formulas.values():
+                    rtamt_robustness(f, res, tr)
+                ts.append(time.perf_counter() - t0)
+            mode["rtamt_s_per_trajectory"] = statistics.median(ts)
+        else:
+            mode["rtamt_s_per_trajectory"] = None
+        modes.append(mode)
+    return {"trajectories": n, "t_end_s": t_end, "threads": threads, "repeats": repeats,
+            "formulas": dict(formulas), "kernel_s_per_trajectory_without_monitors": off / n * threads,
+            "modes": modes}
