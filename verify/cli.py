@@ -1,8 +1,11 @@
 """``maglev-ftc verify``: run the claim checks and print the verdict table.
 
 ``--profile quick`` (the README's main job, <= 3 min on 2 cores) or ``thorough``; ``--only ID``
-restricts to some claims; ``--json`` prints the document; ``--out DIR`` (default
-results/verify) receives claims.md, claims.json and one figure per counterexample.
+restricts to some claims; ``--controller LAW`` runs the claims that apply to another law (a
+registered name, an entry point, ``package.module:NAME`` or ``file.py:NAME``) and lists the
+ones skipped, with why; ``--json`` prints the document; ``--out DIR`` (default results/verify,
+results/verify/controller-<law> for another law) receives claims.md, claims.json and one figure
+per counterexample.
 
 ``--falsifier de|psytaliro|psytaliro:uniform|psytaliro:annealing`` chooses the search the
 claims' falsification checks run (the built-in differential evolution, or PSY-TaLiRo's
@@ -23,9 +26,12 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("verify", help="check the paper's claims; print the verdict table")
     p.add_argument("--profile", choices=("quick", "thorough"), default="quick")
     p.add_argument("--only", nargs="+", metavar="ID", default=None, help="claim ids (see --list)")
-    p.add_argument("--list", action="store_true", help="list the claim ids and exit")
+    p.add_argument("--list", action="store_true", help="list the claim ids (and which laws they apply to) and exit")
     p.add_argument("--list-constants", action="store_true",
                    help="list the signals and named constants an STL formula may use, and exit")
+    p.add_argument("--controller", metavar="LAW", default="adaptive",
+                   help="the law whose claims are checked (default: adaptive, the paper's); claims that do "
+                        "not apply to it are skipped and listed")
     p.add_argument("--json", action="store_true", help="print the result document as JSON")
     p.add_argument("--out", metavar="DIR", default=None, help="output directory (default: results/verify)")
     p.add_argument("--falsifier", choices=FALSIFIERS, default="de",
@@ -45,7 +51,7 @@ def register(subparsers) -> None:
 
 
 def _positive(value, flag: str, default: int) -> int:
-    from maglev.cli import UsageError
+    from maglev.errors import UsageError
 
     if value is None:
         return default
@@ -55,16 +61,19 @@ def _positive(value, flag: str, default: int) -> int:
 
 
 def _cmd_verify(args) -> int:
-    from maglev import output
-    from maglev.cli import UsageError
+    import re
 
-    from .claims import BY_ID, CLAIMS, PROFILES, run_claims
+    from maglev import output
+    from maglev.errors import UsageError
+    from maglev.registry import get_law
+
+    from .claims import APPLIES_TO, BY_ID, CLAIMS, PROFILES, run_claims
     from .falsify import using
     from .report import document, write
 
     if args.list:
         for c in CLAIMS:
-            print(f"{c.id:26s} {c.source}")
+            print(f"{c.id:26s} {APPLIES_TO[c.id]:10s} {c.source}")
         return 0
     if args.list_constants:
         from maglev.params import Scenario
@@ -77,6 +86,7 @@ def _cmd_verify(args) -> int:
         for name, (_, meaning) in sorted(stl.SYMBOLS.items()):
             print(f"  {name:34s} {meaning}")
         return 0
+    get_law(args.controller)  # an unknown or broken law: exit 2 naming it, before any work
     if args.only:
         unknown = [i for i in args.only if i not in BY_ID]
         if unknown:
@@ -85,13 +95,18 @@ def _cmd_verify(args) -> int:
         raise UsageError("--seeds/--budget: only with --compare-falsifiers or --formula")
     if args.space and not args.formula:
         raise UsageError("--space: only with --formula")
+    if args.controller != "adaptive" and (args.compare_falsifiers or args.formula):
+        raise UsageError("--controller: not with --compare-falsifiers or --formula (they use the paper's law)")
     if args.compare_falsifiers:
         return _compare(args)
     if args.formula:
         return _formula(args)
-    out_dir = args.out or str(output.repo_root() / "results" / "verify")
+    default = output.repo_root() / "results" / "verify"
+    if args.controller != "adaptive":
+        default = default / ("controller-" + re.sub(r"[^A-Za-z0-9_.-]+", "_", args.controller).strip("_"))
+    out_dir = args.out or str(default)
     with using(args.falsifier):
-        rows, info = run_claims(args.only, PROFILES[args.profile], out_dir=out_dir)
+        rows, info = run_claims(args.only, PROFILES[args.profile], out_dir=out_dir, controller=args.controller)
     info["falsifier"] = args.falsifier
     doc = document(rows, info)
     write(doc, out_dir)
@@ -103,6 +118,8 @@ def _cmd_verify(args) -> int:
         print(f"{c['id']:26s} {c['verdict']:22s} {c['evidence'][:150]}{'...' if len(c['evidence']) > 150 else ''}")
         if c["counterexample"]:
             print(f"{'':26s} counterexample: {c['counterexample']['command']}")
+    for sk in info["skipped"]:
+        print(f"{sk['id']:26s} {'skipped':22s} {sk['reason']}")
     print(f"\n{info['simulations']} simulations in {info['seconds']:g} s (profile {info['profile']}, falsifier "
           f"{args.falsifier}); wrote {out_dir}/claims.md and claims.json")
     return 0
@@ -134,7 +151,7 @@ def _compare(args) -> int:
 
 def _formula(args) -> int:
     from maglev import output
-    from maglev.cli import UsageError
+    from maglev.errors import UsageError
 
     from . import falsifiers as FZ
     from . import stl
