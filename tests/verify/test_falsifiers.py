@@ -1,0 +1,144 @@
+"""PSY-TaLiRo as a second falsifier, the comparison report, the interchange records, and the
+command line's answers to bad input. Tiny budgets: the committed report is made by
+``maglev-ftc verify --compare-falsifiers`` (results/verify/falsifiers.md)."""
+
+import builtins
+import json
+import math
+
+import pytest
+
+pytest.importorskip("staliro")
+pytest.importorskip("rtamt")
+
+from maglev.cli import main
+from maglev.params import Scenario
+from maglev.simulate import simulate
+from verify import falsifiers as FZ
+from verify import stl
+from verify.claims import formula_margin
+from verify.falsify import falsify, using
+from verify.space import GLOBAL, PAPER
+
+
+@pytest.mark.parametrize("optimizer", ["psytaliro:uniform", "psytaliro:annealing"])
+def test_psytaliro_falsifies_sqrt_feasibility_at_the_papers_gains(optimizer):
+    rep = falsify(PAPER, formula_margin("sqrt-feasibility"), n_runs=2, budget=60, root_seed=7, falsifier=optimizer)
+    s = rep.summary()
+    assert s["searcher"].startswith("PSY-TaLiRo")
+    assert s["falsification_rate"] > 0 and all(n <= 60 for n in s["simulations_to_falsify"])
+    best = rep.best()
+    m = simulate(PAPER.scenario(best.best_u), record=False, monitors=formula_margin("sqrt-feasibility").monitors).flat
+    assert m["rho:sqrt-feasibility"] == best.best_margin < 0  # the cost PSY-TaLiRo saw is the formula's robustness
+
+
+def test_a_formula_that_holds_comes_back_empty_within_the_budget():
+    margin = stl.Monitors({"horizon": "always(t <= T)"})
+    from verify.falsify import FormulaMargin
+
+    for fz in ("de", "psytaliro:uniform", "psytaliro:annealing"):
+        rep = falsify(GLOBAL, FormulaMargin("horizon", margin), n_runs=1, budget=12, root_seed=3, falsifier=fz)
+        assert rep.rate == 0.0 and rep.runs[0].simulations == 12, fz
+
+
+def test_the_active_falsifier_is_the_one_the_claims_use():
+    with using("psytaliro:uniform"):
+        rep = falsify(GLOBAL, formula_margin("global-stability"), n_runs=1, budget=8, root_seed=1)
+    assert rep.searcher.startswith("PSY-TaLiRo") and "UniformRandom" in rep.searcher
+    assert falsify(GLOBAL, formula_margin("global-stability"), n_runs=1, budget=8, root_seed=1).searcher.startswith("scipy")
+
+
+@pytest.fixture(scope="module")
+def tiny_report(tmp_path_factory):
+    doc = FZ.compare(seeds=2, budget=12, only=["global-stability"])
+    out = tmp_path_factory.mktemp("fz")
+    paths = FZ.write(doc, out)
+    return doc, out, paths
+
+
+def test_the_report_has_arch_comp_columns_for_every_falsifier(tiny_report):
+    doc, out, paths = tiny_report
+    assert {r["falsifier"] for r in doc["rows"]} == set(FZ.COMPARED)
+    for r in doc["rows"]:
+        assert r["runs"] == 2 and r["budget"] == 12
+        assert r["falsification_rate"] == 1.0  # the global space is mostly contact
+    for run in doc["runs"]:
+        assert {"instance", "property", "falsified", "simulations", "time", "input"} <= set(run)
+    text = (out / "falsifiers.md").read_text()
+    assert "global-stability" in text and "PSY-TaLiRo DualAnnealing" in text
+
+
+def test_a_confirmed_counterexample_record_replays(tiny_report, capsys):
+    doc, out, paths = tiny_report
+    records = sorted((out / "counterexamples").glob("*.json"))
+    assert records, "no confirmed counterexample in the tiny report"
+    rec = json.loads(records[0].read_text())
+    for key in ("instance", "property", "falsified", "simulations", "time", "input", "set", "formula", "robustness",
+                "params", "oracle"):
+        assert key in rec, key
+    assert rec["confirmed"] and rec["oracle"]["oracle_shows_failure"] and rec["robustness"] < 0
+    # the --set list alone gives the same scenario
+    from maglev.cli import parse_set
+
+    sc = Scenario().with_updates(parse_set(rec["set"]))
+    assert sc == Scenario.from_dict(rec["params"])
+    # maglev-ftc simulate --from replays it: the same run, the same robustness
+    assert main(["simulate", "--from", str(records[0]), "--json"]) == 0
+    replay = json.loads(capsys.readouterr().out)
+    m = simulate(sc, record=False, monitors=stl.Monitors({"p": rec["formula"]})).flat
+    assert replay["status"] == m["status"]
+    assert m["rho:p"] == pytest.approx(rec["robustness"], rel=1e-12, abs=0.0)
+
+
+def test_simulate_from_reads_a_set_list_and_multi_record_files(tmp_path, capsys):
+    sc = GLOBAL.scenario(GLOBAL.nominal_u())
+    rec = {"instance": "global", "property": "p", "set": FZ.set_list(sc)}
+    one = tmp_path / "set.json"
+    one.write_text(json.dumps(rec))
+    assert main(["simulate", "--from", str(one), "--json"]) == 0
+    first = json.loads(capsys.readouterr().out)
+    lines = tmp_path / "many.jsonl"
+    other = {"params": sc.with_updates({"reference.target": 0.014}).to_dict()}
+    lines.write_text(json.dumps(rec) + "\n" + json.dumps(other) + "\n")
+    assert main(["simulate", "--from", str(lines), "--record", "1", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["status"] == first["status"]
+    assert main(["simulate", "--from", str(lines)]) == 2
+    err = capsys.readouterr().err
+    assert "--record N" in err and len(err.strip().splitlines()) == 1
+    assert main(["simulate", "--from", str(lines), "--record", "3"]) == 2
+    assert "--record" in capsys.readouterr().err
+
+
+def _one_line_error(capsys, argv, pattern):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and pattern in err, err
+    return err
+
+
+def test_bad_input_is_one_line_and_exit_2(capsys, monkeypatch):
+    _one_line_error(capsys, ["verify", "--falsifier", "simulated-annealing"], "--falsifier")
+    _one_line_error(capsys, ["verify", "--formula", "always(gap9 >= min_gap)", "--space", "theorem"],
+                    "signal 'gap9'")
+    _one_line_error(capsys, ["verify", "--formula", "always(eventually(z1 >= 0))", "--space", "theorem"], "nested")
+    _one_line_error(capsys, ["verify", "--formula", "always(z1 >= 0)"], "--space")
+    _one_line_error(capsys, ["verify", "--seeds", "3"], "--compare-falsifiers")
+    _one_line_error(capsys, ["verify", "--compare-falsifiers", "--seeds", "0"], "--seeds")
+    real_import = builtins.__import__
+
+    def no_staliro(name, *args, **kw):
+        if name == "staliro" or name.startswith("staliro."):
+            raise ImportError("no staliro")
+        return real_import(name, *args, **kw)
+
+    monkeypatch.setattr(builtins, "__import__", no_staliro)
+    err = _one_line_error(capsys, ["verify", "--falsifier", "psytaliro", "--only", "global-stability"], "not installed")
+    assert "pip install" in err
+    _one_line_error(capsys, ["verify", "--compare-falsifiers"], "not installed")
+
+
+def test_formula_of_ones_own_over_a_space(capsys):
+    assert main(["verify", "--formula", "always[T - w : T](abs(z1 - x_d) <= TOL_ERROR_M)", "--space", "global",
+                 "--falsifier", "psytaliro:uniform", "--seeds", "1", "--budget", "6"]) == 0
+    out = capsys.readouterr().out
+    assert "falsification rate" in out and "PSY-TaLiRo UniformRandom" in out
