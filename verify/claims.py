@@ -176,7 +176,7 @@ class Context:
         if extra:
             U = np.vstack([U, np.asarray(extra)])
         scs = [space.scenario(u) for u in U]
-        ms = evaluate(scs, monitors=space_monitors(space.name))  # with the robustness of its formulas
+        ms = evaluate(scs, monitors=space_monitors(space.name, self.law))  # with the robustness of its formulas
         self.simulations += len(scs)
         slow = [i for i, m in enumerate(ms) if C.outcome(m) == "slow"][: self.profile.max_extended]
         ext = self._rerun(scs, slow, T.EXTENDED_FACTOR)
@@ -454,8 +454,11 @@ def check_theorem1(ctx: Context) -> Outcome:
               experiment(1, 2).with_updates({"fault_right.kind": "abrupt", "fault_right.degree": 0.5, "fault_right.time": 5.0})]
     out = _convergence_over(ctx, "theorem1-convergence", THEOREM, extra_scenarios=papers,
                             label="theorem space,")
+    # decided by the premised margin (with its extended-horizon re-runs), guided by the premised
+    # formula's robustness (the margin is flat wherever a premise fails or the run converges)
     hyp = hypothesis_search(THEOREM, _premised_convergence_margin, ctx.profile.hypothesis_examples,
-                            ctx.profile.derandomize, ctx.profile.root_seed)
+                            ctx.profile.derandomize, ctx.profile.root_seed,
+                            guide=formula_margin("theorem1-convergence", premised=True))
     ctx.simulations += hyp["examples"]
     out.details["hypothesis_premised_property"] = _hyp_public(THEOREM, hyp)
     if hyp["falsified"]:
@@ -1054,7 +1057,7 @@ def run_claims(ids: list[str] | None, profile: Profile, out_dir=None, figures: b
 # says why in ``note``. The kernel's monitors compute each formula's robustness; the falsifiers
 # and hypothesis's ``target`` optimise it.
 
-from .stl import Monitors, ROBUSTNESS_PREFIX  # noqa: E402 - the STL block is self-contained
+from .stl import Monitors, ROBUSTNESS_PREFIX, parse, signals_of  # noqa: E402 - the STL block is self-contained
 from .falsify import FormulaMargin  # noqa: E402
 
 
@@ -1155,15 +1158,23 @@ def space_formulas(space_name: str) -> dict[str, str]:
     return out
 
 
-_MONITORS: dict[str, Monitors] = {}
+_MONITORS: dict[tuple, Monitors | None] = {}
 
 
-def space_monitors(space_name: str) -> Monitors | None:
-    """The kernel monitors of a space's formulas (None if no claim has one there)."""
-    if space_name not in _MONITORS:
-        f = space_formulas(space_name)
-        _MONITORS[space_name] = Monitors(f) if f else None
-    return _MONITORS[space_name]
+def space_monitors(space_name: str, law=None) -> Monitors | None:
+    """The kernel monitors of a space's formulas (None if no claim has one there). With ``law``
+    (a :class:`maglev.registry.Law`; default the paper's), only the formulas over signals that
+    law records: another law has its own states, and perhaps no feasibility margin."""
+    if law is None:
+        from maglev.params import Scenario
+
+        law = Scenario().law
+    key = (space_name, law.name, law.origin)
+    if key not in _MONITORS:
+        known = set(signals_of(law))
+        f = {name: text for name, text in space_formulas(space_name).items() if parse(text).signals <= known}
+        _MONITORS[key] = Monitors(f) if f else None
+    return _MONITORS[key]
 
 
 def formula_margin(claim_id: str, premised: bool = False) -> FormulaMargin:
@@ -1180,13 +1191,16 @@ def requirement_row(claim_id: str, ctx: "Context | None" = None) -> dict[str, An
         return {"formulas": {}, "note": "no requirement registered"}
     row: dict[str, Any] = {"formulas": requirement_formulas(claim_id), "space": req.space, "fixed": req.fixed,
                            "note": req.note}
-    if ctx is not None and req.space in getattr(ctx, "_mc", {}):
-        mc = ctx._mc[req.space]
+    key = (req.space, getattr(ctx, "controller", "adaptive"))
+    if ctx is not None and key in ctx._mc:
+        mc = ctx._mc[key]
         ms = mc["metrics"]
         if req.fixed:  # the samples where the claim's pinned coordinates have its values
             ms = [m for m, u in zip(ms, mc["U"]) if all(mc["space"].point(u)[k] == v for k, v in req.fixed.items())]
         stats = {}
         for name in row["formulas"]:
+            if not any(ROBUSTNESS_PREFIX + name in m for m in ms):
+                continue  # not monitored: the law does not record a signal it names
             vals = [m.get(ROBUSTNESS_PREFIX + name, math.nan) for m in ms]
             fin = [v for v in vals if v == v]
             stats[name] = {"samples": len(vals), "negative": sum(v < 0 for v in fin), "undefined": len(vals) - len(fin),

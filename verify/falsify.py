@@ -208,15 +208,23 @@ def falsify(space: Space, margin: Margin, n_runs: int, budget: int, root_seed: i
 
 
 def hypothesis_search(space: Space, margin: Margin, max_examples: int, derandomize: bool = True,
-                      seed: int | None = None) -> dict[str, Any]:
+                      seed: int | None = None, guide: FormulaMargin | None = None) -> dict[str, Any]:
     """Search ``space`` with hypothesis, guided by ``target(-margin)``; a failing point is
-    shrunk. Returns the number of examples run and the minimal failing point (or None)."""
+    shrunk. Returns the number of examples run and the minimal failing point (or None).
+
+    ``guide``: a formula's robustness for ``target`` to climb instead, where ``margin`` is a
+    secondary score that decides the failure but is flat over most of the space (the premised
+    convergence margin is 1.0 wherever a premise fails or the run converges); then
+    ``min_margin`` reports the guide's least robustness and ``min_decision_margin`` the margin's."""
     from hypothesis import HealthCheck, given, settings, target
     from hypothesis import seed as hseed
     from maglev.simulate import simulate
 
+    if guide is not None and _monitors(margin) is not None:
+        raise ValueError("hypothesis_search: a guide goes with a margin that needs no monitors of its own")
+    monitors = _monitors(guide) if guide is not None else _monitors(margin)
     state: dict[str, Any] = {"n": 0, "fail_u": None, "fail_margin": None, "min_margin": math.inf,
-                             "undecided": 0}
+                             "min_decision_margin": math.inf, "undecided": 0}
 
     @settings(max_examples=max_examples, derandomize=derandomize, deadline=None, database=None,
               suppress_health_check=list(HealthCheck), print_blob=False, report_multiple_bugs=False)
@@ -224,13 +232,16 @@ def hypothesis_search(space: Space, margin: Margin, max_examples: int, derandomi
     def prop(u):
         state["n"] += 1
         sc = space.scenario(u)
-        m = simulate(sc, record=False, monitors=_monitors(margin)).flat
+        m = simulate(sc, record=False, monitors=monitors).flat
         v = margin(m, sc)
+        g = guide(m, sc) if guide is not None else v
+        if not math.isnan(g):
+            state["min_margin"] = min(state["min_margin"], g)
+            target(-max(min(g, 50.0), -50.0), label="negative robustness" if guide is not None else "negative margin")
         if math.isnan(v):
             state["undecided"] += 1
             return
-        state["min_margin"] = min(state["min_margin"], v)
-        target(-max(min(v, 50.0), -50.0), label="negative margin")
+        state["min_decision_margin"] = min(state["min_decision_margin"], v)
         if v < 0:
             state["fail_u"], state["fail_margin"] = list(u), v
             raise AssertionError(f"margin {v:.3g} < 0")
@@ -242,9 +253,11 @@ def hypothesis_search(space: Space, margin: Margin, max_examples: int, derandomi
     except AssertionError:
         pass
     return {"searcher": "hypothesis (target + shrinking)", "space": space.name,
+            "guide": guide.name if guide is not None else None,
             "examples": state["n"], "undecided_examples": state["undecided"],
             "falsified": state["fail_u"] is not None,
-            "min_margin": state["min_margin"], "minimal_failing_u": state["fail_u"],
+            "min_margin": state["min_margin"], "min_decision_margin": state["min_decision_margin"],
+            "minimal_failing_u": state["fail_u"],
             "minimal_failing_margin": state["fail_margin"]}
 
 

@@ -142,3 +142,32 @@ def test_formula_of_ones_own_over_a_space(capsys):
                  "--falsifier", "psytaliro:uniform", "--seeds", "1", "--budget", "6"]) == 0
     out = capsys.readouterr().out
     assert "falsification rate" in out and "PSY-TaLiRo UniformRandom" in out
+
+
+def test_hypothesis_climbs_the_formulas_robustness_and_the_margin_decides():
+    """A guide (the formula's robustness) steers hypothesis's target; the failure is the margin's."""
+    from verify.falsify import hypothesis_search
+
+    guide = formula_margin("global-stability")
+    out = hypothesis_search(GLOBAL, lambda m, sc: 1.0, 6, derandomize=True, guide=guide)
+    assert out["guide"] == "global-stability" and not out["falsified"]
+    assert out["min_decision_margin"] == 1.0
+    assert out["min_margin"] < 0  # the global space is mostly contact: the formula's robustness goes negative
+    with pytest.raises(ValueError, match="guide"):
+        hypothesis_search(GLOBAL, guide, 2, guide=guide)
+
+
+def test_claim_monitors_keep_to_the_signals_a_law_records():
+    """verify --controller: a law without the paper's adaptive estimate is monitored on the
+    formulas over signals it records (the estimate's formula drops out, convergence stays)."""
+    from pathlib import Path
+
+    from maglev.registry import get_law
+    from verify.claims import space_formulas, space_monitors
+
+    assert set(space_monitors("theorem").formulas) == set(space_formulas("theorem"))
+    law_file = Path(__file__).resolve().parents[2] / "examples" / "ism-law" / "src" / "maglev_ism" / "law.py"
+    ism = get_law(f"{law_file}:LAW")
+    kept = space_monitors("theorem", ism).formulas
+    assert "theorem1-convergence" in kept and "adaptation-estimate" not in kept
+    assert all(f.signals <= set(stl.signals_of(ism)) for f in kept.values())
