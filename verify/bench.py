@@ -24,6 +24,10 @@ Sections (``--only`` selects some; ``--quick`` shrinks every sample):
   for the same examples (goal <= 1.2x).
 * ``runner``: the study runner's throughput against the bare batch kernel and its scaling.
 * ``lmi``: the LMI design and its exact certificate.
+* ``stl``: the Monte Carlo batch with the kernel's compiled STL monitors of the claims' formulas
+  over the theorem space against the same batch without them, on the integrator's accepted
+  points (the default; goal: >= 0.9 of the throughput) and on a 1-ms uniform grid; RTAMT's own
+  offline cost per trajectory beside it, for reference (:func:`verify.stl.measure_monitor_cost`).
 """
 
 from __future__ import annotations
@@ -41,7 +45,8 @@ from typing import Any, Callable
 
 import numpy as np
 
-SECTIONS = ("single", "batch", "memory", "transients", "agreement", "external-law", "testing", "runner", "lmi")
+SECTIONS = ("single", "batch", "memory", "transients", "agreement", "external-law", "testing", "runner", "lmi",
+            "stl")
 
 GOALS = {
     "single_vs_numbalsoda": 2.0,        # numbalsoda time / kernel time, same accuracy
@@ -56,6 +61,7 @@ GOALS = {
     "testing_overhead_ratio": 1.2,
     "runner_vs_kernel": 0.8,
     "runner_scaling": 1.8,
+    "stl_monitor_throughput_ratio": 0.9,  # with the claims' monitors / without, accepted points
 }
 
 
@@ -247,9 +253,15 @@ def bench_lmi(quick: bool) -> dict[str, Any]:
     return {"design_and_certify_s": _median(design_and_certify, 2 if quick else 3)}
 
 
+def bench_stl(quick: bool) -> dict[str, Any]:
+    from .stl import measure_monitor_cost
+
+    return measure_monitor_cost(n=300 if quick else 1000, repeats=3 if quick else 5)
+
+
 _RUNNERS = {"single": bench_single, "batch": bench_batch, "memory": bench_memory, "transients": bench_transients,
             "agreement": bench_agreement, "external-law": bench_external_law, "testing": bench_testing,
-            "runner": bench_runner, "lmi": bench_lmi}
+            "runner": bench_runner, "lmi": bench_lmi, "stl": bench_stl}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -345,6 +357,19 @@ def headline(doc: dict[str, Any]) -> list[dict[str, Any]]:
     lm = doc.get("lmi")
     if lm:
         add("LMI design + exact certificate", lm["design_and_certify_s"], None, None, "s")
+    st = doc.get("stl")
+    if st and "modes" in st:
+        add(f"STL: batch without monitors, kernel time per trajectory ({st['threads']} threads x wall / n)",
+            1e3 * st["kernel_s_per_trajectory_without_monitors"], None, None, "ms")
+        for mode in st["modes"]:
+            ratio = mode["throughput_ratio_with_over_without"]
+            g = GOALS["stl_monitor_throughput_ratio"] if mode["monitor_dt_s"] is None else None
+            add(f"STL: {len(st['formulas'])} claim monitors on {mode['trace']} ({mode['samples_per_trajectory']} "
+                "samples), throughput with / without", ratio, f">= {g:g}" if g else None,
+                (ratio >= g) if g else None)
+            if mode.get("rtamt_s_per_trajectory") is not None:
+                add("STL: RTAMT offline on the same trace, per trajectory (reference)",
+                    1e3 * mode["rtamt_s_per_trajectory"], None, None, "ms")
     return rows
 
 
