@@ -3,8 +3,9 @@
 The main check simulates random points of every verify space (stopped runs included), computes
 each formula's robustness with the kernel's monitors while it integrates (no signals stored)
 and with RTAMT's offline discrete-time interpreter on the signals the same run records at the
-monitors' samples, and asks them to agree to 1e-9 relative. The default run takes a few dozen
-trajectories; ``-m slow`` a few hundred per space.
+monitors' samples, and asks them to agree to 1e-9 relative; verify.stl's numpy evaluator (what
+the oracle's confirmation computes on the oracle's trajectory) is held to the same. The default
+run takes a few dozen trajectories; ``-m slow`` a few hundred per space.
 """
 
 import math
@@ -68,6 +69,9 @@ def _compare(space_name: str, n: int, seed: int, monitor_dt=None) -> dict:
             assert res.flat[stl.robustness_key(name)] == kernel  # recording changes nothing
             ref = stl.rtamt_robustness(f, res, tr)
             assert _close(kernel, ref), (space_name, name, kernel, ref, sc.to_dict())
+            # the numpy evaluator (the oracle's confirmation uses it) is the same semantics too
+            mine = stl.robustness(f, tr, sc)
+            assert _close(mine, ref), (space_name, name, mine, ref, sc.to_dict())
     return {"runs": len(statuses), "stopped": sum(s != "ok" for s in statuses)}
 
 
