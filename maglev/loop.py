@@ -902,12 +902,14 @@ def _add_point(w, n_loc, t, code):
 
 
 @leaf
-def _interval(rhs, lyap, kind, t0, h, ta, tb, y0, y1, K, n, c, yb, wb):
+def _interval(rhs, lyap, kind, t0, h, ta, tb, y0, y1, K, n, c, yb, wb, at_stop):
     """From the previous observation (ta, values in ms) to the one at (tb, yb) with watched
     values wb: locate each sign change of a watched function in between, refine the law
     outputs' extrema, observe all those points in time order (the running minimum of V and the
     band's entries and exits depend on the order), account the infeasible time, then observe tb.
-    The vector field is at (tb, yb) on entry and on return."""
+    The vector field is at (tb, yb) on entry and on return. ``at_stop``: tb is the observed
+    step's end, the monitors' sample at the accepted points (taken here, where the vector
+    field's outputs, the time-only signals and V at (tb, yb) are all at hand)."""
     p = c[0]
     w = c[2]
     ms = c[3]
@@ -940,6 +942,8 @@ def _interval(rhs, lyap, kind, t0, h, ta, tb, y0, y1, K, n, c, yb, wb):
     if moved:
         rhs(tb, yb, w[W_DY:W_DY + NMAX], c)
     vb = _v_here(lyap, tb, yb, c)
+    if at_stop and p.mon_nat > 0 and p.mon_dt == 0.0:
+        _mon_sample(rhs, lyap, tb, yb, c, tb, True, vb)
     tv, evaluated = _refine(rhs, lyap, kind, t0, h, y0, y1, K, n, c, tb, vb)
     if ta < tv < tb:
         n_loc = _add_point(w, n_loc, tv, 0.0)
@@ -1089,7 +1093,7 @@ def observe(rhs, lyap, kind, t0, h, t_stop, y0, y1, K, n, c):
                 I.dense(kind, (tq - t0) / h, h, y0, y1, K, n, yb)
                 rhs(tq, yb, w[W_DY:W_DY + NMAX], c)
             _watch_all(p, w, tq, yb, wb)
-            _interval(rhs, lyap, kind, t0, h, ta, tq, y0, y1, K, n, c, yb, wb)
+            _interval(rhs, lyap, kind, t0, h, ta, tq, y0, y1, K, n, c, yb, wb, rep == 1 and i == m)
             ta = tq
     # this step's dense output, for refinements that fall into it from the next step
     w[W_PREV] = kind
@@ -1119,19 +1123,22 @@ def observe(rhs, lyap, kind, t0, h, t_stop, y0, y1, K, n, c):
 # signal v_rise is V minus its running minimum since the segment started (a segment: varpi1,
 # varpi2 and, for a step reference, x_d constant). Only the signal groups the atoms need are
 # evaluated (mon_need), only at samples some atom's window holds (mon_klo .. mon_khi), and
-# nothing at all without monitors: the observer's per-step cost is unchanged then. The per-sample
-# functions are inlined into _mon_step (numba's IR inlining): called once per sample, their call
-# overhead (the closure tuple c passed by value) was half of a sample's cost.
+# nothing at all without monitors: the observer's per-step cost is unchanged then. At the
+# accepted points a step's end is sampled inside the observer's own observation of it
+# (_interval), which has just evaluated the vector field, the time-only signals and V there:
+# the sample then costs the expression programs alone. The per-sample functions are inlined
+# (numba's IR inlining): called once per sample, their call overhead (the closure tuple c
+# passed by value) was half of a sample's cost.
 
 _mon_inline = nb.njit(cache=False, fastmath=False, error_model="numpy", _nrt=False, inline="always")
 
 
 @_mon_inline
-def _mon_row(rhs, lyap, t, y, c, step_end):
+def _mon_row(rhs, lyap, t, y, c, fresh, v_fresh):
     """The monitored signals of one sample at (t, y) into the monitor's row (the recorded row's
-    columns, as _record computes them; only the groups mon_need asks for). At an accepted
-    step's end (``step_end``) the vector field's outputs there are the ones the observer saved
-    (the integrator evaluated it last at that point), so it is not evaluated again."""
+    columns, as _record computes them; only the groups mon_need asks for). ``fresh``: the
+    observer has just evaluated the vector field and the time-only signals at (t, y), and V
+    there is ``v_fresh`` (an accepted step's end, see _interval): nothing is evaluated again."""
     p = c[0]
     lp = c[1]
     w = c[2]
@@ -1147,10 +1154,7 @@ def _mon_row(rhs, lyap, t, y, c, step_end):
     for j in range(nl):
         row[N_CORE_SIGNALS + j] = y[npl + j]
     if need & MON_NEED_RHS:
-        if step_end:
-            exogenous(p, w, t, w[W_TSEG])
-            _restore_step_end(w)
-        else:
+        if not fresh:
             rhs(t, y, w[W_DY:W_DY + NMAX], c)
         row[8] = w[W_ICMD]
         row[9] = w[W_ICMD + 1]
@@ -1161,7 +1165,7 @@ def _mon_row(rhs, lyap, t, y, c, step_end):
         src = W_DIAG_S if p.ts > 0.0 else W_OUT + 2
         for q in range(2 * p.n_diag):
             row[N_CORE_SIGNALS + nl + q] = w[src + q]
-    elif need & (MON_NEED_EXO | MON_NEED_V):
+    elif need & (MON_NEED_EXO | MON_NEED_V) and not fresh:
         exogenous(p, w, t, w[W_TSEG])
     if need & (MON_NEED_EXO | MON_NEED_RHS | MON_NEED_V):
         row[3] = y[0] - w[W_EX + E_ZG1]
@@ -1172,8 +1176,8 @@ def _mon_row(rhs, lyap, t, y, c, step_end):
         row[17] = w[W_EX + E_ZG1]
         row[18] = w[W_EX + E_ZG2]
     if need & MON_NEED_V:
-        v = math.nan
-        if p.has_v == 1:
+        v = v_fresh
+        if p.has_v == 1 and not fresh:
             _exact_measurement(p, w, y)
             w[W_TRUTH] = w[W_EX + E_W1]
             w[W_TRUTH + 1] = w[W_EX + E_W2]
@@ -1277,10 +1281,11 @@ def _mon_start(p, w):
 
 
 @_mon_inline
-def _mon_sample(rhs, lyap, t, y, c, x, step_end):
-    """One monitor sample at (t, y), at grid index or time x; recorded too if mon_rec."""
+def _mon_sample(rhs, lyap, t, y, c, x, fresh, v_fresh):
+    """One monitor sample at (t, y), at grid index or time x; recorded too if mon_rec
+    (``fresh``, ``v_fresh``: see _mon_row)."""
     p = c[0]
-    _mon_row(rhs, lyap, t, y, c, step_end)
+    _mon_row(rhs, lyap, t, y, c, fresh, v_fresh)
     _mon_apply(p, c[2], x, x)
     if p.mon_rec == 1:
         _record(rhs, lyap, t, y, c)
@@ -1289,25 +1294,18 @@ def _mon_sample(rhs, lyap, t, y, c, x, step_end):
 @leaf
 def _mon_step(rhs, lyap, kind, t0, h, t_stop, y0, y1, K, n, c):
     """The monitor's samples in [t0, t_stop] of an accepted step: on the grid (mon_dt > 0, the
-    recorder's rule), or (mon_dt = 0) the integrator's accepted points: the run's start, then
-    the end of every observed step (a step's end, a breakpoint's left limit, a located event)."""
+    recorder's rule), or (mon_dt = 0) the integrator's accepted points: here the run's start;
+    the end of every observed step (a step's end, a breakpoint's left limit, a located event)
+    is sampled by _interval, at its observation of t_stop."""
     p = c[0]
     w = c[2]
     ym = w[W_MON_Y:W_MON_Y + NMAX]
     if p.mon_dt == 0.0:
-        if w[W_MON_K] == 0.0:
+        if w[W_MON_K] == 0.0:  # the run's start; each step's end is sampled by _interval
             for j in range(n):
                 ym[j] = y0[j]
-            _mon_sample(rhs, lyap, t0, ym, c, t0, False)
+            _mon_sample(rhs, lyap, t0, ym, c, t0, False, math.nan)
             w[W_MON_K] = 1.0
-        step_end = t_stop >= t0 + h
-        if step_end:
-            for j in range(n):
-                ym[j] = y1[j]
-        else:
-            I.dense(kind, (t_stop - t0) / h, h, y0, y1, K, n, ym)
-        _mon_sample(rhs, lyap, t_stop, ym, c, t_stop, step_end)
-        w[W_MON_K] += 1.0
         return
     if w[W_MON_K] < p.mon_klo:  # no atom looks at the samples before mon_klo
         w[W_MON_K] = float(p.mon_klo)
@@ -1318,7 +1316,7 @@ def _mon_step(rhs, lyap, kind, t0, h, t_stop, y0, y1, K, n, c):
             break
         if tm >= t0:
             I.dense(kind, (tm - t0) / h, h, y0, y1, K, n, ym)
-            _mon_sample(rhs, lyap, tm, ym, c, k, False)
+            _mon_sample(rhs, lyap, tm, ym, c, k, False, math.nan)
         w[W_MON_K] = k + 1.0
 
 
@@ -1331,12 +1329,12 @@ def _mon_finish(rhs, lyap, t_final, y, c, mout, k):
     p = c[0]
     w = c[2]
     if p.mon_dt == 0.0:
-        _mon_row(rhs, lyap, t_final, y, c, False)
+        _mon_row(rhs, lyap, t_final, y, c, False, math.nan)
         _mon_apply(p, w, t_final, p.t_end)
     else:
         k_next = max(w[W_MON_K], float(p.mon_klo))
         if k_next <= p.mon_kend and k_next <= p.mon_khi:
-            _mon_row(rhs, lyap, t_final, y, c, False)
+            _mon_row(rhs, lyap, t_final, y, c, False, math.nan)
             _mon_apply(p, w, k_next, float(p.mon_kend))
     if mout.shape[0] >= k + N_MON_OUT:
         mout[k] = w[W_MON_N]
