@@ -16,11 +16,12 @@ Grammar: ``implies``, ``or``, ``and``, ``not``; ``always`` and ``eventually``, u
 (every formula of the claims is a Boolean combination of one level of them): that is the
 fragment the kernel's monitors compute.
 
-**Semantics** (RTAMT's discrete-time robustness, evaluated at time 0): the trace is the run on
-the monitor grid t_k = k dt, dt = ``solver.monitor_dt`` (unset: ``solver.record_dt``), k = 0 ..
-K = T / dt; a run that stops before its horizon (contact, drop) holds its final state for the
-samples after its end, so that "always over the tail window" sees the magnet where it stopped.
-A bound [lo : hi] holds the samples with lo <= t_k <= hi. ``e1 <= e2`` has robustness e2 - e1,
+**Semantics** (RTAMT's discrete-time robustness, evaluated at time 0): the trace is the run at
+the integrator's accepted points (the default: the run's start and the end of every accepted
+step, breakpoint and located event), or, with ``solver.monitor_dt = dt``, on the uniform grid
+t_k = k dt, k = 0 .. K = T / dt (:mod:`maglev.monitor`). A run that stops before its horizon
+(contact, drop) holds its final state to the horizon, so that "always over the tail window"
+sees the magnet where it stopped. A bound [lo : hi] holds the samples whose time lies in it. ``e1 <= e2`` has robustness e2 - e1,
 ``and``/``or`` min/max, ``not`` minus, ``a implies b`` max(-a, b), ``always``/``eventually`` the
 min/max over the samples (+inf/-inf over none). ``v_rise`` at sample k is V_k minus the least V
 since its segment started (a segment: varpi1, varpi2 and, for a step reference, x_d constant):
@@ -30,9 +31,11 @@ since its segment started (a segment: varpi1, varpi2 and, for a step reference, 
 (:mod:`maglev.monitor`): the kernel evaluates each formula's atoms at the grid's samples while it
 integrates, with or without recorded signals, and :func:`maglev.simulate.simulate_batch` returns
 each formula's robustness as ``rho:<name>``. :func:`rtamt_robustness` evaluates the same formula
-with RTAMT's offline discrete-time interpreter on the signals a run records at ``record_dt =
-dt``: the reference semantics, against which ``tests/verify/test_stl.py`` checks the compiled
-monitors to 1e-9 relative.
+with RTAMT's offline discrete-time interpreter on the signals :func:`record` stores at the
+monitors' own samples (RTAMT's time stamps are the sample numbers, each window translated into
+the sample indices it holds): the reference semantics, against which
+``tests/verify/test_stl.py`` checks the compiled monitors, and :func:`robustness` (numpy, the
+oracle confirmation's evaluator), to 1e-9 relative. docs/verify-stl.md is the user's guide.
 """
 
 from __future__ import annotations
