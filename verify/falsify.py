@@ -27,7 +27,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from maglev.errors import UsageError
-from maglev.params import ParameterError, Scenario
+from maglev.params import Scenario
 
 from .evaluate import evaluate
 from .space import Space
