@@ -174,3 +174,19 @@ def test_rtamt_text_is_instantiated_in_samples():
     text = stl.rtamt_text(REQUIREMENTS["theorem1-convergence"].formula, res.scenario, stl.trace(res))
     assert text.startswith("(always[1400:1500](")  # [T - w, T] = [14, 15] s on a 10-ms grid
     assert "1e-06" in text
+
+
+def test_the_requirement_row_counts_the_monte_carlo_robustness():
+    """claims.json's requirement of a claim with a space carries its formulas' robustness over
+    that space's Monte Carlo sample (the sample the verdict reads, corpus points included)."""
+    from verify.claims import Profile, run_claims
+    from verify.corpus import corpus_points
+
+    tiny = Profile("tiny", {"theorem": 4, "paper-gains": 12, "full-model": 2, "global": 4}, de_runs=1,
+                   de_budget=6, hypothesis_examples=2, derandomize=True, max_extended=2)
+    rows, _ = run_claims(["sqrt-feasibility"], tiny, figures=False)
+    req = rows[0]["requirement"]
+    assert req["formulas"] == {"sqrt-feasibility": REQUIREMENTS["sqrt-feasibility"].formula}
+    stat = req["monte_carlo_robustness"]["sqrt-feasibility"]
+    assert stat["samples"] == 12 + len(corpus_points("paper-gains"))
+    assert stat["negative"] + stat["undefined"] <= stat["samples"] and stat["min"] is not None
