@@ -12,7 +12,14 @@ claims.json and one figure per counterexample and per failure region. Without ``
 profiles, ``.../controller-<law>`` for another law), and a partial run (``--only`` a subset)
 goes to its own ``partial-<ids>`` subdirectory. A partial report says so (``"partial": true``
 and the selection) and never replaces a complete one; figures of claims the run did not
-produce are removed from the directory the report owns."""
+produce are removed from the directory the report owns.
+
+``--falsifier de|psytaliro|psytaliro:uniform|psytaliro:annealing`` chooses the search the
+claims' falsification checks run (the built-in differential evolution, or PSY-TaLiRo's
+optimisers: ``pip install -e '.[stl]'``); ``--compare-falsifiers`` runs them all on every claim
+formula that has a space and writes falsifiers.md and falsifiers.json (docs/verify-stl.md);
+``--formula STL --space NAME`` falsifies a formula of one's own over a space.
+"""
 
 from __future__ import annotations
 
@@ -21,6 +28,9 @@ import json
 
 def register(subparsers) -> None:
     from maglev import progress
+
+    from .falsify import FALSIFIERS
+    from .space import SPACES
 
     p = subparsers.add_parser(
         "verify", help="check the paper's claims; print the verdict table",
@@ -49,14 +59,40 @@ def register(subparsers) -> None:
                    help="run only these claim ids, see --list (default: all; a subset is a partial report)")
     p.add_argument("--list", action="store_true",
                    help="list the claim ids (and which laws they apply to) and exit (default: off)")
+    p.add_argument("--list-constants", action="store_true",
+                   help="list the signals and named constants an STL formula may use, and exit (default: off)")
     p.add_argument("--controller", metavar="LAW", default="adaptive",
                    help="the law whose claims are checked; claims that do not apply to it are skipped and "
                         "listed (default: adaptive, the paper's)")
     p.add_argument("--json", action="store_true", help="print the result document as JSON, no progress bar (default: a table)")
     p.add_argument("--out", metavar="DIR", default=None,
                    help="output directory (default: ./results/verify of the current directory; see above)")
+    p.add_argument("--falsifier", choices=FALSIFIERS, default="de",
+                   help="the search of the falsification checks: de (built-in differential evolution), "
+                        "psytaliro (PSY-TaLiRo's dual annealing), psytaliro:uniform, psytaliro:annealing (default: de)")
+    p.add_argument("--compare-falsifiers", action="store_true",
+                   help="run the built-in search and PSY-TaLiRo's optimisers on every claim formula with a space; "
+                        "write falsifiers.md and falsifiers.json, ARCH-COMP style (default: off)")
+    p.add_argument("--seeds", type=int, default=None, metavar="N",
+                   help="runs per falsifier and formula, with --compare-falsifiers or --formula (default: 10; --formula 3)")
+    p.add_argument("--budget", type=int, default=None, metavar="N",
+                   help="simulations per run, with --compare-falsifiers or --formula (default: 300; --formula 100)")
+    p.add_argument("--formula", metavar="STL", default=None,
+                   help="falsify this formula over --space with --falsifier, see docs/verify-stl.md (default: none)")
+    p.add_argument("--space", choices=sorted(SPACES), default=None,
+                   help="the space --formula quantifies over (default: none)")
     progress.add_arguments(p)
     p.set_defaults(func=_cmd_verify)
+
+
+def _positive(value, flag: str, default: int) -> int:
+    from maglev.errors import UsageError
+
+    if value is None:
+        return default
+    if value < 1:
+        raise UsageError(f"{flag}: must be a positive integer, got {value}")
+    return value
 
 
 def _default_out(profile: str, controller: str, partial: dict | None):
@@ -105,6 +141,7 @@ def _cmd_verify(args) -> int:
     from maglev.registry import get_law
 
     from .claims import APPLIES_TO, BY_ID, CLAIMS, PROFILES, not_applicable, run_claims
+    from .falsify import using
     from .report import document, write
 
     deep = args.profile == "deep"
@@ -122,11 +159,32 @@ def _cmd_verify(args) -> int:
         for c in CLAIMS:
             print(f"{c.id:26s} {APPLIES_TO[c.id]:10s} {c.source}")
         return 0
+    if args.list_constants:
+        from maglev.params import Scenario
+
+        from . import stl
+
+        print("signals (the paper's law; another law has its own states and diagnostics):")
+        print("  " + ", ".join(stl.signals_of(Scenario().law)))
+        print("named constants:")
+        for name, (_, meaning) in sorted(stl.SYMBOLS.items()):
+            print(f"  {name:34s} {meaning}")
+        return 0
     get_law(args.controller)  # an unknown or broken law: exit 2 naming it, before any work
     if args.only:
         unknown = [i for i in args.only if i not in BY_ID]
         if unknown:
             raise UsageError(f"--only: unknown claim id {unknown[0]!r} (allowed: {', '.join(BY_ID)})")
+    if (args.seeds is not None or args.budget is not None) and not (args.compare_falsifiers or args.formula):
+        raise UsageError("--seeds/--budget: only with --compare-falsifiers or --formula")
+    if args.space and not args.formula:
+        raise UsageError("--space: only with --formula")
+    if args.controller != "adaptive" and (args.compare_falsifiers or args.formula):
+        raise UsageError("--controller: not with --compare-falsifiers or --formula (they use the paper's law)")
+    if args.compare_falsifiers:
+        return _compare(args)
+    if args.formula:
+        return _formula(args)
     applicable = [c.id for c in CLAIMS if not_applicable(c.id, args.controller) is None]
     if args.only and not set(args.only) & set(applicable):
         raise UsageError(f"--only conflicts with --controller {args.controller}: none of "
@@ -141,7 +199,7 @@ def _cmd_verify(args) -> int:
         profile = replace(profile, sampler=args.sampler)
     if args.samples:
         profile = replace(profile, mc={name: args.samples for name in profile.mc})
-    with output.locked(out_dir, "verify"), _ClaimsBar(len(chosen)) as bar:
+    with output.locked(out_dir, "verify"), _ClaimsBar(len(chosen)) as bar, using(args.falsifier):
         if deep:
             from .deep import DeepEngine, load_average
 
@@ -154,6 +212,7 @@ def _cmd_verify(args) -> int:
         else:
             rows, info = run_claims(args.only, profile, out_dir=str(out_dir), controller=args.controller,
                                     progress=bar.start, done=bar.done)
+        info["falsifier"] = args.falsifier
         doc = document(rows, info)
         doc["partial"] = partial is not None
         doc["selection"] = partial
@@ -170,8 +229,75 @@ def _cmd_verify(args) -> int:
             print(f"{'':26s} counterexample: {c['counterexample']['command']}")
     for sk in info["skipped"]:
         print(f"{sk['id']:26s} {'skipped':22s} {sk['reason']}")
-    print(f"\n{info['simulations']} simulations in {info['seconds']:g} s (profile {info['profile']}); "
-          f"wrote {out_dir}/claims.md and claims.json" + (" (a partial report: --only)" if partial else ""))
+    print(f"\n{info['simulations']} simulations in {info['seconds']:g} s (profile {info['profile']}, falsifier "
+          f"{args.falsifier}); wrote {out_dir}/claims.md and claims.json" + (" (a partial report: --only)" if partial else ""))
+    return 0
+
+
+def _compare(args) -> int:
+    from maglev import output
+
+    from . import falsifiers as FZ
+    from .psytaliro import require
+
+    require()
+    from .stl import _import_rtamt
+
+    _import_rtamt()  # the report names RTAMT's semantics; its version goes into the provenance
+    out_dir = output.check_out_dir(args.out if args.out else output.default_out_dir("verify"), "--out")
+    with output.locked(out_dir, "verify --compare-falsifiers"):
+        doc = FZ.compare(seeds=_positive(args.seeds, "--seeds", FZ.DEFAULT_SEEDS),
+                         budget=_positive(args.budget, "--budget", FZ.DEFAULT_BUDGET), only=args.only,
+                         log=FZ.log_to_stderr)
+        paths = FZ.write(doc, out_dir)
+    if args.json:
+        print(json.dumps(output.to_jsonable({k: v for k, v in doc.items() if k != "runs"}), indent=2))
+    else:
+        print(FZ.markdown(doc))
+        print(f"wrote {paths[1]}, {paths[0].name} and {len(paths) - 2} counterexample records")
+    return 0
+
+
+def _formula(args) -> int:
+    from maglev import output
+    from maglev.errors import UsageError
+
+    from . import falsifiers as FZ
+    from . import stl
+    from .space import SPACES
+
+    if not args.space:
+        raise UsageError("--formula: give the space it quantifies over with --space (allowed: "
+                         f"{', '.join(sorted(SPACES))})")
+    space = SPACES[args.space]
+    formula = stl.parse(args.formula)
+    stl.check_signals(formula, space.scenario(space.nominal_u()).law)
+    if args.falsifier.startswith("psytaliro"):
+        from .psytaliro import require
+
+        require()
+    target = FZ.Target("user", "formula", formula.text, space, space.name)
+    doc = FZ.compare(seeds=_positive(args.seeds, "--seeds", 3), budget=_positive(args.budget, "--budget", 100),
+                     falsifiers=[args.falsifier], targets_=[target])
+    r = doc["rows"][0]
+    if args.out:
+        out_dir = output.check_out_dir(args.out, "--out")
+        FZ.write(doc, out_dir)
+    if args.json:
+        print(json.dumps(output.to_jsonable(doc), indent=2))
+        return 0
+    print(f"formula: {formula.text}\nspace: {space.name}; falsifier: {FZ.LABELS.get(args.falsifier, args.falsifier)}; "
+          f"{doc['seeds']} runs x {doc['budget']} simulations")
+    print(f"{'run':>4s} {'falsified':>9s} {'sims':>6s} {'time s':>8s} {'robustness':>12s} {'confirmed':>9s}  input")
+    for k, run in enumerate(doc["runs"]):
+        print(f"{k:4d} {str(run['falsified']):>9s} {run['simulations'] or '-':>6} {run['time']:8.2f} "
+              f"{FZ._num(run['robustness']):>12s} {str(run['confirmed']):>9s}  {run['input']}")
+    print(f"falsification rate {r['falsification_rate']:.2f}, confirmed by the oracle {r['confirmed_rate']:.2f}, "
+          f"median simulations to falsify {r['median_simulations_to_falsify']}")
+    for run in doc["runs"]:
+        if run["record"]:
+            print(f"replay: {run['record']['command']}")
+            break
     return 0
 
 

@@ -1,9 +1,11 @@
 """Batch evaluation of scenarios: the one place verify/ runs many simulations.
 
-Large batches go through the study runner (``studies.runner.evaluate``: joblib workers, Dask
-when configured), small ones through the core's ``maglev.simulate.simulate_batch`` (threads).
+Large batches go through the study runner (``studies.runner``: joblib workers, Dask when
+configured), small ones through the core's ``maglev.simulate.simulate_batch`` (threads).
 Both give, per scenario, the flat metric dict of :func:`maglev.simulate.flat_metrics`, or
-``{"status": "error", "error": ...}`` for a scenario the core refuses.
+``{"status": "error", "error": ...}`` for a scenario the core refuses; with ``monitors``
+(:class:`verify.stl.Monitors`) each dict also holds the robustness of their formulas
+(``rho:<name>``), computed by the kernel while it integrates.
 """
 
 from __future__ import annotations
@@ -20,12 +22,19 @@ MIN_FOR_RUNNER = 200
 def _runner():
     if os.environ.get("MAGLEV_VERIFY_NO_RUNNER"):
         return None
-    from studies.runner import evaluate as runner_evaluate
+    from studies import runner
 
-    return runner_evaluate
+    return runner
 
 
-def evaluate(scenarios: Sequence[Scenario], n_jobs: int | None = None) -> list[dict[str, Any]]:
+def _monitored_chunk(scenarios: Sequence[Scenario], monitors) -> list[dict[str, Any]]:
+    """Worker task: one chunk with monitors, on one thread (as the runner's own chunks)."""
+    from maglev.simulate import simulate_batch
+
+    return simulate_batch(list(scenarios), n_threads=1, monitors=monitors)
+
+
+def evaluate(scenarios: Sequence[Scenario], n_jobs: int | None = None, monitors=None) -> list[dict[str, Any]]:
     """Flat metric dicts of every scenario, in input order."""
     from maglev import progress
 
@@ -35,12 +44,22 @@ def evaluate(scenarios: Sequence[Scenario], n_jobs: int | None = None) -> list[d
     runner = _runner()
     progress.say(f"verify: a batch of {len(scenarios)} simulations")
     if runner is not None and len(scenarios) >= MIN_FOR_RUNNER:
-        # The runner's bar (rate, ETA, per chunk), on a terminal only (maglev.progress).
-        return list(runner(scenarios, n_jobs=n_jobs, progress=True))
+        if monitors is None:
+            # The runner's bar (rate, ETA, per chunk), on a terminal only (maglev.progress).
+            return list(runner.evaluate(scenarios, n_jobs=n_jobs, progress=True))
+        jobs = runner.resolve_n_jobs(n_jobs)
+        size = runner.default_chunk_size(len(scenarios), jobs)
+        tasks = [(scenarios[a:a + size], monitors) for a in range(0, len(scenarios), size)]
+        out: list[dict[str, Any]] = []
+        with progress.bar(len(scenarios), "simulate", unit="sim", leave=False) as bar:
+            for _, res in runner.map_chunks(_monitored_chunk, tasks, n_jobs=jobs):  # in task order
+                out.extend(res)
+                bar.update(len(res))
+        return out
     from maglev.simulate import simulate_batch
 
     with progress.bar(len(scenarios), "simulate", unit="sim", leave=False) as bar:
-        out = simulate_batch(scenarios, n_threads=n_jobs)
+        out = simulate_batch(scenarios, n_threads=n_jobs, monitors=monitors)
         bar.update(len(out))
     return out
 

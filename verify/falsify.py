@@ -1,7 +1,7 @@
 """Robustness-guided falsification, reported as ARCH-COMP's falsification track does.
 
-A claim's robustness margin (>= 0: satisfied, see :mod:`verify.checks`) is minimised over a
-space's unit cube by scipy's differential evolution, one run per seed (seeds from
+A claim's margin (>= 0: satisfied) is minimised over a space's unit cube by scipy's differential
+evolution, one run per seed (seeds from
 ``numpy.random.SeedSequence(root).spawn(n)``), each with a budget of simulations. Each
 generation is simulated as one batch. Reported per claim: the falsification rate (runs that
 found a margin < 0), the number of simulations each successful run needed, and the most
@@ -9,22 +9,52 @@ falsifying input as a ``maglev-ftc simulate ...`` command.
 
 :func:`hypothesis_search` is the second searcher: hypothesis drives the same margin with
 ``hypothesis.target`` and, on a failure, shrinks it to a minimal example.
+
+The margin is the robustness of the claim's STL formula (:class:`FormulaMargin`, computed by the
+kernel's monitors, see :mod:`verify.stl`) wherever the claim has one; a plain function of the
+metrics is a secondary score (see docs/verify-stl.md for which remain and why). A margin that
+carries ``monitors`` has its simulations run with them.
 """
 
 from __future__ import annotations
 
 import math
+import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from maglev.params import ParameterError, Scenario
+from maglev.errors import UsageError
+from maglev.params import Scenario
 
 from .evaluate import evaluate
 from .space import Space
 
 Margin = Callable[[dict, Scenario], float]
+
+
+class FormulaMargin:
+    """The margin that is a formula's robustness: ``rho:<name>`` of the flat metrics of a run
+    simulated with ``monitors`` (NaN when the run has none: a refused scenario)."""
+
+    def __init__(self, name: str, monitors):
+        from .stl import robustness_key
+
+        self.name = name
+        self.key = robustness_key(name)
+        self.monitors = monitors
+
+    def __call__(self, m: dict, sc: Scenario) -> float:
+        return float(m.get(self.key, math.nan))
+
+    def __repr__(self) -> str:
+        return f"FormulaMargin({self.name!r})"
+
+
+def _monitors(margin) -> Any:
+    return getattr(margin, "monitors", None)
 
 
 class _Falsified(Exception):
@@ -42,6 +72,8 @@ class SearchRun:
     #: that hit its step budget): neither counts as satisfying nor as falsifying the claim.
     errors: int = 0
     undecided: int = 0
+    #: wall-clock time of the run [s]
+    seconds: float = 0.0
 
     @property
     def falsified(self) -> bool:
@@ -54,6 +86,7 @@ class SearchReport:
     runs: list[SearchRun] = field(default_factory=list)
     budget: int = 0
     root_seed: int | None = None
+    searcher: str = "scipy differential_evolution"
 
     @property
     def rate(self) -> float:
@@ -68,7 +101,7 @@ class SearchReport:
         b = self.best()
         total = sum(r.simulations for r in self.runs)
         errors = sum(r.errors for r in self.runs)
-        return {"searcher": "scipy differential_evolution", "space": self.space,
+        return {"searcher": self.searcher, "space": self.space,
                 "runs": len(self.runs), "budget_per_run": self.budget,
                 "falsification_rate": self.rate, "simulations_to_falsify": sims,
                 "median_simulations_to_falsify": float(np.median(sims)) if sims else None,
@@ -83,14 +116,51 @@ def margins(space: Space, U: np.ndarray, margin: Margin) -> tuple[np.ndarray, li
     """Margins of the points U (rows of the unit cube), their metrics and scenarios. A refused
     scenario (status error) or an undefined margin (NaN) is NaN here; the caller counts it."""
     scs = [space.scenario(u) for u in U]
-    ms = evaluate(scs)
+    ms = evaluate(scs, monitors=_monitors(margin))
     vals = np.array([margin(m, sc) if m.get("status") != "error" else math.nan for m, sc in zip(ms, scs)])
     return vals, ms, scs
 
 
+#: The falsifiers ``maglev-ftc verify --falsifier`` accepts: the built-in differential evolution,
+#: and PSY-TaLiRo's optimisers (``psytaliro`` alone: its global optimiser, dual annealing).
+FALSIFIERS = ("de", "psytaliro", "psytaliro:uniform", "psytaliro:annealing")
+_ACTIVE = ["de"]
+
+
+@contextmanager
+def using(name: str):
+    """Within the block, :func:`falsify` searches with falsifier ``name`` (one of
+    :data:`FALSIFIERS`)."""
+    if name not in FALSIFIERS:
+        raise UsageError(f"--falsifier: unknown falsifier {name!r} (allowed: {', '.join(FALSIFIERS)})")
+    if name.startswith("psytaliro"):
+        from .psytaliro import require
+
+        require()
+    _ACTIVE.append(name)
+    try:
+        yield
+    finally:
+        _ACTIVE.pop()
+
+
+def active() -> str:
+    return _ACTIVE[-1]
+
+
 def falsify(space: Space, margin: Margin, n_runs: int, budget: int, root_seed: int = 2024,
-            popsize_total: int = 32, stop_on_falsify: bool = True) -> SearchReport:
-    """Minimise ``margin`` over ``space`` with differential evolution, ``n_runs`` seeds."""
+            popsize_total: int = 32, stop_on_falsify: bool = True, falsifier: str | None = None) -> SearchReport:
+    """Minimise ``margin`` over ``space``, ``n_runs`` seeds of ``budget`` simulations each, with
+    ``falsifier`` (default: the active one, see :func:`using`; 'de' is differential evolution)."""
+    name = falsifier or active()
+    if name.startswith("psytaliro"):
+        from .psytaliro import psytaliro_falsify
+
+        opt = name.split(":", 1)[1] if ":" in name else "annealing"
+        return psytaliro_falsify(space, margin, n_runs, budget, root_seed, optimizer=opt,
+                                 stop_on_falsify=stop_on_falsify)
+    if name != "de":
+        raise UsageError(f"--falsifier: unknown falsifier {name!r} (allowed: {', '.join(FALSIFIERS)})")
     from scipy.optimize import differential_evolution
 
     rep = SearchReport(space.name, budget=budget, root_seed=root_seed)
@@ -126,6 +196,7 @@ def falsify(space: Space, margin: Margin, n_runs: int, budget: int, root_seed: i
             out = list(vals) + [math.inf] * (len(xs) - len(xs_eval))
             return out
 
+        t0 = time.perf_counter()
         try:
             differential_evolution(
                 lambda x: 0.0, [(0.0, 1.0)] * space.ndim, workers=mapper, updating="deferred",
@@ -133,20 +204,29 @@ def falsify(space: Space, margin: Margin, n_runs: int, budget: int, root_seed: i
                 seed=np.random.default_rng(ss))
         except _Falsified:
             pass
+        run.seconds = time.perf_counter() - t0
         rep.runs.append(run)
     return rep
 
 
 def hypothesis_search(space: Space, margin: Margin, max_examples: int, derandomize: bool = True,
-                      seed: int | None = None) -> dict[str, Any]:
+                      seed: int | None = None, guide: FormulaMargin | None = None) -> dict[str, Any]:
     """Search ``space`` with hypothesis, guided by ``target(-margin)``; a failing point is
-    shrunk. Returns the number of examples run and the minimal failing point (or None)."""
+    shrunk. Returns the number of examples run and the minimal failing point (or None).
+
+    ``guide``: a formula's robustness for ``target`` to climb instead, where ``margin`` is a
+    secondary score that decides the failure but is flat over most of the space (the premised
+    convergence margin is 1.0 wherever a premise fails or the run converges); then
+    ``min_margin`` reports the guide's least robustness and ``min_decision_margin`` the margin's."""
     from hypothesis import HealthCheck, given, settings, target
     from hypothesis import seed as hseed
     from maglev.simulate import simulate
 
+    if guide is not None and _monitors(margin) is not None:
+        raise ValueError("hypothesis_search: a guide goes with a margin that needs no monitors of its own")
+    monitors = _monitors(guide) if guide is not None else _monitors(margin)
     state: dict[str, Any] = {"n": 0, "fail_u": None, "fail_margin": None, "min_margin": math.inf,
-                             "undecided": 0}
+                             "min_decision_margin": math.inf, "undecided": 0}
 
     @settings(max_examples=max_examples, derandomize=derandomize, deadline=None, database=None,
               suppress_health_check=list(HealthCheck), print_blob=False, report_multiple_bugs=False)
@@ -154,13 +234,16 @@ def hypothesis_search(space: Space, margin: Margin, max_examples: int, derandomi
     def prop(u):
         state["n"] += 1
         sc = space.scenario(u)
-        m = simulate(sc, record=False).flat
+        m = simulate(sc, record=False, monitors=monitors).flat
         v = margin(m, sc)
+        g = guide(m, sc) if guide is not None else v
+        if not math.isnan(g):
+            state["min_margin"] = min(state["min_margin"], g)
+            target(-max(min(g, 50.0), -50.0), label="negative robustness" if guide is not None else "negative margin")
         if math.isnan(v):
             state["undecided"] += 1
             return
-        state["min_margin"] = min(state["min_margin"], v)
-        target(-max(min(v, 50.0), -50.0), label="negative margin")
+        state["min_decision_margin"] = min(state["min_decision_margin"], v)
         if v < 0:
             state["fail_u"], state["fail_margin"] = list(u), v
             raise AssertionError(f"margin {v:.3g} < 0")
@@ -172,10 +255,12 @@ def hypothesis_search(space: Space, margin: Margin, max_examples: int, derandomi
     except AssertionError:
         pass
     return {"searcher": "hypothesis (target + shrinking)", "space": space.name,
+            "guide": guide.name if guide is not None else None,
             "examples": state["n"], "undecided_examples": state["undecided"],
             "seed": None if derandomize else seed, "derandomize": derandomize,
             "falsified": state["fail_u"] is not None,
-            "min_margin": state["min_margin"], "minimal_failing_u": state["fail_u"],
+            "min_margin": state["min_margin"], "min_decision_margin": state["min_decision_margin"],
+            "minimal_failing_u": state["fail_u"],
             "minimal_failing_margin": state["fail_margin"]}
 
 

@@ -23,6 +23,7 @@ def document(rows: list[dict], info: dict) -> dict[str, Any]:
                                             "note": r["counterexample"].get("note")} if r["counterexample"] else None),
                         "applies_to": r.get("applies_to"),
                         "premises": r["premises"], "implicit_premises": r["implicit_premises"],
+                        "requirement": r.get("requirement"),
                         "details": r["details"], "bounds": r.get("bounds"), "seconds": r["seconds"]} for r in rows],
             "profile": info["profile"], "controller": info.get("controller", "adaptive"),
             "skipped": info.get("skipped", []), "versions": output.versions(),
@@ -37,6 +38,25 @@ def _num(v, spec: str = ".3g") -> str:
 
 def _cell(text: str) -> str:
     return str(text).replace("|", "\\|").replace("\n", " ")
+
+
+def _requirement_cell(c: dict) -> str:
+    """The claim's formulas (code), the premised one marked, the Monte Carlo robustness, the note."""
+    req = c.get("requirement") or {}
+    parts = []
+    mc = req.get("monte_carlo_robustness") or {}
+    for name, text in (req.get("formulas") or {}).items():
+        label = name.split("/", 1)[1] if "/" in name else ""
+        head = f"{label}: " if label else ""
+        stat = mc.get(name)
+        tail = (f" ({stat['negative']}/{stat['samples']} samples negative, min {_num(stat['min'])})" if stat else "")
+        parts.append(f"{head}`{_cell(text)}`{tail}")
+    if req.get("space"):
+        fixed = f", {req['fixed']}" if req.get("fixed") else ""
+        parts.append(f"space: {req['space']}{_cell(fixed)}")
+    if req.get("note"):
+        parts.append(_cell(req["note"]))
+    return "<br>".join(parts) if parts else "-"
 
 
 def markdown(doc: dict) -> str:
@@ -58,13 +78,18 @@ def markdown(doc: dict) -> str:
              "`not-reproduced` (a figure the paper reports that the simulation does not give). "
              "*Applies to*: the paper's law only (`paper-law`), any law (`any`), laws with an adaptive "
              "estimate (`estimate`).", "",
-             "| id | the paper's words | applies to | verdict | evidence | reproduce |", "|---|---|---|---|---|---|"]
+             "The requirement column is the claim's Signal Temporal Logic formula over the recorded signals "
+             "(verify/claims.py REQUIREMENTS; semantics and constants in docs/verify-stl.md); its robustness is what "
+             "the falsifiers optimise, and, where the claim has a space, how many Monte Carlo samples have a negative "
+             "one.", "",
+             "| id | the paper's words | applies to | requirement (STL) | verdict | evidence | reproduce |",
+             "|---|---|---|---|---|---|---|"]
     for c in doc["claims"]:
         verdict = c["verdict"] + (f" — premise: {c['premise_needed']}" if c["premise_needed"] else "")
         cmd = (f"`{c['counterexample']['command']}`" if c["counterexample"]
                else f"`maglev-ftc verify --only {c['id']}{flag}`")
         lines.append(f"| `{c['id']}` | {_cell(c['source'])}: “{_cell(c['statement'])}” | {c.get('applies_to') or '-'} | "
-                     f"**{_cell(verdict)}** | {_cell(c['evidence'])} | {_cell(cmd)} |")
+                     f"{_requirement_cell(c)} | **{_cell(verdict)}** | {_cell(c['evidence'])} | {_cell(cmd)} |")
     if doc.get("skipped"):
         lines += ["", f"Skipped (they do not apply to `{ctl}`):", ""]
         lines += [f"- `{sk['id']}` ({sk['applies_to']}): {sk['reason']}" for sk in doc["skipped"]]

@@ -37,8 +37,8 @@ def test_the_falsifier_counts_refused_samples_apart_and_the_evidence_says_so(mon
 
     real = F.evaluate
 
-    def half_refused(scs):
-        return [{"status": "error", "error": "refused"} if i % 2 else m for i, m in enumerate(real(scs))]
+    def half_refused(scs, **kw):  # (evaluate may be given the formulas' monitors)
+        return [{"status": "error", "error": "refused"} if i % 2 else m for i, m in enumerate(real(scs, **kw))]
 
     monkeypatch.setattr(F, "evaluate", half_refused)
     seen = []
