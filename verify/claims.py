@@ -683,13 +683,16 @@ def check_global(ctx: Context) -> Outcome:
                               "stop" if C.stopped(first_m) else "not-converged",
                               "the paper's own start: 20 mm at rest, constant 12-mm target")
     verdict = "falsified" if (cex and cex.get("command")) else "holds"
-    infeasible_ms = details["paper_start"]["infeasible_time_s"] * 1e3
+    # the longest time either magnet spent with the law infeasible (the two are summed in details)
+    infeasible_ms = max(pm["infeasible_time_s_1"], pm["infeasible_time_s_2"]) * 1e3
     ends = (f"ends in {pm['status']} at t = {pm['t_event']:.3g} s" if pm["status"] != "ok"
             else f"ends {C.outcome(pm)} at the {pm['t_event']:.3g}-s horizon")
+    n_contact = details["outcomes"]["contact"]
     ev = (f"From {len(ms)} initial states (gaps 1-20 mm, velocities +-0.2 m/s, constant target 8-16 mm, "
-          f"{ctx.defaults_label}) {len(ms) - len(fails)} converge; {details['outcomes']['contact']} hit the track. "
+          f"{ctx.defaults_label}) {len(ms) - len(fails)} converge, {n_contact} hit the track and "
+          f"{len(fails) - n_contact} otherwise fail to converge. "
           f"The paper's own start (20 mm at rest, constant 12-mm target) {ends}"
-          + (f" after {infeasible_ms:.3g} ms (both magnets) with {ctx.infeasible_label}" if infeasible_ms > 0 else "")
+          + (f", after {infeasible_ms:.3g} ms with {ctx.infeasible_label}" if infeasible_ms > 0 else "")
           + (": the stability is not global." if fails or not C.converged(pm) else "."))
     return Outcome(verdict, ev, details, cex)
 
