@@ -19,7 +19,8 @@ def test_the_example_project_passes_with_nothing_more_installed(tmp_path):
     env["PYTHONDONTWRITEBYTECODE"] = "1"
     env["HYPOTHESIS_STORAGE_DIRECTORY"] = str(tmp_path / "hypothesis")
     before = sorted(p.relative_to(EXAMPLE) for p in EXAMPLE.rglob("*"))
-    res = subprocess.run([sys.executable, "-m", "pytest", "-q", "-rA"], cwd=EXAMPLE, env=env,
+    # A third-party plugin of the machine's own (pytest-benchmark) would add .benchmarks/: not ours to test.
+    res = subprocess.run([sys.executable, "-m", "pytest", "-q", "-rA", "-p", "no:benchmark"], cwd=EXAMPLE, env=env,
                          capture_output=True, text=True, timeout=600)
     assert res.returncode == 0, res.stdout + res.stderr
     assert "6 passed" in res.stdout and "failed" not in res.stdout and "error" not in res.stdout.lower()
