@@ -123,14 +123,22 @@ base = experiment(1, 2).with_updates({"reference.t_command": 0.1, "reference.lif
                                       "fault_left.time": 0.6, "solver.t_end": 1.0})
 out = simulate_batch([base.with_updates({"fault_left.degree": float(d)}) for d in np.linspace(0.3, 1.0, n)])
 assert len(out) == n and all(m["status"] == "ok" for m in out)
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
+# VmHWM is this process image's own high-water mark. ru_maxrss is not: Linux carries the maximum
+# of the image it replaced across exec, i.e. the parent's RSS at fork (672 MB measured inside the
+# bench, with JAX loaded, for a batch that peaks at 234 MB).
+try:
+    with open("/proc/self/status") as fh:
+        print(next(int(ln.split()[1]) for ln in fh if ln.startswith("VmHWM:")) / 1024.0)
+except OSError:
+    print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
 """
 
 
 def bench_memory(quick: bool) -> dict[str, Any]:
-    """Peak RSS of a fresh process running an n-trajectory metrics-only batch. Memory does not
-    grow with the horizon when only metrics are kept, so each trajectory is Experiment 1 case 2
-    compressed into 1 s (command at 0.1 s, fault at 0.6 s)."""
+    """Peak RSS of a fresh process running an n-trajectory metrics-only batch (the kernel cached
+    by the sections before). Memory does not grow with the horizon when only metrics are kept,
+    so each trajectory is Experiment 1 case 2 compressed into 1 s (command at 0.1 s, fault at
+    0.6 s)."""
     n = 10000
     res = subprocess.run([sys.executable, "-c", _RSS_CHILD, str(n)], capture_output=True, text=True, timeout=1800)
     if res.returncode != 0:
