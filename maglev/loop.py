@@ -974,7 +974,6 @@ def _interval(rhs, lyap, kind, t0, h, ta, tb, y0, y1, K, n, c, yb, wb, at_stop):
 def _record(rhs, lyap, t, y, c):
     """One row of the recorded signals at (t, y) (the vector field evaluated there)."""
     p = c[0]
-    lp = c[1]
     w = c[2]
     ms = c[3]
     rec = c[4]
@@ -999,15 +998,7 @@ def _record(rhs, lyap, t, y, c):
     row[11] = w[W_PAUX + 1]
     row[12] = w[W_PAUX + 2]
     row[13] = w[W_PAUX + 3]
-    v = math.nan
-    if p.has_v == 1:
-        _exact_measurement(p, w, y)
-        w[W_TRUTH] = w[W_EX + E_W1]
-        w[W_TRUTH + 1] = w[W_EX + E_W2]
-        w[W_TRUTH + 2] = p.m1
-        w[W_TRUTH + 3] = p.m2
-        v = lyap(t, w[W_MEAS:W_MEAS + 6], w[W_REF:W_REF + 3], lp, y[npl:npl + nl], w[W_TRUTH:W_TRUTH + 4])
-    row[14] = v
+    row[14] = _v_here(lyap, t, y, c)
     row[15] = w[W_EX + E_W1]
     row[16] = w[W_EX + E_W2]
     row[17] = w[W_EX + E_ZG1]
@@ -1141,7 +1132,6 @@ def _mon_row(rhs, lyap, t, y, c, fresh, v_fresh):
     observer has just evaluated the vector field and the time-only signals at (t, y), and V
     there is ``v_fresh`` (an accepted step's end, see _interval): nothing is evaluated again."""
     p = c[0]
-    lp = c[1]
     w = c[2]
     row = w[W_MON_ROW:W_MON_ROW + MON_ROW]
     need = p.mon_need
@@ -1177,15 +1167,7 @@ def _mon_row(rhs, lyap, t, y, c, fresh, v_fresh):
         row[17] = w[W_EX + E_ZG1]
         row[18] = w[W_EX + E_ZG2]
     if need & MON_NEED_V:
-        v = v_fresh
-        if p.has_v == 1 and not fresh:
-            _exact_measurement(p, w, y)
-            w[W_TRUTH] = w[W_EX + E_W1]
-            w[W_TRUTH + 1] = w[W_EX + E_W2]
-            w[W_TRUTH + 2] = p.m1
-            w[W_TRUTH + 3] = p.m2
-            v = lyap(t, w[W_MEAS:W_MEAS + 6], w[W_REF:W_REF + 3], lp, y[npl:npl + nl], w[W_TRUTH:W_TRUTH + 4])
-        row[14] = v
+        row[14] = v_fresh if fresh else _v_here(lyap, t, y, c)
 
 
 @_mon_inline

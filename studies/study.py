@@ -42,7 +42,7 @@ from .runner import (ERROR_STATUS, _bar, _evaluate_chunk, connect_dask, default_
 from .spec import StudySpec, design, sample_seeds, updates_for
 
 __all__ = ["StudyError", "StudyRun", "run_study", "columns_of", "read_samples", "default_out_dir",
-           "load_checkpoints", "missing_ranges", "write_checkpoint", "CHECKPOINT_FORMAT"]
+           "load_checkpoints", "missing_ranges", "write_checkpoint", "write_chunks", "CHECKPOINT_FORMAT"]
 
 _CHUNK_RE = re.compile(r"^chunk-(\d{8})-(\d{8})\.csv$")
 MANIFEST = "manifest.json"
@@ -322,6 +322,17 @@ def write_checkpoint(chunk_dir: Path, a: int, b: int, text: str) -> Path:
     return path
 
 
+def write_chunks(chunk_dir: Path, todo: list[tuple[int, int]], results, done: dict[tuple[int, int], Path],
+                 bar=None) -> None:
+    """Each ``(k, text)`` of ``results`` (task k computed the range ``todo[k]``) written as its
+    checkpoint as it arrives, entered in ``done`` and ticked on ``bar``."""
+    for k, text in results:
+        a, b = todo[k]
+        done[(a, b)] = write_checkpoint(chunk_dir, a, b, text)
+        if bar is not None:
+            bar.update(b - a)
+
+
 def load_checkpoints(chunk_dir: Path, manifest: dict[str, Any], strict: bool = False,
                      notes: list[str] | None = None) -> dict[tuple[int, int], Path]:
     """The chunks in ``chunk_dir`` that belong to the run ``manifest`` describes (keys
@@ -453,12 +464,8 @@ def _run_connected(spec, out, n_jobs, resume, backend, chunk_size, progress, ana
 
             ctx = contextlib.nullcontext()
         with ctx:
-            for k, text in map_chunks(_run_chunk, tasks, n_jobs=jobs if backend == "loky" else n_jobs,
-                                      backend=backend):
-                a, b = todo[k]
-                done[(a, b)] = write_checkpoint(chunk_dir, a, b, text)
-                if bar is not None:
-                    bar.update(b - a)
+            write_chunks(chunk_dir, todo, map_chunks(_run_chunk, tasks, n_jobs=jobs if backend == "loky" else n_jobs,
+                                                     backend=backend), done, bar)
     finally:
         if bar is not None:
             bar.close()

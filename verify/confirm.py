@@ -78,15 +78,22 @@ def _v_max_increase(V, w1, w2, done, step_ref: bool) -> float:
     return inc
 
 
+def _gap_difference(sc: Scenario, signals, o) -> tuple[np.ndarray, np.ndarray, float]:
+    """The oracle's gaps at the kernel's recorded times and the largest |gap difference| of
+    either magnet up to the earlier end."""
+    n = len(o.t)
+    g1o, g2o = o.gaps(sc)
+    diff = max(float(np.max(np.abs(g1o - signals["gap1"][:n]), initial=0.0)),
+               float(np.max(np.abs(g2o - signals["gap2"][:n]), initial=0.0)))
+    return g1o, g2o, diff
+
+
 def compare(sc: Scenario) -> dict[str, Any]:
     """Kernel and oracle side by side for ``sc``: both runs' numbers and their agreement."""
     res = simulate(sc, record=True)
     s = res.signals
     o = oracle(sc, s["t"])
-    n = len(o.t)
-    g1o, g2o = o.gaps(sc)
-    diff = max(float(np.max(np.abs(g1o - s["gap1"][:n]), initial=0.0)),
-               float(np.max(np.abs(g2o - s["gap2"][:n]), initial=0.0)))
+    g1o, g2o, diff = _gap_difference(sc, s, o)
     pw = _pointwise(sc, o)
     tail_from = sc.solver.t_end - sc.solver.tail_window
     sel = o.t >= tail_from - 1e-12
@@ -142,17 +149,14 @@ def confirm_formula(sc: Scenario, formula) -> dict[str, Any]:
     res = stl.record(sc, mons)
     s = res.signals
     o = oracle(sc, s["t"])
-    n = len(o.t)
-    g1o, g2o = o.gaps(sc)
-    diff = max(float(np.max(np.abs(g1o - s["gap1"][:n]), initial=0.0)),
-               float(np.max(np.abs(g2o - s["gap2"][:n]), initial=0.0)))
+    g1o, g2o, diff = _gap_difference(sc, s, o)
     m = res.flat
     both_stopped = res.status != "ok" and o.status != "ok"
     dt_event = abs(m["t_event"] - o.t_end) if both_stopped else math.nan
     agree = (diff <= T.CONFIRM_GAP_M and res.status == o.status
              and (not both_stopped or dt_event <= T.CONFIRM_EVENT_S))
     kernel_rho = m[stl.robustness_key("formula")]
-    oracle_rho = stl.robustness(mons.formulas["formula"], stl.oracle_trace(res, o), sc) if n else math.nan
+    oracle_rho = stl.robustness(mons.formulas["formula"], stl.oracle_trace(res, o), sc) if len(o.t) else math.nan
     return {
         "kind": "stl", "formula": str(mons.formulas["formula"]),
         "kernel": {"status": res.status, "t_end_s": m["t_event"], "robustness": kernel_rho, "samples": len(s["t"]),

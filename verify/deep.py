@@ -253,7 +253,7 @@ class DeepEngine:
         from maglev.output import write_json
         from maglev.simulate import result_fields
         from studies.runner import _bar, progress_enabled
-        from studies.study import CHECKPOINT_FORMAT, load_checkpoints, missing_ranges, write_checkpoint
+        from studies.study import CHECKPOINT_FORMAT, load_checkpoints, missing_ranges, write_chunks
 
         U = np.ascontiguousarray(U, dtype=float)
         key = f"{space.name}-{space.controller}"
@@ -287,11 +287,7 @@ class DeepEngine:
         bar = _bar(len(U), f"{key} {stage}", initial=kept) if (self.progress and progress_enabled() and todo) else None
         t0 = time.perf_counter()
         try:
-            for k, text in self._map(tasks):
-                a, b = todo[k]
-                done[(a, b)] = write_checkpoint(chunk_dir, a, b, text)
-                if bar is not None:
-                    bar.update(b - a)
+            write_chunks(chunk_dir, todo, self._map(tasks), done, bar)
         finally:
             if bar is not None:
                 bar.close()
