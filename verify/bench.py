@@ -355,9 +355,12 @@ def headline(doc: dict[str, Any]) -> list[dict[str, Any]]:
         g = GOALS["external_law_ratio"]
         add("law from outside / built in, throughput", e["throughput_ratio"], f">= {g:g}", e["throughput_ratio"] >= g)
     te = doc.get("testing")
-    if te and "ratio" in te:
+    if te and "ratio_to_kernel" in te:
         g = GOALS["testing_overhead_ratio"]
-        add("downstream property test / bare kernel calls", te["ratio"], f"<= {g:g}", te["ratio"] <= g)
+        what = f"downstream property test ({te['n_examples']} examples, {te['t_end_s']:g} s) / bare kernel calls"
+        add(what, te["ratio_to_kernel"], f"<= {g:g}", te["ratio_to_kernel"] <= g)
+        add("... the floor: hypothesis alone (same draws, empty body) + kernel calls / kernel calls",
+            te["hypothesis_floor_ratio"], None, None)
     r = doc.get("runner")
     if r:
         g = GOALS["runner_vs_kernel"]

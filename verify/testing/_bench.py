@@ -103,6 +103,9 @@ def measure_overhead(n_examples: int = 25, t_end: float = 20.0, repeats: int = 5
     med = {k: statistics.median(r[k] for r in rows) for k in rows[0]}
     ratio_kernel = statistics.median(r["property"] / r["kernel"] for r in rows)
     ratio_simulate = statistics.median(r["property"] / r["simulate"] for r in rows)
+    # What any test driven by hypothesis with these draws costs at least: its engine alone plus
+    # the same kernel calls. Above GOAL_RATIO, the goal is out of reach of this package's code.
+    floor = statistics.median((r["hypothesis"] + r["kernel"]) / r["kernel"] for r in rows)
     return {
         "space": space, "n_examples": n_examples, "t_end_s": t_end, "repeats": repeats,
         "examples_run": len(examples), "examples_passed": passed[0],
@@ -112,5 +115,6 @@ def measure_overhead(n_examples: int = 25, t_end: float = 20.0, repeats: int = 5
         "ratio_to_kernel": ratio_kernel, "ratio_to_simulate": ratio_simulate,
         "overhead_per_example_ms": 1e3 * (med["property"] - med["kernel"]) / len(examples),
         "hypothesis_per_example_ms": 1e3 * med["hypothesis"] / n_examples,
+        "hypothesis_floor_ratio": floor,
         "goal_ratio": GOAL_RATIO, "goal_met": bool(ratio_kernel <= GOAL_RATIO),
     }
