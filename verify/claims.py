@@ -1170,6 +1170,24 @@ class Requirement:
     premised: str | None = None
     fixed: dict | None = None
     note: str = ""
+    #: For a claim checked on the paper's experiments rather than over a space: formula name
+    #: (as requirement_formulas names it) -> the (label, scenario factory) pairs it is evaluated
+    #: on, the trajectories the claim's check simulates; claims.md shows each robustness.
+    on: dict | None = None
+
+
+def _on_experiment(number: int, case: int, law: str = "adaptive", preset: str | None = None):
+    """(label, factory) of one of the paper's experiments (with a realism preset)."""
+    def build() -> Scenario:
+        sc = experiment(number, case, law)
+        if preset is None:
+            return sc
+        from maglev.presets import apply_preset
+
+        return apply_preset(sc, preset)
+    tail = f", {preset} preset" if preset else ""
+    who = "" if law == "adaptive" else f"{law} law, "
+    return (f"{who}Experiment {number} case {case}{tail}", build)
 
 
 _CONV = "always[T - w : T]((abs(z1 - x_d) <= TOL_ERROR_M) and (abs(z2 - x_d) <= TOL_ERROR_M))"
@@ -1199,16 +1217,22 @@ REQUIREMENTS: dict[str, Requirement] = {
         "eventually[t_cmd : t_cmd + exp1_liftoff_reach_s]((abs(z1 - target) <= band * target) and "
         "(abs(z2 - target) <= band * target)) and always[t_cmd : T]((z1 >= target - OVERSHOOT_PCT / 100 * "
         f"(x_start - target)) and (z2 >= target - OVERSHOOT_PCT / 100 * (x_start - target))) and {_CONV}",
-        note="on Experiment 1 case 1; the smoothness of the current is the chattering index, not a formula"),
+        note="on Experiment 1 case 1; the smoothness of the current is the chattering index, not a formula",
+        on={"exp1-liftoff": (_on_experiment(1, 1),)}),
     "exp1-fault": Requirement(
         {"proposed, Experiment 1 case 2": f"{_about('exp1_adaptive_error_pct_at_fault')} and {_CONV}",
-         "passive, Experiment 1 case 2": _about("exp1_passive_error_pct_at_fault")}),
+         "passive, Experiment 1 case 2": _about("exp1_passive_error_pct_at_fault")},
+        on={"exp1-fault/proposed, Experiment 1 case 2": (_on_experiment(1, 2),),
+            "exp1-fault/passive, Experiment 1 case 2": (_on_experiment(1, 2, "passive"),)}),
     "exp2-tracking": Requirement(
         {"proposed, Experiment 2 case 1": "always[t_cmd + exp2_liftoff_converge_s : T]((abs(z1 - x_d) <= band * "
                                           "target) and (abs(z2 - x_d) <= band * target))",
          "proposed, Experiment 2 case 2": f"{_about('exp2_adaptive_error_pct_at_fault')} and "
                                           "always[exp2_adaptive_converged_by_s : T](abs(z1 - x_d) <= band * target)",
-         "passive, Experiment 2 case 2": _about("exp2_passive_error_pct_at_fault")}),
+         "passive, Experiment 2 case 2": _about("exp2_passive_error_pct_at_fault")},
+        on={"exp2-tracking/proposed, Experiment 2 case 1": (_on_experiment(2, 1),),
+            "exp2-tracking/proposed, Experiment 2 case 2": (_on_experiment(2, 2),),
+            "exp2-tracking/passive, Experiment 2 case 2": (_on_experiment(2, 2, "passive"),)}),
     "adaptation-estimate": Requirement(
         f"{_CONV} implies always[T : T]((abs(zeta_hat1 * varpi1 - M1) <= TOL_ZETA_REL * M1) and "
         "(abs(zeta_hat2 * varpi2 - M2) <= TOL_ZETA_REL * M2))", "theorem",
@@ -1218,13 +1242,16 @@ REQUIREMENTS: dict[str, Requirement] = {
     "realistic-model": Requirement(
         "always[T - w : T]((abs(z1 - x_d) <= TOL_ERROR_M + NOISE_SIGMAS * noise) and "
         "(abs(z2 - x_d) <= TOL_ERROR_M + NOISE_SIGMAS * noise))",
-        note="on the four experiments with maglev.presets.REALISTIC; the tolerance includes the sensor noise"),
+        note="on the four experiments with maglev.presets.REALISTIC; the tolerance includes the sensor noise",
+        on={"realistic-model": tuple(_on_experiment(a, b, preset="realistic")
+                                     for a, b in ((1, 1), (1, 2), (2, 1), (2, 2)))}),
     "passive-kf-baseline": Requirement(
         "always[t_f : T]((abs(z1 - x_d) <= (1 + REPORTED_REL) * exp1_passive_error_pct_at_fault / 100 * x_d) and "
         "(abs(z2 - x_d) <= (1 + REPORTED_REL) * exp1_passive_error_pct_at_fault / 100 * x_d))",
         note="'maintain the suspension state' read as: after the fault each magnet stays within the error the paper "
              "reports for the passive law (about 9.0 %, at most 1.2 x 9.0 % of x_d); a run that stops is held "
-             "where it stopped"),
+             "where it stopped",
+        on={"passive-kf-baseline": (_on_experiment(1, 2, "passive"),)}),
     "no-fault-information": Requirement(
         None, note="a property of pairs of trajectories (the commands before the fault do not depend on varpi): a "
                    "hyperproperty, outside STL over one trajectory"),
@@ -1308,4 +1335,26 @@ def requirement_row(claim_id: str, ctx: "Context | None" = None) -> dict[str, An
             stats[name] = {"samples": len(vals), "negative": sum(v < 0 for v in fin), "undefined": len(vals) - len(fin),
                            "min": min(fin) if fin else None}
         row["monte_carlo_robustness"] = stats
+    if ctx is not None and req.on and getattr(ctx, "paper_law", True):
+        row["experiment_robustness"] = experiment_robustness(claim_id)
     return row
+
+
+def experiment_robustness(claim_id: str) -> dict[str, list[dict[str, Any]]]:
+    """Each formula of a claim checked on the paper's experiments, evaluated by the kernel's
+    monitors on the trajectories its check simulates (Requirement.on): formula name -> one
+    {"on", "robustness", "status", "command"} per trajectory."""
+    from .stl import Monitors, robustness_key
+
+    req = REQUIREMENTS[claim_id]
+    texts = requirement_formulas(claim_id)
+    out: dict[str, list[dict[str, Any]]] = {}
+    for name, runs in (req.on or {}).items():
+        mons = Monitors({name: texts[name]})
+        out[name] = []
+        for label, build in runs:
+            sc = build()
+            m = simulate(sc, record=False, monitors=mons).flat
+            out[name].append({"on": label, "robustness": m[robustness_key(name)], "status": m["status"],
+                              "command": command(sc)})
+    return out

@@ -45,11 +45,14 @@ def _requirement_cell(c: dict) -> str:
     req = c.get("requirement") or {}
     parts = []
     mc = req.get("monte_carlo_robustness") or {}
+    ex = req.get("experiment_robustness") or {}
     for name, text in (req.get("formulas") or {}).items():
         label = name.split("/", 1)[1] if "/" in name else ""
         head = f"{label}: " if label else ""
         stat = mc.get(name)
         tail = (f" ({stat['negative']}/{stat['samples']} samples negative, min {_num(stat['min'])})" if stat else "")
+        if ex.get(name):
+            tail += " (robustness " + ", ".join(f"{_num(r['robustness'])} on {r['on']}" for r in ex[name]) + ")"
         parts.append(f"{head}`{_cell(text)}`{tail}")
     if req.get("space"):
         fixed = f", {req['fixed']}" if req.get("fixed") else ""
@@ -81,7 +84,8 @@ def markdown(doc: dict) -> str:
              "The requirement column is the claim's Signal Temporal Logic formula over the recorded signals "
              "(verify/claims.py REQUIREMENTS; semantics and constants in docs/verify-stl.md); its robustness is what "
              "the falsifiers optimise, and, where the claim has a space, how many Monte Carlo samples have a negative "
-             "one.", "",
+             "one; where it is checked on the paper's experiments, its robustness on each trajectory the check "
+             "simulates (the kernel's monitors; negative: the formula is violated there).", "",
              "| id | the paper's words | applies to | requirement (STL) | verdict | evidence | reproduce |",
              "|---|---|---|---|---|---|---|"]
     for c in doc["claims"]:

@@ -190,3 +190,49 @@ def test_the_requirement_row_counts_the_monte_carlo_robustness():
     stat = req["monte_carlo_robustness"]["sqrt-feasibility"]
     assert stat["samples"] == 12 + len(corpus_points("paper-gains"))
     assert stat["negative"] + stat["undefined"] <= stat["samples"] and stat["min"] is not None
+
+
+def test_every_formula_checked_on_experiments_names_its_trajectories():
+    """A claim without a space states its formulas on the experiments its check simulates:
+    each formula has at least one trajectory, and every trajectory names a formula."""
+    from verify.claims import requirement_formulas
+
+    for cid, req in REQUIREMENTS.items():
+        names = set(requirement_formulas(cid))
+        if req.space is None and names:
+            assert req.on is not None and set(req.on) == names, cid
+            assert all(len(runs) >= 1 for runs in req.on.values()), cid
+        else:
+            assert req.on is None, cid
+
+
+def test_the_experiment_robustness_is_the_kernels_monitor_on_that_experiment():
+    from verify.claims import experiment_robustness, requirement_formulas
+
+    out = experiment_robustness("exp1-liftoff")
+    (row,) = out["exp1-liftoff"]
+    sc = experiment(1, 1)
+    res = stl.record(sc, stl.Monitors({"f": requirement_formulas("exp1-liftoff")["exp1-liftoff"]}))
+    assert row["on"] == "Experiment 1 case 1" and row["status"] == res.status
+    assert row["robustness"] == res.flat[stl.robustness_key("f")]
+    assert row["command"].startswith("maglev-ftc simulate")
+
+
+def test_committed_verdicts_agree_with_the_sign_of_the_experiment_robustness():
+    """In the committed claims.json, a claim checked on experiments holds exactly when its
+    formulas are satisfied (robustness >= 0) on every trajectory its check simulates. The check
+    and the formula are two statements of one requirement: if they part, one of them is wrong."""
+    import json
+
+    from maglev.output import repo_root
+
+    doc = json.loads((repo_root() / "results" / "verify" / "claims.json").read_text())
+    seen = 0
+    for c in doc["claims"]:
+        ex = (c.get("requirement") or {}).get("experiment_robustness")
+        if not ex:
+            continue
+        seen += 1
+        satisfied = all(r["robustness"] >= 0 for rows in ex.values() for r in rows)
+        assert satisfied == (c["verdict"] in ("holds", "holds-under-premises")), (c["id"], c["verdict"], ex)
+    assert seen == sum(1 for r in REQUIREMENTS.values() if r.on)
