@@ -211,7 +211,12 @@ def markdown(doc: dict[str, Any]) -> str:
              "Columns per falsifier: **FR** the falsification rate (runs with a negative robustness), **conf** the "
              "rate of runs whose falsifying input the scipy oracle confirms (its trajectory violates the formula "
              "too and agrees with the kernel's), **sims** the median number of simulations to falsify (over the "
-             "falsified runs), **best** the least robustness any run found.", ""]
+             "falsified runs), **best** the least robustness any run found.", "",
+             "How to read it beside `claims.md`: a formula is the claim's requirement on one trace, up to the "
+             "horizon of its space. The claim's check says more than one trace can: it decides a slow decay over 4x "
+             "and 16x the horizon and counts a stop (contact, drop) against the premise 'in the gap'. So a formula "
+             "falsified here at the horizon (a premised convergence formula, say) is what that formula says, not a "
+             "new verdict; the verdicts are in `claims.md`.", ""]
     head = "| property | instance | " + " | ".join(f"{doc['labels'][f]}: FR / conf / sims / best" for f in falsifiers) + " |"
     sep = "|---|---|" + "---|" * len(falsifiers)
 
