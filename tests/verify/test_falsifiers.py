@@ -171,3 +171,35 @@ def test_claim_monitors_keep_to_the_signals_a_law_records():
     kept = space_monitors("theorem", ism).formulas
     assert "theorem1-convergence" in kept and "adaptation-estimate" not in kept
     assert all(f.signals <= set(stl.signals_of(ism)) for f in kept.values())
+
+
+def test_the_committed_comparison_is_complete_and_in_step_with_the_code():
+    """results/verify/falsifiers.md: 10 seeds at the default budget, every claim formula with a
+    space for every falsifier, and the text the current code renders from its falsifiers.json."""
+    from maglev.output import repo_root
+
+    root = repo_root() / "results" / "verify"
+    doc = json.loads((root / "falsifiers.json").read_text())
+    assert (doc["seeds"], doc["budget"]) == (FZ.DEFAULT_SEEDS, FZ.DEFAULT_BUDGET)
+    assert {(r["property"], r["falsifier"]) for r in doc["rows"]} == {
+        (t.name, f) for t in FZ.targets() for f in FZ.COMPARED}
+    assert all(r["runs"] == FZ.DEFAULT_SEEDS for r in doc["rows"])
+    assert (root / "falsifiers.md").read_text() == FZ.markdown(doc)
+
+
+def test_committed_counterexample_records_replay_with_their_robustness(capsys):
+    """Three of the committed records (one per falsifier), replayed at the current code."""
+    from maglev.output import repo_root
+
+    records = sorted((repo_root() / "results" / "verify" / "counterexamples").glob("global-stability--*.json"))
+    assert len(records) == len(FZ.COMPARED)
+    for path in records:
+        rec = json.loads(path.read_text())
+        assert rec["confirmed"] and rec["robustness"] < 0
+        capsys.readouterr()
+        assert main(["simulate", "--from", str(path), "--json"]) == 0
+        replay = json.loads(capsys.readouterr().out)
+        sc = Scenario.from_dict(rec["params"])
+        m = simulate(sc, record=False, monitors=stl.Monitors({"p": rec["formula"]})).flat
+        assert replay["status"] == m["status"] == rec["oracle"]["kernel"]["status"]
+        assert m["rho:p"] == pytest.approx(rec["robustness"], rel=1e-12, abs=0.0)
