@@ -314,9 +314,45 @@ def _counterexample(ctx: Context, claim_id: str, space: Space | None, candidates
                 fig = path.name
             return {"command": command(sc), "params": sc.to_dict(), "kind": kind,
                     "oracle": public(conf), "figure": fig, "note": note,
-                    "departures_from_paper": deps[j] if deps else None}
+                    "departures_from_paper": deps[j] if deps else None,
+                    "longer_look": _longer_look(ctx, sc) if kind == "not-converged" else None}
     return {"command": None, "params": None, "kind": kind, "unconfirmed": tried,
             "note": "no candidate confirmed by the oracle: not reported as a counterexample"} if tried else None
+
+
+#: A not-converging counterexample is also run over these multiples of its own horizon: what the
+#: decision rule (T.LONG_FACTOR) could not see. Reported beside it; never part of the verdict.
+LONGER_LOOK = (4.0, 16.0)
+
+
+def _longer_look(ctx: Context, sc: Scenario) -> list[dict[str, Any]]:
+    """The counterexample ``sc`` over LONGER_LOOK times its horizon, by the kernel alone (the
+    oracle was compared over ``sc``'s own horizon): tail errors and statuses."""
+    rows = []
+    for f in LONGER_LOOK:
+        m = simulate(_longer(sc, f), record=False).flat
+        ctx.simulations += 1
+        rows.append({"factor": f, "t_end_s": f * sc.solver.t_end, "status": m["status"],
+                     "tail_error_m": C.tail_error(m), "converged": bool(C.converged(m)),
+                     "error_controlled": bool(m.get("error_controlled", True))})
+    return rows
+
+
+def longer_look_sentence(cex: dict | None) -> str:
+    """The evidence's sentence on a counterexample's longer look ("" without one)."""
+    look = (cex or {}).get("longer_look")
+    if not look or not cex.get("command"):
+        return ""
+    parts = ", ".join(f"{r['tail_error_m']:.2g} m at {r['t_end_s']:g} s" if r["status"] == "ok"
+                      else f"{r['status']} at {r['t_end_s']:g} s" for r in look)
+    first = next((r for r in look if r["converged"]), None)
+    tail = (f": it does converge, by {first['t_end_s']:g} s, so it refutes the claim only within the decision "
+            f"horizon of {T.LONG_FACTOR:g}x (verify/tolerances.py LONG_FACTOR; --long-factor)" if first else
+            ": it has not converged there either")
+    factors = " and ".join(f"{r['factor']:g}x" for r in look)
+    how = "error-controlled" if all(r["error_controlled"] for r in look) else "NOT error-controlled"
+    return (f" The counterexample over {factors} its own horizon (kernel only, {how}): tail error "
+            f"{parts}{tail}.")
 
 
 def _reduced_candidates(ctx: Context, space: Space, U, idx, fails, k: int = 3) -> tuple[list[Scenario], list[dict]]:
@@ -488,6 +524,7 @@ def _convergence_over(ctx: Context, claim_id: str, space: Space, select=None, se
                f"{fr['simulations_to_falsify']}; with the implicit premises (feasible, in gap, extended horizon): rate "
                f"{f['falsification_rate']:.2f}, sims to falsify {f['simulations_to_falsify']}."
                + refused_note(f, fr))
+    ev += longer_look_sentence(cex)
     return Outcome(verdict, ev, details, cex, premise)
 
 
@@ -595,19 +632,23 @@ def check_lyapunov(ctx: Context) -> Outcome:
     n_fp = len(rise_feasible) + (1 if de_feasible else 0)
     verdict = premise_verdict(n_fp, len(rise))
     cex = None
+    unconfirmed_rise = 0
     if rise_feasible or de_feasible:
         cands = _sorted_candidates(THEOREM, U, scs, rise_feasible) if rise_feasible else [THEOREM.scenario(rep.best().best_u)]
         cex = _counterexample(ctx, "lyapunov-decrease", THEOREM, cands, "v-increase", "V rises while the law is feasible")
         if not (cex and cex.get("command")):
             verdict = premise_verdict(0, len(rise))  # the kernel's rise is not confirmed: not counted
+            unconfirmed_rise = len(rise_feasible)
     elif rise:
         cands, deps = _reduced_candidates(ctx, THEOREM, U, rise, lambda m, sc: C.lyapunov_margin(m) < 0)
         cex = _counterexample(ctx, "lyapunov-decrease", THEOREM, cands, "v-increase",
                               "V rises where the sqrt argument of eq (20) is negative; reduced towards Section 5", deps)
     ev = (f"V (eq 23) rose by more than {T.TOL_V_INCREASE:g} inside a constant-fault segment in {len(rise)}/{n} "
           f"sampled trajectories, {len(rise_feasible)} of them with a real-valued law throughout; "
-          f"largest rise on a feasible run {details['largest_rise_feasible_run']:.3g}. Feasible-only falsifier rate "
-          f"{rep.rate:.2f}." + refused_note(rep.summary()))
+          f"largest rise on a feasible run {details['largest_rise_feasible_run']:.3g}."
+          + (f" The oracle does not confirm the rise on a feasible run (kernel-only, so not counted in the verdict; "
+             f"the bounds below count the kernel's runs)." if unconfirmed_rise else "")
+          + f" Feasible-only falsifier rate {rep.rate:.2f}." + refused_note(rep.summary()))
     return Outcome(verdict, ev, details, cex, FEASIBLE if verdict == "holds-under-premises" else None)
 
 

@@ -77,6 +77,10 @@ def register(subparsers) -> None:
                    help="runs per falsifier and formula, with --compare-falsifiers or --formula (default: 10; --formula 3)")
     p.add_argument("--budget", type=int, default=None, metavar="N",
                    help="simulations per run, with --compare-falsifiers or --formula (default: 300; --formula 100)")
+    p.add_argument("--long-factor", type=float, default=None, metavar="F",
+                   help="decide a slowly decaying run over F times its horizon instead of the default "
+                        "(verify/tolerances.py LONG_FACTOR: the paper states no rate, so this choice can change "
+                        "a verdict); a partial report (default: 16)")
     p.add_argument("--formula", metavar="STL", default=None,
                    help="falsify this formula over --space with --falsifier, see docs/verify-stl.md (default: none)")
     p.add_argument("--space", choices=sorted(SPACES), default=None,
@@ -134,6 +138,7 @@ def _written_figures(doc: dict) -> set[str]:
 
 
 def _cmd_verify(args) -> int:
+    import math
     from dataclasses import replace
 
     from maglev import output, progress
@@ -141,6 +146,7 @@ def _cmd_verify(args) -> int:
     from maglev.registry import get_law
 
     from .claims import APPLIES_TO, BY_ID, CLAIMS, PROFILES, not_applicable, run_claims
+    from . import tolerances as T
     from .falsify import using
     from .report import document, write
 
@@ -181,6 +187,13 @@ def _cmd_verify(args) -> int:
         raise UsageError("--space: only with --formula")
     if args.controller != "adaptive" and (args.compare_falsifiers or args.formula):
         raise UsageError("--controller: not with --compare-falsifiers or --formula (they use the paper's law)")
+    if args.long_factor is not None:
+        lo, hi = T.OVERRIDABLE["LONG_FACTOR"]
+        if not (math.isfinite(args.long_factor) and lo < args.long_factor <= hi):
+            raise UsageError(f"--long-factor: must be a number in ({lo:g}, {hi:g}], got {args.long_factor:g}")
+        if args.compare_falsifiers or args.formula:
+            raise UsageError("--long-factor: not with --compare-falsifiers or --formula (their formulas look at one "
+                             "horizon)")
     if args.compare_falsifiers:
         return _compare(args)
     if args.formula:
@@ -191,6 +204,9 @@ def _cmd_verify(args) -> int:
                          f"{', '.join(args.only)} applies to that law (see --list)")
     chosen = [i for i in applicable if args.only is None or i in args.only]
     partial = {"only": chosen} if args.only and set(chosen) != set(applicable) else None
+    long_factor = T.LONG_FACTOR if args.long_factor is None else args.long_factor
+    if long_factor != T.LONG_FACTOR:
+        partial = {**(partial or {}), "long_factor": long_factor}
     out_dir = output.check_out_dir(args.out if args.out is not None else _default_out(args.profile, args.controller,
                                                                                        partial), "--out")
     output.refuse_partial_over_complete(out_dir, "claims.json", partial is not None)
@@ -199,7 +215,8 @@ def _cmd_verify(args) -> int:
         profile = replace(profile, sampler=args.sampler)
     if args.samples:
         profile = replace(profile, mc={name: args.samples for name in profile.mc})
-    with output.locked(out_dir, "verify"), _ClaimsBar(len(chosen)) as bar, using(args.falsifier):
+    with (output.locked(out_dir, "verify"), _ClaimsBar(len(chosen)) as bar, using(args.falsifier),
+          T.overridden(LONG_FACTOR=long_factor)):
         if deep:
             from .deep import DeepEngine, load_average
 
@@ -230,7 +247,7 @@ def _cmd_verify(args) -> int:
     for sk in info["skipped"]:
         print(f"{sk['id']:26s} {'skipped':22s} {sk['reason']}")
     print(f"\n{info['simulations']} simulations in {info['seconds']:g} s (profile {info['profile']}, falsifier "
-          f"{args.falsifier}); wrote {out_dir}/claims.md and claims.json" + (" (a partial report: --only)" if partial else ""))
+          f"{args.falsifier}); wrote {out_dir}/claims.md and claims.json" + (" (a partial report)" if partial else ""))
     return 0
 
 

@@ -34,6 +34,37 @@ CORPUS: dict[str, list[dict[str, Any]]] = {
          "found": "maglev-ftc verify --profile thorough (2026-12-13), theorem-space Monte Carlo",
          "shows": "slow adaptation: zeta_1 = M_1/varpi_1 = 27 000 kg, zeta_hat_1 climbs ~200 kg/s; the "
                   "error falls from 0.29 to 0.17 mm between 20 and 80 s (decided over 16x the horizon)"},
+        {"point": {"sides": "both", "varpi_left": 0.011484085140050681, "varpi_right": 0.36716299840968425,
+                   "fault_time": 7.425243156030774, "m1_scale": 1.8476502941448, "m2_scale": 1.936718336220574,
+                   "load_scale": 0.8728338271702883, "ks_scale": 7.238998961113352, "k": 250.22148558640816,
+                   "c": 90.7956880846327, "lam": 460.4970905133477, "reference": "sine",
+                   "target": 0.009142461843788623, "liftoff_duration": 1.8176757099030945,
+                   "amplitude": 0.0014840281354263425, "omega": 3.827075966553684},
+         "found": "maglev-ftc verify --profile deep (2026-12-14), theorem-space Monte Carlo sample 22631 of 100 000",
+         "shows": "slower adaptation under a sine target (varpi_1 = 0.0115): feasible and in the gap, the left error "
+                  "is 0.34 mm at 20 s and 0.20 mm at 320 s (16x), so the rule calls it not converging; the kernel "
+                  "finds it at 5e-11 m by 1280 s"},
+        {"point": {"sides": "both", "varpi_left": 0.2793462961957806, "varpi_right": 0.013173592411007884,
+                   "fault_time": 4.832338863052428, "m1_scale": 1.2956625156641897, "m2_scale": 1.8194391289459353,
+                   "load_scale": 0.5718706441049696, "ks_scale": 5.87521476013339, "k": 165.1906560159972,
+                   "c": 50.556282230672494, "lam": 471.5551342872776, "reference": "sine",
+                   "target": 0.012629278190433978, "liftoff_duration": 0.3555121607468126,
+                   "amplitude": 0.0014653724916279317, "omega": 0.5268288386766187},
+         "found": "maglev-ftc verify --profile deep (2026-12-14), theorem-space Monte Carlo sample 59860 of 100 000",
+         "shows": "the same on the right (varpi_2 = 0.0132): 0.33 mm at 20 s, 0.32 mm at 320 s (oracle-confirmed "
+                  "over 320 s); the kernel finds 0.18 mm at 1280 s and 4e-11 m at 5120 s"},
+        {"point": {"sides": "right", "varpi_left": 0.12140486621933406, "varpi_right": 0.9998813246306197,
+                   "fault_time": 4.8538396041840315, "m1_scale": 1.2486010884208516,
+                   "m2_scale": 0.6616655905165552, "load_scale": 1.9821659216935041,
+                   "ks_scale": 0.12311669048268378, "k": 397.333392406063, "c": 173.63382430422732,
+                   "lam": 24190.164244712214, "reference": "liftoff", "target": 0.012200182639062404,
+                   "liftoff_duration": 0.6488319060894158, "amplitude": 0.0010788102736696602,
+                   "omega": 2.9819205439656162},
+         "found": "maglev-ftc verify --profile deep (2026-12-14), theorem-space Monte Carlo sample 39474 of 100 000",
+         "shows": "a kernel-only rise of V (3.4e-4) on a feasible run: inside a seconds-long Rodas4 step the "
+                  "Hermite dense output reads v2 = 0.026 m/s while z2 stays on target; the step ends, Tsit5 and "
+                  "the oracle show no rise (an open kernel defect, tests/maglev/test_integrate.py::"
+                  "test_the_stiff_steps_keep_every_state_on_the_trajectory)"},
     ],
     "paper-gains": [
         {"point": {"varpi_left": 0.04272469687596721, "fault_time": 2.5058312144942922,

@@ -11,6 +11,9 @@ margin to the tolerances below shrinks under a factor 100.
 
 from __future__ import annotations
 
+import contextlib
+import math
+
 #: Integrator accuracy on the paper's scenarios at the default tolerances [m] (measured, above).
 KERNEL_GAP_ERROR_M = 1.0e-10
 
@@ -92,6 +95,29 @@ CONFIRM_GAP_M = 1.0e-6
 CONFIRM_EVENT_S = 1.0e-4
 
 
+#: The choices a user may change for one run (verify --long-factor): name -> (least, largest).
+#: LONG_FACTOR decides verdicts on slow adaptation (the paper states no rate), so it is offered.
+OVERRIDABLE = {"LONG_FACTOR": (EXTENDED_FACTOR, 4096.0)}
+
+
+@contextlib.contextmanager
+def overridden(**values: float):
+    """Run a block with some of these choices changed (names of OVERRIDABLE), restored after."""
+    g = globals()
+    for name, v in values.items():
+        if name not in OVERRIDABLE:
+            raise KeyError(f"{name} is not an overridable tolerance (allowed: {', '.join(OVERRIDABLE)})")
+        lo, hi = OVERRIDABLE[name]
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and lo < v <= hi):
+            raise ValueError(f"{name}: must be a number in ({lo:g}, {hi:g}], got {v!r}")
+    old = {name: g[name] for name in values}
+    g.update({name: float(v) for name, v in values.items()})
+    try:
+        yield
+    finally:
+        g.update(old)
+
+
 def as_dict() -> dict[str, float]:
     """The tolerances as written into the report."""
-    return {k: v for k, v in globals().items() if k.isupper()}
+    return {k: v for k, v in globals().items() if k.isupper() and isinstance(v, (int, float))}

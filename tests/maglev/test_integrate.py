@@ -173,3 +173,42 @@ def test_rk4_is_fixed_step_and_stops_at_breakpoints_too():
     assert status == I.STATUS_OK and stats[I.S_REJECTED] == 0
     assert t_jump in log[:, 0]
     assert y[0] == pytest.approx(t_jump - 2.0 * (1.0 - t_jump), abs=1e-12)
+
+
+#: Found by ``maglev-ftc verify --profile deep`` (2026-12-14; theorem-space sample 39474, a
+#: lyapunov-decrease candidate the oracle rejected): after the right actuator's 0.012 % fault at
+#: 4.85 s, ``auto`` switches to Rodas4, whose steps grow to seconds. The step ends are right (at
+#: t_end = 9.9 s Rodas4 gives v2 = 2e-17 m/s and zeta_hat2 = M2/varpi2 to 1e-11), but the cubic
+#: Hermite dense output inside such a step is not error-controlled: between the ends v2 reads
+#: 0.026 m/s while z2 stays on target, zeta_hat2 reads 231.572 instead of 231.610, and V of eq (23)
+#: "rises" by 3.4e-4. Every metric and monitor sample taken inside a long stiff step can carry
+#: this error. Tsit5 and the scipy oracle agree (v2 ~ 1e-9 m/s, no rise). The gaps of all three
+#: agree to 1.3e-8 m, which is why the agreement harness (gaps, statuses) did not see it. The fix
+#: is Rodas4's own dense output (or a re-step to the sample time), not yet written.
+_RODAS_POINT = {"sides": "right", "varpi_left": 0.12140486621933406, "varpi_right": 0.9998813246306197,
+                "fault_time": 4.8538396041840315, "m1_scale": 1.2486010884208516, "m2_scale": 0.6616655905165552,
+                "load_scale": 1.9821659216935041, "ks_scale": 0.12311669048268378, "k": 397.333392406063,
+                "c": 173.63382430422732, "lam": 24190.164244712214, "reference": "liftoff",
+                "target": 0.012200182639062404, "liftoff_duration": 0.6488319060894158,
+                "amplitude": 0.0010788102736696602, "omega": 2.9819205439656162}
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason="open defect (issue 10): the Hermite dense output inside long Rodas4 "
+                                       "steps is not error-controlled; see _RODAS_POINT")
+@pytest.mark.parametrize("method", ["rodas4", "auto"])
+def test_the_stiff_steps_keep_every_state_on_the_trajectory(method):
+    import numpy as np
+
+    from maglev.simulate import simulate
+    from verify.corpus import unit_point
+    from verify.space import SPACES
+
+    S = SPACES["theorem"]
+    sc = S.scenario(unit_point(S, _RODAS_POINT))
+    ref = simulate(sc.with_updates({"solver.method": "tsit5"}), record=True)
+    res = simulate(sc.with_updates({"solver.method": method}), record=True)
+    k = int(np.searchsorted(res.signals["t"], 9.9))
+    assert abs(res.signals["gap2"][k] - ref.signals["gap2"][k]) < 1e-7  # the gaps agree (this passes)
+    assert abs(res.signals["v2"][k] - ref.signals["v2"][k]) < 1e-6
+    assert abs(res.signals["zeta_hat2"][k] - ref.signals["zeta_hat2"][k]) < 1e-3
+    assert res.flat["v_max_increase"] < 1e-9

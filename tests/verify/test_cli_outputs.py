@@ -50,3 +50,30 @@ def test_only_claims_that_do_not_apply_to_the_law_is_a_conflict(tmp_path, monkey
     monkeypatch.chdir(tmp_path)
     assert main(["verify", "--controller", "passive", "--only", paper_only[0]]) == 2
     assert "conflicts with --controller passive" in capsys.readouterr().err
+
+
+def test_another_long_factor_is_a_partial_report_that_says_so(tmp_path, monkeypatch, capsys):
+    from verify import tolerances as T
+
+    monkeypatch.chdir(tmp_path)
+    before = T.LONG_FACTOR
+    assert main(["verify", "--only", ONE, "--long-factor", "64", "-q"]) == 0
+    assert T.LONG_FACTOR == before  # restored after the run
+    out = tmp_path / "results" / "verify" / f"partial-only-{ONE}-long_factor-64.0"
+    doc = json.loads((out / "claims.json").read_text())
+    assert doc["partial"] is True and doc["selection"] == {"only": [ONE], "long_factor": 64.0}
+    assert doc["tolerances"]["LONG_FACTOR"] == 64.0
+    md = (out / "claims.md").read_text()
+    assert "--long-factor 64" in md and "decided over 64x their horizon" in md
+    # the default factor, given explicitly, is the default report
+    assert main(["verify", "--only", ONE, "--long-factor", str(before), "-q"]) == 0
+    assert (tmp_path / "results" / "verify" / f"partial-only-{ONE}" / "claims.json").exists()
+
+
+def test_a_bad_long_factor_is_one_line_and_exit_2(capsys):
+    for argv in (["--long-factor", "4"], ["--long-factor", "nan"], ["--long-factor", "1e9"],
+                 ["--long-factor", "64", "--compare-falsifiers"]):
+        capsys.readouterr()
+        assert main(["verify", *argv]) == 2, argv
+        err = capsys.readouterr().err.strip()
+        assert err.count("\n") == 0 and "--long-factor" in err and "Traceback" not in err, err
