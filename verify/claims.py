@@ -639,8 +639,9 @@ def check_lyapunov(ctx: Context) -> Outcome:
         if not (cex and cex.get("command")):
             verdict = premise_verdict(0, len(rise))  # the kernel's rise is not confirmed: not counted
             unconfirmed_rise = len(rise_feasible)
-    elif rise:
-        cands, deps = _reduced_candidates(ctx, THEOREM, U, rise, lambda m, sc: C.lyapunov_margin(m) < 0)
+    infeasible_rise = [i for i in rise if i not in set(rise_feasible)]
+    if not (cex and cex.get("command")) and infeasible_rise:  # then show where V does rise: an infeasible law
+        cands, deps = _reduced_candidates(ctx, THEOREM, U, infeasible_rise, lambda m, sc: C.lyapunov_margin(m) < 0)
         cex = _counterexample(ctx, "lyapunov-decrease", THEOREM, cands, "v-increase",
                               "V rises where the sqrt argument of eq (20) is negative; reduced towards Section 5", deps)
     ev = (f"V (eq 23) rose by more than {T.TOL_V_INCREASE:g} inside a constant-fault segment in {len(rise)}/{n} "
