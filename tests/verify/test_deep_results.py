@@ -27,9 +27,15 @@ def _docs():
 def test_deep_run_has_1e5_samples_per_space_and_its_wall_time():
     _, deep = _docs()
     assert deep["profile"] == "deep" and deep["run"]["seconds"] > 0 and "deep" in deep["run"]
+    whole: dict[str, int] = {}
     for c in deep["claims"]:
         for sp in (c.get("bounds") or {}).get("spaces", []):
-            assert sp["random_samples"] >= 100_000, (c["id"], sp["space"])
+            if sp["population"] == "every sample of the space":
+                whole[sp["space"]] = max(whole.get(sp["space"], 0), sp["random_samples"])
+            else:  # a claim on part of a space (both-actuators: both sides faulty) counts its part
+                assert 0 < sp["random_samples"] < 100_000, (c["id"], sp["space"], sp["population"])
+    assert set(whole) == {"theorem", "paper-gains", "global", "full-model"}, whole
+    assert all(n >= 100_000 for n in whole.values()), whole
 
 
 def test_quick_verdicts_equal_the_deep_verdicts():
