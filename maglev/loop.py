@@ -1054,8 +1054,10 @@ def observe(rhs, lyap, kind, t0, h, t_stop, y0, y1, K, n, c):
                 I.dense(kind, (tr - t0) / h, h, y0, y1, K, n, yr)
                 _record(rhs, lyap, tr, yr, c)
             ms[O_KREC] += 1.0
-    # monitors: their grid's samples in [t0, t_stop] (a hook; nothing without monitors)
-    if p.mon_nat > 0:
+    # monitors: their grid's samples in [t0, t_stop], or the run's start at the accepted points
+    # (a hook; nothing without monitors, nothing after the start at the accepted points, whose
+    # step ends _interval samples: the call alone cost a third of a sample)
+    if p.mon_nat > 0 and (p.mon_dt > 0.0 or w[W_MON_K] == 0.0):
         _mon_step(rhs, lyap, kind, t0, h, t_stop, y0, y1, K, n, c)
     # observation points in (t0, t_stop]: a uniform grid no coarser than observe_dt, the tail
     # window's start, and t_stop itself
