@@ -143,18 +143,25 @@ def _need(law, cols: list[str], code) -> tuple[int, bool]:
 
 
 _PACKED: dict[tuple, dict[str, Any]] = {}
+_LAST: tuple = (None, None, None)  # the latest call's (program, law's key, fields)
 
 
 def pack_fields(program: Program, law) -> dict[str, Any]:
     """The parameter-record fields (``mon_*`` of :data:`maglev.loop.PARAM_DTYPE`) of a program
-    (cached: the scenarios of a batch mostly share their programs)."""
-    key = (program, law.name, law.origin)
-    fields = _PACKED.get(key)
-    if fields is None:
-        fields = _pack_fields(program, law)
-        if len(_PACKED) > 4096:
-            _PACKED.clear()
-        _PACKED[key] = fields
+    (cached: the scenarios of a batch mostly share their programs, mostly the same object,
+    which is recognised before the program is hashed)."""
+    global _LAST
+    law_key = (law.name, law.origin)
+    last_program, last_law, fields = _LAST
+    if last_program is not program or last_law != law_key:
+        key = (program,) + law_key
+        fields = _PACKED.get(key)
+        if fields is None:
+            fields = _pack_fields(program, law)
+            if len(_PACKED) > 4096:
+                _PACKED.clear()
+            _PACKED[key] = fields
+        _LAST = (program, law_key, fields)
     return dict(fields)
 
 

@@ -494,25 +494,41 @@ class _Template:
             return ("atom", index[key])
 
         self.plans = {name: plan(f.tree) for name, f in formulas.items()}
-        self.combine = [(name, _compiled(p)) for name, p in self.plans.items()]
+        self.combine = [(ROBUSTNESS_PREFIX + name, _compiled(p)) for name, p in self.plans.items()]
         self.consts = sorted({arg for _, _, code in self.atoms for op, arg in code if op == "const"}, key=repr)
+        # the named constants the constants and the windows name: with the trace (dt, kend)
+        # they determine the program, so the program is cached by their values
+        names: set[str] = set()
+        for c in self.consts:
+            _names(c, names)
+        for _, node, _ in self.atoms:
+            if node is not None and node.lo is not None:
+                _names(node.lo, names)
+                _names(node.hi, names)
+        self.names = tuple(sorted(names))
+        self._getters = tuple(SYMBOLS[name][0] for name in self.names)
         self._cache: dict[tuple, MON.Program] = {}
 
     def program(self, sc: Scenario) -> MON.Program:
+        """The atoms resolved for ``sc`` (once per distinct trace and named-constant values: a
+        batch's scenarios mostly share them, and resolving costs more than the kernel's
+        monitoring of a whole run at the accepted points)."""
         dt, kend = MON.grid(sc)
-        memo: dict[str, float] = {}
-        values = {c: _const(c, sc, memo) for c in self.consts}
-        windows = []
-        for kind, node, _ in self.atoms:
-            windows.append(((0, 0) if dt > 0 else (0.0, 0.0)) if node is None else _window(node, sc, dt, kend, memo))
-        key = (dt, kend, tuple(values[c] for c in self.consts), tuple(windows))
+        named = tuple(float(get(sc)) for get in self._getters)
+        key = (dt, kend, named)
         prog = self._cache.get(key)
         if prog is None:
+            memo = dict(zip(self.names, named))
+            values = {c: _const(c, sc, memo) for c in self.consts}
+            windows = []
+            for kind, node, _ in self.atoms:
+                windows.append(((0, 0) if dt > 0 else (0.0, 0.0)) if node is None
+                               else _window(node, sc, dt, kend, memo))
             atoms = tuple(MON.Atom(kind, lo, hi, tuple((op, values[arg] if op == "const" else arg) for op, arg in code))
                           for (kind, _, code), (lo, hi) in zip(self.atoms, windows))
-            prog = self._cache[key] = MON.Program(dt, kend, atoms)
-            if len(self._cache) > 4096:
+            if len(self._cache) >= 4096:
                 self._cache.clear()
+            prog = self._cache[key] = MON.Program(dt, kend, atoms)
         return prog
 
 
@@ -596,10 +612,11 @@ class Monitors:
 
     def outputs(self, values: np.ndarray, sc: Scenario) -> dict[str, Any]:
         tpl = self._template(sc.law)
-        atoms = values[1:].tolist()
-        out: dict[str, Any] = {"stl_samples": int(values[0])}
-        for name, comb in tpl.combine:
-            out[ROBUSTNESS_PREFIX + name] = comb(atoms)
+        block = values.tolist()
+        atoms = block[1:]
+        out: dict[str, Any] = {"stl_samples": int(block[0])}
+        for key, comb in tpl.combine:
+            out[key] = comb(atoms)
         return out
 
 
