@@ -4,8 +4,10 @@ The main check simulates random points of every verify space (stopped runs inclu
 each formula's robustness with the kernel's monitors while it integrates (no signals stored)
 and with RTAMT's offline discrete-time interpreter on the signals the same run records at the
 monitors' samples, and asks them to agree to 1e-9 relative; verify.stl's numpy evaluator (what
-the oracle's confirmation computes on the oracle's trajectory) is held to the same. The default
-run takes a few dozen trajectories; ``-m slow`` a few hundred per space.
+the oracle's confirmation computes on the oracle's trajectory) does the same arithmetic in the
+same order as the kernel and must give the kernel's number exactly, which pins the kernel's
+monitor arithmetic bit for bit. The default run takes a few dozen trajectories; ``-m slow`` a few
+hundred per space.
 """
 
 import math
@@ -49,6 +51,10 @@ def _close(a: float, b: float) -> bool:
     return abs(a - b) <= 1e-9 * max(abs(a), abs(b))
 
 
+def _same(a: float, b: float) -> bool:
+    return a == b or (math.isnan(a) and math.isnan(b))
+
+
 def _compare(space_name: str, n: int, seed: int, monitor_dt=None) -> dict:
     space = SPACES[space_name]
     U = space.sample(n, np.random.SeedSequence(seed))
@@ -69,9 +75,10 @@ def _compare(space_name: str, n: int, seed: int, monitor_dt=None) -> dict:
             assert res.flat[stl.robustness_key(name)] == kernel  # recording changes nothing
             ref = stl.rtamt_robustness(f, res, tr)
             assert _close(kernel, ref), (space_name, name, kernel, ref, sc.to_dict())
-            # the numpy evaluator (the oracle's confirmation uses it) is the same semantics too
+            # the numpy evaluator (the oracle's confirmation uses it): the same semantics, and the
+            # same arithmetic in the same order as the kernel's monitors, so the same number
             mine = stl.robustness(f, tr, sc)
-            assert _close(mine, ref), (space_name, name, mine, ref, sc.to_dict())
+            assert _same(mine, kernel), (space_name, name, mine, kernel, sc.to_dict())
     return {"runs": len(statuses), "stopped": sum(s != "ok" for s in statuses)}
 
 
