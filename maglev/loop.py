@@ -53,9 +53,11 @@ __all__ = ["PARAM_DTYPE", "STATUS_NAMES", "CORE_METRICS", "MAGNET_METRICS", "COR
 
 _f8, _i8 = np.float64, np.int64
 
-#: Monitors (see "Monitors" below): floats of a trajectory's monitor program, and its atoms.
-MON_PROG = 256
+#: Monitors (see "Monitors" below): a trajectory's atoms, and the floats of its packed program.
 MON_ATOMS = 12
+#: An atom of n opcode pairs packs into at most 2 n + 8 numbers (see MON_HEAD), 4 more than as
+#: bare pairs with a 4-number header: every program that fitted 256 numbers then still fits.
+MON_PROG = 256 + 4 * MON_ATOMS
 
 STATUS_OK, STATUS_CONTACT, STATUS_DROP = 0, 1, 2
 STATUS_DIVERGED, STATUS_STEP_LIMIT = I.STATUS_DIVERGED, I.STATUS_STEP_LIMIT
@@ -219,6 +221,15 @@ MON_NEED_EXO, MON_NEED_RHS, MON_NEED_V = 1, 2, 4
  MOP_MAX) = range(1, 11)
 #: An atom's kind: the minimum ('always') or the maximum ('eventually') over its window.
 MON_MIN, MON_MAX = 0, 1
+#: A packed atom (maglev.monitor.pack_fields): a header of MON_HEAD numbers (kind, window lo,
+#: window hi, MOP_MIN or MOP_MAX: how its terms combine, the number of terms, the atom's size),
+#: then its terms. The atom's expression is its terms combined from the left (an 'and' / 'or'
+#: chain of predicates); a term is one of the common predicate shapes, MON_TERM numbers (kind,
+#: i, j, c) evaluated directly: MT_SIG_C row[i] - c (sig >= c), MT_C_SIG c - row[i] (sig <= c),
+#: MT_C_ABSDIFF c - |row[i] - row[j]| (|sig - sig| <= c); or any other expression, MT_PROG, its
+#: number of opcode pairs and the pairs, evaluated by the stack machine.
+MON_HEAD, MON_TERM = 6, 4
+MT_PROG, MT_SIG_C, MT_C_SIG, MT_C_ABSDIFF = 0, 1, 2, 3
 
 #: contact (either gap at min_gap), and each magnet reaching its skids.
 N_EVENTS = 3
@@ -1120,7 +1131,10 @@ def observe(rhs, lyap, kind, t0, h, t_stop, y0, y1, K, n, c):
 # nothing at all without monitors: the observer's per-step cost is unchanged then. At the
 # accepted points a step's end is sampled inside the observer's own observation of it
 # (_interval), which has just evaluated the vector field, the time-only signals and V there:
-# the sample then costs the expression programs alone. The per-sample functions are inlined
+# the sample then costs the expression programs alone. An atom is evaluated as a chain of
+# terms (MON_HEAD): the common predicates (a signal against a constant, the distance of two
+# signals against a constant) directly, any other expression by the stack machine, whose
+# dispatch per opcode cost several times the arithmetic. The per-sample functions are inlined
 # (numba's IR inlining): called once per sample, their call overhead (the closure tuple c
 # passed by value) was half of a sample's cost.
 
@@ -1182,7 +1196,7 @@ def _nan_min(a, b):
 
 @_mon_inline
 def _mon_eval(prog, start, length, row, stack):
-    """Value of the atom program prog[start : start + 2 length] on one sample's row."""
+    """Value of the program prog[start : start + 2 length] (opcode pairs) on one sample's row."""
     sp = 0
     for i in range(length):
         op = int(prog[start + 2 * i])
@@ -1217,6 +1231,25 @@ def _mon_eval(prog, start, length, row, stack):
 
 
 @_mon_inline
+def _mon_term(prog, q, row, stack):
+    """Value of the term packed from prog[q] on (see MON_HEAD) on one sample's row."""
+    kind = prog[q]
+    if kind == MT_SIG_C:
+        return row[int(prog[q + 1])] - prog[q + 3]
+    if kind == MT_C_SIG:
+        return prog[q + 3] - row[int(prog[q + 1])]
+    if kind == MT_C_ABSDIFF:
+        return prog[q + 3] - abs(row[int(prog[q + 1])] - row[int(prog[q + 2])])
+    return _mon_eval(prog, q + 2, int(prog[q + 1]), row, stack)
+
+
+@_mon_inline
+def _mon_next(prog, q):
+    """Where the term after the one at prog[q] starts."""
+    return q + (2 + 2 * int(prog[q + 1]) if prog[q] == MT_PROG else MON_TERM)
+
+
+@_mon_inline
 def _mon_apply(p, w, k_lo, k_hi):
     """One sample (its row in the monitor's row) for the grid samples k_lo..k_hi (one sample, or
     the held final state for every sample after the run's end): the derived v_rise, then every
@@ -1240,18 +1273,19 @@ def _mon_apply(p, w, k_lo, k_hi):
     stack = w[W_MON_STACK:W_MON_STACK + MON_STACK]
     o = 0
     for a in range(p.mon_nat):
-        kind = prog[o]
-        ka = prog[o + 1]
-        kb = prog[o + 2]
-        length = int(prog[o + 3])
-        if ka <= k_hi and k_lo <= kb:
-            v = _mon_eval(prog, o + 4, length, row, stack)
+        if prog[o + 1] <= k_hi and k_lo <= prog[o + 2]:
+            q = o + MON_HEAD
+            v = _mon_term(prog, q, row, stack)
+            for i in range(1, int(prog[o + 4])):
+                q = _mon_next(prog, q)
+                u = _mon_term(prog, q, row, stack)
+                v = _nan_min(v, u) if prog[o + 3] == MOP_MIN else -_nan_min(-v, -u)
             acc = w[W_MON_ACC + a]
             if v != v or acc != acc:
                 w[W_MON_ACC + a] = math.nan
-            elif (kind == MON_MIN and v < acc) or (kind == MON_MAX and v > acc):
+            elif (prog[o] == MON_MIN and v < acc) or (prog[o] == MON_MAX and v > acc):
                 w[W_MON_ACC + a] = v
-        o += 4 + 2 * length
+        o += int(prog[o + 5])
     w[W_MON_N] += 1.0
 
 
@@ -1262,7 +1296,7 @@ def _mon_start(p, w):
     o = 0
     for a in range(p.mon_nat):
         w[W_MON_ACC + a] = math.inf if prog[o] == MON_MIN else -math.inf
-        o += 4 + 2 * int(prog[o + 3])
+        o += int(prog[o + 5])
 
 
 @_mon_inline

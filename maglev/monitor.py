@@ -147,9 +147,10 @@ _LAST: tuple = (None, None, None)  # the latest call's (program, law's key, fiel
 
 
 def pack_fields(program: Program, law) -> dict[str, Any]:
-    """The parameter-record fields (``mon_*`` of :data:`maglev.loop.PARAM_DTYPE`) of a program
-    (cached: the scenarios of a batch mostly share their programs, mostly the same object,
-    which is recognised before the program is hashed)."""
+    """The parameter-record fields (``mon_*`` of :data:`maglev.loop.PARAM_DTYPE`) of a program,
+    each atom packed as a chain of terms (:data:`maglev.loop.MON_HEAD`; cached: the scenarios of
+    a batch mostly share their programs, mostly the same object, which is recognised before the
+    program is hashed)."""
     global _LAST
     law_key = (law.name, law.origin)
     last_program, last_law, fields = _LAST
@@ -163,6 +164,50 @@ def pack_fields(program: Program, law) -> dict[str, Any]:
             _PACKED[key] = fields
         _LAST = (program, law_key, fields)
     return dict(fields)
+
+
+def _parse(code) -> tuple:
+    """The expression tree of a well-formed atom program: nodes (op, arg, children, start, end),
+    code[start:end] the node's own program."""
+    stack: list[tuple] = []
+    for k, (op, arg) in enumerate(code):
+        arity = _ARITY.get(OPCODES[op], 2)
+        kids = tuple(stack[len(stack) - arity:]) if arity else ()
+        del stack[len(stack) - arity:]
+        stack.append((op, arg, kids, kids[0][3] if kids else k, k + 1))
+    return stack[0]
+
+
+def _term(node, code) -> tuple:
+    """One term of an atom as the kernel evaluates it: (MT_*, i, j, c) for the common shapes,
+    or (MT_PROG, its program) for any other expression."""
+    op, _, kids, start, end = node
+    if op == "sub":
+        a, b = kids
+        if a[0] == "sig" and b[0] == "const":
+            return (L.MT_SIG_C, int(a[1]), 0, float(b[1]))
+        if a[0] == "const" and b[0] == "sig":
+            return (L.MT_C_SIG, int(b[1]), 0, float(a[1]))
+        if a[0] == "const" and b[0] == "abs" and b[2][0][0] == "sub":
+            u, v = b[2][0][2]
+            if u[0] == "sig" and v[0] == "sig":
+                return (L.MT_C_ABSDIFF, int(u[1]), int(v[1]), float(a[1]))
+    return (L.MT_PROG, code[start:end])
+
+
+def _terms(code) -> tuple[str, list[tuple]]:
+    """An atom's expression as a chain of terms: ('min' | 'max', terms) such that combining the
+    terms from the left with that operation is the expression, evaluated in the same order
+    (the operands along the left spine of a chain of the same operation; an expression that is
+    no 'min' or 'max' is one term)."""
+    root = _parse(code)
+    if root[0] not in ("min", "max"):
+        return "min", [_term(root, code)]
+    chain, node, right = root[0], root, []
+    while node[0] == chain:
+        right.append(node[2][1])
+        node = node[2][0]
+    return chain, [_term(n, code) for n in [node] + right[::-1]]
 
 
 def _pack_fields(program: Program, law) -> dict[str, Any]:
@@ -188,13 +233,23 @@ def _pack_fields(program: Program, law) -> dict[str, Any]:
                 raise ValueError(f"monitor signal column {arg} out of range")
         if depth != 1:
             raise ValueError("monitor atom program leaves more than one value")
-        size = 4 + 2 * len(atom.code)
+        chain, terms = _terms(atom.code)
+        size = L.MON_HEAD + sum(2 + 2 * len(t[1]) if t[0] == L.MT_PROG else L.MON_TERM for t in terms)
         if o + size > L.MON_PROG:
             raise ParameterError("monitors", f"the atoms' programs need more than {L.MON_PROG} numbers")
-        prog[o:o + 4] = (L.MON_MIN if atom.kind == "min" else L.MON_MAX, atom.lo, atom.hi, len(atom.code))
-        for i, (op, arg) in enumerate(atom.code):
-            prog[o + 4 + 2 * i] = OPCODES[op]
-            prog[o + 5 + 2 * i] = float(arg) if arg is not None else 0.0
+        prog[o:o + L.MON_HEAD] = (L.MON_MIN if atom.kind == "min" else L.MON_MAX, atom.lo, atom.hi,
+                                  L.MOP_MIN if chain == "min" else L.MOP_MAX, len(terms), size)
+        q = o + L.MON_HEAD
+        for term in terms:
+            if term[0] == L.MT_PROG:
+                prog[q:q + 2] = (L.MT_PROG, len(term[1]))
+                for i, (op, arg) in enumerate(term[1]):
+                    prog[q + 2 + 2 * i] = OPCODES[op]
+                    prog[q + 3 + 2 * i] = float(arg) if arg is not None else 0.0
+                q += 2 + 2 * len(term[1])
+            else:
+                prog[q:q + L.MON_TERM] = term
+                q += L.MON_TERM
         o += size
         n_, v_ = _need(law, cols, atom.code)
         need |= n_
