@@ -41,6 +41,7 @@ oracle confirmation's evaluator), to 1e-9 relative. docs/verify-stl.md is the us
 from __future__ import annotations
 
 import math
+import operator
 import re
 import time
 from dataclasses import dataclass
@@ -51,6 +52,7 @@ import numpy as np
 from maglev import monitor as MON
 from maglev.errors import ParameterError, UsageError
 from maglev.params import Scenario
+from maglev.registry import get_law
 
 from . import tolerances as TOL
 
@@ -533,11 +535,11 @@ class _Template:
 
 
 def _compiled(plan):
-    """:func:`_combine` of one plan as a closure (outputs() runs once per trajectory)."""
+    """:func:`_combine` of one plan as a closure of the atoms' values, a list of floats
+    (outputs() runs once per trajectory)."""
     kind = plan[0]
     if kind == "atom":
-        i = plan[1]
-        return lambda v: float(v[i])
+        return operator.itemgetter(plan[1])
     if kind == "not":
         f = _compiled(plan[1])
         return lambda v: -f(v)
@@ -599,6 +601,9 @@ class Monitors:
         return f"Monitors({', '.join(self.formulas)})"
 
     def _template(self, law) -> _Template:
+        """The formulas compiled for ``law``. program() and outputs() run once per trajectory
+        and resolve the law as Scenario.law does, without its import of the registry (half a
+        microsecond, a tenth of the monitors' Python cost per trajectory)."""
         key = (law.name, law.origin)
         tpl = self._templates.get(key)
         if tpl is None:
@@ -608,10 +613,10 @@ class Monitors:
         return tpl
 
     def program(self, sc: Scenario) -> MON.Program:
-        return self._template(sc.law).program(sc)
+        return self._template(get_law(sc.controller)).program(sc)
 
     def outputs(self, values: np.ndarray, sc: Scenario) -> dict[str, Any]:
-        tpl = self._template(sc.law)
+        tpl = self._template(get_law(sc.controller))
         block = values.tolist()
         atoms = block[1:]
         out: dict[str, Any] = {"stl_samples": int(block[0])}
