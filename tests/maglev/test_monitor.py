@@ -16,6 +16,7 @@ import pytest
 
 from maglev import loop as L
 from maglev import monitor as MON
+from maglev.errors import ParameterError
 from maglev.experiments import experiment
 
 LAW = experiment(1, 2).law
@@ -143,7 +144,7 @@ def test_packed_atoms_are_the_stack_machine_bit_for_bit():
         program = MON.Program(0.0, -1, tuple(atoms))
         try:
             MON.pack_fields(program, LAW)
-        except Exception as err:  # too long for one run: draw another
+        except ParameterError as err:  # too long for one run: draw another
             assert "numbers" in str(err)
             continue
         rows = [_row(rng) for _ in range(3)]
