@@ -41,6 +41,7 @@ oracle confirmation's evaluator), to 1e-9 relative. docs/verify-stl.md is the us
 from __future__ import annotations
 
 import math
+import operator
 import re
 import time
 from dataclasses import dataclass
@@ -51,6 +52,7 @@ import numpy as np
 from maglev import monitor as MON
 from maglev.errors import ParameterError, UsageError
 from maglev.params import Scenario
+from maglev.registry import get_law
 
 from . import tolerances as TOL
 
@@ -494,34 +496,50 @@ class _Template:
             return ("atom", index[key])
 
         self.plans = {name: plan(f.tree) for name, f in formulas.items()}
-        self.combine = [(name, _compiled(p)) for name, p in self.plans.items()]
+        self.combine = [(ROBUSTNESS_PREFIX + name, _compiled(p)) for name, p in self.plans.items()]
         self.consts = sorted({arg for _, _, code in self.atoms for op, arg in code if op == "const"}, key=repr)
+        # the named constants the constants and the windows name: with the trace (dt, kend)
+        # they determine the program, so the program is cached by their values
+        names: set[str] = set()
+        for c in self.consts:
+            _names(c, names)
+        for _, node, _ in self.atoms:
+            if node is not None and node.lo is not None:
+                _names(node.lo, names)
+                _names(node.hi, names)
+        self.names = tuple(sorted(names))
+        self._getters = tuple(SYMBOLS[name][0] for name in self.names)
         self._cache: dict[tuple, MON.Program] = {}
 
     def program(self, sc: Scenario) -> MON.Program:
+        """The atoms resolved for ``sc`` (once per distinct trace and named-constant values: a
+        batch's scenarios mostly share them, and resolving costs more than the kernel's
+        monitoring of a whole run at the accepted points)."""
         dt, kend = MON.grid(sc)
-        memo: dict[str, float] = {}
-        values = {c: _const(c, sc, memo) for c in self.consts}
-        windows = []
-        for kind, node, _ in self.atoms:
-            windows.append(((0, 0) if dt > 0 else (0.0, 0.0)) if node is None else _window(node, sc, dt, kend, memo))
-        key = (dt, kend, tuple(values[c] for c in self.consts), tuple(windows))
+        named = tuple(float(get(sc)) for get in self._getters)
+        key = (dt, kend, named)
         prog = self._cache.get(key)
         if prog is None:
+            memo = dict(zip(self.names, named))
+            values = {c: _const(c, sc, memo) for c in self.consts}
+            windows = []
+            for kind, node, _ in self.atoms:
+                windows.append(((0, 0) if dt > 0 else (0.0, 0.0)) if node is None
+                               else _window(node, sc, dt, kend, memo))
             atoms = tuple(MON.Atom(kind, lo, hi, tuple((op, values[arg] if op == "const" else arg) for op, arg in code))
                           for (kind, _, code), (lo, hi) in zip(self.atoms, windows))
-            prog = self._cache[key] = MON.Program(dt, kend, atoms)
-            if len(self._cache) > 4096:
+            if len(self._cache) >= 4096:
                 self._cache.clear()
+            prog = self._cache[key] = MON.Program(dt, kend, atoms)
         return prog
 
 
 def _compiled(plan):
-    """:func:`_combine` of one plan as a closure (outputs() runs once per trajectory)."""
+    """:func:`_combine` of one plan as a closure of the atoms' values, a list of floats
+    (outputs() runs once per trajectory)."""
     kind = plan[0]
     if kind == "atom":
-        i = plan[1]
-        return lambda v: float(v[i])
+        return operator.itemgetter(plan[1])
     if kind == "not":
         f = _compiled(plan[1])
         return lambda v: -f(v)
@@ -583,6 +601,9 @@ class Monitors:
         return f"Monitors({', '.join(self.formulas)})"
 
     def _template(self, law) -> _Template:
+        """The formulas compiled for ``law``. program() and outputs() run once per trajectory
+        and resolve the law as Scenario.law does, without its import of the registry (half a
+        microsecond, a tenth of the monitors' Python cost per trajectory)."""
         key = (law.name, law.origin)
         tpl = self._templates.get(key)
         if tpl is None:
@@ -592,14 +613,15 @@ class Monitors:
         return tpl
 
     def program(self, sc: Scenario) -> MON.Program:
-        return self._template(sc.law).program(sc)
+        return self._template(get_law(sc.controller)).program(sc)
 
     def outputs(self, values: np.ndarray, sc: Scenario) -> dict[str, Any]:
-        tpl = self._template(sc.law)
-        atoms = values[1:].tolist()
-        out: dict[str, Any] = {"stl_samples": int(values[0])}
-        for name, comb in tpl.combine:
-            out[ROBUSTNESS_PREFIX + name] = comb(atoms)
+        tpl = self._template(get_law(sc.controller))
+        block = values.tolist()
+        atoms = block[1:]
+        out: dict[str, Any] = {"stl_samples": int(block[0])}
+        for key, comb in tpl.combine:
+            out[key] = comb(atoms)
         return out
 
 
