@@ -206,19 +206,19 @@ class _Parser:
             return Bool("implies", (a, self.formula()))
         return a
 
-    def disj(self):
-        parts = [self.conj()]
-        while self.peek()[1] == "or":
+    def _chain(self, op: str, operand):
+        """operand (op operand)*: one operand as it is, several as one n-ary Bool."""
+        parts = [operand()]
+        while self.peek()[1] == op:
             self.take()
-            parts.append(self.conj())
-        return parts[0] if len(parts) == 1 else Bool("or", tuple(parts))
+            parts.append(operand())
+        return parts[0] if len(parts) == 1 else Bool(op, tuple(parts))
+
+    def disj(self):
+        return self._chain("or", self.conj)
 
     def conj(self):
-        parts = [self.unary()]
-        while self.peek()[1] == "and":
-            self.take()
-            parts.append(self.unary())
-        return parts[0] if len(parts) == 1 else Bool("and", tuple(parts))
+        return self._chain("and", self.unary)
 
     def unary(self):
         kind, val = self.peek()
