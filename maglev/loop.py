@@ -981,6 +981,55 @@ def _interval(rhs, lyap, kind, t0, h, ta, tb, y0, y1, K, n, c, yb, wb, at_stop):
     ms[O_TPREV] = tb
 
 
+#: numba's IR inlining, for the small functions called once per recorded row or monitor sample
+#: (their call overhead, the closure tuple c passed by value, is comparable to their work).
+_inline = nb.njit(cache=False, fastmath=False, error_model="numpy", _nrt=False, inline="always")
+
+
+# A recorded row (and a monitor's sample, which has the same columns) in three groups, by what
+# each needs evaluated first: the state alone; the exogenous signals at t (exogenous()); the
+# vector field at (t, y) (commands, forces, the law's diagnostics). V (column 14) is the fourth.
+
+
+@_inline
+def _row_state(p, row, t, y):
+    """Time, positions, velocities and the law's states."""
+    row[0] = t
+    row[1] = y[0]
+    row[2] = y[2]
+    row[5] = y[1]
+    row[6] = y[3]
+    for j in range(p.n_law):
+        row[N_CORE_SIGNALS + j] = y[p.n_plant + j]
+
+
+@_inline
+def _row_exogenous(row, y, w):
+    """Gaps, x_d, varpi and the track, from the exogenous signals in w."""
+    row[3] = y[0] - w[W_EX + E_ZG1]
+    row[4] = y[2] - w[W_EX + E_ZG2]
+    row[7] = w[W_EX + E_XD]
+    row[15] = w[W_EX + E_W1]
+    row[16] = w[W_EX + E_W2]
+    row[17] = w[W_EX + E_ZG1]
+    row[18] = w[W_EX + E_ZG2]
+
+
+@_inline
+def _row_vector_field(p, row, w):
+    """Commanded and actual currents, forces and the law's diagnostics, from the last
+    evaluation of the vector field (at a sampled law's sample: its diagnostics there)."""
+    row[8] = w[W_ICMD]
+    row[9] = w[W_ICMD + 1]
+    row[10] = w[W_PAUX]
+    row[11] = w[W_PAUX + 1]
+    row[12] = w[W_PAUX + 2]
+    row[13] = w[W_PAUX + 3]
+    src = W_DIAG_S if p.ts > 0.0 else W_OUT + 2
+    for q in range(2 * p.n_diag):
+        row[N_CORE_SIGNALS + p.n_law + q] = w[src + q]
+
+
 @leaf
 def _record(rhs, lyap, t, y, c):
     """One row of the recorded signals at (t, y) (the vector field evaluated there)."""
@@ -992,35 +1041,11 @@ def _record(rhs, lyap, t, y, c):
     if r >= rec.shape[0]:
         return
     rhs(t, y, w[W_DY:W_DY + NMAX], c)
-    npl = p.n_plant
-    nl = p.n_law
     row = rec[r]
-    row[0] = t
-    row[1] = y[0]
-    row[2] = y[2]
-    row[3] = y[0] - w[W_EX + E_ZG1]
-    row[4] = y[2] - w[W_EX + E_ZG2]
-    row[5] = y[1]
-    row[6] = y[3]
-    row[7] = w[W_EX + E_XD]
-    row[8] = w[W_ICMD]
-    row[9] = w[W_ICMD + 1]
-    row[10] = w[W_PAUX]
-    row[11] = w[W_PAUX + 1]
-    row[12] = w[W_PAUX + 2]
-    row[13] = w[W_PAUX + 3]
+    _row_state(p, row, t, y)
+    _row_exogenous(row, y, w)
+    _row_vector_field(p, row, w)
     row[14] = _v_here(lyap, t, y, c)
-    row[15] = w[W_EX + E_W1]
-    row[16] = w[W_EX + E_W2]
-    row[17] = w[W_EX + E_ZG1]
-    row[18] = w[W_EX + E_ZG2]
-    col = N_CORE_SIGNALS
-    for j in range(nl):
-        row[col + j] = y[npl + j]
-    col += nl
-    src = W_DIAG_S if p.ts > 0.0 else W_OUT + 2
-    for q in range(2 * p.n_diag):
-        row[col + q] = w[src + q]
     ms[O_ROWS] = r + 1
 
 
@@ -1138,10 +1163,7 @@ def observe(rhs, lyap, kind, t0, h, t_stop, y0, y1, K, n, c):
 # (numba's IR inlining): called once per sample, their call overhead (the closure tuple c
 # passed by value) was half of a sample's cost.
 
-_mon_inline = nb.njit(cache=False, fastmath=False, error_model="numpy", _nrt=False, inline="always")
-
-
-@_mon_inline
+@_inline
 def _mon_row(rhs, lyap, t, y, c, fresh, v_fresh):
     """The monitored signals of one sample at (t, y) into the monitor's row (the recorded row's
     columns, as _record computes them; only the groups mon_need asks for). ``fresh``: the
@@ -1151,42 +1173,20 @@ def _mon_row(rhs, lyap, t, y, c, fresh, v_fresh):
     w = c[2]
     row = w[W_MON_ROW:W_MON_ROW + MON_ROW]
     need = p.mon_need
-    npl = p.n_plant
-    nl = p.n_law
-    row[0] = t
-    row[1] = y[0]
-    row[2] = y[2]
-    row[5] = y[1]
-    row[6] = y[3]
-    for j in range(nl):
-        row[N_CORE_SIGNALS + j] = y[npl + j]
+    _row_state(p, row, t, y)
     if need & MON_NEED_RHS:
         if not fresh:
             rhs(t, y, w[W_DY:W_DY + NMAX], c)
-        row[8] = w[W_ICMD]
-        row[9] = w[W_ICMD + 1]
-        row[10] = w[W_PAUX]
-        row[11] = w[W_PAUX + 1]
-        row[12] = w[W_PAUX + 2]
-        row[13] = w[W_PAUX + 3]
-        src = W_DIAG_S if p.ts > 0.0 else W_OUT + 2
-        for q in range(2 * p.n_diag):
-            row[N_CORE_SIGNALS + nl + q] = w[src + q]
+        _row_vector_field(p, row, w)
     elif need & (MON_NEED_EXO | MON_NEED_V) and not fresh:
         exogenous(p, w, t, w[W_TSEG])
     if need & (MON_NEED_EXO | MON_NEED_RHS | MON_NEED_V):
-        row[3] = y[0] - w[W_EX + E_ZG1]
-        row[4] = y[2] - w[W_EX + E_ZG2]
-        row[7] = w[W_EX + E_XD]
-        row[15] = w[W_EX + E_W1]
-        row[16] = w[W_EX + E_W2]
-        row[17] = w[W_EX + E_ZG1]
-        row[18] = w[W_EX + E_ZG2]
+        _row_exogenous(row, y, w)
     if need & MON_NEED_V:
         row[14] = v_fresh if fresh else _v_here(lyap, t, y, c)
 
 
-@_mon_inline
+@_inline
 def _nan_min(a, b):
     """min with NaN propagating (numpy's minimum)."""
     if a != a or b != b:
@@ -1194,7 +1194,7 @@ def _nan_min(a, b):
     return a if a <= b else b
 
 
-@_mon_inline
+@_inline
 def _mon_eval(prog, start, length, row, stack):
     """Value of the program prog[start : start + 2 length] (opcode pairs) on one sample's row."""
     sp = 0
@@ -1230,7 +1230,7 @@ def _mon_eval(prog, start, length, row, stack):
     return stack[0]
 
 
-@_mon_inline
+@_inline
 def _mon_term(prog, q, row, stack):
     """Value of the term packed from prog[q] on (see MON_HEAD) on one sample's row."""
     kind = prog[q]
@@ -1243,13 +1243,13 @@ def _mon_term(prog, q, row, stack):
     return _mon_eval(prog, q + 2, int(prog[q + 1]), row, stack)
 
 
-@_mon_inline
+@_inline
 def _mon_next(prog, q):
     """Where the term after the one at prog[q] starts."""
     return q + (2 + 2 * int(prog[q + 1]) if prog[q] == MT_PROG else MON_TERM)
 
 
-@_mon_inline
+@_inline
 def _mon_apply(p, w, k_lo, k_hi):
     """One sample (its row in the monitor's row) for the grid samples k_lo..k_hi (one sample, or
     the held final state for every sample after the run's end): the derived v_rise, then every
@@ -1299,7 +1299,7 @@ def _mon_start(p, w):
         o += int(prog[o + 5])
 
 
-@_mon_inline
+@_inline
 def _mon_sample(rhs, lyap, t, y, c, x, fresh, v_fresh):
     """One monitor sample at (t, y), at grid index or time x; recorded too if mon_rec
     (``fresh``, ``v_fresh``: see _mon_row)."""
