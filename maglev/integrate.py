@@ -9,7 +9,9 @@ numerics:
   fourth-order dense output;
 * **Rodas4**, the L-stable, stiffly accurate Rosenbrock method of order 4(3) (Hairer & Wanner,
   *Solving ODEs II*, 2nd ed., Sec. IV.7, coefficients of ``rodas.f``), with a forward-difference
-  Jacobian and time derivative and cubic Hermite dense output;
+  Jacobian and time derivative and its own third-order dense output (``rodas.f``'s ``CONTRO``,
+  built from the stages, so it follows the stiff components inside a long step as the step
+  itself does);
 * **auto**: Tsit5, switching to Rodas4 when Hairer's stiffness estimate h |lambda| of the last two
   stages stays beyond the explicit pair's stability boundary, and back when the Rosenbrock step
   times the Jacobian's spectral radius is small enough for Tsit5 to be stable (LSODA's idea);
@@ -66,7 +68,8 @@ from numba.extending import intrinsic
 
 __all__ = ["NMAX", "METHOD_AUTO", "METHOD_TSIT5", "METHOD_RODAS4", "METHOD_RK4", "METHODS",
            "STATUS_OK", "STATUS_STEP_LIMIT", "STATUS_DIVERGED", "STATUS_WALL_LIMIT", "DENSE_TSIT5",
-           "DENSE_HERMITE", "O_METHOD", "O_RTOL", "O_MAX_STEPS", "O_DT", "O_N", "O_NEV", "O_T_END",
+           "DENSE_HERMITE", "DENSE_RODAS4", "O_METHOD", "O_RTOL", "O_MAX_STEPS", "O_DT", "O_N",
+           "O_NEV", "O_T_END",
            "O_MAX_WALL", "NOPT", "WALL_CHECK_STEPS", "monotonic_s",
            "S_ACCEPTED", "S_REJECTED", "S_NFEV", "S_NJEV", "S_STIFF_STEPS", "S_SWITCHES",
            "S_MIN_STEP", "S_STATUS", "S_T", "NSTAT", "EVENT_TOL_S", "leaf", "solve", "dense",
@@ -85,7 +88,7 @@ STATUS_DIVERGED = 3
 STATUS_STEP_LIMIT = 4
 STATUS_WALL_LIMIT = 7   # after loop.STATUS_LAW_NONFINITE = 6
 
-DENSE_TSIT5, DENSE_HERMITE = 0, 1
+DENSE_TSIT5, DENSE_HERMITE, DENSE_RODAS4 = 0, 1, 2
 
 # Options vector (float64): method, rtol, max_steps, fixed step (rk4), n, number of events, t_end,
 # wall-clock budget [s] (inf: none).
@@ -156,6 +159,12 @@ RC61, RC62, RC63, RC64, RC65 = (8.083246795921522, -7.981132988064893, -31.52159
                                 16.31930543123136, -6.058818238834054)
 R_ALPHA2, R_ALPHA3, R_ALPHA4 = 0.386, 0.21, 0.63
 R_GAMMA1, R_GAMMA2, R_GAMMA3, R_GAMMA4 = 0.25, -0.1043, 0.1035, -0.03620000000000023
+# dense output (rodas.f, ROCOE METH=1): y(t0 + s h) = (1 - s) y0 + s (y1 + (1 - s) (D2 + s D3)),
+# D2 = sum_i RD2i u_i, D3 = sum_i RD3i u_i over the first five stages
+RD21, RD22, RD23, RD24, RD25 = (10.12623508344586, -7.487995877610167, -34.80091861555747,
+                                -7.992771707568823, 1.025137723295662)
+RD31, RD32, RD33, RD34, RD35 = (-0.6762803392801253, 6.087714651680015, 16.43084320892478,
+                                24.76722511418386, -6.594389125716872)
 
 
 def new_options(method: int, rtol: float, max_steps: int, dt: float, n: int, n_events: int,
@@ -434,6 +443,61 @@ def _rodas4(f, c, t, h, y, K, J, ft, W, piv, U, yt, ftmp, yn, n):
 
 
 @leaf
+def _rodas4_dense(U, K, n):
+    """The coefficients D2, D3 of the Rodas4 interpolant of an accepted step into K[NMAX:] and
+    K[2 NMAX:] (stages the Rosenbrock step does not use)."""
+    N = NMAX
+    for i in range(n):
+        u1, u2, u3, u4, u5 = U[i], U[N + i], U[2 * N + i], U[3 * N + i], U[4 * N + i]
+        K[N + i] = RD21 * u1 + RD22 * u2 + RD23 * u3 + RD24 * u4 + RD25 * u5
+        K[2 * N + i] = RD31 * u1 + RD32 * u2 + RD33 * u3 + RD34 * u4 + RD35 * u5
+
+
+#: The interpolant's error is estimated at these fractions of a Rosenbrock step (see
+#: _rodas4_dense_error); the quarter steps are the ones W = I/(h gamma) - J, gamma = 1/4, solves.
+DENSE_CHECK_POINTS = (0.25, 0.5, 0.75)
+
+
+@leaf
+def _rodas4_dense_error(f, c, t, h, y, yn, K, W, piv, ym, dm, e, atol, rtol, n):
+    """The error of the Rodas4 interpolant inside the step, in the step's error norm.
+
+    The step's own estimate (u_6) controls the end point only; over a long stiff step the
+    interpolant can leave the trajectory between the ends (a slow state bowing by 1e-4 of its
+    value over a 15-s step). Its error e(t) = p(t) - y(t) obeys e' = J e + d(t) with the defect
+    d = p' - f(t, p), e(t0) = 0. This integrates that equation by backward Euler on the quarter
+    steps, (I/(h gamma) - J) e_k = e_(k-1) / (h gamma) + d(t0 + k h / 4), which is the
+    factorised W the step has just used: stiff components come out as -J^-1 d (their value
+    error), slow ones as the integral of their defect. Costs three evaluations of f and three
+    solves. Leaves the vector field evaluated at the last check point (the caller evaluates it
+    at the step's end afterwards)."""
+    N = NMAX
+    ig = 1.0 / (R_GAMMA * h)
+    ih = 1.0 / h
+    for j in range(n):
+        e[j] = 0.0
+    worst = 0.0
+    for s in DENSE_CHECK_POINTS:
+        r = 1.0 - s
+        for j in range(n):
+            d2, d3 = K[N + j], K[2 * N + j]
+            ym[j] = r * y[j] + s * (yn[j] + r * (d2 + s * d3))
+        f(t + s * h, ym, dm, c)
+        for j in range(n):
+            d2, d3 = K[N + j], K[2 * N + j]
+            dp = yn[j] - y[j] + (r - s) * (d2 + s * d3) + s * r * d3  # dp/ds
+            e[j] = e[j] * ig + dp * ih - dm[j]
+        _lu_solve(W, piv, e, n)
+        acc = 0.0
+        for j in range(n):
+            sc = atol[j] + rtol * max(abs(y[j]), abs(yn[j]), abs(ym[j]))
+            q = e[j] / sc
+            acc += q * q
+        worst = max(worst, acc)
+    return math.sqrt(worst / n)
+
+
+@leaf
 def _rodas4_error(y, yn, U, atol, rtol, n):
     acc = 0.0
     for j in range(n):
@@ -452,8 +516,10 @@ def _rodas4_error(y, yn, U, atol, rtol, n):
 def dense(kind, theta, h, y0, y1, K, n, out):
     """The state at t0 + theta h of the step whose data are (kind, y0, y1, K), into out.
 
-    DENSE_TSIT5: Tsitouras' fourth-order interpolant from the seven stages. DENSE_HERMITE: the
-    cubic Hermite interpolant of y0, y1, f0 = K[0:], f1 = K[6 NMAX:]."""
+    DENSE_TSIT5: Tsitouras' fourth-order interpolant from the seven stages. DENSE_RODAS4: Hairer's
+    third-order Rodas4 interpolant, D2 = K[NMAX:], D3 = K[2 NMAX:]. DENSE_HERMITE: the cubic
+    Hermite interpolant of y0, y1, f0 = K[0:], f1 = K[6 NMAX:] (RK4 only: it knows nothing of
+    the stages, so inside a long stiff step it can leave the trajectory)."""
     N = NMAX
     th = theta
     if kind == DENSE_TSIT5:
@@ -468,6 +534,11 @@ def dense(kind, theta, h, y0, y1, K, n, out):
         for j in range(n):
             out[j] = y0[j] + h * (b1 * K[j] + b2 * K[N + j] + b3 * K[2 * N + j] + b4 * K[3 * N + j]
                                   + b5 * K[4 * N + j] + b6 * K[5 * N + j] + b7 * K[6 * N + j])
+        return
+    if kind == DENSE_RODAS4:
+        s = 1.0 - th
+        for j in range(n):
+            out[j] = s * y0[j] + th * (y1[j] + s * (K[N + j] + th * K[2 * N + j]))
         return
     s = 1.0 - th
     h00 = (1.0 + 2.0 * th) * s * s
@@ -571,6 +642,7 @@ def solve(f, seg, events, on_event, observe, c, y, t0, atol, opt, stats):
     ft = np.zeros(N)
     yt = np.zeros(N)
     y6 = np.zeros(N)
+    ed = np.zeros(N)
     yn = np.zeros(N)
     y0 = np.zeros(N)
     ftmp = np.zeros(N)
@@ -642,8 +714,14 @@ def solve(f, seg, events, on_event, observe, c, y, t0, atol, opt, stats):
             ok = _rodas4(f, c, t, hh, y, K, J, ft, W, piv, U, yt, ftmp, yn, n)
             stats[S_NFEV] += 5.0
             err = _rodas4_error(y, yn, U, atol, rtol, n) if ok else math.inf
+            if err <= 1.0:
+                # the end point is good enough: is the interpolant, inside the step?
+                _rodas4_dense(U, K, n)
+                err = max(err, _rodas4_dense_error(f, c, t, hh, y, yn, K, W, piv, yt, ftmp, ed,
+                                                   atol, rtol, n))
+                stats[S_NFEV] += len(DENSE_CHECK_POINTS)
             order = 4.0
-            kind = DENSE_HERMITE
+            kind = DENSE_RODAS4
         else:
             _tsit5(f, c, t, hh, y, K, yt, y6, yn, n)
             stats[S_NFEV] += 6.0
@@ -678,7 +756,7 @@ def solve(f, seg, events, on_event, observe, c, y, t0, atol, opt, stats):
         rejected_last = False
         # f(t1, y1): Tsit5 has it (FSAL, stage 7); the others evaluate it now. Either way the
         # auxiliary outputs in c now belong to (t1, y1).
-        if kind == DENSE_HERMITE:
+        if kind != DENSE_TSIT5:
             f(t1, yn, K[6 * N:], c)
             stats[S_NFEV] += 1.0
         for j in range(n):

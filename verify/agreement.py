@@ -20,7 +20,11 @@ scipy LSODA at rtol 1e-11 on the kernel's own vector field, through
   where both runs reach the horizon);
 * **feasibility** of the eq (20) square root: the smallest margin >= 0 or not (laws with one);
 * the **largest gap difference** on the 1-ms grid up to the earlier end, against
-  :data:`verify.tolerances.CONFIRM_GAP_M`.
+  :data:`verify.tolerances.CONFIRM_GAP_M`;
+* the states a gap does not show, on the same grid: the **velocities** against
+  :data:`verify.tolerances.CONFIRM_VELOCITY_MPS` and the **adaptive estimates** zeta_hat_j,
+  relative, against :data:`verify.tolerances.CONFIRM_ZETA_REL` (laws that have them, in
+  continuous time: a sampled law's states jump at its samples, on which the record falls).
 
 Cost control, stated here once: the oracle makes a Python call per evaluation and a
 ``solve_ivp`` call per segment (one per controller sample), so a sampled controller costs it
@@ -196,6 +200,7 @@ def compare_point(p: Point) -> dict[str, Any]:
     km, om = k["min_feasibility_margin"], o["min_feasibility_margin"]
     has_feas = math.isfinite(km) and math.isfinite(om)
     dt = c["event_time_difference_s"]
+    dv, dz = c["max_velocity_difference_mps"], c["max_zeta_relative_difference"]
     row.update({
         "kernel_status": k["status"], "oracle_status": o["status"],
         "status_agrees": k["status"] == o["status"],
@@ -209,6 +214,11 @@ def compare_point(p: Point) -> dict[str, Any]:
         "feasibility_agrees": (not has_feas) or ((km >= 0.0) == (om >= 0.0)),
         "max_gap_difference_m": c["max_gap_difference_m"],
         "gap_agrees": c["max_gap_difference_m"] <= T.CONFIRM_GAP_M,
+        "max_velocity_difference_mps": dv,
+        "velocity_agrees": not dv > T.CONFIRM_VELOCITY_MPS,
+        "max_zeta_relative_difference": dz,
+        "zeta_compared": math.isfinite(dz),
+        "zeta_agrees": not dz > T.CONFIRM_ZETA_REL,
         "kernel_steps": k["steps"], "wall_s": time.perf_counter() - t0,
     })
     return row
@@ -249,7 +259,9 @@ def run(pts: Sequence[Point], n_jobs: int | None = None, progress: Callable[[int
 _CRITERIA = (("status", "status_agrees", None), ("event time", "event_time_agrees", None),
              ("convergence class", "class_agrees", "class_compared"),
              ("feasibility", "feasibility_agrees", "feasibility_compared"),
-             ("gap within CONFIRM_GAP_M", "gap_agrees", None))
+             ("gap within CONFIRM_GAP_M", "gap_agrees", None),
+             ("velocity within CONFIRM_VELOCITY_MPS", "velocity_agrees", None),
+             ("zeta_hat within CONFIRM_ZETA_REL", "zeta_agrees", "zeta_compared"))
 
 
 def summarize(rows: Iterable[dict[str, Any]]) -> dict[str, Any]:
@@ -258,7 +270,9 @@ def summarize(rows: Iterable[dict[str, Any]]) -> dict[str, Any]:
     rows = list(rows)
     out: dict[str, Any] = {"points": len(rows), "errors": [r for r in rows if "error" in r],
                            "tolerances": {"CONFIRM_GAP_M": T.CONFIRM_GAP_M, "CONFIRM_EVENT_S": T.CONFIRM_EVENT_S,
-                                          "TOL_ERROR_M": T.TOL_ERROR_M},
+                                          "TOL_ERROR_M": T.TOL_ERROR_M,
+                                          "CONFIRM_VELOCITY_MPS": T.CONFIRM_VELOCITY_MPS,
+                                          "CONFIRM_ZETA_REL": T.CONFIRM_ZETA_REL},
                            "by_source": {}, "disagreements": [], "worst_gap": []}
     good = [r for r in rows if "error" not in r]
     groups: dict[str, list] = {"all": good}
@@ -274,6 +288,9 @@ def summarize(rows: Iterable[dict[str, Any]]) -> dict[str, Any]:
         gaps = [r["max_gap_difference_m"] for r in rs]
         g["max_gap_difference_m"] = max(gaps) if gaps else math.nan
         g["median_gap_difference_m"] = float(np.median(gaps)) if gaps else math.nan
+        for key_ in ("max_velocity_difference_mps", "max_zeta_relative_difference"):
+            vals = [r[key_] for r in rs if math.isfinite(r.get(key_, math.nan))]
+            g[key_] = max(vals) if vals else math.nan
         g["wall_s"] = sum(r["wall_s"] for r in rs)
         out["by_source"][key] = g
     for r in good:
@@ -282,6 +299,8 @@ def summarize(rows: Iterable[dict[str, Any]]) -> dict[str, Any]:
             out["disagreements"].append({"label": r["label"], "criteria": bad, "command": r["command"],
                                          "kernel_status": r["kernel_status"], "oracle_status": r["oracle_status"],
                                          "max_gap_difference_m": r["max_gap_difference_m"],
+                                         "max_velocity_difference_mps": r["max_velocity_difference_mps"],
+                                         "max_zeta_relative_difference": r["max_zeta_relative_difference"],
                                          "kernel_tail_error_m": r["kernel_tail_error_m"],
                                          "oracle_tail_error_m": r["oracle_tail_error_m"],
                                          "event_time_difference_s": r["event_time_difference_s"]})

@@ -350,6 +350,12 @@ def headline(doc: dict[str, Any]) -> list[dict[str, Any]]:
             add(f"agreement with the oracle: {crit} ({al[crit]['compared']} points)", al[crit]["pct"], f"{g:g} %",
                 al[crit]["pct"] >= g, "%")
         add("agreement: largest gap difference", al["max_gap_difference_m"], None, None, "m")
+        for crit, key, unit in (("velocity within CONFIRM_VELOCITY_MPS", "max_velocity_difference_mps", "m/s"),
+                                ("zeta_hat within CONFIRM_ZETA_REL", "max_zeta_relative_difference", "1")):
+            if crit in al:
+                add(f"agreement: {crit} ({al[crit]['compared']} points)", al[crit]["pct"], None, None, "%")
+                add(f"agreement: largest {key.removeprefix('max_').replace('_', ' ')}", al.get(key, math.nan),
+                    None, None, unit)
     e = doc.get("external-law")
     if e:
         g = GOALS["external_law_ratio"]

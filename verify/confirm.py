@@ -88,6 +88,23 @@ def _gap_difference(sc: Scenario, signals, o) -> tuple[np.ndarray, np.ndarray, f
     return g1o, g2o, diff
 
 
+def _state_difference(signals, o, names, floor: float | None = None) -> float:
+    """The largest |kernel - oracle| of the states ``names`` at the oracle's samples; with
+    ``floor``, relative to max(|oracle|, floor). NaN if none of them is a state of both."""
+    n = len(o.t)
+    worst = math.nan
+    for name in names:
+        if name not in o.states or name not in signals:
+            continue
+        ref = o[name]
+        d = np.abs(signals[name][:n] - ref)
+        if floor is not None:
+            d = d / np.maximum(np.abs(ref), floor)
+        v = float(np.max(d, initial=0.0))
+        worst = v if not math.isfinite(worst) else max(worst, v)
+    return worst
+
+
 def compare(sc: Scenario) -> dict[str, Any]:
     """Kernel and oracle side by side for ``sc``: both runs' numbers and their agreement."""
     res = simulate(sc, record=True)
@@ -131,6 +148,11 @@ def compare(sc: Scenario) -> dict[str, Any]:
                    "min_feasibility_margin": oracle_margin, "v_max_increase": oracle_vinc,
                    "method": f"scipy solve_ivp {ORACLE_METHOD} rtol={ORACLE_RTOL:g} on the kernel's vector field"},
         "max_gap_difference_m": diff,
+        "max_velocity_difference_mps": _state_difference(s, o, ("v1", "v2")),
+        # Under sampled control the law's states jump at the samples (forward Euler, loop.py),
+        # and every 1-ms record falls on one, where either limit is the value: not compared.
+        "max_zeta_relative_difference": (math.nan if sc.control.rate_hz else
+                                         _state_difference(s, o, ("zeta_hat1", "zeta_hat2"), floor=1.0)),
         "event_time_difference_s": dt_event,
         "trajectories_agree": bool(agree),
         "_result": res, "_oracle": o, "_oracle_gaps": (g1o, g2o),

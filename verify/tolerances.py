@@ -95,6 +95,17 @@ CONFIRM_GAP_M = 1.0e-6
 CONFIRM_EVENT_S = 1.0e-4
 
 
+#: The agreement harness (verify/agreement.py) also compares the states a gap does not show:
+#: the magnets' velocities to this [m/s] (CONFIRM_GAP_M at 100 rad/s, above the closed loop's
+#: bandwidth) ...
+CONFIRM_VELOCITY_MPS = 1.0e-4
+
+#: ... and the adaptive estimates zeta_hat_j to this fraction of their size (floor: 1 kg). A
+#: defect of the stiff steps' dense output once moved v2 by 0.026 m/s and zeta_hat2 by 1.6e-4 of
+#: itself while the gaps agreed to 1e-8 m. Reported by the harness, not part of a confirmation.
+CONFIRM_ZETA_REL = 1.0e-5
+
+
 #: The choices a user may change for one run (verify --long-factor): name -> (least, largest).
 #: LONG_FACTOR decides verdicts on slow adaptation (the paper states no rate), so it is offered.
 OVERRIDABLE = {"LONG_FACTOR": (EXTENDED_FACTOR, 4096.0)}

@@ -16,7 +16,7 @@ import pytest
 from maglev import integrate as I
 
 # problem ids
-DECAY, OSCILLATOR, STIFF, JUMP, FALL, BLOWUP = range(6)
+DECAY, OSCILLATOR, STIFF, JUMP, FALL, BLOWUP, PROTHERO = range(7)
 
 
 @nb.njit(cache=False)
@@ -38,6 +38,11 @@ def f(t, y, dy, c):
     elif prob == FALL:
         dy[0] = y[1]
         dy[1] = -9.81
+    elif prob == PROTHERO:
+        # Prothero-Robinson, y' = lam (y - sin t) + cos t, y = sin t from 0 (lam = c[0][1]), and
+        # a slow state z' = y, z = 1 - cos t: long stiff steps on a smooth exact solution
+        dy[0] = c[0][1] * (y[0] - math.sin(t)) + math.cos(t)
+        dy[1] = y[0]
     else:
         dy[0] = y[0] * y[0]
 
@@ -125,6 +130,19 @@ def test_dense_output_is_accurate_between_steps():
     assert np.max(np.abs(ym - np.cos(3.0 * tm))) < 1e-7
 
 
+@pytest.mark.parametrize("rtol", [1e-6, 1e-8])
+def test_the_rodas4_dense_output_is_accurate_inside_long_stiff_steps(rtol):
+    status, y, stats, log = run(PROTHERO, [0.0, 0.0], 10.0, "rodas4", rtol, atol=rtol * 1e-2,
+                                extra=-1e6)
+    assert status == I.STATUS_OK
+    assert 10.0 / stats[I.S_ACCEPTED] * 1e6 > 1e3  # the stiff regime: h |lambda| >> 1
+    tm, ym = log[:, 2], log[:, 3]
+    # mid-step values of the interpolant against the exact solution (linear interpolation would
+    # be off by h^2/8 |y''| ~ 1e-5 here)
+    assert np.max(np.abs(ym - np.sin(tm))) < 5.0 * rtol
+    assert abs(y[1] - (1.0 - math.cos(10.0))) < 5.0 * rtol
+
+
 def test_a_stiff_system_switches_to_rodas4_and_takes_far_fewer_steps():
     exact_slow = None
     res = {m: run(STIFF, [0.0, 1.0], 20.0, m, 1e-7, atol=1e-10) for m in ("tsit5", "auto", "rodas4")}
@@ -177,14 +195,12 @@ def test_rk4_is_fixed_step_and_stops_at_breakpoints_too():
 
 #: Found by ``maglev-ftc verify --profile deep`` (2026-12-14; theorem-space sample 39474, a
 #: lyapunov-decrease candidate the oracle rejected): after the right actuator's 0.012 % fault at
-#: 4.85 s, ``auto`` switches to Rodas4, whose steps grow to seconds. The step ends are right (at
-#: t_end = 9.9 s Rodas4 gives v2 = 2e-17 m/s and zeta_hat2 = M2/varpi2 to 1e-11), but the cubic
-#: Hermite dense output inside such a step is not error-controlled: between the ends v2 reads
-#: 0.026 m/s while z2 stays on target, zeta_hat2 reads 231.572 instead of 231.610, and V of eq (23)
-#: "rises" by 3.4e-4. Every metric and monitor sample taken inside a long stiff step can carry
-#: this error. Tsit5 and the scipy oracle agree (v2 ~ 1e-9 m/s, no rise). The gaps of all three
-#: agree to 1.3e-8 m, which is why the agreement harness (gaps, statuses) did not see it. The fix
-#: is Rodas4's own dense output (or a re-step to the sample time), not yet written.
+#: 4.85 s, ``auto`` switches to Rodas4, whose steps grow to seconds. The step ends were right, but
+#: the cubic Hermite dense output used then inside such a step was not: between the ends v2 read
+#: 0.026 m/s while z2 stayed on target, zeta_hat2 231.572 instead of 231.610, and V of eq (23)
+#: "rose" by 3.4e-4. Rodas4's own interpolant alone was not enough (zeta_hat2 bowed by 0.03 kg
+#: over one 15-s step); what fixed it is that interpolant plus an estimate of its error inside
+#: the step, in the step's own acceptance test (maglev.integrate._rodas4_dense_error).
 _RODAS_POINT = {"sides": "right", "varpi_left": 0.12140486621933406, "varpi_right": 0.9998813246306197,
                 "fault_time": 4.8538396041840315, "m1_scale": 1.2486010884208516, "m2_scale": 0.6616655905165552,
                 "load_scale": 1.9821659216935041, "ks_scale": 0.12311669048268378, "k": 397.333392406063,
@@ -193,22 +209,24 @@ _RODAS_POINT = {"sides": "right", "varpi_left": 0.12140486621933406, "varpi_righ
                 "amplitude": 0.0010788102736696602, "omega": 2.9819205439656162}
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason="open defect (issue 10): the Hermite dense output inside long Rodas4 "
-                                       "steps is not error-controlled; see _RODAS_POINT")
 @pytest.mark.parametrize("method", ["rodas4", "auto"])
 def test_the_stiff_steps_keep_every_state_on_the_trajectory(method):
     import numpy as np
 
+    from maglev.oracle import oracle
     from maglev.simulate import simulate
     from verify.corpus import unit_point
     from verify.space import SPACES
 
     S = SPACES["theorem"]
     sc = S.scenario(unit_point(S, _RODAS_POINT))
-    ref = simulate(sc.with_updates({"solver.method": "tsit5"}), record=True)
     res = simulate(sc.with_updates({"solver.method": method}), record=True)
-    k = int(np.searchsorted(res.signals["t"], 9.9))
-    assert abs(res.signals["gap2"][k] - ref.signals["gap2"][k]) < 1e-7  # the gaps agree (this passes)
-    assert abs(res.signals["v2"][k] - ref.signals["v2"][k]) < 1e-6
-    assert abs(res.signals["zeta_hat2"][k] - ref.signals["zeta_hat2"][k]) < 1e-3
-    assert res.flat["v_max_increase"] < 1e-9
+    assert res.flat["stiff_steps"] > 0
+    # inside the long steps after the fault, against the scipy oracle (LSODA, rtol 1e-11)
+    tt = np.arange(5.0, 20.0, 0.37)
+    ref = oracle(sc, tt)
+    t = res.signals["t"]
+    for name, tol in (("z2", 1e-9), ("v2", 1e-9), ("zeta_hat2", 1e-6)):
+        err = np.max(np.abs(np.interp(tt, t, res.signals[name]) - ref[name]))
+        assert err < tol, (name, err)
+    assert res.flat["v_max_increase"] < 1e-12

@@ -210,9 +210,12 @@ def test_the_estimate_target_is_m_over_varpi_squared_when_the_fault_scales_the_c
 
 
 def test_the_estimate_fails_with_both_values_in_the_message(exp1_fault):
-    # zeta_hat_1 ends 1.6e-16 (relative) from 700 kg: a tolerance below that fails
-    with pytest.raises(Counterexample, match="zeta_hat_1 = 700 kg \\(zeta_1 = 700 kg\\), .*: largest relative error 1.6") as err:
-        assert_estimate_converges(exp1_fault, rel_tol=1e-18, extend=False, confirm=False)
+    # varpi_1 = 0.3: zeta_1 = 350/0.3 kg is not a double, so zeta_hat_1 ends a few ulps from it
+    # (~1e-15 relative) and a tolerance of 1e-18 fails
+    sc = exp1_fault.with_updates({"fault_left.degree": 0.3})
+    with pytest.raises(Counterexample, match="zeta_hat_1 = 1166.66667 kg \\(zeta_1 = 1166.66667 kg\\), .*: "
+                                             "largest relative error [0-9.]+e-1[5-7] > 1e-18") as err:
+        assert_estimate_converges(sc, rel_tol=1e-18, extend=False, confirm=False)
     assert err.value.kind == "metric"
 
 

@@ -29,7 +29,16 @@ KNOWN = {
     # rtol 1e-8..1e-11 within 5e-7 m of itself and 1.2e-5 m of the oracle). The unstable
     # magnet grows it to 1.2e-5 m in gap by the drop at 0.18 s. Status (drop) and event time
     # (2.1e-5 s apart) agree.
-    "study:fault-gain-map-realistic#0": ["gap within CONFIRM_GAP_M"],
+    # Its velocities differ by 1e-3 m/s by the drop, for the same reason.
+    "study:fault-gain-map-realistic#0": ["gap within CONFIRM_GAP_M", "velocity within CONFIRM_VELOCITY_MPS"],
+    # A step command from a 6-mm initial error with a wound-up zeta_hat (350 -> 1.7e5 kg in
+    # 30 ms, at rates near 2e5 kg/s): zeta_hat1 is off by 3.3e-5 of itself at t = 4 ms (0.024
+    # kg) while the gaps agree to 2e-8 m. Not a defect of the integration but its conditioning:
+    # the adaptation integrates position errors the default tolerances admit (atol.position
+    # 1e-10 m) with a huge gain; scaling every tolerance by 0.1 / 0.01 / 0.001 scales the
+    # difference to 3.4e-6 / 5.3e-8 / 3.4e-9 (oracles LSODA and Radau agree to 1e-9). Tsit5
+    # alone shows the same; Rodas4 alone 1.5e-7.
+    "space:global#1": ["zeta_hat within CONFIRM_ZETA_REL"],
 }
 
 
@@ -48,13 +57,18 @@ def test_every_disagreement_would_be_reported_with_its_command():
             "event_time_agrees": True, "class_compared": True, "class_agrees": True, "feasibility_compared": True,
             "feasibility_agrees": True, "gap_agrees": True, "max_gap_difference_m": 1e-11, "wall_s": 0.1,
             "kernel_status": "ok", "oracle_status": "ok", "kernel_tail_error_m": 1e-9, "oracle_tail_error_m": 1e-9,
-            "event_time_difference_s": math.nan}
+            "event_time_difference_s": math.nan, "max_velocity_difference_mps": 1e-9, "velocity_agrees": True,
+            "max_zeta_relative_difference": 1e-9, "zeta_compared": True, "zeta_agrees": True}
     bad = {**good, "label": "y", "status_agrees": False, "oracle_status": "contact", "max_gap_difference_m": 1e-3,
            "gap_agrees": False}
-    s = A.summarize([good, bad])
-    assert s["by_source"]["all"]["status"] == {"compared": 2, "agree": 1, "pct": 50.0}
-    assert [d["label"] for d in s["disagreements"]] == ["y"]
+    slow = {**good, "label": "z", "max_zeta_relative_difference": 1e-4, "zeta_agrees": False}
+    s = A.summarize([good, bad, slow])
+    assert s["by_source"]["all"]["status"] == {"compared": 3, "agree": 2, "pct": 100.0 * 2 / 3}
+    assert [d["label"] for d in s["disagreements"]] == ["y", "z"]
     assert s["disagreements"][0]["criteria"] == ["status", "gap within CONFIRM_GAP_M"]
+    # a trajectory whose gaps agree but whose adaptive estimate does not is reported too
+    assert s["disagreements"][1]["criteria"] == ["zeta_hat within CONFIRM_ZETA_REL"]
+    assert s["by_source"]["all"]["max_zeta_relative_difference"] == 1e-4
     assert s["worst_gap"][0]["label"] == "y"
 
 

@@ -108,9 +108,11 @@ def test_error_at_fault_is_the_peak_in_the_window_after_the_fault(model, control
     from_signals = float(np.max(100 * np.abs(s["z1"][w] - s["x_d"][w]) / s["x_d"][w]))
     got = R.error_at_fault_pct([sc])[0]
     assert got["status"] == "ok"
-    # Same trajectory; the kernel locates the peak between steps, the signals sample it every
-    # solver.record_dt: the kernel's is at least as large, and close.
-    assert got["value"] >= from_signals * (1 - 1e-9)
+    # Same trajectory up to the fault; after it the truncated run's steps land on its own end,
+    # so the two differ at the integration tolerance (rtol 1e-8; measured 8e-9 on the passive
+    # run). The kernel locates the peak between steps, the signals sample it every
+    # solver.record_dt: the kernel's is at least as large, up to that tolerance, and close.
+    assert got["value"] >= from_signals * (1 - 10 * sc.solver.rtol)
     assert got["value"] == pytest.approx(from_signals, rel=0.02)
 
 
