@@ -61,10 +61,11 @@ CORPUS: dict[str, list[dict[str, Any]]] = {
                    "liftoff_duration": 0.6488319060894158, "amplitude": 0.0010788102736696602,
                    "omega": 2.9819205439656162},
          "found": "maglev-ftc verify --profile deep (2026-12-14), theorem-space Monte Carlo sample 39474 of 100 000",
-         "shows": "a kernel-only rise of V (3.4e-4) on a feasible run: inside a seconds-long Rodas4 step the "
-                  "Hermite dense output reads v2 = 0.026 m/s while z2 stays on target; the step ends, Tsit5 and "
-                  "the oracle show no rise (an open kernel defect, tests/maglev/test_integrate.py::"
-                  "test_the_stiff_steps_keep_every_state_on_the_trajectory)"},
+         "shows": "what was a kernel-only rise of V (3.4e-4) on a feasible run: inside a seconds-long Rodas4 "
+                  "step the Hermite dense output then read v2 = 0.026 m/s while z2 stayed on target; the step "
+                  "ends, Tsit5 and the oracle showed no rise. Fixed (Rodas4's own interpolant, error-controlled "
+                  "inside the step; tests/maglev/test_integrate.py::"
+                  "test_the_stiff_steps_keep_every_state_on_the_trajectory): no rise now"},
     ],
     "paper-gains": [
         {"point": {"varpi_left": 0.04272469687596721, "fault_time": 2.5058312144942922,
