@@ -211,12 +211,24 @@ def _next_fault(best, kind, t0, dur, per, duty, t):
     return best
 
 
+#: On a rough track the integrator also stops this many times per period of the track's shortest
+#: harmonic (wavelength_min / speed). The gap z_j - z_g is an event function whose z_g the states
+#: need not follow: under the position target (eq 16 as printed) the law ignores the track, the
+#: states sit still and an error-controlled step grows to seconds, stepping over every dip of the
+#: gap below solver.min_gap between its two ends (a track-irregularity sample ended "ok" with the
+#: gap at -15 mm). A contact is then found wherever the gap is below the threshold at one of these
+#: instants; between two of them, a harmonic of amplitude A can hide a dip of at most
+#: A (1 - cos(pi / TRACK_SCAN_PER_PERIOD)) = 0.019 A, and the shortest harmonics are the smallest.
+TRACK_SCAN_PER_PERIOD = 16.0
+
+
 @leaf
 def next_breakpoint(p, t):
     """The first time after t at which the closed loop's right-hand side jumps or kinks, or
     t_end: command start and end, fault onsets, ramp ends, intermittent windows, sample
-    instants (which are also the delay releases), the start of the track and of its blend, and
-    the track joints under each magnet."""
+    instants (which are also the delay releases), the start of the track and of its blend, the
+    track joints under each magnet, and on a rough track the event scan of the gap
+    (TRACK_SCAN_PER_PERIOD per period of its shortest harmonic)."""
     best = p.t_end
     best = _later(best, p.t_cmd, t)
     if p.ref_kind != REF_STEP:
@@ -228,6 +240,9 @@ def next_breakpoint(p, t):
     if p.track_on == 1:
         best = _later(best, p.t_track, t)
         best = _later(best, p.t_track + p.track_ramp, t)
+        if p.rough > 0.0 and p.speed > 0.0:
+            scan = 2.0 * math.pi / (p.w_hi * p.speed) / TRACK_SCAN_PER_PERIOD
+            best = _next_periodic(best, p.t_track, scan, t)
         if p.jh != 0.0:
             period = p.js / p.speed
             smooth = p.jl / p.speed

@@ -154,6 +154,32 @@ def test_flat_track_is_the_default_and_roughness_moves_the_gap():
     assert gap_target["tail_error_m"] > 1e-7
 
 
+def test_a_rough_track_is_never_stepped_over():
+    """Under the position target the law ignores the track, so the states sit still and an
+    error-controlled step could grow past every dip of the gap: a track-irregularity sample
+    (roughness 3.6e-5, 65 m/s) once ended "ok" with the gap at -15 mm (one 4-s step). The
+    integrator now stops TRACK_SCAN_PER_PERIOD times per period of the shortest harmonic; no run
+    may report a gap below the contact threshold it did not end on, and the status and event
+    time must not depend on the method or the tolerance."""
+    from maglev.simulate import simulate_batch
+
+    base = experiment(1, 1).with_updates({"solver.t_end": 8.0, "model.target": "position"})
+    scs = [base.with_updates({"track.roughness": r, "track.speed": v, "seed": s})
+           for r, v, s in ((3.634799009226929e-05, 65.4223877106661, 38), (1e-4, 120.0, 1), (5e-5, 30.0, 2),
+                           (2e-5, 140.0, 3), (1e-5, 90.0, 4))]
+    runs = {m: simulate_batch([sc.with_updates(u) for sc in scs])
+            for m, u in (("auto", {}), ("tsit5", {"solver.method": "tsit5"}), ("tight", {"solver.rtol": 1e-10}))}
+    min_gap = base.solver.min_gap
+    for i, r in enumerate(runs["auto"]):
+        lowest = min(r["min_gap_m_1"], r["min_gap_m_2"])
+        assert lowest >= min_gap - 1e-12, (i, r["status"], lowest)
+        for other in ("tsit5", "tight"):
+            o = runs[other][i]
+            assert o["status"] == r["status"], (i, other, o["status"], r["status"])
+            assert abs(o["t_event"] - r["t_event"]) < 1e-6, (i, other)
+    assert {r["status"] for r in runs["auto"]} - {"ok"}  # the sample reaches the track or the skids
+
+
 def test_joint_steps():
     res, pos = left(BASE.with_updates({"track.joint_height": 1e-3}))
     assert res.status == "ok" and pos["min_gap_m"] == pytest.approx(0.011, abs=1e-6)
