@@ -493,6 +493,8 @@ def _rodas4_dense_error(f, c, t, h, y, yn, K, W, piv, ym, dm, e, atol, rtol, n):
             sc = atol[j] + rtol * max(abs(y[j]), abs(yn[j]), abs(ym[j]))
             q = e[j] / sc
             acc += q * q
+        if not math.isfinite(acc):
+            return math.inf  # a non-finite interpolant rejects the step (max() would drop a NaN)
         worst = max(worst, acc)
     return math.sqrt(worst / n)
 

@@ -143,6 +143,27 @@ def test_the_rodas4_dense_output_is_accurate_inside_long_stiff_steps(rtol):
     assert abs(y[1] - (1.0 - math.cos(10.0))) < 5.0 * rtol
 
 
+@nb.njit(cache=False)
+def _dense_error(data, y, yn, K, h, atol, rtol):
+    N = I.NMAX
+    W = np.zeros(N * N)
+    W[0] = 1.0 / (I.R_GAMMA * h) + 1.0  # W = I/(h gamma) - J for y' = -y, LU of a 1x1
+    piv = np.zeros(N, dtype=np.int64)
+    log = np.zeros((2, 4))
+    return I._rodas4_dense_error(f, (data, log), 0.0, h, y, yn, K, W, piv, np.zeros(N), np.zeros(N),
+                                 np.zeros(N), atol, rtol, 1)
+
+
+def test_the_interpolant_check_rejects_a_non_finite_interpolant():
+    data = np.array([DECAY, 0.0, 1.0, 0.0])
+    y, yn, K = np.zeros(I.NMAX), np.zeros(I.NMAX), np.zeros(7 * I.NMAX)
+    y[0], yn[0] = 1.0, math.exp(-0.1)
+    atol = np.full(I.NMAX, 1e-10)
+    assert math.isfinite(_dense_error(data, y, yn, K, 0.1, atol, 1e-8))
+    K[I.NMAX] = math.nan  # D2 of the interpolant
+    assert _dense_error(data, y, yn, K, 0.1, atol, 1e-8) == math.inf
+
+
 def test_a_stiff_system_switches_to_rodas4_and_takes_far_fewer_steps():
     exact_slow = None
     res = {m: run(STIFF, [0.0, 1.0], 20.0, m, 1e-7, atol=1e-10) for m in ("tsit5", "auto", "rodas4")}
