@@ -479,9 +479,7 @@ def _rodas4_dense_error(f, c, t, h, y, yn, K, W, piv, ym, dm, e, atol, rtol, n):
     worst = 0.0
     for s in DENSE_CHECK_POINTS:
         r = 1.0 - s
-        for j in range(n):
-            d2, d3 = K[N + j], K[2 * N + j]
-            ym[j] = r * y[j] + s * (yn[j] + r * (d2 + s * d3))
+        dense(DENSE_RODAS4, s, h, y, yn, K, n, ym)
         f(t + s * h, ym, dm, c)
         for j in range(n):
             d2, d3 = K[N + j], K[2 * N + j]
