@@ -787,13 +787,23 @@ def _brent(rhs, lyap, kind, t0, h, y0, y1, K, n, c, q, sgn, a, x, b, fx_raw, yt)
 
 
 @leaf
-def _refine(rhs, lyap, kind, t0, h, y0, y1, K, n, c, tc, vc):
+def _refine(rhs, lyap, kind, t0, h, y0, y1, K, n, c, tc, yc, vc):
     """Refinement of the law outputs' extrema: where the middle of the last three regular
-    observations (two in the history, (tc, values now in c)) is a local extremum, the extremum is
-    found between the outer two by Brent's method on the dense output (this step's or the
-    previous one's). A current's or a diagnostic's extremum is counted at once (their metrics do
-    not depend on the order of observations); V's is returned as a time for the caller to
-    observe in time order (-1: none); and whether the vector field was evaluated elsewhere."""
+    observations (two in the history, (tc, yc) with its values now in c) is a local extremum, the
+    extremum is found between the outer two by Brent's method on the dense output (this step's
+    or the previous one's). A current's or a diagnostic's extremum is counted at once (their
+    metrics do not depend on the order of observations); V's is returned as a time for the
+    caller to observe in time order (-1: none); and whether the vector field was evaluated
+    elsewhere.
+
+    Only a *resolved* extremum is searched for: the middle sample must stand out from the
+    farther of its neighbours by more than solver.rtol times the output's magnitude, and for V
+    also by more than V's resolution at (tc, yc) (:func:`_v_resolution`, what V can move for
+    state errors within the tolerance). Below that the samples' differences are integration
+    noise (at an equilibrium the currents differ in their last bits, V by 1e-29), the search
+    could only gain about as much as the bump (a parabola through the three samples peaks at
+    most a quarter of it above the middle for even spacing), and a search on noise ran Brent's
+    full 40 evaluations: in the hold scenario that was over half of the kernel's time."""
     p = c[0]
     w = c[2]
     ms = c[3]
@@ -826,6 +836,17 @@ def _refine(rhs, lyap, kind, t0, h, y0, y1, K, n, c, tc, vc):
             continue
         if q == Q_V and not (is_max or is_min):
             continue
+        # an extremum the samples do not resolve is not searched for (see the docstring)
+        bump = (fb - min(fa, fc)) if is_max else (max(fa, fc) - fb)
+        if bump <= p.rtol * max(abs(fa), abs(fb), abs(fc)):
+            continue
+        if q == Q_V:
+            if evaluated:  # an earlier search moved the vector field: back to (tc, yc)
+                rhs(tc, yc, w[W_DY:W_DY + NMAX], c)
+            res = _v_resolution(lyap, tc, yc, c, vc)
+            _v_here(lyap, tc, yc, c)  # the measurement back at (tc, yc)
+            if bump <= res:
+                continue
         if q == Q_V and is_max:
             # V's peaks only matter as rises: in this interval the caller observes it in time
             # order; in the previous one it is a rise above the running minimum as it was then
@@ -956,7 +977,7 @@ def _interval(rhs, lyap, kind, t0, h, ta, tb, y0, y1, K, n, c, yb, wb, at_stop):
     vb = _v_here(lyap, tb, yb, c)
     if at_stop and p.mon_nat > 0 and p.mon_dt == 0.0:
         _mon_sample(rhs, lyap, tb, yb, c, tb, True, vb)
-    tv, evaluated = _refine(rhs, lyap, kind, t0, h, y0, y1, K, n, c, tb, vb)
+    tv, evaluated = _refine(rhs, lyap, kind, t0, h, y0, y1, K, n, c, tb, yb, vb)
     if ta < tv < tb:
         n_loc = _add_point(w, n_loc, tv, 0.0)
     for k in range(n_loc):
