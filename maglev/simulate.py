@@ -433,41 +433,8 @@ def default_threads() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def _run_threads(kern, law, P, Lr, M, n_threads: int, nsig: int) -> None:
-    """Run a batch through the kernel's GIL-free entry point on ``n_threads`` threads, in
-    chunks pulled from a shared counter (trajectories differ in cost)."""
-    n = len(P)
-    empty = np.zeros((0, nsig))
-    chunk = max(1, min(16, n // (4 * n_threads) or 1))
-    if n_threads <= 1 or n <= chunk:
-        _run(kern, law, P, Lr, empty, M, 0, n)
-        return
-    _run(kern, law, P, Lr, empty, M, 0, chunk)  # compiled (or loaded) here, errors raised here
-    done = chunk
-    lock = threading.Lock()
-    nxt = [done]
-    errors: list[BaseException] = []
-
-    def worker():
-        while True:
-            with lock:
-                a = nxt[0]
-                nxt[0] = min(n, a + chunk)
-            if a >= n:
-                return
-            try:
-                kern.run(P, Lr, empty, M, a, min(n, a + chunk))
-            except BaseException as err:  # noqa: BLE001 - re-raised in the caller
-                errors.append(err)
-                return
-
-    threads = [threading.Thread(target=worker, daemon=True) for _ in range(min(n_threads, n))]
-    for th in threads:
-        th.start()
-    for th in threads:
-        th.join()
-    if errors:
-        raise errors[0]
+def _chunk_size(n: int, n_threads: int) -> int:
+    return max(1, min(16, n // (4 * n_threads) or 1))
 
 
 def simulate_batch(scenarios: Iterable[Scenario], n_threads: int | None = None,
@@ -478,6 +445,11 @@ def simulate_batch(scenarios: Iterable[Scenario], n_threads: int | None = None,
     (so is one its ``monitors`` cannot monitor). Scenarios of different (plant, law) run through
     their own kernels. Each trajectory's result depends on its scenario alone: the same for any
     number of threads and any batch.
+
+    The threads pull chunks of a group from a shared counter (trajectories differ in cost) and
+    each packs its chunk, runs it through the kernel's GIL-free entry point and turns its rows
+    into dicts: the Python work on one chunk (a third of a short run's cost) overlaps the
+    compiled work on another, instead of running serially before and after it.
     """
     scenarios = list(scenarios)
     out: list[dict[str, Any] | None] = [None] * len(scenarios)
@@ -486,27 +458,77 @@ def simulate_batch(scenarios: Iterable[Scenario], n_threads: int | None = None,
         groups.setdefault((sc.model.plant, sc.controller), []).append(i)
     threads = default_threads() if n_threads is None else max(1, int(n_threads))
     for idx in groups.values():
-        law = scenarios[idx[0]].law
-        plant = registry.get_plant(scenarios[idx[0]].model.plant)
-        P = np.zeros(len(idx), dtype=L.PARAM_DTYPE)
-        Lr = np.zeros(len(idx), dtype=registry.law_record_dtype(law))
+        _run_group(scenarios, idx, out, threads, monitors)
+    return out  # type: ignore[return-value]
+
+
+def _run_group(scenarios: list[Scenario], idx: list[int], out: list, n_threads: int,
+               monitors: MonitorSet | None) -> None:
+    """The scenarios ``idx`` (one plant, one law) into ``out``, on ``n_threads`` threads."""
+    first = scenarios[idx[0]]
+    law = first.law
+    plant = registry.get_plant(first.model.plant)
+    kern = kernel(first)
+    names = metric_names(law)
+    nm = len(names)
+    width = nm + (L.N_MON_OUT if monitors is not None else 0)
+    empty = np.zeros((0, len(signal_names(law))))
+    record_dtype = registry.law_record_dtype(law)
+
+    def run_chunk(a: int, b: int) -> None:
+        part = idx[a:b]
+        P = np.zeros(len(part), dtype=L.PARAM_DTYPE)
+        Lr = np.zeros(len(part), dtype=record_dtype)
         good = []
-        for k, i in enumerate(idx):
+        for k, i in enumerate(part):
             try:
                 _pack_into(scenarios[i], P, Lr, k, law, plant, monitors)
                 good.append(k)
             except (ParameterError, ValueError, OverflowError, ZeroDivisionError) as err:
                 out[i] = error_metrics(law, err)
         if not good:
-            continue
-        P, Lr = P[good], Lr[good]
-        names = metric_names(law)
-        nm = len(names)
-        M = np.zeros((len(good), nm + (L.N_MON_OUT if monitors is not None else 0)))
-        _run_threads(kernel(scenarios[idx[0]]), law, P, Lr, M, threads, len(signal_names(law)))
+            return
+        if len(good) < len(part):
+            P, Lr = P[good], Lr[good]
+        M = np.zeros((len(good), width))
+        _run(kern, law, P, Lr, empty, M, 0, len(good))
         for row, k in zip(M, good):
-            i = idx[k]
+            i = part[k]
             out[i] = flat_metrics(row[:nm], names, scenarios[i])
             if monitors is not None:
                 out[i].update(monitors.outputs(row[nm:], scenarios[i]))
-    return out  # type: ignore[return-value]
+
+    n = len(idx)
+    chunk = _chunk_size(n, n_threads)
+    run_chunk(0, chunk)  # compiled (or loaded) here, errors raised here
+    if chunk >= n:
+        return
+    if n_threads <= 1:
+        run_chunk(chunk, n)
+        return
+    lock = threading.Lock()
+    nxt = [chunk]
+    errors: list[BaseException] = []
+
+    def worker():
+        while True:
+            with lock:
+                a = nxt[0]
+                nxt[0] = min(n, a + chunk)
+            if a >= n or errors:
+                return
+            try:
+                run_chunk(a, min(n, a + chunk))
+            except BaseException as err:  # noqa: BLE001 - re-raised in the caller
+                errors.append(err)
+                return
+
+    workers = [threading.Thread(target=worker, daemon=True) for _ in range(min(n_threads, n))]
+    for th in workers:
+        th.start()
+    for th in workers:
+        th.join()
+    if errors:
+        raise errors[0]
+
+
