@@ -132,6 +132,7 @@ def oracle(sc: Scenario, t_eval, method: str = ORACLE_METHOD, rtol: float = ORAC
     lifted = [g1 < lift_gap, g2 < lift_gap]
 
     ts, ys = [], []
+    y_event = y
     status = "ok"
     t = 0.0
     segments = 0
@@ -168,6 +169,7 @@ def oracle(sc: Scenario, t_eval, method: str = ORACLE_METHOD, rtol: float = ORAC
             i_ev = min(te, key=te.get)
             t_ev = float(te[i_ev])
             y_ev = sol.y_events[i_ev][0].copy()
+            y_event = y_ev.copy()
             if i_ev == 0:
                 status, t = "contact", t_ev
                 break
@@ -194,7 +196,8 @@ def oracle(sc: Scenario, t_eval, method: str = ORACLE_METHOD, rtol: float = ORAC
     Y = np.concatenate(ys, axis=1) if ys else np.zeros((n, 0))
     if status == "ok" and not all(lifted):
         status = "no-liftoff"
-    extra = {}
+    # the state where the run ended (the located event's, before any reset; the horizon's)
+    extra = {"y_final": (y_event if status in ("contact", "drop") else np.asarray(y, dtype=float)).copy()}
     if sampled:
         extra["sample_times"] = np.array([s[0] for s in samples])
         extra["sample_diagnostics"] = np.array([s[1] for s in samples]).reshape(len(samples), 2 * nd)

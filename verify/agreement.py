@@ -19,10 +19,12 @@ scipy LSODA at rtol 1e-11 on the kernel's own vector field, through
 * **convergence class**: tail error within :data:`verify.tolerances.TOL_ERROR_M` or not (only
   where both runs reach the horizon);
 * **feasibility** of the eq (20) square root: the smallest margin >= 0 or not (laws with one);
-* the **largest gap difference** on the 1-ms grid up to the earlier end, against
-  :data:`verify.tolerances.CONFIRM_GAP_M`;
-* the states a gap does not show, on the same grid: the **velocities** against
-  :data:`verify.tolerances.CONFIRM_VELOCITY_MPS` and the **adaptive estimates** zeta_hat_j,
+* the **largest gap distance** on the 1-ms grid up to the earlier end, against
+  :data:`verify.tolerances.CONFIRM_GAP_M`: each recorded gap against the range of the oracle's
+  within :data:`verify.tolerances.CONFIRM_SHIFT_S` of the same time
+  (:func:`verify.confirm.shift_distance`; the difference at equal times is reported beside it);
+* the states a gap does not show, on the same grid: the **velocities** (the same distance)
+  against :data:`verify.tolerances.CONFIRM_VELOCITY_MPS` and the **adaptive estimates** zeta_hat_j,
   relative, against :data:`verify.tolerances.CONFIRM_ZETA_REL` (laws that have them, in
   continuous time: a sampled law's states jump at its samples, on which the record falls).
 
@@ -58,6 +60,13 @@ MAX_SAMPLES = 10_000
 #: a Python call per evaluation) needs ~40 s of wall time per simulated second on this
 #: machine, while the violent part of such a run (contact or capture) is over in < 0.1 s.
 MAX_T_END = 2.0
+
+#: A point the kernel and the oracle disagree on is run through the oracle once more, at its
+#: rtol times this factor: where the oracle's two runs disagree on a criterion the kernel
+#: failed, the point is **ill-conditioned** (an event time or a state that no integration at
+#: these tolerances pins down: a grazing skid landing, a wound-up chaotic contact), which says
+#: nothing about the kernel; where they agree, the disagreement is the kernel's.
+SELF_CHECK_RTOL_FACTOR = 0.1
 
 #: The kinds of source a point is drawn from.
 SOURCES = ("space", "study", "realistic")
@@ -200,7 +209,7 @@ def compare_point(p: Point) -> dict[str, Any]:
     km, om = k["min_feasibility_margin"], o["min_feasibility_margin"]
     has_feas = math.isfinite(km) and math.isfinite(om)
     dt = c["event_time_difference_s"]
-    dv, dz = c["max_velocity_difference_mps"], c["max_zeta_relative_difference"]
+    dv, dz = c["max_velocity_distance_mps"], c["max_zeta_relative_difference"]
     row.update({
         "kernel_status": k["status"], "oracle_status": o["status"],
         "status_agrees": k["status"] == o["status"],
@@ -213,15 +222,52 @@ def compare_point(p: Point) -> dict[str, Any]:
         "feasibility_compared": has_feas,
         "feasibility_agrees": (not has_feas) or ((km >= 0.0) == (om >= 0.0)),
         "max_gap_difference_m": c["max_gap_difference_m"],
-        "gap_agrees": c["max_gap_difference_m"] <= T.CONFIRM_GAP_M,
-        "max_velocity_difference_mps": dv,
+        "max_gap_distance_m": c["max_gap_distance_m"],
+        "gap_agrees": c["max_gap_distance_m"] <= T.CONFIRM_GAP_M,
+        "max_velocity_difference_mps": c["max_velocity_difference_mps"],
+        "max_velocity_distance_mps": dv,
         "velocity_agrees": not dv > T.CONFIRM_VELOCITY_MPS,
         "max_zeta_relative_difference": dz,
         "zeta_compared": math.isfinite(dz),
         "zeta_agrees": not dz > T.CONFIRM_ZETA_REL,
-        "kernel_steps": k["steps"], "wall_s": time.perf_counter() - t0,
+        "kernel_steps": k["steps"],
     })
+    failed = [flag for _, flag, compared in _CRITERIA if (compared is None or row[compared]) and not row[flag]]
+    if failed:
+        row["oracle_self_check"] = _oracle_self_check(p.scenario, c, failed)
+        row["ill_conditioned"] = bool(row["oracle_self_check"]["failed"])
+    row["wall_s"] = time.perf_counter() - t0
     return row
+
+
+def _oracle_self_check(sc: Scenario, c: dict[str, Any], failed: list[str]) -> dict[str, Any]:
+    """The oracle at rtol x SELF_CHECK_RTOL_FACTOR against the oracle, on the criteria the
+    kernel ``failed``: which of them the oracle's own two runs fail too."""
+    from maglev.oracle import ORACLE_RTOL, oracle
+
+    from .confirm import _gap_distance, shift_distance
+
+    o, om, op = c["_oracle_shifted"]
+    rtol = ORACLE_RTOL * SELF_CHECK_RTOL_FACTOR
+    o2 = oracle(sc, o.t, rtol=rtol)
+    n = min(len(o2.t), len(o.t))
+    g1, g2 = o2.gaps(sc)
+    gap = _gap_distance(sc, {"gap1": g1, "gap2": g2}, o, om, op)
+    vel = max((shift_distance(o2[v], o[v], om[v], op[v]) for v in ("v1", "v2") if v in o.states), default=math.nan)
+    zeta = math.nan
+    if "zeta_agrees" in failed:
+        zeta = max(float(np.max(np.abs(o2[z][:n] - o[z][:n]) / np.maximum(np.abs(o[z][:n]), 1.0), initial=0.0))
+                   for z in ("zeta_hat1", "zeta_hat2") if z in o.states)
+    both = o.status != "ok" and o2.status != "ok"
+    dt = abs(o2.t_end - o.t_end) if both else math.nan
+    checks = {"status_agrees": o2.status == o.status,
+              "event_time_agrees": (not math.isfinite(dt)) or dt <= T.CONFIRM_EVENT_S,
+              "gap_agrees": gap <= T.CONFIRM_GAP_M,
+              "velocity_agrees": not vel > T.CONFIRM_VELOCITY_MPS,
+              "zeta_agrees": not zeta > T.CONFIRM_ZETA_REL}
+    return {"rtol": rtol, "status": o2.status, "event_time_difference_s": dt, "max_gap_distance_m": gap,
+            "max_velocity_distance_mps": vel, "max_zeta_relative_difference": zeta,
+            "failed": [f for f in failed if f in checks and not checks[f]]}
 
 
 def _compare_many(pts: Sequence[Point]) -> list[dict[str, Any]]:
@@ -271,6 +317,7 @@ def summarize(rows: Iterable[dict[str, Any]]) -> dict[str, Any]:
     out: dict[str, Any] = {"points": len(rows), "errors": [r for r in rows if "error" in r],
                            "tolerances": {"CONFIRM_GAP_M": T.CONFIRM_GAP_M, "CONFIRM_EVENT_S": T.CONFIRM_EVENT_S,
                                           "TOL_ERROR_M": T.TOL_ERROR_M,
+                                          "CONFIRM_SHIFT_S": T.CONFIRM_SHIFT_S,
                                           "CONFIRM_VELOCITY_MPS": T.CONFIRM_VELOCITY_MPS,
                                           "CONFIRM_ZETA_REL": T.CONFIRM_ZETA_REL},
                            "by_source": {}, "disagreements": [], "worst_gap": []}
@@ -288,7 +335,9 @@ def summarize(rows: Iterable[dict[str, Any]]) -> dict[str, Any]:
         gaps = [r["max_gap_difference_m"] for r in rs]
         g["max_gap_difference_m"] = max(gaps) if gaps else math.nan
         g["median_gap_difference_m"] = float(np.median(gaps)) if gaps else math.nan
-        for key_ in ("max_velocity_difference_mps", "max_zeta_relative_difference"):
+        dists = [r["max_gap_distance_m"] for r in rs]
+        g["max_gap_distance_m"] = max(dists) if dists else math.nan
+        for key_ in ("max_velocity_difference_mps", "max_velocity_distance_mps", "max_zeta_relative_difference"):
             vals = [r[key_] for r in rs if math.isfinite(r.get(key_, math.nan))]
             g[key_] = max(vals) if vals else math.nan
         g["wall_s"] = sum(r["wall_s"] for r in rs)
@@ -299,11 +348,16 @@ def summarize(rows: Iterable[dict[str, Any]]) -> dict[str, Any]:
             out["disagreements"].append({"label": r["label"], "criteria": bad, "command": r["command"],
                                          "kernel_status": r["kernel_status"], "oracle_status": r["oracle_status"],
                                          "max_gap_difference_m": r["max_gap_difference_m"],
+                                         "max_gap_distance_m": r["max_gap_distance_m"],
                                          "max_velocity_difference_mps": r["max_velocity_difference_mps"],
+                                         "max_velocity_distance_mps": r["max_velocity_distance_mps"],
                                          "max_zeta_relative_difference": r["max_zeta_relative_difference"],
                                          "kernel_tail_error_m": r["kernel_tail_error_m"],
                                          "oracle_tail_error_m": r["oracle_tail_error_m"],
-                                         "event_time_difference_s": r["event_time_difference_s"]})
+                                         "event_time_difference_s": r["event_time_difference_s"],
+                                         "ill_conditioned": r.get("ill_conditioned", False),
+                                         "oracle_self_check": r.get("oracle_self_check")})
+    out["ill_conditioned"] = sum(bool(d["ill_conditioned"]) for d in out["disagreements"])
     worst = sorted(good, key=lambda r: -r["max_gap_difference_m"])[:5]
     out["worst_gap"] = [{"label": r["label"], "max_gap_difference_m": r["max_gap_difference_m"],
                          "kernel_status": r["kernel_status"], "command": r["command"]} for r in worst]

@@ -349,8 +349,10 @@ def headline(doc: dict[str, Any]) -> list[dict[str, Any]]:
             g = GOALS[key]
             add(f"agreement with the oracle: {crit} ({al[crit]['compared']} points)", al[crit]["pct"], f"{g:g} %",
                 al[crit]["pct"] >= g, "%")
-        add("agreement: largest gap difference", al["max_gap_difference_m"], None, None, "m")
-        for crit, key, unit in (("velocity within CONFIRM_VELOCITY_MPS", "max_velocity_difference_mps", "m/s"),
+        add("agreement: largest gap difference at equal times", al["max_gap_difference_m"], None, None, "m")
+        if "max_gap_distance_m" in al:
+            add("agreement: largest gap distance (within CONFIRM_SHIFT_S)", al["max_gap_distance_m"], None, None, "m")
+        for crit, key, unit in (("velocity within CONFIRM_VELOCITY_MPS", "max_velocity_distance_mps", "m/s"),
                                 ("zeta_hat within CONFIRM_ZETA_REL", "max_zeta_relative_difference", "1")):
             if crit in al:
                 add(f"agreement: {crit} ({al[crit]['compared']} points)", al[crit]["pct"], None, None, "%")
@@ -438,8 +440,15 @@ def markdown(doc: dict[str, Any]) -> str:
             lines.append(f"\n`{name}` skipped: {sec['skipped']}")
     a = doc.get("agreement")
     if a and a.get("disagreements"):
-        lines += ["", "## Disagreements with the oracle", ""]
-        lines += [f"- `{d['label']}` ({', '.join(d['criteria'])}): `{d['command']}`" for d in a["disagreements"]]
+        lines += ["", "## Disagreements with the oracle", "",
+                  "Each is re-run through the oracle at a tenth of its rtol (`verify.agreement.SELF_CHECK_RTOL_FACTOR`): "
+                  "*ill-conditioned* where the oracle's own two runs disagree on the same criterion (no integration "
+                  "at these tolerances pins the point down), *the kernel's* where they agree.", ""]
+        for d in a["disagreements"]:
+            sc_ = d.get("oracle_self_check") or {}
+            why = (f"ill-conditioned: the oracle at rtol {sc_.get('rtol', math.nan):g} fails {', '.join(sc_['failed'])} too"
+                   if d.get("ill_conditioned") else "the kernel's")
+            lines.append(f"- `{d['label']}` ({', '.join(d['criteria'])}; {why}): `{d['command']}`")
     lines += ["", "Details (every peer's setting, accuracy ladder, solver statistics): `bench.json`.", ""]
     return "\n".join(lines)
 

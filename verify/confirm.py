@@ -9,8 +9,10 @@ end times when both ended in an event. A counterexample is *confirmed* only when
    of its integration: the stop status, the tail error of eq 22, the law's feasibility margin of
    eq 20, the rise of V of eq 23; or, for kind ``stl``, a negative robustness of the formula on
    the oracle's trajectory sampled where the kernel's monitors sampled it), and
-2. the kernel's trajectory agrees with the oracle's up to the failure: gap difference at most
-   ``tolerances.CONFIRM_GAP_M``, end times within ``tolerances.CONFIRM_EVENT_S``.
+2. the kernel's trajectory agrees with the oracle's up to the failure: every recorded gap
+   within ``tolerances.CONFIRM_GAP_M`` of the oracle's gap within ``tolerances.CONFIRM_SHIFT_S``
+   of the same time (:func:`shift_distance`; the difference at equal times is reported too),
+   end times within ``tolerances.CONFIRM_EVENT_S``.
 
 Where the two disagree the candidate is not reported as a counterexample, and what is written
 about it uses the oracle's numbers and says so (:func:`evidence_numbers`).
@@ -18,6 +20,7 @@ about it uses the oracle's numbers and says so (:func:`evidence_numbers`).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
@@ -78,6 +81,61 @@ def _v_max_increase(V, w1, w2, done, step_ref: bool) -> float:
     return inc
 
 
+def _shifted_oracle(sc: Scenario, t) -> tuple[Any, Any, Any]:
+    """The oracle at the kernel's recorded times ``t`` and at ``t -+ CONFIRM_SHIFT_S``, from one
+    run: (at t, at t - shift, at t + shift), each an OracleResult over the times the oracle
+    reached (where t + shift lies past its end, the value at t stands in)."""
+    t = np.asarray(t, dtype=float)
+    tau = T.CONFIRM_SHIFT_S
+    t_end = sc.solver.t_end
+    grid = np.unique(np.concatenate([np.maximum(t - tau, 0.0), t, np.minimum(t + tau, t_end)]))
+    o3 = oracle(sc, grid)
+
+    def where(x):
+        i = np.minimum(np.searchsorted(o3.t, x), max(len(o3.t) - 1, 0))
+        ok = (i < len(o3.t)) & (o3.t[i] == x) if len(o3.t) else np.zeros(len(x), bool)
+        return i, ok
+
+    ic, okc = where(t)
+    n = int(np.argmin(okc)) if not okc.all() else len(t)  # the oracle's times are a prefix of t
+    ic = ic[:n]
+    im, okm = where(np.maximum(t[:n] - tau, 0.0))
+    ip, okp = where(np.minimum(t[:n] + tau, t_end))
+    im, ip = np.where(okm, im, ic), np.where(okp, ip, ic)
+
+    def part(idx):
+        return dataclasses.replace(o3, t=o3.t[idx], y=o3.y[:, idx])
+
+    plus = part(ip)
+    # a sample within the shift of the oracle's end (an event) is also matched by its end state
+    y_final = o3.extra.get("y_final")
+    if o3.status != "ok" and y_final is not None:
+        late = t[:n] + tau >= o3.t_end
+        plus.t = np.where(late, o3.t_end, plus.t)
+        plus.y = np.where(late[None, :], np.asarray(y_final, dtype=float)[:, None], plus.y)
+    return part(ic), part(im), plus
+
+
+def shift_distance(k: np.ndarray, o: np.ndarray, o_minus: np.ndarray, o_plus: np.ndarray) -> float:
+    """The largest distance of the kernel's samples ``k`` from the range the oracle takes within
+    CONFIRM_SHIFT_S of the same time (its values at t - shift, t, t + shift): the (tau, eps)
+    closeness of conformance testing, one-sided. A velocity reset at a skid landing or a contact
+    reached 1e-7 s later is then no difference; a trajectory that is elsewhere still is."""
+    n = min(len(k), len(o))
+    if n == 0:
+        return 0.0
+    lo = np.minimum(np.minimum(o[:n], o_minus[:n]), o_plus[:n])
+    hi = np.maximum(np.maximum(o[:n], o_minus[:n]), o_plus[:n])
+    d = np.maximum(np.maximum(k[:n] - hi, lo - k[:n]), 0.0)
+    return float(np.max(d))
+
+
+def _gap_distance(sc: Scenario, signals, o, om, op) -> float:
+    """:func:`shift_distance` of either magnet's gap."""
+    g, gm, gp = o.gaps(sc), om.gaps(sc), op.gaps(sc)
+    return max(shift_distance(signals[f"gap{j + 1}"], g[j], gm[j], gp[j]) for j in (0, 1))
+
+
 def _gap_difference(sc: Scenario, signals, o) -> tuple[np.ndarray, np.ndarray, float]:
     """The oracle's gaps at the kernel's recorded times and the largest |gap difference| of
     either magnet up to the earlier end."""
@@ -109,8 +167,9 @@ def compare(sc: Scenario) -> dict[str, Any]:
     """Kernel and oracle side by side for ``sc``: both runs' numbers and their agreement."""
     res = simulate(sc, record=True)
     s = res.signals
-    o = oracle(sc, s["t"])
+    o, om, op = _shifted_oracle(sc, s["t"])
     g1o, g2o, diff = _gap_difference(sc, s, o)
+    dist = _gap_distance(sc, s, o, om, op)
     pw = _pointwise(sc, o)
     tail_from = sc.solver.t_end - sc.solver.tail_window
     sel = o.t >= tail_from - 1e-12
@@ -137,8 +196,10 @@ def compare(sc: Scenario) -> dict[str, Any]:
     kernel_margin = min(m["min_feasibility_margin_1"], m["min_feasibility_margin_2"])
     both_stopped = res.status != "ok" and o.status != "ok"
     dt_event = abs(m["t_event"] - o.t_end) if both_stopped else math.nan
-    agree = (diff <= T.CONFIRM_GAP_M and res.status == o.status
+    agree = (dist <= T.CONFIRM_GAP_M and res.status == o.status
              and (not both_stopped or dt_event <= T.CONFIRM_EVENT_S))
+    v_dist = max((shift_distance(s[v], o[v], om[v], op[v]) for v in ("v1", "v2")
+                  if v in o.states and v in s), default=math.nan)
     return {
         "kernel": {"status": res.status, "t_end_s": m["t_event"], "tail_error_m": kernel_tail,
                    "min_feasibility_margin": kernel_margin, "v_max_increase": m["v_max_increase"],
@@ -148,14 +209,16 @@ def compare(sc: Scenario) -> dict[str, Any]:
                    "min_feasibility_margin": oracle_margin, "v_max_increase": oracle_vinc,
                    "method": f"scipy solve_ivp {ORACLE_METHOD} rtol={ORACLE_RTOL:g} on the kernel's vector field"},
         "max_gap_difference_m": diff,
+        "max_gap_distance_m": dist,
         "max_velocity_difference_mps": _state_difference(s, o, ("v1", "v2")),
+        "max_velocity_distance_mps": v_dist,
         # Under sampled control the law's states jump at the samples (forward Euler, loop.py),
         # and every 1-ms record falls on one, where either limit is the value: not compared.
         "max_zeta_relative_difference": (math.nan if sc.control.rate_hz else
                                          _state_difference(s, o, ("zeta_hat1", "zeta_hat2"), floor=1.0)),
         "event_time_difference_s": dt_event,
         "trajectories_agree": bool(agree),
-        "_result": res, "_oracle": o, "_oracle_gaps": (g1o, g2o),
+        "_result": res, "_oracle": o, "_oracle_gaps": (g1o, g2o), "_oracle_shifted": (o, om, op),
     }
 
 
@@ -170,12 +233,13 @@ def confirm_formula(sc: Scenario, formula) -> dict[str, Any]:
     mons = stl.Monitors({"formula": formula})
     res = stl.record(sc, mons)
     s = res.signals
-    o = oracle(sc, s["t"])
+    o, om, op = _shifted_oracle(sc, s["t"])
     g1o, g2o, diff = _gap_difference(sc, s, o)
+    dist = _gap_distance(sc, s, o, om, op)
     m = res.flat
     both_stopped = res.status != "ok" and o.status != "ok"
     dt_event = abs(m["t_event"] - o.t_end) if both_stopped else math.nan
-    agree = (diff <= T.CONFIRM_GAP_M and res.status == o.status
+    agree = (dist <= T.CONFIRM_GAP_M and res.status == o.status
              and (not both_stopped or dt_event <= T.CONFIRM_EVENT_S))
     kernel_rho = m[stl.robustness_key("formula")]
     oracle_rho = stl.robustness(mons.formulas["formula"], stl.oracle_trace(res, o), sc) if len(o.t) else math.nan
@@ -185,7 +249,7 @@ def confirm_formula(sc: Scenario, formula) -> dict[str, Any]:
                    "method": m["method"], "rtol": m["rtol"], "steps": m["steps"]},
         "oracle": {"status": o.status, "t_end_s": o.t_end, "robustness": oracle_rho,
                    "method": f"scipy solve_ivp {ORACLE_METHOD} rtol={ORACLE_RTOL:g} on the kernel's vector field"},
-        "max_gap_difference_m": diff, "event_time_difference_s": dt_event,
+        "max_gap_difference_m": diff, "max_gap_distance_m": dist, "event_time_difference_s": dt_event,
         "trajectories_agree": bool(agree), "oracle_shows_failure": bool(oracle_rho < 0),
         "confirmed": bool(agree and oracle_rho < 0), "_result": res, "_oracle": o,
     }

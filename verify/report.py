@@ -120,8 +120,10 @@ def markdown(doc: dict) -> str:
                   f"min feasibility margin {_num(k['min_feasibility_margin'])}, V rise {_num(k['v_max_increase'])}. "
                   f"Oracle ({r['method']}): {r['status']} at {_num(r['t_end_s'], '.6g')} s, tail error "
                   f"{_num(r['tail_error_m'])} m, min feasibility margin {_num(r['min_feasibility_margin'])}, V rise "
-                  f"{_num(r['v_max_increase'])}. Largest gap difference up to the failure "
-                  f"{_num(o['max_gap_difference_m'])} m (bound {doc['tolerances']['CONFIRM_GAP_M']:g}), end times "
+                  f"{_num(r['v_max_increase'])}. Largest gap distance up to the failure "
+                  f"{_num(o.get('max_gap_distance_m', o['max_gap_difference_m']))} m within "
+                  f"{doc['tolerances'].get('CONFIRM_SHIFT_S', 0.0):g} s of the same time (bound "
+                  f"{doc['tolerances']['CONFIRM_GAP_M']:g}; at equal times {_num(o['max_gap_difference_m'])} m), end times "
                   f"{_num(o['event_time_difference_s'])} s apart (bound {doc['tolerances']['CONFIRM_EVENT_S']:g}): "
                   f"trajectories agree {o['trajectories_agree']}; the oracle shows the failure {o['oracle_shows_failure']}; "
                   f"confirmed {o['confirmed']}.", ""]

@@ -90,6 +90,15 @@ NOISE_SIGMAS = 6.0
 #: integration.
 CONFIRM_GAP_M = 1.0e-6
 
+#: ... compared as trajectories that may be shifted in time by up to this [s]: a recorded gap
+#: agrees when it lies within CONFIRM_GAP_M of the range the oracle's gap takes within
+#: CONFIRM_SHIFT_S of the same time (the (tau, eps)-closeness of conformance testing, Abbas,
+#: Fainekos et al.; one-sided: the kernel's samples against the oracle's). Near a contact at
+#: 7 m/s the two trajectories, the same motion 5e-7 s apart, differed by 3.5e-6 m at equal
+#: times; a velocity reset at a skid landing a few microseconds apart differs by the landing
+#: speed. 1e-6 s is the event resolution the suite promises (issue 10: "located to 1e-6 s").
+CONFIRM_SHIFT_S = 1.0e-6
+
 #: ... and, when both runs end in an event, their end times agree to this [s] (events are
 #: located to 1e-12 s; contact at 7 m/s moves 0.1 mm in 1.4e-5 s).
 CONFIRM_EVENT_S = 1.0e-4

@@ -50,17 +50,21 @@ def test_the_kernel_agrees_with_the_oracle_everywhere_sampled(rows):
     for crit in ("status", "event time", "convergence class", "feasibility"):
         assert al[crit]["agree"] == al[crit]["compared"], (crit, s["disagreements"])
     assert {d["label"]: d["criteria"] for d in s["disagreements"]} == KNOWN, s["disagreements"]
+    # each is the kernel's: the oracle at a tenth of its rtol agrees with itself there
+    assert not any(d["ill_conditioned"] for d in s["disagreements"]), s["disagreements"]
 
 
 def test_every_disagreement_would_be_reported_with_its_command():
     good = {"label": "x", "source": "space", "name": "n", "command": "maglev-ftc simulate", "status_agrees": True,
             "event_time_agrees": True, "class_compared": True, "class_agrees": True, "feasibility_compared": True,
             "feasibility_agrees": True, "gap_agrees": True, "max_gap_difference_m": 1e-11, "wall_s": 0.1,
+            "max_gap_distance_m": 1e-11, "max_velocity_distance_mps": 1e-9,
             "kernel_status": "ok", "oracle_status": "ok", "kernel_tail_error_m": 1e-9, "oracle_tail_error_m": 1e-9,
             "event_time_difference_s": math.nan, "max_velocity_difference_mps": 1e-9, "velocity_agrees": True,
             "max_zeta_relative_difference": 1e-9, "zeta_compared": True, "zeta_agrees": True}
     bad = {**good, "label": "y", "status_agrees": False, "oracle_status": "contact", "max_gap_difference_m": 1e-3,
-           "gap_agrees": False}
+           "max_gap_distance_m": 1e-3, "gap_agrees": False, "ill_conditioned": True,
+           "oracle_self_check": {"failed": ["gap_agrees"], "rtol": 1e-12}}
     slow = {**good, "label": "z", "max_zeta_relative_difference": 1e-4, "zeta_agrees": False}
     s = A.summarize([good, bad, slow])
     assert s["by_source"]["all"]["status"] == {"compared": 3, "agree": 2, "pct": 100.0 * 2 / 3}
@@ -70,6 +74,8 @@ def test_every_disagreement_would_be_reported_with_its_command():
     assert s["disagreements"][1]["criteria"] == ["zeta_hat within CONFIRM_ZETA_REL"]
     assert s["by_source"]["all"]["max_zeta_relative_difference"] == 1e-4
     assert s["worst_gap"][0]["label"] == "y"
+    # ... and whether the oracle's own re-run disagrees with it as well
+    assert [d["ill_conditioned"] for d in s["disagreements"]] == [True, False] and s["ill_conditioned"] == 1
 
 
 def test_compression_keeps_the_events_in_order_within_the_sample_budget():

@@ -126,7 +126,7 @@ class Counterexample(AssertionError):
             return ("oracle: not run yet (hypothesis is still searching; it confirms the minimal example "
                     "when it replays it)" if self.deferred else "oracle: not asked (confirm=False)")
         o = c["oracle"]
-        agree = (f"gaps agree to {c['max_gap_difference_m']:.2g} m (<= {T.CONFIRM_GAP_M:g} m)"
+        agree = (f"gaps agree to {c['max_gap_distance_m']:.2g} m within {T.CONFIRM_SHIFT_S:g} s (<= {T.CONFIRM_GAP_M:g} m)"
                  + (f", end times to {c['event_time_difference_s']:.2g} s (<= {T.CONFIRM_EVENT_S:g} s)"
                     if math.isfinite(c["event_time_difference_s"]) else ""))
         what = f"{o['method']}: status {o['status']} at t = {o['t_end_s']:.6g} s"
@@ -135,8 +135,8 @@ class Counterexample(AssertionError):
         if c["confirmed"]:
             return f"oracle: confirmed ({what}; {agree})"
         if not c["trajectories_agree"]:
-            return (f"oracle: NOT confirmed: kernel and oracle disagree ({what}; largest gap difference "
-                    f"{c['max_gap_difference_m']:.2g} m, limit {T.CONFIRM_GAP_M:g} m, kernel status "
+            return (f"oracle: NOT confirmed: kernel and oracle disagree ({what}; largest gap distance "
+                    f"{c['max_gap_distance_m']:.2g} m within {T.CONFIRM_SHIFT_S:g} s, limit {T.CONFIRM_GAP_M:g} m, kernel status "
                     f"{c['kernel']['status']}): the failure may be the integration's, not the law's, and the "
                     "suite would not report it as a counterexample")
         return (f"oracle: NOT confirmed: the trajectories agree ({agree}) but the oracle's own states do not "
