@@ -195,3 +195,22 @@ def test_the_stiff_switching_takes_far_fewer_steps_than_tsit5_alone_at_rest():
     tsit5 = simulate(hold_scenario().with_updates({"solver.method": "tsit5"}), record=False).metrics["solver"]
     assert auto["method_switches"] >= 1 and auto["stiff_steps"] > 0
     assert auto["steps"] < tsit5["steps"] / 5
+
+
+def test_a_batch_split_over_threads_keeps_order_and_refusals_in_place():
+    """simulate_batch's threads pack, run and unpack chunks of their own: with a scenario the
+    core refuses in the middle of a batch several chunks long, 2 threads give exactly what 1
+    thread gives, the refusal at its index."""
+    base = Scenario().with_updates({"solver.t_end": 0.3, "reference.t_command": 0.05})
+    scs = [base.with_updates({"gains.k": 150.0 + 5.0 * i}) for i in range(40)]
+    scs[23] = base.with_updates({"solver.method": "rk4", "solver.dt": 0.1})  # beyond RK4 stability
+    one = simulate_batch(scs, n_threads=1)
+    two = simulate_batch(scs, n_threads=2)
+    assert one[23]["status"] == two[23]["status"] == "error" and "solver" in two[23]["error"]
+    for i in range(40):
+        if i != 23:
+            assert one[i].keys() == two[i].keys() and one[i]["steps"] > 0, i
+            assert all(a == b or (a != a and b != b) for a, b in zip(one[i].values(), two[i].values())), i
+    for i in (0, 15, 16, 22, 24, 39):  # ... and each is its own scenario's (chunk edges included)
+        single = simulate(scs[i], record=False).flat
+        assert all(single[k] == two[i][k] or (single[k] != single[k] and two[i][k] != two[i][k]) for k in single), i
