@@ -23,13 +23,14 @@ def rows():
 #: new one fails the test, and so does one that goes away (then delete it here).
 KNOWN = {
     # Lift-off from the skids under a noisy 10-kHz current (full model, derivative velocity, one
-    # sample of delay): the kernel steps over the kink of the skid law (resting while the net
-    # force points down, plants._skid) without locating it; its lift-off velocity is off by
-    # ~6e-8 m/s (oracle self-consistent to 2e-10 m across rtol 1e-9..1e-12; the kernel at
-    # rtol 1e-8..1e-11 within 5e-7 m of itself and 1.2e-5 m of the oracle). The unstable
-    # magnet grows it to 1.2e-5 m in gap by the drop at 0.18 s. Status (drop) and event time
-    # (2.1e-5 s apart) agree.
-    # Its velocities differ by 1e-3 m/s by the drop, for the same reason.
+    # sample of delay); both runs drop at 0.18 s, gaps 1.1e-5 m apart. A graze below the
+    # position tolerance: at t = 9.4 ms magnet 2 turns back 1.7e-10 m short of its skids at the
+    # default tolerances (atol.position 1e-10 m), 1.3e-13 m short at a hundredth of every
+    # tolerance, and the derivative sensor (gain 1/T_s) with the unstable magnet grows the
+    # difference. Every tolerance x 0.1 / 0.01 / 0.001: 1.0e-5 / 1.3e-8 / 1.0e-8 m from the
+    # oracle, which agrees with itself to 1.1e-10 m (measured 2026-12-14; an earlier note called
+    # it the skid law's kink stepped over, from runs that had scaled rtol alone). Its
+    # velocities differ by 1e-3 m/s by the drop, for the same reason.
     "study:fault-gain-map-realistic#0": ["gap within CONFIRM_GAP_M", "velocity within CONFIRM_VELOCITY_MPS"],
     # A step command from a 6-mm initial error with a wound-up zeta_hat (350 -> 1.7e5 kg in
     # 30 ms, at rates near 2e5 kg/s): zeta_hat1 is off by 3.3e-5 of itself at t = 4 ms (0.024
@@ -52,6 +53,25 @@ def test_the_kernel_agrees_with_the_oracle_everywhere_sampled(rows):
     assert {d["label"]: d["criteria"] for d in s["disagreements"]} == KNOWN, s["disagreements"]
     # each is the kernel's: the oracle at a tenth of its rtol agrees with itself there
     assert not any(d["ill_conditioned"] for d in s["disagreements"]), s["disagreements"]
+
+
+def _tightened(sc: Scenario, f: float) -> Scenario:
+    upd = {"solver.rtol": sc.solver.rtol * f}
+    for cl in ("position", "velocity", "zeta", "current", "filter"):
+        upd[f"solver.atol.{cl}"] = getattr(sc.atol, cl) * f
+    return sc.with_updates(upd)
+
+
+def test_the_known_disagreements_are_the_tolerances_and_go_with_them():
+    """Each KNOWN point agrees with the oracle once every tolerance is tightened: the kernel is
+    as accurate as its tolerances there, and no integration defect hides behind the list."""
+    from verify.confirm import compare
+
+    pts = {p.label: p for p in A.points(n_space=2, n_study=1, n_realistic=1, seed=7, max_samples=2000, max_t_end=0.5)}
+    graze = compare(_tightened(pts["study:fault-gain-map-realistic#0"].scenario, 0.01))
+    assert graze["max_gap_distance_m"] < 1e-7 and graze["event_time_difference_s"] < 1e-5, graze["max_gap_distance_m"]
+    wound = compare(_tightened(pts["space:global#1"].scenario, 0.001))
+    assert wound["max_zeta_relative_difference"] < 1e-7, wound["max_zeta_relative_difference"]
 
 
 def test_every_disagreement_would_be_reported_with_its_command():
