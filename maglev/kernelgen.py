@@ -100,6 +100,20 @@ def run(P, L, rec, M, first, last):
     return rows
 
 
+@_int.leaf
+def obs_none(kind, t0, h, t_stop, y0, y1, K, n, c):
+    return 0
+
+
+@nb.njit(cache=True, nogil=True)
+def run_integration_only(P, L, M):
+    """Trajectory 0 with an observer that does nothing: the integration alone (status and the
+    solver's counts in M are valid, the metrics are not). For the bench, which splits a run's
+    cost into integration, observation and Python."""
+    _loop.run_one(_this.rhs, _this.seg, _this.obs_none, _lv.{lyap}, _lm.{law_control},
+                  _pm.{plant_init}, P[0], L[0], np.zeros((0, NSIG)), M[0])
+
+
 @nb.njit(cache=True)
 def prepare(P, L, w, ms, y):
     """The state, work array and observer state the kernel starts from (for an outside

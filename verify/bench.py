@@ -96,6 +96,8 @@ def bench_single(quick: bool) -> dict[str, Any]:
         s["ratios"] = {
             "numbalsoda_over_kernel": (nb["time_s"] / k) if nb else None,
             "numbalsoda_over_kernel_run_only": (nb["time_s"] / kern["time_s_run_only"]) if nb else None,
+            "numbalsoda_over_kernel_integration_only": (nb["time_s"] / kern["time_s_integration_only"])
+            if (nb and kern.get("time_s_integration_only")) else None,
             "fastest_solve_ivp_over_kernel": (min(p["time_s"] for p in ivp) / k) if ivp else None,
         }
         del by
@@ -303,6 +305,15 @@ def headline(doc: dict[str, Any]) -> list[dict[str, Any]]:
                     r["numbalsoda_over_kernel"] >= g)
                 add(f"single {sc['name']}: ... / kernel's compiled run alone", r["numbalsoda_over_kernel_run_only"],
                     f">= {g:g}", r["numbalsoda_over_kernel_run_only"] >= g)
+                if r.get("numbalsoda_over_kernel_integration_only") is not None:
+                    # like for like: numbalsoda integrates and nothing else; the kernel's run also
+                    # observes (located extrema, V, the band); simulate() also packs and unpacks
+                    add(f"single {sc['name']}: ... / kernel's integration alone (no observer, no metrics)",
+                        r["numbalsoda_over_kernel_integration_only"], None, None)
+                    add(f"single {sc['name']}: time split: integration / observer / Python (ms)",
+                        " / ".join(f"{1e3 * x:.3f}" for x in (
+                            kern["time_s_integration_only"], kern["time_s_run_only"] - kern["time_s_integration_only"],
+                            kern["time_s"] - kern["time_s_run_only"])), None, None)
             if r["fastest_solve_ivp_over_kernel"] is not None:
                 g = GOALS["single_vs_solve_ivp"]
                 add(f"single {sc['name']}: fastest solve_ivp time / kernel time", r["fastest_solve_ivp_over_kernel"],
@@ -416,6 +427,8 @@ def run_all(quick: bool = False, only: list[str] | None = None, log: Callable[[s
 
 
 def _fmt(v, unit: str) -> str:
+    if isinstance(v, str):
+        return f"{v} {unit}".strip()
     if v is None or (isinstance(v, float) and not math.isfinite(v)):
         return "-"
     if unit == "m":

@@ -339,6 +339,22 @@ def _kernel_run_only(sc: Scenario, repeats: int) -> float:
     return _median_time(lambda: k.run(pk.P, pk.L, rec, M, 0, 1), repeats)[0]
 
 
+def _kernel_integration_only(sc: Scenario, repeats: int) -> tuple[float, dict[str, float]]:
+    """Median time of the compiled integration alone (the kernel's own steps, an observer that
+    does nothing), and its solver counts (the same as the full run's: the observer never
+    changes a step)."""
+    from maglev.simulate import flat_metrics, kernel, metric_names, pack
+
+    pk = pack(sc)
+    k = kernel(sc)
+    names = metric_names(pk.law)
+    M = np.zeros((1, len(names)))
+    k.run_integration_only(pk.P, pk.L, M)
+    t = _median_time(lambda: k.run_integration_only(pk.P, pk.L, M), repeats)[0]
+    flat = flat_metrics(M[0], names, sc)
+    return t, {key: flat[key] for key in ("steps", "rejected_steps", "rhs_evaluations")}
+
+
 def kernel_error(sc: Scenario, rtol: float) -> float:
     """The kernel's max gap error against the oracle at ``rtol`` (atol scaled)."""
     from maglev.simulate import simulate
@@ -372,7 +388,9 @@ def peer_kernel(sc: Scenario, name: str = "", repeats: int = 7, ladder: Iterable
 
         out = _timed_peer(peer, sc, name, accuracy, runner, repeats, ladder, stats=stats,
                           timed="simulate(sc, record=False): pack + run, metrics only")
-        out["time_s_run_only"] = _kernel_run_only(_kernel_scenario(sc, out["setting"]["rtol"]), repeats)
+        ksc = _kernel_scenario(sc, out["setting"]["rtol"])
+        out["time_s_run_only"] = _kernel_run_only(ksc, repeats)
+        out["time_s_integration_only"], out["integration_only_stats"] = _kernel_integration_only(ksc, repeats)
         out["default_setting"] = {"rtol": sc.solver.rtol,
                                   "max_gap_error_m": accuracy(sc.solver.rtol)}
         return out
