@@ -236,12 +236,16 @@ def bench_external_law(quick: bool) -> dict[str, Any]:
     simulate_batch(built[:4])
     simulate_batch(ext[:4])
     tb, te = [], []
-    for _ in range(3):  # interleaved
+    # interleaved; 5 pairs: with 3, one run at load 1.1 read 0.83 where a quiet re-run of the
+    # same batches read 1.00 (1 and 2 threads), so the spread of the pairs is reported too
+    for _ in range(3 if quick else 5):
         tb.append(_median(lambda: simulate_batch(built), 1))
         te.append(_median(lambda: simulate_batch(ext), 1))
     keys = ("t_event", "peak_error_pct_after_fault_1", "tail_error_m_1", "steps")
+    pairs = sorted(b / e for b, e in zip(tb, te))
     return {"trajectories": n, "built_in_s": statistics.median(tb), "external_s": statistics.median(te),
             "throughput_ratio": statistics.median(tb) / statistics.median(te),
+            "pair_ratios_min_max": [pairs[0], pairs[-1]],
             "same_metrics": all(same[0][k] == same[1][k] for k in keys), "external_spec": "file.py:LAW (a copy of "
             "maglev/laws/adaptive.py with its own name and section)", "load_avg": _load()}
 
