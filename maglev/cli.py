@@ -117,6 +117,9 @@ def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
                    help="root seed of noise and track phases (default: 0)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="any parameter by dotted name, repeatable (see 'maglev-ftc params'; default: none)")
+    p.add_argument("--tolerance-scale", type=float, default=None, metavar="F",
+                   help="multiply solver.rtol and every solver.atol.* by F (after --set): the way to "
+                        "tighten a run, since rtol alone leaves the small states at their atol (default: 1)")
 
 
 def scenario_from_args(args, base: Scenario | None = None) -> Scenario:
@@ -175,6 +178,8 @@ def _cmd_simulate(args) -> int:
     if args.record is not None and not args.from_file:
         raise UsageError("--record: only with --from")
     sc = _scenario_from_file(args.from_file, args) if args.from_file else scenario_from_args(args)
+    if args.tolerance_scale is not None:
+        sc = sc.with_tolerance_scale(args.tolerance_scale)
     out_dir = output.check_out_dir(args.out, "--out") if args.out is not None else None
     with output.locked(out_dir, "simulate"):
         res = simulate(sc, record=out_dir is not None)

@@ -516,6 +516,23 @@ class Scenario:
             raise ParameterError(name, "unknown parameter (see 'maglev-ftc params')")
         return getattr(self.section(prefix), key)
 
+    def with_tolerance_scale(self, factor: float) -> "Scenario":
+        """This scenario with ``solver.rtol`` and every ``solver.atol.*`` multiplied by ``factor``:
+        the way to tighten (or loosen) a run's accuracy. Tightening rtol alone does little for
+        the small states: state i's weight in the error norm is atol_i + rtol |y_i|, and at a
+        20-mm gap atol.position = 1e-10 m is the larger term until rtol < 5e-9 (from rtol 1e-8
+        to 1e-12 a wound-up global-space run took 248 -> 301 steps, and stayed 1e-4 of zeta_hat
+        from the oracle; every tolerance x 0.001 took 830 and came to 6e-8)."""
+        if isinstance(factor, bool) or not isinstance(factor, (int, float)) or not (math.isfinite(factor) and factor > 0):
+            raise ParameterError("tolerance_scale", f"must be a finite number > 0, got {factor!r}")
+        upd: dict[str, Any] = {"solver.rtol": self.solver.rtol * factor}
+        for f in dataclasses.fields(Atol):
+            upd[f"solver.atol.{f.name}"] = getattr(self.atol, f.name) * factor
+        try:
+            return self.with_updates(upd)
+        except ParameterError as err:
+            raise ParameterError("tolerance_scale", f"x {factor:g} puts {err.name} out of range ({err.detail})") from None
+
     def with_updates(self, updates: Mapping[str, Any]) -> "Scenario":
         """A copy with dotted-name values replaced, validated as a whole."""
         top: dict[str, Any] = {}

@@ -82,6 +82,10 @@ def test_out_writes_csv_json_and_png(tmp_path, capsys):
     (["simulate", "--t-end", "5", "--set", "solver.t_end=6"], "--set solver.t_end conflicts with --t-end"),
     (["simulate", "--fault", "left:0.5@5,ramp=3,period=2"], "ramp= and period=/duty= are different fault kinds"),
     (["simulate", "--out", ""], "--out: must name a directory"),
+    (["simulate", "--tolerance-scale", "0"], "tolerance_scale: must be a finite number > 0"),
+    (["simulate", "--tolerance-scale", "nan"], "tolerance_scale: must be a finite number > 0"),
+    (["simulate", "--tolerance-scale", "1e-9"], "tolerance_scale: x 1e-09 puts solver.rtol out of range"),
+    (["simulate", "--tolerance-scale", "fine"], "--tolerance-scale: invalid float value"),
 ])
 def test_bad_input_is_one_line_exit_2(argv, match, capsys):
     code, out, err = run(argv, capsys)

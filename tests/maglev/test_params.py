@@ -100,3 +100,24 @@ def test_parse_value_is_kind_aware():
     assert parse_value("gains.zeta_hat0", "none") is None
     with pytest.raises(ParameterError, match=r"plant\.m1: must be a number"):
         parse_value("plant.m1", "heavy")
+
+
+def test_the_tolerance_scale_tightens_every_tolerance_together():
+    """with_tolerance_scale multiplies rtol and every atol (rtol alone leaves the small states at
+    their atol); x 1 is the scenario itself; the run equals the one with each set by hand."""
+    import dataclasses
+
+    from maglev import simulate
+    from maglev.params import Atol
+
+    sc = Scenario().with_updates({"solver.t_end": 3.0, "reference.t_command": 0.5})
+    assert sc.with_tolerance_scale(1.0) == sc
+    tight = sc.with_tolerance_scale(0.01)
+    by_hand = {"solver.rtol": sc.solver.rtol * 0.01}
+    by_hand.update({f"solver.atol.{f.name}": getattr(sc.atol, f.name) * 0.01 for f in dataclasses.fields(Atol)})
+    assert tight == sc.with_updates(by_hand)
+    a, b = simulate(tight, record=False).flat, simulate(sc, record=False).flat
+    assert a["rtol"] == sc.solver.rtol * 0.01 and a["steps"] > b["steps"]
+    for bad in (0.0, -1.0, float("inf"), float("nan"), True):
+        with pytest.raises(ParameterError, match="tolerance_scale"):
+            sc.with_tolerance_scale(bad)
