@@ -500,14 +500,16 @@ def _run_group(scenarios: list[Scenario], idx: list[int], out: list, n_threads: 
 
     n = len(idx)
     chunk = _chunk_size(n, n_threads)
-    run_chunk(0, chunk)  # compiled (or loaded) here, errors raised here
-    if chunk >= n:
+    # one trajectory first, here: the kernel is compiled (or loaded) and its errors raised in
+    # this thread, and the serial prefix is one run, not a chunk
+    run_chunk(0, 1)
+    if n == 1:
         return
     if n_threads <= 1:
-        run_chunk(chunk, n)
+        run_chunk(1, n)
         return
     lock = threading.Lock()
-    nxt = [chunk]
+    nxt = [1]
     errors: list[BaseException] = []
 
     def worker():
