@@ -245,19 +245,16 @@ def _oracle_self_check(sc: Scenario, c: dict[str, Any], failed: list[str]) -> di
     kernel ``failed``: which of them the oracle's own two runs fail too."""
     from maglev.oracle import ORACLE_RTOL, oracle
 
-    from .confirm import _gap_distance, shift_distance
+    from .confirm import _gap_distance, _state_difference, _state_distance
 
     o, om, op = c["_oracle_shifted"]
     rtol = ORACLE_RTOL * SELF_CHECK_RTOL_FACTOR
     o2 = oracle(sc, o.t, rtol=rtol)
-    n = min(len(o2.t), len(o.t))
     g1, g2 = o2.gaps(sc)
-    gap = _gap_distance(sc, {"gap1": g1, "gap2": g2}, o, om, op)
-    vel = max((shift_distance(o2[v], o[v], om[v], op[v]) for v in ("v1", "v2") if v in o.states), default=math.nan)
-    zeta = math.nan
-    if "zeta_agrees" in failed:
-        zeta = max(float(np.max(np.abs(o2[z][:n] - o[z][:n]) / np.maximum(np.abs(o[z][:n]), 1.0), initial=0.0))
-                   for z in ("zeta_hat1", "zeta_hat2") if z in o.states)
+    sig = {**{name: o2[name] for name in o2.states}, "gap1": g1, "gap2": g2}  # o2 in the kernel's place
+    gap = _gap_distance(sc, sig, o, om, op)
+    vel = _state_distance(sig, o, om, op, ("v1", "v2"))
+    zeta = _state_difference(sig, o, ("zeta_hat1", "zeta_hat2"), floor=1.0) if "zeta_agrees" in failed else math.nan
     both = o.status != "ok" and o2.status != "ok"
     dt = abs(o2.t_end - o.t_end) if both else math.nan
     checks = {"status_agrees": o2.status == o.status,

@@ -130,6 +130,13 @@ def shift_distance(k: np.ndarray, o: np.ndarray, o_minus: np.ndarray, o_plus: np
     return float(np.max(d))
 
 
+def _state_distance(signals, o, om, op, names) -> float:
+    """The largest :func:`shift_distance` of the states ``names``; NaN if none of them is a
+    state of both."""
+    vals = [shift_distance(signals[v], o[v], om[v], op[v]) for v in names if v in o.states and v in signals]
+    return max(vals) if vals else math.nan
+
+
 def _gap_distance(sc: Scenario, signals, o, om, op) -> float:
     """:func:`shift_distance` of either magnet's gap."""
     g, gm, gp = o.gaps(sc), om.gaps(sc), op.gaps(sc)
@@ -149,12 +156,12 @@ def _gap_difference(sc: Scenario, signals, o) -> tuple[np.ndarray, np.ndarray, f
 def _state_difference(signals, o, names, floor: float | None = None) -> float:
     """The largest |kernel - oracle| of the states ``names`` at the oracle's samples; with
     ``floor``, relative to max(|oracle|, floor). NaN if none of them is a state of both."""
-    n = len(o.t)
     worst = math.nan
     for name in names:
         if name not in o.states or name not in signals:
             continue
-        ref = o[name]
+        n = min(len(o.t), len(signals[name]))
+        ref = o[name][:n]
         d = np.abs(signals[name][:n] - ref)
         if floor is not None:
             d = d / np.maximum(np.abs(ref), floor)
@@ -198,8 +205,6 @@ def compare(sc: Scenario) -> dict[str, Any]:
     dt_event = abs(m["t_event"] - o.t_end) if both_stopped else math.nan
     agree = (dist <= T.CONFIRM_GAP_M and res.status == o.status
              and (not both_stopped or dt_event <= T.CONFIRM_EVENT_S))
-    v_dist = max((shift_distance(s[v], o[v], om[v], op[v]) for v in ("v1", "v2")
-                  if v in o.states and v in s), default=math.nan)
     return {
         "kernel": {"status": res.status, "t_end_s": m["t_event"], "tail_error_m": kernel_tail,
                    "min_feasibility_margin": kernel_margin, "v_max_increase": m["v_max_increase"],
@@ -211,7 +216,7 @@ def compare(sc: Scenario) -> dict[str, Any]:
         "max_gap_difference_m": diff,
         "max_gap_distance_m": dist,
         "max_velocity_difference_mps": _state_difference(s, o, ("v1", "v2")),
-        "max_velocity_distance_mps": v_dist,
+        "max_velocity_distance_mps": _state_distance(s, o, om, op, ("v1", "v2")),
         # Under sampled control the law's states jump at the samples (forward Euler, loop.py),
         # and every 1-ms record falls on one, where either limit is the value: not compared.
         "max_zeta_relative_difference": (math.nan if sc.control.rate_hz else

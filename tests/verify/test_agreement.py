@@ -55,22 +55,15 @@ def test_the_kernel_agrees_with_the_oracle_everywhere_sampled(rows):
     assert not any(d["ill_conditioned"] for d in s["disagreements"]), s["disagreements"]
 
 
-def _tightened(sc: Scenario, f: float) -> Scenario:
-    upd = {"solver.rtol": sc.solver.rtol * f}
-    for cl in ("position", "velocity", "zeta", "current", "filter"):
-        upd[f"solver.atol.{cl}"] = getattr(sc.atol, cl) * f
-    return sc.with_updates(upd)
-
-
 def test_the_known_disagreements_are_the_tolerances_and_go_with_them():
     """Each KNOWN point agrees with the oracle once every tolerance is tightened: the kernel is
     as accurate as its tolerances there, and no integration defect hides behind the list."""
     from verify.confirm import compare
 
     pts = {p.label: p for p in A.points(n_space=2, n_study=1, n_realistic=1, seed=7, max_samples=2000, max_t_end=0.5)}
-    graze = compare(_tightened(pts["study:fault-gain-map-realistic#0"].scenario, 0.01))
+    graze = compare(pts["study:fault-gain-map-realistic#0"].scenario.with_tolerance_scale(0.01))
     assert graze["max_gap_distance_m"] < 1e-7 and graze["event_time_difference_s"] < 1e-5, graze["max_gap_distance_m"]
-    wound = compare(_tightened(pts["space:global#1"].scenario, 0.001))
+    wound = compare(pts["space:global#1"].scenario.with_tolerance_scale(0.001))
     assert wound["max_zeta_relative_difference"] < 1e-7, wound["max_zeta_relative_difference"]
 
 
