@@ -8,10 +8,12 @@ core refuses is recorded as ``{"status": "error", "error": message}``, the other
 
 from __future__ import annotations
 
+import functools
 import math
+import operator
 import os
 import threading
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Iterable, Sequence
 
 import numpy as np
@@ -46,8 +48,7 @@ _METHODS = {name: i for i, name in enumerate(I.METHODS)}
 
 def metric_names(law: registry.Law) -> list[str]:
     """The kernel's metric vector, in order: the run's, each magnet's, the law's."""
-    return (list(L.CORE_METRICS) + [f"{m}_{j}" for j in (1, 2) for m in L.MAGNET_METRICS]
-            + law.metric_names())
+    return list(_layout(law).metrics)
 
 
 #: Keys of the flat metric dict beyond the kernel's metric vector (see :func:`flat_metrics`).
@@ -61,7 +62,7 @@ def result_fields(law: registry.Law) -> list[str]:
 
 
 def signal_names(law: registry.Law) -> list[str]:
-    return list(L.CORE_SIGNALS) + law.signal_names()
+    return list(_layout(law).signals)
 
 
 _KERNELS: dict[tuple, Any] = {}
@@ -220,17 +221,23 @@ def _core_values(sc: Scenario, law: registry.Law, plant: registry.PlantModel) ->
     return v
 
 
-_FIELDS = L.PARAM_DTYPE.names
+#: The closed loop's record as a tuple in PARAM_DTYPE's field order, from _core_values' dict.
+_RECORD_TUPLE = operator.itemgetter(*L.PARAM_DTYPE.names)
 
 
-def _pack_into(sc: Scenario, P: np.ndarray, Lr: np.ndarray, i: int, law: registry.Law,
-               plant: registry.PlantModel, monitors: MonitorSet | None = None) -> None:
-    """Row i of the two record arrays from one scenario (and its monitors' program)."""
+def _records(sc: Scenario, law: registry.Law, plant: registry.PlantModel, law_dtype: np.dtype,
+             monitors: MonitorSet | None = None) -> tuple[tuple, tuple]:
+    """One scenario's rows of the two records (and its monitors' program), as tuples."""
     v = _core_values(sc, law, plant)
     if monitors is not None:
         v.update(pack_fields(monitors.program(sc), law))
-    P[i] = tuple(v[name] for name in _FIELDS)
-    Lr[i] = registry.law_values(law, sc, Lr.dtype)
+    return _RECORD_TUPLE(v), registry.law_values(law, sc, law_dtype)
+
+
+def _arrays(rows: list[tuple[tuple, tuple]], law_dtype: np.dtype) -> tuple[np.ndarray, np.ndarray]:
+    """The two record arrays from the rows of :func:`_records`."""
+    return (np.array([r[0] for r in rows], dtype=L.PARAM_DTYPE),
+            np.array([r[1] for r in rows], dtype=law_dtype))
 
 
 def pack(scenarios: Sequence[Scenario] | Scenario) -> Packed:
@@ -241,13 +248,13 @@ def pack(scenarios: Sequence[Scenario] | Scenario) -> Packed:
         raise ValueError("pack needs at least one scenario")
     law = scenarios[0].law
     plant = registry.get_plant(scenarios[0].model.plant)
-    P = np.zeros(len(scenarios), dtype=L.PARAM_DTYPE)
-    Lr = np.zeros(len(scenarios), dtype=registry.law_record_dtype(law))
-    for i, sc in enumerate(scenarios):
+    law_dtype = registry.law_record_dtype(law)
+    rows = []
+    for sc in scenarios:
         if sc.law is not law or sc.model.plant != plant.name:
             raise ValueError("pack: every scenario of one call must share the plant and the law")
-        _pack_into(sc, P, Lr, i, law, plant)
-    return Packed(plant, law, P, Lr)
+        rows.append(_records(sc, law, plant, law_dtype))
+    return Packed(plant, law, *_arrays(rows, law_dtype))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -259,15 +266,48 @@ _INT_METRICS = {"steps", "rejected_steps", "rhs_evaluations", "jacobian_evaluati
 _BOOL_METRICS = {"lifted_1", "lifted_2", "error_controlled"}
 
 
+@dataclass(frozen=True)
+class _Layout:
+    """What a law's kernel returns, worked out once per law: the metric vector's names, the
+    conversion :func:`flat_metrics` applies to each, and the signal names."""
+
+    metrics: tuple[str, ...]
+    kinds: tuple[int, ...]  # _AS_FLOAT, _AS_INT, _AS_BOOL or _AS_STATUS, per metric
+    signals: tuple[str, ...]
+
+
+_AS_FLOAT, _AS_INT, _AS_BOOL, _AS_STATUS = range(4)
+_LAYOUTS: dict[int, tuple[registry.Law, _Layout]] = {}
+
+
+def _kind(name: str) -> int:
+    if name == "status":
+        return _AS_STATUS
+    return _AS_INT if name in _INT_METRICS else _AS_BOOL if name in _BOOL_METRICS else _AS_FLOAT
+
+
+def _layout(law: registry.Law) -> _Layout:
+    hit = _LAYOUTS.get(id(law))
+    if hit is not None and hit[0] is law:
+        return hit[1]
+    names = tuple(list(L.CORE_METRICS) + [f"{m}_{j}" for j in (1, 2) for m in L.MAGNET_METRICS]
+                  + law.metric_names())
+    lay = _Layout(names, tuple(_kind(n) for n in names), tuple(L.CORE_SIGNALS) + tuple(law.signal_names()))
+    _LAYOUTS[id(law)] = (law, lay)
+    return lay
+
+
 def _assumption1(sc: Scenario) -> tuple[bool, float]:
     """Does the reference actually applied satisfy Assumption 1 (|x_d''| <= g), and its peak."""
-    ref = sc.reference
-    g = sc.plant.g
+    return _assumption1_of(sc.reference, 0.5 * sum(sc.initial_gaps), sc.plant.g)
+
+
+@functools.lru_cache(maxsize=4096)  # a batch's scenarios mostly share their reference
+def _assumption1_of(ref, x0: float, g: float) -> tuple[bool, float]:
     if ref.kind == "step":
         if ref.t_command == 0.0:
             return True, 0.0  # a constant target from t = 0: x_d' = x_d'' = 0 throughout
         return False, math.inf  # a jump in x_d
-    x0 = 0.5 * sum(sc.initial_gaps)
     T = ref.liftoff_duration
     if ref.kind == "liftoff":
         peak = 10.0 / math.sqrt(3.0) * abs(ref.target - x0) / T ** 2  # the quintic's peak |b''|
@@ -289,17 +329,18 @@ def _assumption1(sc: Scenario) -> tuple[bool, float]:
 def flat_metrics(row: np.ndarray, names: list[str], sc: Scenario) -> dict[str, Any]:
     """One kernel metric vector as a flat dict: status by name, counts as int, flags as bool,
     undefined values as NaN; plus Assumption 1 (a property of the reference alone)."""
+    lay = _layout(sc.law)
+    kinds = lay.kinds if (names is lay.metrics or tuple(names) == lay.metrics) else [_kind(n) for n in names]
     out: dict[str, Any] = {}
-    for name, v in zip(names, row):
-        v = float(v)
-        if name == "status":
-            out[name] = STATUS_NAMES[int(v)]
-        elif name in _INT_METRICS:
+    for name, kind, v in zip(names, kinds, np.asarray(row, dtype=np.float64).tolist()):
+        if kind == _AS_FLOAT:
+            out[name] = v
+        elif kind == _AS_INT:
             out[name] = int(v)
-        elif name in _BOOL_METRICS:
+        elif kind == _AS_BOOL:
             out[name] = bool(v)
         else:
-            out[name] = v
+            out[name] = STATUS_NAMES[int(v)]
     held, peak = _assumption1(sc)
     out["assumption1_held"] = held
     out["max_abs_xdd"] = peak
@@ -358,16 +399,31 @@ def nested_metrics(flat: dict[str, Any], sc: Scenario) -> dict[str, Any]:
     }
 
 
-@dataclass
 class SimulationResult:
     """One simulated trajectory: status, metrics (nested, JSON-shaped), the flat metric dict,
-    decimated signals and the scenario."""
+    decimated signals and the scenario.
 
-    scenario: Scenario
-    status: str
-    metrics: dict[str, Any]
-    signals: dict[str, np.ndarray] = field(repr=False)
-    flat: dict[str, Any] = field(default_factory=dict, repr=False)
+    ``metrics`` is built from ``flat`` when first read (``metrics=None``): a run whose caller
+    reads the flat dict only (a property test, a falsifier's objective) does not pay for it."""
+
+    __slots__ = ("scenario", "status", "signals", "flat", "_metrics")
+
+    def __init__(self, scenario: Scenario, status: str, metrics: dict[str, Any] | None,
+                 signals: dict[str, np.ndarray], flat: dict[str, Any] | None = None):
+        self.scenario = scenario
+        self.status = status
+        self._metrics = metrics
+        self.signals = signals
+        self.flat = {} if flat is None else flat
+
+    @property
+    def metrics(self) -> dict[str, Any]:
+        if self._metrics is None:
+            self._metrics = nested_metrics(self.flat, self.scenario)
+        return self._metrics
+
+    def __repr__(self) -> str:
+        return f"SimulationResult(scenario={self.scenario!r}, status={self.status!r}, metrics={self.metrics!r})"
 
     @property
     def ok(self) -> bool:
@@ -401,18 +457,18 @@ def simulate(sc: Scenario, record: bool = True, monitors: MonitorSet | None = No
     if monitors is not None:
         for name, value in pack_fields(monitors.program(sc), law).items():
             pk.P[0][name] = value
-    names = metric_names(law)
-    sig = signal_names(law)
+    lay = _layout(law)
+    names, sig = lay.metrics, lay.signals
     k = kernel(sc)
     rows = _record_rows(sc, len(sig)) if record else 0
     rec = np.full((rows, len(sig)), np.nan)
     M = np.zeros((1, len(names) + (L.N_MON_OUT if monitors is not None else 0)))
     n = _run(k, law, pk.P, pk.L, rec, M, 0, 1)
-    signals = {name: rec[:n, i].copy() for i, name in enumerate(sig)}
+    signals = dict(zip(sig, rec[:n].T.copy()))  # one copy; each signal a contiguous row of it
     flat = flat_metrics(M[0, :len(names)], names, sc)
     if monitors is not None:
         flat.update(monitors.outputs(M[0, len(names):], sc))
-    return SimulationResult(sc, flat["status"], nested_metrics(flat, sc), signals, flat)
+    return SimulationResult(sc, flat["status"], None, signals, flat)
 
 
 def error_metrics(law: registry.Law, err: BaseException | str) -> dict[str, Any]:
@@ -469,31 +525,27 @@ def _run_group(scenarios: list[Scenario], idx: list[int], out: list, n_threads: 
     law = first.law
     plant = registry.get_plant(first.model.plant)
     kern = kernel(first)
-    names = metric_names(law)
+    lay = _layout(law)
+    names = lay.metrics
     nm = len(names)
     width = nm + (L.N_MON_OUT if monitors is not None else 0)
-    empty = np.zeros((0, len(signal_names(law))))
+    empty = np.zeros((0, len(lay.signals)))
     record_dtype = registry.law_record_dtype(law)
 
     def run_chunk(a: int, b: int) -> None:
-        part = idx[a:b]
-        P = np.zeros(len(part), dtype=L.PARAM_DTYPE)
-        Lr = np.zeros(len(part), dtype=record_dtype)
-        good = []
-        for k, i in enumerate(part):
+        good, rows = [], []
+        for i in idx[a:b]:
             try:
-                _pack_into(scenarios[i], P, Lr, k, law, plant, monitors)
-                good.append(k)
+                rows.append(_records(scenarios[i], law, plant, record_dtype, monitors))
+                good.append(i)
             except (ParameterError, ValueError, OverflowError, ZeroDivisionError) as err:
                 out[i] = error_metrics(law, err)
         if not good:
             return
-        if len(good) < len(part):
-            P, Lr = P[good], Lr[good]
+        P, Lr = _arrays(rows, record_dtype)
         M = np.zeros((len(good), width))
         _run(kern, law, P, Lr, empty, M, 0, len(good))
-        for row, k in zip(M, good):
-            i = part[k]
+        for row, i in zip(M, good):
             out[i] = flat_metrics(row[:nm], names, scenarios[i])
             if monitors is not None:
                 out[i].update(monitors.outputs(row[nm:], scenarios[i]))

@@ -179,6 +179,27 @@ def test_assumption1_is_judged_on_the_reference_applied():
     assert simulate(fast, record=False).metrics["assumption1_held"] is False
 
 
+def test_assumption1_is_judged_on_the_start_as_well_as_the_reference():
+    # the judgement is cached per (reference, mean initial gap, g): two starts under one
+    # reference must not share an entry
+    ref = {"reference.kind": "liftoff", "reference.liftoff_duration": 0.3, "reference.target": 0.012}
+    peaks = []
+    for gap in (0.020, 0.016):
+        sc = Scenario().with_updates({**ref, "initial.gap1": gap, "initial.gap2": gap})
+        peaks.append(simulate(sc, record=False).flat["max_abs_xdd"])
+        assert peaks[-1] == pytest.approx(10.0 / math.sqrt(3.0) * (gap - 0.012) / 0.3 ** 2, rel=1e-12)
+    assert peaks[0] != peaks[1]
+
+
+def test_the_nested_metrics_are_built_from_the_flat_dict_when_first_read():
+    from maglev.simulate import nested_metrics
+
+    r = simulate(experiment(2, 1), record=False)
+    assert r._metrics is None  # a caller of the flat dict alone does not pay for them
+    assert r.metrics == nested_metrics(r.flat, r.scenario)
+    assert r.metrics is r.metrics
+
+
 def test_rk4_is_kept_for_comparison_and_says_it_is_not_error_controlled():
     from maglev.params import ParameterError
 
