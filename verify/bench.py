@@ -387,9 +387,14 @@ def headline(doc: dict[str, Any]) -> list[dict[str, Any]]:
     r = doc.get("runner")
     if r:
         g = GOALS["runner_vs_kernel"]
-        add("study runner / bare batch kernel throughput", r["throughput_ratio"], f">= {g:g}", r["throughput_ratio"] >= g)
+        pairs = f" ({r['repeats']} interleaved pairs)" if r.get("repeats") else ""
+        add(f"study runner / bare batch kernel throughput{pairs}", r["throughput_ratio"], f">= {g:g}",
+            r["throughput_ratio"] >= g)
         g = GOALS["runner_scaling"]
-        add("study runner 2 jobs / 1 job", r["scaling_2_over_1"], f">= {g:g}", r["scaling_2_over_1"] >= g)
+        add(f"study runner 2 jobs / 1 job{pairs}", r["scaling_2_over_1"], f">= {g:g}", r["scaling_2_over_1"] >= g)
+        if r.get("scaling_pairs_min_max"):
+            lo, hi = r["scaling_pairs_min_max"]
+            add("... 2 jobs / 1 job, the pairs' range", f"{lo:.3g} - {hi:.3g}", None, None)
     lm = doc.get("lmi")
     if lm:
         add("LMI design + exact certificate", lm["design_and_certify_s"], None, None, "s")
