@@ -93,12 +93,22 @@ def bench_single(quick: bool) -> dict[str, Any]:
         nb = next((p for p in s["peers"] if p["peer"].startswith("numbalsoda") and p.get("time_s")), None)
         ivp = [p for p in s["peers"] if p["peer"].startswith("scipy") and p.get("time_s")]
         k = kern.get("time_s", math.nan)
+        inter = (s.get("interleaved") or {}).get("ratios", {})
+
+        def ratio(peer, base, blocks):
+            """The median over the interleaved rounds where they ran, else the block medians'."""
+            r = inter.get(f"{peer['peer']} / {base}") if peer else None
+            return r["median"] if r else blocks
+
         s["ratios"] = {
-            "numbalsoda_over_kernel": (nb["time_s"] / k) if nb else None,
-            "numbalsoda_over_kernel_run_only": (nb["time_s"] / kern["time_s_run_only"]) if nb else None,
-            "numbalsoda_over_kernel_integration_only": (nb["time_s"] / kern["time_s_integration_only"])
-            if (nb and kern.get("time_s_integration_only")) else None,
-            "fastest_solve_ivp_over_kernel": (min(p["time_s"] for p in ivp) / k) if ivp else None,
+            "numbalsoda_over_kernel": ratio(nb, "kernel", (nb["time_s"] / k) if nb else None),
+            "numbalsoda_over_kernel_run_only": ratio(nb, "kernel_run_only",
+                                                     (nb["time_s"] / kern["time_s_run_only"]) if nb else None),
+            "numbalsoda_over_kernel_integration_only": ratio(
+                nb, "kernel_integration_only", (nb["time_s"] / kern["time_s_integration_only"])
+                if (nb and kern.get("time_s_integration_only")) else None),
+            "fastest_solve_ivp_over_kernel": min(ratio(p, "kernel", p["time_s"] / k) for p in ivp) if ivp else None,
+            "from_interleaved_rounds": bool(inter),
         }
         del by
     return doc
@@ -301,12 +311,22 @@ def headline(doc: dict[str, Any]) -> list[dict[str, Any]]:
         for sc in s["scenarios"]:
             r = sc["ratios"]
             kern = _peer(sc, "maglev-ftc")
+            inter = sc.get("interleaved") or {}
+            med = inter.get("median_time_s", {})
+            times = ({"simulate": med["kernel"], "run": med["kernel_run_only"], "integration": med["kernel_integration_only"]}
+                     if med else {"simulate": kern["time_s"], "run": kern.get("time_s_run_only"),
+                                  "integration": kern.get("time_s_integration_only")} if kern else {})
+            how = f" (medians of {inter['rounds']} interleaved rounds)" if med else ""
             if kern:
-                add(f"single {sc['name']}: kernel time (simulate, at 1e-9 m)", 1e3 * kern["time_s"], None, None, "ms")
+                add(f"single {sc['name']}: kernel time (simulate, at 1e-9 m){how}", 1e3 * times["simulate"], None, None, "ms")
             if r["numbalsoda_over_kernel"] is not None:
                 g = GOALS["single_vs_numbalsoda"]
                 add(f"single {sc['name']}: numbalsoda LSODA time / kernel time", r["numbalsoda_over_kernel"], f">= {g:g}",
                     r["numbalsoda_over_kernel"] >= g)
+                nb = _peer(sc, "numbalsoda")
+                rng = inter.get("ratios", {}).get(f"{nb['peer']} / kernel") if nb else None
+                if rng:
+                    add("... the rounds' range", " - ".join(f"{x:.3g}" for x in rng["min_max"]), None, None)
                 add(f"single {sc['name']}: ... / kernel's compiled run alone", r["numbalsoda_over_kernel_run_only"],
                     f">= {g:g}", r["numbalsoda_over_kernel_run_only"] >= g)
                 if r.get("numbalsoda_over_kernel_integration_only") is not None:
@@ -316,8 +336,8 @@ def headline(doc: dict[str, Any]) -> list[dict[str, Any]]:
                         r["numbalsoda_over_kernel_integration_only"], None, None)
                     add(f"single {sc['name']}: time split: integration / observer / Python (ms)",
                         " / ".join(f"{1e3 * x:.3f}" for x in (
-                            kern["time_s_integration_only"], kern["time_s_run_only"] - kern["time_s_integration_only"],
-                            kern["time_s"] - kern["time_s_run_only"])), None, None)
+                            times["integration"], times["run"] - times["integration"],
+                            times["simulate"] - times["run"])), None, None)
             if r["fastest_solve_ivp_over_kernel"] is not None:
                 g = GOALS["single_vs_solve_ivp"]
                 add(f"single {sc['name']}: fastest solve_ivp time / kernel time", r["fastest_solve_ivp_over_kernel"],

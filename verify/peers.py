@@ -283,6 +283,7 @@ def _timed_peer(peer: str, sc: Scenario, name: str, accuracy: Callable[[float], 
     out = _result(peer, name, setting=_setting(sc, rtol, **(setting_extra or {})), time_s=t_med,
                   times_s=times, max_gap_error_m=err, meets_target=meets, note=note, ladder=tried,
                   ms_per_simulated_second=1e3 * t_med / sc.solver.t_end, **fields)
+    out["_run"] = run  # for the interleaved timing of compare_single (not part of the report)
     if stats is not None:
         try:
             out["solver_stats"] = stats(rtol)
@@ -326,9 +327,9 @@ def _kernel_scenario(sc: Scenario, rtol: float) -> Scenario:
     return sc.with_updates(upd)
 
 
-def _kernel_run_only(sc: Scenario, repeats: int) -> float:
-    """Median time of the compiled run alone (packed once, no result dicts): what the
-    integration itself costs, comparable with the compiled peers' loops."""
+def _kernel_run_only_fn(sc: Scenario) -> Callable[[], Any]:
+    """The compiled run alone (packed once, no result dicts), warmed: what the integration
+    and the observer cost, comparable with the compiled peers' loops."""
     from maglev.simulate import kernel, metric_names, pack, signal_names
 
     pk = pack(sc)
@@ -336,13 +337,18 @@ def _kernel_run_only(sc: Scenario, repeats: int) -> float:
     rec = np.zeros((0, len(signal_names(pk.law))))
     M = np.zeros((1, len(metric_names(pk.law))))
     k.run(pk.P, pk.L, rec, M, 0, 1)
-    return _median_time(lambda: k.run(pk.P, pk.L, rec, M, 0, 1), repeats)[0]
+    return lambda: k.run(pk.P, pk.L, rec, M, 0, 1)
 
 
-def _kernel_integration_only(sc: Scenario, repeats: int) -> tuple[float, dict[str, float]]:
-    """Median time of the compiled integration alone (the kernel's own steps, an observer that
-    does nothing), and its solver counts (the same as the full run's: the observer never
-    changes a step)."""
+def _kernel_run_only(sc: Scenario, repeats: int) -> float:
+    """Median time of :func:`_kernel_run_only_fn`."""
+    return _median_time(_kernel_run_only_fn(sc), repeats)[0]
+
+
+def _kernel_integration_only_fn(sc: Scenario) -> tuple[Callable[[], Any], dict[str, float]]:
+    """The compiled integration alone (the kernel's own steps, an observer that does nothing),
+    warmed, and its solver counts (the same as the full run's: the observer never changes a
+    step)."""
     from maglev.simulate import flat_metrics, kernel, metric_names, pack
 
     pk = pack(sc)
@@ -350,9 +356,15 @@ def _kernel_integration_only(sc: Scenario, repeats: int) -> tuple[float, dict[st
     names = metric_names(pk.law)
     M = np.zeros((1, len(names)))
     k.run_integration_only(pk.P, pk.L, M)
-    t = _median_time(lambda: k.run_integration_only(pk.P, pk.L, M), repeats)[0]
     flat = flat_metrics(M[0], names, sc)
-    return t, {key: flat[key] for key in ("steps", "rejected_steps", "rhs_evaluations")}
+    return (lambda: k.run_integration_only(pk.P, pk.L, M),
+            {key: flat[key] for key in ("steps", "rejected_steps", "rhs_evaluations")})
+
+
+def _kernel_integration_only(sc: Scenario, repeats: int) -> tuple[float, dict[str, float]]:
+    """Median time of :func:`_kernel_integration_only_fn`, and its solver counts."""
+    fn, counts = _kernel_integration_only_fn(sc)
+    return _median_time(fn, repeats)[0], counts
 
 
 def kernel_error(sc: Scenario, rtol: float) -> float:
@@ -389,8 +401,10 @@ def peer_kernel(sc: Scenario, name: str = "", repeats: int = 7, ladder: Iterable
         out = _timed_peer(peer, sc, name, accuracy, runner, repeats, ladder, stats=stats,
                           timed="simulate(sc, record=False): pack + run, metrics only")
         ksc = _kernel_scenario(sc, out["setting"]["rtol"])
-        out["time_s_run_only"] = _kernel_run_only(ksc, repeats)
-        out["time_s_integration_only"], out["integration_only_stats"] = _kernel_integration_only(ksc, repeats)
+        out["_run_only"] = _kernel_run_only_fn(ksc)
+        out["_integration_only"], out["integration_only_stats"] = _kernel_integration_only_fn(ksc)
+        out["time_s_run_only"] = _median_time(out["_run_only"], repeats)[0]
+        out["time_s_integration_only"] = _median_time(out["_integration_only"], repeats)[0]
         out["default_setting"] = {"rtol": sc.solver.rtol,
                                   "max_gap_error_m": accuracy(sc.solver.rtol)}
         return out
@@ -1208,10 +1222,51 @@ def _with_load(fn: Callable[[], dict]) -> dict:
     return out
 
 
+#: The single-run ratios against numbalsoda are medians over this many rounds; a round times
+#: the kernel (simulate, compiled run, integration alone) and numbalsoda in turn, each the
+#: median of INTERLEAVED_BLOCK calls at its chosen setting (the first call of a block warms the
+#: caches the one before it used). Timed in one block per peer, one after the other, a slow
+#: minute of the shared machine fell on one peer and moved the ratio by half: numbalsoda /
+#: kernel on the hold read 0.36, 0.47 and 0.67 in three runs of the same code. scipy is timed
+#: in its own block: one call allocates enough to trigger the garbage collector in the next
+#: peer's call (interleaved call by call, the kernel's simulate() read 0.64 ms for 0.17).
+INTERLEAVED_ROUNDS = 15
+INTERLEAVED_BLOCK = 5
+
+
+def _interleaved(peers: list[dict[str, Any]], rounds: int, block: int = INTERLEAVED_BLOCK) -> dict[str, Any] | None:
+    """The kernel's three figures and numbalsoda in turn, ``rounds`` times, each the median of
+    ``block`` calls; the medians of each one's times and of the ratios round by round."""
+    by = {p["peer"]: p for p in peers if p.get("_run") is not None}
+    kern = next((p for name, p in by.items() if name.startswith("maglev-ftc")), None)
+    if kern is None:
+        return None
+    fns: dict[str, Callable[[], Any]] = {"kernel": kern["_run"], "kernel_run_only": kern["_run_only"],
+                                         "kernel_integration_only": kern["_integration_only"]}
+    for name, p in by.items():
+        if name.startswith("numbalsoda"):
+            fns[name] = p["_run"]
+    times: dict[str, list[float]] = {k: [] for k in fns}
+    for _ in range(max(1, rounds)):
+        for k, fn in fns.items():
+            times[k].append(_median_time(fn, block)[0])
+    ratios = {}
+    for name in fns:
+        if name.startswith("kernel"):
+            continue
+        for base in ("kernel", "kernel_run_only", "kernel_integration_only"):
+            r = sorted(a / b for a, b in zip(times[name], times[base]))
+            ratios[f"{name} / {base}"] = {"median": statistics.median(r), "min_max": [r[0], r[-1]]}
+    return {"rounds": rounds, "block": block, "median_time_s": {k: statistics.median(v) for k, v in times.items()},
+            "ratios": ratios}
+
+
 def compare_single(scenarios=None, repeats: int = 7, ladder: Iterable[float] = RTOL_LADDER,
-                   scipy_repeats: int | None = None) -> dict[str, Any]:
+                   scipy_repeats: int | None = None, rounds: int = INTERLEAVED_ROUNDS) -> dict[str, Any]:
     """Every peer on every scenario (default :func:`default_scenarios`) in this process, as a
-    JSON-ready dict. ``scipy_repeats`` (default min(repeats, 3)): scipy is slow."""
+    JSON-ready dict. ``scipy_repeats`` (default min(repeats, 3)): scipy is slow. Besides each
+    peer's own median, ``interleaved`` holds the kernel and numbalsoda timed in turn over
+    ``rounds`` rounds (:func:`_interleaved`), and the ratios' medians over the rounds."""
     from maglev.output import provenance, to_jsonable
 
     ladder = tuple(ladder)
@@ -1234,6 +1289,10 @@ def compare_single(scenarios=None, repeats: int = 7, ladder: Iterable[float] = R
             _with_load(lambda: peer_scipy(sc, "DOP853", name, sr, ladder)),
             _with_load(lambda: peer_diffrax(sc, name, repeats, ladder)),
         ]
+        inter = _interleaved(peers, rounds) if rounds > 0 else None
+        for p in peers:
+            for key in [k for k in p if k.startswith("_")]:
+                del p[key]
         k_time = peers[0].get("time_s", math.nan)
         k_run = peers[0].get("time_s_run_only", math.nan)
         for p in peers:
@@ -1242,7 +1301,7 @@ def compare_single(scenarios=None, repeats: int = 7, ladder: Iterable[float] = R
             p["time_vs_kernel"] = t / k_time if (ok and k_time and math.isfinite(k_time)) else math.nan
             p["time_vs_kernel_run_only"] = t / k_run if (ok and k_run and math.isfinite(k_run)) else math.nan
         doc["scenarios"].append({"name": name, "t_end_s": sc.solver.t_end, "breakpoints": _breakpoints(sc),
-                                 "reference": ref, "peers": peers})
+                                 "reference": ref, "peers": peers, "interleaved": inter})
     doc["load_avg_end"] = machine_load()
     doc["provenance"] = provenance()
     return to_jsonable(doc)

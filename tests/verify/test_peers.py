@@ -55,6 +55,31 @@ def test_compare_single_reports_missing_peers_side_by_side_as_json(no_optional_p
     missing = [p for p in rows.values() if not p["available"]]
     assert len(missing) == 2 and all("pip install" in p["note"] for p in missing)
     assert doc["load_avg_start"] is None or len(doc["load_avg_start"]) == 3
+    assert not any(k.startswith("_") for p in rows.values() for k in p)  # the timed callables stay out
+    inter = doc["scenarios"][0]["interleaved"]  # the kernel's three figures, no peer to divide by
+    assert set(inter["median_time_s"]) == {"kernel", "kernel_run_only", "kernel_integration_only"}
+    assert inter["ratios"] == {}
+    t = inter["median_time_s"]
+    assert t["kernel_integration_only"] < t["kernel"]
+
+
+@pytest.mark.skipif(not _HAS_NUMBALSODA, reason="numbalsoda is not installed")
+def test_the_single_run_ratios_are_medians_of_interleaved_rounds(monkeypatch):
+    import verify.bench as B
+
+    doc = peers.compare_single({"hold": hold_scenario()}, repeats=1, ladder=(1e-7,), scipy_repeats=1, rounds=5)
+    inter = doc["scenarios"][0]["interleaved"]
+    assert inter["rounds"] == 5 and inter["block"] == peers.INTERLEAVED_BLOCK
+    nb = next(p["peer"] for p in doc["scenarios"][0]["peers"] if p["peer"].startswith("numbalsoda"))
+    for base in ("kernel", "kernel_run_only", "kernel_integration_only"):
+        r = inter["ratios"][f"{nb} / {base}"]
+        assert r["min_max"][0] <= r["median"] <= r["min_max"][1]
+    # the bench's headline ratio is the rounds' median, not the ratio of the block medians
+    monkeypatch.setattr(peers, "compare_single", lambda repeats: doc)
+    out = B.bench_single(quick=True)
+    assert out["scenarios"][0]["ratios"]["numbalsoda_over_kernel"] == inter["ratios"][f"{nb} / kernel"]["median"]
+    assert out["scenarios"][0]["ratios"]["from_interleaved_rounds"] is True
+    assert B.headline({"single": out})[0]["what"].endswith("(medians of 5 interleaved rounds)")
 
 
 def _random_states(rng, sc, m):
