@@ -304,7 +304,8 @@ def _counterexample(ctx: Context, claim_id: str, space: Space | None, candidates
     tried = []
     for j, sc in enumerate(candidates[:3]):
         conf = confirm(sc, kind)
-        ctx.simulations += 2
+        ctx.simulations += 2 * max(1, len(conf.get("attempts", ())))  # kernel and oracle, per attempt
+        sc = conf["_scenario"]  # at the kernel tolerances of the comparison returned
         tried.append({**public(conf), "command": command(sc), "reported_numbers": evidence_numbers(conf)})
         if conf["confirmed"]:
             fig = None

@@ -14,18 +14,24 @@ end times when both ended in an event. A counterexample is *confirmed* only when
    of the same time (:func:`shift_distance`; the difference at equal times is reported too),
    end times within ``tolerances.CONFIRM_EVENT_S``.
 
-Where the two disagree the candidate is not reported as a counterexample, and what is written
-about it uses the oracle's numbers and says so (:func:`evidence_numbers`).
+Where the oracle shows the failure and the kernel's trajectory does not agree with it, the
+kernel is run again at tightened tolerances (every tolerance times each factor of
+``tolerances.CONFIRM_TOLERANCE_SCALES``, the oracle unchanged): the first run that agrees is the
+one confirmed and reported (``kernel_tolerance_scale``, and its scenario, whose command carries
+those tolerances); every attempt is listed under ``attempts``. Where none agrees the candidate
+is not reported as a counterexample, and what is written about it uses the oracle's numbers and
+says so (:func:`evidence_numbers`).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
+from maglev.errors import ParameterError
 from maglev.oracle import ORACLE_METHOD, ORACLE_RTOL, oracle
 from maglev.params import Scenario
 from maglev.pointwise import ClosedLoop
@@ -170,11 +176,14 @@ def _state_difference(signals, o, names, floor: float | None = None) -> float:
     return worst
 
 
-def compare(sc: Scenario) -> dict[str, Any]:
-    """Kernel and oracle side by side for ``sc``: both runs' numbers and their agreement."""
+def compare(sc: Scenario, oracle_sc: Scenario | None = None) -> dict[str, Any]:
+    """Kernel and oracle side by side for ``sc``: both runs' numbers and their agreement. The
+    oracle integrates ``oracle_sc`` (default ``sc``; the same scenario at other kernel
+    tolerances, when the kernel is re-run tightened: the oracle's tolerances follow the
+    scenario's atol)."""
     res = simulate(sc, record=True)
     s = res.signals
-    o, om, op = _shifted_oracle(sc, s["t"])
+    o, om, op = _shifted_oracle(sc if oracle_sc is None else oracle_sc, s["t"])
     g1o, g2o, diff = _gap_difference(sc, s, o)
     dist = _gap_distance(sc, s, o, om, op)
     pw = _pointwise(sc, o)
@@ -227,18 +236,20 @@ def compare(sc: Scenario) -> dict[str, Any]:
     }
 
 
-def confirm_formula(sc: Scenario, formula) -> dict[str, Any]:
+def confirm_formula(sc: Scenario, formula, oracle_sc: Scenario | None = None) -> dict[str, Any]:
     """Confirm a violation of an STL formula (text or :class:`verify.stl.Formula`): the oracle's
     trajectory, sampled where the kernel's monitors sampled it and evaluated by the same
     semantics (:func:`verify.stl.robustness`), has a negative robustness, and the two
     trajectories agree at those samples up to the failure (gap difference at most
-    ``CONFIRM_GAP_M``, the same status, end times within ``CONFIRM_EVENT_S``)."""
+    ``CONFIRM_GAP_M``, the same status, end times within ``CONFIRM_EVENT_S``). One comparison,
+    at ``sc``'s tolerances (the oracle on ``oracle_sc``, default ``sc``); :func:`confirm` with
+    kind ``stl`` also tightens the kernel where it disagrees."""
     from . import stl
 
     mons = stl.Monitors({"formula": formula})
     res = stl.record(sc, mons)
     s = res.signals
-    o, om, op = _shifted_oracle(sc, s["t"])
+    o, om, op = _shifted_oracle(sc if oracle_sc is None else oracle_sc, s["t"])
     g1o, g2o, diff = _gap_difference(sc, s, o)
     dist = _gap_distance(sc, s, o, om, op)
     m = res.flat
@@ -260,27 +271,70 @@ def confirm_formula(sc: Scenario, formula) -> dict[str, Any]:
     }
 
 
-def confirm(sc: Scenario, kind: str, formula=None) -> dict[str, Any]:
-    """:func:`compare`, and whether it confirms a failure of ``kind`` (one of :data:`KINDS`;
-    ``stl``: a violation of ``formula``, see :func:`confirm_formula`)."""
+def _oracle_shows(c: dict[str, Any], kind: str) -> bool:
+    o = c["oracle"]
+    return bool({
+        "stop": lambda: o["status"] not in ("ok", "step-limit"),
+        "not-converged": lambda: o["status"] != "ok" or not (o["tail_error_m"] <= T.TOL_ERROR_M),
+        "infeasible": lambda: o["min_feasibility_margin"] < 0.0,
+        "v-increase": lambda: o["v_max_increase"] > C.v_rise_threshold(c["_result"].flat),
+        "metric": lambda: True,
+    }[kind]())
+
+
+def _compare_once(sc: Scenario, oracle_sc: Scenario, kind: str, formula,
+                  shows: Callable[[dict], bool] | None) -> dict[str, Any]:
+    if kind == "stl":
+        c = confirm_formula(sc, formula, oracle_sc)
+    else:
+        c = compare(sc, oracle_sc)
+        c["kind"] = kind
+        c["oracle_shows_failure"] = _oracle_shows(c, kind)
+    if shows is not None:
+        c["oracle_shows_failure"] = bool(shows(c))
+    c["confirmed"] = bool(c["oracle_shows_failure"] and c["trajectories_agree"])
+    c["_scenario"] = sc
+    return c
+
+
+def _attempt(c: dict[str, Any], scale: float) -> dict[str, Any]:
+    return {"kernel_tolerance_scale": scale, "rtol": c["kernel"]["rtol"], "kernel_status": c["kernel"]["status"],
+            "kernel_t_end_s": c["kernel"]["t_end_s"], "max_gap_distance_m": c["max_gap_distance_m"],
+            "event_time_difference_s": c["event_time_difference_s"], "trajectories_agree": c["trajectories_agree"],
+            "oracle_shows_failure": c["oracle_shows_failure"]}
+
+
+def confirm(sc: Scenario, kind: str, formula=None, shows: Callable[[dict], bool] | None = None) -> dict[str, Any]:
+    """:func:`compare` (kind ``stl``: :func:`confirm_formula` on ``formula``), and whether it
+    confirms a failure of ``kind`` (one of :data:`KINDS`). ``shows`` replaces the test of
+    whether the oracle's numbers show the failure (a caller's own tolerance).
+
+    Where the oracle shows the failure and the kernel's trajectory disagrees with it, the kernel
+    is run again with every tolerance times each factor of ``CONFIRM_TOLERANCE_SCALES`` (the
+    oracle on ``sc`` unchanged) until one agrees: the answer is that comparison, with its
+    ``kernel_tolerance_scale``; its scenario (``_scenario``) is the one to report. ``attempts``
+    lists every comparison made when there was more than one."""
     if kind not in KINDS:
         raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
-    if kind == "stl":
-        if formula is None:
-            raise ValueError("kind 'stl' needs the formula")
-        return confirm_formula(sc, formula)
-    c = compare(sc)
-    o = c["oracle"]
-    shows = {
-        "stop": o["status"] not in ("ok", "step-limit"),
-        "not-converged": o["status"] != "ok" or not (o["tail_error_m"] <= T.TOL_ERROR_M),
-        "infeasible": o["min_feasibility_margin"] < 0.0,
-        "v-increase": o["v_max_increase"] > C.v_rise_threshold(c["_result"].flat),
-        "metric": True,
-    }[kind]
-    c["kind"] = kind
-    c["oracle_shows_failure"] = bool(shows)
-    c["confirmed"] = bool(shows and c["trajectories_agree"])
+    if kind == "stl" and formula is None:
+        raise ValueError("kind 'stl' needs the formula")
+    c = _compare_once(sc, sc, kind, formula, shows)
+    c["kernel_tolerance_scale"] = 1.0
+    if c["confirmed"] or not c["oracle_shows_failure"] or sc.solver.method == "rk4":
+        return c  # (a fixed step has no tolerance to tighten)
+    attempts = [_attempt(c, 1.0)]
+    for scale in T.CONFIRM_TOLERANCE_SCALES:
+        try:
+            tight = sc.with_tolerance_scale(scale)
+        except ParameterError:  # a tolerance would leave its range: nothing tighter to try
+            break
+        ct = _compare_once(tight, sc, kind, formula, shows)
+        ct["kernel_tolerance_scale"] = scale
+        attempts.append(_attempt(ct, scale))
+        if ct["confirmed"]:
+            ct["attempts"] = attempts
+            return ct
+    c["attempts"] = attempts
     return c
 
 

@@ -8,9 +8,10 @@ seed (``seeds`` seeds spawned from one root, the same for every falsifier) with 
 of simulations, minimising the formula's robustness (the kernel's monitors) and stopping at the
 first negative one. Reported per (formula, falsifier): the falsification rate (runs that found a
 negative robustness), the median number of simulations to falsify, and the rate of runs whose
-falsifying input the oracle confirms (:func:`verify.confirm.confirm_formula`: the scipy oracle's
-trajectory, sampled where the kernel sampled it, violates the formula too, and agrees with the
-kernel's). A formula no falsifier falsifies is reported the same way, with its runs' best
+falsifying input the oracle confirms (:func:`verify.confirm.confirm` with kind ``stl``: the scipy
+oracle's trajectory, sampled where the kernel sampled it, violates the formula too, and agrees
+with the kernel's, at the kernel's default tolerances or, where they disagree, at tightened ones:
+the record's command then carries them). A formula no falsifier falsifies is reported the same way, with its runs' best
 robustness: there a falsifier should come back empty.
 
 Each run is a row of ARCH-COMP's result columns (instance, property, falsified, simulations,
@@ -100,7 +101,8 @@ def counterexample_record(target: Target, falsifier: str, run, conf: dict | None
     result columns, the scenario (parameters and the full --set list), the formula and the
     robustness the kernel's monitors and the oracle give it."""
     u = run.best_u
-    sc = target.space.scenario(u)
+    # the scenario the oracle's comparison confirmed (at tightened kernel tolerances, if it took them)
+    sc = conf["_scenario"] if conf is not None else target.space.scenario(u)
     rec = {"instance": target.instance, "property": target.name, "falsified": bool(run.falsified),
            "simulations": run.sims_to_falsify, "time": round(run.seconds, 3),
            "input": target.space.point(u), "falsifier": LABELS.get(falsifier, falsifier),
@@ -138,7 +140,7 @@ def compare(seeds: int = DEFAULT_SEEDS, budget: int = DEFAULT_BUDGET, root_seed:
             log=None, targets_: Sequence[Target] | None = None) -> dict[str, Any]:
     """Run every falsifier on every target (default: :func:`targets`); the JSON document of the
     report."""
-    from .confirm import confirm_formula
+    from .confirm import confirm
     from .stl import Monitors
 
     t_start = time.time()
@@ -154,7 +156,7 @@ def compare(seeds: int = DEFAULT_SEEDS, budget: int = DEFAULT_BUDGET, root_seed:
                 if run.falsified and confirm:
                     key = (target.name, tuple(run.best_u))
                     if key not in confirmations:
-                        confirmations[key] = confirm_formula(target.space.scenario(run.best_u), target.formula)
+                        confirmations[key] = confirm(target.space.scenario(run.best_u), "stl", target.formula)
                     conf = confirmations[key]
                 confirmed.append(bool(conf and conf["confirmed"]))
                 rec = counterexample_record(target, fz, run, conf) if run.best_u is not None else None

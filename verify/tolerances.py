@@ -104,6 +104,20 @@ CONFIRM_SHIFT_S = 1.0e-6
 CONFIRM_EVENT_S = 1.0e-4
 
 
+#: Where the oracle shows the failure but the kernel's trajectory at the scenario's own
+#: tolerances does not agree with it, the kernel is run again with every tolerance (rtol and
+#: each atol) times each of these factors in turn, the oracle unchanged; the first run that
+#: agrees is the one confirmed and reported, its tolerances in its command. The failure is then
+#: the dynamics', and the default tolerances were too loose to follow it. The last factor puts
+#: the kernel at the oracle's own tolerances (maglev.oracle: rtol 1e-11, atol 1e-3 x the
+#: kernel's): two integrators at the same tolerance, nothing tighter to ask. Measured on a
+#: falsifier's input in an open-loop fall to contact at 3.79 s (end times apart / largest gap
+#: distance): 3.7e-5 s / 9.7e-5 m at the defaults, 3.7e-6 s / 9.2e-6 m at 0.1, 9.4e-7 s /
+#: 1.6e-6 m at 0.01, 1.1e-7 s / 1.4e-7 m at 0.001. None agreeing: not confirmed, every
+#: attempt reported.
+CONFIRM_TOLERANCE_SCALES = (0.1, 0.01, 0.001)
+
+
 #: The agreement harness (verify/agreement.py) also compares the states a gap does not show:
 #: the magnets' velocities to this [m/s] (CONFIRM_GAP_M at 100 rad/s, above the closed loop's
 #: bandwidth) ...

@@ -34,6 +34,57 @@ def test_a_kernel_trajectory_that_disagrees_with_the_oracle_confirms_nothing():
     assert c["oracle"]["status"] == "contact"
 
 
+# A falsifier's input (the built-in DE, seed 7, theorem1-convergence): both magnets fall open-loop
+# after faults of 0.016 and 0.19 at 3.58 s and the left one hits the track at 3.788 s; at the
+# default tolerances the kernel gets there 3.7e-5 s after the oracle.
+_FALL = {"sides": "both", "varpi_left": 0.01612679826148693, "varpi_right": 0.1862154560240701,
+         "fault_time": 3.581261325769076, "m1_scale": 0.5290449637986011, "m2_scale": 0.6122356272775726,
+         "load_scale": 0.7155976933320695, "ks_scale": 8.346502938808856, "k": 38.47339659292199,
+         "c": 55.282601611255096, "lam": 4076.2984634964864, "reference": "liftoff",
+         "target": 0.015112137652905231, "liftoff_duration": 0.4220067376731943,
+         "amplitude": 0.002678105284050069, "omega": 16.781502500218636}
+
+
+def _fall():
+    from verify.falsifiers import targets
+
+    t = next(t for t in targets(["theorem1-convergence"]) if t.name == "theorem1-convergence")
+    return t, t.space.scenario([d.unit(_FALL[d.name]) for d in t.space.dims])
+
+
+def test_a_disagreement_at_the_default_tolerances_is_compared_again_tightened():
+    from verify.commands import command
+
+    t, sc = _fall()
+    c = confirm(sc, "stl", t.formula)
+    first, last = c["attempts"][0], c["attempts"][-1]
+    assert first["kernel_tolerance_scale"] == 1.0 and not first["trajectories_agree"]
+    assert first["event_time_difference_s"] > 1e-5  # the kernel's lag at its own tolerances
+    assert c["confirmed"] and last["trajectories_agree"] and c["kernel_tolerance_scale"] < 1.0
+    assert c["kernel_tolerance_scale"] in T.CONFIRM_TOLERANCE_SCALES
+    assert c["_scenario"] == sc.with_tolerance_scale(c["kernel_tolerance_scale"])
+    assert "solver.rtol=" in command(c["_scenario"])  # the report's command carries the tolerances
+    # the lag shrinks with the tolerances: the failure is the dynamics', not the integration's
+    lags = [a["event_time_difference_s"] for a in c["attempts"]]
+    assert lags == sorted(lags, reverse=True)
+
+
+def test_no_tightened_run_agreeing_confirms_nothing_and_lists_every_attempt(monkeypatch):
+    t, sc = _fall()
+    monkeypatch.setattr(T, "CONFIRM_TOLERANCE_SCALES", (0.1,))  # not tight enough here
+    c = confirm(sc, "stl", t.formula)
+    assert not c["confirmed"] and c["oracle_shows_failure"]
+    assert [a["kernel_tolerance_scale"] for a in c["attempts"]] == [1.0, 0.1]
+    assert c["kernel_tolerance_scale"] == 1.0 and c["_scenario"] is sc
+
+
+def test_an_agreeing_or_an_oracle_passing_run_is_compared_once():
+    c = confirm(Scenario().with_updates({"reference.kind": "step", "reference.t_command": 0.0}), "stop")
+    assert c["confirmed"] and "attempts" not in c and c["kernel_tolerance_scale"] == 1.0
+    c = confirm(experiment(1, 2), "stop")  # the oracle converges: nothing to confirm, nothing to retry
+    assert not c["oracle_shows_failure"] and "attempts" not in c
+
+
 def test_unknown_kind_is_refused():
     with pytest.raises(ValueError, match="kind"):
         confirm(experiment(1, 1), "wrong")

@@ -196,11 +196,8 @@ def _counterexample(check: str, summary: str, sc: Scenario, kind: str, confirm_i
         return Counterexample(check, summary, sc, kind)
     if _in_search():
         return Counterexample(check, summary, sc, kind, deferred=True)
-    c = confirm(sc, kind)
-    if shows is not None:
-        c["oracle_shows_failure"] = bool(shows(c))
-        c["confirmed"] = c["oracle_shows_failure"] and c["trajectories_agree"]
-    return Counterexample(check, summary, sc, kind, public(c))
+    c = confirm(sc, kind, shows=shows)
+    return Counterexample(check, summary, c["_scenario"], kind, public(c))
 
 
 def _undecided(check: str, m: dict, sc: Scenario) -> None:
