@@ -140,7 +140,7 @@ def compare(seeds: int = DEFAULT_SEEDS, budget: int = DEFAULT_BUDGET, root_seed:
             log=None, targets_: Sequence[Target] | None = None) -> dict[str, Any]:
     """Run every falsifier on every target (default: :func:`targets`); the JSON document of the
     report."""
-    from .confirm import confirm
+    from .confirm import confirm as confirm_by_oracle  # (``confirm`` is this function's flag)
     from .stl import Monitors
 
     t_start = time.time()
@@ -156,7 +156,7 @@ def compare(seeds: int = DEFAULT_SEEDS, budget: int = DEFAULT_BUDGET, root_seed:
                 if run.falsified and confirm:
                     key = (target.name, tuple(run.best_u))
                     if key not in confirmations:
-                        confirmations[key] = confirm(target.space.scenario(run.best_u), "stl", target.formula)
+                        confirmations[key] = confirm_by_oracle(target.space.scenario(run.best_u), "stl", target.formula)
                     conf = confirmations[key]
                 confirmed.append(bool(conf and conf["confirmed"]))
                 rec = counterexample_record(target, fz, run, conf) if run.best_u is not None else None

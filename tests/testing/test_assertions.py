@@ -277,9 +277,9 @@ def test_inside_hypothesis_the_oracle_runs_once_on_the_minimal_example():
     calls = []
     real = A.confirm
 
-    def counting(sc, kind):
+    def counting(sc, kind, **kwargs):
         calls.append(sc)
-        return real(sc, kind)
+        return real(sc, kind, **kwargs)
 
     @settings(max_examples=10, database=None, phases=[p for p in Phase if p != Phase.explain])
     @given(sc=scenarios("global"))
