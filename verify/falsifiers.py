@@ -212,7 +212,9 @@ def markdown(doc: dict[str, Any]) -> str:
              "points; docs/verify-stl.md) and stopping at the first negative one.", "",
              "Columns per falsifier: **FR** the falsification rate (runs with a negative robustness), **conf** the "
              "rate of runs whose falsifying input the scipy oracle confirms (its trajectory violates the formula "
-             "too and agrees with the kernel's), **sims** the median number of simulations to falsify (over the "
+             "too and agrees with the kernel's, at the kernel's default tolerances or, where they disagree, at "
+             "tighter ones: `verify.tolerances.CONFIRM_TOLERANCE_SCALES`, the record's `oracle.kernel_tolerance_scale`), "
+             "**sims** the median number of simulations to falsify (over the "
              "falsified runs), **best** the least robustness any run found.", "",
              "How to read it beside `claims.md`: a formula is the claim's requirement on one trace, up to the "
              "horizon of its space. The claim's check says more than one trace can: it decides a slow decay over 4x "

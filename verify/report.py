@@ -127,11 +127,18 @@ def markdown(doc: dict) -> str:
                   f"{_num(o['event_time_difference_s'])} s apart (bound {doc['tolerances']['CONFIRM_EVENT_S']:g}): "
                   f"trajectories agree {o['trajectories_agree']}; the oracle shows the failure {o['oracle_shows_failure']}; "
                   f"confirmed {o['confirmed']}.", ""]
+        if o.get("kernel_tolerance_scale", 1.0) != 1.0:
+            tried = "; ".join(f"x {a['kernel_tolerance_scale']:g}: {_num(a['max_gap_distance_m'])} m, end times "
+                              f"{_num(a['event_time_difference_s'])} s apart" for a in o.get("attempts", []))
+            lines += [f"The kernel's trajectory at the scenario's own tolerances disagreed with the oracle's; the "
+                      f"comparison above is the kernel's at every tolerance x {o['kernel_tolerance_scale']:g} (the "
+                      f"command carries them). Every attempt: {tried}.", ""]
         if cx["figure"]:
             lines += [f"![{c['id']}]({cx['figure']})", ""]
     lines += bounds_section(doc)
     lines += ["## Tolerances", "", "| name | value |", "|---|---|"]
     lines += [f"| `{k}` | {v:g} |" for k, v in doc["tolerances"].items()]
+    lines += [f"| `CONFIRM_TOLERANCE_SCALES` | {', '.join(f'{f:g}' for f in T.CONFIRM_TOLERANCE_SCALES)} |"]
     lines += ["", "See `verify/tolerances.py` for the reason behind each value.", ""]
     return "\n".join(lines)
 
