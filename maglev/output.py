@@ -294,10 +294,15 @@ def require_source_checkout(what: str) -> Path:
     return root
 
 
+#: Local changes under these paths do not make a result's commit ``+dirty``: they are the
+#: suite's outputs (regenerating them one after another changes them), not what produced them.
+_OUTPUT_PATHS = ("results",)
+
+
 def _git_commit() -> str | None:
-    """The commit of the source checkout the code runs from (``+dirty`` with local changes);
-    None when installed from a wheel (no checkout: not the git state of whatever directory
-    holds site-packages)."""
+    """The commit of the source checkout the code runs from (``+dirty`` with local changes
+    outside ``results/``); None when installed from a wheel (no checkout: not the git state of
+    whatever directory holds site-packages)."""
     root = source_checkout()
     if root is None:
         return None
@@ -305,7 +310,8 @@ def _git_commit() -> str | None:
         res = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True,
                              text=True, timeout=5)
         if res.returncode == 0:
-            dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+            dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--", ".",
+                                    *(f":(exclude){p}" for p in _OUTPUT_PATHS)],
                                    cwd=root, capture_output=True, text=True, timeout=5).stdout.strip()
             return res.stdout.strip() + ("+dirty" if dirty else "")
     except (OSError, subprocess.SubprocessError):
