@@ -78,6 +78,13 @@ def test_no_tightened_run_agreeing_confirms_nothing_and_lists_every_attempt(monk
     assert c["kernel_tolerance_scale"] == 1.0 and c["_scenario"] is sc
 
 
+def test_a_tightening_past_the_tolerances_range_stops_the_attempts(monkeypatch):
+    t, sc = _fall()
+    monkeypatch.setattr(T, "CONFIRM_TOLERANCE_SCALES", (1e-9, 0.1))  # rtol 1e-17: refused, and the rest skipped
+    c = confirm(sc, "stl", t.formula)
+    assert not c["confirmed"] and [a["kernel_tolerance_scale"] for a in c["attempts"]] == [1.0]
+
+
 def test_an_agreeing_or_an_oracle_passing_run_is_compared_once():
     c = confirm(Scenario().with_updates({"reference.kind": "step", "reference.t_command": 0.0}), "stop")
     assert c["confirmed"] and "attempts" not in c and c["kernel_tolerance_scale"] == 1.0
