@@ -406,8 +406,6 @@ class SimulationResult:
     ``metrics`` is built from ``flat`` when first read (``metrics=None``): a run whose caller
     reads the flat dict only (a property test, a falsifier's objective) does not pay for it."""
 
-    __slots__ = ("scenario", "status", "signals", "flat", "_metrics")
-
     def __init__(self, scenario: Scenario, status: str, metrics: dict[str, Any] | None,
                  signals: dict[str, np.ndarray], flat: dict[str, Any] | None = None):
         self.scenario = scenario
