@@ -240,8 +240,9 @@ def _arrays(rows: list[tuple[tuple, tuple]], law_dtype: np.dtype) -> tuple[np.nd
             np.array([r[1] for r in rows], dtype=law_dtype))
 
 
-def pack(scenarios: Sequence[Scenario] | Scenario) -> Packed:
-    """The kernel's parameter records for scenarios that share a (plant, law)."""
+def pack(scenarios: Sequence[Scenario] | Scenario, monitors: MonitorSet | None = None) -> Packed:
+    """The kernel's parameter records for scenarios that share a (plant, law) (with
+    ``monitors``, each record carries their program)."""
     if isinstance(scenarios, Scenario):
         scenarios = [scenarios]
     if not scenarios:
@@ -253,7 +254,7 @@ def pack(scenarios: Sequence[Scenario] | Scenario) -> Packed:
     for sc in scenarios:
         if sc.law is not law or sc.model.plant != plant.name:
             raise ValueError("pack: every scenario of one call must share the plant and the law")
-        rows.append(_records(sc, law, plant, law_dtype))
+        rows.append(_records(sc, law, plant, law_dtype, monitors))
     return Packed(plant, law, *_arrays(rows, law_dtype))
 
 
@@ -330,7 +331,7 @@ def flat_metrics(row: np.ndarray, names: list[str], sc: Scenario) -> dict[str, A
     """One kernel metric vector as a flat dict: status by name, counts as int, flags as bool,
     undefined values as NaN; plus Assumption 1 (a property of the reference alone)."""
     lay = _layout(sc.law)
-    kinds = lay.kinds if (names is lay.metrics or tuple(names) == lay.metrics) else [_kind(n) for n in names]
+    kinds = lay.kinds if tuple(names) == lay.metrics else [_kind(n) for n in names]
     out: dict[str, Any] = {}
     for name, kind, v in zip(names, kinds, np.asarray(row, dtype=np.float64).tolist()):
         if kind == _AS_FLOAT:
@@ -450,11 +451,8 @@ def simulate(sc: Scenario, record: bool = True, monitors: MonitorSet | None = No
     """Simulate one scenario; with ``record`` also return the decimated signals; with
     ``monitors`` (:class:`maglev.monitor.MonitorSet`) the flat metrics also hold what they
     compute while the kernel integrates."""
-    pk = pack(sc)
+    pk = pack(sc, monitors)
     law = pk.law
-    if monitors is not None:
-        for name, value in pack_fields(monitors.program(sc), law).items():
-            pk.P[0][name] = value
     lay = _layout(law)
     names, sig = lay.metrics, lay.signals
     k = kernel(sc)

@@ -88,7 +88,6 @@ def bench_single(quick: bool) -> dict[str, Any]:
 
     doc = peers.compare_single(repeats=5 if quick else 9)
     for s in doc["scenarios"]:
-        by = {p["peer"]: p for p in s["peers"]}
         kern = next(p for p in s["peers"] if p["peer"].startswith("maglev-ftc"))
         nb = next((p for p in s["peers"] if p["peer"].startswith("numbalsoda") and p.get("time_s")), None)
         ivp = [p for p in s["peers"] if p["peer"].startswith("scipy") and p.get("time_s")]
@@ -110,7 +109,6 @@ def bench_single(quick: bool) -> dict[str, Any]:
             "fastest_solve_ivp_over_kernel": min(ratio(p, "kernel", p["time_s"] / k) for p in ivp) if ivp else None,
             "from_interleaved_rounds": bool(inter),
         }
-        del by
     return doc
 
 
@@ -312,10 +310,13 @@ def headline(doc: dict[str, Any]) -> list[dict[str, Any]]:
             r = sc["ratios"]
             kern = _peer(sc, "maglev-ftc")
             inter = sc.get("interleaved") or {}
-            med = inter.get("median_time_s", {})
-            times = ({"simulate": med["kernel"], "run": med["kernel_run_only"], "integration": med["kernel_integration_only"]}
-                     if med else {"simulate": kern["time_s"], "run": kern.get("time_s_run_only"),
-                                  "integration": kern.get("time_s_integration_only")} if kern else {})
+            med = inter.get("median_time_s")
+            if med:  # the kernel's three figures as timed in the rounds, else in their own blocks
+                times = {"simulate": med["kernel"], "run": med["kernel_run_only"],
+                         "integration": med["kernel_integration_only"]}
+            elif kern:
+                times = {"simulate": kern["time_s"], "run": kern.get("time_s_run_only"),
+                         "integration": kern.get("time_s_integration_only")}
             how = f" (medians of {inter['rounds']} interleaved rounds)" if med else ""
             if kern:
                 add(f"single {sc['name']}: kernel time (simulate, at 1e-9 m){how}", 1e3 * times["simulate"], None, None, "ms")

@@ -176,6 +176,22 @@ def _state_difference(signals, o, names, floor: float | None = None) -> float:
     return worst
 
 
+def _agreement(sc: Scenario, res, oracle_sc: Scenario | None) -> dict[str, Any]:
+    """The kernel's run ``res`` of ``sc`` against the oracle's (on ``oracle_sc``, default ``sc``)
+    at its recorded times: the gap difference at equal times and the distance up to a shift of
+    CONFIRM_SHIFT_S, the end times' difference when both ended in an event, and whether they
+    agree (distance within CONFIRM_GAP_M, the same status, end times within CONFIRM_EVENT_S)."""
+    o, om, op = _shifted_oracle(sc if oracle_sc is None else oracle_sc, res.signals["t"])
+    g1o, g2o, diff = _gap_difference(sc, res.signals, o)
+    dist = _gap_distance(sc, res.signals, o, om, op)
+    both_stopped = res.status != "ok" and o.status != "ok"
+    dt_event = abs(res.flat["t_event"] - o.t_end) if both_stopped else math.nan
+    agree = (dist <= T.CONFIRM_GAP_M and res.status == o.status
+             and (not both_stopped or dt_event <= T.CONFIRM_EVENT_S))
+    return {"shifted": (o, om, op), "oracle_gaps": (g1o, g2o), "max_gap_difference_m": diff,
+            "max_gap_distance_m": dist, "event_time_difference_s": dt_event, "trajectories_agree": bool(agree)}
+
+
 def compare(sc: Scenario, oracle_sc: Scenario | None = None) -> dict[str, Any]:
     """Kernel and oracle side by side for ``sc``: both runs' numbers and their agreement. The
     oracle integrates ``oracle_sc`` (default ``sc``; the same scenario at other kernel
@@ -183,9 +199,9 @@ def compare(sc: Scenario, oracle_sc: Scenario | None = None) -> dict[str, Any]:
     scenario's atol)."""
     res = simulate(sc, record=True)
     s = res.signals
-    o, om, op = _shifted_oracle(sc if oracle_sc is None else oracle_sc, s["t"])
-    g1o, g2o, diff = _gap_difference(sc, s, o)
-    dist = _gap_distance(sc, s, o, om, op)
+    a = _agreement(sc, res, oracle_sc)
+    o, om, op = a["shifted"]
+    g1o, g2o = a["oracle_gaps"]
     pw = _pointwise(sc, o)
     tail_from = sc.solver.t_end - sc.solver.tail_window
     sel = o.t >= tail_from - 1e-12
@@ -210,10 +226,6 @@ def compare(sc: Scenario, oracle_sc: Scenario | None = None) -> dict[str, Any]:
     m = res.flat
     kernel_tail = max(m["tail_error_m_1"], m["tail_error_m_2"]) if res.status == "ok" else math.nan
     kernel_margin = min(m["min_feasibility_margin_1"], m["min_feasibility_margin_2"])
-    both_stopped = res.status != "ok" and o.status != "ok"
-    dt_event = abs(m["t_event"] - o.t_end) if both_stopped else math.nan
-    agree = (dist <= T.CONFIRM_GAP_M and res.status == o.status
-             and (not both_stopped or dt_event <= T.CONFIRM_EVENT_S))
     return {
         "kernel": {"status": res.status, "t_end_s": m["t_event"], "tail_error_m": kernel_tail,
                    "min_feasibility_margin": kernel_margin, "v_max_increase": m["v_max_increase"],
@@ -222,16 +234,16 @@ def compare(sc: Scenario, oracle_sc: Scenario | None = None) -> dict[str, Any]:
         "oracle": {"status": o.status, "t_end_s": o.t_end, "tail_error_m": oracle_tail,
                    "min_feasibility_margin": oracle_margin, "v_max_increase": oracle_vinc,
                    "method": f"scipy solve_ivp {ORACLE_METHOD} rtol={ORACLE_RTOL:g} on the kernel's vector field"},
-        "max_gap_difference_m": diff,
-        "max_gap_distance_m": dist,
+        "max_gap_difference_m": a["max_gap_difference_m"],
+        "max_gap_distance_m": a["max_gap_distance_m"],
         "max_velocity_difference_mps": _state_difference(s, o, ("v1", "v2")),
         "max_velocity_distance_mps": _state_distance(s, o, om, op, ("v1", "v2")),
         # Under sampled control the law's states jump at the samples (forward Euler, loop.py),
         # and every 1-ms record falls on one, where either limit is the value: not compared.
         "max_zeta_relative_difference": (math.nan if sc.control.rate_hz else
                                          _state_difference(s, o, ("zeta_hat1", "zeta_hat2"), floor=1.0)),
-        "event_time_difference_s": dt_event,
-        "trajectories_agree": bool(agree),
+        "event_time_difference_s": a["event_time_difference_s"],
+        "trajectories_agree": a["trajectories_agree"],
         "_result": res, "_oracle": o, "_oracle_gaps": (g1o, g2o), "_oracle_shifted": (o, om, op),
     }
 
@@ -249,14 +261,10 @@ def confirm_formula(sc: Scenario, formula, oracle_sc: Scenario | None = None) ->
     mons = stl.Monitors({"formula": formula})
     res = stl.record(sc, mons)
     s = res.signals
-    o, om, op = _shifted_oracle(sc if oracle_sc is None else oracle_sc, s["t"])
-    g1o, g2o, diff = _gap_difference(sc, s, o)
-    dist = _gap_distance(sc, s, o, om, op)
+    a = _agreement(sc, res, oracle_sc)
+    o = a["shifted"][0]
     m = res.flat
-    both_stopped = res.status != "ok" and o.status != "ok"
-    dt_event = abs(m["t_event"] - o.t_end) if both_stopped else math.nan
-    agree = (dist <= T.CONFIRM_GAP_M and res.status == o.status
-             and (not both_stopped or dt_event <= T.CONFIRM_EVENT_S))
+    agree = a["trajectories_agree"]
     kernel_rho = m[stl.robustness_key("formula")]
     oracle_rho = stl.robustness(mons.formulas["formula"], stl.oracle_trace(res, o), sc) if len(o.t) else math.nan
     return {
@@ -265,8 +273,8 @@ def confirm_formula(sc: Scenario, formula, oracle_sc: Scenario | None = None) ->
                    "method": m["method"], "rtol": m["rtol"], "steps": m["steps"]},
         "oracle": {"status": o.status, "t_end_s": o.t_end, "robustness": oracle_rho,
                    "method": f"scipy solve_ivp {ORACLE_METHOD} rtol={ORACLE_RTOL:g} on the kernel's vector field"},
-        "max_gap_difference_m": diff, "max_gap_distance_m": dist, "event_time_difference_s": dt_event,
-        "trajectories_agree": bool(agree), "oracle_shows_failure": bool(oracle_rho < 0),
+        "max_gap_difference_m": a["max_gap_difference_m"], "max_gap_distance_m": a["max_gap_distance_m"],
+        "event_time_difference_s": a["event_time_difference_s"], "trajectories_agree": agree, "oracle_shows_failure": bool(oracle_rho < 0),
         "confirmed": bool(agree and oracle_rho < 0), "_result": res, "_oracle": o,
     }
 

@@ -340,11 +340,6 @@ def _kernel_run_only_fn(sc: Scenario) -> Callable[[], Any]:
     return lambda: k.run(pk.P, pk.L, rec, M, 0, 1)
 
 
-def _kernel_run_only(sc: Scenario, repeats: int) -> float:
-    """Median time of :func:`_kernel_run_only_fn`."""
-    return _median_time(_kernel_run_only_fn(sc), repeats)[0]
-
-
 def _kernel_integration_only_fn(sc: Scenario) -> tuple[Callable[[], Any], dict[str, float]]:
     """The compiled integration alone (the kernel's own steps, an observer that does nothing),
     warmed, and its solver counts (the same as the full run's: the observer never changes a
@@ -359,12 +354,6 @@ def _kernel_integration_only_fn(sc: Scenario) -> tuple[Callable[[], Any], dict[s
     flat = flat_metrics(M[0], names, sc)
     return (lambda: k.run_integration_only(pk.P, pk.L, M),
             {key: flat[key] for key in ("steps", "rejected_steps", "rhs_evaluations")})
-
-
-def _kernel_integration_only(sc: Scenario, repeats: int) -> tuple[float, dict[str, float]]:
-    """Median time of :func:`_kernel_integration_only_fn`, and its solver counts."""
-    fn, counts = _kernel_integration_only_fn(sc)
-    return _median_time(fn, repeats)[0], counts
 
 
 def kernel_error(sc: Scenario, rtol: float) -> float:

@@ -716,12 +716,9 @@ def record(sc: Scenario, monitors: "Monitors"):
     if dt > 0:
         return SIM.simulate(sc.with_updates({"solver.record_dt": dt}), record=True, monitors=monitors)
     first = SIM.simulate(sc, record=False, monitors=monitors)
-    pk = SIM.pack(sc)
+    pk = SIM.pack(sc, monitors)
     law = pk.law
-    fields = MON.pack_fields(monitors.program(sc), law)
-    fields["mon_rec"] = 1
-    for name, value in fields.items():
-        pk.P[0][name] = value
+    pk.P[0]["mon_rec"] = 1  # the monitors record their own samples
     names = SIM.metric_names(law)
     sig = SIM.signal_names(law)
     rec = np.full((first.flat["stl_samples"] + 4, len(sig)), np.nan)
@@ -729,8 +726,8 @@ def record(sc: Scenario, monitors: "Monitors"):
     n = SIM.kernel(sc).run(pk.P, pk.L, rec, M, 0, 1)
     flat = SIM.flat_metrics(M[0, :len(names)], names, sc)
     flat.update(monitors.outputs(M[0, len(names):], sc))
-    signals = {name: rec[:n, i].copy() for i, name in enumerate(sig)}
-    return SIM.SimulationResult(sc, flat["status"], SIM.nested_metrics(flat, sc), signals, flat)
+    signals = dict(zip(sig, rec[:n].T.copy()))
+    return SIM.SimulationResult(sc, flat["status"], None, signals, flat)
 
 
 def _rtamt_arith(node, sc) -> str:

@@ -46,10 +46,11 @@ _FALL = {"sides": "both", "varpi_left": 0.01612679826148693, "varpi_right": 0.18
 
 
 def _fall():
+    from verify.corpus import unit_point
     from verify.falsifiers import targets
 
     t = next(t for t in targets(["theorem1-convergence"]) if t.name == "theorem1-convergence")
-    return t, t.space.scenario([d.unit(_FALL[d.name]) for d in t.space.dims])
+    return t, t.space.scenario(unit_point(t.space, _FALL))
 
 
 def test_a_disagreement_at_the_default_tolerances_is_compared_again_tightened():
