@@ -297,6 +297,24 @@ def _peer(doc, prefix):
     return next((p for p in doc.get("peers", []) if p.get("peer", "").startswith(prefix)), None)
 
 
+def _evaluations(sc: dict[str, Any], kern: dict[str, Any], nb: dict[str, Any] | None) -> dict[str, float]:
+    """Right-hand-side evaluations of the kernel's integration, numbalsoda's LSODA and the
+    fastest solve_ivp, each at its own setting (those that ran)."""
+    out = {}
+    n = (kern.get("integration_only_stats") or {}).get("rhs_evaluations")
+    if n:
+        out["kernel"] = n
+    if nb and (nb.get("solver_stats") or {}).get("rhs_evaluations"):
+        out["numbalsoda"] = nb["solver_stats"]["rhs_evaluations"]
+    ivp = [p for p in sc.get("peers", []) if p.get("peer", "").startswith("scipy") and p.get("time_s")
+           and (p.get("solver_stats") or {}).get("rhs_evaluations")]
+    if ivp:
+        fastest = min(ivp, key=lambda p: p["time_s"])
+        out[f"solve_ivp {fastest['setting'].get('method', fastest['peer'].split()[2])}"] = \
+            fastest["solver_stats"]["rhs_evaluations"]
+    return out
+
+
 def headline(doc: dict[str, Any]) -> list[dict[str, Any]]:
     """Rows (what, measured, goal, met) from the sections that ran."""
     rows: list[dict[str, Any]] = []
@@ -339,6 +357,19 @@ def headline(doc: dict[str, Any]) -> list[dict[str, Any]]:
                         " / ".join(f"{1e3 * x:.3f}" for x in (
                             times["integration"], times["run"] - times["integration"],
                             times["simulate"] - times["run"])), None, None)
+                    # what the single-run goal is up against, measured: every solver pays the
+                    # same rhs per evaluation, and simulate() pays its Python part on top
+                    counts = _evaluations(sc, kern, nb)
+                    if kern.get("rhs_evaluation_s") and counts:
+                        add(f"single {sc['name']}: one rhs evaluation (compiled loop) / evaluations: "
+                            + ", ".join(counts),
+                            f"{1e9 * kern['rhs_evaluation_s']:.1f} ns / "
+                            + ", ".join(f"{v:.0f}" for v in counts.values()), None, None)
+                    nb_t = (inter.get("median_time_s") or {}).get(nb["peer"]) if nb else None
+                    if nb_t:
+                        add(f"single {sc['name']}: simulate()'s Python part alone / numbalsoda time "
+                            f"(the goal needs the whole of simulate() below {1 / g:g})",
+                            (times["simulate"] - times["run"]) / nb_t, None, None)
             if r["fastest_solve_ivp_over_kernel"] is not None:
                 g = GOALS["single_vs_solve_ivp"]
                 add(f"single {sc['name']}: fastest solve_ivp time / kernel time", r["fastest_solve_ivp_over_kernel"],

@@ -65,7 +65,7 @@ __all__ = ["RTOL_LADDER", "TARGET_GAP_ERROR_M", "INSTALL_HINT", "Reference", "re
            "default_scenarios", "peer_kernel", "peer_numbalsoda", "peer_scipy", "peer_diffrax",
            "kernel_batch", "numbalsoda_batch", "diffrax_batch", "jax_model", "kernel_error",
            "numbalsoda_error", "diffrax_error", "batch_scenarios", "compare_single",
-           "compare_batch", "machine_load"]
+           "compare_batch", "machine_load", "rhs_evaluation_s"]
 
 #: The tolerance ladder, loosest first.
 RTOL_LADDER = (1e-6, 1e-7, 1e-8, 1e-9, 1e-10, 1e-11, 1e-12)
@@ -356,6 +356,42 @@ def _kernel_integration_only_fn(sc: Scenario) -> tuple[Callable[[], Any], dict[s
             {key: flat[key] for key in ("steps", "rejected_steps", "rhs_evaluations")})
 
 
+_RHS_LOOPS: dict[int, Callable] = {}
+
+
+def rhs_evaluation_s(sc: Scenario, n: int = 200_000, repeats: int = 5) -> float:
+    """One evaluation of the kernel's vector field ``rhs`` at the scenario's initial state, in a
+    compiled loop of ``n`` calls (the median of ``repeats`` loops), in seconds: the unit every
+    solver here pays per evaluation (numbalsoda calls the same ``rhs``), so that a single run's
+    time can be read as evaluations x this + the solver's own work."""
+    import numba as nb
+
+    from maglev.simulate import kernel, pack, signal_names
+
+    k = kernel(sc)
+    pk = pack(sc)
+    nsig = len(signal_names(pk.law))
+    loop = _RHS_LOOPS.get(id(k.rhs))
+    if loop is None:
+        rhs = k.rhs
+
+        @nb.njit
+        def loop(P, Lr, w, ms, y, calls, nsig):
+            dy = np.zeros(y.shape[0])
+            rec = np.zeros((0, nsig))
+            acc = 0.0
+            for i in range(calls):  # the time moves, so that no call can be hoisted
+                rhs(1e-3 + i * 1e-12, y, dy, (P[0], Lr[0], w, ms, rec))
+                acc += dy[0]
+            return acc
+
+        _RHS_LOOPS[id(k.rhs)] = loop
+    w, ms, y = np.zeros(L.NW), np.zeros(L.NMS), np.zeros(NMAX)
+    k.prepare(pk.P, pk.L, w, ms, y)
+    loop(pk.P, pk.L, w, ms, y, 10, nsig)  # compiled before timing
+    return _median_time(lambda: loop(pk.P, pk.L, w, ms, y, n, nsig), repeats)[0] / n
+
+
 def kernel_error(sc: Scenario, rtol: float) -> float:
     """The kernel's max gap error against the oracle at ``rtol`` (atol scaled)."""
     from maglev.simulate import simulate
@@ -394,6 +430,7 @@ def peer_kernel(sc: Scenario, name: str = "", repeats: int = 7, ladder: Iterable
         out["_integration_only"], out["integration_only_stats"] = _kernel_integration_only_fn(ksc)
         out["time_s_run_only"] = _median_time(out["_run_only"], repeats)[0]
         out["time_s_integration_only"] = _median_time(out["_integration_only"], repeats)[0]
+        out["rhs_evaluation_s"] = rhs_evaluation_s(ksc)
         out["default_setting"] = {"rtol": sc.solver.rtol,
                                   "max_gap_error_m": accuracy(sc.solver.rtol)}
         return out

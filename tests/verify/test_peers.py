@@ -50,6 +50,7 @@ def test_compare_single_reports_missing_peers_side_by_side_as_json(no_optional_p
     kern = next(p for name, p in rows.items() if name.startswith("maglev-ftc"))
     assert kern["available"] and kern["meets_target"] and kern["max_gap_error_m"] <= peers.TARGET_GAP_ERROR_M
     assert kern["time_vs_kernel"] == 1.0
+    assert 0.0 < kern["rhs_evaluation_s"] < kern["time_s_integration_only"]  # one call of many
     lsoda = next(p for name, p in rows.items() if name.startswith("scipy solve_ivp LSODA"))
     assert lsoda["available"] and lsoda["max_gap_error_m"] <= 1e-8
     missing = [p for p in rows.values() if not p["available"]]
@@ -79,7 +80,18 @@ def test_the_single_run_ratios_are_medians_of_interleaved_rounds(monkeypatch):
     out = B.bench_single(quick=True)
     assert out["scenarios"][0]["ratios"]["numbalsoda_over_kernel"] == inter["ratios"][f"{nb} / kernel"]["median"]
     assert out["scenarios"][0]["ratios"]["from_interleaved_rounds"] is True
-    assert B.headline({"single": out})[0]["what"].endswith("(medians of 5 interleaved rounds)")
+    rows = B.headline({"single": out})
+    assert rows[0]["what"].endswith("(medians of 5 interleaved rounds)")
+    # the accounting: the rhs's cost and each solver's evaluations, and simulate()'s Python part
+    # against numbalsoda's whole solve (what the goal is up against)
+    acct = next(r for r in rows if "one rhs evaluation" in r["what"])
+    kern = next(p for p in out["scenarios"][0]["peers"] if p["peer"].startswith("maglev-ftc"))
+    n_kernel = kern["integration_only_stats"]["rhs_evaluations"]
+    assert acct["what"].endswith("evaluations: kernel, numbalsoda, solve_ivp LSODA")
+    assert acct["measured"].startswith(f"{1e9 * kern['rhs_evaluation_s']:.1f} ns / {n_kernel:.0f}, ")
+    py = next(r for r in rows if "Python part alone" in r["what"])
+    t = inter["median_time_s"]
+    assert py["measured"] == pytest.approx((t["kernel"] - t["kernel_run_only"]) / t[nb])
 
 
 def _random_states(rng, sc, m):
