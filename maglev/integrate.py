@@ -25,7 +25,14 @@ numerics:
   discrete update there, and restarts;
 * **events**: terminal or resetting zero crossings of ``events(t, y)`` (g > 0 to g <= 0) are
   located on the dense output by the Illinois method to ``EVENT_TOL_S``; the located time is the
-  last point on the g > 0 side, so no observed value lies past the event;
+  last point on the g > 0 side, so no observed value lies past the event. A function positive
+  at both ends of a step may still dip through zero inside it (a graze: the gap touches
+  ``min_gap`` and turns back within one step); where the cubic through its values and rates
+  (``event_rates``) at the ends has a minimum inside the step below ``DIP_SEARCH_FRACTION`` of the
+  lower end, the function's minimum on the dense output is searched (:func:`_dip`) and a dip
+  to zero is located like a crossing. Not where both ends are within ``opt[O_EVENT_ATOL]`` of
+  zero: a state resting on an event surface (a magnet on its skids) wobbles about it at the
+  level of its tolerance, and every wobble would be a dip;
 * **budgets**: a run that needs more than ``max_steps`` steps, or a step below ``h_min`` to meet
   the tolerance, ends with status ``STATUS_STEP_LIMIT`` and what it has; one that runs longer
   than ``max_wall_s`` seconds of wall-clock time (read from the monotonic clock every
@@ -42,6 +49,11 @@ Hooks (all compiled; ``c`` is whatever the caller bundles):
     (t, t_end].
 ``events(t, y, c, g)``
     the event functions at (t, y) into ``g[0:n_events]``; functions of the state only.
+``event_rates(t, y, dy, c, gd)``
+    their time derivatives at (t, y) into ``gd[0:n_events]``, given dy = f(t, y); called right
+    after that evaluation of ``f`` (so it may read the auxiliary outputs ``f`` left in ``c``). Only
+    the search for dips inside a step (:func:`_dip`) uses them: a wrong rate can cost a graze,
+    never invent one (a dip is an event only where the function itself is found <= 0).
 ``on_event(k, t, y, c) -> int``
     event k happened at (t, y): return a status > 0 to end the run there, or 0 to continue
     (after changing ``y``, a reset).
@@ -70,7 +82,7 @@ __all__ = ["NMAX", "METHOD_AUTO", "METHOD_TSIT5", "METHOD_RODAS4", "METHOD_RK4",
            "STATUS_OK", "STATUS_STEP_LIMIT", "STATUS_DIVERGED", "STATUS_WALL_LIMIT", "DENSE_TSIT5",
            "DENSE_HERMITE", "DENSE_RODAS4", "O_METHOD", "O_RTOL", "O_MAX_STEPS", "O_DT", "O_N",
            "O_NEV", "O_T_END",
-           "O_MAX_WALL", "NOPT", "WALL_CHECK_STEPS", "monotonic_s",
+           "O_MAX_WALL", "O_EVENT_ATOL", "NOPT", "WALL_CHECK_STEPS", "monotonic_s",
            "S_ACCEPTED", "S_REJECTED", "S_NFEV", "S_NJEV", "S_STIFF_STEPS", "S_SWITCHES",
            "S_MIN_STEP", "S_STATUS", "S_T", "NSTAT", "EVENT_TOL_S", "leaf", "solve", "dense",
            "new_options", "new_stats"]
@@ -92,8 +104,8 @@ DENSE_TSIT5, DENSE_HERMITE, DENSE_RODAS4 = 0, 1, 2
 
 # Options vector (float64): method, rtol, max_steps, fixed step (rk4), n, number of events, t_end,
 # wall-clock budget [s] (inf: none).
-O_METHOD, O_RTOL, O_MAX_STEPS, O_DT, O_N, O_NEV, O_T_END, O_MAX_WALL = range(8)
-NOPT = 8
+O_METHOD, O_RTOL, O_MAX_STEPS, O_DT, O_N, O_NEV, O_T_END, O_MAX_WALL, O_EVENT_ATOL = range(9)
+NOPT = 9
 #: The wall clock is read once every this many step attempts (a read costs ~20 ns, a step
 #: 0.1-5 us: the guard costs nothing and fires within about a millisecond of the budget).
 WALL_CHECK_STEPS = 256
@@ -104,6 +116,12 @@ NSTAT = 9
 
 #: Event times are located to this width of the bracket [s].
 EVENT_TOL_S = 1e-12
+#: An event function positive at both ends of a step is searched for a dip through zero inside
+#: it when the cubic through its end values and rates has a minimum inside the step below this
+#: fraction of the lower end value (a dip the cubic puts higher is not searched: at rest the gap
+#: wobbles by nanometres about 12 mm, and every such step would cost a search).
+DIP_SEARCH_FRACTION = 0.5
+_INV_PHI = 0.6180339887498949
 
 # PI controller (Gustafsson 1991; DOPRI5's defaults): fac = SAFETY err^-alpha err_prev^beta,
 # alpha = 1/q - 0.75 beta for an error estimate of order q - 1.
@@ -168,10 +186,11 @@ RD31, RD32, RD33, RD34, RD35 = (-0.6762803392801253, 6.087714651680015, 16.43084
 
 
 def new_options(method: int, rtol: float, max_steps: int, dt: float, n: int, n_events: int,
-                t_end: float, max_wall_s: float = math.inf) -> np.ndarray:
+                t_end: float, max_wall_s: float = math.inf, event_atol: float = 0.0) -> np.ndarray:
     o = np.zeros(NOPT)
     o[O_METHOD], o[O_RTOL], o[O_MAX_STEPS], o[O_DT] = method, rtol, max_steps, dt
     o[O_N], o[O_NEV], o[O_T_END], o[O_MAX_WALL] = n, n_events, t_end, max_wall_s
+    o[O_EVENT_ATOL] = event_atol
     return o
 
 
@@ -616,8 +635,70 @@ def _locate(events, c, k, kind, t0, h, ta, tb, ga, gb, y0, y1, K, n, yt, g):
     return ta
 
 
+@leaf
+def _dip(events, c, k, kind, t0, h, g0, g1, d0, d1, y0, y1, K, n, yt, g):
+    """Event k's function is > 0 at both ends of the accepted step [t0, t0 + h], with rates d0,
+    d1 there. Where the cubic through those values and rates has a minimum inside the step below
+    DIP_SEARCH_FRACTION x the lower end, search the function's minimum on the dense output by
+    golden section, stopping at the first point where it is <= 0. Returns that time and value
+    (a bracket [t0, t] for :func:`_locate`), or (t0 - 1, 0) when there is none."""
+    hd0 = h * d0
+    a = 2.0 * (g0 - g1) + hd0 + h * d1
+    b = 3.0 * (g1 - g0) - 2.0 * hd0 - h * d1
+    s = -1.0
+    if a != 0.0:
+        disc = b * b - 3.0 * a * hd0
+        if disc >= 0.0:
+            s = (-b + math.sqrt(disc)) / (3.0 * a)  # the root of p' where p'' = 2 sqrt(disc) >= 0
+    elif b > 0.0:
+        s = -hd0 / (2.0 * b)
+    if not (0.0 < s < 1.0):
+        return t0 - 1.0, 0.0
+    if g0 + s * (hd0 + s * (b + s * a)) >= DIP_SEARCH_FRACTION * min(g0, g1):
+        return t0 - 1.0, 0.0
+    lo = 0.0
+    hi = 1.0
+    x1 = hi - _INV_PHI * (hi - lo)
+    x2 = lo + _INV_PHI * (hi - lo)
+    dense(kind, x1, h, y0, y1, K, n, yt)
+    events(t0 + x1 * h, yt, c, g)
+    f1 = g[k]
+    if f1 <= 0.0:
+        return t0 + x1 * h, f1
+    dense(kind, x2, h, y0, y1, K, n, yt)
+    events(t0 + x2 * h, yt, c, g)
+    f2 = g[k]
+    if f2 <= 0.0:
+        return t0 + x2 * h, f2
+    tol = EVENT_TOL_S * max(1.0, abs(t0))
+    for _ in range(200):
+        if (hi - lo) * h <= tol:
+            break
+        if f1 < f2:
+            hi = x2
+            x2 = x1
+            f2 = f1
+            x1 = hi - _INV_PHI * (hi - lo)
+            dense(kind, x1, h, y0, y1, K, n, yt)
+            events(t0 + x1 * h, yt, c, g)
+            f1 = g[k]
+            if f1 <= 0.0:
+                return t0 + x1 * h, f1
+        else:
+            lo = x1
+            x1 = x2
+            f1 = f2
+            x2 = lo + _INV_PHI * (hi - lo)
+            dense(kind, x2, h, y0, y1, K, n, yt)
+            events(t0 + x2 * h, yt, c, g)
+            f2 = g[k]
+            if f2 <= 0.0:
+                return t0 + x2 * h, f2
+    return t0 - 1.0, 0.0
+
+
 @_jit
-def solve(f, seg, events, on_event, observe, c, y, t0, atol, opt, stats):
+def solve(f, seg, events, event_rates, on_event, observe, c, y, t0, atol, opt, stats):
     """Integrate from (t0, y) to opt[O_T_END]; y holds the final state on return.
 
     Writes the statistics into ``stats`` (S_* indices) and returns the status: 0 (the horizon
@@ -631,6 +712,7 @@ def solve(f, seg, events, on_event, observe, c, y, t0, atol, opt, stats):
     max_steps = opt[O_MAX_STEPS]
     t_end = opt[O_T_END]
     max_wall = opt[O_MAX_WALL]
+    ev_atol = opt[O_EVENT_ATOL]
     wall_guard = max_wall < math.inf
     wall0 = _clock_monotonic() if wall_guard else 0.0
     N = NMAX
@@ -651,6 +733,8 @@ def solve(f, seg, events, on_event, observe, c, y, t0, atol, opt, stats):
     g0 = np.zeros(max(n_ev, 1))
     g1 = np.zeros(max(n_ev, 1))
     gt = np.zeros(max(n_ev, 1))
+    d0 = np.zeros(max(n_ev, 1))
+    d1 = np.zeros(max(n_ev, 1))
 
     stiff = method == METHOD_RODAS4
     fixed = method == METHOD_RK4
@@ -667,6 +751,8 @@ def solve(f, seg, events, on_event, observe, c, y, t0, atol, opt, stats):
     f(t, y, K, c)
     stats[S_NFEV] += 1.0
     events(t, y, c, g0)
+    if n_ev > 0:
+        event_rates(t, y, K, c, d0)
     if fixed:
         h = opt[O_DT]
     else:
@@ -774,12 +860,21 @@ def solve(f, seg, events, on_event, observe, c, y, t0, atol, opt, stats):
         t_ev = t1
         if n_ev > 0:
             events(t1, yn, c, g1)
+            event_rates(t1, yn, K[6 * N:], c, d1)  # f was last evaluated at (t1, y1)
             for k in range(n_ev):
+                hit = False
+                tk = t1
                 if g0[k] > 0.0 and g1[k] <= 0.0:
+                    hit = True
                     tk = _locate(events, c, k, kind, t, hh, t, t1, g0[k], g1[k], y0, yn, K, n, yt, gt)
-                    if ev_k < 0 or tk < t_ev:
-                        ev_k = k
-                        t_ev = tk
+                elif g0[k] > ev_atol and g1[k] > ev_atol:
+                    tm, gm = _dip(events, c, k, kind, t, hh, g0[k], g1[k], d0[k], d1[k], y0, yn, K, n, yt, gt)
+                    if tm > t:
+                        hit = True
+                        tk = _locate(events, c, k, kind, t, hh, t, tm, g0[k], gm, y0, yn, K, n, yt, gt)
+                if hit and (ev_k < 0 or tk < t_ev):
+                    ev_k = k
+                    t_ev = tk
         t_stop = t_ev if ev_k >= 0 else t1
         st = observe(kind, t, hh, t_stop, y0, yn, K, n, c)
         if st != 0:
@@ -804,6 +899,7 @@ def solve(f, seg, events, on_event, observe, c, y, t0, atol, opt, stats):
             f(t, y, K, c)
             stats[S_NFEV] += 1.0
             events(t, y, c, g0)
+            event_rates(t, y, K, c, d0)
             g0[ev_k] = min(g0[ev_k], 0.0)  # no immediate re-trigger from the event surface
             have_jac = False
             h = hh if fixed else max(hh * fac, 1e-9)
@@ -835,6 +931,7 @@ def solve(f, seg, events, on_event, observe, c, y, t0, atol, opt, stats):
             K[j] = K[6 * N + j]
         for k in range(n_ev):
             g0[k] = g1[k]
+            d0[k] = d1[k]
         have_jac = False
         t = t1
         if fixed:
@@ -848,6 +945,8 @@ def solve(f, seg, events, on_event, observe, c, y, t0, atol, opt, stats):
             f(t, y, K, c)
             stats[S_NFEV] += 1.0
             events(t, y, c, g0)
+            if n_ev > 0:
+                event_rates(t, y, K, c, d0)
     stats[S_STATUS] = status
     stats[S_T] = t
     stats[S_MIN_STEP] = min_step

@@ -48,7 +48,7 @@ from .integrate import NMAX, _jit, leaf
 from .registry import NDIAG_MAX, NLAW_STATES_MAX
 
 __all__ = ["PARAM_DTYPE", "STATUS_NAMES", "CORE_METRICS", "MAGNET_METRICS", "CORE_SIGNALS",
-           "closed_loop_rhs", "segment", "events", "on_event", "observe", "run_one",
+           "closed_loop_rhs", "segment", "events", "event_rates", "on_event", "observe", "run_one",
            "no_lyapunov", "N_EVENTS", "MONITOR_METRICS", "MON_PROG", "MON_ATOMS"]
 
 _f8, _i8 = np.float64, np.int64
@@ -445,6 +445,26 @@ def events(t, y, c, g):
     g[0] = min(gap1, gap2) - p.min_gap
     g[1] = p.rest_gap - gap1
     g[2] = p.rest_gap - gap2
+
+
+#: The integrator searches a step for a dip of a gap event through zero only where the event
+#: function is above this many position tolerances (solver.atol.position) at both ends: at rest
+#: on its skids a magnet's gap wobbles about rest_gap by about one tolerance (measured: 9e-14 m at
+#: atol 1e-13 m), and a "landing" found at every wobble restarted the integration for nothing.
+EVENT_ATOL_FACTOR = 100.0
+
+
+@leaf
+def event_rates(t, y, dy, c, gd):
+    """d/dt of :func:`events` at (t, y), given dy = f(t, y) and called right after that
+    evaluation: the track's heights and rates are those the vector field left in the work
+    array (the integrator's search for grazes inside a step uses them)."""
+    w = c[2]
+    r1 = dy[0] - w[W_EX + E_ZGD1]
+    r2 = dy[2] - w[W_EX + E_ZGD2]
+    gd[0] = r1 if y[0] - w[W_EX + E_ZG1] <= y[2] - w[W_EX + E_ZG2] else r2
+    gd[1] = -r1
+    gd[2] = -r2
 
 
 @leaf
@@ -1474,6 +1494,9 @@ def run_one(rhs, seg, obs, lyap, law, plant_init, p, lp, rec, mout):
     opt[I.O_N] = n
     opt[I.O_NEV] = N_EVENTS
     opt[I.O_T_END] = p.t_end
+    # the event functions are gaps: a dip inside a step counts from EVENT_ATOL_FACTOR x the
+    # position tolerance (a magnet at rest on its skids wobbles about them by ~ that tolerance)
+    opt[I.O_EVENT_ATOL] = EVENT_ATOL_FACTOR * atol[0]
     st = np.zeros(I.NSTAT)
     # A law with no finite command at a finite initial state is the law's failure, not the
     # plant's (a non-finite initial state is the integrator's "diverged").
@@ -1485,7 +1508,7 @@ def run_one(rhs, seg, obs, lyap, law, plant_init, p, lp, rec, mout):
         first_ok = first_ok and math.isfinite(w[W_DXS + j])
     first_ok = first_ok or not state_ok
     if first_ok:
-        status = I.solve(rhs, seg, _self.events, _self.on_event, obs, c, y, 0.0, atol, opt, st)
+        status = I.solve(rhs, seg, _self.events, _self.event_rates, _self.on_event, obs, c, y, 0.0, atol, opt, st)
     else:
         status = STATUS_LAW_NONFINITE
         st[I.S_MIN_STEP] = math.inf

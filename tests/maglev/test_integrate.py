@@ -16,7 +16,7 @@ import pytest
 from maglev import integrate as I
 
 # problem ids
-DECAY, OSCILLATOR, STIFF, JUMP, FALL, BLOWUP, PROTHERO = range(7)
+DECAY, OSCILLATOR, STIFF, JUMP, FALL, BLOWUP, PROTHERO, GRAZE = range(8)
 
 
 @nb.njit(cache=False)
@@ -24,6 +24,9 @@ def f(t, y, dy, c):
     prob = int(c[0][0])
     if prob == DECAY:
         dy[0] = -y[0]
+    elif prob == GRAZE:  # x = cos 3t, and the event x + depth touches zero near t = pi / 3
+        dy[0] = y[1]
+        dy[1] = -9.0 * y[0]
     elif prob == OSCILLATOR:
         w = c[0][1]
         dy[0] = y[1]
@@ -59,7 +62,13 @@ def seg(t, y, c):
 
 @nb.njit(cache=False)
 def events(t, y, c, g):
-    g[0] = y[0] if int(c[0][0]) == FALL else 1.0
+    prob = int(c[0][0])
+    g[0] = y[0] if prob == FALL else y[0] + c[0][1] if prob == GRAZE else 1.0
+
+
+@nb.njit(cache=False)
+def event_rates(t, y, dy, c, gd):
+    gd[0] = dy[0] if int(c[0][0]) in (FALL, GRAZE) else 0.0
 
 
 @nb.njit(cache=False)
@@ -85,7 +94,7 @@ def observe(kind, t0, h, t_stop, y0, y1, K, n, c):
 
 @nb.njit(cache=False)
 def _run(data, y, atol, opt, stats, log):
-    return I.solve(f, seg, events, on_event, observe, (data, log), y, 0.0, atol, opt, stats)
+    return I.solve(f, seg, events, event_rates, on_event, observe, (data, log), y, 0.0, atol, opt, stats)
 
 
 def run(problem, y0, t_end, method="auto", rtol=1e-8, atol=1e-12, n_events=0, max_steps=10**7, dt=0.0,
@@ -195,6 +204,32 @@ def test_an_event_is_located_on_the_dense_output():
     assert stats[I.S_T] <= t_hit + 1e-12  # the located time is on the g > 0 side
     assert y[0] >= 0.0 and y[0] < 1e-9
     assert log[-1, 0] == stats[I.S_T]  # the last observation stops at the event
+
+
+@pytest.mark.parametrize("method", ["tsit5", "rodas4", "rk4"])
+def test_a_graze_inside_one_step_is_an_event(method):
+    """x = cos 3t dips below -0.99999 for 3 ms around t = pi / 3, inside one step: the event
+    function x + 0.99999 is positive at both ends of that step. The sign test alone stepped over
+    it (the kernel's gap touched min_gap and turned back within a step: a run ended 'ok' with a
+    min gap of 0.4994 mm against 0.5, found by a hostile look at the deep profile's samples)."""
+    depth = 0.99999
+    kw = {"dt": 0.05} if method == "rk4" else {}
+    status, y, stats, log = run(GRAZE, [1.0, 0.0], 2.0, method, 1e-6, atol=1e-9, n_events=1, extra=depth, **kw)
+    t_hit = (math.pi - math.acos(depth)) / 3.0  # the first time cos 3t = -depth
+    assert status == 7, (status, stats[I.S_T])
+    # the first crossing, not the turning point 1.5 ms later (the crossing's time is as accurate
+    # as x is: dx/dt is only 0.013 there, so rtol 1e-6 moves it by microseconds)
+    assert stats[I.S_T] == pytest.approx(t_hit, abs=2e-4 if method == "rk4" else 2e-5)
+    assert stats[I.S_T] < math.pi / 3.0 - 1e-3
+    assert 0.0 <= y[0] + depth < 1e-10  # at the surface, on the g > 0 side
+    # the sign test alone could not have seen it: no accepted step ended below -depth
+    assert all(x > -depth for x in log[:-1, 1])
+
+
+def test_no_graze_is_invented_where_the_function_stays_positive():
+    # the same motion, the event surface a hair below the turning point: no event
+    status, _, stats, _ = run(GRAZE, [1.0, 0.0], 2.0, "tsit5", 1e-6, atol=1e-9, n_events=1, extra=1.00001)
+    assert status == I.STATUS_OK and stats[I.S_T] == 2.0
 
 
 def test_budgets_end_a_run_with_a_status_not_an_exception():
