@@ -22,7 +22,7 @@ from typing import Any, Mapping
 
 from . import paper
 from .errors import ParameterError
-from .sections import Section, check_value, describe_check, kind_of
+from .sections import Section, check_value, describe_check, kind_of, parse_number
 from .sections import param as _p
 
 __all__ = [
@@ -289,7 +289,7 @@ class Solver(Section):
     monitor_dt: float | None = _p(
         None, "s", "The STL monitors' trace (verify/stl.py: the samples their robustness is computed on): "
         "unset, the integrator's accepted points; a number, a uniform grid of this step (the horizon must be a "
-        "whole number of samples).",
+        "whole number of samples; checked whether or not monitors run).",
         ("range", 1e-6, 1e3, "optional"))
     min_gap: float = _p(5e-4, "m", "Contact: the run ends when a gap falls to this value (located to 1e-9 s).", ("range", 0.0, 0.05, "open_lo"))
     liftoff_margin: float = _p(
@@ -297,7 +297,7 @@ class Solver(Section):
         "the way to the lowest reference); drop: a lifted magnet back on its skids ends the run.",
         ("range", 0.0, 0.05, "open_lo"))
     band: float = _p(0.02, "1", "Settling band, as a fraction of the target gap.", ("range", 0.0, 1.0, "open_lo"))
-    tail_window: float = _p(1.0, "s", "Window at the end of the run over which the tail error is taken.", ("range", 0.0, 1e5, "open_lo"))
+    tail_window: float = _p(1.0, "s", "Window at the end of the run over which the tail error is taken (at most solver.t_end; the default covers the whole of a shorter run).", ("range", 0.0, 1e5, "open_lo"))
 
 
 @dataclass(frozen=True)
@@ -437,10 +437,13 @@ class Scenario:
     def _check_consistency(self):
         rest = self.plant.rest_gap
         so = self.solver
+        if not so.min_gap < rest:  # else every gap interval below is empty, and names the wrong parameter
+            raise ParameterError("solver.min_gap", f"must be below plant.rest_gap = {rest:g} m (contact lies "
+                                 f"beneath the skids), got {so.min_gap:g}")
         for name, gap in (("initial.gap1", self.initial.gap1), ("initial.gap2", self.initial.gap2)):
             if gap is not None and not (so.min_gap < gap <= rest):
                 raise ParameterError(
-                    name, f"must be in ({so.min_gap:g}, {rest:g}] m (above contact, not "
+                    name, f"must be in ({so.min_gap:g}, {rest:g}] m (above contact at solver.min_gap, not "
                     f"below the skids at plant.rest_gap), got {gap:g}")
         ref = self.reference
         lo = ref.target - (ref.amplitude if ref.kind == "sine" else 0.0)
@@ -448,7 +451,7 @@ class Scenario:
         if not (so.min_gap < lo and hi < rest):
             raise ParameterError(
                 "reference.target", f"the reference must stay in ({so.min_gap:g}, {rest:g}) m "
-                f"(above contact, below the skids), got [{lo:g}, {hi:g}]")
+                f"(above contact at solver.min_gap, below the skids at plant.rest_gap), got [{lo:g}, {hi:g}]")
         if ref.t_command >= so.t_end:
             raise ParameterError("reference.t_command", f"must be < solver.t_end = {so.t_end:g} s, got {ref.t_command:g}")
         for side in ("fault_left", "fault_right"):
@@ -475,6 +478,17 @@ class Scenario:
             raise ParameterError("solver.observe_dt", f"solver.t_end / observe_dt = {so.t_end / so.observe_dt:.3g} "
                                  f"observations, at most {MAX_OBSERVATIONS:.0e} (about 25 s of observer work): "
                                  f"set observe_dt >= {so.t_end / MAX_OBSERVATIONS:.3g} s or shorten solver.t_end")
+        if so.monitor_dt is not None:
+            q = so.t_end / so.monitor_dt   # the monitors' grid t_k = k monitor_dt must end at t_end
+            if abs(q - round(q)) > 1e-9 * max(1.0, q):
+                raise ParameterError("solver.monitor_dt", f"must divide the horizon solver.t_end = {so.t_end:g} s "
+                                     f"into a whole number of samples, got {so.monitor_dt:g} s")
+        tail_max = max(so.t_end, _default(Solver).tail_window)
+        if so.tail_window > tail_max:
+            # the default window (1 s) covers the whole of a shorter run; a longer one must fit the horizon
+            raise ParameterError("solver.tail_window", f"must fit the horizon: at most solver.t_end = {so.t_end:g} s "
+                                 f"(or the default {_default(Solver).tail_window:g} s on a shorter run), "
+                                 f"got {so.tail_window:g}")
         if so.dt is not None and so.method != "rk4":
             raise ParameterError("solver.dt", f"a fixed step needs solver.method=rk4 (solver.method is "
                                  f"{so.method!r}, which chooses its own steps to meet solver.rtol)")
@@ -612,10 +626,7 @@ def parse_value(name: str, text: str):
     if name == "controller":
         return text
     if name == "seed":
-        try:
-            return int(text)
-        except ValueError:
-            raise ParameterError("seed", f"must be an integer, got {text!r}") from None
+        return parse_number("seed", text, integer=True)
     Scenario().get(name)  # unknown names raise here
     prefix, key = _split(name)
     f = next(f for f in dataclasses.fields(section_classes()[prefix]) if f.name == key)
@@ -629,16 +640,10 @@ def parse_value(name: str, text: str):
             return False
         raise ParameterError(name, f"must be true or false, got {text!r}")
     if kind == "int":
-        try:
-            return int(text)
-        except ValueError:
-            raise ParameterError(name, f"must be an integer, got {text!r}") from None
+        return parse_number(name, text, integer=True)
     if text.lower() in ("none", "null", "") and f.default is None:
         return None
-    try:
-        return float(text)
-    except ValueError:
-        raise ParameterError(name, f"must be a number, got {text!r}") from None
+    return parse_number(name, text)
 
 
 # check_value is re-exported for sections defined outside the core (laws).

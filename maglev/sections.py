@@ -23,7 +23,7 @@ from typing import Any
 
 from .errors import ParameterError
 
-__all__ = ["param", "Section", "check_value", "kind_of", "describe_check"]
+__all__ = ["param", "Section", "check_value", "kind_of", "describe_check", "parse_number"]
 
 
 def param(default, unit: str, doc: str, check: tuple = (), **kw):
@@ -96,6 +96,21 @@ def check_value(full: str, value: Any, check: tuple, unit: str = "") -> Any:
     if not (ok_lo and ok_hi):
         raise ParameterError(full, f"must be {describe_check(check, unit)}, got {_fmt(v)}")
     return v
+
+
+def parse_number(full: str, text: str, integer: bool = False):
+    """A number typed by a user (``--set``, a flag), or a one-line ParameterError naming ``full``.
+
+    Python's ``int()``/``float()`` also read other scripts' digits (Arabic-Indic three-five-zero is 350) and
+    underscores (``1_000``); a typo or a pasted character must not become a value, so only plain
+    ASCII decimal forms pass (``12``, ``-0.5``, ``.5``, ``5.``, ``1e-3``, ``inf``)."""
+    what = "an integer" if integer else "a number"
+    if not text.isascii() or "_" in text:
+        raise ParameterError(full, f"must be {what} in plain decimal ASCII digits (no underscores), got {text!r}")
+    try:
+        return int(text) if integer else float(text)
+    except ValueError:
+        raise ParameterError(full, f"must be {what}, got {text!r}") from None
 
 
 def kind_of(f: dataclasses.Field) -> str:

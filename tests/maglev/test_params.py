@@ -74,6 +74,43 @@ def test_cross_field_rules():
         Scenario().with_updates({"control.delay_steps": 2})
 
 
+def test_a_contact_gap_above_the_rest_gap_names_solver_min_gap_not_an_empty_interval():
+    with pytest.raises(ParameterError, match=r"^solver\.min_gap: must be below plant\.rest_gap = 0\.02 m.*got 0\.05$"):
+        Scenario().with_updates({"solver.min_gap": 0.05})
+    with pytest.raises(ParameterError, match=r"^solver\.min_gap"):   # before initial.gap's own (empty) interval
+        Scenario().with_updates({"solver.min_gap": 0.05, "initial.gap1": 0.01})
+    with pytest.raises(ParameterError, match=r"^solver\.min_gap"):
+        Scenario().with_updates({"solver.min_gap": 0.02})        # equal: no gap lies between contact and rest
+
+
+def test_the_reference_interval_names_where_its_bounds_come_from():
+    with pytest.raises(ParameterError, match=r"^reference\.target: .*\(0\.0005, 0\.001\) m") as e:
+        Scenario().with_updates({"plant.rest_gap": 0.001})
+    assert "solver.min_gap" in str(e.value) and "plant.rest_gap" in str(e.value)
+    with pytest.raises(ParameterError, match=r"^initial\.gap1: .*solver\.min_gap.*plant\.rest_gap"):
+        Scenario().with_updates({"initial.gap1": 0.025})
+
+
+def test_the_monitor_grid_must_divide_the_horizon_even_without_monitors():
+    with pytest.raises(ParameterError, match=r"^solver\.monitor_dt: must divide the horizon solver\.t_end = 5 s"):
+        Scenario().with_updates({"solver.t_end": 5.0, "reference.t_command": 1.0, "solver.monitor_dt": 0.3})
+    for dt in (0.001, 0.01, 0.5, 5.0):   # 5 / 0.001 is 5000 to rounding, not exactly
+        Scenario().with_updates({"solver.t_end": 5.0, "reference.t_command": 1.0, "solver.monitor_dt": dt})
+    Scenario().with_updates({"solver.monitor_dt": 1e-3})   # the default horizon, as verify's STL bench uses it
+
+
+def test_the_tail_window_must_fit_the_horizon():
+    short = {"solver.t_end": 5.0, "reference.t_command": 1.0}
+    with pytest.raises(ParameterError, match=r"^solver\.tail_window: must fit the horizon.*got 100$"):
+        Scenario().with_updates({**short, "solver.tail_window": 100.0})
+    assert Scenario().with_updates({**short, "solver.tail_window": 5.0}).solver.tail_window == 5.0
+    # the default 1-s window still covers the whole of a shorter run (benchmarks, tests use t_end < 1 s)
+    tiny = {"solver.t_end": 0.3, "reference.t_command": 0.05}
+    assert Scenario().with_updates(tiny).solver.tail_window == 1.0
+    with pytest.raises(ParameterError, match=r"^solver\.tail_window"):
+        Scenario().with_updates({**tiny, "solver.tail_window": 2.0})
+
+
 def test_round_trip_through_a_dict():
     sc = Scenario().with_updates({"plant.m1": 400.0, "fault_left.kind": "ramp", "limits.i_max": 80.0})
     assert Scenario.from_dict(sc.to_dict()) == sc
@@ -102,6 +139,24 @@ def test_parse_value_is_kind_aware():
         parse_value("plant.m1", "heavy")
 
 
+@pytest.mark.parametrize("name, text", [
+    ("plant.m1", "\u0663\u0665\u0660"),   # Arabic-Indic 350: float() reads it as 350.0
+    ("plant.m1", "\uff13\uff15\uff10"),   # full-width 350
+    ("plant.m1", "1_000"), ("plant.m1", "3_5_0.0"),
+    ("control.delay_steps", "\u0663"), ("control.delay_steps", "1_0"), ("seed", "\u0663"), ("seed", "1_000"),
+    ("plant.m1", "0x10"), ("plant.m1", "0x1.5p8"), ("plant.m1", "2**10"), ("plant.m1", "\u00bd"),  # refused before too
+])
+def test_set_values_must_be_plain_ascii_decimal_numbers(name, text):
+    with pytest.raises(ParameterError, match=rf"^{name.replace('.', r'[.]')}: must be an? (number|integer)"):
+        parse_value(name, text)
+
+
+@pytest.mark.parametrize("text, value", [("1e-3", 1e-3), ("-0.5", -0.5), ("12", 12.0), (".5", 0.5), ("5.", 5.0),
+                                         ("+2E3", 2000.0), ("inf", math.inf)])
+def test_ordinary_number_forms_still_parse(text, value):
+    assert parse_value("plant.m1", text) == value
+
+
 def test_the_tolerance_scale_tightens_every_tolerance_together():
     """with_tolerance_scale multiplies rtol and every atol (rtol alone leaves the small states at
     their atol); x 1 is the scenario itself; the run equals the one with each set by hand."""
@@ -119,5 +174,5 @@ def test_the_tolerance_scale_tightens_every_tolerance_together():
     a, b = simulate(tight, record=False).flat, simulate(sc, record=False).flat
     assert a["rtol"] == sc.solver.rtol * 0.01 and a["steps"] > b["steps"]
     for bad in (0.0, -1.0, float("inf"), float("nan"), True):
-        with pytest.raises(ParameterError, match="tolerance_scale"):
+        with pytest.raises(ParameterError, match="tolerance_scale"):   # the argument's name (the CLI names its flag)
             sc.with_tolerance_scale(bad)

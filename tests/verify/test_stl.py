@@ -155,11 +155,9 @@ def test_bad_formulas_are_one_line_errors():
 
 
 def test_the_grid_must_divide_the_horizon():
-    sc = experiment(1, 2).with_updates({"solver.monitor_dt": 0.007})
+    # refused when the scenario is built (maglev.params), whether or not monitors will run
     with pytest.raises(ParameterError, match="solver.monitor_dt"):
-        simulate(sc, record=False, monitors=stl.Monitors({"a": "always(z1 >= 0)"}))
-    out = simulate_batch([sc], monitors=stl.Monitors({"a": "always(z1 >= 0)"}))[0]
-    assert out["status"] == "error" and "solver.monitor_dt" in out["error"]
+        experiment(1, 2).with_updates({"solver.monitor_dt": 0.007})
 
 
 def test_every_claim_has_a_requirement_and_its_formulas_parse_for_the_papers_law():
