@@ -18,6 +18,7 @@ from typing import Any, Sequence
 
 from .errors import ParameterError, UsageError
 from .params import Scenario, parse_value, settable_parameters
+from .sections import parse_number
 
 __all__ = ["main", "build_parser", "add_scenario_arguments", "scenario_from_args", "parse_set",
            "COMMAND_GROUP", "UsageError", "fault_updates"]
@@ -47,6 +48,8 @@ def _examples(*lines: str) -> str:
 
 def fault_updates(spec: str) -> dict[str, Any]:
     """``SIDE:DEGREE@TIME[,ramp=S][,period=S,duty=F][,stuck=A]`` to parameter updates."""
+    if not spec.isascii() or "_" in spec:  # float() would read other scripts' digits and 1_000
+        raise UsageError(f"--fault: numbers must be plain decimal ASCII digits (no underscores), got {spec!r}")
     head, *opts = spec.split(",")
     try:
         side, rest = head.split(":", 1)
@@ -99,6 +102,23 @@ def parse_set(items: Sequence[str]) -> dict[str, Any]:
     return out
 
 
+def number_arg(text: str) -> float:
+    """argparse ``type=`` for a float flag: plain ASCII decimal only (float() also reads other
+    scripts' digits and underscores)."""
+    try:
+        return parse_number("", text)
+    except ParameterError as err:
+        raise argparse.ArgumentTypeError(err.detail) from None
+
+
+def integer_arg(text: str) -> int:
+    """argparse ``type=`` for an integer flag, as :func:`number_arg`."""
+    try:
+        return parse_number("", text, integer=True)
+    except ParameterError as err:
+        raise argparse.ArgumentTypeError(err.detail) from None
+
+
 def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
     """The options that build a Scenario, shared by every subcommand that simulates."""
     p.add_argument("--controller", default=None, metavar="LAW",
@@ -111,13 +131,13 @@ def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fault", action="append", default=[], metavar="SIDE:DEGREE@TIME",
                    help="actuator fault, e.g. left:0.5@5 (degree in [0, 1], time in s); options "
                         ",ramp=S | ,period=S,duty=F ; ,stuck=A; one per side (default: none)")
-    p.add_argument("--t-end", type=float, default=None, metavar="S",
+    p.add_argument("--t-end", type=number_arg, default=None, metavar="S",
                    help="simulated horizon [s] (default: 15)")
-    p.add_argument("--seed", type=int, default=None, metavar="N",
+    p.add_argument("--seed", type=integer_arg, default=None, metavar="N",
                    help="root seed of noise and track phases (default: 0)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="any parameter by dotted name, repeatable (see 'maglev-ftc params'; default: none)")
-    p.add_argument("--tolerance-scale", type=float, default=None, metavar="F",
+    p.add_argument("--tolerance-scale", type=number_arg, default=None, metavar="F",
                    help="multiply solver.rtol and every solver.atol.* by F (after --set): the way to "
                         "tighten a run, since rtol alone leaves the small states at their atol (default: 1)")
 
@@ -179,7 +199,10 @@ def _cmd_simulate(args) -> int:
         raise UsageError("--record: only with --from")
     sc = _scenario_from_file(args.from_file, args) if args.from_file else scenario_from_args(args)
     if args.tolerance_scale is not None:
-        sc = sc.with_tolerance_scale(args.tolerance_scale)
+        try:
+            sc = sc.with_tolerance_scale(args.tolerance_scale)
+        except ParameterError as err:  # the library names its argument; the user typed the flag
+            raise UsageError(f"--tolerance-scale: {err.detail}") from None
     out_dir = output.check_out_dir(args.out, "--out") if args.out is not None else None
     with output.locked(out_dir, "simulate"):
         res = simulate(sc, record=out_dir is not None)
@@ -228,6 +251,8 @@ def _scenario_from_file(path: str, args) -> Scenario:
         except (json.JSONDecodeError, RecursionError):
             raise UsageError(f"--from: {path!r} is not a readable JSON file ({type(err).__name__})") from None
     if isinstance(doc, list):
+        if not doc:
+            raise UsageError(f"--from: {path!r} holds no records (an empty list)")
         if args.record is None:
             raise UsageError(f"--from: {path!r} holds {len(doc)} records; choose one with --record N (1..{len(doc)})")
         if not 1 <= args.record <= len(doc):
@@ -246,9 +271,26 @@ def _scenario_from_file(path: str, args) -> Scenario:
         return Scenario().with_updates(parse_set(items))
     else:
         params = doc
+        # parameter names are dotted (but controller and seed): an undotted unknown key means another
+        # document (verify's claims.json, a summary), not a parameter map with a typo in a name
+        other = [k for k in params if "." not in k and not _is_parameter(k)]
+        if other:
+            shown = ", ".join(repr(k) for k in other[:4]) + (", ..." if len(other) > 4 else "")
+            raise UsageError(f"--from: {path!r} holds no scenario (keys {shown} are not parameters): expected a "
+                             "record with 'params' or 'set', a {parameter: value} map, or a list of these")
     if not isinstance(params, dict):
         raise UsageError(f"--from: {path!r} holds no scenario (expected an object with 'params' or 'set')")
     return Scenario.from_dict(params)
+
+
+def _is_parameter(name) -> bool:
+    if name in ("controller", "seed"):
+        return True
+    try:
+        Scenario().get(name)
+    except ParameterError:
+        return False
+    return True
 
 
 def _recorded_line(path: str, args) -> str | None:
@@ -380,7 +422,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--from", dest="from_file", metavar="FILE", default=None,
                    help="replay the scenario of a JSON file: a counterexample record ('params', or an interchange "
                         "record's 'set' list), or a parameter map (default: none)")
-    p.add_argument("--record", type=int, default=None, metavar="N",
+    p.add_argument("--record", type=integer_arg, default=None, metavar="N",
                    help="with --from: the N-th record of a file holding several, a JSON list or JSON Lines (default: the only one)")
     p.add_argument("--json", action="store_true", help="print the metrics as one JSON object (default: a table)")
     p.add_argument("--out", metavar="DIR", default=None,

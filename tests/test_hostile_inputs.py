@@ -47,6 +47,23 @@ def test_a_file_larger_than_any_input_is_refused(flag, tmp_path, capsys, monkeyp
     _refused(capsys, READERS[flag](str(big)), flag, "larger than")
 
 
+def test_a_json_object_that_is_no_scenario_says_what_from_accepts(tmp_path, capsys):
+    claims = tmp_path / "claims.json"   # what verify writes: a document, not a scenario
+    claims.write_text('{"claims": [], "profile": "quick", "controller": "adaptive", "versions": {}}\n')
+    _refused(capsys, ["simulate", "--from", str(claims)], "--from", "holds no scenario", "'claims'", "'params' or 'set'")
+    typo = tmp_path / "typo.json"       # a parameter map with a misspelt name still names the parameter
+    typo.write_text('{"plant.m11": 300}\n')
+    _refused(capsys, ["simulate", "--from", str(typo)], "plant.m11: unknown parameter")
+
+
+@pytest.mark.parametrize("text", ["[]\n", "", "\n\n"])
+def test_a_from_file_without_records_says_so(text, tmp_path, capsys):
+    empty = tmp_path / "empty.json"
+    empty.write_text(text)
+    _refused(capsys, ["simulate", "--from", str(empty)], "--from", "holds no records")
+    assert "1..0" not in capsys.readouterr().err
+
+
 def test_a_law_module_that_exits_at_import_is_a_refusal_naming_the_controller(tmp_path, capsys):
     law = tmp_path / "exits_at_import.py"
     law.write_text("import sys\nsys.exit(5)\n")

@@ -287,8 +287,11 @@ def _formula(args) -> int:
         raise UsageError("--formula: give the space it quantifies over with --space (allowed: "
                          f"{', '.join(sorted(SPACES))})")
     space = SPACES[args.space]
-    formula = stl.parse(args.formula)
-    stl.check_signals(formula, space.scenario(space.nominal_u()).law)
+    try:
+        formula = stl.parse(args.formula)
+        stl.check_signals(formula, space.scenario(space.nominal_u()).law)
+    except UsageError as err:  # the parser names the formula; the user typed the flag
+        raise UsageError(f"--formula: {str(err).removeprefix('formula: ')}") from None
     if args.falsifier.startswith("psytaliro"):
         from .psytaliro import require
 

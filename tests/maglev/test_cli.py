@@ -82,10 +82,20 @@ def test_out_writes_csv_json_and_png(tmp_path, capsys):
     (["simulate", "--t-end", "5", "--set", "solver.t_end=6"], "--set solver.t_end conflicts with --t-end"),
     (["simulate", "--fault", "left:0.5@5,ramp=3,period=2"], "ramp= and period=/duty= are different fault kinds"),
     (["simulate", "--out", ""], "--out: must name a directory"),
-    (["simulate", "--tolerance-scale", "0"], "tolerance_scale: must be a finite number > 0"),
-    (["simulate", "--tolerance-scale", "nan"], "tolerance_scale: must be a finite number > 0"),
-    (["simulate", "--tolerance-scale", "1e-9"], "tolerance_scale: x 1e-09 puts solver.rtol out of range"),
-    (["simulate", "--tolerance-scale", "fine"], "--tolerance-scale: invalid float value"),
+    (["simulate", "--tolerance-scale", "0"], "error: --tolerance-scale: must be a finite number > 0"),   # the flag as typed
+    (["simulate", "--tolerance-scale", "nan"], "error: --tolerance-scale: must be a finite number > 0"),
+    (["simulate", "--tolerance-scale", "1e-9"], "error: --tolerance-scale: x 1e-09 puts solver.rtol out of range"),
+    (["simulate", "--tolerance-scale", "fine"], "argument --tolerance-scale: must be a number, got 'fine'"),
+    (["simulate", "--tolerance-scale", "1_0"], "argument --tolerance-scale: must be a number in plain decimal"),
+    (["simulate", "--t-end", "\u0665"], "argument --t-end: must be a number in plain decimal ASCII"),
+    (["simulate", "--seed", "\u0663"], "argument --seed: must be an integer in plain decimal ASCII"),
+    (["simulate", "--set", "plant.m1=\u0663\u0665\u0660"], "plant.m1: must be a number in plain decimal ASCII"),
+    (["simulate", "--set", "plant.m1=1_000"], "plant.m1: must be a number in plain decimal ASCII digits (no underscores)"),
+    (["simulate", "--fault", "left:\u0660.5@5"], "--fault: numbers must be plain decimal ASCII digits"),
+    (["simulate", "--fault", "left:0.5@5,ramp=1_0"], "--fault: numbers must be plain decimal ASCII digits"),
+    (["simulate", "--t-end", "5", "--set", "solver.min_gap=0.05"], "error: solver.min_gap: must be below plant.rest_gap = 0.02 m"),
+    (["simulate", "--t-end", "5", "--set", "solver.monitor_dt=0.3"], "error: solver.monitor_dt: must divide the horizon"),
+    (["simulate", "--t-end", "5", "--set", "solver.tail_window=100"], "error: solver.tail_window: must fit the horizon"),
 ])
 def test_bad_input_is_one_line_exit_2(argv, match, capsys):
     code, out, err = run(argv, capsys)

@@ -122,6 +122,8 @@ def test_bad_input_is_one_line_and_exit_2(capsys, monkeypatch):
                     "signal 'gap9'")
     _one_line_error(capsys, ["verify", "--formula", "always(eventually(z1 >= 0))", "--space", "theorem"], "nested")
     _one_line_error(capsys, ["verify", "--formula", "always(z1 >= 0)"], "--space")
+    err = _one_line_error(capsys, ["verify", "--formula", "always(z1 >= )", "--space", "theorem"], "expected ')'")
+    assert "error: --formula: " in err   # the flag as typed, not the parser's own 'formula'
     _one_line_error(capsys, ["verify", "--seeds", "3"], "--compare-falsifiers")
     _one_line_error(capsys, ["verify", "--compare-falsifiers", "--seeds", "0"], "--seeds")
     real_import = builtins.__import__
