@@ -75,7 +75,7 @@ def _cmd_study(args) -> int:
         raise UsageError("--scheduler: only with --backend dask")
     if args.backend == "dask" and not args.scheduler:
         raise UsageError("--scheduler: the dask backend needs a scheduler address (e.g. tcp://host:8786)")
-    own = resolve_spec(args.study)
+    own = resolve_spec(args.study, samples=args.samples)   # --samples supplies a count the spec leaves out
     spec = own.with_overrides(samples=args.samples, seed=args.seed)
     changed = {k: v for k, v in (("samples", args.samples), ("seed", args.seed)) if v is not None}
     partial = changed if spec.hash() != own.hash() else None

@@ -434,25 +434,46 @@ def _parse_dimension(name: str, t: dict, base: Scenario, kinds: dict[str, str], 
                      also=tuple(also), kind=kind)
 
 
-def parse_spec(doc: dict[str, Any], default_name: str = "study", source: str = "") -> StudySpec:
-    """Validate a parsed TOML document into a :class:`StudySpec` (raises :class:`SpecError`)."""
+def _a(v) -> str:
+    """What a TOML value is, for a message: 'an integer', 'a table', ..."""
+    for types, what in ((bool, "a boolean"), (int, "an integer"), (float, "a float"), (dict, "a table"),
+                        (list, "an array"), (str, "a string")):
+        if isinstance(v, types):
+            return what
+    return "a date or time" if hasattr(v, "isoformat") else type(v).__name__
+
+
+def _string(key: str, v, meaning: str) -> str:
+    if not isinstance(v, str):
+        raise SpecError(key, f"must be a string ({meaning}), got {_a(v)}: {v!r}")
+    return v
+
+
+def parse_spec(doc: dict[str, Any], default_name: str = "study", source: str = "",
+               samples: int | None = None) -> StudySpec:
+    """Validate a parsed TOML document into a :class:`StudySpec` (raises :class:`SpecError`).
+
+    ``samples`` (the command line's ``--samples``) supplies ``sampler.samples`` to a random,
+    Sobol or LHS sampler whose spec states none; a spec's own value stays (``--samples`` then
+    overrides it through :meth:`StudySpec.with_overrides`)."""
     _unknown("", doc, _TOP_KEYS)
-    name = doc.get("name", default_name)
-    if not isinstance(name, str) or not name or any(c in name for c in "/\\ "):
+    name = _string("name", doc.get("name", default_name), "the study's name")
+    if not name or any(c in name for c in "/\\ "):
         raise SpecError("name", f"must be a non-empty name without spaces or slashes, got {name!r}")
-    question = doc.get("question")
-    if not isinstance(question, str) or not question.strip():
+    if "question" not in doc:
         raise SpecError("question", "missing: state the question the study answers")
-    description = doc.get("description", "")
-    if not isinstance(description, str):
-        raise SpecError("description", "must be a string")
+    question = _string("question", doc["question"], "the question the study answers")
+    if not question.strip():
+        raise SpecError("question", "is empty: state the question the study answers")
+    description = _string("description", doc.get("description", ""), "what the study does")
 
     preset = doc.get("preset")
     preset_upd: dict[str, Any] = {}
     if preset is not None:
         from maglev.presets import PRESETS
 
-        if not isinstance(preset, str) or preset not in PRESETS:
+        _string("preset", preset, f"one of {'|'.join(PRESETS)}")
+        if preset not in PRESETS:
             raise SpecError("preset", f"must be one of {'|'.join(PRESETS)}, got {preset!r}")
         preset_upd = dict(PRESETS[preset])
     base_upd = _table("base", doc.get("base", {}))
@@ -471,14 +492,19 @@ def parse_spec(doc: dict[str, Any], default_name: str = "study", source: str = "
     kind = st.get("kind", "random")
     if kind not in SAMPLER_KINDS:
         raise SpecError("sampler.kind", f"must be {'|'.join(SAMPLER_KINDS)}, got {kind!r}")
-    samples = st.get("samples")
+    cli_samples, samples = samples, st.get("samples")
+    samples_key = "sampler.samples" if samples is not None or cli_samples is None else "--samples"
     if samples is not None:
         _check_samples("sampler.samples", samples)
         if kind == "grid":
             raise SpecError("sampler.samples", "a grid's size is the product of its dimensions' points "
                             "(set points per dimension; --samples rescales them)")
     elif kind != "grid":
-        raise SpecError("sampler.samples", f"a {kind} sampler needs the number of samples")
+        if cli_samples is None:
+            raise SpecError("sampler.samples", f"a {kind} sampler needs the number of samples: set "
+                            "sampler.samples in the spec or give --samples N")
+        _check_samples("--samples", cli_samples)
+        samples = int(cli_samples)
     seed = st.get("seed", 0)
     _check_seed("sampler.seed", seed)
     scramble = st.get("scramble", True)
@@ -597,7 +623,7 @@ def parse_spec(doc: dict[str, Any], default_name: str = "study", source: str = "
         if kind not in ("sobol", "random"):
             raise SpecError("sampler.kind", "Sobol indices need a sobol or random sampler (Saltelli design)")
         if kind == "sobol" and not _pow2(samples):
-            raise SpecError("sampler.samples", f"Sobol indices on a Sobol sequence need a power of 2, got {samples}")
+            raise SpecError(samples_key, f"Sobol indices on a Sobol sequence need a power of 2, got {samples}")
         if any(not d.numeric for d in dims):
             raise SpecError("sobol", "every dimension must be numeric for Sobol indices")
         sobol_metrics = tuple(sm)
@@ -608,11 +634,12 @@ def parse_spec(doc: dict[str, Any], default_name: str = "study", source: str = "
                      description=description.strip(), source=source)
     if kind == "grid" and spec.n_samples() < 1:
         raise SpecError("dimensions", "the grid is empty")
-    _check_size("dimensions" if kind == "grid" else "sampler.samples", spec)
+    _check_size("dimensions" if kind == "grid" else samples_key, spec)
     return spec
 
 
-def load_spec(path: str | Path) -> StudySpec:
+def load_spec(path: str | Path, samples: int | None = None) -> StudySpec:
+    """A spec file, validated (``samples``: see :func:`parse_spec`)."""
     from maglev.errors import UsageError
     from maglev.output import read_input
 
@@ -622,7 +649,7 @@ def load_spec(path: str | Path) -> StudySpec:
     except UsageError as err:
         raise SpecError("spec", str(err).removeprefix("spec: ")) from None
     try:
-        text = data.decode("utf-8")
+        text = data.decode("utf-8-sig")   # an editor's byte-order mark is not part of the TOML
     except UnicodeDecodeError as err:
         raise SpecError(path.name, f"not a TOML text file (not UTF-8 at byte {err.start})") from None
     try:
@@ -630,8 +657,10 @@ def load_spec(path: str | Path) -> StudySpec:
     except tomllib.TOMLDecodeError as err:
         raise SpecError(path.name, f"malformed TOML: {err}") from None
     try:
-        return parse_spec(doc, default_name=path.stem, source=str(path))
+        return parse_spec(doc, default_name=path.stem, source=str(path), samples=samples)
     except SpecError as err:
+        if err.name.startswith("--"):   # a flag, not a key of this file
+            raise
         raise SpecError(f"{path.name}: {err.name}", err.detail) from None
 
 
@@ -646,13 +675,13 @@ def builtin_path(name: str) -> Path:
     return _SPECS_DIR / f"{name}.toml"
 
 
-def resolve_spec(name_or_path: str) -> StudySpec:
-    """A built-in study by name, or a spec file by path."""
+def resolve_spec(name_or_path: str, samples: int | None = None) -> StudySpec:
+    """A built-in study by name, or a spec file by path (``samples``: see :func:`parse_spec`)."""
     if name_or_path in builtin_names():
-        return load_spec(builtin_path(name_or_path))
+        return load_spec(builtin_path(name_or_path), samples=samples)
     p = Path(name_or_path)
     if p.suffix == ".toml" or p.exists():
-        return load_spec(p)
+        return load_spec(p, samples=samples)
     raise SpecError("study", f"no built-in study or file {name_or_path!r} (built-in: {', '.join(builtin_names())})")
 
 

@@ -85,6 +85,59 @@ def test_bad_sections_are_refused(tmp_path, extra, key):
         load_spec(_write(tmp_path, head + extra + "[base]" + tail))
 
 
+@pytest.mark.parametrize("key, text, got", [
+    ("question", "question = 5\n", "an integer"),
+    ("question", "question = [\"q?\"]\n", "an array"),
+    ("name", "name = 3\nquestion = \"q?\"\n", "an integer"),
+    ("description", "question = \"q?\"\ndescription = 1.5\n", "a float"),
+    ("preset", "question = \"q?\"\npreset = true\n", "a boolean"),
+])
+def test_a_top_level_string_of_another_type_says_it_must_be_a_string(tmp_path, key, text, got):
+    with pytest.raises(SpecError, match=rf"{key}: must be a string .*got {got}"):
+        load_spec(_write(tmp_path, text))
+    with pytest.raises(SpecError, match="question: missing"):
+        load_spec(_write(tmp_path, "name = \"x\"\n"))
+
+
+def test_a_byte_order_mark_is_accepted(tmp_path):
+    p = tmp_path / "bom.toml"
+    p.write_bytes(b"\xef\xbb\xbf" + textwrap.dedent(GOOD).encode())
+    sp = load_spec(p)   # an editor's mark, not 'malformed TOML: Invalid statement (at line 1, column 1)'
+    assert sp.question == "q?" and sp.n_samples() == 8 and sp.hash() == load_spec(_write(tmp_path, GOOD)).hash()
+
+
+def test_numbers_as_strings_are_refused_naming_the_parameter(tmp_path):
+    for text in ('"350"', '"\u0663\u0665\u0660"', '"1_000"'):
+        edited = GOOD.replace('"solver.t_end" = 3.0', f'"solver.t_end" = 3.0\n"plant.m1" = {text}')
+        with pytest.raises(SpecError, match=r"base\.plant\.m1: must be a number"):
+            load_spec(_write(tmp_path, edited))
+
+
+def test_samples_from_the_command_line_supply_a_spec_without_them(tmp_path, capsys, study_main, monkeypatch):
+    p = _write(tmp_path, GOOD.replace("samples = 8\n", ""))
+    with pytest.raises(SpecError, match="sampler.samples: a random sampler needs the number of samples.*--samples"):
+        load_spec(p)
+    sp = load_spec(p, samples=16)
+    assert sp.sampler.samples == 16 and sp.n_samples() == 16
+    assert load_spec(_write(tmp_path, GOOD, "own.toml"), samples=16).sampler.samples == 8   # the spec's own stays
+    with pytest.raises(SpecError, match="^--samples"):
+        load_spec(p, samples=0)
+    import studies.study
+
+    seen = {}
+
+    def stop(spec, **kw):
+        seen.update(samples=spec.n_samples(), partial=kw["partial"])
+        raise SystemExit(0)
+
+    monkeypatch.setattr(studies.study, "run_study", stop)
+    with pytest.raises(SystemExit):
+        study_main(["study", str(p), "--samples", "16"])
+    assert seen == {"samples": 16, "partial": None}   # the flag gives the spec's missing count: not a partial run
+    assert study_main(["study", str(p)]) == 2
+    assert "--samples" in capsys.readouterr().err
+
+
 def test_the_cli_rejects_a_bad_spec_with_one_line_and_exit_2(tmp_path, capsys, study_main):
     main = study_main
     p = _write(tmp_path, GOOD.replace("samples = 8", "samples = 0"))
