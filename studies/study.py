@@ -9,15 +9,19 @@ from the chunks in index order, so an interrupted and resumed study writes the s
 for byte, as an uninterrupted one.
 
 Checkpoints: ``chunks/manifest.json`` says which study they belong to (spec hash, sample count,
-root seed, columns, checkpoint format); ``chunks/index.jsonl`` has one line per chunk with its
-sample range and the SHA-256 of its bytes, appended and flushed *before* the chunk is renamed
-into place, so every chunk on disk is in the index. ``resume=True`` refuses another study's
-checkpoints and keeps a chunk only if it is in the index, matches its checksum and holds exactly
-its samples' rows, in order, with their seeds; any other chunk (damaged, edited, lines swapped,
-added by hand, from an interrupted write) is recomputed, and said so; ``strict=True`` refuses
-instead. An unreadable manifest means starting over (said so, or refused when strict). Only the
-runner's own files are ever deleted from ``chunks/``, and a directory that holds files no study
-wrote is refused as ``--out``.
+root seed, columns, checkpoint format) and which code made them (:func:`code_key`);
+``chunks/index.jsonl`` has one line per chunk with its sample range and the SHA-256 of its
+bytes, appended and flushed *before* the chunk is renamed into place, so every chunk on disk is
+in the index. ``resume=True`` refuses another study's checkpoints and keeps a chunk only if it is
+in the index, matches its checksum and holds exactly its samples' rows, in order, with their
+input columns (sample, block, dimension values, seed) as the design gives them now; any other
+chunk (damaged, edited, lines swapped, added by hand, from an interrupted write) is recomputed,
+and said so; ``strict=True`` refuses instead. Checkpoints made by other code, or whose spot check
+fails (:data:`SPOT_CHECK_ROWS` of their rows simulated again must come out identical), are all
+discarded and recomputed, said so (refused when strict): a resumed run equals an uninterrupted
+run of the code that resumes it. An unreadable manifest means starting over (said so, or
+refused when strict). Only the runner's own files are ever deleted from ``chunks/``, and a
+directory that holds files no study wrote is refused as ``--out``.
 """
 
 from __future__ import annotations
@@ -42,13 +46,22 @@ from .runner import (ERROR_STATUS, _bar, _evaluate_chunk, connect_dask, default_
 from .spec import StudySpec, design, sample_seeds, updates_for
 
 __all__ = ["StudyError", "StudyRun", "run_study", "columns_of", "read_samples", "default_out_dir",
-           "load_checkpoints", "missing_ranges", "write_checkpoint", "write_chunks", "CHECKPOINT_FORMAT"]
+           "load_checkpoints", "missing_ranges", "write_checkpoint", "write_chunks", "CHECKPOINT_FORMAT",
+           "code_key", "spot_check_rows", "spot_check", "SPOT_CHECK_ROWS"]
 
 _CHUNK_RE = re.compile(r"^chunk-(\d{8})-(\d{8})\.csv$")
 MANIFEST = "manifest.json"
 INDEX = "index.jsonl"
 #: Version of the checkpoint layout; checkpoints of another version are not resumed.
 CHECKPOINT_FORMAT = 2
+#: On ``--resume``, this many checkpointed rows (all, if fewer; spread over the kept chunks, at
+#: least one per chunk while there are at most this many, chosen by a hash of each chunk's range:
+#: :func:`spot_check_rows`) are simulated again and compared with the checkpoint, every column as
+#: written; one difference discards all the run's (a deep stage's) checkpoints. This is the only
+#: place the number is set (studies and ``verify --profile deep`` both use it).
+SPOT_CHECK_ROWS = 16
+#: The study machinery that turns a simulation into a row (besides the maglev package itself).
+_ROW_SOURCES = ("spec.py", "study.py", "runner.py")
 
 
 class StudyError(ParameterError):
@@ -65,6 +78,8 @@ class StudyRun:
     n_jobs: int
     backend: str
     notes: tuple[str, ...] = ()   # what was said about the checkpoints and the job count
+    #: checkpointed rows simulated again and compared on resume (see SPOT_CHECK_ROWS); not in ``computed``
+    spot_checked: int = 0
     #: What a partial run changed from the spec (e.g. ``{"samples": 64}``), None for the spec's own design.
     partial: dict | None = None
 
@@ -124,9 +139,55 @@ def _run_chunk(base: Scenario, spec_fields: tuple, items: list[tuple]) -> str:
     return _csv_lines(rows)
 
 
+def code_key(pairs, files: Sequence[str | Path] = ()) -> str:
+    """What a resumable run's rows depend on besides its inputs, as 16 hex digits: the compiled
+    kernel's sources of every (plant, law) name pair in ``pairs``
+    (:func:`maglev.kernelgen.source_key`), maglev's version, every source file of the maglev
+    package (defaults such as the paper's gains live outside the kernel) and ``files`` (the
+    machinery that turns a simulation into a row). Checkpoints with another key are not this
+    code's: a resume recomputes them."""
+    import maglev
+    from maglev.kernelgen import source_key
+    from maglev.registry import get_law, get_plant
+
+    keys = set()
+    for plant, law in pairs:
+        try:
+            keys.add(source_key(get_plant(plant), get_law(law)))
+        except Exception as err:  # noqa: BLE001 - a law that cannot load: its samples are errors, keyed by why
+            keys.add(f"{plant}/{law}: {type(err).__name__}: {err}")
+    h = hashlib.sha256()
+    for k in sorted(keys):
+        h.update(k.encode() + b"\0")
+    h.update(maglev.__version__.encode() + b"\0")
+    pkg = Path(maglev.__file__).resolve().parent
+    for p in sorted(pkg.rglob("*.py")):
+        h.update(p.relative_to(pkg).as_posix().encode() + b"\0" + p.read_bytes() + b"\0")
+    for f in files:
+        f = Path(f)
+        h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()[:16]
+
+
+def _pairs(spec: StudySpec) -> list[tuple[str, str]]:
+    """Every (plant, law) a sample of ``spec`` can simulate: the base's, and every value of a
+    dimension that sets the model or the controller."""
+    base = spec.base_scenario()
+    plants, laws = {base.model.plant}, {base.controller}
+    for d in spec.dimensions:
+        names = (d.name, *d.also)
+        if "model.plant" in names:
+            plants.update(d.values or ())
+        if "controller" in names:
+            laws.update(d.values or ())
+    return [(str(p), str(c)) for p in sorted(plants, key=str) for c in sorted(laws, key=str)]
+
+
 def _manifest(spec: StudySpec, n: int) -> dict[str, Any]:
+    here = Path(__file__).resolve().parent
     return {"format": CHECKPOINT_FORMAT, "spec_hash": spec.hash(), "n_samples": n,
-            "root_seed": spec.sampler.seed, "columns": columns_of(spec)}
+            "root_seed": spec.sampler.seed, "columns": columns_of(spec),
+            "code_key": code_key(_pairs(spec), [here / f for f in _ROW_SOURCES])}
 
 
 def _chunk_name(a: int, b: int) -> str:
@@ -192,10 +253,12 @@ def _read_index(chunk_dir: Path, notes: list[str]) -> dict[tuple[int, int], str]
     return out
 
 
-def _chunk_problem(p: Path, a: int, b: int, digest: str | None, seeds: Sequence[int] | None, seed_col: int) -> str | None:
+def _chunk_problem(p: Path, a: int, b: int, digest: str | None,
+                   inputs: Callable[[int], list[str]] | None) -> str | None:
     """Why the checkpoint ``p`` of samples a..b-1 cannot be used, or None if it can: it must be
-    listed in the index, match its checksum, and hold exactly the rows a..b-1 in order, each with
-    its own sample's seed."""
+    listed in the index, match its checksum, and hold exactly the rows a..b-1 in order, each
+    starting with its sample's input columns exactly as ``inputs(i)`` gives them (the sampler's
+    values now, as text: an edited input is caught whatever the checksum says)."""
     if digest is None:
         return "not in the checkpoint index"
     data = p.read_bytes()
@@ -207,21 +270,24 @@ def _chunk_problem(p: Path, a: int, b: int, digest: str | None, seeds: Sequence[
         return "not a CSV file"
     if len(rows) != b - a:
         return f"{len(rows)} rows, expected {b - a}"
-    if seeds is None:  # a checkpoint of another resumable run (verify's deep profile): no seed column
+    if inputs is None:  # a checkpoint of another resumable run (verify's deep profile): no input columns
         return None
     for i, row in zip(range(a, b), rows):
-        if len(row) <= seed_col or row[0] != str(i) or row[seed_col] != str(seeds[i]):
-            return f"its rows are not samples {a}..{b - 1} in order with their seeds"
+        want = inputs(i)
+        if row[:len(want)] != want:
+            return (f"its rows are not samples {a}..{b - 1} in order with their input columns "
+                    f"(first at sample {i})")
     return None
 
 
-def _load_resumable(chunk_dir: Path, manifest: dict[str, Any], seeds: Sequence[int] | None, seed_col: int,
+def _load_resumable(chunk_dir: Path, manifest: dict[str, Any], inputs: Callable[[int], list[str]] | None,
                     strict: bool, notes: list[str]) -> dict[tuple[int, int], Path]:
     """Checkpointed chunks that belong to this exact study and pass their checks.
 
     Another study's checkpoints (a different spec, sample count, root seed or columns) are
-    refused. A manifest that cannot be read means starting over, with a note. A chunk that fails
-    its checks is recomputed, with a note; ``strict`` refuses it instead.
+    refused. A manifest that cannot be read, or one of other code (its ``code_key``, if the
+    run has one), means starting over, with a note. A chunk that fails its checks is recomputed,
+    with a note; ``strict`` refuses instead.
     """
     mpath = chunk_dir / MANIFEST
     if not mpath.exists():
@@ -242,6 +308,9 @@ def _load_resumable(chunk_dir: Path, manifest: dict[str, Any], seeds: Sequence[i
             raise StudyError("--resume", f"the checkpoints in {chunk_dir} were made with a different "
                              f"{key.replace('_', ' ')} ({old.get(key)!r}, now {manifest[key]!r}); "
                              "run without --resume to start over")
+    if "code_key" in manifest and old.get("code_key") != manifest["code_key"]:
+        return _damaged(chunk_dir, f"made by other code: code key {old.get('code_key')!r}, now "
+                        f"{manifest['code_key']!r}", strict, notes)
     index = _read_index(chunk_dir, notes)
     n = manifest["n_samples"]
     good, rejected = {}, []
@@ -251,7 +320,7 @@ def _load_resumable(chunk_dir: Path, manifest: dict[str, Any], seeds: Sequence[i
             continue
         a, b = int(m.group(1)), int(m.group(2))
         problem = ("its range is outside the study" if not 0 <= a < b <= n
-                   else _chunk_problem(p, a, b, index.get((a, b)), seeds, seed_col))
+                   else _chunk_problem(p, a, b, index.get((a, b)), inputs))
         if problem is None:
             good[(a, b)] = p
         else:
@@ -339,7 +408,58 @@ def load_checkpoints(chunk_dir: Path, manifest: dict[str, Any], strict: bool = F
     ``format`` = :data:`CHECKPOINT_FORMAT`, ``spec_hash``, ``n_samples``, ``root_seed``,
     ``columns``) and pass their checks (in the index, checksum, row count), as {(a, b): path};
     a :class:`StudyError` if the directory holds another run's checkpoints."""
-    return _load_resumable(Path(chunk_dir), manifest, None, -1, strict, [] if notes is None else notes)
+    return _load_resumable(Path(chunk_dir), manifest, None, strict, [] if notes is None else notes)
+
+
+def spot_check_rows(done: dict[tuple[int, int], Path], salt: str = "") -> list[int]:
+    """The rows of the checkpoints ``done`` to simulate again on resume: :data:`SPOT_CHECK_ROWS`
+    of them (all, if there are fewer), spread over the chunks in turn (at least one per chunk
+    while there are no more chunks than that), the chunks' order and each pick chosen by a hash
+    of the chunk's range, ``salt`` and the pick's number: deterministic, the same on every
+    resume of the same checkpoints."""
+    ranked = sorted(done, key=lambda r: _sha256(f"{salt}:{r[0]}-{r[1]}".encode()))
+    want = min(SPOT_CHECK_ROWS, sum(b - a for a, b in done))
+    picks = {r: 0 for r in ranked}
+    picked: set[int] = set()
+    j = 0
+    while len(picked) < want:
+        a, b = ranked[j % len(ranked)]
+        j += 1
+        if picks[(a, b)] >= b - a:  # every row of this chunk is already checked
+            continue
+        i = a + int(_sha256(f"{salt}:{a}-{b}:{picks[(a, b)]}".encode())[:16], 16) % (b - a)
+        while i in picked:
+            i = a + (i - a + 1) % (b - a)
+        picked.add(i)
+        picks[(a, b)] += 1
+    return sorted(picked)
+
+
+def _row_of(done: dict[tuple[int, int], Path], i: int) -> list[str]:
+    (a, b), p = next(((r, p) for r, p in done.items() if r[0] <= i < r[1]))
+    return list(csv.reader(io.StringIO(p.read_text())))[i - a]
+
+
+def spot_check(done: dict[tuple[int, int], Path], rows: Sequence[int], text: str) -> str | None:
+    """None if ``text`` (the CSV lines of ``rows`` simulated again, in order) holds exactly the
+    checkpoints' rows, every column as written; otherwise which row differs, in words."""
+    again = list(csv.reader(io.StringIO(text)))
+    if len(again) != len(rows):
+        return f"{len(again)} rows came back for {len(rows)} re-simulated"
+    for i, row in zip(rows, again):
+        old = _row_of(done, i)
+        if old != row:
+            cols = [k for k in range(max(len(old), len(row))) if old[k:k + 1] != row[k:k + 1]]
+            return f"row {i} simulated again differs from its checkpoint (column {cols[0] + 1} of {len(row)})"
+    return None
+
+
+def _spot_failed(chunk_dir: Path, why: str, n_rows: int, strict: bool, notes: list[str]) -> None:
+    if strict:
+        raise StudyError("--strict", f"the checkpoints in {chunk_dir} fail their spot check ({why}): they are "
+                         "not this code's or were edited; run without --strict to recompute them all")
+    notes.append(f"the checkpoints in {chunk_dir} fail their spot check ({why}; {n_rows} row(s) simulated "
+                 "again): they are not this code's or were edited; all are recomputed")
 
 
 def missing_ranges(n: int, done: dict[tuple[int, int], Path], size: int) -> list[tuple[int, int]]:
@@ -417,9 +537,44 @@ def _run_connected(spec, out, n_jobs, resume, backend, chunk_size, progress, ana
         if log is not None:
             log(text)
 
+    base = spec.base_scenario()
+    fields = (spec.dimension_names, spec.metrics, bool(spec.sobol_metrics))
+    with_block = bool(spec.sobol_metrics)
+
+    def items_of(indices) -> list[tuple]:
+        # the row values shown in the CSV are the dimension values, not the tied copies
+        return [(i, blocks[i], updates_for(spec, rows[i], seeds[i]), seeds[i]) for i in indices]
+
+    def inputs(i: int) -> list[str]:
+        upd = updates_for(spec, rows[i], seeds[i])
+        return [_fmt(v) for v in [i] + ([blocks[i]] if with_block else []) + [upd[d] for d in spec.dimension_names]
+                + [seeds[i]]]
+
+    jobs = resolve_n_jobs(n_jobs, cap=backend == "loky")
+
+    def run_tasks(tasks):
+        if backend == "dask":
+            import joblib
+
+            with joblib.parallel_config(backend="dask"):
+                yield from map_chunks(_run_chunk, tasks, n_jobs=n_jobs, backend=backend)
+        else:
+            yield from map_chunks(_run_chunk, tasks, n_jobs=jobs, backend=backend)
+
     if resume:
         found: list[str] = []
-        done = _load_resumable(chunk_dir, manifest, seeds, columns_of(spec).index("seed"), strict, found)
+        done = _load_resumable(chunk_dir, manifest, inputs, strict, found)
+        checked = spot_check_rows(done, manifest["spec_hash"])
+        n_checked = len(checked)
+        if checked:
+            # in as many tasks as workers (they are then the ones that compute the rest)
+            parts = [checked[k::jobs] for k in range(min(jobs, len(checked)))]
+            got = dict(run_tasks([(base, fields, items_of(part)) for part in parts]))
+            order = [i for part in parts for i in part]
+            why = spot_check(done, order, "".join(got[k] for k in range(len(parts))))
+            if why is not None:
+                _spot_failed(chunk_dir, why, len(checked), strict, found)
+                done = {}
         for text in found:
             say(text)
         # chunks that are not kept are rewritten or unused: remove them so that the directory
@@ -429,7 +584,7 @@ def _run_connected(spec, out, n_jobs, resume, backend, chunk_size, progress, ana
             if m and (int(m.group(1)), int(m.group(2))) not in done:
                 p.unlink()
     else:
-        done = {}
+        done, n_checked = {}, 0
         _clear_checkpoints(chunk_dir)
     chunk_dir.mkdir(parents=True, exist_ok=True)
     write_json(chunk_dir / MANIFEST, manifest)
@@ -438,34 +593,17 @@ def _run_connected(spec, out, n_jobs, resume, backend, chunk_size, progress, ana
         json.dumps({"first": a, "last": b, "sha256": _sha256(p.read_bytes())}, separators=(",", ":")) + "\n"
         for (a, b), p in sorted(done.items())))
 
-    jobs = resolve_n_jobs(n_jobs, cap=backend == "loky")
     capped = n_jobs_note(n_jobs) if backend == "loky" else None
     if capped is not None:
         say(capped)
     size = chunk_size or default_chunk_size(n, jobs)
     todo = _missing_ranges(n, done, size)
-    base = spec.base_scenario()
-    fields = (spec.dimension_names, spec.metrics, bool(spec.sobol_metrics))
-    tasks = []
-    for a, b in todo:
-        items = [(i, blocks[i], updates_for(spec, rows[i], seeds[i]), seeds[i]) for i in range(a, b)]
-        # the row values shown in the CSV are the dimension values, not the tied copies
-        tasks.append((base, fields, items))
+    tasks = [(base, fields, items_of(range(a, b))) for a, b in todo]
     n_done = sum(b - a for a, b in done)
     bar = _bar(n, spec.name, initial=n_done) if (progress_enabled(progress) and todo) else None
     t0 = time.perf_counter()
     try:
-        if backend == "dask":
-            import joblib
-
-            ctx = joblib.parallel_config(backend="dask")
-        else:
-            import contextlib
-
-            ctx = contextlib.nullcontext()
-        with ctx:
-            write_chunks(chunk_dir, todo, map_chunks(_run_chunk, tasks, n_jobs=jobs if backend == "loky" else n_jobs,
-                                                     backend=backend), done, bar)
+        write_chunks(chunk_dir, todo, run_tasks(tasks), done, bar)
     finally:
         if bar is not None:
             bar.close()
@@ -474,7 +612,8 @@ def _run_connected(spec, out, n_jobs, resume, backend, chunk_size, progress, ana
     body = "".join(done[k].read_text() for k in sorted(done))
     atomic_write_text(out / "samples.csv", header + body)
     run = StudyRun(spec=spec, out_dir=out, n_samples=n, computed=sum(b - a for a, b in todo),
-                   wall_s=wall, n_jobs=jobs, backend=backend, notes=tuple(notes), partial=partial)
+                   wall_s=wall, n_jobs=jobs, backend=backend, notes=tuple(notes), partial=partial,
+                   spot_checked=n_checked)
     if analyse:
         from .report import write_outputs
 

@@ -5,6 +5,7 @@ byte for byte, as an uninterrupted one; a study never deletes or overwrites what
 import json
 import shutil
 import textwrap
+from pathlib import Path
 
 import pytest
 
@@ -211,6 +212,170 @@ def test_strict_needs_resume(reference, tmp_path, study_main, capsys):
     spec, _ = reference
     assert study_main(["study", spec.source, "--out", str(tmp_path / "x"), "--strict"]) == 2
     assert "--strict: only with --resume" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------------------------------
+# edits with a recomputed checksum, and checkpoints of other code
+# ---------------------------------------------------------------------------------------------
+
+
+def _edit_with_checksum(out, a, edit):
+    """``edit`` the rows (lists of fields) of the chunk starting at sample ``a`` and put the new
+    bytes' SHA-256 in the index, as a careful hand would: the checksum then holds."""
+    import csv
+    import hashlib
+    import io
+
+    p = _chunk(out, a)
+    rows = list(csv.reader(io.StringIO(p.read_text())))
+    edit(rows)
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerows(rows)
+    p.write_text(buf.getvalue())
+    idx = out / "chunks" / INDEX
+    lines = [json.loads(x) for x in idx.read_text().splitlines()]
+    for e in lines:
+        if e["first"] == a:
+            e["sha256"] = hashlib.sha256(p.read_bytes()).hexdigest()
+    idx.write_text("".join(json.dumps(e) + "\n" for e in lines))
+
+
+def _set(sample, column, value):
+    def edit(rows):
+        header = SPEC_COLUMNS
+        row = next(r for r in rows if r[0] == str(sample))
+        row[header.index(column)] = value
+    return edit
+
+
+SPEC_COLUMNS = ["sample", "fault_left.degree", "seed", "status", "error", "tail_error_m_1", "min_gap_m_1"]
+
+
+def test_an_edited_input_column_is_caught_whatever_the_checksum_says(reference, tmp_path):
+    # the hostile tester's edit: a metric and sample 4's input column, the index's sha256 fixed
+    spec, ref, out = _copy(reference, tmp_path)
+
+    def edit(rows):
+        _set(4, "tail_error_m_1", "0.123")(rows)
+        _set(4, "fault_left.degree", "0.5")(rows)
+    _edit_with_checksum(out, 4, edit)
+    before = {p.name: p.read_bytes() for p in (out / "chunks").iterdir()}
+    with pytest.raises(StudyError, match=r"^--strict: .*chunk-00000004-00000006\.csv: its rows are not samples "
+                                         r"4\.\.5 in order with their input columns.*without --strict"):
+        _resume(spec, out, strict=True)
+    assert {p.name: p.read_bytes() for p in (out / "chunks").iterdir()} == before
+    run = _resume(spec, out)
+    assert run.computed == 2 and any("chunk-00000004-00000006.csv" in n and "input columns" in n for n in run.notes)
+    assert (out / "samples.csv").read_bytes() == (ref / "samples.csv").read_bytes()
+
+
+def test_an_edited_output_is_caught_by_the_spot_check_and_everything_recomputed(reference, tmp_path):
+    spec, ref, out = _copy(reference, tmp_path)
+    _edit_with_checksum(out, 6, _set(7, "min_gap_m_1", "0.123"))
+    before = {p.name: p.read_bytes() for p in (out / "chunks").iterdir()}
+    with pytest.raises(StudyError, match=r"^--strict: the checkpoints .* fail their spot check \(row 7 .*\): "
+                                         r"they are not this code's or were edited; run without --strict"):
+        _resume(spec, out, strict=True)
+    assert {p.name: p.read_bytes() for p in (out / "chunks").iterdir()} == before  # nothing touched
+    run = _resume(spec, out)
+    assert run.computed == 12 and run.spot_checked == 12  # 12 rows: all are re-checked
+    (note,) = run.notes
+    assert "spot check" in note and "all are recomputed" in note and "\n" not in note
+    assert (out / "samples.csv").read_bytes() == (ref / "samples.csv").read_bytes()
+    again = _resume(spec, out, strict=True)
+    assert again.computed == 0 and again.notes == ()
+
+
+def test_the_spot_check_rechecks_a_bounded_deterministic_sample(reference, tmp_path, monkeypatch):
+    """What it does not guarantee: only SPOT_CHECK_ROWS rows are re-simulated, so an edit of a row
+    it does not re-check (with the checksum fixed) is kept. The choice is the same on every resume."""
+    import studies.study as S
+
+    spec, ref, out = _copy(reference, tmp_path)
+    monkeypatch.setattr(S, "SPOT_CHECK_ROWS", 3)
+    done = {(a, a + SIZE): _chunk(out, a) for a in range(0, 12, SIZE)}
+    rows = S.spot_check_rows(done, json.loads((out / "chunks" / MANIFEST).read_text())["spec_hash"])
+    assert len(rows) == 3 and len({i // SIZE for i in rows}) == 3 and rows == S.spot_check_rows(
+        dict(reversed(done.items())), json.loads((out / "chunks" / MANIFEST).read_text())["spec_hash"])
+    unchecked = next(i for i in range(12) if i not in rows)
+    _edit_with_checksum(out, unchecked - unchecked % SIZE, _set(unchecked, "min_gap_m_1", "0.123"))
+    run = _resume(spec, out)
+    assert run.spot_checked == 3 and run.computed == 0 and run.notes == ()
+    assert b",0.123\n" in (out / "samples.csv").read_bytes()  # the documented limit
+    checked = rows[0]
+    _edit_with_checksum(out, checked - checked % SIZE, _set(checked, "min_gap_m_1", "0.125"))
+    run = _resume(spec, out)
+    assert run.computed == 12 and "spot check" in run.notes[0]
+    assert (out / "samples.csv").read_bytes() == (ref / "samples.csv").read_bytes()
+
+
+def test_checkpoints_of_other_code_are_recomputed_and_said(reference, tmp_path):
+    spec, ref, out = _copy(reference, tmp_path)
+    m = json.loads((out / "chunks" / MANIFEST).read_text())
+    (out / "chunks" / MANIFEST).write_text(json.dumps({**m, "code_key": "0" * 16}))
+    with pytest.raises(StudyError, match=r"^--strict: the checkpoints .* cannot be trusted: made by other code: "
+                                         r"code key '0{16}', now '[0-9a-f]{16}'; run without --strict"):
+        _resume(spec, out, strict=True)
+    run = _resume(spec, out)
+    assert run.computed == 12 and (out / "samples.csv").read_bytes() == (ref / "samples.csv").read_bytes()
+    (note,) = run.notes
+    assert "made by other code" in note and "starting over" in note
+    # a manifest of a version that wrote no code key is other code too
+    m.pop("code_key")
+    (out / "chunks" / MANIFEST).write_text(json.dumps(m))
+    assert _resume(spec, out).computed == 12
+
+
+def test_the_code_key_covers_the_kernel_the_version_and_the_row_machinery(reference, monkeypatch):
+    import maglev
+    import studies.study as S
+
+    spec, _ = reference
+    key = S._manifest(spec, 12)["code_key"]
+    assert S._manifest(spec, 12)["code_key"] == key  # deterministic
+    monkeypatch.setattr(maglev, "__version__", "0.0.0-other")
+    assert S._manifest(spec, 12)["code_key"] != key
+    monkeypatch.undo()
+    assert ("simplified", "adaptive") in S._pairs(spec)
+    assert S.code_key([("simplified", "adaptive")]) != S.code_key([("simplified", "passive")])
+    assert S.code_key([("simplified", "adaptive")]) != S.code_key([("simplified", "adaptive")],
+                                                                  [Path(S.__file__).with_name("spec.py")])
+
+
+def test_a_resume_by_changed_code_equals_an_uninterrupted_run_of_that_code(reference, tmp_path, monkeypatch):
+    """The rule: a resumed run equals an uninterrupted run of the code that resumes it. Here the
+    change is one the code key cannot see (the row computation patched in memory): the spot check
+    finds it. The run was killed after four of its six chunks."""
+    import studies.study as S
+
+    spec, ref, out = _copy(reference, tmp_path)
+    for a in (8, 10):
+        _chunk(out, a).unlink()
+    real = S._evaluate_chunk
+
+    def changed(scenarios):  # as if a default gain had changed: every tail error a little larger
+        res = real(scenarios)
+        return [{**r, "tail_error_m_1": r["tail_error_m_1"] * 1.5} if "tail_error_m_1" in r else r for r in res]
+    monkeypatch.setattr(S, "_evaluate_chunk", changed)
+    clean = run_study(spec, tmp_path / "clean", n_jobs=1, chunk_size=SIZE, progress=False, analyse=False)
+    run = _resume(spec, out)
+    assert run.computed == 12 and "spot check" in run.notes[0]
+    assert (out / "samples.csv").read_bytes() == (clean.out_dir / "samples.csv").read_bytes()
+    assert (out / "samples.csv").read_bytes() != (ref / "samples.csv").read_bytes()
+
+
+def test_the_cli_refuses_other_code_with_strict_in_one_line(reference, tmp_path, capsys, study_main):
+    spec, ref, out = _copy(reference, tmp_path)
+    m = json.loads((out / "chunks" / MANIFEST).read_text())
+    (out / "chunks" / MANIFEST).write_text(json.dumps({**m, "code_key": "0" * 16}))
+    assert study_main(["study", spec.source, "--out", str(out), "--resume", "--strict", "--n-jobs", "1"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "made by other code" in err and "Traceback" not in err
+    assert study_main(["study", spec.source, "--out", str(out), "--resume", "--n-jobs", "1",
+                       "--chunk-size", str(SIZE), "--json"]) == 0
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "made by other code" in err and "starting over" in err
+    assert (out / "samples.csv").read_bytes() == (ref / "samples.csv").read_bytes()
 
 
 # ---------------------------------------------------------------------------------------------
