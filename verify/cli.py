@@ -24,6 +24,7 @@ formula that has a space and writes falsifiers.md and falsifiers.json (docs/veri
 from __future__ import annotations
 
 import json
+import sys
 
 
 def register(subparsers) -> None:
@@ -221,8 +222,11 @@ def _cmd_verify(args) -> int:
             from .deep import DeepEngine, load_average
 
             load0 = load_average()
+            def note(text: str) -> None:
+                print(f"maglev-ftc verify: {text}", file=sys.stderr, flush=True)
+
             with DeepEngine(str(out_dir), resume=args.resume, n_jobs=args.jobs, scheduler=args.scheduler,
-                            root_seed=profile.root_seed) as engine:
+                            root_seed=profile.root_seed, log=note) as engine:
                 rows, info = run_claims(args.only, profile, out_dir=str(out_dir), controller=args.controller,
                                         progress=bar.start, done=bar.done, engine=engine)
             info["deep"] = {**engine.info(), "load_average_at_start": load0, "load_average_at_end": load_average()}

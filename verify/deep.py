@@ -10,7 +10,11 @@ checkpoint with the studies' machinery (:func:`studies.study.write_checkpoint`,
 :func:`~studies.study.load_checkpoints`: a manifest with a hash of what is evaluated, one file
 per finished chunk). After a kill, ``--resume`` keeps every finished chunk of the same run
 (same points, same code) and computes only the rest; the results are the same, bit for bit,
-as an uninterrupted run's (a trajectory depends only on its own scenario).
+as an uninterrupted run's (a trajectory depends only on its own scenario). A chunk holds no
+input columns (the points are drawn again on every run and never read back), so only outputs
+can be edited: before a stage keeps its checkpoints, :data:`studies.study.SPOT_CHECK_ROWS` of
+their rows are simulated again and must come out identical, or the stage's checkpoints are all
+discarded and recomputed, with a note (``DeepEngine.notes``, stderr, ``claims.json``).
 
 Metrics come back as a :class:`MetricTable` (one numpy column per metric, rows read as
 mappings) and scenarios as :class:`LazyScenarios` (built on access), so that 10^5 samples
@@ -198,18 +202,16 @@ def read_table(paths: list[Path], fields: list[str]) -> MetricTable:
 
 
 def _code_key(space: Space) -> str:
-    """What the results depend on besides the points: the kernel's sources (plant, law), the
-    core's version and the spaces' definitions."""
-    from maglev import __version__ as version
-    from maglev.kernelgen import source_key
-    from maglev.registry import get_law, get_plant
+    """What the results depend on besides the points (:func:`studies.study.code_key`): the
+    kernel's sources (plant, law), the core's version and sources, the spaces' definitions and
+    the code that turns a simulation into a row (this module, the studies' runner)."""
+    import studies.runner
+    from studies.study import code_key
 
     sc = space.scenario(space.nominal_u())
-    h = hashlib.sha256()
-    h.update(source_key(get_plant(sc.model.plant), get_law(sc.controller)).encode())
-    h.update(version.encode())
-    h.update(Path(__file__).with_name("space.py").read_bytes())
-    return h.hexdigest()[:16]
+    here = Path(__file__).resolve()
+    return code_key([(sc.model.plant, sc.controller)],
+                    [here.with_name("space.py"), here, Path(studies.runner.__file__).resolve()])
 
 
 class DeepEngine:
@@ -217,8 +219,11 @@ class DeepEngine:
     under ``root / "chunks"``. Use as a context manager (it holds the Dask client)."""
 
     def __init__(self, root: str | Path, resume: bool = False, n_jobs: int | None = None,
-                 scheduler: str | None = None, root_seed: int = 0, progress: bool = True):
+                 scheduler: str | None = None, root_seed: int = 0, progress: bool = True, log=None):
         self.root = Path(root)
+        #: what was said about the checkpoints (also passed to ``log`` as each is made)
+        self.notes: list[str] = []
+        self._log = log
         self.resume = resume
         self.n_jobs = n_jobs
         self.scheduler = scheduler
@@ -253,7 +258,7 @@ class DeepEngine:
         from maglev.output import write_json
         from maglev.simulate import result_fields
         from studies.runner import _bar, progress_enabled
-        from studies.study import CHECKPOINT_FORMAT, load_checkpoints, missing_ranges, write_chunks
+        from studies.study import CHECKPOINT_FORMAT, load_checkpoints, missing_ranges, spot_check_rows, write_chunks
 
         U = np.ascontiguousarray(U, dtype=float)
         key = f"{space.name}-{space.controller}"
@@ -262,7 +267,8 @@ class DeepEngine:
             stage = "mc" if k == 0 else f"rerun-{k}"
             self._counts[key] = k + 1
         fields = list(result_fields(space.scenario(space.nominal_u()).law))
-        h = hashlib.sha256(json.dumps([space.name, space.controller, _code_key(space), fields]).encode())
+        code = _code_key(space)
+        h = hashlib.sha256(json.dumps([space.name, space.controller, code, fields]).encode())
         h.update(U.tobytes())
         if t_ends is not None:
             h.update(np.asarray(t_ends, dtype=float).tobytes())
@@ -271,9 +277,21 @@ class DeepEngine:
         name = f"{key}-{'mc' if t_ends is None else 'rerun'}-{h.hexdigest()[:12]}"
         chunk_dir = self.root / "chunks" / "".join(c if c.isalnum() or c in "-_." else "_" for c in name)
         manifest = {"format": CHECKPOINT_FORMAT, "spec_hash": h.hexdigest()[:32], "n_samples": len(U),
-                    "root_seed": self.root_seed, "columns": ["error"] + fields}
+                    "root_seed": self.root_seed, "columns": ["error"] + fields, "code_key": code}
         if self.resume:
-            done = load_checkpoints(chunk_dir, manifest)
+            found: list[str] = []
+            done = load_checkpoints(chunk_dir, manifest, notes=found)
+            checked = spot_check_rows(done, manifest["spec_hash"])
+            if checked:
+                why = self._spot_check(space, U, t_ends, fields, done, checked)
+                if why is not None:
+                    found.append(f"the checkpoints in {chunk_dir} fail their spot check ({why}; {len(checked)} "
+                                 "row(s) simulated again): they are not this code's or were edited; all are "
+                                 "recomputed")
+                    done = {}
+                    shutil.rmtree(chunk_dir)
+            for text in found:
+                self._say(f"{key} {stage}: {text}")
         else:
             done = {}
             if chunk_dir.exists():
@@ -298,6 +316,24 @@ class DeepEngine:
                             "wall_s": round(wall, 2), "backend": self.backend})
         return LazyScenarios(space, U) if t_ends is None else _AtHorizons(space, U, t_ends), table
 
+    def _say(self, text: str) -> None:
+        self.notes.append(text)
+        if self._log is not None:
+            self._log(text)
+
+    def _spot_check(self, space: Space, U: np.ndarray, t_ends, fields: list[str], done, checked: list[int]):
+        """None if the rows ``checked`` of the checkpoints ``done``, simulated again, come out
+        identical (every column as written); otherwise which differs, in words."""
+        from studies.study import spot_check
+
+        jobs = 1 if self.n_jobs == 1 else 2  # a handful of rows: two tasks at most
+        parts = [checked[k::jobs] for k in range(min(jobs, len(checked)))]
+        tasks = [(space.name, space.controller, U[part], None if t_ends is None else [t_ends[i] for i in part],
+                  fields) for part in parts]
+        got = dict(self._map(tasks))
+        order = [i for part in parts for i in part]
+        return spot_check(done, order, "".join(got[k] for k in range(len(parts))))
+
     def _map(self, tasks):
         from studies.runner import map_chunks
 
@@ -315,7 +351,7 @@ class DeepEngine:
         return {"engine": f"verify.deep.DeepEngine over studies.runner.map_chunks ({self.backend})",
                 "chunk_size": CHUNK, "checkpoints": str(self.root / "chunks"), "resume": self.resume,
                 "stages": self.stages, "computed": sum(s["computed"] for s in self.stages),
-                "from_checkpoints": sum(s["from_checkpoints"] for s in self.stages)}
+                "from_checkpoints": sum(s["from_checkpoints"] for s in self.stages), "notes": list(self.notes)}
 
 
 class _AtHorizons(LazyScenarios):

@@ -77,6 +77,80 @@ def test_checkpoints_of_another_run_are_refused_with_a_reason(tmp_path, points, 
         _run(tmp_path, points, resume=True)
 
 
+def _edit_with_checksum(chunk_dir, row, column, value):
+    """Set ``column`` of ``row`` in its checkpoint and put the new bytes' SHA-256 in the index."""
+    import csv
+    import hashlib
+    import io
+
+    cols = json.loads((chunk_dir / "manifest.json").read_text())["columns"]
+    for p in sorted(chunk_dir.glob("chunk-*.csv")):
+        a, b = (int(x) for x in p.stem.split("-")[1:])
+        if a <= row < b:
+            break
+    rows = list(csv.reader(io.StringIO(p.read_text())))
+    assert rows[row - a][cols.index(column)] != value
+    rows[row - a][cols.index(column)] = value
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerows(rows)
+    p.write_text(buf.getvalue())
+    digest = hashlib.sha256(p.read_bytes()).hexdigest()
+    with open(chunk_dir / "index.jsonl", "a") as fh:  # the last line of a range is the one read
+        fh.write(json.dumps({"first": a, "last": b, "sha256": digest}) + "\n")
+
+
+def test_an_edit_with_a_fixed_checksum_is_caught_by_the_spot_check(tmp_path, points, monkeypatch):
+    from studies.study import SPOT_CHECK_ROWS, spot_check_rows
+
+    monkeypatch.setattr(deep, "CHUNK", 8)
+    _, _, full = _run(tmp_path, points)
+    (chunk_dir,) = (tmp_path / "chunks").iterdir()
+    m = json.loads((chunk_dir / "manifest.json").read_text())
+    done = {(a, min(a + 8, 20)): None for a in range(0, 20, 8)}
+    checked = spot_check_rows(done, m["spec_hash"])
+    assert len(checked) == SPOT_CHECK_ROWS and {i // 8 for i in checked} == {0, 1, 2}
+    # the hostile tester's edit: a contact (or whatever the row was) turned into another status
+    row = checked[0]
+    _edit_with_checksum(chunk_dir, row, "status", "ok" if full[row]["status"] != "ok" else "contact")
+    seen = []
+    with deep.DeepEngine(tmp_path, resume=True, n_jobs=1, progress=False, log=seen.append) as eng:
+        _, resumed = eng.points(GLOBAL, points)
+    (st,) = eng.info()["stages"]
+    assert (st["computed"], st["from_checkpoints"]) == (20, 0)
+    (note,) = seen
+    assert "spot check" in note and "all are recomputed" in note and "\n" not in note
+    assert eng.info()["notes"] == seen
+    for a, b in zip(full, resumed):
+        assert all(_same(a[k], b[k]) for k in a)
+    # the honest resume that follows keeps everything and says nothing
+    with deep.DeepEngine(tmp_path, resume=True, n_jobs=1, progress=False, log=seen.append) as eng:
+        eng.points(GLOBAL, points)
+    assert eng.info()["stages"][0]["from_checkpoints"] == 20 and eng.info()["notes"] == []
+
+
+def test_a_manifest_of_other_code_means_recomputing_with_a_note(tmp_path, points, monkeypatch):
+    monkeypatch.setattr(deep, "CHUNK", 8)
+    _, _, full = _run(tmp_path, points)
+    (chunk_dir,) = (tmp_path / "chunks").iterdir()
+    m = json.loads((chunk_dir / "manifest.json").read_text())
+    (chunk_dir / "manifest.json").write_text(json.dumps({**m, "code_key": "0" * 16}))
+    eng, _, resumed = _run(tmp_path, points, resume=True)
+    assert eng.info()["stages"][0]["from_checkpoints"] == 0
+    (note,) = eng.notes
+    assert "made by other code" in note
+    for a, b in zip(full, resumed):
+        assert all(_same(a[k], b[k]) for k in a)
+
+
+def test_the_code_key_is_the_shared_one_of_the_kernel_version_and_row_code(monkeypatch):
+    import maglev
+
+    key = deep._code_key(GLOBAL)
+    assert key == deep._code_key(GLOBAL) and len(key) == 16
+    monkeypatch.setattr(maglev, "__version__", "0.0.0-other")
+    assert deep._code_key(GLOBAL) != key
+
+
 def test_rerun_at_longer_horizons_is_its_own_stage(tmp_path, points):
     with deep.DeepEngine(tmp_path, n_jobs=1, progress=False) as eng:
         eng.points(GLOBAL, points[:2])
