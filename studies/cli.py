@@ -31,9 +31,11 @@ def register(subparsers) -> None:
     p.add_argument("--chunk-size", type=int, default=None, metavar="K", help="samples per task (default: automatic)")
     p.add_argument("--resume", action="store_true",
                    help="continue from the checkpoints in the output directory; a checkpoint that fails its "
-                        "checksum or its sample indices is recomputed and named on stderr (default: off, start afresh)")
+                        "checksum or its input columns is recomputed and named on stderr, and all are recomputed "
+                        "if they are of other code or 16 rows simulated again differ (default: off, start afresh)")
     p.add_argument("--strict", action="store_true",
-                   help="with --resume: refuse damaged checkpoints (exit 2) instead of recomputing them (default: off)")
+                   help="with --resume: refuse damaged or other code's checkpoints (exit 2) instead of recomputing "
+                        "them (default: off)")
     p.add_argument("--backend", choices=("loky", "dask"), default="loky",
                    help="loky worker processes here, or a Dask cluster (default: loky)")
     p.add_argument("--scheduler", default=None, metavar="ADDR",

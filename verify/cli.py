@@ -48,8 +48,8 @@ def register(subparsers) -> None:
                    help="how the Monte Carlo points are drawn: scrambled Sobol or independent uniform "
                         "(default: the profile's, sobol)")
     p.add_argument("--resume", action="store_true",
-                   help="deep profile: keep the finished chunks of an interrupted run of the same points and code "
-                        "(default: off)")
+                   help="deep profile: keep the finished chunks of an interrupted run of the same points and code, "
+                        "after 16 of their rows simulated again match (default: off)")
     p.add_argument("--scheduler", metavar="ADDR", default=None,
                    help="deep profile: run the chunks on a Dask cluster, e.g. tcp://host:8786 (default: local workers)")
     p.add_argument("--samples", type=int, default=None, metavar="N",
