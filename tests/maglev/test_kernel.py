@@ -94,6 +94,21 @@ def test_contact_is_located_and_no_gap_below_the_threshold_is_reported():
     assert left["tail_error_m"] is None  # undefined for a run that stopped
 
 
+def test_a_graze_of_the_contact_threshold_inside_one_step_ends_the_run():
+    """A global-space point (a hostile look at the deep profile's samples): the left gap touches
+    min_gap and turns back within one step. Judged by signs at step ends, the run ended "ok"
+    after 10 s with a min gap of 0.4994 mm; the oracle finds contact at 16.38 ms."""
+    sc = Scenario().with_updates({
+        "reference.kind": "step", "reference.t_command": 0.0, "solver.t_end": 10.0,
+        "initial.gap1": 0.016291595079936088, "initial.gap2": 0.003011308387853205,
+        "initial.velocity1": -0.003937163576483715, "initial.velocity2": -0.13697602041065693,
+        "reference.target": 0.01416557289659977})
+    res, o, diff = gap_difference(sc)
+    assert res.status == o.status == "contact"
+    assert abs(res.flat["t_event"] - o.t_end) < 1e-6 and diff < 1e-6
+    assert min(res.flat["min_gap_m_1"], res.flat["min_gap_m_2"]) >= sc.solver.min_gap
+
+
 def test_the_papers_kf_in_si_drops_the_magnets_back_onto_their_skids():
     res = simulate(experiment(1, 1, "passive", passive_gains="paper"))
     assert res.status == "drop" and res.metrics["lifted_off"] == [True, True]
