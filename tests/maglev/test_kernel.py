@@ -109,6 +109,21 @@ def test_a_graze_of_the_contact_threshold_inside_one_step_ends_the_run():
     assert min(res.flat["min_gap_m_1"], res.flat["min_gap_m_2"]) >= sc.solver.min_gap
 
 
+def test_a_touch_of_the_skids_inside_one_step_is_a_landing():
+    """Sample 63 of the sample-rate study (215-Hz control, lambda = 400): both magnets went
+    0.44 um through their skids within one step, unseen, and fell to the track 0.022 s before
+    the oracle's contact. Now they land there (no gap above rest_gap) and the contact is the
+    oracle's."""
+    sc = experiment(1, 2).with_updates({
+        "fault_left.time": 5.0, "seed": 4104565891865490645, "control.rate_hz": 215.44346900318845,
+        "gains.lam": 400.0})
+    res = simulate(sc, record=False)
+    assert res.status == "contact"
+    assert max(res.flat["max_gap_m_1"], res.flat["max_gap_m_2"]) <= sc.plant.rest_gap
+    o = oracle(sc, np.array([0.0]))
+    assert o.status == "contact" and abs(res.flat["t_event"] - o.t_end) < 1e-4
+
+
 def test_the_papers_kf_in_si_drops_the_magnets_back_onto_their_skids():
     res = simulate(experiment(1, 1, "passive", passive_gains="paper"))
     assert res.status == "drop" and res.metrics["lifted_off"] == [True, True]
