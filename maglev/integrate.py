@@ -868,10 +868,16 @@ def solve(f, seg, events, event_rates, on_event, observe, c, y, t0, atol, opt, s
                     hit = True
                     tk = _locate(events, c, k, kind, t, hh, t, t1, g0[k], g1[k], y0, yn, K, n, yt, gt)
                 elif g0[k] > ev_atol and g1[k] > ev_atol:
-                    tm, gm = _dip(events, c, k, kind, t, hh, g0[k], g1[k], d0[k], d1[k], y0, yn, K, n, yt, gt)
-                    if tm > t:
-                        hit = True
-                        tk = _locate(events, c, k, kind, t, hh, t, tm, g0[k], gm, y0, yn, K, n, yt, gt)
+                    # The cubic is (1-s) g0 + s g1 + s(1-s) [(1-s) A - s B], A = h d0 - dg and
+                    # B = h d1 - dg: it stays above min(g0, g1) - 4/27 (|A| + |B|). Most steps
+                    # (all at rest) are cleared by that bound, without _dip's call.
+                    dg = g1[k] - g0[k]
+                    if (4.0 / 27.0) * (abs(hh * d0[k] - dg) + abs(hh * d1[k] - dg)) > \
+                            (1.0 - DIP_SEARCH_FRACTION) * min(g0[k], g1[k]):
+                        tm, gm = _dip(events, c, k, kind, t, hh, g0[k], g1[k], d0[k], d1[k], y0, yn, K, n, yt, gt)
+                        if tm > t:
+                            hit = True
+                            tk = _locate(events, c, k, kind, t, hh, t, tm, g0[k], gm, y0, yn, K, n, yt, gt)
                 if hit and (ev_k < 0 or tk < t_ev):
                     ev_k = k
                     t_ev = tk
