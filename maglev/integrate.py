@@ -609,6 +609,14 @@ def _initial_step(f, c, t, y, f0, yt, ftmp, atol, rtol, n, order, h_cap):
 
 
 @leaf
+def _event_value(events, c, k, kind, t, theta, h, y0, y1, K, n, yt, g):
+    """Event k's function at t = t0 + theta h on the dense output of the step from t0."""
+    dense(kind, theta, h, y0, y1, K, n, yt)
+    events(t, yt, c, g)
+    return g[k]
+
+
+@leaf
 def _locate(events, c, k, kind, t0, h, ta, tb, ga, gb, y0, y1, K, n, yt, g):
     """The last time on the g_k > 0 side of event k's crossing in [ta, tb] (ga > 0 >= gb), by the
     Illinois variant of regula falsi on the dense output, to EVENT_TOL_S."""
@@ -619,9 +627,7 @@ def _locate(events, c, k, kind, t0, h, ta, tb, ga, gb, y0, y1, K, n, yt, g):
         tm = tb - gb * (tb - ta) / (gb - ga)
         if not (ta < tm < tb):
             tm = 0.5 * (ta + tb)
-        dense(kind, (tm - t0) / h, h, y0, y1, K, n, yt)
-        events(tm, yt, c, g)
-        gm = g[k]
+        gm = _event_value(events, c, k, kind, tm, (tm - t0) / h, h, y0, y1, K, n, yt, g)
         if gm > 0.0:
             ta, ga = tm, gm
             if side == 1:
@@ -660,40 +666,36 @@ def _dip(events, c, k, kind, t0, h, g0, g1, d0, d1, y0, y1, K, n, yt, g):
     hi = 1.0
     x1 = hi - _INV_PHI * (hi - lo)
     x2 = lo + _INV_PHI * (hi - lo)
-    dense(kind, x1, h, y0, y1, K, n, yt)
-    events(t0 + x1 * h, yt, c, g)
-    f1 = g[k]
+    f1 = _event_value(events, c, k, kind, t0 + x1 * h, x1, h, y0, y1, K, n, yt, g)
     if f1 <= 0.0:
         return t0 + x1 * h, f1
-    dense(kind, x2, h, y0, y1, K, n, yt)
-    events(t0 + x2 * h, yt, c, g)
-    f2 = g[k]
+    f2 = _event_value(events, c, k, kind, t0 + x2 * h, x2, h, y0, y1, K, n, yt, g)
     if f2 <= 0.0:
         return t0 + x2 * h, f2
     tol = EVENT_TOL_S * max(1.0, abs(t0))
     for _ in range(200):
         if (hi - lo) * h <= tol:
             break
-        if f1 < f2:
+        shrink_hi = f1 < f2
+        if shrink_hi:  # the minimum is in [lo, x2]: x1 becomes the upper probe, a new x1
             hi = x2
             x2 = x1
             f2 = f1
             x1 = hi - _INV_PHI * (hi - lo)
-            dense(kind, x1, h, y0, y1, K, n, yt)
-            events(t0 + x1 * h, yt, c, g)
-            f1 = g[k]
-            if f1 <= 0.0:
-                return t0 + x1 * h, f1
-        else:
+            x = x1
+        else:  # in [x1, hi]: x2 becomes the lower probe, a new x2
             lo = x1
             x1 = x2
             f1 = f2
             x2 = lo + _INV_PHI * (hi - lo)
-            dense(kind, x2, h, y0, y1, K, n, yt)
-            events(t0 + x2 * h, yt, c, g)
-            f2 = g[k]
-            if f2 <= 0.0:
-                return t0 + x2 * h, f2
+            x = x2
+        fx = _event_value(events, c, k, kind, t0 + x * h, x, h, y0, y1, K, n, yt, g)
+        if fx <= 0.0:
+            return t0 + x * h, fx
+        if shrink_hi:
+            f1 = fx
+        else:
+            f2 = fx
     return t0 - 1.0, 0.0
 
 
