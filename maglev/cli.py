@@ -210,6 +210,8 @@ def _cmd_simulate(args) -> int:
             raise ParameterError("controller", f"law {sc.controller!r} returns a non-finite command or state rate "
                                  "at the first step (t = 0, the scenario's initial state): nothing was simulated")
         doc = dict(res.metrics)
+        if res.law_failure:
+            doc["law_failure"] = res.law_failure
         doc["params"] = res.params()
         doc["versions"] = output.versions()
         if out_dir is not None:
@@ -323,6 +325,8 @@ def _print_metrics(res) -> None:
     acc = (f"{sv['method']}, rtol {sv['rtol']:g}, {sv['steps']} steps" if sv["error_controlled"]
            else f"rk4 fixed step, NOT error-controlled, {sv['steps']} steps")
     print(f"status: {m['status']} (t = {m['t_end_s']:.6g} s; {acc}); Assumption 1 held: {m['assumption1_held']}")
+    if getattr(res, "law_failure", None):
+        print(f"{m['status']}: {res.law_failure}")
     rows = [("peak error after fault", "peak_error_pct_after_fault", " %", 1.0),
             ("final error", "final_error_m", " mm", 1e3), ("tail error", "tail_error_m", " mm", 1e3),
             ("min gap", "min_gap_m", " mm", 1e3), ("max gap", "max_gap_m", " mm", 1e3),

@@ -35,8 +35,10 @@ numerics:
   level of its tolerance, and every wobble would be a dip;
 * **budgets**: a run that needs more than ``max_steps`` steps, or a step below ``h_min`` to meet
   the tolerance, ends with status ``STATUS_STEP_LIMIT`` and what it has; one that runs longer
-  than ``max_wall_s`` seconds of wall-clock time (read from the monotonic clock every
-  ``WALL_CHECK_STEPS`` step attempts) ends with ``STATUS_WALL_LIMIT``; a non-finite state ends
+  than ``max_wall_s`` seconds of wall-clock time ends with ``STATUS_WALL_LIMIT``: the
+  monotonic clock is read at step attempts spaced so that about ``WALL_CHECK_S`` of wall time
+  passes between two reads (every attempt for a slow vector field, at most every
+  ``WALL_CHECK_STEPS`` for a fast one), so the budget holds whatever one evaluation costs; a non-finite state ends
   it with ``STATUS_DIVERGED``. None is an exception.
 
 Hooks (all compiled; ``c`` is whatever the caller bundles):
@@ -57,6 +59,10 @@ Hooks (all compiled; ``c`` is whatever the caller bundles):
 ``on_event(k, t, y, c) -> int``
     event k happened at (t, y): return a status > 0 to end the run there, or 0 to continue
     (after changing ``y``, a reset).
+``halted(c) -> int``
+    read after the vector field's evaluations of each step attempt (and at a segment's start):
+    a status > 0 ends the run at the last accepted state (the vector field could not be
+    evaluated there, e.g. a control law that raised), 0 goes on.
 ``observe(kind, t0, h, t_stop, y0, y1, K, n, c) -> int``
     an accepted step [t0, t0 + h] whose dense output (``kind``, ``y0``, ``y1``, ``K``; evaluate it
     with :func:`dense`) is valid; observe it up to ``t_stop`` (the step's end or a located
@@ -82,7 +88,7 @@ __all__ = ["NMAX", "METHOD_AUTO", "METHOD_TSIT5", "METHOD_RODAS4", "METHOD_RK4",
            "STATUS_OK", "STATUS_STEP_LIMIT", "STATUS_DIVERGED", "STATUS_WALL_LIMIT", "DENSE_TSIT5",
            "DENSE_HERMITE", "DENSE_RODAS4", "O_METHOD", "O_RTOL", "O_MAX_STEPS", "O_DT", "O_N",
            "O_NEV", "O_T_END",
-           "O_MAX_WALL", "O_EVENT_ATOL", "NOPT", "WALL_CHECK_STEPS", "monotonic_s",
+           "O_MAX_WALL", "O_EVENT_ATOL", "NOPT", "WALL_CHECK_STEPS", "WALL_CHECK_S", "monotonic_s",
            "S_ACCEPTED", "S_REJECTED", "S_NFEV", "S_NJEV", "S_STIFF_STEPS", "S_SWITCHES",
            "S_MIN_STEP", "S_STATUS", "S_T", "NSTAT", "EVENT_TOL_S", "leaf", "solve", "dense",
            "new_options", "new_stats"]
@@ -106,8 +112,11 @@ DENSE_TSIT5, DENSE_HERMITE, DENSE_RODAS4 = 0, 1, 2
 # wall-clock budget [s] (inf: none).
 O_METHOD, O_RTOL, O_MAX_STEPS, O_DT, O_N, O_NEV, O_T_END, O_MAX_WALL, O_EVENT_ATOL = range(9)
 NOPT = 9
-#: The wall clock is read once every this many step attempts (a read costs ~20 ns, a step
-#: 0.1-5 us: the guard costs nothing and fires within about a millisecond of the budget).
+#: The wall clock is read about every WALL_CHECK_S of wall time, at most every WALL_CHECK_STEPS
+#: step attempts: the stride between reads doubles while reads come sooner than that and halves
+#: when they come later (a read costs ~20 ns, a step 0.1-5 us with the built-in laws; a user's
+#: law may take milliseconds per evaluation, and the budget must hold for it too).
+WALL_CHECK_S = 1e-3
 WALL_CHECK_STEPS = 256
 # Statistics vector (float64).
 (S_ACCEPTED, S_REJECTED, S_NFEV, S_NJEV, S_STIFF_STEPS, S_SWITCHES, S_MIN_STEP, S_STATUS,
@@ -700,7 +709,7 @@ def _dip(events, c, k, kind, t0, h, g0, g1, d0, d1, y0, y1, K, n, yt, g):
 
 
 @_jit
-def solve(f, seg, events, event_rates, on_event, observe, c, y, t0, atol, opt, stats):
+def solve(f, seg, events, event_rates, on_event, observe, halted, c, y, t0, atol, opt, stats):
     """Integrate from (t0, y) to opt[O_T_END]; y holds the final state on return.
 
     Writes the statistics into ``stats`` (S_* indices) and returns the status: 0 (the horizon
@@ -717,6 +726,9 @@ def solve(f, seg, events, event_rates, on_event, observe, c, y, t0, atol, opt, s
     ev_atol = opt[O_EVENT_ATOL]
     wall_guard = max_wall < math.inf
     wall0 = _clock_monotonic() if wall_guard else 0.0
+    wall_last = wall0
+    wall_stride = 1
+    wall_next = 0
     N = NMAX
     K = np.zeros(7 * N)
     U = np.zeros(6 * N)
@@ -765,14 +777,26 @@ def solve(f, seg, events, event_rates, on_event, observe, c, y, t0, atol, opt, s
         for j in range(n):
             if not math.isfinite(y[j]):
                 status = STATUS_DIVERGED
+        hs = halted(c)
+        if hs != 0:
+            status = hs
+            break
         if status != STATUS_OK or t >= t_end:
             break
         if n_steps >= max_steps:
             status = STATUS_STEP_LIMIT
             break
-        if wall_guard and n_steps % WALL_CHECK_STEPS == 0 and _clock_monotonic() - wall0 > max_wall:
-            status = STATUS_WALL_LIMIT
-            break
+        if wall_guard and n_steps >= wall_next:
+            now = _clock_monotonic()
+            if now - wall0 > max_wall:
+                status = STATUS_WALL_LIMIT
+                break
+            if now - wall_last < WALL_CHECK_S:
+                wall_stride = min(2 * wall_stride, WALL_CHECK_STEPS)
+            else:
+                wall_stride = max(wall_stride // 2, 1)
+            wall_last = now
+            wall_next = n_steps + wall_stride
         # -- the step, clipped to the next breakpoint (and stretched to it past a sliver) -----
         remaining = b - t
         if not remaining > 0.0:  # a hook announced no time ahead: nothing sensible to do
@@ -815,6 +839,10 @@ def solve(f, seg, events, event_rates, on_event, observe, c, y, t0, atol, opt, s
             stats[S_NFEV] += 6.0
             err = _tsit5_error(hh, y, yn, K, atol, rtol, n)
             order = 5.0
+        hs = halted(c)
+        if hs != 0:  # the vector field failed in this attempt: end at the last accepted state
+            status = hs
+            break
         if not math.isfinite(err):
             err = math.inf
         if err > 1.0:

@@ -42,14 +42,15 @@ import sys
 import numba as nb
 import numpy as np
 
+from . import abi as A
 from . import integrate as I
 from . import signals as S
 from .integrate import NMAX, _jit, leaf
-from .registry import NDIAG_MAX, NLAW_STATES_MAX
+from .abi import NDIAG_MAX, NLAW_STATES_MAX
 
 __all__ = ["PARAM_DTYPE", "STATUS_NAMES", "CORE_METRICS", "MAGNET_METRICS", "CORE_SIGNALS",
            "closed_loop_rhs", "segment", "events", "event_rates", "on_event", "observe", "run_one",
-           "no_lyapunov", "N_EVENTS", "MONITOR_METRICS", "MON_PROG", "MON_ATOMS"]
+           "N_EVENTS", "MONITOR_METRICS", "MON_PROG", "MON_ATOMS"]
 
 _f8, _i8 = np.float64, np.int64
 
@@ -62,9 +63,11 @@ MON_PROG = 256 + 4 * MON_ATOMS
 STATUS_OK, STATUS_CONTACT, STATUS_DROP = 0, 1, 2
 STATUS_DIVERGED, STATUS_STEP_LIMIT = I.STATUS_DIVERGED, I.STATUS_STEP_LIMIT
 STATUS_NO_LIFTOFF = 5
-STATUS_LAW_NONFINITE = 6  # the law's first command or state rate is not finite: nothing was integrated
+STATUS_LAW_NONFINITE = 6  # the law returned a command or a state rate that is not finite
 STATUS_WALL_LIMIT = I.STATUS_WALL_LIMIT
-STATUS_NAMES = ("ok", "contact", "drop", "diverged", "step-limit", "no-liftoff", "law-nonfinite", "wall-limit")
+STATUS_LAW_ERROR = 8      # the law's code raised (an exception, an index out of bounds)
+STATUS_NAMES = ("ok", "contact", "drop", "diverged", "step-limit", "no-liftoff", "law-nonfinite", "wall-limit",
+                "law-error")
 #: Two magnets whose gaps are within this of the skids when one lands land together [m].
 SKID_SAME_INSTANT_M = 1e-9
 
@@ -160,7 +163,11 @@ W_MON_ROW = W_MON_ACC + MON_ATOMS  # one sample: the recorded row's layout, then
 MON_STACK = 16
 W_MON_STACK = W_MON_ROW + MON_ROW
 W_MON_Y = W_MON_STACK + MON_STACK  # NMAX: the state at a monitor sample
-NW = W_MON_Y + NMAX
+W_HALT = W_MON_Y + NMAX        # a law's failure: its status (0: none), then the time it failed
+W_HALT_T = W_HALT + 1
+W_FAIL = W_HALT + 2            # the failing call's inputs: meas (6), ref (3), xs (2 NLAW_STATES_MAX)
+N_FAIL = A.N_MEAS + A.N_REF + 2 * NLAW_STATES_MAX
+NW = W_FAIL + N_FAIL
 
 # ---------------------------------------------------------------------------------------------
 # Metrics: the output vector, and the running state of the observer
@@ -249,6 +256,82 @@ _self = sys.modules[__name__]
 
 
 # ---------------------------------------------------------------------------------------------
+# The units: the law and the plant, called through their addresses (maglev.abi)
+# ---------------------------------------------------------------------------------------------
+
+
+@leaf
+def _halt(c, status, t, meas, ref, xs):
+    """The law failed at t: the first failure is kept (status, time, the call's inputs), and
+    the integrator ends the run at its last accepted state (see :func:`halted`)."""
+    w = c[2]
+    if w[W_HALT] != 0.0:
+        return
+    w[W_HALT] = status
+    w[W_HALT_T] = t
+    for j in range(A.N_MEAS):
+        w[W_FAIL + j] = meas[j]
+    for j in range(A.N_REF):
+        w[W_FAIL + A.N_MEAS + j] = ref[j]
+    for j in range(xs.shape[0]):
+        w[W_FAIL + A.N_MEAS + A.N_REF + j] = xs[j]
+
+
+@leaf
+def _control(c, t, meas, ref, xs, dxs, out):
+    """The law's command at t (its unit's control): a law that raises, or returns a command
+    or a state rate that is not finite from finite inputs, halts the run."""
+    st = A.call_control(c[5][A.F_CONTROL], t, A.data_address(meas), A.data_address(ref),
+                        A.data_address(c[1]), A.data_address(xs), A.data_address(dxs),
+                        A.data_address(out), xs.shape[0])
+    if st != 0:
+        _halt(c, STATUS_LAW_ERROR, t, meas, ref, xs)
+        return
+    if math.isfinite(out[0]) and math.isfinite(out[1]):
+        ok = True
+        for j in range(xs.shape[0]):
+            ok = ok and math.isfinite(dxs[j])
+        if ok:
+            return
+    inputs_finite = True
+    for j in range(A.N_MEAS):
+        inputs_finite = inputs_finite and math.isfinite(meas[j])
+    for j in range(xs.shape[0]):
+        inputs_finite = inputs_finite and math.isfinite(xs[j])
+    if inputs_finite:
+        _halt(c, STATUS_LAW_NONFINITE, t, meas, ref, xs)
+
+
+@leaf
+def _lyapunov(c, t, meas, ref, xs, truth):
+    """V of the law's certificate (NaN where it raised)."""
+    return A.call_lyapunov(c[5][A.F_LYAPUNOV], t, A.data_address(meas), A.data_address(ref),
+                           A.data_address(c[1]), A.data_address(xs), A.data_address(truth),
+                           xs.shape[0])
+
+
+@leaf
+def _deriv(c, t, y, act, zg, dy, aux):
+    """The plant's vector field (its unit's deriv) for its n_plant states."""
+    p = c[0]
+    A.call_deriv(c[5][A.F_DERIV], A.record_address(p), t, A.data_address(y), A.data_address(act),
+                 A.data_address(zg), A.data_address(dy), A.data_address(aux), p.n_plant)
+
+
+@leaf
+def _initialize(c, y, i1, i2):
+    """The plant's initial state beyond the positions and velocities (its unit's initialize)."""
+    p = c[0]
+    A.call_initialize(c[5][A.F_INITIALIZE], A.record_address(p), A.data_address(y), i1, i2, p.n_plant)
+
+
+@leaf
+def halted(c):
+    """The integrator's halt hook: the status a failed law asked for, else 0."""
+    return int(c[2][W_HALT])
+
+
+# ---------------------------------------------------------------------------------------------
 # The vector field
 # ---------------------------------------------------------------------------------------------
 
@@ -325,18 +408,17 @@ def _actuator(p, w, i1, i2):
 
 
 @leaf
-def closed_loop_rhs(plant, law, t, y, dy, c):
+def closed_loop_rhs(t, y, dy, c):
     """dy/dt of the closed loop at (t, y); the law's and the plant's outputs are left in c."""
     p = c[0]
-    lp = c[1]
     w = c[2]
     exogenous(p, w, t, w[W_TSEG])
     npl = p.n_plant
     nl = p.n_law
     if p.ts == 0.0:
         _exact_measurement(p, w, y)
-        law(t, w[W_MEAS:W_MEAS + 6], w[W_REF:W_REF + 3], lp, y[npl:npl + nl], dy[npl:npl + nl],
-            w[W_OUT:W_OUT + NOUT])
+        _control(c, t, w[W_MEAS:W_MEAS + 6], w[W_REF:W_REF + 3], y[npl:npl + nl], dy[npl:npl + nl],
+                 w[W_OUT:W_OUT + NOUT])
         i1 = w[W_OUT]
         i2 = w[W_OUT + 1]
     else:
@@ -345,7 +427,7 @@ def closed_loop_rhs(plant, law, t, y, dy, c):
         for j in range(nl):
             dy[npl + j] = 0.0
     _actuator(p, w, i1, i2)
-    plant(p, t, y, w[W_PACT:W_PACT + 4], w[W_EX + E_ZG1:W_EX + E_ZG1 + 4], dy, w[W_PAUX:W_PAUX + 4])
+    _deriv(c, t, y, w[W_PACT:W_PACT + 4], w[W_EX + E_ZG1:W_EX + E_ZG1 + 4], dy, w[W_PAUX:W_PAUX + 4])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -354,11 +436,10 @@ def closed_loop_rhs(plant, law, t, y, dy, c):
 
 
 @leaf
-def _sample(law, t, y, c):
+def _sample(t, y, c):
     """The sampled controller at its k-th instant t: measure, run the law, update its states
     (forward Euler over one period), push the command through the delay line."""
     p = c[0]
-    lp = c[1]
     w = c[2]
     ms = c[3]
     k = int(w[W_SAMPLE_K])
@@ -393,8 +474,8 @@ def _sample(law, t, y, c):
         w[W_MEAS + 4 + side] = gap
     npl = p.n_plant
     nl = p.n_law
-    law(t, w[W_MEAS:W_MEAS + 6], w[W_REF:W_REF + 3], lp, y[npl:npl + nl], w[W_DXS:W_DXS + nl],
-        w[W_OUT:W_OUT + NOUT])
+    _control(c, t, w[W_MEAS:W_MEAS + 6], w[W_REF:W_REF + 3], y[npl:npl + nl], w[W_DXS:W_DXS + nl],
+             w[W_OUT:W_OUT + NOUT])
     slot = k % 256
     w[W_DBUF + 2 * slot] = w[W_OUT]
     w[W_DBUF + 2 * slot + 1] = w[W_OUT + 1]
@@ -418,7 +499,7 @@ def _sample(law, t, y, c):
 
 
 @leaf
-def segment(law, t, y, c):
+def segment(t, y, c):
     """Start of a segment at t: its decision time, the sample due at t (if any); returns the
     next breakpoint."""
     p = c[0]
@@ -426,7 +507,7 @@ def segment(law, t, y, c):
     b = S.next_breakpoint(p, t)
     w[W_TSEG] = 0.5 * (t + b)
     if p.ts > 0.0 and t >= w[W_SAMPLE_NEXT] - 1e-9 * p.ts:
-        _sample(law, t, y, c)
+        _sample(t, y, c)
     return b
 
 
@@ -495,11 +576,6 @@ def on_event(k, t, y, c):
 # ---------------------------------------------------------------------------------------------
 # Observation
 # ---------------------------------------------------------------------------------------------
-
-
-@leaf
-def no_lyapunov(t, meas, ref, lp, xs, truth):
-    return math.nan
 
 
 @leaf
@@ -592,14 +668,13 @@ def _band(ms, base, t, inside, entry, p):
 
 
 @leaf
-def _point(lyap, t, y, c, v):
+def _point(t, y, c, v):
     """Update every metric with the observation (t, y) and V there (``v``, from :func:`_v_here`);
     the vector field was evaluated at (t, y) (the outputs in c belong to it). The band bookkeeping (reach, settling) changes only at
     regular observations (w[W_BAND_SIDE] = -1) and at a magnet's own located band crossing
     (w[W_BAND_SIDE] = that magnet, w[W_BAND_IN] the side it ends on: its distance to the band is
     ~0 there, so the state cannot say); at other located points (-2) it is left alone."""
     p = c[0]
-    lp = c[1]
     w = c[2]
     ms = c[3]
     band_side = int(w[W_BAND_SIDE])
@@ -655,16 +730,15 @@ def _point(lyap, t, y, c, v):
             inc = v - ms[O_VMIN]
             if inc > ms[O_VINC]:
                 ms[O_VINC] = inc
-                ms[O_VRES] = _v_resolution(lyap, t, y, c, v)
+                ms[O_VRES] = _v_resolution(t, y, c, v)
                 ms[O_VTIME] = t
             ms[O_VMIN] = min(ms[O_VMIN], v)
 
 
 @leaf
-def _v_here(lyap, t, y, c):
+def _v_here(t, y, c):
     """V of the law's certificate at (t, y) (exogenous signals in c belong to t)."""
     p = c[0]
-    lp = c[1]
     w = c[2]
     if p.has_v == 0:
         return math.nan
@@ -674,12 +748,12 @@ def _v_here(lyap, t, y, c):
     w[W_TRUTH + 1] = w[W_EX + E_W2]
     w[W_TRUTH + 2] = p.m1
     w[W_TRUTH + 3] = p.m2
-    return lyap(t, w[W_MEAS:W_MEAS + 6], w[W_REF:W_REF + 3], lp, y[npl:npl + p.n_law],
-                w[W_TRUTH:W_TRUTH + 4])
+    return _lyapunov(c, t, w[W_MEAS:W_MEAS + 6], w[W_REF:W_REF + 3], y[npl:npl + p.n_law],
+                     w[W_TRUTH:W_TRUTH + 4])
 
 
 @leaf
-def _v_resolution(lyap, t, y, c, v):
+def _v_resolution(t, y, c, v):
     """How much V can move for state errors within the integration tolerance at (t, y): the sum
     over the states of |V(y + tol_i e_i) - V(y)|, tol_i = atol_i + rtol |y_i| (forward
     differences; the exogenous signals in c belong to t). A rise of V smaller than a few times
@@ -694,7 +768,7 @@ def _v_resolution(lyap, t, y, c, v):
     for j in range(n):
         tol = p.atol[j] + p.rtol * abs(y[j])
         yv[j] = y[j] + tol
-        total += abs(_v_here(lyap, t, yv, c) - v)
+        total += abs(_v_here(t, yv, c) - v)
         yv[j] = y[j]
     return total
 
@@ -710,7 +784,7 @@ def _law_value(p, w, q, v):
 
 
 @leaf
-def _q_at(rhs, lyap, kind, t0, h, y0, y1, K, n, c, q, t, yt):
+def _q_at(rhs, kind, t0, h, y0, y1, K, n, c, q, t, yt):
     """Law output q at time t on the dense output of this step or of the previous one (NaN if
     t is in neither); the vector field is left at (t, yt)."""
     w = c[2]
@@ -724,7 +798,7 @@ def _q_at(rhs, lyap, kind, t0, h, y0, y1, K, n, c, q, t, yt):
         I.dense(int(w[W_PREV]), (t - pt0) / ph, ph, w[W_PREV_Y0:W_PREV_Y0 + NMAX],
                 w[W_PREV_Y1:W_PREV_Y1 + NMAX], w[W_PREV_K:W_PREV_K + 7 * NMAX], n, yt)
     rhs(t, yt, w[W_DY:W_DY + NMAX], c)
-    v = _v_here(lyap, t, yt, c) if q == Q_V else 0.0
+    v = _v_here(t, yt, c) if q == Q_V else 0.0
     return _law_value(c[0], w, q, v)
 
 
@@ -732,7 +806,7 @@ _GOLD = 0.3819660112501051
 
 
 @leaf
-def _brent(rhs, lyap, kind, t0, h, y0, y1, K, n, c, q, sgn, a, x, b, fx_raw, yt):
+def _brent(rhs, kind, t0, h, y0, y1, K, n, c, q, sgn, a, x, b, fx_raw, yt):
     """The extremum of law output q (sgn = +1: a minimum, -1: a maximum) in the bracket (a, b)
     around the sample x, by Brent's method (parabolic steps where the output is smooth, golden
     sections where it is not); returns (its time, its value)."""
@@ -773,7 +847,7 @@ def _brent(rhs, lyap, kind, t0, h, y0, y1, K, n, c, q, sgn, a, x, b, fx_raw, yt)
             e = (a - x) if x >= xm else (b - x)
             d = _GOLD * e
         u = x + d if abs(d) >= tol1 else x + (tol1 if d >= 0.0 else -tol1)
-        fu = sgn * _q_at(rhs, lyap, kind, t0, h, y0, y1, K, n, c, q, u, yt)
+        fu = sgn * _q_at(rhs, kind, t0, h, y0, y1, K, n, c, q, u, yt)
         if not math.isfinite(fu):
             break
         if fu < best_f:
@@ -807,7 +881,7 @@ def _brent(rhs, lyap, kind, t0, h, y0, y1, K, n, c, q, sgn, a, x, b, fx_raw, yt)
 
 
 @leaf
-def _refine(rhs, lyap, kind, t0, h, y0, y1, K, n, c, tc, yc, vc):
+def _refine(rhs, kind, t0, h, y0, y1, K, n, c, tc, yc, vc):
     """Refinement of the law outputs' extrema: where the middle of the last three regular
     observations (two in the history, (tc, yc) with its values now in c) is a local extremum, the
     extremum is found between the outer two by Brent's method on the dense output (this step's
@@ -863,24 +937,24 @@ def _refine(rhs, lyap, kind, t0, h, y0, y1, K, n, c, tc, yc, vc):
         if q == Q_V:
             if evaluated:  # an earlier search moved the vector field: back to (tc, yc)
                 rhs(tc, yc, w[W_DY:W_DY + NMAX], c)
-            res = _v_resolution(lyap, tc, yc, c, vc)
-            _v_here(lyap, tc, yc, c)  # the measurement back at (tc, yc)
+            res = _v_resolution(tc, yc, c, vc)
+            _v_here(tc, yc, c)  # the measurement back at (tc, yc)
             if bump <= res:
                 continue
         if q == Q_V and is_max:
             # V's peaks only matter as rises: in this interval the caller observes it in time
             # order; in the previous one it is a rise above the running minimum as it was then
-            ts, f = _brent(rhs, lyap, kind, t0, h, y0, y1, K, n, c, q, -1.0, ta, tb, tc, fb, yt)
+            ts, f = _brent(rhs, kind, t0, h, y0, y1, K, n, c, q, -1.0, ta, tb, tc, fb, yt)
             evaluated = True
             if ts > tb:
                 t_v = ts
             elif math.isfinite(f) and f - ms[O_VMIN_A] > ms[O_VINC]:
                 ms[O_VINC] = f - ms[O_VMIN_A]
-                f = _q_at(rhs, lyap, kind, t0, h, y0, y1, K, n, c, q, ts, yt)  # the state at ts
-                ms[O_VRES] = _v_resolution(lyap, ts, yt, c, f)
+                f = _q_at(rhs, kind, t0, h, y0, y1, K, n, c, q, ts, yt)  # the state at ts
+                ms[O_VRES] = _v_resolution(ts, yt, c, f)
                 ms[O_VTIME] = ts
             continue
-        ts, f = _brent(rhs, lyap, kind, t0, h, y0, y1, K, n, c, q, 1.0 if is_min else -1.0, ta, tb, tc, fb, yt)
+        ts, f = _brent(rhs, kind, t0, h, y0, y1, K, n, c, q, 1.0 if is_min else -1.0, ta, tb, tc, fb, yt)
         evaluated = True
         if q < 2:
             ms[q * NJ + J_IMAX] = max(ms[q * NJ + J_IMAX], f)
@@ -919,7 +993,7 @@ def _watch_all(p, w, t, y, out):
 
 
 @leaf
-def _start_point(rhs, lyap, t, y, c):
+def _start_point(rhs, t, y, c):
     """Observe (t, y) with the current segment's decisions, as the new previous observation
     (the run's start, the right limit at a breakpoint, or after an event reset)."""
     p = c[0]
@@ -928,8 +1002,8 @@ def _start_point(rhs, lyap, t, y, c):
     wb = w[W_WB:W_WB + 2 * NWATCH]
     rhs(t, y, w[W_DY:W_DY + NMAX], c)
     _watch_all(p, w, t, y, wb)
-    v = _v_here(lyap, t, y, c)
-    _point(lyap, t, y, c, v)
+    v = _v_here(t, y, c)
+    _point(t, y, c, v)
     for side in range(2):
         for q in range(NWATCH):
             ms[side * NJ + J_W + q] = wb[side * NWATCH + q]
@@ -955,7 +1029,7 @@ def _add_point(w, n_loc, t, code):
 
 
 @leaf
-def _interval(rhs, lyap, kind, t0, h, ta, tb, y0, y1, K, n, c, yb, wb, at_stop):
+def _interval(rhs, kind, t0, h, ta, tb, y0, y1, K, n, c, yb, wb, at_stop):
     """From the previous observation (ta, values in ms) to the one at (tb, yb) with watched
     values wb: locate each sign change of a watched function in between, refine the law
     outputs' extrema, observe all those points in time order (the running minimum of V and the
@@ -994,10 +1068,10 @@ def _interval(rhs, lyap, kind, t0, h, ta, tb, y0, y1, K, n, c, yb, wb, at_stop):
     # refinements of the law outputs' extrema (V's, if in this interval, join the ordered points)
     if moved:
         rhs(tb, yb, w[W_DY:W_DY + NMAX], c)
-    vb = _v_here(lyap, tb, yb, c)
+    vb = _v_here(tb, yb, c)
     if at_stop and p.mon_nat > 0 and p.mon_dt == 0.0:
-        _mon_sample(rhs, lyap, tb, yb, c, tb, True, vb)
-    tv, evaluated = _refine(rhs, lyap, kind, t0, h, y0, y1, K, n, c, tb, yb, vb)
+        _mon_sample(rhs, tb, yb, c, tb, True, vb)
+    tv, evaluated = _refine(rhs, kind, t0, h, y0, y1, K, n, c, tb, yb, vb)
     if ta < tv < tb:
         n_loc = _add_point(w, n_loc, tv, 0.0)
     for k in range(n_loc):
@@ -1010,11 +1084,11 @@ def _interval(rhs, lyap, kind, t0, h, ta, tb, y0, y1, K, n, c, yb, wb, at_stop):
         if code != 0.0 and q_code % NWATCH == WA_BAND:
             w[W_BAND_SIDE] = q_code // NWATCH
             w[W_BAND_IN] = 1.0 if code < 0.0 else 0.0
-        _point(lyap, tc, yt, c, _v_here(lyap, tc, yt, c))
+        _point(tc, yt, c, _v_here(tc, yt, c))
         w[W_BAND_SIDE] = -1.0
     if n_loc > 0 or evaluated:  # the vector field was evaluated elsewhere: back to (tb, yb)
         rhs(tb, yb, w[W_DY:W_DY + NMAX], c)
-    _point(lyap, tb, yb, c, vb)
+    _point(tb, yb, c, vb)
     _push_history(p, w, ms, tb, vb)
     for side in range(2):
         for q in range(NWATCH):
@@ -1072,7 +1146,7 @@ def _row_vector_field(p, row, w):
 
 
 @leaf
-def _record(rhs, lyap, t, y, c):
+def _record(rhs, t, y, c):
     """One row of the recorded signals at (t, y) (the vector field evaluated there)."""
     p = c[0]
     w = c[2]
@@ -1086,7 +1160,7 @@ def _record(rhs, lyap, t, y, c):
     _row_state(p, row, t, y)
     _row_exogenous(row, y, w)
     _row_vector_field(p, row, w)
-    row[14] = _v_here(lyap, t, y, c)
+    row[14] = _v_here(t, y, c)
     ms[O_ROWS] = r + 1
 
 
@@ -1101,7 +1175,7 @@ def _restore_step_end(w):
 
 
 @leaf
-def observe(rhs, lyap, kind, t0, h, t_stop, y0, y1, K, n, c):
+def observe(rhs, kind, t0, h, t_stop, y0, y1, K, n, c):
     """The integrator's observation hook for the accepted step [t0, t0 + h] (see module doc)."""
     p = c[0]
     w = c[2]
@@ -1119,7 +1193,7 @@ def observe(rhs, lyap, kind, t0, h, t_stop, y0, y1, K, n, c):
     # A new segment (the run's start, a breakpoint, an event reset): observe its start first,
     # with its own decisions (the right limit of whatever jumped there).
     if w[W_TSEG] != ms[O_SEGT]:
-        _start_point(rhs, lyap, t0, y0, c)
+        _start_point(rhs, t0, y0, c)
     # recorded rows in [t0, t_stop] (unless the monitors record their own samples)
     if rec.shape[0] > 0 and p.mon_rec == 0:
         yr = w[W_YR:W_YR + NMAX]
@@ -1129,13 +1203,13 @@ def observe(rhs, lyap, kind, t0, h, t_stop, y0, y1, K, n, c):
                 break
             if tr >= t0:
                 I.dense(kind, (tr - t0) / h, h, y0, y1, K, n, yr)
-                _record(rhs, lyap, tr, yr, c)
+                _record(rhs, tr, yr, c)
             ms[O_KREC] += 1.0
     # monitors: their grid's samples in [t0, t_stop], or the run's start at the accepted points
     # (a hook; nothing without monitors, nothing after the start at the accepted points, whose
     # step ends _interval samples: the call alone cost a third of a sample)
     if p.mon_nat > 0 and (p.mon_dt > 0.0 or w[W_MON_K] == 0.0):
-        _mon_step(rhs, lyap, kind, t0, h, t_stop, y0, y1, K, n, c)
+        _mon_step(rhs, kind, t0, h, t_stop, y0, y1, K, n, c)
     # observation points in (t0, t_stop]: a uniform grid no coarser than observe_dt, the tail
     # window's start, and t_stop itself
     span = t_stop - t0
@@ -1164,7 +1238,7 @@ def observe(rhs, lyap, kind, t0, h, t_stop, y0, y1, K, n, c):
                 I.dense(kind, (tq - t0) / h, h, y0, y1, K, n, yb)
                 rhs(tq, yb, w[W_DY:W_DY + NMAX], c)
             _watch_all(p, w, tq, yb, wb)
-            _interval(rhs, lyap, kind, t0, h, ta, tq, y0, y1, K, n, c, yb, wb, rep == 1 and i == m)
+            _interval(rhs, kind, t0, h, ta, tq, y0, y1, K, n, c, yb, wb, rep == 1 and i == m)
             ta = tq
     # this step's dense output, for refinements that fall into it from the next step
     w[W_PREV] = kind
@@ -1205,7 +1279,7 @@ def observe(rhs, lyap, kind, t0, h, t_stop, y0, y1, K, n, c):
 # passed by value) was half of a sample's cost.
 
 @_inline
-def _mon_row(rhs, lyap, t, y, c, fresh, v_fresh):
+def _mon_row(rhs, t, y, c, fresh, v_fresh):
     """The monitored signals of one sample at (t, y) into the monitor's row (the recorded row's
     columns, as _record computes them; only the groups mon_need asks for). ``fresh``: the
     observer has just evaluated the vector field and the time-only signals at (t, y), and V
@@ -1224,7 +1298,7 @@ def _mon_row(rhs, lyap, t, y, c, fresh, v_fresh):
     if need & (MON_NEED_EXO | MON_NEED_RHS | MON_NEED_V):
         _row_exogenous(row, y, w)
     if need & MON_NEED_V:
-        row[14] = v_fresh if fresh else _v_here(lyap, t, y, c)
+        row[14] = v_fresh if fresh else _v_here(t, y, c)
 
 
 @_inline
@@ -1341,18 +1415,18 @@ def _mon_start(p, w):
 
 
 @_inline
-def _mon_sample(rhs, lyap, t, y, c, x, fresh, v_fresh):
+def _mon_sample(rhs, t, y, c, x, fresh, v_fresh):
     """One monitor sample at (t, y), at grid index or time x; recorded too if mon_rec
     (``fresh``, ``v_fresh``: see _mon_row)."""
     p = c[0]
-    _mon_row(rhs, lyap, t, y, c, fresh, v_fresh)
+    _mon_row(rhs, t, y, c, fresh, v_fresh)
     _mon_apply(p, c[2], x, x)
     if p.mon_rec == 1:
-        _record(rhs, lyap, t, y, c)
+        _record(rhs, t, y, c)
 
 
 @leaf
-def _mon_step(rhs, lyap, kind, t0, h, t_stop, y0, y1, K, n, c):
+def _mon_step(rhs, kind, t0, h, t_stop, y0, y1, K, n, c):
     """The monitor's samples in [t0, t_stop] of an accepted step: on the grid (mon_dt > 0, the
     recorder's rule), or (mon_dt = 0) the integrator's accepted points: here the run's start;
     the end of every observed step (a step's end, a breakpoint's left limit, a located event)
@@ -1364,7 +1438,7 @@ def _mon_step(rhs, lyap, kind, t0, h, t_stop, y0, y1, K, n, c):
         if w[W_MON_K] == 0.0:  # the run's start; each step's end is sampled by _interval
             for j in range(n):
                 ym[j] = y0[j]
-            _mon_sample(rhs, lyap, t0, ym, c, t0, False, math.nan)
+            _mon_sample(rhs, t0, ym, c, t0, False, math.nan)
             w[W_MON_K] = 1.0
         return
     if w[W_MON_K] < p.mon_klo:  # no atom looks at the samples before mon_klo
@@ -1376,12 +1450,12 @@ def _mon_step(rhs, lyap, kind, t0, h, t_stop, y0, y1, K, n, c):
             break
         if tm >= t0:
             I.dense(kind, (tm - t0) / h, h, y0, y1, K, n, ym)
-            _mon_sample(rhs, lyap, tm, ym, c, k, False, math.nan)
+            _mon_sample(rhs, tm, ym, c, k, False, math.nan)
         w[W_MON_K] = k + 1.0
 
 
 @leaf
-def _mon_finish(rhs, lyap, t_final, y, c, mout, k):
+def _mon_finish(rhs, t_final, y, c, mout, k):
     """After the run: the final state held to the horizon (on the grid: for its samples after
     the run's end, if any; at the accepted points: for every window that meets [t_final,
     t_end], a repeat of the last sample when the run reached its horizon), then the monitors'
@@ -1389,12 +1463,12 @@ def _mon_finish(rhs, lyap, t_final, y, c, mout, k):
     p = c[0]
     w = c[2]
     if p.mon_dt == 0.0:
-        _mon_row(rhs, lyap, t_final, y, c, False, math.nan)
+        _mon_row(rhs, t_final, y, c, False, math.nan)
         _mon_apply(p, w, t_final, p.t_end)
     else:
         k_next = max(w[W_MON_K], float(p.mon_klo))
         if k_next <= p.mon_kend and k_next <= p.mon_khi:
-            _mon_row(rhs, lyap, t_final, y, c, False, math.nan)
+            _mon_row(rhs, t_final, y, c, False, math.nan)
             _mon_apply(p, w, k_next, float(p.mon_kend))
     if mout.shape[0] >= k + N_MON_OUT:
         mout[k] = w[W_MON_N]
@@ -1421,10 +1495,13 @@ def _settled(inside_at_end, ever_out, last_entry, t_from):
 
 
 @leaf
-def prologue(law, plant_init, p, lp, w, ms, y):
+def prologue(c, y):
     """Everything before the integration starts: the initial state, the observer's state, the
     track's harmonics, and the law's first command (from the true state, continuous), which
     starts the plant (coil currents, frame) and fills a sampled controller's delay line."""
+    p = c[0]
+    w = c[2]
+    ms = c[3]
     npl = p.n_plant
     nl = p.n_law
     y[0] = p.z01
@@ -1454,11 +1531,11 @@ def prologue(law, plant_init, p, lp, w, ms, y):
     w[W_TSEG] = 0.5 * b
     exogenous(p, w, 0.0, w[W_TSEG])
     _exact_measurement(p, w, y)
-    law(0.0, w[W_MEAS:W_MEAS + 6], w[W_REF:W_REF + 3], lp, y[npl:npl + nl], w[W_DXS:W_DXS + nl],
-        w[W_OUT:W_OUT + NOUT])
+    _control(c, 0.0, w[W_MEAS:W_MEAS + 6], w[W_REF:W_REF + 3], y[npl:npl + nl], w[W_DXS:W_DXS + nl],
+             w[W_OUT:W_OUT + NOUT])
     i1 = w[W_OUT]
     i2 = w[W_OUT + 1]
-    plant_init(p, y, min(max(i1, 0.0), p.i_max), min(max(i2, 0.0), p.i_max))
+    _initialize(c, y, min(max(i1, 0.0), p.i_max), min(max(i2, 0.0), p.i_max))
     w[W_HELD] = i1
     w[W_HELD + 1] = i2
     for j in range(256):
@@ -1469,17 +1546,19 @@ def prologue(law, plant_init, p, lp, w, ms, y):
 
 
 @_jit
-def run_one(rhs, seg, obs, lyap, law, plant_init, p, lp, rec, mout):
+def run_one(rhs, seg, obs, p, lp, rec, mout, fout, fns):
     """Integrate one trajectory; metrics into ``mout`` (CORE_METRICS, MAGNET_METRICS per magnet,
-    then the law's), signals into ``rec`` when it has rows. Returns the rows recorded."""
+    then the law's), signals into ``rec`` when it has rows; where the law failed (status
+    law-error or law-nonfinite), the failing call's inputs into ``fout`` (meas, ref, xs: see
+    W_FAIL). ``fns``: the units' entry points (maglev.abi). Returns the rows recorded."""
     npl = p.n_plant
     nl = p.n_law
     n = npl + nl
     w = np.zeros(NW)
     ms = np.zeros(NMS)
     y = np.zeros(NMAX)
-    c = (p, lp, w, ms, rec)
-    prologue(law, plant_init, p, lp, w, ms, y)
+    c = (p, lp, w, ms, rec, fns)
+    prologue(c, y)
     if p.mon_nat > 0:
         _mon_start(p, w)
     atol = np.zeros(NMAX)
@@ -1498,33 +1577,32 @@ def run_one(rhs, seg, obs, lyap, law, plant_init, p, lp, rec, mout):
     # position tolerance (a magnet at rest on its skids wobbles about them by ~ that tolerance)
     opt[I.O_EVENT_ATOL] = EVENT_ATOL_FACTOR * atol[0]
     st = np.zeros(I.NSTAT)
-    # A law with no finite command at a finite initial state is the law's failure, not the
-    # plant's (a non-finite initial state is the integrator's "diverged").
-    state_ok = True
-    for j in range(n):
-        state_ok = state_ok and math.isfinite(y[j])
-    first_ok = math.isfinite(w[W_OUT]) and math.isfinite(w[W_OUT + 1])
-    for j in range(nl):
-        first_ok = first_ok and math.isfinite(w[W_DXS + j])
-    first_ok = first_ok or not state_ok
+    # A law that fails on its first command (it raised, or gave no finite command from a finite
+    # state) fails before anything is integrated; a non-finite initial state is not the law's
+    # failure (the integrator's "diverged").
+    first_ok = w[W_HALT] == 0.0
     if first_ok:
-        status = I.solve(rhs, seg, _self.events, _self.event_rates, _self.on_event, obs, c, y, 0.0, atol, opt, st)
+        status = I.solve(rhs, seg, _self.events, _self.event_rates, _self.on_event, obs, _self.halted, c, y, 0.0,
+                         atol, opt, st)
     else:
-        status = STATUS_LAW_NONFINITE
+        status = int(w[W_HALT])
         st[I.S_MIN_STEP] = math.inf
     t_final = st[I.S_T]
+    if w[W_HALT] != 0.0:  # the law's failure: where it failed, and the failing call's inputs
+        for j in range(min(N_FAIL, fout.shape[0])):
+            fout[j] = w[W_FAIL + j]
     if ms[O_HAVE] == 0.0 and first_ok:  # no step was accepted: observe where the run stands
-        _start_point(rhs, lyap, t_final, y, c)
+        _start_point(rhs, t_final, y, c)
     if status == STATUS_OK and p.wants_lift == 1 and (ms[J_LIFTED] == 0.0 or ms[NJ + J_LIFTED] == 0.0):
         status = STATUS_NO_LIFTOFF
     # the last recorded row: the final state, wherever the run ended
     if rec.shape[0] > 0:
         r = int(ms[O_ROWS])
         if r == 0 or rec[r - 1, 0] < t_final:
-            _record(rhs, lyap, t_final, y, c)
+            _record(rhs, t_final, y, c)
     # -- metrics ----------------------------------------------------------------------------
     mout[M_STATUS] = status
-    mout[M_T_EVENT] = t_final
+    mout[M_T_EVENT] = w[W_HALT_T] if w[W_HALT] != 0.0 else t_final
     mout[M_LIFTED1] = ms[J_LIFTED]
     mout[M_LIFTED2] = ms[NJ + J_LIFTED]
     mout[M_V0] = ms[O_V0]
@@ -1573,5 +1651,5 @@ def run_one(rhs, seg, obs, lyap, law, plant_init, p, lp, rec, mout):
             mout[k] = v if v < math.inf else math.nan
             k += 1
     if p.mon_nat > 0:  # the monitors' block (MONITOR_METRICS), after the law's metrics
-        _mon_finish(rhs, lyap, t_final, y, c, mout, k)
+        _mon_finish(rhs, t_final, y, c, mout, k)
     return int(ms[O_ROWS])

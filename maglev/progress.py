@@ -16,7 +16,7 @@ import os
 import sys
 from typing import Any
 
-__all__ = ["configure", "enabled", "verbose", "say", "bar", "add_arguments", "NullBar"]
+__all__ = ["configure", "enabled", "verbose", "notice", "say", "bar", "add_arguments", "NullBar"]
 
 _STATE = {"quiet": False, "verbose": False, "bars": True}
 
@@ -54,6 +54,13 @@ def enabled(stream=None) -> bool:
 def verbose() -> bool:
     """Whether ``-v`` asked for a line per step."""
     return _STATE["verbose"]
+
+
+def notice(message: str) -> None:
+    """One line on stderr that a person waiting should see (a first-use compile), unless
+    ``-q``; on a terminal, in a pipe and in CI alike."""
+    if not _STATE["quiet"]:
+        print(message, file=_stderr(), flush=True)
 
 
 def say(message: str) -> None:

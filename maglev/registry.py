@@ -57,9 +57,8 @@ __all__ = ["Law", "PlantModel", "law_function", "register_law", "register_plant"
 ENTRY_POINT_GROUP = "maglev_ftc.controllers"
 #: Tolerance classes a state may belong to (each is a field of ``solver.atol``).
 STATE_CLASSES = ("position", "velocity", "zeta", "current", "filter", "law")
-#: Per-magnet limits of a law's interface.
-NDIAG_MAX = 4
-NLAW_STATES_MAX = 4
+#: Per-magnet limits of a law's interface (the kernel's calling convention fixes them).
+from .abi import NDIAG_MAX, NLAW_STATES_MAX  # noqa: E402
 
 #: Fields every law record starts with: the controller's nominal copy of the plant, and the
 #: current limit (a law may know it, e.g. for anti-windup).
@@ -67,8 +66,11 @@ NOMINAL_FIELDS = ("nm1", "nm2", "nload", "nks", "nkap1", "nkap2", "ng", "i_max")
 
 #: How every compiled function of a law is compiled: no NRT (it must not allocate arrays: it is
 #: called at every stage of every step), numpy's error model (a division by zero gives inf, not
-#: an exception). It is compiled into each kernel that uses it (see maglev.kernelgen).
-law_function = nb.njit(cache=False, fastmath=False, error_model="numpy", _nrt=False)
+#: an exception), and bounds checking: an index past the end of one of its arrays raises
+#: IndexError, which its unit (maglev.unit_law) turns into the status law-error, instead of
+#: writing past the array into the kernel's memory (``maglev-ftc bench`` measures the cost). It is
+#: compiled into the law's own unit (see maglev.kernelgen), never into the kernel.
+law_function = nb.njit(cache=False, fastmath=False, error_model="numpy", _nrt=False, boundscheck=True)
 
 
 @dataclass(frozen=True)

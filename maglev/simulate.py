@@ -76,15 +76,20 @@ def kernel(sc: Scenario):
         from .kernelgen import kernel_for
 
         law = sc.law
-        k = _KERNELS[key] = kernel_for(registry.get_plant(sc.model.plant), law, len(signal_names(law)))
+        k = _KERNELS[key] = _compiled(law, lambda: kernel_for(registry.get_plant(sc.model.plant), law))
     return k
 
 
 def _run(kern, law: registry.Law, *args) -> int:
-    """``kern.run(*args)``; numba's compilation errors (a law whose compiled functions do not
-    fit the interface) become a one-line ParameterError naming the law."""
+    """``kern.run(*args)``."""
+    return kern.run(*args)
+
+
+def _compiled(law: registry.Law, make):
+    """``make()``, numba's compilation errors (a law whose compiled functions do not fit the
+    interface) as a one-line ParameterError naming the law."""
     try:
-        return kern.run(*args)
+        return make()
     except Exception as err:  # noqa: BLE001 - only numba's own errors are translated
         from numba.core.errors import NumbaError
 
@@ -408,12 +413,15 @@ class SimulationResult:
     reads the flat dict only (a property test, a falsifier's objective) does not pay for it."""
 
     def __init__(self, scenario: Scenario, status: str, metrics: dict[str, Any] | None,
-                 signals: dict[str, np.ndarray], flat: dict[str, Any] | None = None):
+                 signals: dict[str, np.ndarray], flat: dict[str, Any] | None = None,
+                 law_failure: str | None = None):
         self.scenario = scenario
         self.status = status
         self._metrics = metrics
         self.signals = signals
         self.flat = {} if flat is None else flat
+        #: With the statuses law-error and law-nonfinite: what the law did, where and when.
+        self.law_failure = law_failure
 
     @property
     def metrics(self) -> dict[str, Any]:
@@ -459,12 +467,40 @@ def simulate(sc: Scenario, record: bool = True, monitors: MonitorSet | None = No
     rows = _record_rows(sc, len(sig)) if record else 0
     rec = np.full((rows, len(sig)), np.nan)
     M = np.zeros((1, len(names) + (L.N_MON_OUT if monitors is not None else 0)))
-    n = _run(k, law, pk.P, pk.L, rec, M, 0, 1)
+    F = np.zeros((1, L.N_FAIL))
+    n = _run(k, law, pk.P, pk.L, rec, M, 0, 1, F)
     signals = dict(zip(sig, rec[:n].T.copy()))  # one copy; each signal a contiguous row of it
     flat = flat_metrics(M[0, :len(names)], names, sc)
     if monitors is not None:
         flat.update(monitors.outputs(M[0, len(names):], sc))
-    return SimulationResult(sc, flat["status"], None, signals, flat)
+    failure = None
+    if flat["status"] in ("law-error", "law-nonfinite"):
+        failure = law_failure(law, pk.L, F[0], flat["status"], flat["t_event"])
+    return SimulationResult(sc, flat["status"], None, signals, flat, failure)
+
+
+def law_failure(law: registry.Law, records: np.ndarray, inputs: np.ndarray, status: str, t: float) -> str:
+    """What a failed law did, in one line: the kernel keeps the failing call's inputs (``inputs``:
+    meas, ref, the law's states; maglev.loop.W_FAIL), and the law's own Python code is called
+    again with them here to name the exception and its message (compiled code cannot carry
+    them), or the non-finite outputs."""
+    nl = law.n_states
+    meas = inputs[:6].copy()
+    ref = inputs[6:9].copy()
+    xs = inputs[9:9 + nl].copy()
+    dxs = np.zeros(nl)
+    out = np.zeros(2 + 2 * registry.NDIAG_MAX)
+    lp = records.view(np.recarray)[0]
+    where = f"law {law.name!r} ({law.origin}) at t = {t:.9g} s"
+    try:
+        law.control.py_func(t, meas, ref, lp, xs, dxs, out)
+    except Exception as err:  # noqa: BLE001 - the law's own failure, reported, not raised
+        text = " ".join(str(err).split())[:300]
+        return f"{where}: {type(err).__name__}: {text}" if text else f"{where}: {type(err).__name__}"
+    if status == "law-error":
+        return f"{where}: raised in compiled code (not reproduced by its Python code, e.g. an index out of bounds)"
+    return (f"{where}: commands ({out[0]:.6g}, {out[1]:.6g}) A, state rates ("
+            + ", ".join(f"{v:.6g}" for v in dxs) + ")")
 
 
 def error_metrics(law: registry.Law, err: BaseException | str) -> dict[str, Any]:

@@ -22,7 +22,7 @@ __all__ = ["write_outputs", "summarize", "render_readme", "draw_figures", "CHECK
 CHECK_SAMPLES = 4
 _STATUS_COLORS = {"ok": "tab:green", "contact": "tab:red", "drop": "tab:blue", "diverged": "tab:purple",
                   "step-limit": "tab:brown", "no-liftoff": "tab:olive", "law-nonfinite": "tab:gray",
-                  "wall-limit": "tab:pink", "error": "black",
+                  "wall-limit": "tab:pink", "law-error": "tab:red", "error": "black",
                   "threshold": "tab:orange"}
 
 

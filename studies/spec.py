@@ -32,7 +32,7 @@ Sobol sensitivity indices. Format (every key but ``question`` and ``dimensions``
     primary = "peak_error_pct_after_fault_1"
 
     [failure]                          # default: any status but ok
-    statuses = ["contact", "drop", "diverged", "step-limit", "no-liftoff", "law-nonfinite", "wall-limit", "error"]
+    statuses = ["contact", "drop", "diverged", "step-limit", "no-liftoff", "law-nonfinite", "wall-limit", "law-error", "error"]
     metric = "tail_error_m_1"          # optional: also a failure when this metric is above
     above = 6e-4                       # the threshold (or NaN)
 

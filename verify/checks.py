@@ -24,7 +24,7 @@ STOPPED_MARGIN = -10.0
 
 #: Ends of a run short of its horizon (physical, or a law with no finite command at its first
 #: step): every status but ok and the two below.
-PHYSICAL_STOPS = ("contact", "drop", "no-liftoff", "diverged", "law-nonfinite")
+PHYSICAL_STOPS = ("contact", "drop", "no-liftoff", "diverged", "law-nonfinite", "law-error")
 #: Runs that say nothing about the claim: the integrator could not meet its tolerance within its
 #: budget of steps (step-limit) or of wall-clock time (wall-limit), or the core refused the
 #: scenario (error). Counted and reported, never taken as a success or as a counterexample.

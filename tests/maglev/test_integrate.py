@@ -93,8 +93,13 @@ def observe(kind, t0, h, t_stop, y0, y1, K, n, c):
 
 
 @nb.njit(cache=False)
+def halted(c):
+    return 0
+
+
+@nb.njit(cache=False)
 def _run(data, y, atol, opt, stats, log):
-    return I.solve(f, seg, events, event_rates, on_event, observe, (data, log), y, 0.0, atol, opt, stats)
+    return I.solve(f, seg, events, event_rates, on_event, observe, halted, (data, log), y, 0.0, atol, opt, stats)
 
 
 def run(problem, y0, t_end, method="auto", rtol=1e-8, atol=1e-12, n_events=0, max_steps=10**7, dt=0.0,

@@ -42,7 +42,8 @@ _EXPERIMENTS = ((1, 1), (1, 2), (2, 1), (2, 2))
 #: What each physical stop of a run (verify/checks.py: PHYSICAL_STOPS) means, in words.
 _STOP_WORDS = {"contact": "a magnet hit the track", "drop": "a magnet fell back onto its skids",
                "no-liftoff": "a magnet never lifted off its skids", "diverged": "the state blew up",
-               "law-nonfinite": "the law's first command or state rate was not finite"}
+               "law-nonfinite": "the law returned a command or state rate that was not finite",
+               "law-error": "the law's code raised (an exception, an index out of bounds)"}
 
 
 # ---------------------------------------------------------------------------------------------

@@ -1,0 +1,127 @@
+"""The compiled kernel's entry points: integrator, events, observer, monitors and run driver, for
+every plant and every law.
+
+Nothing here depends on a law or a plant: they are reached through their units' addresses
+(``fns``, :mod:`maglev.abi`), and a law's parameter record arrives as bytes (``L``, one row per
+trajectory: ``records.view(np.uint8)``). So this module is compiled once per installation and
+cached; a new law compiles only its own unit.
+
+numba caches a function by its own file and invalidates it only when that file changes, not when
+a function it calls changes in another module. :mod:`maglev.kernelgen` therefore copies this file
+verbatim into the kernel cache, under a name that carries a hash of every core source compiled
+into it, and imports the copy: an edit anywhere in the core gives a new name, and nothing stale
+is loaded. This file itself is never compiled in place (it is read as text, and linted, tested
+and read like any other module).
+
+Shapes: ``P`` (n,) PARAM_DTYPE records; ``L`` (n, law record bytes) uint8; ``rec`` (rows, signals)
+float64, the recorded signals of the first trajectory of a call (no rows: none); ``M`` (n,
+metrics) float64; ``F`` (n, N_FAIL) float64, a failed law's inputs; ``fns`` (N_FNS,) int64.
+"""
+
+import sys
+
+import numba as nb
+import numpy as np
+
+import maglev.integrate as _int
+import maglev.loop as _loop
+import maglev.signals as _sig
+
+# Compiled functions passed as values are reached as module attributes (a bare global dispatcher
+# is lowered as a pointer to the Python object, which makes the caller uncacheable).
+_this = sys.modules[__name__]
+
+
+@_int.leaf
+def observe(kind, t0, h, t_stop, y0, y1, K, n, c):
+    return _loop.observe(_loop.closed_loop_rhs, kind, t0, h, t_stop, y0, y1, K, n, c)
+
+
+@_int.leaf
+def observe_nothing(kind, t0, h, t_stop, y0, y1, K, n, c):
+    return 0
+
+
+@nb.njit(cache=True, nogil=True)
+def run(P, L, rec, M, F, first, last, fns):
+    """Trajectories first..last-1: metrics into M, a failed law's inputs into F; signals of the
+    first into rec (if it has rows). Releases the GIL: threads run disjoint ranges of one batch
+    in parallel."""
+    rows = 0
+    for i in range(first, last):
+        sub = rec if i == first else rec[:0]
+        r = _loop.run_one(_loop.closed_loop_rhs, _loop.segment, _this.observe, P[i], L[i], sub, M[i], F[i], fns)
+        if i == first:
+            rows = r
+    return rows
+
+
+@nb.njit(cache=True, nogil=True)
+def run_integration_only(P, L, M, F, fns):
+    """Trajectory 0 with an observer that does nothing: the integration alone (status and the
+    solver's counts in M are valid, the metrics are not). For the bench, which splits a run's
+    cost into integration, observation and Python."""
+    rec = np.zeros((0, 1))
+    _loop.run_one(_loop.closed_loop_rhs, _loop.segment, _this.observe_nothing, P[0], L[0], rec, M[0], F[0], fns)
+
+
+@nb.njit(cache=True)
+def prepare(P, L, w, ms, y, fns):
+    """The state, work array and observer state the kernel starts from (for an outside
+    integrator: the oracle)."""
+    _loop.prologue((P[0], L[0], w, ms, np.zeros((0, 1)), fns), y)
+
+
+@nb.njit(cache=True)
+def segment_at(P, L, w, ms, t, y, fns):
+    """Start a segment at t as the kernel does (the sample due at t, if any, applied to y and
+    w); returns the next breakpoint."""
+    return _loop.segment(t, y, (P[0], L[0], w, ms, np.zeros((0, 1)), fns))
+
+
+@nb.njit(cache=True)
+def rhs_w(P, L, w, ms, t, y, dy, fns):
+    """The closed loop's vector field at (t, y) in the segment w was started for; the law's and
+    the plant's outputs stay in w. Returns the law's failure status (0: none)."""
+    c = (P[0], L[0], w, ms, np.zeros((0, 1)), fns)
+    w[_loop.W_HALT] = 0.0
+    _loop.closed_loop_rhs(t, y, dy, c)
+    return int(w[_loop.W_HALT])
+
+
+@nb.njit(cache=True)
+def lyapunov_at(P, L, w, t, y, fns):
+    """V of the law's certificate at (t, y), after rhs_w at the same point."""
+    c = (P[0], L[0], w, np.zeros(1), np.zeros((0, 1)), fns)
+    p = P[0]
+    w[_loop.W_TRUTH] = w[_loop.W_EX + _loop.E_W1]
+    w[_loop.W_TRUTH + 1] = w[_loop.W_EX + _loop.E_W2]
+    w[_loop.W_TRUTH + 2] = p.m1
+    w[_loop.W_TRUTH + 3] = p.m2
+    _loop._exact_measurement(p, w, y)
+    npl = p.n_plant
+    return _loop._lyapunov(c, t, w[_loop.W_MEAS:_loop.W_MEAS + 6], w[_loop.W_REF:_loop.W_REF + 3],
+                           y[npl:npl + p.n_law], w[_loop.W_TRUTH:_loop.W_TRUTH + 4])
+
+
+@nb.njit(cache=True)
+def plant_at(P, L, w, t, tseg, y, i1, i2, dy, fns):
+    """The plant's vector field at (t, y) with the coil-current commands i1, i2 (the law
+    bypassed; faults and limits act as in the closed loop): for linearisations."""
+    c = (P[0], L[0], w, np.zeros(1), np.zeros((0, 1)), fns)
+    p = P[0]
+    w[_loop.W_TSEG] = tseg
+    _loop.exogenous(p, w, t, tseg)
+    _loop._actuator(p, w, i1, i2)
+    _loop._deriv(c, t, y, w[_loop.W_PACT:_loop.W_PACT + 4], w[_loop.W_EX + _loop.E_ZG1:_loop.W_EX + _loop.E_ZG1 + 4],
+                 dy, w[_loop.W_PAUX:_loop.W_PAUX + 4])
+
+
+@nb.njit(cache=True)
+def next_breakpoint(P, t):
+    return _sig.next_breakpoint(P[0], t)
+
+
+@nb.njit(cache=True)
+def track_at(P, w, t):
+    return _sig.track(P[0], w[_loop.W_TRACK:], t)

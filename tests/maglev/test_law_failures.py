@@ -1,0 +1,110 @@
+"""A user's law that misbehaves mid-run is a result with a status, never a crash or a wrong status.
+
+Each law here is a file of its own (compiled as a unit of its own: seconds, not the kernel), and
+each misbehaves from t = 1 s of a 3-s run, after a second of ordinary control (a constant holding
+current), so that the failure is met inside the integration, not at the first command:
+
+* ``raise ValueError`` -> ``law-error`` at t ~ 1 s, with the exception's type and message;
+* an index past the end of ``out`` (bounds-checked) -> ``law-error``, and the process lives;
+* a NaN command -> ``law-nonfinite`` at t ~ 1 s (it once ended ``step-limit`` after 39 steps);
+* a law that takes milliseconds per call (from t = 0) -> ``wall-limit`` within the budget (the
+  clock was read once every 256 step attempts, so a short slow run ended past its budget).
+"""
+
+from __future__ import annotations
+
+import textwrap
+
+import pytest
+
+from maglev import Scenario, simulate
+from maglev.cli import main
+from maglev.simulate import simulate_batch
+
+_LAW = """\
+import math
+from dataclasses import dataclass
+from maglev.registry import Law, law_function
+from maglev.sections import Section, param
+
+@dataclass(frozen=True)
+class P(Section):
+    SECTION = "{name}"
+    spin: float = param(0.0, "1", "busy iterations per call", ("range", 0.0, 1e9))
+
+@law_function
+def control(t, meas, ref, lp, xs, dxs, out):
+    out[0] = 37.0
+    out[1] = 37.0
+    if t >= {t_fail}:
+{failure}
+
+LAW = Law(name="{name}", params=P, control=control)
+"""
+
+#: What each law does from t = 1 s (the body of the ``if``).
+FAILURES = {
+    "raises": "raise ValueError('the gain table has no entry here')",
+    "oob": "out[100000000] = 1.0",
+    "nan": "out[0] = math.nan",
+    "slow": """acc = 0.0
+for k in range(int(lp.spin)):
+    acc = acc * 0.999999 + 1e-9
+out[0] = 37.0 + acc * 1e-300""",
+}
+
+
+def _law(tmp_path, kind: str) -> str:
+    name = f"misbehaving_{kind}"
+    f = tmp_path / f"{name}.py"
+    t_fail = 0.0 if kind == "slow" else 1.0
+    f.write_text(_LAW.format(name=name, t_fail=t_fail, failure=textwrap.indent(FAILURES[kind], " " * 8)))
+    return f"{f}:LAW"
+
+
+def _scenario(spec: str, **upd) -> Scenario:
+    return Scenario().with_updates({"controller": spec, "solver.t_end": 3.0, **upd})
+
+
+def test_a_law_that_raises_mid_run_ends_law_error_with_its_message(tmp_path):
+    res = simulate(_scenario(_law(tmp_path, "raises")))
+    assert res.status == "law-error"
+    assert 1.0 <= res.flat["t_event"] < 1.05
+    assert "ValueError" in res.law_failure and "no entry here" in res.law_failure
+    assert "misbehaving_raises" in res.law_failure and "t = 1" in res.law_failure
+    # the run up to its last accepted step is kept: recorded and measured
+    assert res.signals["t"][-1] < res.flat["t_event"] and res.flat["steps"] > 0
+
+
+def test_the_cli_reports_a_law_error_as_a_status_with_exit_0(tmp_path, capsys):
+    code = main(["simulate", "--controller", _law(tmp_path, "raises"), "--t-end", "3"])
+    out, err = capsys.readouterr()
+    assert code == 0 and "Traceback" not in err
+    assert "law-error" in out and "ValueError" in out
+
+
+def test_an_out_of_bounds_write_is_a_law_error_not_a_crash(tmp_path):
+    res = simulate(_scenario(_law(tmp_path, "oob")))
+    assert res.status == "law-error" and 1.0 <= res.flat["t_event"] < 1.05
+    assert "IndexError" in res.law_failure
+
+
+def test_a_nan_command_mid_run_is_law_nonfinite_at_its_time(tmp_path):
+    spec = _law(tmp_path, "nan")
+    res = simulate(_scenario(spec))
+    assert res.status == "law-nonfinite" and 1.0 <= res.flat["t_event"] < 1.05
+    assert "nan" in res.law_failure
+    # a batch says the same
+    assert simulate_batch([_scenario(spec)])[0]["status"] == "law-nonfinite"
+
+
+@pytest.mark.parametrize("budget", [0.05])
+def test_the_wall_clock_budget_holds_for_a_slow_law(tmp_path, budget):
+    """1e7 dependent multiply-adds per call, from t = 0: >= 10 ms on any machine, and even a run
+    that rests on its skids needs tens of evaluations, so it needs several times the budget; with
+    the clock read only every 256 step attempts such a run ended past its budget, with its
+    physical status."""
+    res = simulate(_scenario(_law(tmp_path, "slow"), **{"misbehaving_slow.spin": 1e7, "solver.max_wall_s": budget}),
+                   record=False)
+    assert res.status == "wall-limit"
+    assert res.flat["t_event"] < 3.0
