@@ -99,12 +99,13 @@ NMAX = 24
 METHOD_AUTO, METHOD_TSIT5, METHOD_RODAS4, METHOD_RK4 = 0, 1, 2, 3
 METHODS = ("auto", "tsit5", "rodas4", "rk4")
 
-# Status codes the integrator itself produces (the caller adds its own from 3 upwards... see
-# maglev.loop); 0 is "ran to the end".
+# Status codes the integrator itself produces: 0 is "ran to the end", its own failures are
+# negative; a hook's status (> 0) ends the run and is returned as it is. The caller names them
+# (maglev.loop maps these to its own).
 STATUS_OK = 0
-STATUS_DIVERGED = 3
-STATUS_STEP_LIMIT = 4
-STATUS_WALL_LIMIT = 7   # after loop.STATUS_LAW_NONFINITE = 6
+STATUS_DIVERGED = -1
+STATUS_STEP_LIMIT = -2
+STATUS_WALL_LIMIT = -3
 
 DENSE_TSIT5, DENSE_HERMITE, DENSE_RODAS4 = 0, 1, 2
 

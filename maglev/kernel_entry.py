@@ -23,8 +23,11 @@ import sys
 import numba as nb
 import numpy as np
 
+import maglev.field as _field
 import maglev.integrate as _int
+import maglev.layout as _lay
 import maglev.loop as _loop
+import maglev.observer as _obs
 import maglev.signals as _sig
 
 # Compiled functions passed as values are reached as module attributes (a bare global dispatcher
@@ -34,7 +37,7 @@ _this = sys.modules[__name__]
 
 @_int.leaf
 def observe(kind, t0, h, t_stop, y0, y1, K, n, c):
-    return _loop.observe(_loop.closed_loop_rhs, kind, t0, h, t_stop, y0, y1, K, n, c)
+    return _obs.observe(_field.closed_loop_rhs, kind, t0, h, t_stop, y0, y1, K, n, c)
 
 
 @_int.leaf
@@ -50,7 +53,7 @@ def run(P, L, rec, M, F, first, last, fns):
     rows = 0
     for i in range(first, last):
         sub = rec if i == first else rec[:0]
-        r = _loop.run_one(_loop.closed_loop_rhs, _loop.segment, _this.observe, P[i], L[i], sub, M[i], F[i], fns)
+        r = _loop.run_one(_field.closed_loop_rhs, _field.segment, _this.observe, P[i], L[i], sub, M[i], F[i], fns)
         if i == first:
             rows = r
     return rows
@@ -62,7 +65,7 @@ def run_integration_only(P, L, M, F, fns):
     solver's counts in M are valid, the metrics are not). For the bench, which splits a run's
     cost into integration, observation and Python."""
     rec = np.zeros((0, 1))
-    _loop.run_one(_loop.closed_loop_rhs, _loop.segment, _this.observe_nothing, P[0], L[0], rec, M[0], F[0], fns)
+    _loop.run_one(_field.closed_loop_rhs, _field.segment, _this.observe_nothing, P[0], L[0], rec, M[0], F[0], fns)
 
 
 @nb.njit(cache=True)
@@ -76,7 +79,7 @@ def prepare(P, L, w, ms, y, fns):
 def segment_at(P, L, w, ms, t, y, fns):
     """Start a segment at t as the kernel does (the sample due at t, if any, applied to y and
     w); returns the next breakpoint."""
-    return _loop.segment(t, y, (P[0], L[0], w, ms, np.zeros((0, 1)), fns))
+    return _field.segment(t, y, (P[0], L[0], w, ms, np.zeros((0, 1)), fns))
 
 
 @nb.njit(cache=True)
@@ -84,9 +87,9 @@ def rhs_w(P, L, w, ms, t, y, dy, fns):
     """The closed loop's vector field at (t, y) in the segment w was started for; the law's and
     the plant's outputs stay in w. Returns the law's failure status (0: none)."""
     c = (P[0], L[0], w, ms, np.zeros((0, 1)), fns)
-    w[_loop.W_HALT] = 0.0
-    _loop.closed_loop_rhs(t, y, dy, c)
-    return int(w[_loop.W_HALT])
+    w[_lay.W_HALT] = 0.0
+    _field.closed_loop_rhs(t, y, dy, c)
+    return int(w[_lay.W_HALT])
 
 
 @nb.njit(cache=True)
@@ -94,14 +97,14 @@ def lyapunov_at(P, L, w, t, y, fns):
     """V of the law's certificate at (t, y), after rhs_w at the same point."""
     c = (P[0], L[0], w, np.zeros(1), np.zeros((0, 1)), fns)
     p = P[0]
-    w[_loop.W_TRUTH] = w[_loop.W_EX + _loop.E_W1]
-    w[_loop.W_TRUTH + 1] = w[_loop.W_EX + _loop.E_W2]
-    w[_loop.W_TRUTH + 2] = p.m1
-    w[_loop.W_TRUTH + 3] = p.m2
-    _loop._exact_measurement(p, w, y)
+    w[_lay.W_TRUTH] = w[_lay.W_EX + _lay.E_W1]
+    w[_lay.W_TRUTH + 1] = w[_lay.W_EX + _lay.E_W2]
+    w[_lay.W_TRUTH + 2] = p.m1
+    w[_lay.W_TRUTH + 3] = p.m2
+    _field._exact_measurement(p, w, y)
     npl = p.n_plant
-    return _loop._lyapunov(c, t, w[_loop.W_MEAS:_loop.W_MEAS + 6], w[_loop.W_REF:_loop.W_REF + 3],
-                           y[npl:npl + p.n_law], w[_loop.W_TRUTH:_loop.W_TRUTH + 4])
+    return _field._lyapunov(c, t, w[_lay.W_MEAS:_lay.W_MEAS + 6], w[_lay.W_REF:_lay.W_REF + 3],
+                           y[npl:npl + p.n_law], w[_lay.W_TRUTH:_lay.W_TRUTH + 4])
 
 
 @nb.njit(cache=True)
@@ -110,11 +113,11 @@ def plant_at(P, L, w, t, tseg, y, i1, i2, dy, fns):
     bypassed; faults and limits act as in the closed loop): for linearisations."""
     c = (P[0], L[0], w, np.zeros(1), np.zeros((0, 1)), fns)
     p = P[0]
-    w[_loop.W_TSEG] = tseg
-    _loop.exogenous(p, w, t, tseg)
-    _loop._actuator(p, w, i1, i2)
-    _loop._deriv(c, t, y, w[_loop.W_PACT:_loop.W_PACT + 4], w[_loop.W_EX + _loop.E_ZG1:_loop.W_EX + _loop.E_ZG1 + 4],
-                 dy, w[_loop.W_PAUX:_loop.W_PAUX + 4])
+    w[_lay.W_TSEG] = tseg
+    _field.exogenous(p, w, t, tseg)
+    _field._actuator(p, w, i1, i2)
+    _field._deriv(c, t, y, w[_lay.W_PACT:_lay.W_PACT + 4], w[_lay.W_EX + _lay.E_ZG1:_lay.W_EX + _lay.E_ZG1 + 4],
+                 dy, w[_lay.W_PAUX:_lay.W_PAUX + 4])
 
 
 @nb.njit(cache=True)
@@ -124,4 +127,4 @@ def next_breakpoint(P, t):
 
 @nb.njit(cache=True)
 def track_at(P, w, t):
-    return _sig.track(P[0], w[_loop.W_TRACK:], t)
+    return _sig.track(P[0], w[_lay.W_TRACK:], t)

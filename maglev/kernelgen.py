@@ -48,14 +48,17 @@ import numpy as np
 
 from . import abi as A
 from . import integrate as _integrate  # noqa: F401 - the core is imported before it is hashed
-from . import loop as L
+from . import loop as _loop  # noqa: F401
+from . import field as _field
+from . import layout as L
 from . import progress
 
 __all__ = ["kernel_for", "cache_root", "source_key", "Kernel", "core_module", "law_unit", "plant_unit"]
 
 _HERE = Path(__file__).resolve().parent
 #: The core's modules compiled into the kernel (the core's key hashes them).
-_CORE_SOURCES = ("abi.py", "integrate.py", "signals.py", "loop.py", "kernel_entry.py", "kernelgen.py")
+_CORE_SOURCES = ("abi.py", "integrate.py", "signals.py", "layout.py", "field.py", "events.py", "recorder.py",
+                 "monitoring.py", "observer.py", "loop.py", "kernel_entry.py")
 #: The core's sources as this process imported them (see the module docstring).
 _CORE_BYTES = tuple((_HERE / name).read_bytes() for name in _CORE_SOURCES)
 _UNIT_LAW = (_HERE / "unit_law.py").read_text()
@@ -292,6 +295,21 @@ class Kernel:
         self.fns[A.F_LYAPUNOV] = self._law_unit.lyapunov.address
         self.fns[A.F_DERIV] = self._plant_unit.deriv.address
         self.fns[A.F_INITIALIZE] = self._plant_unit.initialize.address
+
+    @property
+    def core(self) -> ModuleType:
+        """The core's compiled entry points, for compiled callers (they take ``fns`` last and the
+        law's records as bytes: :meth:`law_bytes`)."""
+        return self._core
+
+    #: The closed loop's vector field ``rhs(t, y, dy, c)`` with ``c = (P[i], law_bytes(L)[i], w,
+    #: ms, rec, fns)``: what every solver of the bench integrates.
+    rhs = _field.closed_loop_rhs
+
+    @staticmethod
+    def law_bytes(records: np.ndarray) -> np.ndarray:
+        """A law's records as the core takes them."""
+        return _as_bytes(records)
 
     def _entry(self, name: str):
         """A core entry point; its first call in an installation is said on stderr."""

@@ -3,10 +3,10 @@
 The core's half of the Signal Temporal Logic monitors of ``verify/stl.py``. A :class:`Program`
 is a list of :class:`Atom` s; an atom is an 'always' (the minimum) or an 'eventually' (the
 maximum), over the samples of a window, of an arithmetic expression of one sample's signals,
-written for the kernel's stack machine (:data:`maglev.loop.MOP_SIG` ...). The kernel evaluates
-the atoms while it integrates (:func:`maglev.loop._mon_step`), with or without recorded
+written for the kernel's stack machine (:data:`maglev.layout.MOP_SIG` ...). The kernel evaluates
+the atoms while it integrates (:func:`maglev.monitoring._mon_step`), with or without recorded
 signals, and returns each atom's value in the monitors' block of the metric vector
-(:data:`maglev.loop.MONITOR_METRICS`).
+(:data:`maglev.layout.MONITOR_METRICS`).
 
 What the samples are (the trace the atoms are computed on; ``verify/stl.py`` gives RTAMT the
 same one):
@@ -19,7 +19,7 @@ same one):
   horizon, which must be a whole number of samples): sample k is the row the recorder writes at
   t_k with ``solver.record_dt = dt``; an atom's window is a range of sample indices lo..hi.
 
-Each sample is the row the recorder would write there (:func:`maglev.loop._record`'s values). A
+Each sample is the row the recorder would write there (:func:`maglev.recorder._record`'s values). A
 run that ends before its horizon holds its final state to the horizon: on the grid, for every
 sample after its end; at the accepted points, for every window that meets [t_final, t_end].
 ``v_rise`` (:data:`DERIVED_SIGNALS`) is V minus its running minimum since the current segment
@@ -35,7 +35,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from . import loop as L
+from . import layout as L
 from .errors import ParameterError
 
 __all__ = ["Atom", "Program", "MonitorSet", "DERIVED_SIGNALS", "signal_columns", "grid", "pack_fields",
@@ -49,7 +49,7 @@ OPCODES = {"sig": L.MOP_SIG, "const": L.MOP_CONST, "add": L.MOP_ADD, "sub": L.MO
            "div": L.MOP_DIV, "abs": L.MOP_ABS, "neg": L.MOP_NEG, "min": L.MOP_MIN, "max": L.MOP_MAX}
 _ARITY = {L.MOP_SIG: 0, L.MOP_CONST: 0, L.MOP_ABS: 1, L.MOP_NEG: 1}
 
-#: What each core signal needs beyond the state (maglev.loop.MON_NEED_*).
+#: What each core signal needs beyond the state (maglev.layout.MON_NEED_*).
 _CORE_NEED = {
     "t": 0, "z1": 0, "z2": 0, "v1": 0, "v2": 0,
     "gap1": L.MON_NEED_EXO, "gap2": L.MON_NEED_EXO, "x_d": L.MON_NEED_EXO, "varpi1": L.MON_NEED_EXO,
@@ -147,8 +147,8 @@ _LAST: tuple = (None, None, None)  # the latest call's (program, law's key, fiel
 
 
 def pack_fields(program: Program, law) -> dict[str, Any]:
-    """The parameter-record fields (``mon_*`` of :data:`maglev.loop.PARAM_DTYPE`) of a program,
-    each atom packed as a chain of terms (:data:`maglev.loop.MON_HEAD`; cached: the scenarios of
+    """The parameter-record fields (``mon_*`` of :data:`maglev.layout.PARAM_DTYPE`) of a program,
+    each atom packed as a chain of terms (:data:`maglev.layout.MON_HEAD`; cached: the scenarios of
     a batch mostly share their programs, mostly the same object, which is recognised before the
     program is hashed)."""
     global _LAST

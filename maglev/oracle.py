@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from . import loop as L
+from . import layout as L
 from .params import Scenario
 from .simulate import kernel, pack
 
@@ -95,9 +95,11 @@ def oracle(sc: Scenario, t_eval, method: str = ORACLE_METHOD, rtol: float = ORAC
     dy = np.zeros(24)
     yfull = np.zeros(24)
 
+    rhs_w, Lb, fns = k.core.rhs_w, k.law_bytes(Lr), k.fns  # the compiled entry itself: no wrapper per call
+
     def rhs(t, yy):
         yfull[:n] = yy
-        k.rhs_w(P, Lr, w, ms, t, yfull, dy)
+        rhs_w(P, Lb, w, ms, t, yfull, dy, fns)
         return dy[:n].copy()
 
     def gaps_at(t, yy):

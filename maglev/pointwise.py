@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from . import loop as L
+from . import layout as L
 from .integrate import NMAX
 from .params import Scenario
 from .simulate import kernel, pack

@@ -1,7 +1,7 @@
 """Signals that depend on time alone: the reference x_d (eq 16), the faults varpi_j(t) (eqs 14,
 18), the guideway z_g(t) (eq 1), the sensor noise, and the schedule of breakpoints.
 
-Every function reads the closed loop's parameter record ``p`` (:data:`maglev.loop.PARAM_DTYPE`)
+Every function reads the closed loop's parameter record ``p`` (:data:`maglev.layout.PARAM_DTYPE`)
 by field name. A jump of the right-hand side (fault onset, step command, intermittent window,
 sample instant) is decided by the *segment time* ``ts``, a time strictly inside the current
 integration segment, so that the integrator, which stops exactly at every breakpoint

@@ -19,7 +19,7 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from . import integrate as I
-from . import loop as L
+from . import layout as L
 from . import registry
 from .errors import ParameterError
 from .laws.passive import holding_current_a
@@ -245,6 +245,28 @@ def _arrays(rows: list[tuple[tuple, tuple]], law_dtype: np.dtype) -> tuple[np.nd
             np.array([r[1] for r in rows], dtype=law_dtype))
 
 
+#: Packed records of the scenarios run one at a time lately (a scenario is frozen, so its records
+#: never change: a scenario simulated again, as a bench or a study of one case does, is packed
+#: once). Keyed by identity, holding the scenario so that the identity stays its own.
+_PACKED: dict[int, tuple[Scenario, Packed]] = {}
+_PACKED_MAX = 256
+_PACKED_LOCK = threading.Lock()
+
+
+def _pack_one(sc: Scenario, monitors: MonitorSet | None) -> Packed:
+    if monitors is not None:
+        return pack(sc, monitors)
+    hit = _PACKED.get(id(sc))
+    if hit is not None and hit[0] is sc:
+        return hit[1]
+    pk = pack(sc)
+    with _PACKED_LOCK:
+        if len(_PACKED) >= _PACKED_MAX:
+            _PACKED.pop(next(iter(_PACKED)))
+        _PACKED[id(sc)] = (sc, pk)
+    return pk
+
+
 def pack(scenarios: Sequence[Scenario] | Scenario, monitors: MonitorSet | None = None) -> Packed:
     """The kernel's parameter records for scenarios that share a (plant, law) (with
     ``monitors``, each record carries their program)."""
@@ -361,7 +383,7 @@ def flat_metrics(row: np.ndarray, names: list[str], sc: Scenario) -> dict[str, A
 
 
 #: Times in the JSON output are rounded to 1 ns, the width to which the observer locates events
-#: and crossings (``maglev.loop.LOCATE_TOL_S``): "15.000000000000002" says nothing "15.0" does not.
+#: and crossings (``maglev.layout.LOCATE_TOL_S``): "15.000000000000002" says nothing "15.0" does not.
 TIME_DECIMALS = 9
 _TIME_METRICS = frozenset(("reach_time_s", "settling_time_s", "settling_time_after_fault_s", "infeasible_time_s"))
 
@@ -459,7 +481,7 @@ def simulate(sc: Scenario, record: bool = True, monitors: MonitorSet | None = No
     """Simulate one scenario; with ``record`` also return the decimated signals; with
     ``monitors`` (:class:`maglev.monitor.MonitorSet`) the flat metrics also hold what they
     compute while the kernel integrates."""
-    pk = pack(sc, monitors)
+    pk = _pack_one(sc, monitors)
     law = pk.law
     lay = _layout(law)
     names, sig = lay.metrics, lay.signals
@@ -481,7 +503,7 @@ def simulate(sc: Scenario, record: bool = True, monitors: MonitorSet | None = No
 
 def law_failure(law: registry.Law, records: np.ndarray, inputs: np.ndarray, status: str, t: float) -> str:
     """What a failed law did, in one line: the kernel keeps the failing call's inputs (``inputs``:
-    meas, ref, the law's states; maglev.loop.W_FAIL), and the law's own Python code is called
+    meas, ref, the law's states; maglev.layout.W_FAIL), and the law's own Python code is called
     again with them here to name the exception and its message (compiled code cannot carry
     them), or the non-finite outputs."""
     nl = law.n_states

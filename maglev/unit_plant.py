@@ -15,7 +15,7 @@ from maglev.plants import design_deriv as plant_deriv  # noqa: E402
 from maglev.plants import design_initialize as plant_initialize  # noqa: E402
 # -- end of binding ----------------------------------------------------------------------------
 
-from maglev.loop import PARAM_DTYPE  # noqa: E402 - its layout is part of this unit's cache key
+from maglev.layout import PARAM_DTYPE  # noqa: E402 - its layout is part of this unit's cache key
 
 _P = nb.from_dtype(PARAM_DTYPE)
 

@@ -6,6 +6,12 @@ are ratios against peers measured in the same run. Nothing here is asserted in t
 
 Sections (``--only`` selects some; ``--quick`` shrinks every sample):
 
+* ``compile``: time to an answer, each in a fresh process as a user meets it: a fresh
+  installation's first ``simulate`` with empty caches (the kernel's core compiles, once per
+  installation), a new law's first run with the core cached (its unit alone compiles), the same
+  law's first run after an edit of one default value, and ``maglev-ftc verify`` (quick) with warm
+  caches (not with ``--quick``). Goals: <= 60 s, <= 10 s, <= 10 s, <= 60 s.
+
 * ``single``: one trajectory, the hold scenario and Experiment 1 case 2, each integrator at the
   loosest tolerance that meets 1e-9 m against a tight oracle (:mod:`verify.peers`): this kernel,
   LSODA compiled in numba (numbalsoda) on the kernel's own vector field, scipy ``solve_ivp``
@@ -45,10 +51,13 @@ from typing import Any, Callable
 
 import numpy as np
 
-SECTIONS = ("single", "batch", "memory", "transients", "agreement", "external-law", "testing", "runner", "lmi",
-            "stl")
+SECTIONS = ("compile", "single", "batch", "memory", "transients", "agreement", "external-law", "testing", "runner",
+            "lmi", "stl")
 
 GOALS = {
+    "first_simulate_s": 60.0,           # a fresh installation's first `simulate`, caches empty
+    "law_compile_s": 10.0,              # a new law's first run (its unit), the core cached
+    "verify_quick_s": 60.0,             # `maglev-ftc verify` (quick), caches warm
     "single_vs_numbalsoda": 2.0,        # numbalsoda time / kernel time, same accuracy
     "single_vs_solve_ivp": 100.0,       # fastest solve_ivp time / kernel time
     "batch_traj_s_per_s": 20000.0,      # default tolerances, all cores
@@ -81,6 +90,83 @@ def _median(fn: Callable[[], Any], repeats: int) -> float:
 # ---------------------------------------------------------------------------------------------
 # Sections
 # ---------------------------------------------------------------------------------------------
+
+
+# ---------------------------------------------------------------------------------------------
+# Time to an answer: compiles and verify, in fresh processes
+# ---------------------------------------------------------------------------------------------
+
+_FIRST_RUN = ("import time; t0 = time.perf_counter(); from maglev import Scenario, simulate; "
+              "r = simulate(Scenario().with_updates({{'solver.t_end': 3.0{extra}}}), record=False); "
+              "print(time.perf_counter() - t0, r.status)")
+
+_BENCH_LAW = """\
+from dataclasses import dataclass
+from maglev.registry import Law, law_function
+from maglev.sections import Section, param
+
+@dataclass(frozen=True)
+class P(Section):
+    SECTION = "benchpd"
+    kp: float = param({kp}, "A/m", "proportional gain", ("range", 0.0, 1e7))
+    kd: float = param(300.0, "A s/m", "derivative gain", ("range", 0.0, 1e7))
+
+@law_function
+def control(t, meas, ref, lp, xs, dxs, out):
+    for j in range(2):
+        e = meas[2 * j] - ref[0]
+        out[j] = 22.2 * meas[4 + j] / 0.012 + lp.kp * e + lp.kd * (meas[2 * j + 1] - ref[1])
+
+LAW = Law(name="benchpd", params=P, control=control)
+"""
+
+
+def _fresh_process(code: str, env: dict[str, str]) -> tuple[float, str, str]:
+    """Wall time of ``python -c code`` in a fresh process, its stdout and stderr."""
+    t0 = time.perf_counter()
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=3600)
+    wall = time.perf_counter() - t0
+    if res.returncode != 0:
+        raise RuntimeError(f"bench compile: the child failed: {res.stderr.strip().splitlines()[-1:]}")
+    return wall, res.stdout, res.stderr
+
+
+def _compile_lines(stderr: str) -> list[str]:
+    return [ln for ln in stderr.splitlines() if ln.startswith("maglev-ftc: compiled")]
+
+
+def bench_compile(quick: bool) -> dict[str, Any]:
+    root = Path(tempfile.mkdtemp(prefix="maglev-bench-cache-"))
+    env = {**os.environ, "MAGLEV_FTC_CACHE_DIR": str(root)}
+    env.pop("NUMBA_CACHE_DIR", None)  # numba caches beside the generated modules, in root
+    load0 = _load()
+    cold, _, err = _fresh_process(_FIRST_RUN.format(extra=""), env)
+    warm, _, _ = _fresh_process(_FIRST_RUN.format(extra=""), env)
+    law = root / "bench_law.py"
+    spec = f"{law}:LAW"
+    law.write_text(_BENCH_LAW.format(kp=2000.0))
+    first_law, _, err_law = _fresh_process(_FIRST_RUN.format(extra=f", 'controller': {spec!r}"), env)
+    law.write_text(_BENCH_LAW.format(kp=2500.0))  # an edit of one default value
+    edited, _, err_edit = _fresh_process(_FIRST_RUN.format(extra=f", 'controller': {spec!r}"), env)
+    again, _, _ = _fresh_process(_FIRST_RUN.format(extra=f", 'controller': {spec!r}"), env)
+    out: dict[str, Any] = {
+        "first_simulate_s": cold, "first_simulate_compiles": _compile_lines(err),
+        "cached_simulate_s": warm,
+        "new_law_first_run_s": first_law, "new_law_compiles": _compile_lines(err_law),
+        "edited_law_first_run_s": edited, "edited_law_compiles": _compile_lines(err_edit),
+        "law_cached_run_s": again,
+        "note": "each a fresh Python process (import included); first_simulate: empty caches (a fresh "
+                "installation); the laws: the core cached, the law's unit compiled",
+        "load_avg_before": load0, "load_avg": _load()}
+    if not quick:
+        with tempfile.TemporaryDirectory(prefix="maglev-bench-verify-") as tmp:
+            t0 = time.perf_counter()
+            res = subprocess.run([sys.executable, "-m", "maglev.cli", "-q", "verify", "--out", tmp],
+                                 capture_output=True, text=True, timeout=3600)
+            out["verify_quick_s"] = time.perf_counter() - t0
+            out["verify_quick_exit"] = res.returncode
+            out["verify_note"] = "maglev-ftc verify (quick profile) with this installation's warm caches"
+    return out
 
 
 def bench_single(quick: bool) -> dict[str, Any]:
@@ -283,7 +369,7 @@ def bench_stl(quick: bool) -> dict[str, Any]:
     return measure_monitor_cost(n=300 if quick else 1000, repeats=3 if quick else 5)
 
 
-_RUNNERS = {"single": bench_single, "batch": bench_batch, "memory": bench_memory, "transients": bench_transients,
+_RUNNERS = {"compile": bench_compile, "single": bench_single, "batch": bench_batch, "memory": bench_memory, "transients": bench_transients,
             "agreement": bench_agreement, "external-law": bench_external_law, "testing": bench_testing,
             "runner": bench_runner, "lmi": bench_lmi, "stl": bench_stl}
 
@@ -321,6 +407,22 @@ def headline(doc: dict[str, Any]) -> list[dict[str, Any]]:
 
     def add(what, value, goal, met, unit=""):
         rows.append({"what": what, "measured": value, "unit": unit, "goal": goal, "met": met})
+
+    cp = doc.get("compile")
+    if cp:
+        g = GOALS["first_simulate_s"]
+        add("fresh installation, empty caches: first `simulate` (3 s run), wall", cp["first_simulate_s"],
+            f"<= {g:g} s", cp["first_simulate_s"] <= g, "s")
+        add("... the same, caches warm (a fresh process)", cp["cached_simulate_s"], None, None, "s")
+        g = GOALS["law_compile_s"]
+        add("a new law's first run (its unit compiles; core cached), wall", cp["new_law_first_run_s"],
+            f"<= {g:g} s", cp["new_law_first_run_s"] <= g, "s")
+        add("... after an edit of one of its default values", cp["edited_law_first_run_s"], f"<= {g:g} s",
+            cp["edited_law_first_run_s"] <= g, "s")
+        if "verify_quick_s" in cp:
+            g = GOALS["verify_quick_s"]
+            add("`maglev-ftc verify` (quick), warm caches, wall", cp["verify_quick_s"], f"<= {g:g} s",
+                cp["verify_quick_s"] <= g and cp.get("verify_quick_exit") == 0, "s")
 
     s = doc.get("single")
     if s:

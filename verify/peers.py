@@ -56,7 +56,8 @@ from typing import Any, Callable, Iterable, Mapping
 
 import numpy as np
 
-from maglev import loop as L
+from maglev import field
+from maglev import layout as L
 from maglev.experiments import experiment, hold_scenario
 from maglev.integrate import NMAX
 from maglev.params import Scenario
@@ -371,25 +372,26 @@ def rhs_evaluation_s(sc: Scenario, n: int = 200_000, repeats: int = 5) -> float:
     k = kernel(sc)
     pk = pack(sc)
     nsig = len(signal_names(pk.law))
-    loop = _RHS_LOOPS.get(id(k.rhs))
+    loop = _RHS_LOOPS.get("rhs")
     if loop is None:
-        rhs = k.rhs
+        rhs = field.closed_loop_rhs
 
         @nb.njit
-        def loop(P, Lr, w, ms, y, calls, nsig):
+        def loop(P, Lb, w, ms, y, calls, nsig, fns):
             dy = np.zeros(y.shape[0])
             rec = np.zeros((0, nsig))
             acc = 0.0
             for i in range(calls):  # the time moves, so that no call can be hoisted
-                rhs(1e-3 + i * 1e-12, y, dy, (P[0], Lr[0], w, ms, rec))
+                rhs(1e-3 + i * 1e-12, y, dy, (P[0], Lb[0], w, ms, rec, fns))
                 acc += dy[0]
             return acc
 
-        _RHS_LOOPS[id(k.rhs)] = loop
+        _RHS_LOOPS["rhs"] = loop
     w, ms, y = np.zeros(L.NW), np.zeros(L.NMS), np.zeros(NMAX)
     k.prepare(pk.P, pk.L, w, ms, y)
-    loop(pk.P, pk.L, w, ms, y, 10, nsig)  # compiled before timing
-    return _median_time(lambda: loop(pk.P, pk.L, w, ms, y, n, nsig), repeats)[0] / n
+    Lb = k.law_bytes(pk.L)
+    loop(pk.P, Lb, w, ms, y, 10, nsig, k.fns)  # compiled before timing
+    return _median_time(lambda: loop(pk.P, Lb, w, ms, y, n, nsig, k.fns), repeats)[0] / n
 
 
 def kernel_error(sc: Scenario, rtol: float) -> float:
@@ -508,10 +510,11 @@ def _lsoda_cfunc(sc: Scenario):
 
     k = kernel(sc)
     pk = pack(sc)
-    P, Lr = pk.P, pk.L
+    P, Lr = pk.P, k.law_bytes(pk.L)
+    fns = k.fns
     n = pk.plant.n_states + pk.law.n_states
     nsig = len(signal_names(pk.law))
-    rhs = k.rhs
+    rhs = field.closed_loop_rhs
     B_W, B_MS, B_Y, B_DY, B_S, NBUF, NW, NMS, NM = _B_W, _B_MS, _B_Y, _B_DY, _B_S, _NBUF, L.NW, L.NMS, NMAX
     B_NFEV = _B_NFEV
 
@@ -526,7 +529,7 @@ def _lsoda_cfunc(sc: Scenario):
         rec = nb.carray(data, (0, nsig))  # no rows: the kernel records nothing here
         for j in range(n):
             y[j] = u[j] * s[j]
-        rhs(t, y, dy, (P[0], Lr[0], w, ms, rec))
+        rhs(t, y, dy, (P[0], Lr[0], w, ms, rec, fns))
         for j in range(n):
             du[j] = dy[j] / s[j]
         buf[B_NFEV] += 1.0
@@ -542,17 +545,18 @@ def _lsoda_cfunc_by_address(sc: Scenario):
 
     k = kernel(sc)
     pk = pack(sc)
-    key = ("by-address", k.__name__, pk.P.dtype.descr.__repr__(), pk.L.dtype.descr.__repr__())
+    key = ("by-address", tuple(k.fns), pk.P.dtype.descr.__repr__(), pk.L.dtype.descr.__repr__())
     hit = _LSODA_CFUNCS.get(key)
     if hit is not None:
         return hit
     import numba as nb
     from numbalsoda import address_as_void_pointer, lsoda_sig
 
-    PD, LD = pk.P.dtype, pk.L.dtype
+    PD, LSIZE = pk.P.dtype, pk.L.dtype.itemsize
+    fns = k.fns
     n = pk.plant.n_states + pk.law.n_states
     nsig = len(signal_names(pk.law))
-    rhs = k.rhs
+    rhs = field.closed_loop_rhs
     B_W, B_MS, B_Y, B_DY, B_S, NBUF, NW, NMS, NM = _B_W, _B_MS, _B_Y, _B_DY, _B_S, _NBUF, L.NW, L.NMS, NMAX
     B_NFEV, B_PADDR, B_LADDR = _B_NFEV, _B_PADDR, _B_LADDR
 
@@ -560,7 +564,7 @@ def _lsoda_cfunc_by_address(sc: Scenario):
     def f(t, u, du, data):
         buf = nb.carray(data, (NBUF,))
         pa = nb.carray(address_as_void_pointer(np.int64(buf[B_PADDR])), (1,), dtype=PD)
-        la = nb.carray(address_as_void_pointer(np.int64(buf[B_LADDR])), (1,), dtype=LD)
+        la = nb.carray(address_as_void_pointer(np.int64(buf[B_LADDR])), (1, LSIZE), dtype=np.uint8)
         w = buf[B_W:B_W + NW]
         ms = buf[B_MS:B_MS + NMS]
         y = buf[B_Y:B_Y + NM]
@@ -569,7 +573,7 @@ def _lsoda_cfunc_by_address(sc: Scenario):
         rec = nb.carray(data, (0, nsig))
         for j in range(n):
             y[j] = u[j] * s[j]
-        rhs(t, y, dy, (pa[0], la[0], w, ms, rec))
+        rhs(t, y, dy, (pa[0], la[0], w, ms, rec, fns))
         for j in range(n):
             du[j] = dy[j] / s[j]
         buf[B_NFEV] += 1.0
@@ -588,7 +592,7 @@ def _lsoda_driver():
     B_W, B_MS, B_S, NW, NMS = _B_W, _B_MS, _B_S, L.NW, L.NMS
 
     @nb.njit
-    def drive(segment_at, P, Lr, buf, y, n, funcptr, rtol, t_end, grid, out, mxstep):
+    def drive(segment_at, P, Lr, fns, buf, y, n, funcptr, rtol, t_end, grid, out, mxstep):
         """From (0, y) to t_end, segment by segment between the kernel's breakpoints; the states
         at the grid times into out (rows), y holds the final state. Returns (ok, segments)."""
         w = buf[B_W:B_W + NW]
@@ -600,7 +604,7 @@ def _lsoda_driver():
         segs = 0
         u0 = np.empty(n)
         while t < t_end:
-            b = segment_at(P, Lr, w, ms, t, y)
+            b = segment_at(P, Lr, w, ms, t, y, fns)
             segs += 1
             last = b >= t_end
             # grid times in [t, b) (and b itself in the last segment)
@@ -637,7 +641,7 @@ def _lsoda_driver():
     B_PADDR, B_LADDR, NBUF, NM = _B_PADDR, _B_LADDR, _NBUF, NMAX
 
     @nb.njit(nogil=True)
-    def drive_batch(prepare, segment_at, P, Lr, n, funcptr, scale, rtol, t_end, mxstep, first, last, Y):
+    def drive_batch(prepare, segment_at, P, Lr, fns, n, funcptr, scale, rtol, t_end, mxstep, first, last, Y):
         """Trajectories first..last-1, one after another (the cfunc reads row i's records
         through their addresses); final states into Y[i]. Returns the number that failed.
         Releases the GIL: threads may run disjoint ranges."""
@@ -649,12 +653,12 @@ def _lsoda_driver():
             y = np.zeros(NM)
             Pi = P[i:i + 1]
             Li = Lr[i:i + 1]
-            prepare(Pi, Li, buf[B_W:B_W + NW], buf[B_MS:B_MS + NMS], y)
+            prepare(Pi, Li, buf[B_W:B_W + NW], buf[B_MS:B_MS + NMS], y, fns)
             for j in range(n):
                 buf[B_S + j] = scale[j]
             buf[B_PADDR] = float(Pi.ctypes.data)
             buf[B_LADDR] = float(Li.ctypes.data)
-            ok, _ = drive(segment_at, Pi, Li, buf, y, n, funcptr, rtol, t_end[i], grid, out, mxstep)
+            ok, _ = drive(segment_at, Pi, Li, fns, buf, y, n, funcptr, rtol, t_end[i], grid, out, mxstep)
             if not ok:
                 failed += 1
             for j in range(n):
@@ -674,11 +678,11 @@ def _lsoda_runner(sc: Scenario, rtol: float, grid: np.ndarray | None = None, mxs
 
     k = kernel(sc)
     pk = pack(sc)
-    P, Lr = pk.P, pk.L
+    P, Lr = pk.P, k.law_bytes(pk.L)
     n = pk.plant.n_states + pk.law.n_states
     addr = _lsoda_cfunc(sc).address
     drive = _lsoda_driver()
-    prepare, segment_at = k.prepare, k.segment_at
+    prepare, segment_at, fns = k.core.prepare, k.core.segment_at, k.fns
     scale = _atol_vector(sc, rtol)
     g = np.zeros(0) if grid is None else np.asarray(grid, dtype=float)
     rtol, t_end, mxstep = float(rtol), float(sc.solver.t_end), int(mxstep)
@@ -686,10 +690,10 @@ def _lsoda_runner(sc: Scenario, rtol: float, grid: np.ndarray | None = None, mxs
     def run():
         buf = np.zeros(_NBUF)
         y = np.zeros(NMAX)
-        prepare(P, Lr, buf[_B_W:_B_W + L.NW], buf[_B_MS:_B_MS + L.NMS], y)
+        prepare(P, Lr, buf[_B_W:_B_W + L.NW], buf[_B_MS:_B_MS + L.NMS], y, fns)
         buf[_B_S:_B_S + n] = scale
         out = np.full((len(g), n), np.nan)
-        ok, segs = drive(segment_at, P, Lr, buf, y, n, addr, rtol, t_end, g, out, mxstep)
+        ok, segs = drive(segment_at, P, Lr, fns, buf, y, n, addr, rtol, t_end, g, out, mxstep)
         if not ok:
             raise RuntimeError("LSODA failed (istate <= 0)")
         return out, y[:n].copy(), int(segs), int(buf[_B_NFEV])
@@ -729,7 +733,8 @@ def numbalsoda_batch(scenarios: list[Scenario], rtol: float, threads: Iterable[i
         t_end = np.array([s.solver.t_end for s in scenarios], dtype=float)
         N = len(scenarios)
         Y = np.zeros((N, n))
-        args = (k.prepare, k.segment_at, pk.P, pk.L, n, addr, scale, float(rtol), t_end, 10_000_000)
+        args = (k.core.prepare, k.core.segment_at, pk.P, k.law_bytes(pk.L), k.fns, n, addr, scale, float(rtol), t_end,
+                10_000_000)
 
         def run(n_threads):
             failed = [0]
@@ -829,11 +834,11 @@ def _scipy_solve(sc: Scenario, method: str, rtol: float, grid: np.ndarray | None
     atol = _atol_vector(sc, rtol)
     dy = np.zeros(NMAX)
     ybuf = np.zeros(NMAX)
-    rhs_w = k.rhs_w
+    rhs_w, Lb, fns = k.core.rhs_w, k.law_bytes(Lr), k.fns  # the compiled entry itself: no wrapper per call
 
     def rhs(t, yy):
         ybuf[:n] = yy
-        rhs_w(P, Lr, w, ms, t, ybuf, dy)
+        rhs_w(P, Lb, w, ms, t, ybuf, dy, fns)
         return dy[:n].copy()
 
     t_end = float(sc.solver.t_end)

@@ -121,9 +121,9 @@ def test_times_are_printed_to_the_observers_resolution_and_undefined_metrics_are
     import importlib
 
     S = importlib.import_module("maglev.simulate")
-    from maglev import loop
+    from maglev import layout
 
-    assert 10.0 ** -S.TIME_DECIMALS == loop.LOCATE_TOL_S
+    assert 10.0 ** -S.TIME_DECIMALS == layout.LOCATE_TOL_S
     code, out, err = run(["simulate", "--reference", "step", "--set", "reference.t_command=0", "--json"], capsys)
     doc = json.loads(out)
     assert doc["status"] == "contact"

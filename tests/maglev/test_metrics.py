@@ -32,7 +32,7 @@ CASES = [experiment(1, 2), experiment(2, 2), hold_scenario(), experiment(1, 2).w
 
 #: The observer's own sampling floor, per metric (absolute, relative): what a located extremum
 #: may miss beyond the trajectory's accuracy. Extrema approached at rates below the floor of
-#: maglev.loop.RATE_FLOOR_FACTOR * atol.velocity are not located (a few 1e-12 m measured); the
+#: maglev.layout.RATE_FLOOR_FACTOR * atol.velocity are not located (a few 1e-12 m measured); the
 #: maxima of law outputs are refined parabolically, exact only where the output is smooth.
 FLOOR = {
     "min_gap_m": (2e-10, 0.0),

@@ -2,7 +2,7 @@
 
 maglev.monitor packs an atom (a program of opcode pairs) as a chain of terms: the common
 predicate shapes evaluated directly, any other expression by the kernel's stack machine. The
-kernel's own per-sample function (maglev.loop._mon_apply, called here outside a run) must give
+kernel's own per-sample function (maglev.monitoring._mon_apply, called here outside a run) must give
 exactly what a plain evaluation of the atom's program gives (IEEE doubles, NaN propagating
 through min and max, max(a, b) = -min(-a, -b)), on random expressions of every shape and rows
 with zeros of both signs, infinities and NaNs.
@@ -14,7 +14,8 @@ import random
 import numpy as np
 import pytest
 
-from maglev import loop as L
+from maglev import layout as L
+from maglev import monitoring
 from maglev import monitor as MON
 from maglev.errors import ParameterError
 from maglev.experiments import experiment
@@ -125,10 +126,10 @@ def _kernel_atoms(program, rows) -> list[float]:
     P[0]["n_law"], P[0]["n_diag"] = LAW.n_states, len(LAW.diagnostics)
     p = P[0]
     w = np.zeros(L.NW)
-    L._mon_start(p, w)
+    monitoring._mon_start(p, w)
     for row in rows:
         w[L.W_MON_ROW:L.W_MON_ROW + NCOL] = row
-        L._mon_apply(p, w, 0.0, 0.0)
+        monitoring._mon_apply(p, w, 0.0, 0.0)
     return list(w[L.W_MON_ACC:L.W_MON_ACC + len(program.atoms)])
 
 
