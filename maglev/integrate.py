@@ -148,8 +148,10 @@ _SQRT_EPS = 1.4901161193847656e-08
 #: The compilation flavour of everything called per stage: no NRT (the helpers only index their
 #: arrays and never allocate, so numba's reference counting would be pure overhead: an atomic
 #: incref/decref per array argument per call, numba issue #2345), numpy's error model.
-leaf = nb.njit(cache=False, fastmath=False, error_model="numpy", _nrt=False)
-_jit = nb.njit(cache=False, fastmath=False, error_model="numpy")
+#: Neither is callable from Python (no CPython wrapper): they are only ever called from compiled
+#: code, and the wrappers were a sixth of the core's compile (95 s -> 78 s for its run, same load).
+leaf = nb.njit(cache=False, fastmath=False, error_model="numpy", _nrt=False, no_cpython_wrapper=True)
+_jit = nb.njit(cache=False, fastmath=False, error_model="numpy", no_cpython_wrapper=True)
 
 # ---------------------------------------------------------------------------------------------
 # Tsit5 tableau (Tsitouras 2011, Table 1; b_hat as the difference b - b_hat)

@@ -92,8 +92,9 @@ def cache_root() -> Path:
 
 
 def _module_source(fn) -> bytes:
-    """The source of fn's module as first seen by this process, and fn's own compiled code
-    object (which is what numba compiles, whatever the file says now)."""
+    """The source of fn's module as first seen by this process, fn's own compiled code object
+    (which is what numba compiles, whatever the file says now) and its compile options (bounds
+    checking, the error model: :data:`maglev.registry.law_function`)."""
     name = fn.py_func.__module__
     if name not in _MODULE_BYTES:
         mod = sys.modules[name]
@@ -101,7 +102,8 @@ def _module_source(fn) -> bytes:
             _MODULE_BYTES[name] = Path(inspect.getfile(mod)).read_bytes()
         except (OSError, TypeError):
             _MODULE_BYTES[name] = inspect.getsource(fn.py_func).encode()
-    return _MODULE_BYTES[name] + _code_bytes(fn.py_func.__code__)
+    options = repr(sorted((k, repr(v)) for k, v in getattr(fn, "targetoptions", {}).items())).encode()
+    return _MODULE_BYTES[name] + _code_bytes(fn.py_func.__code__) + options
 
 
 def _code_bytes(code) -> bytes:
@@ -193,25 +195,40 @@ def _import(name: str, path: Path) -> ModuleType:
 
 
 class _FirstUse:
-    """Says on stderr that a module is compiled for the first time in this installation (a
-    marker file beside it records that it was built), and how long that took."""
+    """Says on stderr that a module is being compiled for the first time in this installation
+    (a marker file beside it records that it was built), and how long that took. The line comes
+    once the compile has taken NOTICE_AFTER_S (a unit compiles in about that: a person waiting
+    longer is told why; a compile that fails at once leaves only its error)."""
+
+    NOTICE_AFTER_S = 2.0
 
     def __init__(self, path: Path, what: str):
         self.marker = path.with_suffix(".built")
         self.what = what
         self.first = not self.marker.exists()
         self.t0 = 0.0
+        self.said = threading.Event()
+        self.timer: threading.Timer | None = None
+
+    def _say(self) -> None:
+        self.said.set()
+        progress.notice(f"maglev-ftc: compiling {self.what}, first use ...")
 
     def __enter__(self):
-        if self.first:
-            progress.notice(f"maglev-ftc: compiling {self.what}, first use ...")
         self.t0 = time.perf_counter()
+        if self.first:
+            self.timer = threading.Timer(self.NOTICE_AFTER_S, self._say)
+            self.timer.daemon = True
+            self.timer.start()
         return self
 
     def __exit__(self, exc_type, exc, tb):
+        if self.timer is not None:
+            self.timer.cancel()
         if self.first and exc_type is None:
             dt = time.perf_counter() - self.t0
-            progress.notice(f"maglev-ftc: compiled {self.what} in {dt:.1f} s (cached for later runs)")
+            if self.said.is_set():
+                progress.notice(f"maglev-ftc: compiled {self.what} in {dt:.1f} s (cached for later runs)")
             try:
                 self.marker.write_text(f"{dt:.3f}\n")
             except OSError:
@@ -276,7 +293,10 @@ def source_key(plant, law) -> str:
 
 
 def _as_bytes(records: np.ndarray) -> np.ndarray:
-    """A law's records as the kernel takes them: one row of bytes per trajectory."""
+    """A law's records as the kernel takes them: one row of bytes per trajectory (records given
+    as bytes already pass as they are)."""
+    if records.dtype == np.uint8 and records.ndim == 2 and records.flags.c_contiguous:
+        return records
     rec = np.ascontiguousarray(records)
     return rec.view(np.uint8).reshape(len(rec), rec.dtype.itemsize)
 

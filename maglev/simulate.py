@@ -12,6 +12,7 @@ import functools
 import math
 import operator
 import os
+import re
 import threading
 from dataclasses import dataclass
 from typing import Any, Iterable, Sequence
@@ -95,11 +96,20 @@ def _compiled(law: registry.Law, make):
 
         if not isinstance(err, NumbaError):
             raise
-        lines = [ln.strip() for ln in str(err).splitlines() if ln.strip()]
-        first = next((ln for ln in lines if not ln.startswith(("Failed in", "During:", "File"))), type(err).__name__)
+        first = _numba_reason(str(err)) or type(err).__name__
         raise ParameterError(
             "controller", f"law {law.name!r} ({law.origin}): its compiled functions do not fit the kernel's interface "
             f"control(t, meas, ref, lp, xs, dxs, out) (see maglev.registry): {first[:240]}") from None
+
+
+def _numba_reason(text: str) -> str:
+    """numba's reason for refusing a law, on one line: its colours, its record and array types
+    spelt out in full, and its 'During:' trail removed."""
+    text = re.sub(r"\x1b\[[0-9;]*m", "", text)
+    text = re.sub(r"Record\(\[.*?\], \d+, (?:True|False)\)", "<law record>", text, flags=re.S)
+    text = re.sub(r"Array\((\w+), (\d), '[CAF]', (?:True|False), aligned=(?:True|False)\)", r"\1[\2d]", text)
+    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+    return next((ln for ln in lines if not ln.startswith(("Failed in", "During:", "File", "<source"))), "")
 
 
 def fastest_rate(sc: Scenario) -> float:
@@ -144,6 +154,12 @@ class Packed:
 
     def __len__(self) -> int:
         return len(self.P)
+
+    @functools.cached_property
+    def L_bytes(self) -> np.ndarray:
+        """The law's records as the kernel takes them (one row of bytes per trajectory)."""
+        rec = np.ascontiguousarray(self.L)
+        return rec.view(np.uint8).reshape(len(rec), rec.dtype.itemsize)
 
 
 def _core_values(sc: Scenario, law: registry.Law, plant: registry.PlantModel) -> dict[str, Any]:
@@ -490,7 +506,7 @@ def simulate(sc: Scenario, record: bool = True, monitors: MonitorSet | None = No
     rec = np.full((rows, len(sig)), np.nan)
     M = np.zeros((1, len(names) + (L.N_MON_OUT if monitors is not None else 0)))
     F = np.zeros((1, L.N_FAIL))
-    n = _run(k, law, pk.P, pk.L, rec, M, 0, 1, F)
+    n = _run(k, law, pk.P, pk.L_bytes, rec, M, 0, 1, F)
     signals = dict(zip(sig, rec[:n].T.copy()))  # one copy; each signal a contiguous row of it
     flat = flat_metrics(M[0, :len(names)], names, sc)
     if monitors is not None:

@@ -132,6 +132,7 @@ def _fresh_process(code: str, env: dict[str, str]) -> tuple[float, str, str]:
 
 
 def _compile_lines(stderr: str) -> list[str]:
+    """The compiles a child said it did (only those that took longer than a notice's delay)."""
     return [ln for ln in stderr.splitlines() if ln.startswith("maglev-ftc: compiled")]
 
 

@@ -43,3 +43,83 @@ def test_the_integration_alone_takes_the_full_runs_steps():
     bare, full = flat_metrics(M[0], names, sc), simulate(sc, record=False).flat
     for key in ("steps", "rejected_steps", "rhs_evaluations", "jacobian_evaluations", "t_event"):
         assert bare[key] == full[key], key
+
+
+_DOWNSTREAM_LAW = """\
+from dataclasses import dataclass
+from maglev.registry import Law, law_function
+from maglev.sections import Section, param
+
+@dataclass(frozen=True)
+class P(Section):
+    SECTION = "downstreampd"
+    kp: float = param({kp}, "A/m", "proportional gain", ("range", 0.0, 1e7))
+
+@law_function
+def control(t, meas, ref, lp, xs, dxs, out):
+    for j in range(2):
+        out[j] = 22.2 * meas[4 + j] / 0.012 + lp.kp * (meas[2 * j] - ref[0]) + 300.0 * (meas[2 * j + 1] - ref[1])
+
+LAW = Law(name="downstreampd", params=P, control=control)
+"""
+
+
+def _first_run(folder, env):
+    import subprocess
+    import sys
+    import time
+
+    code = ("import sys; sys.path.insert(0, %r); from maglev import Scenario, simulate; "
+            "print(simulate(Scenario().with_updates({'controller': 'downstream_pkg.law:LAW', 'solver.t_end': 3.0}), "
+            "record=False).status)" % str(folder))
+    t0 = time.perf_counter()
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=900)
+    assert res.returncode == 0, res.stderr[-2000:]
+    return time.perf_counter() - t0, res.stderr
+
+
+def test_a_downstream_law_package_edited_compiles_its_unit_alone(tmp_path):
+    """A new law package in a temporary directory: its first run compiles its unit (and the
+    kernel's core, if this cache has never held it); after an edit of one default value, the
+    next run compiles the law's unit and nothing else: one new compiled module, the law's (each
+    compiled module leaves a ``.built`` marker beside it in the cache). The wall times are
+    printed for the log, not asserted (the bench measures them)."""
+    import os
+
+    pkg = tmp_path / "downstream_pkg"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    kernels = K.cache_root() / "kernels"
+    env = {**os.environ, "MAGLEV_FTC_CACHE_DIR": str(K.cache_root())}
+
+    def built():
+        return {m.name for m in kernels.glob("*.built")}
+
+    (pkg / "law.py").write_text(_DOWNSTREAM_LAW.format(kp=2000.0))
+    first, _ = _first_run(tmp_path, env)
+    before = built()
+    assert any(name.startswith("maglev_law_downstreampd_") for name in before)
+    (pkg / "law.py").write_text(_DOWNSTREAM_LAW.format(kp=2500.0))
+    edited, err = _first_run(tmp_path, env)
+    new = built() - before
+    assert len(new) == 1 and next(iter(new)).startswith("maglev_law_downstreampd_"), (new, err)
+    again, _ = _first_run(tmp_path, env)
+    assert built() - before == new  # cached now: nothing compiled
+    print(f"downstream law: first run {first:.1f} s, after an edit {edited:.1f} s, cached {again:.1f} s")
+
+
+def test_a_compile_that_takes_long_is_said_on_stderr_with_its_time(tmp_path, monkeypatch, capsys):
+    """The first use of a module says so once its compile has taken NOTICE_AFTER_S (here 0 s),
+    and how long it took; a module already built says nothing."""
+    monkeypatch.setattr(K._FirstUse, "NOTICE_AFTER_S", 0.0)
+    path = tmp_path / "unit.py"
+    with K._FirstUse(path, "the law 'x'"):
+        import time
+
+        time.sleep(0.2)  # the timer thread speaks meanwhile
+    err = capsys.readouterr().err.splitlines()
+    assert err[0] == "maglev-ftc: compiling the law 'x', first use ..."
+    assert err[1].startswith("maglev-ftc: compiled the law 'x' in ") and path.with_suffix(".built").exists()
+    with K._FirstUse(path, "the law 'x'"):
+        pass
+    assert capsys.readouterr().err == ""

@@ -169,9 +169,11 @@ _HEADER = """
 
 
 def _run_cli(argv, capsys):
+    """The exit code and stderr, less the progress lines of a law's first compile (said when it
+    takes a while: under load, a unit's compile does)."""
     code = main(argv)
     err = capsys.readouterr().err
-    return code, err
+    return code, "".join(ln for ln in err.splitlines(keepends=True) if not ln.startswith("maglev-ftc: compil"))
 
 
 def test_unknown_law(capsys):

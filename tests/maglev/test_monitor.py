@@ -11,6 +11,7 @@ with zeros of both signs, infinities and NaNs.
 import math
 import random
 
+import numba as nb
 import numpy as np
 import pytest
 
@@ -124,13 +125,21 @@ def _kernel_atoms(program, rows) -> list[float]:
     for name, value in MON.pack_fields(program, LAW).items():
         P[0][name] = value
     P[0]["n_law"], P[0]["n_diag"] = LAW.n_states, len(LAW.diagnostics)
-    p = P[0]
     w = np.zeros(L.NW)
-    monitoring._mon_start(p, w)
-    for row in rows:
-        w[L.W_MON_ROW:L.W_MON_ROW + NCOL] = row
-        monitoring._mon_apply(p, w, 0.0, 0.0)
+    _apply_rows(P, w, np.array(rows, dtype=float).reshape(len(rows), NCOL))
     return list(w[L.W_MON_ACC:L.W_MON_ACC + len(program.atoms)])
+
+
+@nb.njit(cache=False)
+def _apply_rows(P, w, rows):
+    """The kernel's own functions, called from compiled code as the kernel calls them (they
+    have no Python wrapper)."""
+    p = P[0]
+    monitoring._mon_start(p, w)
+    for r in range(rows.shape[0]):
+        for j in range(rows.shape[1]):
+            w[L.W_MON_ROW + j] = rows[r, j]
+        monitoring._mon_apply(p, w, 0.0, 0.0)
 
 
 def test_packed_atoms_are_the_stack_machine_bit_for_bit():

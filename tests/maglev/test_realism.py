@@ -5,6 +5,7 @@ current loop, a slower or delayed controller, more noise or coarser quantization
 degrade regulation; an exact limit (ideal loop, massless frame) must recover the design model.
 """
 
+import numba as nb
 import numpy as np
 import pytest
 
@@ -220,10 +221,19 @@ def test_track_profile_has_the_variance_of_its_one_sided_psd():
     from maglev.simulate import pack
 
     sc = Scenario().with_updates({"track.roughness": 1e-7, "track.harmonics": 64, "seed": 11})
-    p = pack(sc).P[0]
-    tab = np.zeros(3 * S.NTRACK)
-    S.track_tables(p, tab)
-    z = np.array([S._track_at(p, tab, x)[0] for x in np.arange(0.0, 20000.0, 0.05)])
+    P = pack(sc).P
+    p = P[0]
+
+    @nb.njit(cache=False)
+    def profile(P, xs):  # the kernel's own functions, called from compiled code (no Python wrapper)
+        tab = np.zeros(3 * S.NTRACK)
+        S.track_tables(P[0], tab)
+        z = np.empty(xs.shape[0])
+        for i in range(xs.shape[0]):
+            z[i] = S._track_at(P[0], tab, xs[i])[0]
+        return z
+
+    z = profile(P, np.arange(0.0, 20000.0, 0.05))
     k, a_v, wc = 0.25, 1e-7, 0.8245
     prim = lambda w: -1.0 / w - np.arctan(w / wc) / wc  # noqa: E731
     expected = k * a_v * (prim(float(p["w_hi"])) - prim(float(p["w_lo"])))
