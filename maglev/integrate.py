@@ -30,7 +30,7 @@ numerics:
   ``min_gap`` and turns back within one step); where the cubic through its values and rates
   (``event_rates``) at the ends has a minimum inside the step below ``DIP_SEARCH_FRACTION`` of the
   lower end, the function's minimum on the dense output is searched (:func:`_dip`) and a dip
-  to zero is located like a crossing. Not where both ends are within ``opt[O_EVENT_ATOL]`` of
+  to zero is located like a crossing. Not where both ends are within ``opt.event_atol`` of
   zero: a state resting on an event surface (a magnet on its skids) wobbles about it at the
   level of its tolerance, and every wobble would be a dip;
 * **budgets**: a run that needs more than ``max_steps`` steps, or a step below ``h_min`` to meet
@@ -86,11 +86,8 @@ from numba.extending import intrinsic
 
 __all__ = ["NMAX", "METHOD_AUTO", "METHOD_TSIT5", "METHOD_RODAS4", "METHOD_RK4", "METHODS",
            "STATUS_OK", "STATUS_STEP_LIMIT", "STATUS_DIVERGED", "STATUS_WALL_LIMIT", "DENSE_TSIT5",
-           "DENSE_HERMITE", "DENSE_RODAS4", "O_METHOD", "O_RTOL", "O_MAX_STEPS", "O_DT", "O_N",
-           "O_NEV", "O_T_END",
-           "O_MAX_WALL", "O_EVENT_ATOL", "NOPT", "WALL_CHECK_STEPS", "WALL_CHECK_S", "monotonic_s",
-           "S_ACCEPTED", "S_REJECTED", "S_NFEV", "S_NJEV", "S_STIFF_STEPS", "S_SWITCHES",
-           "S_MIN_STEP", "S_STATUS", "S_T", "NSTAT", "EVENT_TOL_S", "leaf", "solve", "dense",
+           "DENSE_HERMITE", "DENSE_RODAS4", "OPTIONS_DTYPE", "STATS_DTYPE", "WALL_CHECK_STEPS", "WALL_CHECK_S", "monotonic_s",
+           "EVENT_TOL_S", "leaf", "solve", "dense",
            "new_options", "new_stats"]
 
 #: Largest state dimension a kernel may have.
@@ -109,20 +106,24 @@ STATUS_WALL_LIMIT = -3
 
 DENSE_TSIT5, DENSE_HERMITE, DENSE_RODAS4 = 0, 1, 2
 
-# Options vector (float64): method, rtol, max_steps, fixed step (rk4), n, number of events, t_end,
-# wall-clock budget [s] (inf: none).
-O_METHOD, O_RTOL, O_MAX_STEPS, O_DT, O_N, O_NEV, O_T_END, O_MAX_WALL, O_EVENT_ATOL = range(9)
-NOPT = 9
+#: The integrator's options, a record (one per run): the method (METHOD_*), rtol, the step budget,
+#: the fixed step (rk4), the state's dimension, the number of events, the horizon, the wall-clock
+#: budget [s] (inf: none), and the event atol (see the module docstring).
+OPTIONS_DTYPE = np.dtype([("method", np.int64), ("rtol", np.float64), ("max_steps", np.float64), ("dt", np.float64),
+                          ("n", np.int64), ("n_events", np.int64), ("t_end", np.float64), ("max_wall", np.float64),
+                          ("event_atol", np.float64)])
 #: The wall clock is read about every WALL_CHECK_S of wall time, at most every WALL_CHECK_STEPS
 #: step attempts: the stride between reads doubles while reads come sooner than that and halves
 #: when they come later (a read costs ~20 ns, a step 0.1-5 us with the built-in laws; a user's
 #: law may take milliseconds per evaluation, and the budget must hold for it too).
 WALL_CHECK_S = 1e-3
 WALL_CHECK_STEPS = 256
-# Statistics vector (float64).
-(S_ACCEPTED, S_REJECTED, S_NFEV, S_NJEV, S_STIFF_STEPS, S_SWITCHES, S_MIN_STEP, S_STATUS,
- S_T) = range(9)
-NSTAT = 9
+#: What a run of the integrator did, a record: accepted and rejected steps, vector-field and
+#: Jacobian evaluations, Rodas4 steps, method switches, the smallest accepted step, the status
+#: and the time it ended at.
+STATS_DTYPE = np.dtype([("accepted", np.float64), ("rejected", np.float64), ("nfev", np.float64), ("njev", np.float64),
+                        ("stiff_steps", np.float64), ("switches", np.float64), ("min_step", np.float64),
+                        ("status", np.int64), ("t", np.float64)])
 
 #: Event times are located to this width of the bracket [s].
 EVENT_TOL_S = 1e-12
@@ -199,10 +200,9 @@ RD31, RD32, RD33, RD34, RD35 = (-0.6762803392801253, 6.087714651680015, 16.43084
 
 def new_options(method: int, rtol: float, max_steps: int, dt: float, n: int, n_events: int,
                 t_end: float, max_wall_s: float = math.inf, event_atol: float = 0.0) -> np.ndarray:
-    o = np.zeros(NOPT)
-    o[O_METHOD], o[O_RTOL], o[O_MAX_STEPS], o[O_DT] = method, rtol, max_steps, dt
-    o[O_N], o[O_NEV], o[O_T_END], o[O_MAX_WALL] = n, n_events, t_end, max_wall_s
-    o[O_EVENT_ATOL] = event_atol
+    """The options as a one-record array (pass ``options[0]`` to :func:`solve`)."""
+    o = np.zeros(1, dtype=OPTIONS_DTYPE)
+    o[0] = (method, rtol, max_steps, dt, n, n_events, t_end, max_wall_s, event_atol)
     return o
 
 
@@ -233,7 +233,8 @@ def monotonic_s() -> float:
 
 
 def new_stats() -> np.ndarray:
-    return np.zeros(NSTAT)
+    """Empty statistics as a one-record array (pass ``stats[0]`` to :func:`solve`)."""
+    return np.zeros(1, dtype=STATS_DTYPE)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -712,21 +713,24 @@ def _dip(events, c, k, kind, t0, h, g0, g1, d0, d1, y0, y1, K, n, yt, g):
 
 
 @_jit
-def solve(f, seg, events, event_rates, on_event, observe, halted, c, y, t0, atol, opt, stats):
-    """Integrate from (t0, y) to opt[O_T_END]; y holds the final state on return.
+def solve(f, seg, events, event_rates, on_event, observe, halted, c, y, t0, atol, options, statistics):
+    """Integrate from (t0, y) to opt.t_end; y holds the final state on return.
 
-    Writes the statistics into ``stats`` (S_* indices) and returns the status: 0 (the horizon
+    ``options`` and ``statistics`` are one-record arrays (OPTIONS_DTYPE, STATS_DTYPE: :func:`new_options`,
+    :func:`new_stats`); writes the statistics and returns the status: 0 (the horizon
     was reached), an ``on_event``/``observe`` status, STATUS_DIVERGED, STATUS_STEP_LIMIT or
     STATUS_WALL_LIMIT.
     """
-    n = int(opt[O_N])
-    n_ev = int(opt[O_NEV])
-    method = int(opt[O_METHOD])
-    rtol = opt[O_RTOL]
-    max_steps = opt[O_MAX_STEPS]
-    t_end = opt[O_T_END]
-    max_wall = opt[O_MAX_WALL]
-    ev_atol = opt[O_EVENT_ATOL]
+    opt = options[0]  # views: the arrays the caller holds keep them alive
+    stats = statistics[0]
+    n = int(opt.n)
+    n_ev = int(opt.n_events)
+    method = int(opt.method)
+    rtol = opt.rtol
+    max_steps = opt.max_steps
+    t_end = opt.t_end
+    max_wall = opt.max_wall
+    ev_atol = opt.event_atol
     wall_guard = max_wall < math.inf
     wall0 = _clock_monotonic() if wall_guard else 0.0
     wall_last = wall0
@@ -766,15 +770,15 @@ def solve(f, seg, events, event_rates, on_event, observe, halted, c, y, t0, atol
     # segment start
     b = seg(t, y, c)
     f(t, y, K, c)
-    stats[S_NFEV] += 1.0
+    stats.nfev += 1.0
     events(t, y, c, g0)
     if n_ev > 0:
         event_rates(t, y, K, c, d0)
     if fixed:
-        h = opt[O_DT]
+        h = opt.dt
     else:
         h = _initial_step(f, c, t, y, K, yt, ftmp, atol, rtol, n, 4.0 if stiff else 5.0, b - t)
-        stats[S_NFEV] += 1.0
+        stats.nfev += 1.0
     have_jac = False
     while True:
         for j in range(n):
@@ -816,30 +820,30 @@ def solve(f, seg, events, event_rates, on_event, observe, halted, c, y, t0, atol
         kind = DENSE_TSIT5
         if fixed:
             _rk4(f, c, t, hh, y, K, yt, yn, n)
-            stats[S_NFEV] += 3.0
+            stats.nfev += 3.0
             err = 0.0
             order = 4.0
             kind = DENSE_HERMITE
         elif stiff:
             if not have_jac:
                 _jacobian(f, c, t, y, K, J, ft, yt, ftmp, atol, rtol, n)
-                stats[S_NFEV] += n + 1.0
-                stats[S_NJEV] += 1.0
+                stats.nfev += n + 1.0
+                stats.njev += 1.0
                 have_jac = True
             ok = _rodas4(f, c, t, hh, y, K, J, ft, W, piv, U, yt, ftmp, yn, n)
-            stats[S_NFEV] += 5.0
+            stats.nfev += 5.0
             err = _rodas4_error(y, yn, U, atol, rtol, n) if ok else math.inf
             if err <= 1.0:
                 # the end point is good enough: is the interpolant, inside the step?
                 _rodas4_dense(U, K, n)
                 err = max(err, _rodas4_dense_error(f, c, t, hh, y, yn, K, W, piv, yt, ftmp, ed,
                                                    atol, rtol, n))
-                stats[S_NFEV] += len(DENSE_CHECK_POINTS)
+                stats.nfev += len(DENSE_CHECK_POINTS)
             order = 4.0
             kind = DENSE_RODAS4
         else:
             _tsit5(f, c, t, hh, y, K, yt, y6, yn, n)
-            stats[S_NFEV] += 6.0
+            stats.nfev += 6.0
             err = _tsit5_error(hh, y, yn, K, atol, rtol, n)
             order = 5.0
         hs = halted(c)
@@ -850,7 +854,7 @@ def solve(f, seg, events, event_rates, on_event, observe, halted, c, y, t0, atol
             err = math.inf
         if err > 1.0:
             # -- rejected ---------------------------------------------------------------------
-            stats[S_REJECTED] += 1.0
+            stats.rejected += 1.0
             fac = FAC_MIN if err == math.inf else max(FAC_MIN, SAFETY * err ** (-1.0 / order))
             h = hh * fac
             rejected_last = True
@@ -859,9 +863,9 @@ def solve(f, seg, events, event_rates, on_event, observe, halted, c, y, t0, atol
                 break
             continue
         # -- accepted -------------------------------------------------------------------------
-        stats[S_ACCEPTED] += 1.0
+        stats.accepted += 1.0
         if stiff:
-            stats[S_STIFF_STEPS] += 1.0
+            stats.stiff_steps += 1.0
         min_step = min(min_step, hh)
         t1 = b if last else t + hh
         if fixed:
@@ -877,7 +881,7 @@ def solve(f, seg, events, event_rates, on_event, observe, halted, c, y, t0, atol
         # auxiliary outputs in c now belong to (t1, y1).
         if kind != DENSE_TSIT5:
             f(t1, yn, K[6 * N:], c)
-            stats[S_NFEV] += 1.0
+            stats.nfev += 1.0
         for j in range(n):
             y0[j] = y[j]
         finite = True
@@ -936,7 +940,7 @@ def solve(f, seg, events, event_rates, on_event, observe, halted, c, y, t0, atol
             # a reset: restart the segment here
             b = seg(t, y, c)
             f(t, y, K, c)
-            stats[S_NFEV] += 1.0
+            stats.nfev += 1.0
             events(t, y, c, g0)
             event_rates(t, y, K, c, d0)
             g0[ev_k] = min(g0[ev_k], 0.0)  # no immediate re-trigger from the event surface
@@ -954,7 +958,7 @@ def solve(f, seg, events, event_rates, on_event, observe, halted, c, y, t0, atol
                 if count >= STIFF_STEPS:
                     stiff = True
                     count = 0
-                    stats[S_SWITCHES] += 1.0
+                    stats.switches += 1.0
             else:
                 rho = _spectral_radius(J, pv, pw, n)
                 if rho * hh * fac < NONSTIFF_H_RHO:
@@ -964,7 +968,7 @@ def solve(f, seg, events, event_rates, on_event, observe, halted, c, y, t0, atol
                 if count >= NONSTIFF_STEPS:
                     stiff = False
                     count = 0
-                    stats[S_SWITCHES] += 1.0
+                    stats.switches += 1.0
         for j in range(n):
             y[j] = yn[j]
             K[j] = K[6 * N + j]
@@ -974,7 +978,7 @@ def solve(f, seg, events, event_rates, on_event, observe, halted, c, y, t0, atol
         have_jac = False
         t = t1
         if fixed:
-            h = opt[O_DT]
+            h = opt.dt
         else:
             h = hh * fac
             if last:
@@ -982,11 +986,11 @@ def solve(f, seg, events, event_rates, on_event, observe, halted, c, y, t0, atol
         if last and t < t_end:
             b = seg(t, y, c)
             f(t, y, K, c)
-            stats[S_NFEV] += 1.0
+            stats.nfev += 1.0
             events(t, y, c, g0)
             if n_ev > 0:
                 event_rates(t, y, K, c, d0)
-    stats[S_STATUS] = status
-    stats[S_T] = t
-    stats[S_MIN_STEP] = min_step
+    stats.status = status
+    stats.t = t
+    stats.min_step = min_step
     return status

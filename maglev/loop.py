@@ -140,31 +140,32 @@ def run_one(rhs, seg, obs, p, lp, rec, mout, fout, fns):
     atol = np.zeros(NMAX)
     for j in range(n):
         atol[j] = p.atol[j]
-    opt = np.zeros(I.NOPT)
-    opt[I.O_METHOD] = p.method
-    opt[I.O_RTOL] = p.rtol
-    opt[I.O_MAX_STEPS] = p.max_steps
-    opt[I.O_MAX_WALL] = p.max_wall
-    opt[I.O_DT] = p.dt
-    opt[I.O_N] = n
-    opt[I.O_NEV] = N_EVENTS
-    opt[I.O_T_END] = p.t_end
+    options = np.zeros(1, dtype=I.OPTIONS_DTYPE)
+    opt = options[0]  # a view: written here, read by solve while options is alive
+    opt.method = p.method
+    opt.rtol = p.rtol
+    opt.max_steps = p.max_steps
+    opt.max_wall = p.max_wall
+    opt.dt = p.dt
+    opt.n = n
+    opt.n_events = N_EVENTS
+    opt.t_end = p.t_end
     # the event functions are gaps: a dip inside a step counts from EVENT_ATOL_FACTOR x the
     # position tolerance (a magnet at rest on its skids wobbles about them by ~ that tolerance)
-    opt[I.O_EVENT_ATOL] = EVENT_ATOL_FACTOR * atol[0]
-    st = np.zeros(I.NSTAT)
+    opt.event_atol = EVENT_ATOL_FACTOR * atol[0]
+    statistics = np.zeros(1, dtype=I.STATS_DTYPE)
     # A law that fails on its first command (it raised, or gave no finite command from a finite
     # state) fails before anything is integrated; a non-finite initial state is not the law's
     # failure (the integrator's "diverged").
     first_ok = w[W_HALT] == 0.0
     if first_ok:
         status = I.solve(rhs, seg, EV.events, EV.event_rates, EV.on_event, obs, F.halted, c, y, 0.0,
-                         atol, opt, st)
+                         atol, options, statistics)
     else:
         status = int(w[W_HALT])
-        st[I.S_MIN_STEP] = math.inf
+        statistics[0].min_step = math.inf
     status = _status(status)
-    t_final = st[I.S_T]
+    t_final = statistics[0].t
     if w[W_HALT] != 0.0:  # the law's failure: where it failed, and the failing call's inputs
         for j in range(min(N_FAIL, fout.shape[0])):
             fout[j] = w[W_FAIL + j]
@@ -187,13 +188,13 @@ def run_one(rhs, seg, obs, p, lp, rec, mout, fout, fns):
     mout[M_VINC] = ms[O_VINC] if p.has_v == 1 else math.nan
     mout[M_VRES] = ms[O_VRES] if p.has_v == 1 else math.nan
     mout[M_VTIME] = ms[O_VTIME] if (p.has_v == 1 and ms[O_VINC] > 0.0) else math.nan
-    mout[M_STEPS] = st[I.S_ACCEPTED]
-    mout[M_REJ] = st[I.S_REJECTED]
-    mout[M_NFEV] = st[I.S_NFEV]
-    mout[M_NJEV] = st[I.S_NJEV]
-    mout[M_STIFF] = st[I.S_STIFF_STEPS]
-    mout[M_SWITCHES] = st[I.S_SWITCHES]
-    mout[M_MINSTEP] = st[I.S_MIN_STEP] if st[I.S_MIN_STEP] < math.inf else math.nan
+    mout[M_STEPS] = statistics[0].accepted
+    mout[M_REJ] = statistics[0].rejected
+    mout[M_NFEV] = statistics[0].nfev
+    mout[M_NJEV] = statistics[0].njev
+    mout[M_STIFF] = statistics[0].stiff_steps
+    mout[M_SWITCHES] = statistics[0].switches
+    mout[M_MINSTEP] = statistics[0].min_step if statistics[0].min_step < math.inf else math.nan
     mout[M_ERRCTL] = 0.0 if p.method == I.METHOD_RK4 else 1.0
     mout[M_ROWS] = ms[O_ROWS]
     has_fault = p.t_fault < math.inf

@@ -124,7 +124,7 @@ def test_decay_meets_the_tolerance_it_was_asked_for(method, rtol):
     assert status == I.STATUS_OK
     err = abs(y[0] - math.exp(-5.0)) / (rtol * math.exp(-5.0))
     assert err < 50.0, f"global error {err:.3g} x tolerance"
-    assert stats[I.S_ACCEPTED] > 3
+    assert stats[0]["accepted"] > 3
 
 
 @pytest.mark.parametrize("method", ["tsit5", "rodas4", "auto"])
@@ -149,7 +149,7 @@ def test_the_rodas4_dense_output_is_accurate_inside_long_stiff_steps(rtol):
     status, y, stats, log = run(PROTHERO, [0.0, 0.0], 10.0, "rodas4", rtol, atol=rtol * 1e-2,
                                 extra=-1e6)
     assert status == I.STATUS_OK
-    assert 10.0 / stats[I.S_ACCEPTED] * 1e6 > 1e3  # the stiff regime: h |lambda| >> 1
+    assert 10.0 / stats[0]["accepted"] * 1e6 > 1e3  # the stiff regime: h |lambda| >> 1
     tm, ym = log[:, 2], log[:, 3]
     # mid-step values of the interpolant against the exact solution (linear interpolation would
     # be off by h^2/8 |y''| ~ 1e-5 here)
@@ -186,10 +186,10 @@ def test_a_stiff_system_switches_to_rodas4_and_takes_far_fewer_steps():
         # particular solution of the slow state: y1 -> (cos t + sin t)/2 for large t (y2 ~ cos t)
         exact_slow = 0.5 * (math.cos(20.0) + math.sin(20.0))
         assert abs(y[0] - exact_slow) < 1e-4, (m, y[0], exact_slow)
-    steps = {m: r[2][I.S_ACCEPTED] for m, r in res.items()}
-    assert res["auto"][2][I.S_SWITCHES] >= 1 and res["auto"][2][I.S_STIFF_STEPS] > 0
+    steps = {m: r[2][0]["accepted"] for m, r in res.items()}
+    assert res["auto"][2][0]["switches"] >= 1 and res["auto"][2][0]["stiff_steps"] > 0
     assert steps["auto"] < steps["tsit5"] / 10, steps
-    assert res["tsit5"][2][I.S_STIFF_STEPS] == 0
+    assert res["tsit5"][2][0]["stiff_steps"] == 0
 
 
 def test_the_integrator_stops_exactly_at_a_breakpoint():
@@ -205,10 +205,10 @@ def test_an_event_is_located_on_the_dense_output():
     status, y, stats, log = run(FALL, [1.0, 0.0], 2.0, "tsit5", 1e-8, atol=1e-12, n_events=1)
     assert status == 7
     t_hit = math.sqrt(2.0 / 9.81)
-    assert stats[I.S_T] == pytest.approx(t_hit, abs=1e-9)
-    assert stats[I.S_T] <= t_hit + 1e-12  # the located time is on the g > 0 side
+    assert stats[0]["t"] == pytest.approx(t_hit, abs=1e-9)
+    assert stats[0]["t"] <= t_hit + 1e-12  # the located time is on the g > 0 side
     assert y[0] >= 0.0 and y[0] < 1e-9
-    assert log[-1, 0] == stats[I.S_T]  # the last observation stops at the event
+    assert log[-1, 0] == stats[0]["t"]  # the last observation stops at the event
 
 
 @pytest.mark.parametrize("method", ["tsit5", "rodas4", "rk4"])
@@ -221,11 +221,11 @@ def test_a_graze_inside_one_step_is_an_event(method):
     kw = {"dt": 0.05} if method == "rk4" else {}
     status, y, stats, log = run(GRAZE, [1.0, 0.0], 2.0, method, 1e-6, atol=1e-9, n_events=1, extra=depth, **kw)
     t_hit = (math.pi - math.acos(depth)) / 3.0  # the first time cos 3t = -depth
-    assert status == 7, (status, stats[I.S_T])
+    assert status == 7, (status, stats[0]["t"])
     # the first crossing, not the turning point 1.5 ms later (the crossing's time is as accurate
     # as x is: dx/dt is only 0.013 there, so rtol 1e-6 moves it by microseconds)
-    assert stats[I.S_T] == pytest.approx(t_hit, abs=2e-4 if method == "rk4" else 2e-5)
-    assert stats[I.S_T] < math.pi / 3.0 - 1e-3
+    assert stats[0]["t"] == pytest.approx(t_hit, abs=2e-4 if method == "rk4" else 2e-5)
+    assert stats[0]["t"] < math.pi / 3.0 - 1e-3
     assert 0.0 <= y[0] + depth < 1e-10  # at the surface, on the g > 0 side
     # the sign test alone could not have seen it: no accepted step ended below -depth
     assert all(x > -depth for x in log[:-1, 1])
@@ -234,22 +234,22 @@ def test_a_graze_inside_one_step_is_an_event(method):
 def test_no_graze_is_invented_where_the_function_stays_positive():
     # the same motion, the event surface a hair below the turning point: no event
     status, _, stats, _ = run(GRAZE, [1.0, 0.0], 2.0, "tsit5", 1e-6, atol=1e-9, n_events=1, extra=1.00001)
-    assert status == I.STATUS_OK and stats[I.S_T] == 2.0
+    assert status == I.STATUS_OK and stats[0]["t"] == 2.0
 
 
 def test_budgets_end_a_run_with_a_status_not_an_exception():
     status, _, stats, _ = run(DECAY, [1.0], 100.0, "tsit5", 1e-10, atol=1e-14, max_steps=20)
-    assert status == I.STATUS_STEP_LIMIT and stats[I.S_ACCEPTED] + stats[I.S_REJECTED] == 20
+    assert status == I.STATUS_STEP_LIMIT and stats[0]["accepted"] + stats[0]["rejected"] == 20
     # y' = y^2 from 1 blows up at t = 1: the step shrinks below its floor (or the state turns inf)
     status, y, stats, _ = run(BLOWUP, [1.0], 2.0, "tsit5", 1e-8)
     assert status in (I.STATUS_STEP_LIMIT, I.STATUS_DIVERGED)
-    assert stats[I.S_T] < 1.0 + 1e-6
+    assert stats[0]["t"] < 1.0 + 1e-6
 
 
 def test_rk4_is_fixed_step_and_stops_at_breakpoints_too():
     t_jump = 0.3141592653589793
     status, y, stats, log = run(JUMP, [0.0], 1.0, "rk4", dt=0.01, extra=t_jump)
-    assert status == I.STATUS_OK and stats[I.S_REJECTED] == 0
+    assert status == I.STATUS_OK and stats[0]["rejected"] == 0
     assert t_jump in log[:, 0]
     assert y[0] == pytest.approx(t_jump - 2.0 * (1.0 - t_jump), abs=1e-12)
 

@@ -46,6 +46,7 @@ def test_the_integration_alone_takes_the_full_runs_steps():
 
 
 _DOWNSTREAM_LAW = """\
+# {tag}: a new law each time the test runs (its unit's key hashes its source)
 from dataclasses import dataclass
 from maglev.registry import Law, law_function
 from maglev.sections import Section, param
@@ -95,11 +96,14 @@ def test_a_downstream_law_package_edited_compiles_its_unit_alone(tmp_path):
     def built():
         return {m.name for m in kernels.glob("*.built")}
 
-    (pkg / "law.py").write_text(_DOWNSTREAM_LAW.format(kp=2000.0))
+    import uuid
+
+    tag = uuid.uuid4().hex
+    (pkg / "law.py").write_text(_DOWNSTREAM_LAW.format(kp=2000.0, tag=tag))
     first, _ = _first_run(tmp_path, env)
     before = built()
     assert any(name.startswith("maglev_law_downstreampd_") for name in before)
-    (pkg / "law.py").write_text(_DOWNSTREAM_LAW.format(kp=2500.0))
+    (pkg / "law.py").write_text(_DOWNSTREAM_LAW.format(kp=2500.0, tag=tag))
     edited, err = _first_run(tmp_path, env)
     new = built() - before
     assert len(new) == 1 and next(iter(new)).startswith("maglev_law_downstreampd_"), (new, err)
