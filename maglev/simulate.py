@@ -493,6 +493,10 @@ def _record_rows(sc: Scenario, nsig: int) -> int:
     return rows
 
 
+_NO_SAMPLES = np.empty(0)
+_NO_SAMPLES.flags.writeable = False
+
+
 def simulate(sc: Scenario, record: bool = True, monitors: MonitorSet | None = None) -> SimulationResult:
     """Simulate one scenario; with ``record`` also return the decimated signals; with
     ``monitors`` (:class:`maglev.monitor.MonitorSet`) the flat metrics also hold what they
@@ -507,7 +511,10 @@ def simulate(sc: Scenario, record: bool = True, monitors: MonitorSet | None = No
     M = np.zeros((1, len(names) + (L.N_MON_OUT if monitors is not None else 0)))
     F = np.zeros((1, L.N_FAIL))
     n = _run(k, law, pk.P, pk.L_bytes, rec, M, 0, 1, F)
-    signals = dict(zip(sig, rec[:n].T.copy()))  # one copy; each signal a contiguous row of it
+    if n:
+        signals = dict(zip(sig, rec[:n].T.copy()))  # one copy; each signal a contiguous row of it
+    else:  # nothing recorded: every signal empty (one shared empty array, not one per signal)
+        signals = dict.fromkeys(sig, _NO_SAMPLES)
     flat = flat_metrics(M[0, :len(names)], names, sc)
     if monitors is not None:
         flat.update(monitors.outputs(M[0, len(names):], sc))
