@@ -150,8 +150,9 @@ def _law_binding(law) -> tuple[str, str]:
     record = law_record_dtype(law).descr
     lines.append(f"RECORD = {record!r}")
     lines.append("# -- end of binding")
-    parts.append(repr(record).encode())
-    return "\n".join(lines) + "\n", _key(*parts)
+    text = "\n".join(lines) + "\n"
+    parts.append(text.encode())  # the module names too: one file per binding, never rewritten
+    return text, _key(*parts)
 
 
 def _plant_binding(plant) -> tuple[str, str]:
@@ -160,9 +161,10 @@ def _plant_binding(plant) -> tuple[str, str]:
              f"from {deriv.__module__} import {deriv.__name__} as plant_deriv  # noqa: E402",
              f"from {init.__module__} import {init.__name__} as plant_initialize  # noqa: E402",
              "# -- end of binding"]
+    text = "\n".join(lines) + "\n"
     parts = [_UNIT_PLANT.encode(), _CORE_BYTES[0], _module_source(plant.deriv), _module_source(plant.initialize),
-             repr(L.PARAM_DTYPE.descr).encode()]
-    return "\n".join(lines) + "\n", _key(*parts)
+             repr(L.PARAM_DTYPE.descr).encode(), text.encode()]
+    return text, _key(*parts)
 
 
 def _slug(text: str) -> str:
@@ -381,7 +383,7 @@ class Kernel:
         return self._call("track_at", P, w, t)
 
 
-def kernel_for(plant, law, nsig: int | None = None) -> Kernel:
+def kernel_for(plant, law) -> Kernel:
     """The kernel of (plant, law): the core, compiled once, bound to the two units."""
     key = (plant.name, id(plant.deriv), law.name, law.origin, id(law.control))
     with _LOCK:
