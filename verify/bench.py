@@ -602,15 +602,45 @@ def _fmt(v, unit: str) -> str:
     return f"{v:.3g} {unit}".strip()
 
 
-def markdown(doc: dict[str, Any]) -> str:
-    lines = ["# maglev-ftc bench", "",
-             f"`{doc['provenance'].get('command', 'maglev-ftc bench')}` on {doc['cores']} cores; load average "
+def headline_table(doc: dict[str, Any]) -> list[str]:
+    """The bench's figures against its goals, as a markdown table: in bench.md, and copied
+    verbatim into docs/core.md between ``<!-- bench-table -->`` markers (DOCS_BLOCK), where
+    tests/test_documented_times.py holds it to the committed bench.json."""
+    prov = doc.get("provenance") or {}
+    lines = [f"`{prov.get('command', 'maglev-ftc bench')}` at {str(prov.get('git_commit', '?'))[:12]}, "
+             f"{str(prov.get('date', ''))[:10]}, on {doc['cores']} cores; load average "
              f"{doc['load_avg_start']:.2f} at the start, {doc['load_avg_end']:.2f} at the end (the machine is shared: "
              "medians and ratios measured in the same run).", "",
              "| what | measured | goal | met |", "|---|---|---|---|"]
     for r in doc["headline"]:
         met = "-" if r["met"] is None else ("yes" if r["met"] else "**no**")
         lines.append(f"| {r['what']} | {_fmt(r['measured'], r['unit'])} | {r['goal'] or '-'} | {met} |")
+    return lines
+
+
+#: The markers of the generated copy of the headline table in docs/core.md.
+DOCS_BLOCK = ("<!-- bench-table: generated from results/bench/bench.json by `python3 -m verify.bench --docs`; do not edit -->",
+              "<!-- /bench-table -->")
+
+
+def docs_block(doc: dict[str, Any]) -> str:
+    return "\n".join([DOCS_BLOCK[0], *headline_table(doc), DOCS_BLOCK[1]])
+
+
+def rewrite_docs(doc: dict[str, Any], path: Path) -> bool:
+    """Replace the generated block of ``path`` with the table of ``doc``; True if it changed."""
+    text = path.read_text()
+    a, b = text.find(DOCS_BLOCK[0]), text.find(DOCS_BLOCK[1])
+    if a < 0 or b < a:
+        raise ValueError(f"{path}: no generated bench block ({DOCS_BLOCK[0][:30]}...)")
+    new = text[:a] + docs_block(doc) + text[b + len(DOCS_BLOCK[1]):]
+    if new != text:
+        path.write_text(new)
+    return new != text
+
+
+def markdown(doc: dict[str, Any]) -> str:
+    lines = ["# maglev-ftc bench", "", *headline_table(doc)]
     for name in doc["sections"]:
         sec = doc.get(name) or {}
         if "skipped" in sec:
@@ -691,3 +721,15 @@ def register(sub) -> None:
                    help="where bench.md and bench.json go (default: ./results/bench of the current directory)")
     progress.add_arguments(p)
     p.set_defaults(func=_cmd_bench)
+
+
+if __name__ == "__main__":  # python3 -m verify.bench --docs: docs/core.md's table from the committed bench
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python3 -m verify.bench")
+    ap.add_argument("--docs", action="store_true", help="rewrite docs/core.md's bench table from results/bench/bench.json")
+    ns = ap.parse_args()
+    if ns.docs:
+        root = Path(__file__).resolve().parents[1]
+        committed = json.loads((root / "results" / "bench" / "bench.json").read_text())
+        print("docs/core.md", "rewritten" if rewrite_docs(committed, root / "docs" / "core.md") else "unchanged")
