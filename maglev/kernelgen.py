@@ -232,7 +232,7 @@ class _FirstUse:
             if self.said.is_set():
                 progress.notice(f"maglev-ftc: compiled {self.what} in {dt:.1f} s (cached for later runs)")
             try:
-                self.marker.write_text(f"{dt:.3f}\n")
+                _write(self.marker, f"{dt:.3f}\n")
             except OSError:
                 pass
         return False

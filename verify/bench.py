@@ -137,6 +137,8 @@ def _compile_lines(stderr: str) -> list[str]:
 
 
 def bench_compile(quick: bool) -> dict[str, Any]:
+    from maglev.output import atomic_write_text
+
     root = Path(tempfile.mkdtemp(prefix="maglev-bench-cache-"))
     env = {**os.environ, "MAGLEV_FTC_CACHE_DIR": str(root)}
     env.pop("NUMBA_CACHE_DIR", None)  # numba caches beside the generated modules, in root
@@ -145,9 +147,9 @@ def bench_compile(quick: bool) -> dict[str, Any]:
     warm, _, _ = _fresh_process(_FIRST_RUN.format(extra=""), env)
     law = root / "bench_law.py"
     spec = f"{law}:LAW"
-    law.write_text(_BENCH_LAW.format(kp=2000.0))
+    atomic_write_text(law, _BENCH_LAW.format(kp=2000.0))
     first_law, _, err_law = _fresh_process(_FIRST_RUN.format(extra=f", 'controller': {spec!r}"), env)
-    law.write_text(_BENCH_LAW.format(kp=2500.0))  # an edit of one default value
+    atomic_write_text(law, _BENCH_LAW.format(kp=2500.0))  # an edit of one default value
     edited, _, err_edit = _fresh_process(_FIRST_RUN.format(extra=f", 'controller': {spec!r}"), env)
     again, _, _ = _fresh_process(_FIRST_RUN.format(extra=f", 'controller': {spec!r}"), env)
     out: dict[str, Any] = {

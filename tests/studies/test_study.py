@@ -99,7 +99,7 @@ def test_outputs_and_per_sample_errors(tmp_path):
     assert s["quantiles_succeeded"]["zeta_hat_final_1"]["n_finite"] == s["counts"]["ok"] - n_ok_fail
     # the default failure definition: any status but ok (step-limit, no-liftoff, wall-limit included)
     assert s["failure_definition"]["statuses"] == ["contact", "drop", "diverged", "step-limit", "no-liftoff",
-                                                  "law-nonfinite", "wall-limit", "error"]
+                                                  "law-nonfinite", "wall-limit", "law-error", "error"]
     assert s["n_failures"] == 24 - s["counts"]["ok"] + n_ok_fail
     assert "versions" in s["provenance"]
     assert s["failure_boundary"] and all("direction" in e for e in s["failure_boundary"])
