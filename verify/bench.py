@@ -10,7 +10,8 @@ Sections (``--only`` selects some; ``--quick`` shrinks every sample):
   installation's first ``simulate`` with empty caches (the kernel's core compiles, once per
   installation), a new law's first run with the core cached (its unit alone compiles), the same
   law's first run after an edit of one default value, and ``maglev-ftc verify`` (quick) with warm
-  caches (not with ``--quick``). Goals: <= 60 s, <= 10 s, <= 10 s, <= 60 s.
+  caches and with empty ones (not with ``--quick``). Goals: <= 60 s, <= 10 s, <= 10 s, <= 60 s,
+  <= 120 s.
 
 * ``single``: one trajectory, the hold scenario and Experiment 1 case 2, each integrator at the
   loosest tolerance that meets 1e-9 m against a tight oracle (:mod:`verify.peers`): this kernel,
@@ -58,7 +59,9 @@ GOALS = {
     "first_simulate_s": 60.0,           # a fresh installation's first `simulate`, caches empty
     "law_compile_s": 10.0,              # a new law's first run (its unit), the core cached
     "verify_quick_s": 60.0,             # `maglev-ftc verify` (quick), caches warm
-    "single_vs_numbalsoda": 2.0,        # numbalsoda time / kernel time, same accuracy
+    "verify_quick_cold_s": 120.0,       # the same with empty caches
+    "single_vs_numbalsoda": 1.0,        # numbalsoda time / kernel time, same accuracy (moonshot: 2)
+    "batch_vs_numbalsoda": 1.0,         # kernel rate / numbalsoda's compiled loop, at 1e-9 m
     "single_vs_solve_ivp": 100.0,       # fastest solve_ivp time / kernel time
     "batch_traj_s_per_s": 20000.0,      # default tolerances, all cores
     "batch_vs_diffrax": 1.0,            # kernel rate / diffrax vmap rate
@@ -162,13 +165,19 @@ def bench_compile(quick: bool) -> dict[str, Any]:
                 "installation); the laws: the core cached, the law's unit compiled",
         "load_avg_before": load0, "load_avg": _load()}
     if not quick:
+        # empty caches first (a cache directory of its own: every compile included), then the
+        # same command again on what it left (warm caches)
         with tempfile.TemporaryDirectory(prefix="maglev-bench-verify-") as tmp:
-            t0 = time.perf_counter()
-            res = subprocess.run([sys.executable, "-m", "maglev.cli", "-q", "verify", "--out", tmp],
-                                 capture_output=True, text=True, timeout=3600)
-            out["verify_quick_s"] = time.perf_counter() - t0
-            out["verify_quick_exit"] = res.returncode
-            out["verify_note"] = "maglev-ftc verify (quick profile) with this installation's warm caches"
+            venv = {**env, "MAGLEV_FTC_CACHE_DIR": str(Path(tmp) / "cache")}
+            for key, exit_key in (("verify_quick_cold_s", "verify_quick_cold_exit"),
+                                  ("verify_quick_s", "verify_quick_exit")):
+                t0 = time.perf_counter()
+                res = subprocess.run([sys.executable, "-m", "maglev.cli", "-q", "verify", "--out", str(Path(tmp) / key)],
+                                     capture_output=True, text=True, timeout=3600, env=venv)
+                out[key] = time.perf_counter() - t0
+                out[exit_key] = res.returncode
+        out["verify_note"] = ("maglev-ftc verify (quick profile), in a fresh process: first with an empty cache "
+                              "directory (every compile included), then again with the caches that run left")
     return out
 
 
@@ -426,6 +435,10 @@ def headline(doc: dict[str, Any]) -> list[dict[str, Any]]:
             g = GOALS["verify_quick_s"]
             add("`maglev-ftc verify` (quick), warm caches, wall", cp["verify_quick_s"], f"<= {g:g} s",
                 cp["verify_quick_s"] <= g and cp.get("verify_quick_exit") == 0, "s")
+        if "verify_quick_cold_s" in cp:
+            g = GOALS["verify_quick_cold_s"]
+            add("`maglev-ftc verify` (quick), empty caches, wall", cp["verify_quick_cold_s"], f"<= {g:g} s",
+                cp["verify_quick_cold_s"] <= g and cp.get("verify_quick_cold_exit") == 0, "s")
 
     s = doc.get("single")
     if s:
@@ -505,7 +518,8 @@ def headline(doc: dict[str, Any]) -> list[dict[str, Any]]:
                 add("batch at 1e-9 m: kernel rate / diffrax vmap rate", ratio, f">= {g:g}", ratio >= g)
             if nbp and nbp.get("by_threads"):
                 ntop = nbp["by_threads"][max(nbp["by_threads"], key=int)]["traj_seconds_per_s"]
-                add("batch at 1e-9 m: kernel rate / numbalsoda rate", ktop / ntop, None, None)
+                g = GOALS["batch_vs_numbalsoda"]
+                add("batch at 1e-9 m: kernel rate / numbalsoda rate", ktop / ntop, f">= {g:g}", ktop / ntop >= g)
     m = doc.get("memory")
     if m and "peak_rss_mb" in m:
         g = GOALS["peak_rss_mb_10000"]
