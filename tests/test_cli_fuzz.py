@@ -23,10 +23,24 @@ from hypothesis import strategies as st
 
 from maglev.cli import main
 from maglev.params import settable_parameters
+from tests._tally import Tally
 
 #: A run of one drawn argument list may take at most this long [s] (a hang guard, not a speed
 #: test: simulate's runs are bounded at 2 s of wall clock each).
 BOUND_S = 60.0
+
+
+#: The least share of drawn argument lists that must pass the parser and validation, per command:
+#: about half the share measured at the ci profile (in the comment), so that a parser refusing
+#: (nearly) everything fails. study's drawn lists pass rarely at the ci profile's seed (1 of 50;
+#: 8 of 60 random draws): its floor asks for that one.
+ACCEPTED_FLOOR = {"simulate": 0.08,   # 9 of 50
+                  "params": 0.2,      # 23 of 50
+                  "lmi": 0.15,        # 16 of 50
+                  "study": 0.02,      # 1 of 50
+                  "verify": 0.1,      # 10 of 50
+                  "bench": 0.15,      # 18 of 50
+                  "reproduce": 0.15}  # 17 of 50
 
 
 class Accepted(Exception):
@@ -38,6 +52,9 @@ NUMBERS = (st.sampled_from(["0", "-0", "1", "-1", "0.5", "3", "15", "1e-300", "5
                             "1_000", "", " ", "abc", "1e", "--", "2**10", "½"])
            | st.floats(allow_nan=True, allow_infinity=True).map(repr)
            | st.integers(-2**70, 2**70).map(str))
+#: Small positive counts: an integer option draws one of these as often as any other number, so
+#: that argument lists with several such options still get through now and then.
+COUNTS = st.sampled_from(["1", "2", "3", "8"])
 KEYS = st.sampled_from(sorted(r["name"] for r in settable_parameters())) | st.sampled_from(
     ["plant", "plant.", ".m1", "plant.m1.x", "nope.x", "gains.K", "", "seed", "controller"])
 SET_ITEMS = (st.builds(lambda k, v: f"{k}={v}", KEYS, NUMBERS | st.sampled_from(["adaptive", "rk4", "true", "x=y"]))
@@ -85,9 +102,10 @@ def _grammar(d):
         "lmi": {"--varpi-min": NUMBERS, "--alpha": NUMBERS,
                 "--structure": st.sampled_from(["decentralized", "full", "dense", ""]), "--out": paths,
                 "--json": None, "--limits": None, "--write-default": None, "--report": None},
-        "study": {"": st.sampled_from(["liftoff", "no-such-study", ""]) | paths, "--list": None,
-                  "--samples": NUMBERS, "--seed": NUMBERS, "--n-jobs": NUMBERS, "--chunk-size": NUMBERS,
-                  "--resume": None, "--strict": None, "--backend": st.sampled_from(["loky", "dask", "mpi"]),
+        "study": {"": st.sampled_from(["liftoff", "sample-rate", "mass-load"]) | st.sampled_from(["no-such-study", ""]) | paths, "--list": None,
+                  "--samples": COUNTS | NUMBERS, "--seed": COUNTS | NUMBERS, "--n-jobs": COUNTS | NUMBERS,
+                  "--chunk-size": COUNTS | NUMBERS, "--resume": None, "--strict": None,
+                  "--backend": st.sampled_from(["loky", "loky", "dask", "mpi"]),
                   "--scheduler": st.sampled_from(["tcp://127.0.0.1:1", "", "not an address", "tcp://[::1"]),
                   "--out": paths, "--json": None},
         "verify": {"--profile": st.sampled_from(["quick", "thorough", "slow"]), "--only": claim_ids,
@@ -102,9 +120,12 @@ def _grammar(d):
 @st.composite
 def argv_for(draw, command, grammar):
     """Up to 6 options of ``command`` drawn with repetition (so duplicated flags occur), in any
-    order, each followed by a drawn value if it takes one; now and then a stray token."""
+    order, each followed by a drawn value if it takes one; now and then a stray token. A command
+    with a positional argument (key "") usually gets one first, then perhaps another."""
     opts = grammar[command]
     argv = [command]
+    if "" in opts and draw(st.integers(0, 3)):   # a positional argument, usually given first as users do
+        argv.append(draw(opts[""]))
     for _ in range(draw(st.integers(0, 6))):
         flag = draw(st.sampled_from(sorted(opts)))
         if flag:
@@ -140,7 +161,7 @@ def tripwires(monkeypatch, tmp_path):
     monkeypatch.chdir(tmp_path)
 
 
-def _check(argv, capsys):
+def _check(argv, capsys) -> int:
     t0 = time.monotonic()
     try:
         rc = main(argv)
@@ -156,6 +177,7 @@ def _check(argv, capsys):
         lines = err.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("maglev-ftc"), (argv, err)
     assert elapsed < BOUND_S, (argv, elapsed)
+    return rc
 
 
 @pytest.mark.parametrize("command", ["simulate", "params", "lmi", "study", "verify", "bench", "reproduce"])
@@ -166,6 +188,13 @@ def test_any_argument_list_ends_with_0_1_or_2_in_one_line_without_a_traceback(co
               suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
     @given(argv=argv_for(command, grammar))
     def run(argv):
-        _check(argv, capsys)
+        if _check(argv, capsys) == 2:
+            tally.refuse()
+        else:
+            tally.accept()
 
+    tally = Tally()
     run()
+    # a parser that refused every argument list would pass the checks above: some must get
+    # through to the work (its tripwire) or to a clean exit 0/1
+    tally.assert_accepted_at_least(ACCEPTED_FLOOR[command])

@@ -17,6 +17,7 @@ from hypothesis import strategies as st
 from maglev.errors import ParameterError
 from maglev.params import Scenario, section_classes, settable_parameters
 from maglev.simulate import STATUS_NAMES, simulate
+from tests._tally import Tally
 
 #: The wall-clock budget of each accepted run in these tests [s].
 BUDGET_S = 2.0
@@ -88,34 +89,53 @@ def _short(base: str) -> Scenario:
     return Scenario().with_updates(upd)
 
 
-@settings(max_examples=8 * settings.default.max_examples, suppress_health_check=[HealthCheck.too_slow])
-@given(base=st.sampled_from(sorted(BASES)), upd=updates())
-def test_any_value_for_any_parameter_is_refused_by_name_or_runs_to_a_status(base, upd):
-    sc0 = _short(base)
-    try:
-        sc = sc0.with_updates(upd)
-    except ParameterError as err:
-        # one line, naming a parameter (the one set, or the one a cross-field rule says to change)
-        assert "\n" not in str(err) and err.name and str(err).startswith(err.name)
-        return
-    # the budget is not what is under test here: keep every accepted run short
-    sc = sc.with_updates({"solver.max_wall_s": BUDGET_S})
-    try:
-        res = simulate(sc, record=False)
-    except ParameterError as err:  # refused at packing (e.g. an RK4 step beyond stability)
-        assert "\n" not in str(err) and str(err).startswith(err.name)
-        return
-    assert res.status in STATUS_NAMES
-    assert 0.0 <= res.metrics["t_end_s"] <= sc.solver.t_end
+def test_any_value_for_any_parameter_is_refused_by_name_or_runs_to_a_status():
+    # measured at the ci profile: 64 of 200 drawn updates accepted and run
+    tally = Tally()
+
+    @settings(max_examples=8 * settings.default.max_examples, suppress_health_check=[HealthCheck.too_slow])
+    @given(base=st.sampled_from(sorted(BASES)), upd=updates())
+    def one(base, upd):
+        sc0 = _short(base)
+        try:
+            sc = sc0.with_updates(upd)
+        except ParameterError as err:
+            # one line, naming a parameter (the one set, or the one a cross-field rule says to change)
+            assert "\n" not in str(err) and err.name and str(err).startswith(err.name)
+            tally.refuse()
+            return
+        # the budget is not what is under test here: keep every accepted run short
+        sc = sc.with_updates({"solver.max_wall_s": BUDGET_S})
+        try:
+            res = simulate(sc, record=False)
+        except ParameterError as err:  # refused at packing (e.g. an RK4 step beyond stability)
+            assert "\n" not in str(err) and str(err).startswith(err.name)
+            tally.refuse()
+            return
+        tally.accept()
+        assert res.status in STATUS_NAMES
+        assert 0.0 <= res.metrics["t_end_s"] <= sc.solver.t_end
+
+    one()
+    tally.assert_accepted_at_least(0.15)
 
 
-@settings(max_examples=2 * settings.default.max_examples, suppress_health_check=[HealthCheck.too_slow])
-@given(upd=updates())
-def test_a_recording_run_is_refused_or_runs_too(upd):
-    try:
-        sc = _short("adaptive").with_updates(upd).with_updates({"solver.max_wall_s": BUDGET_S})
-        res = simulate(sc, record=True)
-    except ParameterError:
-        return
-    assert res.status in STATUS_NAMES
-    assert all(len(v) == len(res.signals["t"]) for v in res.signals.values())
+def test_a_recording_run_is_refused_or_runs_too():
+    # measured at the ci profile: 12 of 50 drawn updates accepted and recorded
+    tally = Tally()
+
+    @settings(max_examples=2 * settings.default.max_examples, suppress_health_check=[HealthCheck.too_slow])
+    @given(upd=updates())
+    def one(upd):
+        try:
+            sc = _short("adaptive").with_updates(upd).with_updates({"solver.max_wall_s": BUDGET_S})
+            res = simulate(sc, record=True)
+        except ParameterError:
+            tally.refuse()
+            return
+        tally.accept()
+        assert res.status in STATUS_NAMES
+        assert all(len(v) == len(res.signals["t"]) for v in res.signals.values())
+
+    one()
+    tally.assert_accepted_at_least(0.12)

@@ -8,16 +8,21 @@ whose errors, if any, are the core's one-line refusals, not Python exceptions.
 """
 
 import copy
+import csv
 import datetime as dt
+import io
 import math
 import re
+from pathlib import Path
 
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+import studies
 from maglev.errors import ParameterError
 from studies.spec import design, load_spec, parse_spec, sample_seeds, updates_for
 from studies.study import _run_chunk, columns_of
+from tests._tally import Tally
 
 VALID = {
     "question": "fuzz",
@@ -55,6 +60,20 @@ def _paths(doc, prefix=()):
             yield from _paths(v, prefix + (i,))
 
 
+def _nudged(value):
+    """A strategy for a value like ``value``: a number scaled or shifted, a list cut or reordered,
+    a string, table or boolean left as it is (its neighbours are the other actions' job)."""
+    if isinstance(value, bool):
+        return st.booleans()
+    if isinstance(value, int):
+        return st.sampled_from([value, value + 1, max(value - 1, 0), 2 * value, value // 2])
+    if isinstance(value, float):
+        return st.sampled_from([0.5, 0.9, 1.1, 2.0, 10.0]).map(lambda f: value * f)
+    if isinstance(value, list) and value:
+        return st.permutations(value) | st.integers(1, len(value)).map(lambda k: value[:k])
+    return st.just(value)
+
+
 @st.composite
 def documents(draw):
     doc = copy.deepcopy(VALID)
@@ -66,9 +85,11 @@ def documents(draw):
         parent = doc
         for k in path[:-1]:
             parent = parent[k]
-        action = draw(st.sampled_from(["replace", "replace", "delete", "add"]))
+        action = draw(st.sampled_from(["replace", "replace", "nudge", "nudge", "delete", "add"]))
         if action == "replace":
             parent[path[-1]] = draw(TOML_VALUES)
+        elif action == "nudge":   # a value of the same kind, often still valid: reaches the run path
+            parent[path[-1]] = draw(_nudged(parent[path[-1]]))
         elif action == "delete":
             del parent[path[-1]]
         elif isinstance(parent, dict):
@@ -83,14 +104,9 @@ def _refusal_is_one_line(err: ParameterError) -> None:
 _PY_EXCEPTION = re.compile(r"^[A-Z][A-Za-z]*(Error|Exception|Warning)\b")
 
 
-@settings(max_examples=8 * settings.default.max_examples, suppress_health_check=[HealthCheck.too_slow])
-@given(doc=documents())
-def test_any_spec_document_is_refused_by_key_or_runs(doc):
-    try:
-        spec = parse_spec(doc)
-    except ParameterError as err:   # SpecError is one
-        _refusal_is_one_line(err)
-        return
+def _accepted_spec_runs(doc) -> None:
+    """An accepted spec's first samples run through the worker's own path and end with statuses."""
+    spec = parse_spec(doc)
     n = spec.n_samples()
     assert n >= 1
     if n > 5000:   # valid, just too big to build here
@@ -104,24 +120,71 @@ def test_any_spec_document_is_refused_by_key_or_runs(doc):
     lines = text.splitlines()
     assert len(lines) == len(items)
     status_col = columns_of(spec).index("status")
-    import csv
-    import io
-
     for row in csv.reader(io.StringIO(text)):
         assert row[status_col] in ("ok", "contact", "drop", "diverged", "step-limit", "no-liftoff", "law-nonfinite",
                                    "wall-limit", "error")
         assert not _PY_EXCEPTION.match(row[status_col + 1]), row[status_col + 1]
 
 
-@settings(max_examples=4 * settings.default.max_examples)
-@given(data=st.binary(max_size=400) | st.text(max_size=400).map(str.encode))
-def test_any_file_as_a_spec_is_refused_in_one_line(tmp_path_factory, data):
-    p = tmp_path_factory.mktemp("spec") / "x.toml"
-    p.write_bytes(data)
-    try:
-        load_spec(p)
-    except ParameterError as err:
-        _refusal_is_one_line(err)
+def test_any_spec_document_is_refused_by_key_or_runs():
+    # measured at the ci profile: 20 of 200 drawn documents accepted (3 of 200 before the
+    # "nudge" action: the test then hardly reached the run path)
+    tally = Tally()
+
+    @settings(max_examples=8 * settings.default.max_examples, suppress_health_check=[HealthCheck.too_slow])
+    @given(doc=documents())
+    def one(doc):
+        try:
+            parse_spec(doc)
+        except ParameterError as err:   # SpecError is one
+            _refusal_is_one_line(err)
+            tally.refuse()
+            return
+        tally.accept()
+        _accepted_spec_runs(doc)
+
+    one()
+    tally.assert_accepted_at_least(0.05)
+
+
+SHIPPED_SPEC = (Path(studies.__file__).parent / "specs" / "liftoff.toml").read_bytes()
+
+
+@st.composite
+def spec_files(draw):
+    """Bytes of any kind, and a shipped spec's file cut short or with one byte changed."""
+    kind = draw(st.sampled_from(["bytes", "text", "shipped", "cut", "byte"]))
+    if kind == "bytes":
+        return draw(st.binary(max_size=400))
+    if kind == "text":
+        return draw(st.text(max_size=400)).encode()
+    data = bytearray(SHIPPED_SPEC)
+    if kind == "cut":
+        return bytes(data[: draw(st.integers(0, len(data)))])
+    if kind == "byte":
+        data[draw(st.integers(0, len(data) - 1))] = draw(st.integers(0, 255))
+    return bytes(data)
+
+
+def test_any_file_as_a_spec_is_refused_in_one_line(tmp_path_factory):
+    # measured at the ci profile: 9 of 100 drawn files accepted (none of the bytes and texts)
+    tally = Tally()
+
+    @settings(max_examples=4 * settings.default.max_examples)
+    @given(data=spec_files())
+    def one(data):
+        p = tmp_path_factory.mktemp("spec") / "x.toml"
+        p.write_bytes(data)
+        try:
+            load_spec(p)
+        except ParameterError as err:
+            _refusal_is_one_line(err)
+            tally.refuse()
+        else:
+            tally.accept()
+
+    one()
+    tally.assert_accepted_at_least(0.04)
 
 
 def test_a_figure_file_cannot_leave_the_output_directory():
