@@ -1,25 +1,44 @@
-"""studies.runner.benchmark returns the figures maglev-ftc bench prints (no timing asserted)."""
+"""studies.runner.benchmark returns the figures maglev-ftc bench prints: each is checked against
+the others it is computed from (no timing asserted: the machine's speed is not under test)."""
+
+import math
 
 import pytest
 
-from studies.runner import benchmark
+from studies.runner import benchmark, resolve_n_jobs
 
 
-def test_benchmark_reports_ratio_and_scaling():
-    b = benchmark(n_samples=8, t_end=0.5)
-    assert b["n_samples"] == 8 and b["t_end_s"] == 0.5
-    for key in ("kernel_s", "runner_s", "throughput_ratio", "runner_1job_s", "runner_2job_s", "scaling_2_over_1"):
-        assert key in b
-    assert b["throughput_goal"] == 0.8 and b["scaling_goal"] == 1.8
-    assert b["kernel_s"] > 0 and b["runner_s"] > 0
+def test_one_repeat_the_figures_follow_from_the_timings():
+    """With one pair per figure, each ratio is that pair's ratio and each rate the work over
+    its time: a figure reported from the wrong timing, or a swapped ratio, fails here."""
+    b = benchmark(n_samples=8, t_end=0.5, repeats=1)
+    assert (b["n_samples"], b["t_end_s"], b["repeats"]) == (8, 0.5, 1)
+    assert b["cores"] == resolve_n_jobs(None)
+    assert b["kernel_s"] > 0 and b["runner_s"] > 0 and b["runner_1job_s"] > 0
+    work = b["n_samples"] * b["t_end_s"]   # trajectory-seconds
+    assert b["kernel_traj_s_per_s"] == pytest.approx(work / b["kernel_s"], rel=1e-12)
+    assert b["runner_traj_s_per_s"] == pytest.approx(work / b["runner_s"], rel=1e-12)
+    assert b["throughput_ratio"] == pytest.approx(b["kernel_s"] / b["runner_s"], rel=1e-12)
+    assert b["throughput_pairs_min_max"] == [b["throughput_ratio"]] * 2
+    assert b["cpu_efficiency"] == pytest.approx(b["kernel_cpu_s"] / b["runner_cpu_s"], rel=1e-12)
+    if b["cores"] >= 2:
+        assert b["scaling_2_over_1"] == pytest.approx(b["runner_1job_s"] / b["runner_2job_s"], rel=1e-12)
+        assert b["scaling_pairs_min_max"] == [b["scaling_2_over_1"]] * 2
+    else:
+        assert math.isnan(b["scaling_2_over_1"]) and b["scaling_pairs_min_max"] is None
+    # the goals are issue 6's, stated with the figures they judge
+    assert (b["throughput_goal"], b["scaling_goal"]) == (0.8, 1.8)
 
 
 def test_benchmark_takes_the_median_of_interleaved_pairs_and_reports_their_range():
     b = benchmark(n_samples=4, t_end=0.2, repeats=3)
     assert b["repeats"] == 3
-    lo, hi = b["scaling_pairs_min_max"]
-    assert lo <= b["scaling_2_over_1"] <= hi
     lo, hi = b["throughput_pairs_min_max"]
-    assert lo <= b["throughput_ratio"] <= hi
+    assert 0 < lo <= b["throughput_ratio"] <= hi
+    if b["cores"] >= 2:
+        lo, hi = b["scaling_pairs_min_max"]
+        assert 0 < lo <= b["scaling_2_over_1"] <= hi
+    # the rate is the work over the median time, not over one of the three
+    assert b["kernel_traj_s_per_s"] == pytest.approx(4 * 0.2 / b["kernel_s"], rel=1e-12)
     with pytest.raises(ValueError, match="repeats >= 1"):
         benchmark(n_samples=4, t_end=0.2, repeats=0)
