@@ -1,12 +1,18 @@
-"""constraints.txt pins the environment the committed results are made with (issue 13, item 7)."""
+"""constraints.txt pins the environment the committed results are made with (issue 13, item 7).
+
+Whether *this* environment is the pinned one can only be asked where it was built from the file:
+.ci/run installs with ``-c constraints.txt`` and says so in ``MAGLEV_FTC_ENV=constraints.txt``.
+Elsewhere (a developer's venv, a floor venv) the comparison skips, saying why; the checks of the
+file itself run everywhere.
+"""
 
 from __future__ import annotations
 
 import json
+import os
 import re
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
@@ -40,9 +46,9 @@ def test_every_versioned_package_is_pinned():
 def test_constraints_are_this_environment():
     """The refresh command reproduces the file: a changed environment fails here until
     ``python3 .ci/freeze-constraints > constraints.txt`` is run (docs/regenerate.md)."""
-    pytest.importorskip("packaging")
-    if sys.version_info < (3, 11):
-        pytest.importorskip("tomli")
+    if os.environ.get("MAGLEV_FTC_ENV") != "constraints.txt":
+        pytest.skip("this environment was not built from constraints.txt (.ci/run builds one and sets "
+                    "MAGLEV_FTC_ENV=constraints.txt); refresh the file with .ci/freeze-constraints")
     res = subprocess.run([sys.executable, str(ROOT / ".ci" / "freeze-constraints")], capture_output=True,
                          text=True, timeout=60)
     assert res.returncode == 0, res.stderr
@@ -55,6 +61,7 @@ def test_ci_runs_the_readme_test_command_with_the_constraints():
               if "(what .ci/run runs)" in ln]
     assert ci == readme, (ci, readme)
     assert "-c constraints.txt" in ci[0]
+    assert "export MAGLEV_FTC_ENV=constraints.txt" in (ROOT / ".ci" / "run").read_text()
 
 
 def _committed_provenance() -> list[tuple[str, dict]]:
