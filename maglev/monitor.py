@@ -101,10 +101,11 @@ class MonitorSet(Protocol):
 
 
 def signal_columns(law) -> list[str]:
-    """The columns a monitor sample has, in order: the recorded signals, then the derived."""
-    from .simulate import signal_names
-
-    return signal_names(law) + list(DERIVED_SIGNALS)
+    """The columns a monitor sample has, in order: the recorded signals (the loop's own, then
+    the law's: the order of ``maglev.simulate.signal_names``, which tests/maglev/test_monitor.py
+    holds), then the derived. Read here from the loop and the law, not from simulate, which
+    imports this module."""
+    return list(L.CORE_SIGNALS) + list(law.signal_names()) + list(DERIVED_SIGNALS)
 
 
 def grid(sc) -> tuple[float, int]:

@@ -16,8 +16,10 @@ import pytest
 
 from maglev import loop as L
 from maglev import monitor as MON
+from maglev import registry
 from maglev.errors import ParameterError
 from maglev.experiments import experiment
+from maglev.simulate import signal_names
 
 LAW = experiment(1, 2).law
 NCOL = len(MON.signal_columns(LAW)) - len(MON.DERIVED_SIGNALS)  # v_rise: see tests/verify/test_stl.py
@@ -185,3 +187,11 @@ def test_every_program_the_pairs_format_held_still_fits(n_atoms, ops):
     assert n_atoms * (4 + 2 * ops) <= 256
     fields = MON.pack_fields(program, LAW)
     assert fields["mon_nat"] == n_atoms
+
+
+def test_a_monitor_samples_the_signals_in_the_order_simulate_records_them():
+    """monitor.py reads the recorded signals' order from the loop and the law (simulate imports
+    it, so it cannot ask simulate): the two must agree for every registered law."""
+    for name in registry.law_names():
+        law = registry.get_law(name)
+        assert MON.signal_columns(law) == signal_names(law) + list(MON.DERIVED_SIGNALS), name
