@@ -7,14 +7,19 @@ and is regenerated whole on every run; nothing is written by hand.
 from __future__ import annotations
 
 import hashlib
+import json
 import math
 from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
 
+from maglev.output import atomic_write_text, provenance, repo_root, save_figure, write_json
+from maglev.params import settable_parameters
+
 from . import analysis as A
-from .spec import Dimension, Figure, StudySpec, sample_seeds
+from .rows import read_samples
+from .spec import Dimension, Figure, StudySpec, builtin_names, builtin_path, load_spec, sample_seeds
 
 __all__ = ["write_outputs", "summarize", "render_readme", "draw_figures", "CHECK_SAMPLES"]
 
@@ -31,8 +36,6 @@ def _check_indices(n: int) -> list[int]:
 
 
 def summarize(run, rows: Sequence[dict], csv_sha256: str) -> dict[str, Any]:
-    from maglev.output import provenance
-
     spec: StudySpec = run.spec
     failed = [r for r in rows if A.is_failure(spec, r)]
     succeeded = [r for r in rows if not A.is_failure(spec, r)]
@@ -71,8 +74,6 @@ def summarize(run, rows: Sequence[dict], csv_sha256: str) -> dict[str, Any]:
 def _run_info(run) -> dict[str, Any]:
     """How the samples were computed. A resume that computed nothing (a re-analysis) keeps the
     figures of the run that did, when the previous summary is of the same spec."""
-    import json
-
     info = {"wall_s": run.wall_s, "computed": run.computed, "n_jobs": run.n_jobs, "backend": run.backend}
     old = Path(run.out_dir) / "summary.json"
     if run.computed == 0 and old.exists():
@@ -91,8 +92,6 @@ def _run_info(run) -> dict[str, Any]:
 
 
 def _label(spec: StudySpec, name: str) -> str:
-    from maglev.params import settable_parameters
-
     units = {r["name"]: r["unit"] for r in settable_parameters()}
     u = units.get(name, "")
     return f"{name} [{u}]" if u and u != "1" else name
@@ -264,8 +263,6 @@ def draw_figures(spec: StudySpec, rows: Sequence[dict], out: Path) -> list[str]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from maglev.output import save_figure
-
     drawn = []
     for f in spec.figures:
         fig, ax = plt.subplots(figsize=(6.4, 4.8))
@@ -419,9 +416,6 @@ def render_readme(spec: StudySpec, s: dict[str, Any], command: str) -> str:
 
 
 def write_outputs(run) -> dict[str, Any]:
-    from maglev.output import atomic_write_text, write_json
-
-    from .study import read_samples
 
     out = Path(run.out_dir)
     csv_path = out / "samples.csv"
@@ -438,8 +432,6 @@ def write_outputs(run) -> dict[str, Any]:
 
 
 def reproduce_command(spec: StudySpec) -> str:
-    from .spec import builtin_path
-
     src = spec.source
     builtin = src and Path(src).resolve() == builtin_path(spec.name).resolve()
     cmd = f"maglev-ftc study {spec.name if builtin else (src or spec.name)}"
@@ -487,12 +479,6 @@ def overview_markdown(results_dir: Path | None = None) -> str:
     """One paragraph per built-in study with committed results: the question and what the
     committed summary says (counts, boundary, Sobol indices, the primary metric). Links are
     relative to ``docs/`` (the page the block lives in)."""
-    import json
-
-    from maglev.output import repo_root
-
-    from .spec import builtin_names, builtin_path, load_spec
-
     root = Path(results_dir) if results_dir else repo_root() / "results" / "studies"
     out = []
     for name in builtin_names():
@@ -527,8 +513,6 @@ def update_overview(page: Path | None = None, results_dir: Path | None = None) -
     """Rewrite only the generated block of ``docs/studies.md`` (between :data:`OVERVIEW_BEGIN`
     and :data:`OVERVIEW_END`) with :func:`overview_markdown` of the committed summaries. A
     developer action, run from the checkout's root after the built-in studies were re-run."""
-    from maglev.output import atomic_write_text, repo_root
-
     page = Path(page) if page else repo_root() / "docs" / "studies.md"
     text = page.read_text()
     i, j = text.find(OVERVIEW_BEGIN), text.find(OVERVIEW_END)

@@ -6,13 +6,13 @@ the points of a space in chunks through :func:`studies.runner.map_chunks` (jobli
 workers, or a Dask cluster with ``--scheduler``). Each worker builds its chunk's scenarios from
 the cube points itself (a few floats to send, not pickled scenarios), simulates them with the
 core's batch kernel on one thread and returns CSV lines, which the parent writes as a
-checkpoint with the studies' machinery (:func:`studies.study.write_checkpoint`,
-:func:`~studies.study.load_checkpoints`: a manifest with a hash of what is evaluated, one file
+checkpoint with the studies' machinery (:func:`studies.checkpoints.write_checkpoint`,
+:func:`~studies.checkpoints.load_checkpoints`: a manifest with a hash of what is evaluated, one file
 per finished chunk). After a kill, ``--resume`` keeps every finished chunk of the same run
 (same points, same code) and computes only the rest; the results are the same, bit for bit,
 as an uninterrupted run's (a trajectory depends only on its own scenario). A chunk holds no
 input columns (the points are drawn again on every run and never read back), so only outputs
-can be edited: before a stage keeps its checkpoints, :data:`studies.study.SPOT_CHECK_ROWS` of
+can be edited: before a stage keeps its checkpoints, :data:`studies.checkpoints.SPOT_CHECK_ROWS` of
 their rows are simulated again and must come out identical, or the stage's checkpoints are all
 discarded and recomputed, with a note (``DeepEngine.notes``, stderr, ``claims.json``).
 
@@ -202,7 +202,7 @@ def read_table(paths: list[Path], fields: list[str]) -> MetricTable:
 
 
 def _code_key(space: Space) -> str:
-    """What the results depend on besides the points (:func:`studies.study.code_key`): the
+    """What the results depend on besides the points (:func:`studies.checkpoints.code_key`): the
     kernel's sources (plant, law), the core's version and sources, the spaces' definitions and
     the code that turns a simulation into a row (this module, the studies' runner)."""
     import studies.runner

@@ -289,7 +289,7 @@ def test_an_edited_output_is_caught_by_the_spot_check_and_everything_recomputed(
 def test_the_spot_check_rechecks_a_bounded_deterministic_sample(reference, tmp_path, monkeypatch):
     """What it does not guarantee: only SPOT_CHECK_ROWS rows are re-simulated, so an edit of a row
     it does not re-check (with the checksum fixed) is kept. The choice is the same on every resume."""
-    import studies.study as S
+    import studies.checkpoints as S
 
     spec, ref, out = _copy(reference, tmp_path)
     monkeypatch.setattr(S, "SPOT_CHECK_ROWS", 3)
@@ -328,7 +328,7 @@ def test_checkpoints_of_other_code_are_recomputed_and_said(reference, tmp_path):
 
 def test_the_code_key_covers_the_kernel_the_version_and_the_row_machinery(reference, monkeypatch):
     import maglev
-    import studies.study as S
+    import studies.checkpoints as S
 
     spec, _ = reference
     key = S._manifest(spec, 12)["code_key"]
@@ -346,7 +346,7 @@ def test_a_resume_by_changed_code_equals_an_uninterrupted_run_of_that_code(refer
     """The rule: a resumed run equals an uninterrupted run of the code that resumes it. Here the
     change is one the code key cannot see (the row computation patched in memory): the spot check
     finds it. The run was killed after four of its six chunks."""
-    import studies.study as S
+    import studies.rows as S   # the worker task that simulates a chunk
 
     spec, ref, out = _copy(reference, tmp_path)
     for a in (8, 10):

@@ -1,0 +1,375 @@
+"""The checkpoint store of a resumable run (a study, or a stage of ``verify --profile deep``):
+``chunks/manifest.json``, ``chunks/index.jsonl`` and one CSV file per contiguous range of samples.
+
+``chunks/manifest.json`` says which run the checkpoints belong to (spec hash, sample count,
+root seed, columns, checkpoint format) and which code made them (:func:`code_key`);
+``chunks/index.jsonl`` has one line per chunk with its sample range and the SHA-256 of its
+bytes, appended and flushed *before* the chunk is renamed into place, so every chunk on disk is
+in the index. A chunk is kept only if it is in the index, matches its checksum and holds exactly
+its samples' rows, in order, with their input columns as the design gives them now; any other
+is recomputed, and said so, or refused when strict. Checkpoints made by other code, or whose
+spot check fails (:data:`SPOT_CHECK_ROWS` of their rows simulated again must come out
+identical), are all discarded. Only the runner's own files are ever deleted from ``chunks/``.
+The orchestration that fills the store is :mod:`studies.study`.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import json
+import os
+import re
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import maglev
+from maglev.kernelgen import source_key
+from maglev.output import atomic_write_text
+from maglev.params import ParameterError
+from maglev.registry import get_law, get_plant
+
+from .rows import columns_of
+from .spec import StudySpec
+
+__all__ = ["StudyError", "load_checkpoints", "missing_ranges", "write_checkpoint", "write_chunks",
+           "CHECKPOINT_FORMAT", "MANIFEST", "INDEX", "code_key", "spot_check_rows", "spot_check", "SPOT_CHECK_ROWS"]
+
+_CHUNK_RE = re.compile(r"^chunk-(\d{8})-(\d{8})\.csv$")
+MANIFEST = "manifest.json"
+INDEX = "index.jsonl"
+#: Version of the checkpoint layout; checkpoints of another version are not resumed.
+CHECKPOINT_FORMAT = 2
+#: On ``--resume``, this many checkpointed rows (all, if fewer; spread over the kept chunks, at
+#: least one per chunk while there are at most this many, chosen by a hash of each chunk's range:
+#: :func:`spot_check_rows`) are simulated again and compared with the checkpoint, every column as
+#: written; one difference discards all the run's (a deep stage's) checkpoints. This is the only
+#: place the number is set (studies and ``verify --profile deep`` both use it).
+SPOT_CHECK_ROWS = 16
+#: The study machinery that turns a simulation into a row (besides the maglev package itself).
+_ROW_SOURCES = ("spec.py", "rows.py", "runner.py")
+class StudyError(ParameterError):
+    """A study that cannot run as asked (e.g. ``--resume`` on another study's checkpoints)."""
+def code_key(pairs, files: Sequence[str | Path] = ()) -> str:
+    """What a resumable run's rows depend on besides its inputs, as 16 hex digits: the compiled
+    kernel's sources of every (plant, law) name pair in ``pairs``
+    (:func:`maglev.kernelgen.source_key`), maglev's version, every source file of the maglev
+    package (defaults such as the paper's gains live outside the kernel) and ``files`` (the
+    machinery that turns a simulation into a row). Checkpoints with another key are not this
+    code's: a resume recomputes them."""
+    keys = set()
+    for plant, law in pairs:
+        try:
+            keys.add(source_key(get_plant(plant), get_law(law)))
+        except Exception as err:  # noqa: BLE001 - a law that cannot load: its samples are errors, keyed by why
+            keys.add(f"{plant}/{law}: {type(err).__name__}: {err}")
+    h = hashlib.sha256()
+    for k in sorted(keys):
+        h.update(k.encode() + b"\0")
+    h.update(maglev.__version__.encode() + b"\0")
+    pkg = Path(maglev.__file__).resolve().parent
+    for p in sorted(pkg.rglob("*.py")):
+        h.update(p.relative_to(pkg).as_posix().encode() + b"\0" + p.read_bytes() + b"\0")
+    for f in files:
+        f = Path(f)
+        h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
+    return h.hexdigest()[:16]
+
+
+def _pairs(spec: StudySpec) -> list[tuple[str, str]]:
+    """Every (plant, law) a sample of ``spec`` can simulate: the base's, and every value of a
+    dimension that sets the model or the controller."""
+    base = spec.base_scenario()
+    plants, laws = {base.model.plant}, {base.controller}
+    for d in spec.dimensions:
+        names = (d.name, *d.also)
+        if "model.plant" in names:
+            plants.update(d.values or ())
+        if "controller" in names:
+            laws.update(d.values or ())
+    return [(str(p), str(c)) for p in sorted(plants, key=str) for c in sorted(laws, key=str)]
+
+
+def _manifest(spec: StudySpec, n: int) -> dict[str, Any]:
+    here = Path(__file__).resolve().parent
+    return {"format": CHECKPOINT_FORMAT, "spec_hash": spec.hash(), "n_samples": n,
+            "root_seed": spec.sampler.seed, "columns": columns_of(spec),
+            "code_key": code_key(_pairs(spec), [here / f for f in _ROW_SOURCES])}
+
+
+def _chunk_name(a: int, b: int) -> str:
+    return f"chunk-{a:08d}-{b:08d}.csv"
+
+
+def _sha256(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def _is_ours(p: Path) -> bool:
+    """A file the runner writes into ``chunks/`` (checkpoints, their manifest and index, or the
+    temporary file of an interrupted atomic write of one of them)."""
+    name = p.name
+    if _CHUNK_RE.match(name) or name in (MANIFEST, INDEX):
+        return True
+    return name.startswith(".") and name.endswith(".tmp") and (
+        name.startswith(".chunk-") or name.startswith(f".{MANIFEST}.") or name.startswith(f".{INDEX}."))
+
+
+def _clear_checkpoints(chunk_dir: Path) -> None:
+    """Remove the runner's own files from ``chunk_dir`` (nothing else: never a whole tree)."""
+    if not chunk_dir.is_dir():
+        return
+    for p in chunk_dir.iterdir():
+        if p.is_file() and _is_ours(p):
+            p.unlink()
+
+
+def _check_chunk_dir(chunk_dir: Path) -> None:
+    """Refuse to write checkpoints into a ``chunks/`` directory the runner did not make."""
+    if chunk_dir.exists() and not chunk_dir.is_dir():
+        raise StudyError("--out", f"{chunk_dir} is a file, not the checkpoint directory; choose another --out")
+    if chunk_dir.is_dir() and not (chunk_dir / MANIFEST).exists():
+        foreign = sorted(p.name for p in chunk_dir.iterdir() if not _is_ours(p))
+        if foreign:
+            raise StudyError("--out", f"{chunk_dir} holds files the study runner did not write "
+                             f"({', '.join(foreign[:3])}{' ...' if len(foreign) > 3 else ''}); choose another --out")
+
+
+def _read_index(chunk_dir: Path, notes: list[str]) -> dict[tuple[int, int], str]:
+    """The index of written chunks: (first, last) -> sha256 of the file's bytes. A damaged line
+    (an interrupted append, an edit) is dropped, with a note: its chunk is then recomputed."""
+    path = chunk_dir / INDEX
+    out: dict[tuple[int, int], str] = {}
+    if not path.exists():
+        return out
+    bad = 0
+    for line in path.read_bytes().split(b"\n"):
+        if not line.strip():
+            continue
+        try:
+            e = json.loads(line)
+            a, b, digest = e["first"], e["last"], e["sha256"]
+            if not (isinstance(a, int) and isinstance(b, int) and isinstance(digest, str) and len(digest) == 64):
+                raise ValueError
+        except (ValueError, KeyError, TypeError, UnicodeDecodeError):
+            bad += 1
+            continue
+        out[(a, b)] = digest
+    if bad:
+        notes.append(f"{bad} damaged line(s) in {path.name} ignored; their chunks are recomputed")
+    return out
+
+
+def _chunk_problem(p: Path, a: int, b: int, digest: str | None,
+                   inputs: Callable[[int], list[str]] | None) -> str | None:
+    """Why the checkpoint ``p`` of samples a..b-1 cannot be used, or None if it can: it must be
+    listed in the index, match its checksum, and hold exactly the rows a..b-1 in order, each
+    starting with its sample's input columns exactly as ``inputs(i)`` gives them (the sampler's
+    values now, as text: an edited input is caught whatever the checksum says)."""
+    if digest is None:
+        return "not in the checkpoint index"
+    data = p.read_bytes()
+    if _sha256(data) != digest:
+        return "its checksum does not match the index (modified or damaged)"
+    try:
+        rows = list(csv.reader(io.StringIO(data.decode())))
+    except (UnicodeDecodeError, csv.Error):
+        return "not a CSV file"
+    if len(rows) != b - a:
+        return f"{len(rows)} rows, expected {b - a}"
+    if inputs is None:  # a checkpoint of another resumable run (verify's deep profile): no input columns
+        return None
+    for i, row in zip(range(a, b), rows):
+        want = inputs(i)
+        if row[:len(want)] != want:
+            return (f"its rows are not samples {a}..{b - 1} in order with their input columns "
+                    f"(first at sample {i})")
+    return None
+
+
+def _load_resumable(chunk_dir: Path, manifest: dict[str, Any], inputs: Callable[[int], list[str]] | None,
+                    strict: bool, notes: list[str]) -> dict[tuple[int, int], Path]:
+    """Checkpointed chunks that belong to this exact study and pass their checks.
+
+    Another study's checkpoints (a different spec, sample count, root seed or columns) are
+    refused. A manifest that cannot be read, or one of other code (its ``code_key``, if the
+    run has one), means starting over, with a note. A chunk that fails its checks is recomputed,
+    with a note; ``strict`` refuses instead.
+    """
+    mpath = chunk_dir / MANIFEST
+    if not mpath.exists():
+        if any(_CHUNK_RE.match(p.name) for p in chunk_dir.iterdir()) if chunk_dir.is_dir() else False:
+            return _damaged(chunk_dir, f"{MANIFEST} is missing", strict, notes)
+        return {}
+    try:
+        old = json.loads(mpath.read_bytes())
+        if not isinstance(old, dict):
+            raise ValueError("not a JSON object")
+    except (ValueError, UnicodeDecodeError) as err:
+        return _damaged(chunk_dir, f"{MANIFEST} is unreadable ({type(err).__name__})", strict, notes)
+    if old.get("format") != CHECKPOINT_FORMAT:
+        return _damaged(chunk_dir, f"{MANIFEST} is of another checkpoint format ({old.get('format')!r}, "
+                        f"this version writes {CHECKPOINT_FORMAT}: chunks without checksums)", strict, notes)
+    for key in ("root_seed", "n_samples", "spec_hash", "columns"):
+        if old.get(key) != manifest[key]:
+            raise StudyError("--resume", f"the checkpoints in {chunk_dir} were made with a different "
+                             f"{key.replace('_', ' ')} ({old.get(key)!r}, now {manifest[key]!r}); "
+                             "run without --resume to start over")
+    if "code_key" in manifest and old.get("code_key") != manifest["code_key"]:
+        return _damaged(chunk_dir, f"made by other code: code key {old.get('code_key')!r}, now "
+                        f"{manifest['code_key']!r}", strict, notes)
+    index = _read_index(chunk_dir, notes)
+    n = manifest["n_samples"]
+    good, rejected = {}, []
+    for p in sorted(chunk_dir.iterdir()):
+        m = _CHUNK_RE.match(p.name)
+        if not m:
+            continue
+        a, b = int(m.group(1)), int(m.group(2))
+        problem = ("its range is outside the study" if not 0 <= a < b <= n
+                   else _chunk_problem(p, a, b, index.get((a, b)), inputs))
+        if problem is None:
+            good[(a, b)] = p
+        else:
+            rejected.append(f"{p.name}: {problem}")
+    if rejected:
+        if strict:
+            raise StudyError("--strict", f"{len(rejected)} checkpoint(s) in {chunk_dir} fail their checks "
+                             f"({rejected[0]}{'; ...' if len(rejected) > 1 else ''}); run without --strict to "
+                             "recompute them, or without --resume to start over")
+        notes.append(f"{len(rejected)} checkpoint(s) fail their checks and are recomputed: " + "; ".join(rejected[:5])
+                     + ("; ..." if len(rejected) > 5 else ""))
+    # overlapping ranges (from runs with different chunk sizes) keep the first of each
+    kept, covered = {}, set()
+    for (a, b) in sorted(good):
+        if not covered.intersection(range(a, b)):
+            kept[(a, b)] = good[(a, b)]
+            covered.update(range(a, b))
+    return kept
+
+
+def _damaged(chunk_dir: Path, why: str, strict: bool, notes: list[str]) -> dict:
+    if strict:
+        raise StudyError("--strict", f"the checkpoints in {chunk_dir} cannot be trusted: {why}; run without "
+                         "--strict to start over")
+    notes.append(f"the checkpoints in {chunk_dir} cannot be trusted ({why}): starting over")
+    _clear_checkpoints(chunk_dir)
+    return {}
+
+
+def _missing_ranges(n: int, done: dict[tuple[int, int], Path], size: int) -> list[tuple[int, int]]:
+    covered = bytearray(n)
+    for a, b in done:
+        covered[a:b] = b"\x01" * (b - a)
+    out, i = [], 0
+    while i < n:
+        if covered[i]:
+            i += 1
+            continue
+        j = i
+        while j < n and not covered[j] and j - i < size:
+            j += 1
+        out.append((i, j))
+        i = j
+    return out
+
+
+def _append_index(chunk_dir: Path, a: int, b: int, digest: str) -> None:
+    """One line per written chunk, appended and flushed to disk before the chunk itself is put in
+    place: a checkpoint on disk is always in the index (an entry whose file never arrived only
+    makes that chunk be recomputed)."""
+    line = json.dumps({"first": a, "last": b, "sha256": digest}, separators=(",", ":")) + "\n"
+    with open(chunk_dir / INDEX, "a", encoding="ascii") as fh:
+        fh.write(line)
+        fh.flush()
+        os.fsync(fh.fileno())
+
+
+# -- the checkpoint machinery, public for other resumable runs (verify --profile deep) ------------
+
+
+def write_checkpoint(chunk_dir: Path, a: int, b: int, text: str) -> Path:
+    """The finished chunk [a, b) (``text``: its b - a CSV lines): its index line appended and
+    flushed, then the file written atomically; its path."""
+    chunk_dir = Path(chunk_dir)
+    _append_index(chunk_dir, a, b, _sha256(text.encode()))
+    path = chunk_dir / _chunk_name(a, b)
+    atomic_write_text(path, text)
+    return path
+
+
+def write_chunks(chunk_dir: Path, todo: list[tuple[int, int]], results, done: dict[tuple[int, int], Path],
+                 bar=None) -> None:
+    """Each ``(k, text)`` of ``results`` (task k computed the range ``todo[k]``) written as its
+    checkpoint as it arrives, entered in ``done`` and ticked on ``bar``."""
+    for k, text in results:
+        a, b = todo[k]
+        done[(a, b)] = write_checkpoint(chunk_dir, a, b, text)
+        if bar is not None:
+            bar.update(b - a)
+
+
+def load_checkpoints(chunk_dir: Path, manifest: dict[str, Any], strict: bool = False,
+                     notes: list[str] | None = None) -> dict[tuple[int, int], Path]:
+    """The chunks in ``chunk_dir`` that belong to the run ``manifest`` describes (keys
+    ``format`` = :data:`CHECKPOINT_FORMAT`, ``spec_hash``, ``n_samples``, ``root_seed``,
+    ``columns``) and pass their checks (in the index, checksum, row count), as {(a, b): path};
+    a :class:`StudyError` if the directory holds another run's checkpoints."""
+    return _load_resumable(Path(chunk_dir), manifest, None, strict, [] if notes is None else notes)
+
+
+def spot_check_rows(done: dict[tuple[int, int], Path], salt: str = "") -> list[int]:
+    """The rows of the checkpoints ``done`` to simulate again on resume: :data:`SPOT_CHECK_ROWS`
+    of them (all, if there are fewer), spread over the chunks in turn (at least one per chunk
+    while there are no more chunks than that), the chunks' order and each pick chosen by a hash
+    of the chunk's range, ``salt`` and the pick's number: deterministic, the same on every
+    resume of the same checkpoints."""
+    ranked = sorted(done, key=lambda r: _sha256(f"{salt}:{r[0]}-{r[1]}".encode()))
+    want = min(SPOT_CHECK_ROWS, sum(b - a for a, b in done))
+    picks = {r: 0 for r in ranked}
+    picked: set[int] = set()
+    j = 0
+    while len(picked) < want:
+        a, b = ranked[j % len(ranked)]
+        j += 1
+        if picks[(a, b)] >= b - a:  # every row of this chunk is already checked
+            continue
+        i = a + int(_sha256(f"{salt}:{a}-{b}:{picks[(a, b)]}".encode())[:16], 16) % (b - a)
+        while i in picked:
+            i = a + (i - a + 1) % (b - a)
+        picked.add(i)
+        picks[(a, b)] += 1
+    return sorted(picked)
+
+
+def _row_of(done: dict[tuple[int, int], Path], i: int) -> list[str]:
+    (a, b), p = next(((r, p) for r, p in done.items() if r[0] <= i < r[1]))
+    return list(csv.reader(io.StringIO(p.read_text())))[i - a]
+
+
+def spot_check(done: dict[tuple[int, int], Path], rows: Sequence[int], text: str) -> str | None:
+    """None if ``text`` (the CSV lines of ``rows`` simulated again, in order) holds exactly the
+    checkpoints' rows, every column as written; otherwise which row differs, in words."""
+    again = list(csv.reader(io.StringIO(text)))
+    if len(again) != len(rows):
+        return f"{len(again)} rows came back for {len(rows)} re-simulated"
+    for i, row in zip(rows, again):
+        old = _row_of(done, i)
+        if old != row:
+            cols = [k for k in range(max(len(old), len(row))) if old[k:k + 1] != row[k:k + 1]]
+            return f"row {i} simulated again differs from its checkpoint (column {cols[0] + 1} of {len(row)})"
+    return None
+
+
+def _spot_failed(chunk_dir: Path, why: str, n_rows: int, strict: bool, notes: list[str]) -> None:
+    if strict:
+        raise StudyError("--strict", f"the checkpoints in {chunk_dir} fail their spot check ({why}): they are "
+                         "not this code's or were edited; run without --strict to recompute them all")
+    notes.append(f"the checkpoints in {chunk_dir} fail their spot check ({why}; {n_rows} row(s) simulated "
+                 "again): they are not this code's or were edited; all are recomputed")
+
+
+def missing_ranges(n: int, done: dict[tuple[int, int], Path], size: int) -> list[tuple[int, int]]:
+    """The index ranges of at most ``size`` samples that no chunk in ``done`` covers."""
+    return _missing_ranges(n, done, size)
