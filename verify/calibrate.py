@@ -11,7 +11,7 @@ control, gap sensor; :data:`maglev.presets.REALISTIC` for everything not searche
 * ``control.delay_steps`` — computation delay in samples at ``control.rate_hz`` (preset: 10 kHz),
 * ``sensor.noise_std`` — white gap-sensor noise [m],
 
-for the values whose simulated errors (:func:`verify.reproduce.error_at_fault_pct`: peak
+for the values whose simulated errors (:func:`verify.reproduction.runs.error_at_fault_pct`: peak
 |e_1| / x_d in the 1 s after the fault) match the paper's. The values found are FITTED, not
 measured: nothing in the paper fixes them, and several combinations may fit equally well —
 hence the profiles and the set of grid points within tolerance reported beside the best one.
@@ -32,7 +32,12 @@ from typing import Any
 
 import numpy as np
 
+from maglev import output, simulate
 from maglev.paper import REPORTED as PAPER_NUMBERS
+from maglev.presets import REALISTIC
+from maglev.seeds import spawn_seeds
+
+from .reproduction.runs import TOLERANCE, case_scenario, error_at_fault_pct
 
 #: The fitted quantities: (controller, experiment, key of PAPER_NUMBERS).
 TARGETS = (
@@ -87,8 +92,6 @@ QUICK_GRID = CalibrationGrid(loop_bandwidth=(400.0, 500.0, 1000.0, 3000.0), u_ma
 def _seeds(grid: CalibrationGrid, n: int) -> list[int]:
     """n independent scenario seeds from the grid's root (spawned, never root + i)."""
     # The scenario seed must lie in [0, 2^63): drop the top bit of the spawned 64-bit state.
-    from maglev.seeds import spawn_seeds
-
     return spawn_seeds(grid.seed_root, n)
 
 
@@ -100,8 +103,6 @@ def available_targets() -> list[tuple[str, int, str]]:
 def evaluate(points: list[dict[str, Any]], targets, seed: int, n_threads: int | None = None) -> np.ndarray:
     """Simulated error at the fault [%] of each point (rows) and target (columns); NaN if the
     truncated run did not end "ok" (drop, contact, divergence)."""
-    from verify.reproduce import case_scenario, error_at_fault_pct
-
     scs = [case_scenario(exp, 2, ctl, "realistic", {**pt, "seed": seed}) for pt in points for ctl, exp, _ in targets]
     res = error_at_fault_pct(scs, n_threads=n_threads)
     vals = np.array([np.nan if r["value"] is None else r["value"] for r in res], dtype=float)
@@ -122,9 +123,6 @@ def objective(res: np.ndarray) -> np.ndarray:
 
 def _survives(point: dict[str, Any], targets, seed: int) -> list[str]:
     """Status of the full-horizon runs (case 2) at ``point``: does the suspension hold to the end?"""
-    from maglev import simulate
-    from verify.reproduce import case_scenario
-
     return [simulate(case_scenario(exp, 2, ctl, "realistic", {**point, "seed": seed}), record=False).status
             for ctl, exp, _ in targets]
 
@@ -132,9 +130,6 @@ def _survives(point: dict[str, Any], targets, seed: int) -> list[str]:
 def _pre_fault_error_pct(point: dict[str, Any], targets, seed: int) -> list[float | None]:
     """Peak |e_1| / x_d [%] in the second before the fault: the part of the error that noise and
     limit cycles cause without any fault, to set beside the error at the fault."""
-    from maglev import simulate
-    from verify.reproduce import case_scenario
-
     out = []
     for ctl, exp, _ in targets:
         # Case 1 is case 2 up to the fault (same seed, counter-based noise); end it at the onset.
@@ -248,9 +243,6 @@ def scan_one_at_a_time(targets, seed: int, n_threads: int | None = None, quick: 
 
 def calibrate(quick: bool = False, n_threads: int | None = None, grid: CalibrationGrid | None = None) -> dict[str, Any]:
     """Fit the adaptive targets, the passive (LMI) targets and all four jointly (one rig)."""
-    from maglev.presets import REALISTIC
-    from verify.reproduce import TOLERANCE
-
     grid = grid or (QUICK_GRID if quick else FULL_GRID)
     t0 = time.perf_counter()
     avail = available_targets()
@@ -390,8 +382,6 @@ def load_calibration(path: Path) -> dict[str, Any]:
 
 
 def write_calibration(doc: dict[str, Any], out_dir: Path) -> None:
-    from maglev import output
-
     output.write_json(Path(out_dir) / "calibration.json", {**doc, "provenance": output.provenance(
         command="verify.calibrate.calibrate", grid=asdict(FULL_GRID) if not doc["grid"]["quick"] else asdict(QUICK_GRID))})
     output.atomic_write_text(Path(out_dir) / "calibration.md", render_md(doc))

@@ -11,6 +11,10 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from maglev.output import save_figure
+
+from .reproduction.runs import MODELS, run_key
+
 #: Paper figure number -> (experiment, case, controllers, quantity, the paper's caption).
 PAPER_FIGURES: dict[int, tuple[int, int, tuple[str, ...], str, str]] = {
     4: (1, 1, ("adaptive",), "gap", "Air gap tracking response in normal condition (static levitation without actuator failure)"),
@@ -49,7 +53,7 @@ def _zoom_window(case: int, t_cmd: float, t_fault: float | None) -> tuple[float,
 
 
 def draw_figure(number: int, runs: dict[str, Any], path: Path) -> dict[str, Any]:
-    """Draw paper figure ``number`` from ``runs`` (verify.reproduce.run_matrix) into ``path``.
+    """Draw paper figure ``number`` from ``runs`` (verify.reproduction.runs.run_matrix) into ``path``.
 
     Left panel: the whole run, as the paper shows it. Right panel: the same curves magnified on
     the lift-off (case 1) or on the fault transient (case 2), where the differences are.
@@ -61,8 +65,6 @@ def draw_figure(number: int, runs: dict[str, Any], path: Path) -> dict[str, Any]
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
-
-    from verify.reproduce import MODELS, run_key
 
     exp, case, controllers, qty, caption = PAPER_FIGURES[number]
     fig, (ax, az) = plt.subplots(1, 2, figsize=(11.0, 4.6), gridspec_kw={"width_ratios": [1.6, 1.0]})
@@ -140,8 +142,6 @@ def draw_figure(number: int, runs: dict[str, Any], path: Path) -> dict[str, Any]
     if notes:
         fig.text(0.01, 0.005, "; ".join(notes), fontsize=7.5, color="0.3", va="bottom")
     fig.tight_layout(rect=(0, 0.03, 1, 1))
-    from maglev.output import save_figure
-
     save_figure(fig, path, dpi=110)
     plt.close(fig)
     return {"figure": number, "file": path.name, "caption": caption, "runs": used}
