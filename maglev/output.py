@@ -18,6 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from .errors import UsageError
+
 __all__ = ["versions", "provenance", "to_jsonable", "write_json", "write_csv", "atomic_write_text",
            "plot_trajectory", "save_figure", "repo_root", "check_out_dir", "check_out_file", "locked",
            "default_out_dir", "read_input", "MIN_FREE_BYTES", "LOCK_NAME", "MAX_INPUT_BYTES", "source_checkout",
@@ -84,8 +86,6 @@ def refuse_partial_over_complete(out_dir: Path, report: str, partial: bool, flag
     ``out_dir/report`` (a JSON report) exists and does not say ``"partial": true`` while this run
     is ``partial``. A report that cannot be read is treated as complete (nothing is lost by
     refusing)."""
-    from .errors import UsageError
-
     path = Path(out_dir) / report
     if not partial or not path.exists():
         return
@@ -112,8 +112,6 @@ def remove_stale(out_dir: Path, names: set[str], keep: set[str]) -> list[Path]:
     return removed
 def _check_path(path, flag: str, what: str) -> Path:
     """``path`` as a Path, refused when empty, not a valid name, or under a file."""
-    from .errors import UsageError
-
     if path is None or str(path).strip() == "":
         raise UsageError(f"{flag}: must name a {what}, got {str(path)!r}")
     text = str(path)
@@ -130,8 +128,6 @@ def check_out_dir(path: str | os.PathLike | None, flag: str = "--out") -> Path:
     """An output directory that can be used, created if needed, before any computation; a
     UsageError naming ``flag`` and the reason otherwise (empty, a file, under a file, not
     writable, no space)."""
-    from .errors import UsageError
-
     p = _check_path(path, flag, "directory")
     if p.exists() and not p.is_dir():
         raise UsageError(f"{flag}: {str(p)!r} is a file; give a directory")
@@ -153,8 +149,6 @@ def check_out_dir(path: str | os.PathLike | None, flag: str = "--out") -> Path:
 def check_out_file(path: str | os.PathLike | None, flag: str = "--out") -> Path:
     """A file that can be written (its directory created if needed, writable, with space), before
     any computation; a UsageError naming ``flag`` and the reason otherwise."""
-    from .errors import UsageError
-
     p = _check_path(path, flag, "file")
     if p.is_dir():
         raise UsageError(f"{flag}: {str(p)!r} is a directory; give a file name")
@@ -168,8 +162,6 @@ def read_input(path: str | os.PathLike, flag: str, limit: int | None = None) -> 
     a device (/dev/zero, /dev/urandom), a FIFO or a directory would otherwise be read forever or
     fail obscurely. A UsageError naming ``flag`` otherwise."""
     import stat
-
-    from .errors import UsageError
 
     limit = MAX_INPUT_BYTES if limit is None else limit
     text = str(path)
@@ -212,8 +204,6 @@ class locked:
 
     def __enter__(self):
         import fcntl
-
-        from .errors import UsageError
 
         if self.path is None:
             return self
@@ -281,8 +271,6 @@ def require_source_checkout(what: str) -> Path:
     """The checkout's root for a developer action ``what`` that rewrites files of the source
     (package data, committed results); UsageError unless maglev-ftc runs from a source checkout
     and the current directory is its root."""
-    from .errors import UsageError
-
     root = source_checkout()
     if root is None:
         raise UsageError(f"{what}: a developer action that rewrites files of the source checkout, but this "

@@ -26,8 +26,9 @@ from typing import Any, Callable, Iterator, Sequence
 
 import numpy as np
 
-from maglev.errors import ParameterError
-from maglev.simulate import ERROR_STATUS, STATUS_NAMES
+from maglev import Scenario, progress
+from maglev.errors import ParameterError, UsageError
+from maglev.simulate import ERROR_STATUS, STATUS_NAMES, simulate_batch
 
 __all__ = ["evaluate", "evaluate_chunks", "default_chunk_size", "resolve_n_jobs", "n_jobs_note", "progress_enabled",
            "map_chunks", "benchmark", "error_message", "connect_dask", "DASK_CONNECT_TIMEOUT_S",
@@ -72,8 +73,6 @@ DASK_CONNECT_TIMEOUT_S = 10.0
 def connect_dask(address: str):
     """A ``distributed.Client`` connected to ``address``, or a UsageError naming the address if
     no scheduler answers within :data:`DASK_CONNECT_TIMEOUT_S` (or the address is malformed)."""
-    from maglev.errors import UsageError
-
     try:
         from dask.distributed import Client
     except ImportError:
@@ -125,16 +124,12 @@ def default_chunk_size(n: int, n_jobs: int) -> int:
 def progress_enabled(requested: bool = True) -> bool:
     """A bar only for a person at a terminal, as :func:`maglev.progress.enabled` decides (not
     with -q or --json, not in CI (env CI set), not into a pipe)."""
-    from maglev import progress
-
     return bool(requested) and progress.enabled()
 
 
 def _evaluate_chunk(scenarios: Sequence) -> list[dict[str, Any]]:
     """Worker task: one flat metric dict per scenario, in input order (the core's
     :func:`~maglev.simulate.simulate_batch` on one thread)."""
-    from maglev.simulate import simulate_batch
-
     scenarios = list(scenarios)
     try:
         return simulate_batch(scenarios, n_threads=1)
@@ -249,8 +244,6 @@ def benchmark(n_samples: int = 2000, t_end: float = 15.0, repeats: int = 3) -> d
     ``cpu_efficiency`` (kernel CPU seconds / runner CPU seconds, workers included) measures the
     runner's overhead even on a busy one.
     """
-    from maglev import Scenario, simulate_batch
-
     if n_samples < 1 or not t_end > 0 or repeats < 1:
         raise ValueError("benchmark needs n_samples >= 1, t_end > 0 and repeats >= 1")
     base = Scenario().with_updates({"solver.t_end": float(t_end), "fault_left.kind": "abrupt",

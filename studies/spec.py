@@ -75,8 +75,11 @@ from typing import Any
 
 import numpy as np
 
+from maglev.errors import UsageError
+from maglev.output import read_input
 from maglev.params import ParameterError, Scenario, section_classes, settable_parameters
-from maglev.simulate import ERROR_STATUS, STATUS_NAMES
+from maglev.presets import PRESETS
+from maglev.simulate import ERROR_STATUS, STATUS_NAMES, flat_metrics, metric_names
 
 __all__ = ["SpecError", "Dimension", "Sampler", "Failure", "Figure", "StudySpec", "load_spec",
            "parse_spec", "result_metrics", "builtin_names", "builtin_path", "resolve_spec", "design", "sample_seeds",
@@ -105,8 +108,6 @@ def result_metrics(controllers) -> dict[str, bool]:
     metric dict but ``status``), in the core's order, each with whether it is numeric (not a
     flag or a name). The flat dict's keys beyond the kernel's metrics come from the core's own
     :func:`maglev.simulate.flat_metrics`, applied to a placeholder row."""
-    from maglev.simulate import flat_metrics, metric_names
-
     out: dict[str, bool] = {}
     for c in controllers:
         sc = Scenario().with_updates({"controller": c})
@@ -470,8 +471,6 @@ def parse_spec(doc: dict[str, Any], default_name: str = "study", source: str = "
     preset = doc.get("preset")
     preset_upd: dict[str, Any] = {}
     if preset is not None:
-        from maglev.presets import PRESETS
-
         _string("preset", preset, f"one of {'|'.join(PRESETS)}")
         if preset not in PRESETS:
             raise SpecError("preset", f"must be one of {'|'.join(PRESETS)}, got {preset!r}")
@@ -640,9 +639,6 @@ def parse_spec(doc: dict[str, Any], default_name: str = "study", source: str = "
 
 def load_spec(path: str | Path, samples: int | None = None) -> StudySpec:
     """A spec file, validated (``samples``: see :func:`parse_spec`)."""
-    from maglev.errors import UsageError
-    from maglev.output import read_input
-
     path = Path(path)
     try:
         data = read_input(path, "spec")   # a regular file of bounded size (not /dev/zero, a FIFO, ...)

@@ -7,6 +7,10 @@
 and nothing imports ``verify``. The command line host lives in the core but imports no
 command: the other packages' subcommands come in through the ``maglev_ftc.commands`` entry
 points (pyproject.toml), so the graph stays acyclic.
+
+Inside the packages, file by file (tests/_import_graph.py reads the graph from the sources):
+no file-level import circle anywhere, and no new function-level import of a project module
+(tests/function_level_imports.txt lists today's, each with its reason, and may only shrink).
 """
 
 from __future__ import annotations
@@ -15,6 +19,8 @@ import ast
 from pathlib import Path
 
 import pytest
+
+from tests import _import_graph as G
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("maglev", "lmi", "studies", "verify")
@@ -80,3 +86,39 @@ def test_the_paper_data_lives_in_one_module():
                     if repr(node.value) in literals:
                         offenders.append(f"{path.relative_to(ROOT)}:{node.lineno} {node.value!r}")
     assert not offenders, "\n".join(offenders)
+
+
+def test_no_file_level_import_circle():
+    """A circle of imports that run at import time: which module of it a caller imports first
+    decides which of the others sees a half-built module."""
+    circles = G.circles(G.file_level_graph())
+    assert not circles, "file-level import circles:\n" + "\n".join(" <-> ".join(c) for c in circles)
+
+
+def test_the_graph_reader_sees_a_circle_and_a_function_level_import(tmp_path, monkeypatch):
+    """The two tests below can fail: a two-file package with a circle held open inside a
+    function is read as one function-level import and, with it counted, one circle."""
+    pkg = tmp_path / "maglev"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "a.py").write_text("from . import b\n")
+    (pkg / "b.py").write_text("def f():\n    from .a import x\n    import numpy\n")
+    monkeypatch.setattr(G, "ROOT", tmp_path)
+    monkeypatch.setattr(G, "PACKAGES", ("maglev",))
+    assert G.circles(G.file_level_graph()) == []
+    assert [(i.importer, i.target) for i in G.function_level_project_imports()] == [("maglev.b", "maglev.a")]
+    assert G.circles(G.every_import_graph()) == [["maglev.a", "maglev.b"]]
+
+
+def test_no_new_function_level_import_of_a_project_module():
+    now = G.function_level_counts()
+    allowed = G.read_allowlist()
+    new = [f"{a} -> {b}: {c} (allowed {allowed.get((a, b), (0, ''))[0]})"
+           for (a, b), c in sorted(now.items()) if c > allowed.get((a, b), (0, ""))[0]]
+    assert not new, ("function-level imports of project modules not in tests/function_level_imports.txt "
+                     "(import at file level; if a circle or a measured start-up cost forbids it, say so "
+                     "there):\n" + "\n".join(new))
+    gone = [f"{a} -> {b}: allowed {c}, now {now.get((a, b), 0)}"
+            for (a, b), (c, _) in sorted(allowed.items()) if now.get((a, b), 0) < c]
+    assert not gone, ("tests/function_level_imports.txt allows more than there is: lower these counts "
+                      "(the list only shrinks):\n" + "\n".join(gone))
