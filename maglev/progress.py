@@ -1,22 +1,39 @@
-"""Progress for a person at a terminal, silence everywhere else.
+"""What a long command says while it runs, on stderr (stdout is only the results).
 
-The long commands (``verify``, ``reproduce``, ``study``, ``bench``) show tqdm bars with rate and
-ETA on stderr, and ``-v`` adds one line per step. Nothing is shown when stderr is not a terminal
-(a pipe, a log file), in CI (environment variable ``CI`` set, as every CI service does), with
-``--json`` or with ``-q``: there the output is only the results and the errors.
+The long commands (``verify``, ``reproduce``, ``study``, ``bench``) show:
+
+* on a terminal, tqdm bars with rate and ETA;
+* into a pipe or a file, in CI (environment variable ``CI`` set, as every CI service does) or
+  with ``--json``, a progress line at most every :data:`LINE_INTERVAL_S` seconds over the whole
+  process (``study liftoff: 120/444 sim (27 %), 0:42 elapsed, about 1:53 remaining``), and
+  one closing line if any was printed; a run shorter than that prints none. An inner bar
+  (``leave=False``: the simulations of one claim) speaks too, within the same budget of one
+  line per interval, and without a closing line;
+* with ``-v``, also one line per stage (:func:`say`);
+* with ``-q``, nothing at all: the output is only the results and the errors.
 
 The state is process-wide and set once by the command line host (:func:`configure`); library
-calls that never configure it get bars only on a terminal, as before. tqdm is imported only when a
-bar is actually drawn.
+calls that never configure it get the same defaults. tqdm is imported only when a bar is
+actually drawn. Time is read from :data:`_clock` (a test replaces it by a fake clock).
 """
 
 from __future__ import annotations
 
+import math
 import os
 import sys
+import time
 from typing import Any
 
-__all__ = ["configure", "enabled", "verbose", "say", "bar", "add_arguments", "NullBar"]
+__all__ = ["configure", "enabled", "quiet", "lines_enabled", "verbose", "say", "bar", "add_arguments", "NullBar", "LineBar",
+           "LINE_INTERVAL_S"]
+
+#: Off a terminal, the least time between two progress lines of the process [s].
+LINE_INTERVAL_S = 10.0
+#: Where the time comes from (monotonic seconds); replaced by a fake clock in the tests.
+_clock = time.monotonic
+#: When the last progress line of this process was printed (None: not yet).
+_LAST_LINE: dict[str, float | None] = {"t": None}
 
 _STATE = {"quiet": False, "verbose": False, "bars": True}
 
@@ -51,13 +68,23 @@ def enabled(stream=None) -> bool:
     return _is_tty(_stderr() if stream is None else stream)
 
 
+def quiet() -> bool:
+    """Whether ``-q`` silenced all progress."""
+    return _STATE["quiet"]
+
+
+def lines_enabled(stream=None) -> bool:
+    """Whether progress lines are printed instead of a bar: not quiet, and no bar may be drawn."""
+    return not _STATE["quiet"] and not enabled(stream)
+
+
 def verbose() -> bool:
     """Whether ``-v`` asked for a line per step."""
     return _STATE["verbose"]
 
 
 def say(message: str) -> None:
-    """One line on stderr about what is being done, only with ``-v``."""
+    """One line on stderr about the stage begun or ended, only with ``-v``."""
     if _STATE["verbose"]:
         print(message, file=_stderr(), flush=True)
 
@@ -87,14 +114,95 @@ class NullBar:
         return False
 
 
-def bar(total: int | None, desc: str, unit: str = "it", leave: bool = True, position: int | None = None) -> Any:
-    """A tqdm bar on stderr with rate and ETA where :func:`enabled`, else a :class:`NullBar`."""
-    if not enabled():
-        return NullBar()
-    from tqdm import tqdm
+def _duration(seconds: float) -> str:
+    """``0:42``, ``12:05``, ``1:02:03``."""
+    seconds = int(round(seconds))
+    h, rest = divmod(seconds, 3600)
+    m, sec = divmod(rest, 60)
+    return f"{h}:{m:02d}:{sec:02d}" if h else f"{m}:{sec:02d}"
 
-    return tqdm(total=total, desc=desc, unit=unit, dynamic_ncols=True, smoothing=0.1, file=_stderr(),
-                leave=leave, position=position)
+
+class LineBar:
+    """A bar for a pipe or a file: the same methods as tqdm's that the commands use; a line
+    ``desc: done/total unit (pct), elapsed, about remaining`` on stderr when work was done and
+    :data:`LINE_INTERVAL_S` have passed since the process's last line, and a closing line if
+    this bar printed any. The estimate is the elapsed time per unit done in this run (``initial``
+    units, e.g. checkpoints, came for free) times the units left."""
+
+    def __init__(self, total: int | None, desc: str, unit: str = "it", initial: int = 0, closing: bool = True):
+        self.total, self.desc, self.unit, self._closing = total, desc, unit, closing
+        self.n = self._initial = int(initial)
+        self._t0 = _clock()
+        self._postfix = ""
+        self._printed = False
+        self._closed = False
+
+    def line(self, now: float | None = None) -> str:
+        now = _clock() if now is None else now
+        elapsed = now - self._t0
+        done = self.n - self._initial
+        if self.total:
+            head = f"{self.desc}: {self.n}/{self.total} {self.unit} ({100 * self.n / self.total:.0f} %)"
+        else:
+            head = f"{self.desc}: {self.n} {self.unit}"
+        parts = [head + (f", {self._postfix}" if self._postfix else ""), f"{_duration(elapsed)} elapsed"]
+        if self.total and done > 0 and self.n < self.total:
+            left = elapsed / done * (self.total - self.n)
+            if math.isfinite(left):
+                parts.append(f"about {_duration(left)} remaining")
+        return ", ".join(parts)
+
+    def _maybe_print(self) -> None:
+        now = _clock()
+        last = _LAST_LINE["t"]
+        since = now - (self._t0 if last is None or last < self._t0 else last)
+        if since >= LINE_INTERVAL_S:
+            print(self.line(now), file=_stderr(), flush=True)
+            _LAST_LINE["t"] = now
+            self._printed = True
+
+    def update(self, n: int = 1) -> None:
+        self.n += n
+        self._maybe_print()
+
+    def set_postfix_str(self, s: str = "", refresh: bool = True) -> None:
+        self._postfix = s
+
+    def set_description_str(self, s: str = "", refresh: bool = True) -> None:
+        self.desc = s
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        if self._printed and self._closing:
+            now = _clock()
+            print(f"{self.line(now)} (done)" if self.total is None or self.n >= self.total else self.line(now),
+                  file=_stderr(), flush=True)
+            _LAST_LINE["t"] = now
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+
+def bar(total: int | None, desc: str, unit: str = "it", leave: bool = True, position: int | None = None,
+        initial: int = 0) -> Any:
+    """A tqdm bar on stderr with rate and ETA where :func:`enabled`; else, unless quiet, a
+    :class:`LineBar` (with a closing line only if ``leave``); else a :class:`NullBar`."""
+    if enabled():
+        from tqdm import tqdm
+
+        return tqdm(total=total, initial=initial, desc=desc, unit=unit, dynamic_ncols=True, smoothing=0.1,
+                    file=_stderr(), leave=leave, position=position)
+    if lines_enabled():
+        return LineBar(total, desc, unit, initial, closing=leave)
+    nb = NullBar()
+    nb.n = initial
+    return nb
 
 
 def add_arguments(parser) -> None:

@@ -91,7 +91,7 @@ def _cmd_study(args) -> int:
         print(f"maglev-ftc study: {text}", file=sys.stderr, flush=True)
 
     run = run_study(spec, out_dir=args.out, n_jobs=args.n_jobs, resume=args.resume, backend=args.backend,
-                    scheduler=args.scheduler, chunk_size=args.chunk_size, progress=not args.json, partial=partial,
+                    scheduler=args.scheduler, chunk_size=args.chunk_size, progress=True, partial=partial,
                     strict=args.strict, log=note)
     summary = json.loads((run.out_dir / "summary.json").read_text())
     if args.json:

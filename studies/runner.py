@@ -19,7 +19,6 @@ from __future__ import annotations
 import math
 import os
 import statistics
-import sys
 import threading
 import time
 from typing import Any, Callable, Iterator, Sequence
@@ -122,9 +121,10 @@ def default_chunk_size(n: int, n_jobs: int) -> int:
 
 
 def progress_enabled(requested: bool = True) -> bool:
-    """A bar only for a person at a terminal, as :func:`maglev.progress.enabled` decides (not
-    with -q or --json, not in CI (env CI set), not into a pipe)."""
-    return bool(requested) and progress.enabled()
+    """Whether to show progress at all: asked for, and not silenced by -q. What is shown (a bar
+    on a terminal, a line every 10 s into a pipe or a file) is :func:`maglev.progress.bar`'s
+    choice."""
+    return bool(requested) and not progress.quiet()
 
 
 def _evaluate_chunk(scenarios: Sequence) -> list[dict[str, Any]]:
@@ -225,10 +225,8 @@ def evaluate(scenarios: list, n_jobs: int | None = None, chunk_size: int | None 
 
 
 def _bar(total: int, desc: str, initial: int = 0, leave: bool = True):
-    from tqdm import tqdm
-
-    return tqdm(total=total, initial=initial, desc=desc, unit="sim", dynamic_ncols=True, leave=leave,
-                smoothing=0.1, file=sys.stderr)
+    """Progress over ``total`` simulations (:func:`maglev.progress.bar`)."""
+    return progress.bar(total, desc, unit="sim", leave=leave, initial=initial)
 
 
 def benchmark(n_samples: int = 2000, t_end: float = 15.0, repeats: int = 3) -> dict[str, Any]:

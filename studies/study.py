@@ -27,6 +27,8 @@ from typing import Callable
 
 from maglev import output
 from maglev.output import LOCK_NAME, atomic_write_text, check_out_dir, locked, refuse_partial_over_complete, write_json
+from maglev.progress import say as say_stage
+
 from .checkpoints import (CHECKPOINT_FORMAT, INDEX, MANIFEST, SPOT_CHECK_ROWS, StudyError, _check_chunk_dir,
                           _clear_checkpoints, _CHUNK_RE, _load_resumable, _manifest, _missing_ranges, _sha256,
                           _spot_failed, code_key, load_checkpoints, missing_ranges, spot_check, spot_check_rows,
@@ -129,6 +131,7 @@ def _run_connected(spec, out, n_jobs, resume, backend, chunk_size, progress, ana
     seeds = sample_seeds(spec.sampler.seed, n)
     manifest = _manifest(spec, n)
     notes: list[str] = []
+    say_stage(f"study {spec.name}: designed {n} samples ({spec.sampler.kind} sampler, seed {spec.sampler.seed})")
 
     def say(text: str) -> None:
         notes.append(text)
@@ -198,7 +201,9 @@ def _run_connected(spec, out, n_jobs, resume, backend, chunk_size, progress, ana
     todo = _missing_ranges(n, done, size)
     tasks = [(base, fields, items_of(range(a, b))) for a, b in todo]
     n_done = sum(b - a for a, b in done)
-    bar = _bar(n, spec.name, initial=n_done) if (progress_enabled(progress) and todo) else None
+    say_stage(f"study {spec.name}: {n_done} samples from checkpoints, {n - n_done} to simulate in {len(todo)} "
+              f"chunks on {jobs} {backend} job(s)")
+    bar = _bar(n, f"study {spec.name}", initial=n_done) if (progress_enabled(progress) and todo) else None
     t0 = time.perf_counter()
     try:
         write_chunks(chunk_dir, todo, run_tasks(tasks), done, bar)
@@ -209,9 +214,14 @@ def _run_connected(spec, out, n_jobs, resume, backend, chunk_size, progress, ana
     header = _csv_lines([columns_of(spec)])
     body = "".join(done[k].read_text() for k in sorted(done))
     atomic_write_text(out / "samples.csv", header + body)
+    say_stage(f"study {spec.name}: wrote {out / 'samples.csv'} ({wall:.1f} s simulating)")
     run = StudyRun(spec=spec, out_dir=out, n_samples=n, computed=sum(b - a for a, b in todo),
                    wall_s=wall, n_jobs=jobs, backend=backend, notes=tuple(notes), partial=partial,
                    spot_checked=n_checked)
     if analyse:
-        write_outputs(run)
+        t1 = time.perf_counter()
+        written = write_outputs(run)
+        n_fig = len(written.get("figures", ())) if isinstance(written, dict) else 0
+        say_stage(f"study {spec.name}: wrote summary.json, README.md and {n_fig} figure(s) "
+                  f"({time.perf_counter() - t1:.1f} s)")
     return run

@@ -7,7 +7,7 @@ Python >= 3.11 because studies/spec.py reads TOML with ``tomllib``. A floor rais
 pyproject.toml without .ci/floors.txt (or the other way round) fails the fast test; a floor
 the code outgrew fails the slow one.
 
-    python3 -m pytest -m slow tests/test_floors.py     # builds a throwaway venv, ~1-2 min of pip
+    python3 -m pytest -m slow tests/test_floors.py     # a throwaway venv: ~1 min of pip, ~3 min of tests
 """
 
 from __future__ import annotations
@@ -31,9 +31,8 @@ FLOORS = ROOT / ".ci" / "floors.txt"
 #: absent; .ci/floors.txt says why they are not installable at their floors with numpy's).
 TEST_TOOLS_AT_FLOOR = ("pytest", "pytest-xdist", "packaging")
 #: The subset run at the floors: the spec schema and its samplers (scipy's qmc), the scenario
-#: parameters, the LMI synthesis (cvxpy, clarabel), the layering. None of them compiles a
-#: closed-loop kernel (minutes of numba at any version): the kernel's numba floor is exercised by
-#: the small cached helpers these import.
+#: parameters (one of whose tests compiles and runs the adaptive law's kernel: numba's and
+#: numpy's floors compile it), the LMI linearization, the layering.
 FAST_SUBSET = ("tests/studies/test_spec.py", "tests/maglev/test_params.py", "tests/lmi/test_linearize.py",
                "tests/test_layers.py", "tests/test_floors.py")
 
@@ -86,7 +85,8 @@ def test_python_floor_is_the_one_the_code_needs():
 
 @pytest.mark.slow
 def test_the_fast_subset_passes_at_the_floors(tmp_path):
-    """Measured on the 2-core machine: about 75 s of pip (downloads included) and 30 s of tests."""
+    """Measured on the 2-core machine (shared, 2026-12-23): 73 s of pip, downloads included, and
+    163 s of tests, 153 s of which compile the kernel at numba 0.59 (its cache is the venv's)."""
     env_dir = tmp_path / "floors"
     venv.create(env_dir, with_pip=True)
     py = env_dir / "bin" / "python"

@@ -326,9 +326,9 @@ def _formula(args) -> int:
 
 
 class _ClaimsBar:
-    """One bar over the claims with the running verdict counts (on a terminal only; see
-    :mod:`maglev.progress`); the simulation batches of each claim have their own bar
-    (:mod:`verify.evaluate`)."""
+    """One bar over the claims with the running verdict counts (a bar on a terminal, a line at
+    most every 10 s into a pipe or a file; see :mod:`maglev.progress`); the simulation batches of
+    each claim have their own (:mod:`verify.evaluate`)."""
 
     def __init__(self, total: int):
         from maglev import progress
@@ -343,8 +343,9 @@ class _ClaimsBar:
 
     def done(self, row: dict) -> None:
         self.counts[row["verdict"]] = self.counts.get(row["verdict"], 0) + 1
+        # the counts first: off a terminal the update may print the line that shows them
+        self.bar.set_postfix_str(", ".join(f"{v} {k}" for k, v in sorted(self.counts.items())), refresh=False)
         self.bar.update(1)
-        self.bar.set_postfix_str(", ".join(f"{v} {k}" for k, v in sorted(self.counts.items())))
         self._progress.say(f"verify: {row['id']}: {row['verdict']} ({row['seconds']:g} s)")
 
     def __enter__(self):

@@ -1,5 +1,6 @@
-"""When progress is shown (maglev.progress): only to a person at a terminal. The decision is
-tested by faking the terminal, not by timing anything."""
+"""What progress is shown (maglev.progress): a bar to a person at a terminal, a line at most every
+10 s into a pipe or a file, nothing with -q. Tested by faking the terminal and the clock, not by
+timing anything."""
 
 from __future__ import annotations
 
@@ -40,10 +41,10 @@ def test_a_bar_on_a_terminal(terminal):
     assert "claims" in text and "3/3" in text and "claim/s" in text  # count, rate
 
 
-def test_quiet_into_a_pipe(terminal, monkeypatch):
+def test_lines_not_a_bar_into_a_pipe(terminal, monkeypatch):
     monkeypatch.setattr(progress, "_stderr", lambda: _Stream(False))
-    assert not progress.enabled()
-    assert isinstance(progress.bar(3, "x"), progress.NullBar)
+    assert not progress.enabled() and progress.lines_enabled()
+    assert isinstance(progress.bar(3, "x"), progress.LineBar)
 
 
 def test_quiet_in_ci(terminal, monkeypatch):
@@ -51,11 +52,17 @@ def test_quiet_in_ci(terminal, monkeypatch):
     assert not progress.enabled()
 
 
-@pytest.mark.parametrize("kw", [{"quiet": True}, {"bars": False}])
-def test_quiet_with_q_or_json(terminal, kw):
-    progress.configure(**kw)
-    assert not progress.enabled()
+def test_nothing_with_q(terminal):
+    progress.configure(quiet=True)
+    assert not progress.enabled() and not progress.lines_enabled()
     assert isinstance(progress.bar(3, "x"), progress.NullBar)
+
+
+def test_lines_with_json(terminal):
+    """--json: stdout is the document, so no bar; the lines go to stderr."""
+    progress.configure(bars=False)
+    assert not progress.enabled()
+    assert isinstance(progress.bar(3, "x"), progress.LineBar)
 
 
 def test_stream_without_isatty(terminal, monkeypatch):
@@ -100,3 +107,92 @@ def test_study_runner_follows_the_same_rule(terminal, monkeypatch):
     assert progress_enabled(True) and not progress_enabled(False)
     progress.configure(quiet=True)
     assert not progress_enabled(True)
+
+
+class FakeClock:
+    def __init__(self, t: float = 1000.0):
+        self.t = t
+
+    def __call__(self) -> float:
+        return self.t
+
+
+@pytest.fixture
+def pipe(monkeypatch):
+    """stderr is a pipe, the clock is fake and no line has been printed yet in this process."""
+    stream, clock = _Stream(False), FakeClock()
+    monkeypatch.setattr(progress, "_stderr", lambda: stream)
+    monkeypatch.setattr(progress, "_clock", clock)
+    monkeypatch.setitem(progress._LAST_LINE, "t", None)
+    monkeypatch.delenv("CI", raising=False)
+    progress.configure()
+    yield stream, clock
+    progress.configure()
+
+
+def test_a_line_at_most_every_ten_seconds_with_done_total_elapsed_and_remaining(pipe):
+    stream, clock = pipe
+    bar = progress.bar(100, "study liftoff", unit="sim")
+    for t, n in ((5.0, 10), (9.9, 10), (10.0, 10), (15.0, 10), (19.9, 10), (20.0, 10)):
+        clock.t = 1000.0 + t
+        bar.update(n)
+    assert stream.getvalue().splitlines() == [
+        "study liftoff: 30/100 sim (30 %), 0:10 elapsed, about 0:23 remaining",
+        "study liftoff: 60/100 sim (60 %), 0:20 elapsed, about 0:13 remaining",
+    ]
+    clock.t = 1024.0
+    bar.update(40)   # 4 s after the last line: none
+    bar.close()      # but the closing line of a bar that spoke
+    assert stream.getvalue().splitlines()[-1] == "study liftoff: 100/100 sim (100 %), 0:24 elapsed (done)"
+
+
+def test_a_short_run_prints_nothing(pipe):
+    stream, clock = pipe
+    with progress.bar(5, "reproduce", unit="stage") as bar:
+        clock.t += 9.0
+        bar.update(5)
+    assert stream.getvalue() == ""
+
+
+def test_the_estimate_counts_only_this_runs_work(pipe):
+    """Samples from checkpoints came for free: the rate is of the ones simulated now."""
+    stream, clock = pipe
+    bar = progress.bar(1000, "study x", unit="sim", initial=900)
+    clock.t += 10.0
+    bar.update(50)   # 50 in 10 s: 50 left take 10 s more
+    assert stream.getvalue() == "study x: 950/1000 sim (95 %), 0:10 elapsed, about 0:10 remaining\n"
+
+
+def test_the_interval_is_the_processs_not_each_bars(pipe):
+    """An outer bar (the claims) and an inner one (a claim's simulations) share one budget, and
+    the inner one closes without a line of its own."""
+    stream, clock = pipe
+    outer = progress.bar(4, "claims", unit="claim")
+    inner = progress.bar(10, "simulate", unit="sim", leave=False)
+    clock.t += 10.0
+    inner.update(5)
+    outer.update(1)
+    clock.t += 10.0
+    outer.update(1)
+    inner.update(5)
+    inner.close()
+    lines = stream.getvalue().splitlines()
+    assert lines == ["simulate: 5/10 sim (50 %), 0:10 elapsed, about 0:10 remaining",
+                     "claims: 2/4 claim (50 %), 0:20 elapsed, about 0:20 remaining"]
+
+
+def test_q_silences_the_lines(pipe):
+    stream, clock = pipe
+    progress.configure(quiet=True)
+    bar = progress.bar(10, "x")
+    clock.t += 60.0
+    bar.update(5)
+    bar.close()
+    progress.say("a stage")
+    assert stream.getvalue() == ""
+
+
+def test_a_bar_without_total_says_the_count():
+    b = progress.LineBar(None, "bench", unit="section")
+    b.update(3)
+    assert b.line(b._t0 + 12.0) == "bench: 3 section, 0:12 elapsed"

@@ -1,0 +1,123 @@
+"""issue 25, item 5: while ``verify``, ``study`` or ``reproduce`` runs into a pipe or a file, a
+progress line on stderr at most every 10 s (done / total, elapsed, remaining); ``-v`` adds one
+line per stage; ``-q`` silences both. The commands run in-process (maglev.cli.main) with stderr
+captured (a pipe, as far as they can tell) and a fake clock that moves 11 s at each reading, so
+that every progress update is due a line; nothing is timed."""
+
+from __future__ import annotations
+
+import re
+import textwrap
+
+import pytest
+
+from maglev import progress
+from maglev.cli import main
+
+SPEC = """
+question = "progress"
+[base]
+"solver.t_end" = 1.0
+"reference.t_command" = 0.2
+[sampler]
+kind = "random"
+samples = 6
+seed = 5
+[dimensions."fault_left.degree"]
+low = 0.2
+high = 1.0
+[output]
+metrics = ["tail_error_m_1"]
+"""
+
+PROGRESS_LINE = re.compile(r"^study progress: (\d+)/6 sim \(\d+ %\), \d+:\d\d elapsed(, about \d+:\d\d remaining)?( \(done\))?$")
+
+
+class Ticking:
+    """A clock that moves 11 s each time it is read."""
+
+    def __init__(self):
+        self.t = 0.0
+
+    def __call__(self) -> float:
+        self.t += 11.0
+        return self.t
+
+
+@pytest.fixture
+def ticking(monkeypatch):
+    monkeypatch.setattr(progress, "_clock", Ticking())
+    monkeypatch.setitem(progress._LAST_LINE, "t", None)
+    monkeypatch.delenv("CI", raising=False)
+    yield
+    progress.configure()
+
+
+@pytest.fixture
+def spec_file(tmp_path):
+    p = tmp_path / "progress.toml"
+    p.write_text(textwrap.dedent(SPEC))
+    return p
+
+
+def _study(spec_file, tmp_path, *flags):
+    return main(["study", str(spec_file), "--out", str(tmp_path / "out"), "--n-jobs", "1", "--chunk-size", "2", *flags])
+
+
+def test_study_into_a_pipe_prints_progress_lines(spec_file, tmp_path, capsys, ticking):
+    assert _study(spec_file, tmp_path) == 0
+    err = capsys.readouterr().err.splitlines()
+    lines = [ln for ln in err if ln.startswith("study progress:")]
+    assert lines, err
+    assert all(PROGRESS_LINE.match(ln) for ln in lines), lines
+    done = [int(PROGRESS_LINE.match(ln).group(1)) for ln in lines]
+    assert done == sorted(done) and done[-1] == 6 and lines[-1].endswith("(done)")
+    assert not any("designed" in ln for ln in err)   # stage lines only with -v
+
+
+def test_study_v_says_each_stage(spec_file, tmp_path, capsys, ticking):
+    assert _study(spec_file, tmp_path, "-v") == 0
+    err = capsys.readouterr().err
+    for stage in ("designed 6 samples", "0 samples from checkpoints, 6 to simulate in 3 chunks",
+                  "wrote " + str(tmp_path / "out" / "samples.csv"), "wrote summary.json, README.md"):
+        assert f"study progress: {stage}" in err, (stage, err)
+
+
+def test_study_q_is_silent(spec_file, tmp_path, capsys, ticking):
+    assert _study(spec_file, tmp_path, "-q") == 0
+    assert capsys.readouterr().err == ""
+
+
+def test_reproduce_says_its_stages_and_its_progress(tmp_path, capsys, ticking, monkeypatch):
+    """The three stages of reproduce (runs, figures, calibration) are its progress: the work is
+    replaced by its log calls, the command's own wiring runs."""
+    import verify.reproduce as R
+
+    def fake(out, log=print, **kw):
+        for stage in ("simulated 24 runs", "drew 14 figures", "calibration (full grid)"):
+            log(stage)
+        return {"rows": [], "figures": []}
+
+    monkeypatch.setattr(R, "reproduce", fake)
+    monkeypatch.setattr(R, "render_table_md", lambda rows: "")
+    assert main(["reproduce", "--out", str(tmp_path / "paper"), "-v"]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert "reproduce: simulated 24 runs" in err and "reproduce: calibration (full grid)" in err
+    assert any(re.match(r"^reproduce: [123]/3 stage \(\d+ %\), \d+:\d\d elapsed", ln) for ln in err), err
+    assert main(["reproduce", "--out", str(tmp_path / "paper2"), "-q"]) == 0
+    assert capsys.readouterr().err == ""
+
+
+def test_verify_claims_progress_into_a_pipe(capsys, ticking):
+    """verify's claims bar: a line as claims finish, with the running verdict counts."""
+    from verify.cli import _ClaimsBar
+
+    progress.configure()
+    with _ClaimsBar(3) as bar:
+        for cid, verdict in (("exp1-fault", "holds"), ("global-stability", "fails"), ("exp2-fault", "holds")):
+            bar.start(cid)
+            bar.done({"id": cid, "verdict": verdict, "seconds": 1.0})
+    err = capsys.readouterr().err.splitlines()
+    assert err[0].startswith("claim exp1-fault: 1/3 claim (33 %), 1 holds, ")
+    assert "about" in err[0] and "remaining" in err[0]
+    assert err[-1].startswith("claims: 3/3 claim (100 %), 1 fails, 2 holds, ") and err[-1].endswith("(done)")
