@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 import os
 import statistics
+import sys
 import threading
 import time
 from typing import Any, Callable, Iterator, Sequence
@@ -28,6 +29,11 @@ import numpy as np
 from maglev import Scenario, progress
 from maglev.errors import ParameterError, UsageError
 from maglev.simulate import ERROR_STATUS, STATUS_NAMES, simulate_batch
+
+#: The core module itself (``maglev.simulate`` the package attribute is the function): a chunk calls
+#: its ``simulate_batch`` through it, at call time, so that a substitute set on the module (a
+#: test's failing batch) is the one a worker runs.
+_CORE = sys.modules["maglev.simulate"]
 
 __all__ = ["evaluate", "evaluate_chunks", "default_chunk_size", "resolve_n_jobs", "n_jobs_note", "progress_enabled",
            "map_chunks", "benchmark", "error_message", "connect_dask", "DASK_CONNECT_TIMEOUT_S",
@@ -132,13 +138,13 @@ def _evaluate_chunk(scenarios: Sequence) -> list[dict[str, Any]]:
     :func:`~maglev.simulate.simulate_batch` on one thread)."""
     scenarios = list(scenarios)
     try:
-        return simulate_batch(scenarios, n_threads=1)
+        return _CORE.simulate_batch(scenarios, n_threads=1)
     except Exception:  # noqa: BLE001 - isolate the culprit by running one at a time
         pass
     out = []
     for sc in scenarios:
         try:
-            out.extend(simulate_batch([sc], n_threads=1))
+            out.extend(_CORE.simulate_batch([sc], n_threads=1))
         except Exception as err:  # noqa: BLE001 - a sample that raises is data, not a crash
             out.append({"status": ERROR_STATUS, "error": error_message(err)})
     return out

@@ -59,6 +59,10 @@ threshold, a figure's metric and Sobol indices need a numeric metric (not a flag
 Statuses: :data:`maglev.simulate.STATUS_NAMES` and ``error`` (a sample the core refused).
 
 A bad spec raises :class:`SpecError` (a :class:`maglev.ParameterError`, one line naming the key).
+Each table is declared as a schema (:data:`DOCUMENT`, :data:`SAMPLER`, :data:`DIMENSION`,
+:data:`OUTPUT`, :data:`FAILURE`, :data:`BOUNDARY`, :data:`FIGURE`, :data:`SOBOL`; the machinery is
+:mod:`studies.schema`): its keys, their types, own ranges and defaults. :func:`parse_spec` reads
+the tables through them, then states the rules between keys and tables one by one.
 """
 
 from __future__ import annotations
@@ -67,7 +71,6 @@ import dataclasses
 import hashlib
 import json
 import math
-import re
 import tomllib
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -80,6 +83,9 @@ from maglev.output import read_input
 from maglev.params import ParameterError, Scenario, section_classes, settable_parameters
 from maglev.presets import PRESETS
 from maglev.simulate import ERROR_STATUS, STATUS_NAMES, flat_metrics, metric_names
+
+from .schema import (REQUIRED, Key, SpecError, Table, any_value, boolean, choice, count, file_name, name_list,
+                     nonempty_list, number, points, seed, string, table)
 
 __all__ = ["SpecError", "Dimension", "Sampler", "Failure", "Figure", "StudySpec", "load_spec",
            "parse_spec", "result_metrics", "builtin_names", "builtin_path", "resolve_spec", "design", "sample_seeds",
@@ -95,12 +101,6 @@ _SAMPLER_SPAWN_KEY = 2**32
 #: The most samples a study may have (``design`` and the per-sample seeds of 1e6 samples take
 #: about 1 GB and 15 s on the 2-core development machine).
 MAX_SAMPLES = 1_000_000
-_TOP_KEYS = {"name", "question", "description", "preset", "base", "sampler", "dimensions", "output",
-             "failure", "boundary", "figures", "sobol"}
-
-
-class SpecError(ParameterError):
-    """A spec the runner refuses; ``str(err)`` is ``KEY: what is wrong`` on one line."""
 
 
 def result_metrics(controllers) -> dict[str, bool]:
@@ -307,7 +307,74 @@ def _digest(obj) -> str:
 
 
 # ---------------------------------------------------------------------------------------------
-# parsing and validation
+# the schema: each table's keys, their types and own ranges, their defaults (studies/schema.py)
+# ---------------------------------------------------------------------------------------------
+
+_PRESET_CHOICES = "|".join(PRESETS)
+_FIGURES_ARRAY = "must be an array of tables ([[figures]])"
+_METRIC_LIST = "must be a non-empty list of metric names"
+
+#: The document's own keys; the tables are read through their own schemas below.
+DOCUMENT = Table((
+    Key("name", string("the study's name")),
+    Key("question", string("the question the study answers"), REQUIRED,
+        missing="missing: state the question the study answers"),
+    Key("description", string("what the study does"), ""),
+    Key("preset", string(f"one of {_PRESET_CHOICES}")),
+    Key("base", table, dict),
+    Key("sampler", any_value, dict),
+    Key("dimensions", table, dict),
+    Key("output", any_value, dict),
+    Key("failure", any_value, dict),
+    Key("boundary", any_value),
+    Key("figures", any_value, list),
+    Key("sobol", any_value),
+))
+SAMPLER = Table((
+    Key("kind", choice(SAMPLER_KINDS), "random"),
+    Key("samples", count(MAX_SAMPLES)),
+    Key("seed", seed, 0),
+    Key("scramble", boolean, True),
+))
+DIMENSION = Table((
+    Key("low", number),
+    Key("high", number),
+    Key("distribution", choice(DISTRIBUTIONS), "uniform"),
+    Key("points", points(MAX_SAMPLES)),
+    Key("values", nonempty_list("must be a non-empty list")),
+    Key("also", name_list("must be a list of parameter names"), list),
+))
+OUTPUT = Table((
+    Key("metrics", nonempty_list(_METRIC_LIST)),   # default: every metric of the law(s)
+    Key("primary", any_value),                     # default: the first metric
+))
+FAILURE = Table((
+    Key("statuses", any_value),                    # default: every status but ok
+    Key("metric", any_value),
+    Key("above", any_value),
+))
+BOUNDARY = Table((
+    Key("along", any_value),
+    Key("by", any_value, list),
+))
+FIGURE = Table((
+    Key("kind", choice(FIGURE_KINDS), REQUIRED, missing=f"missing: must be {'|'.join(FIGURE_KINDS)}"),
+    Key("x", any_value),
+    Key("y", any_value),
+    Key("metric", any_value),
+    Key("group", any_value),
+    Key("file", file_name),
+    Key("where", table, dict),
+))
+SOBOL = Table((
+    Key("metrics", nonempty_list(_METRIC_LIST), REQUIRED, missing=_METRIC_LIST),
+))
+#: What each kind of figure must be given.
+FIGURE_NEEDS = {"heatmap": ("x", "y", "metric"), "cdf": ("metric",), "failure-scatter": ("x", "y")}
+
+
+# ---------------------------------------------------------------------------------------------
+# the rules between keys and tables, one by one after the schema has read them
 # ---------------------------------------------------------------------------------------------
 
 
@@ -316,8 +383,7 @@ def _pow2(n: int) -> bool:
 
 
 def _check_samples(key: str, n) -> None:
-    if isinstance(n, bool) or not isinstance(n, int) or not 0 < n <= MAX_SAMPLES:
-        raise SpecError(key, f"must be a positive integer number of samples, at most {MAX_SAMPLES:.0e}, got {n!r}")
+    count(MAX_SAMPLES)(key, n)
 
 
 def _check_size(key: str, spec: "StudySpec") -> None:
@@ -328,27 +394,7 @@ def _check_size(key: str, spec: "StudySpec") -> None:
 
 
 def _check_seed(key: str, s) -> None:
-    if isinstance(s, bool) or not isinstance(s, int) or not 0 <= s < 2**63:
-        raise SpecError(key, f"must be an integer in [0, 2^63), got {s!r}")
-
-
-def _num(key: str, v) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise SpecError(key, f"must be a finite number, got {v!r}")
-    return float(v)
-
-
-def _table(key: str, v) -> dict:
-    if not isinstance(v, dict):
-        raise SpecError(key, f"must be a table, got {type(v).__name__}")
-    return v
-
-
-def _unknown(key: str, table: dict, allowed: set[str]) -> None:
-    extra = sorted(set(table) - allowed)
-    if extra:
-        raise SpecError(f"{key}.{extra[0]}" if key else extra[0],
-                        f"unknown key (allowed: {', '.join(sorted(allowed))})")
+    seed(key, s)
 
 
 def _check_param(key: str, name: str, base: Scenario, value=None) -> None:
@@ -387,96 +433,68 @@ def _split(name: str) -> tuple[str, str]:
 
 def _parse_dimension(name: str, t: dict, base: Scenario, kinds: dict[str, str], sampler_kind: str) -> Dimension:
     key = f"dimensions.{name}"
-    _table(key, t)
-    _unknown(key, t, {"low", "high", "distribution", "points", "values", "also"})
+    t_in = table(key, t)
+    t = DIMENSION.read(key, t)
     if name == "seed":
         raise SpecError(key, "per-sample seeds come from sampler.seed via SeedSequence spawning; "
                         "vary a physical parameter instead")
     _check_param(key, name, base)
-    also = t.get("also", [])
-    if not isinstance(also, list):
-        raise SpecError(f"{key}.also", "must be a list of parameter names")
+    also = t["also"]
     for a in also:
         _check_param(f"{key}.also", a, base)
     kind = kinds.get(name, "float")
-    if "values" in t:
-        if "low" in t or "high" in t:
+    if t["values"] is not None:
+        if "low" in t_in or "high" in t_in:
             raise SpecError(f"{key}.values", "give either values or low/high, not both")
-        vals = t["values"]
-        if not isinstance(vals, list) or not vals:
-            raise SpecError(f"{key}.values", "must be a non-empty list")
-        for v in vals:
+        for v in t["values"]:
             for p in (name, *also):
                 _check_param(f"{key}.values", p, base, v)
-        return Dimension(name=name, values=tuple(vals), also=tuple(also), kind=kind)
+        return Dimension(name=name, values=tuple(t["values"]), also=tuple(also), kind=kind)
     for k in ("low", "high"):
-        if k not in t:
+        if t[k] is None:
             raise SpecError(f"{key}.{k}", "missing (a range needs low and high, or give values)")
     if kind not in ("float", "int"):
         raise SpecError(key, f"{name} takes one of a set of values: give them as values = [...]")
-    low, high = _num(f"{key}.low", t["low"]), _num(f"{key}.high", t["high"])
+    low, high, dist = t["low"], t["high"], t["distribution"]
     if not low < high:
         raise SpecError(f"{key}.high", f"the range is empty or inverted: low = {low:g} must be < high = {high:g}")
-    dist = t.get("distribution", "uniform")
-    if dist not in DISTRIBUTIONS:
-        raise SpecError(f"{key}.distribution", f"must be {'|'.join(DISTRIBUTIONS)}, got {dist!r}")
     if dist == "log-uniform" and low <= 0:
         raise SpecError(f"{key}.low", f"a log-uniform range needs low > 0, got {low:g}")
-    points = t.get("points")
-    if points is not None and (isinstance(points, bool) or not isinstance(points, int) or not 1 <= points <= MAX_SAMPLES):
-        raise SpecError(f"{key}.points", f"must be a positive integer, at most {MAX_SAMPLES:.0e}, got {points!r}")
-    if sampler_kind == "grid" and points is None:
+    if sampler_kind == "grid" and t["points"] is None:
         raise SpecError(f"{key}.points", "a grid needs the number of points of each ranged dimension")
     for k, v in (("low", low), ("high", high)):
         cast = int(round(v)) if kind == "int" else v
         for p in (name, *also):
             _check_param(f"{key}.{k}", p, base, cast)
-    return Dimension(name=name, low=low, high=high, distribution=dist, points=points,
+    return Dimension(name=name, low=low, high=high, distribution=dist, points=t["points"],
                      also=tuple(also), kind=kind)
-
-
-def _a(v) -> str:
-    """What a TOML value is, for a message: 'an integer', 'a table', ..."""
-    for types, what in ((bool, "a boolean"), (int, "an integer"), (float, "a float"), (dict, "a table"),
-                        (list, "an array"), (str, "a string")):
-        if isinstance(v, types):
-            return what
-    return "a date or time" if hasattr(v, "isoformat") else type(v).__name__
-
-
-def _string(key: str, v, meaning: str) -> str:
-    if not isinstance(v, str):
-        raise SpecError(key, f"must be a string ({meaning}), got {_a(v)}: {v!r}")
-    return v
 
 
 def parse_spec(doc: dict[str, Any], default_name: str = "study", source: str = "",
                samples: int | None = None) -> StudySpec:
-    """Validate a parsed TOML document into a :class:`StudySpec` (raises :class:`SpecError`).
+    """Validate a parsed TOML document into a :class:`StudySpec` (raises :class:`SpecError`):
+    each table through its schema, then the rules between them.
 
     ``samples`` (the command line's ``--samples``) supplies ``sampler.samples`` to a random,
     Sobol or LHS sampler whose spec states none; a spec's own value stays (``--samples`` then
     overrides it through :meth:`StudySpec.with_overrides`)."""
-    _unknown("", doc, _TOP_KEYS)
-    name = _string("name", doc.get("name", default_name), "the study's name")
+    top = DOCUMENT.read("", doc)
+    name = default_name if top["name"] is None else top["name"]
     if not name or any(c in name for c in "/\\ "):
         raise SpecError("name", f"must be a non-empty name without spaces or slashes, got {name!r}")
-    if "question" not in doc:
-        raise SpecError("question", "missing: state the question the study answers")
-    question = _string("question", doc["question"], "the question the study answers")
+    question = top["question"]
     if not question.strip():
         raise SpecError("question", "is empty: state the question the study answers")
-    description = _string("description", doc.get("description", ""), "what the study does")
+    description = top["description"]
 
-    preset = doc.get("preset")
+    preset = top["preset"]
     preset_upd: dict[str, Any] = {}
     if preset is not None:
-        _string("preset", preset, f"one of {'|'.join(PRESETS)}")
         if preset not in PRESETS:
-            raise SpecError("preset", f"must be one of {'|'.join(PRESETS)}, got {preset!r}")
+            raise SpecError("preset", f"must be one of {_PRESET_CHOICES}, got {preset!r}")
         preset_upd = dict(PRESETS[preset])
-    base_upd = _table("base", doc.get("base", {}))
-    for k, v in base_upd.items():
+    base_upd = top["base"]
+    for k in base_upd:
         if k == "seed":
             raise SpecError("base.seed", "per-sample seeds come from sampler.seed")
         _check_param(f"base.{k}", k, Scenario())
@@ -486,15 +504,11 @@ def parse_spec(doc: dict[str, Any], default_name: str = "study", source: str = "
     except ParameterError as err:
         raise SpecError(f"base.{err.name}", err.detail) from None
 
-    st = _table("sampler", doc.get("sampler", {}))
-    _unknown("sampler", st, {"kind", "samples", "seed", "scramble"})
-    kind = st.get("kind", "random")
-    if kind not in SAMPLER_KINDS:
-        raise SpecError("sampler.kind", f"must be {'|'.join(SAMPLER_KINDS)}, got {kind!r}")
-    cli_samples, samples = samples, st.get("samples")
+    st = SAMPLER.read("sampler", top["sampler"])
+    kind = st["kind"]
+    cli_samples, samples = samples, st["samples"]
     samples_key = "sampler.samples" if samples is not None or cli_samples is None else "--samples"
     if samples is not None:
-        _check_samples("sampler.samples", samples)
         if kind == "grid":
             raise SpecError("sampler.samples", "a grid's size is the product of its dimensions' points "
                             "(set points per dimension; --samples rescales them)")
@@ -504,14 +518,9 @@ def parse_spec(doc: dict[str, Any], default_name: str = "study", source: str = "
                             "sampler.samples in the spec or give --samples N")
         _check_samples("--samples", cli_samples)
         samples = int(cli_samples)
-    seed = st.get("seed", 0)
-    _check_seed("sampler.seed", seed)
-    scramble = st.get("scramble", True)
-    if not isinstance(scramble, bool):
-        raise SpecError("sampler.scramble", "must be true or false")
-    sampler = Sampler(kind=kind, samples=samples, seed=seed, scramble=scramble)
+    sampler = Sampler(kind=kind, samples=samples, seed=st["seed"], scramble=st["scramble"])
 
-    dims_t = _table("dimensions", doc.get("dimensions", {}))
+    dims_t = top["dimensions"]
     if not dims_t:
         raise SpecError("dimensions", "missing: vary at least one parameter")
     kinds = _param_kinds()
@@ -525,25 +534,21 @@ def parse_spec(doc: dict[str, Any], default_name: str = "study", source: str = "
     controllers = [base.controller] + [v for d in dims if d.name == "controller" for v in d.values]
     known = result_metrics(dict.fromkeys(controllers))
     numeric = {m for m, is_num in known.items() if is_num}
-    out_t = _table("output", doc.get("output", {}))
-    _unknown("output", out_t, {"metrics", "primary"})
-    metrics = out_t.get("metrics", list(known))
-    if not isinstance(metrics, list) or not metrics:
-        raise SpecError("output.metrics", "must be a non-empty list of metric names")
+    out_t = OUTPUT.read("output", top["output"])
+    metrics = list(known) if out_t["metrics"] is None else out_t["metrics"]
     for m in metrics:
         if not isinstance(m, str) or m not in known:
             raise SpecError("output.metrics", f"unknown metric {m!r} for controller "
                             f"{'|'.join(dict.fromkeys(controllers))} (see maglev.simulate.metric_names)")
-    primary = out_t.get("primary", metrics[0])
+    primary = metrics[0] if out_t["primary"] is None else out_t["primary"]
     if primary not in metrics:
         raise SpecError("output.primary", f"must be one of output.metrics, got {primary!r}")
 
-    ft = _table("failure", doc.get("failure", {}))
-    _unknown("failure", ft, {"statuses", "metric", "above"})
-    statuses = ft.get("statuses", list(Failure().statuses))
+    ft = FAILURE.read("failure", top["failure"])
+    statuses = list(Failure().statuses) if ft["statuses"] is None else ft["statuses"]
     if not isinstance(statuses, list) or any(s not in STATUS_VALUES or s == "ok" for s in statuses):
         raise SpecError("failure.statuses", f"must list statuses among {', '.join(STATUS_VALUES[1:])}")
-    fmetric, above = ft.get("metric"), ft.get("above")
+    fmetric, above = ft["metric"], ft["above"]
     if (fmetric is None) != (above is None):
         raise SpecError("failure.above" if above is None else "failure.metric",
                         "a metric threshold needs both metric and above")
@@ -552,68 +557,53 @@ def parse_spec(doc: dict[str, Any], default_name: str = "study", source: str = "
             raise SpecError("failure.metric", f"must be one of output.metrics, got {fmetric!r}")
         if fmetric not in numeric:
             raise SpecError("failure.metric", f"a threshold needs a numeric metric, {fmetric!r} is not")
-        above = _num("failure.above", above)
+        above = number("failure.above", above)
     failure = Failure(statuses=tuple(statuses), metric=fmetric, above=above)
 
-    bt = _table("boundary", doc.get("boundary", {})) if "boundary" in doc else None
     boundary = None
-    if bt is not None:
-        _unknown("boundary", bt, {"along", "by"})
-        along, by = bt.get("along"), bt.get("by", [])
-        by = [by] if isinstance(by, str) else by
+    if top["boundary"] is not None:
+        bt = BOUNDARY.read("boundary", top["boundary"])
+        along, by_given = bt["along"], bt["by"]
+        by = [by_given] if isinstance(by_given, str) else by_given
         if along not in names:
             raise SpecError("boundary.along", f"must name a dimension ({', '.join(names)}), got {along!r}")
         if not isinstance(by, list) or any(b not in names for b in by):
-            raise SpecError("boundary.by", f"must name dimensions ({', '.join(names)}), got {bt.get('by')!r}")
+            raise SpecError("boundary.by", f"must name dimensions ({', '.join(names)}), got {by_given!r}")
         if not next(d for d in dims if d.name == along).numeric:
             raise SpecError("boundary.along", f"{along} is not numeric")
         if along in by:
             raise SpecError("boundary.by", "must differ from boundary.along")
         boundary = (along, tuple(by))
 
-    figs = doc.get("figures", [])
-    if not isinstance(figs, list):
-        raise SpecError("figures", "must be an array of tables ([[figures]])")
+    if not isinstance(top["figures"], list):
+        raise SpecError("figures", _FIGURES_ARRAY)
     figures = []
-    for i, ft_ in enumerate(figs):
+    for i, given in enumerate(top["figures"]):
         key = f"figures[{i}]"
-        _table(key, ft_)
-        _unknown(key, ft_, {"kind", "x", "y", "metric", "group", "file", "where"})
-        where = _table(f"{key}.where", ft_.get("where", {}))
-        for wk, wv in where.items():
+        f = FIGURE.read(key, given)
+        for wk, wv in f["where"].items():
             if wk not in names:
                 raise SpecError(f"{key}.where", f"must name dimensions ({', '.join(names)}), got {wk!r}")
             wd = next(d for d in dims if d.name == wk)
             if wd.values is None or wv not in wd.values:
                 raise SpecError(f"{key}.where.{wk}", f"must be one of the dimension's explicit values, got {wv!r}")
-        fk = ft_.get("kind")
-        if fk not in FIGURE_KINDS:
-            raise SpecError(f"{key}.kind", f"must be {'|'.join(FIGURE_KINDS)}, got {fk!r}")
-        need = {"heatmap": ("x", "y", "metric"), "cdf": ("metric",), "failure-scatter": ("x", "y")}[fk]
+        fk, need = f["kind"], FIGURE_NEEDS[f["kind"]]
         for k in need:
-            if k not in ft_:
+            if f[k] is None:
                 raise SpecError(f"{key}.{k}", f"a {fk} figure needs {', '.join(need)}")
-        file = ft_.get("file")
-        if file is not None and not (isinstance(file, str) and re.fullmatch(r"[A-Za-z0-9_][A-Za-z0-9_.=+-]*\.png", file)):
-            raise SpecError(f"{key}.file", f"must be a plain file name ending in .png (letters, digits, _.=+-; "
-                            f"no directories), got {file!r}")
         for k in ("x", "y", "group"):
-            if k in ft_ and ft_[k] not in names:
-                raise SpecError(f"{key}.{k}", f"must name a dimension ({', '.join(names)}), got {ft_[k]!r}")
-        if "metric" in ft_ and ft_["metric"] not in (*metrics, "failure"):
-            raise SpecError(f"{key}.metric", f"must be one of output.metrics or 'failure', got {ft_['metric']!r}")
-        if "metric" in ft_ and ft_["metric"] != "failure" and ft_["metric"] not in numeric:
-            raise SpecError(f"{key}.metric", f"a {fk} figure needs a numeric metric, {ft_['metric']!r} is not")
-        figures.append(Figure(kind=fk, x=ft_.get("x"), y=ft_.get("y"), metric=ft_.get("metric"),
-                              group=ft_.get("group"), file=ft_.get("file"), where=tuple(where.items())))
+            if f[k] is not None and f[k] not in names:
+                raise SpecError(f"{key}.{k}", f"must name a dimension ({', '.join(names)}), got {f[k]!r}")
+        if f["metric"] is not None and f["metric"] not in (*metrics, "failure"):
+            raise SpecError(f"{key}.metric", f"must be one of output.metrics or 'failure', got {f['metric']!r}")
+        if f["metric"] is not None and f["metric"] != "failure" and f["metric"] not in numeric:
+            raise SpecError(f"{key}.metric", f"a {fk} figure needs a numeric metric, {f['metric']!r} is not")
+        figures.append(Figure(kind=fk, x=f["x"], y=f["y"], metric=f["metric"], group=f["group"], file=f["file"],
+                              where=tuple(f["where"].items())))
 
-    sob = _table("sobol", doc.get("sobol", {})) if "sobol" in doc else None
     sobol_metrics: tuple[str, ...] = ()
-    if sob is not None:
-        _unknown("sobol", sob, {"metrics"})
-        sm = sob.get("metrics")
-        if not isinstance(sm, list) or not sm:
-            raise SpecError("sobol.metrics", "must be a non-empty list of metric names")
+    if top["sobol"] is not None:
+        sm = SOBOL.read("sobol", top["sobol"])["metrics"]
         for m in sm:
             if m not in metrics:
                 raise SpecError("sobol.metrics", f"must be among output.metrics, got {m!r}")
