@@ -48,7 +48,7 @@ CHECKPOINT_FORMAT = 2
 #: place the number is set (studies and ``verify --profile deep`` both use it).
 SPOT_CHECK_ROWS = 16
 #: The study machinery that turns a simulation into a row (besides the maglev package itself).
-_ROW_SOURCES = ("spec.py", "rows.py", "runner.py")
+_ROW_SOURCES = ("spec.py", "schema.py", "design.py", "rows.py", "runner.py")
 class StudyError(ParameterError):
     """A study that cannot run as asked (e.g. ``--resume`` on another study's checkpoints)."""
 def code_key(pairs, files: Sequence[str | Path] = ()) -> str:

@@ -36,7 +36,8 @@ from .checkpoints import (CHECKPOINT_FORMAT, INDEX, MANIFEST, SPOT_CHECK_ROWS, S
 from .report import write_outputs
 from .rows import _csv_lines, _fmt, _run_chunk, columns_of, read_samples
 from .runner import _bar, connect_dask, default_chunk_size, map_chunks, n_jobs_note, progress_enabled, resolve_n_jobs
-from .spec import StudySpec, design, sample_seeds, updates_for
+from .design import design, sample_seeds, updates_for
+from .spec import StudySpec
 
 # The checkpoint store's and the rows' names are re-exported: callers (verify.deep, the tests)
 # reach them through this module, the study runner's public face.
