@@ -26,8 +26,14 @@ from typing import Any, Callable, Iterator, Sequence
 
 import numpy as np
 
-from maglev.errors import ParameterError
-from maglev.simulate import ERROR_STATUS, STATUS_NAMES
+from maglev import Scenario, progress
+from maglev.errors import ParameterError, UsageError
+from maglev.simulate import ERROR_STATUS, STATUS_NAMES, simulate_batch
+
+#: The core module itself (``maglev.simulate`` the package attribute is the function): a chunk calls
+#: its ``simulate_batch`` through it, at call time, so that a substitute set on the module (a
+#: test's failing batch) is the one a worker runs.
+_CORE = sys.modules["maglev.simulate"]
 
 __all__ = ["evaluate", "evaluate_chunks", "default_chunk_size", "resolve_n_jobs", "n_jobs_note", "progress_enabled",
            "map_chunks", "benchmark", "error_message", "connect_dask", "DASK_CONNECT_TIMEOUT_S",
@@ -72,8 +78,6 @@ DASK_CONNECT_TIMEOUT_S = 10.0
 def connect_dask(address: str):
     """A ``distributed.Client`` connected to ``address``, or a UsageError naming the address if
     no scheduler answers within :data:`DASK_CONNECT_TIMEOUT_S` (or the address is malformed)."""
-    from maglev.errors import UsageError
-
     try:
         from dask.distributed import Client
     except ImportError:
@@ -123,27 +127,24 @@ def default_chunk_size(n: int, n_jobs: int) -> int:
 
 
 def progress_enabled(requested: bool = True) -> bool:
-    """A bar only for a person at a terminal, as :func:`maglev.progress.enabled` decides (not
-    with -q or --json, not in CI (env CI set), not into a pipe)."""
-    from maglev import progress
-
-    return bool(requested) and progress.enabled()
+    """Whether to show progress at all: asked for, and not silenced by -q. What is shown (a bar
+    on a terminal, a line every 10 s into a pipe or a file) is :func:`maglev.progress.bar`'s
+    choice."""
+    return bool(requested) and not progress.quiet()
 
 
 def _evaluate_chunk(scenarios: Sequence) -> list[dict[str, Any]]:
     """Worker task: one flat metric dict per scenario, in input order (the core's
     :func:`~maglev.simulate.simulate_batch` on one thread)."""
-    from maglev.simulate import simulate_batch
-
     scenarios = list(scenarios)
     try:
-        return simulate_batch(scenarios, n_threads=1)
+        return _CORE.simulate_batch(scenarios, n_threads=1)
     except Exception:  # noqa: BLE001 - isolate the culprit by running one at a time
         pass
     out = []
     for sc in scenarios:
         try:
-            out.extend(simulate_batch([sc], n_threads=1))
+            out.extend(_CORE.simulate_batch([sc], n_threads=1))
         except Exception as err:  # noqa: BLE001 - a sample that raises is data, not a crash
             out.append({"status": ERROR_STATUS, "error": error_message(err)})
     return out
@@ -230,10 +231,8 @@ def evaluate(scenarios: list, n_jobs: int | None = None, chunk_size: int | None 
 
 
 def _bar(total: int, desc: str, initial: int = 0, leave: bool = True):
-    from tqdm import tqdm
-
-    return tqdm(total=total, initial=initial, desc=desc, unit="sim", dynamic_ncols=True, leave=leave,
-                smoothing=0.1, file=sys.stderr)
+    """Progress over ``total`` simulations (:func:`maglev.progress.bar`)."""
+    return progress.bar(total, desc, unit="sim", leave=leave, initial=initial)
 
 
 def benchmark(n_samples: int = 2000, t_end: float = 15.0, repeats: int = 3) -> dict[str, Any]:
@@ -249,8 +248,6 @@ def benchmark(n_samples: int = 2000, t_end: float = 15.0, repeats: int = 3) -> d
     ``cpu_efficiency`` (kernel CPU seconds / runner CPU seconds, workers included) measures the
     runner's overhead even on a busy one.
     """
-    from maglev import Scenario, simulate_batch
-
     if n_samples < 1 or not t_end > 0 or repeats < 1:
         raise ValueError("benchmark needs n_samples >= 1, t_end > 0 and repeats >= 1")
     base = Scenario().with_updates({"solver.t_end": float(t_end), "fault_left.kind": "abrupt",
