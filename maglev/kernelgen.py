@@ -52,6 +52,7 @@ from . import loop as _loop  # noqa: F401
 from . import field as _field
 from . import layout as L
 from . import progress
+from .registry import law_record_dtype
 
 __all__ = ["kernel_for", "cache_root", "source_key", "Kernel", "core_module", "law_unit", "plant_unit"]
 
@@ -135,8 +136,6 @@ def core_key() -> str:
 
 def _law_binding(law) -> tuple[str, str]:
     """The law unit's binding block, and the key of its unit."""
-    from .registry import law_record_dtype
-
     ctrl = law.control.py_func
     lines = ["# -- binding: the law {!r} ({}) ------".format(law.name, law.origin),
              f"from {ctrl.__module__} import {ctrl.__name__} as law_control  # noqa: E402"]

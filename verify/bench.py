@@ -52,6 +52,8 @@ from typing import Any, Callable
 
 import numpy as np
 
+from maglev.output import atomic_write_text
+
 SECTIONS = ("compile", "single", "batch", "memory", "transients", "agreement", "external-law", "testing", "runner",
             "lmi", "stl")
 
@@ -140,8 +142,6 @@ def _compile_lines(stderr: str) -> list[str]:
 
 
 def bench_compile(quick: bool) -> dict[str, Any]:
-    from maglev.output import atomic_write_text
-
     root = Path(tempfile.mkdtemp(prefix="maglev-bench-cache-"))
     env = {**os.environ, "MAGLEV_FTC_CACHE_DIR": str(root)}
     env.pop("NUMBA_CACHE_DIR", None)  # numba caches beside the generated modules, in root
