@@ -20,8 +20,9 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
-from . import paper
+from . import paper, registry
 from .errors import ParameterError
+from .interface import CORE_SECTIONS
 from .sections import Section, check_value, describe_check, kind_of, parse_number
 from .sections import param as _p
 
@@ -340,11 +341,11 @@ _CORE: dict[str, tuple[str, type]] = {
     "solver": ("solver", Solver),
     "solver.atol": ("atol", Atol),
 }
+if tuple(_CORE) != CORE_SECTIONS:  # the law interface's list of the core's prefixes is this one
+    raise ImportError("maglev.params: the core's sections are not maglev.interface.CORE_SECTIONS")
 
 
 def _law_sections() -> dict[str, type]:
-    from . import registry
-
     return registry.law_sections()
 
 
@@ -396,8 +397,6 @@ class Scenario:
     law_params: tuple = ()
 
     def __post_init__(self):
-        from . import registry
-
         if not isinstance(self.controller, str):
             raise ParameterError("controller", f"must be the name of a control law, got {self.controller!r}")
         registry.get_law(self.controller)  # raises ParameterError naming the law if unknown
@@ -429,8 +428,6 @@ class Scenario:
     @property
     def law(self):
         """The registered :class:`maglev.registry.Law` this scenario's controller names."""
-        from . import registry
-
         return registry.get_law(self.controller)
 
     # -- cross-field rules: each names the parameter to change ---------------------------------
@@ -553,8 +550,6 @@ class Scenario:
         per_section: dict[str, dict[str, Any]] = {}
         ctl = updates.get("controller")
         if isinstance(ctl, str):  # a user's law: registered before its section's names are looked up
-            from . import registry
-
             registry.get_law(ctl)
         for name, value in updates.items():
             if name in ("controller", "seed"):
@@ -604,8 +599,6 @@ def section_classes() -> dict[str, type]:
 
 def settable_parameters() -> list[dict[str, Any]]:
     """Every dotted name with its unit, default, allowed values and documentation."""
-    from . import registry
-
     rows = [
         {"name": "controller", "unit": "", "default": "adaptive", "kind": "choice",
          "allowed": "|".join(registry.law_names()) + " or package.module:Name",

@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 
 from .integrate import leaf
+from .interface import PlantModel
 
 __all__ = ["design_deriv", "design_initialize", "full_deriv", "full_initialize"]
 
@@ -157,8 +158,6 @@ def _full_rates(sc) -> list[float]:
 
 
 def _registry_entries():
-    from .registry import PlantModel
-
     return (
         PlantModel("simplified", design_deriv, design_initialize, ("z1", "v1", "z2", "v2"),
                    ("position", "velocity", "position", "velocity"), _design_rates,

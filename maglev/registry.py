@@ -40,14 +40,18 @@ import importlib.util
 import math
 import os
 import sys
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
-import numba as nb
 import numpy as np
 
+from . import plants as _plants
 from .errors import ParameterError
+# The law and plant contract lives in maglev.interface; its names are re-exported here.
+from .interface import (CORE_SECTIONS, NDIAG_MAX, NLAW_STATES_MAX, NOMINAL_FIELDS, STATE_CLASSES, Law, PlantModel,
+                        law_function)
+from .laws import adaptive as _adaptive
+from .laws import passive as _passive
 
 __all__ = ["Law", "PlantModel", "law_function", "register_law", "register_plant", "get_law",
            "get_plant", "law_names", "plant_names", "law_sections", "NOMINAL_FIELDS",
@@ -55,85 +59,6 @@ __all__ = ["Law", "PlantModel", "law_function", "register_law", "register_plant"
            "NLAW_STATES_MAX"]
 
 ENTRY_POINT_GROUP = "maglev_ftc.controllers"
-#: Tolerance classes a state may belong to (each is a field of ``solver.atol``).
-STATE_CLASSES = ("position", "velocity", "zeta", "current", "filter", "law")
-#: Per-magnet limits of a law's interface (the kernel's calling convention fixes them).
-from .abi import NDIAG_MAX, NLAW_STATES_MAX  # noqa: E402
-
-#: Fields every law record starts with: the controller's nominal copy of the plant, and the
-#: current limit (a law may know it, e.g. for anti-windup).
-NOMINAL_FIELDS = ("nm1", "nm2", "nload", "nks", "nkap1", "nkap2", "ng", "i_max")
-
-#: How every compiled function of a law is compiled: no NRT (it must not allocate arrays: it is
-#: called at every stage of every step), numpy's error model (a division by zero gives inf, not
-#: an exception), and bounds checking: an index past the end of one of its arrays raises
-#: IndexError, which its unit (maglev.unit_law) turns into the status law-error, instead of
-#: writing past the array into the kernel's memory (``maglev-ftc bench`` measures the cost). It is
-#: compiled into the law's own unit (see maglev.kernelgen), never into the kernel.
-law_function = nb.njit(cache=False, fastmath=False, error_model="numpy", _nrt=False, boundscheck=True)
-
-
-@dataclass(frozen=True)
-class Law:
-    """A control law as the kernel sees it (see the module docstring)."""
-
-    name: str
-    params: type
-    control: Any
-    states: tuple[str, ...] = ()
-    state_classes: tuple[str, ...] = ()
-    initial_states: Callable[[Any], tuple] | None = None
-    diagnostics: tuple[str, ...] = ()
-    diagnostic_units: tuple[str, ...] = ()
-    feasibility: str | None = None
-    lyapunov: Any = None
-    derived: Callable[[Any], dict] | None = None
-    derived_fields: tuple[str, ...] = ()
-    rate: Callable[[Any], float] | None = None
-    tags: frozenset = frozenset()
-    description: str = ""
-    #: How this law was found (a spec such as "pkg.mod:NAME", an entry point, or "built-in").
-    origin: str = "built-in"
-
-    @property
-    def section(self) -> str:
-        return self.params.SECTION
-
-    @property
-    def n_states(self) -> int:
-        return 2 * len(self.states)
-
-    def state_names(self) -> list[str]:
-        return [f"{s}{j}" for j in (1, 2) for s in self.states]
-
-    def metric_names(self) -> list[str]:
-        return ([f"{s}_final_{j}" for s in self.states for j in (1, 2)]
-                + [f"min_{d}_{j}" for d in self.diagnostics for j in (1, 2)])
-
-    def signal_names(self) -> list[str]:
-        return self.state_names() + [f"{d}{j}" for d in self.diagnostics for j in (1, 2)]
-
-    def applies_to(self, tags) -> bool:
-        return set(tags) <= set(self.tags)
-
-
-@dataclass(frozen=True)
-class PlantModel:
-    """A plant model: its compiled vector field, its states and their tolerance classes."""
-
-    name: str
-    deriv: Any
-    initialize: Any
-    states: tuple[str, ...]
-    state_classes: tuple[str, ...]
-    rate: Callable[[Any], list[float]] | None = None
-    description: str = ""
-
-    @property
-    def n_states(self) -> int:
-        return len(self.states)
-
-
 _LAWS: dict[str, Law] = {}
 _PLANTS: dict[str, PlantModel] = {}
 _SPEC_CACHE: dict[str, Law] = {}
@@ -145,12 +70,9 @@ def _load_builtins() -> None:
     if _BUILTINS_LOADED:
         return
     _BUILTINS_LOADED = True
-    from .laws import adaptive, passive
-    from . import plants
-
-    for law in (adaptive.LAW, passive.LAW):
+    for law in (_adaptive.LAW, _passive.LAW):
         _register(law, law.name)
-    for plant in plants.PLANTS:
+    for plant in _plants.PLANTS:
         _PLANTS[plant.name] = plant
     _discover_entry_points()
 
@@ -183,9 +105,7 @@ def _validate(law: Law, key: str) -> None:
     if not (dataclasses.is_dataclass(law.params) and isinstance(getattr(law.params, "SECTION", None), str)
             and law.params.SECTION):
         bad("its params must be a frozen dataclass section with a SECTION prefix (see maglev.sections)")
-    from .params import _CORE
-
-    if law.params.SECTION in _CORE or "." in law.params.SECTION:
+    if law.params.SECTION in CORE_SECTIONS or "." in law.params.SECTION:
         bad(f"its section prefix {law.params.SECTION!r} clashes with the core's parameters")
     for other in _LAWS.values():
         if other.params.SECTION == law.params.SECTION and other.name != law.name:

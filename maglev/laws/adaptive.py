@@ -24,7 +24,7 @@ import math
 from dataclasses import dataclass
 
 from .. import paper
-from ..registry import Law, law_function
+from ..interface import Law, law_function
 from ..sections import Section
 from ..sections import param as _p
 
