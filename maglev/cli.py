@@ -21,7 +21,12 @@ from .params import Scenario, parse_value, settable_parameters
 from .sections import parse_number
 
 __all__ = ["main", "build_parser", "add_scenario_arguments", "scenario_from_args", "parse_set",
-           "COMMAND_GROUP", "UsageError", "fault_updates"]
+           "COMMAND_GROUP", "UsageError", "fault_updates", "gains_updates", "read_gains", "nominal_note",
+           "parse_fail_on", "EXIT_FAIL_ON"]
+
+#: Exit code of ``simulate --fail-on`` when the run ended with one of the listed statuses (and of
+#: ``verify --fail-on``): 0 is a run that did not, 2 bad input, 130 an interrupt.
+EXIT_FAIL_ON = 1
 
 COMMAND_GROUP = "maglev_ftc.commands"
 
@@ -140,6 +145,81 @@ def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--tolerance-scale", type=number_arg, default=None, metavar="F",
                    help="multiply solver.rtol and every solver.atol.* by F (after --set): the way to "
                         "tighten a run, since rtol alone leaves the small states at their atol (default: 1)")
+    p.add_argument("--gains", metavar="FILE", default=None,
+                   help="run the passive law (eq 27) with the gains of a design document written by "
+                        "'maglev-ftc lmi --out FILE' (its 'gains': passive.kp, kd, kp_cross, kd_cross); "
+                        "implies --controller passive (default: none)")
+
+
+GAINS_LAW = "passive"
+
+
+def gains_updates(doc: Any, source: str = "--gains") -> dict[str, float]:
+    """The ``passive.*`` updates of an LMI design document (``maglev-ftc lmi --out FILE``,
+    results/lmi/gains.json): its ``gains`` mapping {kp, kd, kp_cross, kd_cross} in SI (A/m,
+    A s/m). Only a design whose exact certificate passed (``"status": "certified"``) is used: an
+    OPTIMAL solver status certifies nothing (docs/lmi.md). UsageError naming ``source`` otherwise."""
+    if not isinstance(doc, dict) or not isinstance(doc.get("gains"), dict):
+        raise UsageError(f"{source}: not a gains document (expected the JSON object 'maglev-ftc lmi --out FILE' "
+                         "writes, with a 'gains' object)")
+    status = doc.get("status")
+    if status != "certified":
+        raise UsageError(f"{source}: the design's status is {status!r}, not 'certified': its gains carry no "
+                         "certificate (give them with --set passive.kp=... to run them anyway)")
+    allowed = ("kp", "kd", "kp_cross", "kd_cross")
+    unknown = sorted(set(doc["gains"]) - set(allowed))
+    if unknown:
+        raise UsageError(f"{source}: unknown gain {unknown[0]!r} (allowed: {', '.join(allowed)})")
+    out = {}
+    for name, value in doc["gains"].items():
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise UsageError(f"{source}: gain {name!r} must be a finite number, got {value!r}")
+        out[f"{GAINS_LAW}.{name}"] = float(value)
+    return out
+
+
+def read_gains(path: str, flag: str = "--gains") -> dict[str, float]:
+    """:func:`gains_updates` of the JSON file at ``path`` (a regular file of bounded size)."""
+    from .output import read_input
+
+    data = read_input(path, flag)
+    try:
+        doc = json.loads(data.decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as err:
+        raise UsageError(f"{flag}: {path!r} is not a readable JSON file ({type(err).__name__})") from None
+    return gains_updates(doc, f"{flag} {path}")
+
+
+def nominal_note(sc: Scenario) -> str | None:
+    """A sentence when the plant departs from the paper's and the controller's nominal copy
+    follows it (``nominal.*`` unset): the law then knows the true values, so the run has no model
+    mismatch. None when there is nothing to say."""
+    from .params import Plant
+
+    paper = Plant()
+    followed = []
+    for name in ("m1", "m2", "load_mass", "ks", "kappa1", "kappa2", "g"):
+        if getattr(sc.plant, name) != getattr(paper, name) and getattr(sc.nominal, name) is None:
+            followed.append(f"plant.{name}")
+    if not followed:
+        return None
+    return (f"note: nominal.* follows the plant: the controller knows the changed {', '.join(followed)} exactly "
+            f"(no model mismatch); for a mismatch also set nominal.{followed[0].split('.')[1]} "
+            f"(e.g. --set nominal.{followed[0].split('.')[1]}={getattr(paper, followed[0].split('.')[1]):g}, "
+            "the paper's value)")
+
+
+def parse_fail_on(text: str | None, allowed: Sequence[str], flag: str = "--fail-on") -> frozenset[str]:
+    """``STATUS[,STATUS]`` to a set, each one of ``allowed``; empty for None."""
+    if text is None:
+        return frozenset()
+    items = [x.strip() for x in text.split(",")]
+    if not text.strip() or any(not x for x in items):
+        raise UsageError(f"{flag}: expected STATUS[,STATUS] (allowed: {', '.join(allowed)}), got {text!r}")
+    bad = [x for x in items if x not in allowed]
+    if bad:
+        raise UsageError(f"{flag}: unknown status {bad[0]!r} (allowed: {', '.join(allowed)})")
+    return frozenset(items)
 
 
 def scenario_from_args(args, base: Scenario | None = None) -> Scenario:
@@ -173,6 +253,13 @@ def scenario_from_args(args, base: Scenario | None = None) -> Scenario:
         sides.add(side)
         for k, v in f.items():
             put(k, v, "--fault")
+    if getattr(args, "gains", None) is not None:
+        if args.controller and args.controller != GAINS_LAW:
+            raise UsageError(f"--gains conflicts with --controller {args.controller}: a gains document holds "
+                             f"the gains of the {GAINS_LAW} law (eq 27)")
+        put("controller", GAINS_LAW, "--gains")
+        for k, v in read_gains(args.gains).items():
+            put(k, v, "--gains")
     for k, v in parse_set(args.set).items():
         section = k.split(".")[0]
         if section in sides:  # --fault defines the whole section: a --set inside it is a second definition
@@ -195,6 +282,7 @@ def _cmd_simulate(args) -> int:
     from . import output
     from .simulate import simulate
 
+    fail_on = parse_fail_on(args.fail_on, _fail_on_statuses())
     if args.record is not None and not args.from_file:
         raise UsageError("--record: only with --from")
     sc = _scenario_from_file(args.from_file, args) if args.from_file else scenario_from_args(args)
@@ -210,10 +298,15 @@ def _cmd_simulate(args) -> int:
             raise ParameterError("controller", f"law {sc.controller!r} returns a non-finite command or state rate "
                                  "at the first step (t = 0, the scenario's initial state): nothing was simulated")
         doc = dict(res.metrics)
+        note = nominal_note(sc)
+        if note:
+            doc["nominal_note"] = note
         doc["params"] = res.params()
         doc["versions"] = output.versions()
         if out_dir is not None:
-            output.write_csv(out_dir / "trajectory.csv", res.signals)
+            columns = res.columns()
+            output.write_csv(out_dir / "trajectory.csv", columns)
+            output.write_units(out_dir / "trajectory.units.csv", list(columns))
             output.write_json(out_dir / "metrics.json", {**doc, "provenance": output.provenance()})
             output.plot_trajectory(res, out_dir / "trajectory.png")
     if args.json:
@@ -225,8 +318,18 @@ def _cmd_simulate(args) -> int:
                 print(line)
         _print_metrics(res)
         if out_dir is not None:
-            print(f"wrote {out_dir}/trajectory.csv, metrics.json, trajectory.png")
+            print(f"wrote {out_dir}/trajectory.csv, trajectory.units.csv, metrics.json, trajectory.png")
+    if res.status in fail_on or ("not-ok" in fail_on and res.status != "ok"):
+        print(f"maglev-ftc simulate: status {res.status} is one of --fail-on {args.fail_on}: exit {EXIT_FAIL_ON}",
+              file=sys.stderr)
+        return EXIT_FAIL_ON
     return 0
+
+
+def _fail_on_statuses() -> tuple[str, ...]:
+    from .simulate import ERROR_STATUS, STATUS_NAMES
+
+    return ("not-ok", *[n for n in STATUS_NAMES if n != "running"], ERROR_STATUS)
 
 
 def _scenario_from_file(path: str, args) -> Scenario:
@@ -234,7 +337,8 @@ def _scenario_from_file(path: str, args) -> Scenario:
     interchange record with only its ``"set"`` list of ``KEY=VALUE`` items), or a plain {dotted
     name: value} mapping; a file holding several records (a JSON list, or JSON Lines) needs
     ``--record N``. No other scenario flag may be given with it."""
-    if args.controller or args.reference or args.model or args.fault or args.set or args.t_end is not None or args.seed is not None:
+    if (args.controller or args.reference or args.model or args.fault or args.set or args.t_end is not None
+            or args.seed is not None or args.gains is not None):
         raise UsageError("--from: give the scenario either in the file or with flags, not both")
     from .output import read_input
 
@@ -317,27 +421,40 @@ def _fmt(v, unit="", scale=1.0, digits=4):
     return f"{v * scale:.{digits}g}{unit}"
 
 
+#: The rows of simulate's metrics table: per-magnet metric name, shown unit, scale from SI.
+_TABLE = (("peak_error_pct_after_fault", "%", 1.0), ("peak_error_m_after_fault", "mm", 1e3),
+          ("final_error_m", "mm", 1e3), ("tail_error_m", "mm", 1e3), ("min_gap_m", "mm", 1e3),
+          ("max_gap_m", "mm", 1e3), ("reach_time_s", "s", 1.0), ("settling_time_s", "s", 1.0),
+          ("settling_time_after_fault_s", "s", 1.0), ("overshoot_pct", "%", 1.0), ("max_current_a", "A", 1.0),
+          ("infeasible_time_s", "s", 1.0))
+
+
 def _print_metrics(res) -> None:
+    """The metrics table: every row a label and a unit from maglev.vocabulary, the same words
+    as trajectory.units.csv and docs/core.md."""
+    from .vocabulary import metric
+
     m = res.metrics
     sv = m["solver"]
     acc = (f"{sv['method']}, rtol {sv['rtol']:g}, {sv['steps']} steps" if sv["error_controlled"]
            else f"rk4 fixed step, NOT error-controlled, {sv['steps']} steps")
-    print(f"status: {m['status']} (t = {m['t_end_s']:.6g} s; {acc}); Assumption 1 held: {m['assumption1_held']}")
-    rows = [("peak error after fault", "peak_error_pct_after_fault", " %", 1.0),
-            ("final error", "final_error_m", " mm", 1e3), ("tail error", "tail_error_m", " mm", 1e3),
-            ("min gap", "min_gap_m", " mm", 1e3), ("max gap", "max_gap_m", " mm", 1e3),
-            ("reach time", "reach_time_s", " s", 1.0), ("settling time", "settling_time_s", " s", 1.0),
-            ("settling after fault", "settling_time_after_fault_s", " s", 1.0),
-            ("overshoot", "overshoot_pct", " %", 1.0), ("max current", "max_current_a", " A", 1.0),
-            ("infeasible time", "infeasible_time_s", " s", 1.0)]
+    print(f"status: {m['status']} (t = {m['t_end_s']:.6g} s; {acc}); Assumption 1 (|x_d''| <= g) held: "
+          f"{m['assumption1_held']} (max |x_d''| {_fmt(m['max_abs_xdd_d'], ' m/s^2')})")
+    note = nominal_note(res.scenario)
+    if note:
+        print(note)
     left, right = m["magnets"]
-    extra = [k for k in left if k not in {r[1] for r in rows} and k != "side"]
-    print(f"{'':24s}{'left':>14s}{'right':>14s}")
+    rows = [(f"{metric(key).label} [{unit}]", key, "", scale) for key, unit, scale in _TABLE]
+    shown = {r[1] for r in rows}
+    for key in left:  # the law's own metrics (final states, minimum diagnostics)
+        if key not in shown and key != "side":
+            q = metric(key)
+            rows.append((q.axis() if q.unit != "?" else key, key, "", 1.0))
+    width = max(30, max(len(r[0]) for r in rows) + 2)
+    print(f"{'':{width}s}{'left':>14s}{'right':>14s}")
     for label, key, unit, scale in rows:
-        print(f"{label:24s}{_fmt(left[key], unit, scale):>14s}{_fmt(right[key], unit, scale):>14s}")
-    for key in extra:  # the law's own metrics (final states, minimum diagnostics)
-        print(f"{key:24s}{_fmt(left[key]):>14s}{_fmt(right[key]):>14s}")
-    print(f"Lyapunov V: initial {_fmt(m['v_initial'])}, final {_fmt(m['v_final'])}, "
+        print(f"{label:{width}s}{_fmt(left[key], unit, scale):>14s}{_fmt(right[key], unit, scale):>14s}")
+    print(f"Lyapunov V of eq (23) [m^2/s^2]: initial {_fmt(m['v_initial'])}, final {_fmt(m['v_final'])}, "
           f"largest increase inside a constant-fault segment {_fmt(m['v_max_increase'])}")
 
 
@@ -363,6 +480,9 @@ def _cmd_params(args) -> int:
         d = r["default"]
         d = "unset" if d is None else ("inf" if isinstance(d, float) and math.isinf(d) else d)
         print(f"{r['name']:30s} {str(d):>12s} {r['unit']:12s} {r['allowed']:32s} {r['doc']}")
+    print("\nnote: nominal.* (the controller's copy of the plant) follows plant.* while unset: --set plant.m1=420 "
+          "alone gives the law the true mass, so there is no model mismatch. For 'the magnet is 20 % heavier "
+          "than the law thinks': --set plant.m1=420 --set nominal.m1=350.")
     return 0
 
 
@@ -417,7 +537,12 @@ def build_parser() -> argparse.ArgumentParser:
                                    "print its metrics.",
                        epilog=_examples("maglev-ftc simulate --fault left:0.5@5",
                                         "maglev-ftc simulate --reference step --set reference.t_command=0 --json",
-                                        "maglev-ftc simulate --controller passive --model full --out run1"))
+                                        "maglev-ftc simulate --controller passive --model full --out run1",
+                                        "maglev-ftc simulate --set plant.m1=420 --set nominal.m1=350   # a model mismatch",
+                                        "maglev-ftc simulate --gains g.json --fault left:0.5@5   # g.json: maglev-ftc lmi --out g.json",
+                                        "maglev-ftc simulate --fault left:0.3@5 --fail-on contact,drop   # a CI gate")
+                       + "\n\nexit codes: 0 the run finished (whatever its status, unless --fail-on lists it); 1 its "
+                         "status is one of --fail-on;\n2 bad input (one line on stderr); 130 interrupted.")
     add_scenario_arguments(p)
     p.add_argument("--from", dest="from_file", metavar="FILE", default=None,
                    help="replay the scenario of a JSON file: a counterexample record ('params', or an interchange "
@@ -426,7 +551,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="with --from: the N-th record of a file holding several, a JSON list or JSON Lines (default: the only one)")
     p.add_argument("--json", action="store_true", help="print the metrics as one JSON object (default: a table)")
     p.add_argument("--out", metavar="DIR", default=None,
-                   help="also write trajectory.csv, metrics.json and trajectory.png into DIR (default: write nothing)")
+                   help="also write trajectory.csv (+ trajectory.units.csv), metrics.json and trajectory.png "
+                        "into DIR (default: write nothing)")
+    p.add_argument("--fail-on", metavar="STATUS[,STATUS]", default=None,
+                   help="exit 1 when the run ends with one of these statuses, e.g. contact,drop, or not-ok for any "
+                        "status but ok; the output is the same (default: exit 0 whatever the status)")
     p.set_defaults(func=_cmd_simulate)
     p = sub.add_parser("params", help="list every settable parameter with unit, default and allowed values",
                        formatter_class=_FORMATTER, description="Every dotted parameter name --set accepts.",

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 __all__ = ["versions", "provenance", "to_jsonable", "write_json", "write_csv", "atomic_write_text",
-           "plot_trajectory", "save_figure", "repo_root", "check_out_dir", "check_out_file", "locked",
+           "plot_trajectory", "save_figure", "write_units", "repo_root", "check_out_dir", "check_out_file", "locked",
            "default_out_dir", "read_input", "MIN_FREE_BYTES", "LOCK_NAME", "MAX_INPUT_BYTES", "source_checkout",
            "require_source_checkout", "partial_dir", "refuse_partial_over_complete", "remove_stale"]
 
@@ -394,38 +394,118 @@ def save_figure(fig, path: str | os.PathLike, **kwargs) -> None:
         raise
 
 
+def write_units(path: str | os.PathLike, names) -> None:
+    """The units sidecar of a CSV: one row per column of it, ``name,unit,label,meaning``
+    (maglev.vocabulary), so that the CSV itself stays one header row of plain names."""
+    import csv
+    import io
+
+    from .vocabulary import signal
+
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["name", "unit", "label", "meaning"])
+    for n in names:
+        q = signal(n)
+        w.writerow([n, q.unit, q.label, q.meaning])
+    atomic_write_text(path, buf.getvalue())
+
+
+#: The error panel of :func:`plot_trajectory` around a fault: it ends ``FAULT_ZOOM`` times later
+#: than the last time the error is above ``FAULT_SETTLED`` of its post-fault peak (so that the
+#: transient fills the panel), between ``FAULT_SPAN_S`` after the onset; it starts a fifth of its
+#: span before the onset.
+FAULT_ZOOM, FAULT_SETTLED, FAULT_SPAN_S = 3.0, 0.02, (0.05, 5.0)
+
+
+def _error_window(result) -> tuple[float, float, str]:
+    """The time span of the error panel and what it shows: around the first fault, else from the
+    end of the lift-off (where the lift-off's own error would hide the rest) to the end."""
+    sc = result.scenario
+    t = result.signals["t"]
+    cols = result.columns()
+    t_end = float(t[-1])
+    tf = sc.first_fault_time
+    if tf is not None and tf < t_end:
+        after = t >= tf
+        err = np.maximum(np.abs(cols["e1"]), np.abs(cols["e2"]))[after]
+        peak = float(np.nanmax(err)) if err.size else 0.0
+        above = np.nonzero(err > FAULT_SETTLED * peak)[0] if peak > 0 else np.array([], dtype=int)
+        last = float(t[after][above[-1]]) - tf if above.size else 0.0
+        span = min(max(FAULT_ZOOM * last, FAULT_SPAN_S[0]), FAULT_SPAN_S[1])
+        return max(float(t[0]), tf - 0.2 * span), min(t_end, tf + span), "around the fault"
+    ref = sc.reference
+    start = ref.t_command + (ref.liftoff_duration if ref.kind != "step" else 0.0)
+    if not (start < t_end):
+        start = float(t[0])
+    return start, t_end, "after the command" if start > t[0] else "whole run"
+
+
 def plot_trajectory(result, path: str | os.PathLike, title: str | None = None) -> None:
-    """The paper's layout for one run: air gap, coil current and zeta_hat against time."""
+    """One run in four panels: the air gaps against the target; the tracking error e = x - x_d
+    in mm and in % of the target, zoomed on the first fault when there is one; the coil currents;
+    the law's states with their units (zeta_hat in kg)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from .vocabulary import signal
+
     s = result.signals
     sc = result.scenario
-    fig, axes = plt.subplots(3, 1, figsize=(7.5, 8.0), sharex=True)
+    cols = result.columns()
     t = s["t"]
-    ax = axes[0]
-    ax.plot(t, 1e3 * s["gap1"], label="left gap")
-    ax.plot(t, 1e3 * s["gap2"], label="right gap", alpha=0.7)
-    ax.plot(t, 1e3 * s["x_d"], "k--", lw=1, label="target x_d")
-    ax.set_ylabel("air gap [mm] (up: farther from the track)")
-    ax = axes[1]
-    ax.plot(t, s["i_act1"], label="left current")
-    ax.plot(t, s["i_act2"], label="right current", alpha=0.7)
-    ax.set_ylabel("coil current [A]")
-    ax = axes[2]
-    for name in sc.law.state_names():
-        ax.plot(t, s[name], label=name)
-    ax.set_ylabel("law states")
-    ax.set_xlabel("time [s]")
+    fig = plt.figure(figsize=(7.5, 9.5), layout="constrained")
+    gs = fig.add_gridspec(4, 1, height_ratios=[1.2, 1.0, 1.0, 0.9])
+    ax_gap = fig.add_subplot(gs[0])
+    ax_err = fig.add_subplot(gs[1])
+    ax_cur = fig.add_subplot(gs[2], sharex=ax_gap)
+    ax_law = fig.add_subplot(gs[3], sharex=ax_gap)
     tf = sc.first_fault_time
-    for ax in axes:
+
+    ax_gap.plot(t, 1e3 * s["gap1"], label="left gap")
+    ax_gap.plot(t, 1e3 * s["gap2"], label="right gap", alpha=0.7)
+    ax_gap.plot(t, 1e3 * s["x_d"], "k--", lw=1, label="target x_d")
+    ax_gap.set_ylabel("air gap [mm]")
+    ax_gap.set_title("air gap (up: farther from the track)", fontsize=9, loc="left")
+
+    lo, hi, what = _error_window(result)
+    inside = (t >= lo) & (t <= hi)
+    target = sc.reference.target
+    for j, side, alpha in ((1, "left", 1.0), (2, "right", 0.7)):
+        ax_err.plot(t[inside], 1e3 * cols[f"e{j}"][inside], label=f"{side} e{j}", alpha=alpha)
+    ax_err.axhline(0.0, color="k", lw=0.8)
+    ax_err.set_xlim(lo, hi)
+    ax_err.set_ylabel("error e = x - x_d [mm]")
+    ax_err.set_title(f"tracking error, {what} (t = {lo:.3g}-{hi:.3g} s)", fontsize=9, loc="left")
+    sec = ax_err.secondary_yaxis("right", functions=(lambda mm: 100.0 * mm * 1e-3 / target,
+                                                     lambda pct: pct * target / 100.0 * 1e3))
+    sec.set_ylabel(f"% of the {1e3 * target:.3g}-mm target")
+
+    ax_cur.plot(t, s["i_act1"], label="left current")
+    ax_cur.plot(t, s["i_act2"], label="right current", alpha=0.7)
+    ax_cur.set_ylabel("coil current [A]")
+
+    names = sc.law.state_names()
+    units = sorted({signal(n).unit for n in names})
+    for name in names:
+        ax_law.plot(t, s[name], label=signal(name).label)
+    if names:
+        ax_law.set_ylabel("law states" + (f" [{units[0]}]" if len(units) == 1 and units[0] not in ("", "?") else ""))
+    else:
+        ax_law.text(0.5, 0.5, f"law {sc.controller!r} has no states", transform=ax_law.transAxes, ha="center")
+        ax_law.set_ylabel("law states")
+    ax_law.set_xlabel("time [s]")
+    for ax in (ax_gap, ax_err, ax_cur, ax_law):
         if tf is not None:
-            ax.axvline(tf, color="r", ls=":", lw=1, label="fault onset" if ax is axes[0] else None)
+            ax.axvline(tf, color="r", ls=":", lw=1, label="fault onset" if ax in (ax_gap, ax_err) else None)
         ax.grid(alpha=0.3)
-        ax.legend(loc="best", fontsize=8)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(loc="best", fontsize=8)
+    for ax in (ax_gap, ax_cur):
+        ax.tick_params(labelbottom=False)
+    fig.align_ylabels([ax_gap, ax_err, ax_cur, ax_law])
     fig.suptitle(title or f"{sc.controller} controller, {sc.reference.kind} reference: {result.status}")
-    fig.tight_layout()
     save_figure(fig, path, dpi=110)
     plt.close(fig)

@@ -64,17 +64,20 @@ class Nominal(Section):
     """The controller's own copy of the plant parameters. Unset means: equal to the plant's.
 
     The theorem assumes the law knows the plant exactly; setting any of these creates a
-    plant/controller mismatch.
+    plant/controller mismatch. The default is right for the theorem and a trap for robustness
+    questions: ``--set plant.m1=420`` alone changes the controller's M1 too (no mismatch);
+    ``--set plant.m1=420 --set nominal.m1=350`` is "the magnet is 20 % heavier than the law
+    thinks".
     """
 
     SECTION = "nominal"
-    m1: float | None = _p(None, "kg", "Controller's M1 (unset: the plant's).", ("range", 1.0, 1e5, "optional"))
-    m2: float | None = _p(None, "kg", "Controller's M2 (unset: the plant's).", ("range", 1.0, 1e5, "optional"))
-    load_mass: float | None = _p(None, "kg", "Controller's M_h + M_c (unset: the plant's).", ("range", 1.0, 1e6, "optional"))
-    ks: float | None = _p(None, "N/m", "Controller's K_s (unset: the plant's).", ("range", 1e2, 1e10, "optional"))
-    kappa1: float | None = _p(None, "N m^2/A^2", "Controller's kappa1 (unset: the plant's).", ("range", 1e-6, 1.0, "optional"))
-    kappa2: float | None = _p(None, "N m^2/A^2", "Controller's kappa2 (unset: the plant's).", ("range", 1e-6, 1.0, "optional"))
-    g: float | None = _p(None, "m/s^2", "Controller's g (unset: the plant's).", ("range", 0.1, 100.0, "optional"))
+    m1: float | None = _p(None, "kg", "Controller's M1 (unset: follows the plant's, also when you change it: set this too for a model mismatch).", ("range", 1.0, 1e5, "optional"))
+    m2: float | None = _p(None, "kg", "Controller's M2 (unset: follows the plant's, also when you change it: set this too for a model mismatch).", ("range", 1.0, 1e5, "optional"))
+    load_mass: float | None = _p(None, "kg", "Controller's M_h + M_c (unset: follows the plant's, also when you change it: set this too for a model mismatch).", ("range", 1.0, 1e6, "optional"))
+    ks: float | None = _p(None, "N/m", "Controller's K_s (unset: follows the plant's, also when you change it: set this too for a model mismatch).", ("range", 1e2, 1e10, "optional"))
+    kappa1: float | None = _p(None, "N m^2/A^2", "Controller's kappa1 (unset: follows the plant's, also when you change it: set this too for a model mismatch).", ("range", 1e-6, 1.0, "optional"))
+    kappa2: float | None = _p(None, "N m^2/A^2", "Controller's kappa2 (unset: follows the plant's, also when you change it: set this too for a model mismatch).", ("range", 1e-6, 1.0, "optional"))
+    g: float | None = _p(None, "m/s^2", "Controller's g (unset: follows the plant's, also when you change it: set this too for a model mismatch).", ("range", 0.1, 100.0, "optional"))
 
 
 # ---------------------------------------------------------------------------------------------

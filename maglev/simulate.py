@@ -405,7 +405,27 @@ class SimulationResult:
     decimated signals and the scenario.
 
     ``metrics`` is built from ``flat`` when first read (``metrics=None``): a run whose caller
-    reads the flat dict only (a property test, a falsifier's objective) does not pay for it."""
+    reads the flat dict only (a property test, a falsifier's objective) does not pay for it.
+
+    Attributes:
+
+    * ``status`` -- how the run ended: ``ok``, ``contact`` (a magnet hit the track), ``drop``
+      (back onto its skids), ``no-liftoff``, ``diverged``, ``step-limit`` / ``wall-limit`` (a
+      budget: undecided), ``law-nonfinite``; :data:`maglev.loop.STATUS_NAMES` lists them all.
+    * ``signals`` -- {name: 1-D array} at the recorded points (``simulate(sc, record=True)``),
+      SI units: ``t`` [s]; per magnet j = 1 (left), 2 (right): ``zj`` position [m] (positive
+      downward), ``gapj`` air gap [m], ``vj`` velocity [m/s], ``i_cmdj`` commanded and
+      ``i_actj`` coil current [A], ``forcej`` [N], ``varpij`` actuator effectiveness [1],
+      ``z_gj`` track position [m]; ``x_d`` target [m], ``V`` Lyapunov function of eq (23)
+      [m^2/s^2]; then the law's states and diagnostics (the paper's law: ``zeta_hatj`` [kg],
+      ``sqrt_argj`` [A^2]). :meth:`units` gives the unit of each, :meth:`to_dataframe` a pandas
+      table with the error e = x - x_d added, and :mod:`maglev.vocabulary` the label and meaning
+      of every signal and metric.
+    * ``metrics`` -- what ``maglev-ftc simulate --json`` prints; ``flat`` -- the same as one
+      flat dict (per-magnet names end in ``_1``/``_2``). ``max_abs_xdd_d`` is max |x_d''| of
+      the reference [m/s^2], which Assumption 1 bounds by g.
+    * ``scenario`` -- the :class:`~maglev.params.Scenario` that was run.
+    """
 
     def __init__(self, scenario: Scenario, status: str, metrics: dict[str, Any] | None,
                  signals: dict[str, np.ndarray], flat: dict[str, Any] | None = None):
@@ -434,6 +454,40 @@ class SimulationResult:
 
     def params(self) -> dict[str, Any]:
         return self.scenario.to_dict()
+
+    def units(self) -> dict[str, str]:
+        """{signal name: SI unit} of :attr:`signals` (maglev.vocabulary; '' dimensionless)."""
+        from .vocabulary import signal
+
+        return {name: signal(name).unit for name in self.signals}
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """The recorded signals plus the errors ``e1``, ``e2`` = x_j - x_d [m] (eq 16; x_j the
+        regulated variable of ``model.target``: the position z_j, or the gap): what
+        :meth:`to_dataframe` and ``trajectory.csv`` hold. ValueError for a run simulated with
+        ``record=False``."""
+        if not self.signals or len(self.signals.get("t", ())) == 0:
+            raise ValueError("this result holds no signals: simulate(sc, record=True) records them")
+        cols = dict(self.signals)
+        x = "z" if self.scenario.model.target == "position" else "gap"
+        for j in (1, 2):
+            cols[f"e{j}"] = cols[f"{x}{j}"] - cols["x_d"]
+        return cols
+
+    def to_dataframe(self):
+        """:meth:`columns` as a :class:`pandas.DataFrame` indexed by time ``t`` [s], with the
+        units in ``df.attrs["units"]`` ({column: unit}). pandas is not a dependency of maglev-ftc
+        (``pip install pandas``); ``pd.DataFrame(res.signals)`` is the same table without the
+        error columns."""
+        try:
+            import pandas as pd
+        except ImportError:
+            raise ImportError("to_dataframe() needs pandas (pip install pandas); res.columns() is the same "
+                              "table as a dict of numpy arrays, res.units() its units") from None
+        cols = self.columns()
+        df = pd.DataFrame(cols).set_index("t")
+        df.attrs["units"] = {**self.units(), "e1": "m", "e2": "m"}
+        return df
 
 
 def _record_rows(sc: Scenario, nsig: int) -> int:
