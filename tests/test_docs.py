@@ -194,21 +194,72 @@ def test_update_overview_touches_only_its_block(tmp_path):
 
 
 def test_the_readme_verdicts_are_the_committed_ones():
-    """The README's verdict table (hand-written) names every claim of the committed quick
-    profile once, with the verdict of results/verify/claims.json."""
+    """Every generated block of the README (verdicts, bounds, cost) is what verify.readme writes
+    from the committed results: a regenerated claims.json, deep run or bench that changes a
+    verdict or a number fails here until ``python3 -m verify.readme`` is re-run."""
+    from verify import readme
+
+    text = (ROOT / "README.md").read_text()
+    for name, body in readme.blocks(ROOT).items():
+        assert readme.current(text, name) == body.strip(), (
+            f"README.md's {name} block is stale: python3 -m verify.readme")
+
+
+def test_the_readme_names_every_committed_claim_once_with_its_verdict():
     import json
 
+    from verify import readme
+
     doc = json.loads((ROOT / "results" / "verify" / "claims.json").read_text())
-    committed = {c["id"]: c["verdict"] for c in doc["claims"]}
-    text = (ROOT / "README.md").read_text()
-    table = text[text.index("## Verdicts"):text.index("## Commands")]
+    block = readme.current((ROOT / "README.md").read_text(), "verdicts")
     shown = {}
-    for row in table.splitlines():
-        cells = [c.strip() for c in row.strip("|").split("|")]
-        if len(cells) < 2 or not cells[0].startswith("`"):
-            continue
-        verdict = re.match(r"\**([a-z-]+)", cells[1]).group(1)
-        for claim in re.findall(r"`([a-z0-9-]+)`", cells[0]):
-            assert claim not in shown, f"{claim} twice in the README's verdict table"
-            shown[claim] = verdict
-    assert shown == committed
+    for row in block.splitlines():
+        m = re.match(r"\| `([a-z0-9-]+)` \| \**([a-z-]+)", row)
+        if m:
+            assert m.group(1) not in shown, f"{m.group(1)} twice in the README's verdicts"
+            shown[m.group(1)] = m.group(2)
+    assert shown == {c["id"]: c["verdict"] for c in doc["claims"]}
+
+
+def test_the_readme_is_a_short_page_with_a_glossary():
+    text = (ROOT / "README.md").read_text()
+    assert len(text.encode()) < 8000, f"README.md is {len(text.encode())} bytes: history goes to CHANGELOG.md"
+    glossary = text[text.index("## Glossary"):]
+    for term in ("varpi", "zeta_hat", "K_s", "Premises", "Oracle", "Sobol", "Clopper", "STL", "Bounded proxy",
+                 "holds-under-premises", "falsified", "not-reproduced"):
+        assert term in glossary, term
+
+
+def test_the_readme_generator_follows_the_results(tmp_path):
+    """A changed verdict or number in claims.json changes the generated block (so the test above
+    fails on a stale README), and the generator rewrites only its blocks."""
+    import json
+    import shutil
+
+    from verify import readme
+
+    (tmp_path / "results" / "verify").mkdir(parents=True)
+    doc = json.loads((ROOT / "results" / "verify" / "claims.json").read_text())
+    before = readme._verdicts(doc)
+    doc["claims"][0]["verdict"] = "holds"
+    doc["claims"][0]["evidence"] = "Every one of 12345 runs converged. More words."
+    (tmp_path / "results" / "verify" / "claims.json").write_text(json.dumps(doc))
+    shutil.copy(ROOT / "README.md", tmp_path / "README.md")
+    text = readme.update(tmp_path / "README.md")
+    after = readme.current(text, "verdicts")
+    assert after != before.strip()
+    assert f"| `{doc['claims'][0]['id']}` | holds | Every one of 12345 runs converged. |" in after
+    original = (ROOT / "README.md").read_text()
+    outside = lambda t: re.sub(r"<!-- BEGIN (\w+).*?<!-- END \1 -->", "", t, flags=re.S)  # noqa: E731
+    assert outside(text) == outside(original)
+
+
+def test_the_readme_sentence_keeps_short_asides_and_cuts_at_a_clause():
+    from verify.readme import sentence
+
+    c = {"evidence": "Peak 1.59 % (paper 5.5 %) here (a very long aside that the README has no room for); b; c. Next."}
+    assert sentence(c) == "Peak 1.59 % (paper 5.5 %) here; b; c."
+    assert sentence({"summary": "  One   line. ", "evidence": "x"}) == "One line."
+    long = {"evidence": "; ".join(["clause number %d of a long sentence" % k for k in range(12)]) + "."}
+    out = sentence(long)
+    assert out.endswith(" …") and len(out) < 200 and out.startswith("clause number 0")

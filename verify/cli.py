@@ -40,7 +40,10 @@ def register(subparsers) -> None:
                     "another law: .../controller-<law>); a partial run (--only a subset) goes to partial-<ids>/ there,\n"
                     "says so in its report and never replaces a complete report.",
         epilog=("examples:\n  maglev-ftc verify\n  maglev-ftc verify --only exp1-liftoff global-stability\n"
-                "  maglev-ftc verify --profile deep --samples 4096 --resume"))
+                "  maglev-ftc verify --profile deep --samples 4096 --resume\n"
+                "  maglev-ftc verify --controller mypkg.laws:MINE --fail-on falsified   # a CI gate\n\n"
+                "exit codes: 0 the report was written (whatever the verdicts, unless --fail-on lists one); 1 a claim's\n"
+                "verdict is one of --fail-on; 2 bad input (one line on stderr); 130 interrupted."))
     p.add_argument("--profile", choices=("quick", "thorough", "deep"), default="quick",
                    help="sampling effort: quick (<= 3 min on 2 cores), thorough, or deep (>= 1e5 samples per "
                         "space, resumable; see docs/verify-bounds.md) (default: quick)")
@@ -86,8 +89,22 @@ def register(subparsers) -> None:
                    help="falsify this formula over --space with --falsifier, see docs/verify-stl.md (default: none)")
     p.add_argument("--space", choices=sorted(SPACES), default=None,
                    help="the space --formula quantifies over (default: none)")
+    p.add_argument("--fail-on", metavar="VERDICT[,VERDICT]", default=None,
+                   help="exit 1 when any claim run has one of these verdicts (falsified, not-reproduced, "
+                        "holds-under-premises), after writing the report as usual (default: exit 0 whatever the verdicts)")
     progress.add_arguments(p)
     p.set_defaults(func=_cmd_verify)
+
+
+#: The verdicts ``--fail-on`` accepts, and the exit code when a claim has one of them.
+VERDICTS = ("falsified", "not-reproduced", "holds-under-premises")
+EXIT_FAIL_ON = 1
+
+
+def _fail_on(text: str | None) -> frozenset[str]:
+    from maglev.cli import parse_fail_on
+
+    return parse_fail_on(text, VERDICTS)
 
 
 def _positive(value, flag: str, default: int) -> int:
@@ -149,8 +166,13 @@ def _cmd_verify(args) -> int:
     from .claims import APPLIES_TO, BY_ID, CLAIMS, PROFILES, not_applicable, run_claims
     from . import tolerances as T
     from .falsify import using
+    from . import html as page
     from .report import document, write
 
+    fail_on = _fail_on(args.fail_on)
+    if fail_on and (args.list or args.list_constants or args.compare_falsifiers or args.formula):
+        raise UsageError("--fail-on: only with a run of the claims (not with --list, --list-constants, "
+                         "--compare-falsifiers or --formula)")
     deep = args.profile == "deep"
     for flag, given in (("--resume", args.resume), ("--scheduler", args.scheduler), ("--jobs", args.jobs),
                         ("--samples", args.samples)):
@@ -238,11 +260,18 @@ def _cmd_verify(args) -> int:
         doc["partial"] = partial is not None
         doc["selection"] = partial
         write(doc, out_dir)
+        page.write(doc, out_dir)  # index.html: the same document, for a reader (verify/html.py)
         for path in output.remove_stale(out_dir, _figure_names(), _written_figures(doc)):
             progress.say(f"verify: removed {path} (a figure this run did not produce)")
+    failing = [c["id"] for c in doc["claims"] if c["verdict"] in fail_on]
+    code = 0
+    if failing:
+        print(f"maglev-ftc verify: {len(failing)} claim(s) with a verdict in --fail-on {args.fail_on}: "
+              f"{', '.join(failing)}: exit {EXIT_FAIL_ON}", file=sys.stderr)
+        code = EXIT_FAIL_ON
     if args.json:
         print(json.dumps(output.to_jsonable(doc), indent=2))
-        return 0
+        return code
     print(f"{'claim':26s} {'verdict':22s} evidence")
     for c in doc["claims"]:
         print(f"{c['id']:26s} {c['verdict']:22s} {c['evidence'][:150]}{'...' if len(c['evidence']) > 150 else ''}")
@@ -251,8 +280,8 @@ def _cmd_verify(args) -> int:
     for sk in info["skipped"]:
         print(f"{sk['id']:26s} {'skipped':22s} {sk['reason']}")
     print(f"\n{info['simulations']} simulations in {info['seconds']:g} s (profile {info['profile']}, falsifier "
-          f"{args.falsifier}); wrote {out_dir}/claims.md and claims.json" + (" (a partial report)" if partial else ""))
-    return 0
+          f"{args.falsifier}); wrote {out_dir}/claims.md, claims.json and index.html" + (" (a partial report)" if partial else ""))
+    return code
 
 
 def _compare(args) -> int:
