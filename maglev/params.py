@@ -408,6 +408,18 @@ class Scenario:
             raise ParameterError("seed", f"must be an integer in [0, 2^63), got {self.seed!r}")
         self._check_consistency()
 
+    def __repr__(self) -> str:
+        """``Scenario(plant.m1=420.0, fault_left.degree=0.5, ...)``: only the departures from the
+        paper's Section 5 scenario (``Scenario()``), so that a failing example reads as what it
+        changes; ``Scenario.from_dict(sc.to_dict())`` rebuilds it whole."""
+        return f"Scenario({', '.join(f'{k}={v!r}' for k, v in self.departures().items())})"
+
+    def departures(self) -> dict[str, Any]:
+        """{dotted name: value} of every parameter that differs from ``Scenario()`` (the paper's
+        Section 5 values and the suite's documented defaults), the controller first."""
+        paper = _paper_dict()
+        return {k: v for k, v in self.to_dict().items() if k not in paper or paper[k] != v}
+
     def __getattr__(self, name: str):
         # Law sections by attribute (sc.gains, sc.passive); only reached when normal lookup fails.
         if name.startswith("_"):
@@ -596,6 +608,17 @@ class Scenario:
         vals = {k: (math.inf if v == "inf" else v) for k, v in values.items()}
         head = {k: vals.pop(k) for k in ("controller",) if k in vals}
         return cls(**head).with_updates(vals)
+
+
+def _paper_dict() -> dict[str, Any]:
+    """``Scenario().to_dict()``, rebuilt when a law registers new sections."""
+    key = tuple(_law_sections())
+    if _PAPER_DICT.get("key") != key:
+        _PAPER_DICT.update(key=key, value=Scenario().to_dict())
+    return _PAPER_DICT["value"]
+
+
+_PAPER_DICT: dict[str, Any] = {}
 
 
 def section_classes() -> dict[str, type]:

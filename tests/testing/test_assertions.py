@@ -22,7 +22,7 @@ from verify.commands import parse_command
 from verify.testing import (FEASIBLE, IN_GAP, TOLERANCES, Counterexample, assert_converges, assert_current_bounded,
                             assert_estimate_converges, assert_lyapunov_nonincreasing, assert_no_contact,
                             assume_premises, confirm_failure, default_tolerance, departures_from_paper,
-                            reproduce_command, scenarios, violated_premises)
+                            reproduce_command, scenarios, violated_premises, UnconfirmedFailure)
 from verify.testing import _assertions as A
 
 
@@ -82,9 +82,10 @@ def test_a_tolerance_below_the_integrators_resolution_is_not_confirmed():
     helper fails, but says the oracle does not show the failure."""
     sc = experiment(2, 2).with_updates({"solver.t_end": 20.0})
     tail = C.tail_error(simulate(sc, record=False).flat)
-    with pytest.raises(Counterexample) as err:
+    with pytest.raises(UnconfirmedFailure) as err:
         assert_converges(sc, tol=tail / 10, extend=False)
     cex = err.value
+    assert not isinstance(cex, Counterexample)
     assert cex.kind == "not-converged" and cex.confirmed is False
     assert cex.comparison["trajectories_agree"] and cex.comparison["oracle"]["tail_error_m"] < tail / 10
     assert "oracle: NOT confirmed: the trajectories agree" in str(cex)

@@ -42,8 +42,8 @@ def _instance(name: str):
     """An instance of a public class, to look its attributes up on."""
     if name == "Simulator":
         return api.Simulator()
-    if name == "Counterexample":
-        return api.Counterexample("assert_converges", "summary", Scenario(), "stop")
+    if name in ("Counterexample", "UnconfirmedFailure"):
+        return getattr(api, name)("assert_converges", "summary", Scenario(), "stop")
     if name == "ClaimOutcome":
         return api.ClaimOutcome(**{f.name: None for f in dataclasses.fields(api.ClaimOutcome)})
     raise AssertionError(f"no instance recipe for public class {name}")

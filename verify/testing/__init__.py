@@ -45,7 +45,7 @@ from types import MappingProxyType
 from maglev import __version__
 
 from .. import tolerances as _tolerances
-from ._assertions import (FEASIBLE, IN_GAP, Counterexample, assert_converges, assert_current_bounded,
+from ._assertions import (FEASIBLE, IN_GAP, Counterexample, UnconfirmedFailure, assert_converges, assert_current_bounded,
                           assert_estimate_converges, assert_lyapunov_nonincreasing, assert_no_contact,
                           assume_premises, confirm_failure, default_tolerance, departures_from_paper,
                           reproduce_command, violated_premises)
@@ -64,7 +64,7 @@ __all__ = [
     # running
     "Simulator",
     # assertions and what their failures carry
-    "Counterexample", "assert_converges", "assert_no_contact", "assert_lyapunov_nonincreasing",
+    "Counterexample", "UnconfirmedFailure", "assert_converges", "assert_no_contact", "assert_lyapunov_nonincreasing",
     "assert_estimate_converges", "assert_current_bounded", "assume_premises", "violated_premises",
     "FEASIBLE", "IN_GAP", "TOLERANCES", "default_tolerance",
     "confirm_failure", "reproduce_command", "departures_from_paper",

@@ -80,18 +80,9 @@ def _fmt_value(v: Any) -> str:
     return repr(v) if isinstance(v, float) else str(v)
 
 
-class Counterexample(AssertionError):
-    """A scenario that violates what an ``assert_*`` helper checks.
-
-    Attributes: ``check`` (the helper's name), ``summary`` (what failed, with numbers),
-    ``kind`` (the oracle check applied: one of :data:`verify.confirm.KINDS`), ``scenario``,
-    ``command`` (the reproducing ``maglev-ftc simulate`` command), ``paper_scenario`` and
-    ``departures`` (see :func:`departures_from_paper`), ``confirmed`` (True: the oracle shows
-    the failure and agrees with the kernel; False: it does not, so the suite would not report
-    it as a counterexample; None: not asked, or deferred to hypothesis's final replay) and
-    ``comparison`` (the oracle's numbers, JSON-ready, or None). The message is composed when
-    it is first read (hypothesis raises many of these while it shrinks and shows one).
-    """
+class _Failure(AssertionError):
+    """What :class:`Counterexample` and :class:`UnconfirmedFailure` share: the failed check,
+    the scenario, the oracle's comparison and the report."""
 
     def __init__(self, check: str, summary: str, scenario: Scenario, kind: str,
                  comparison: dict[str, Any] | None = None, deferred: bool = False):
@@ -135,10 +126,14 @@ class Counterexample(AssertionError):
         if c["confirmed"]:
             return f"oracle: confirmed ({what}; {agree})"
         if not c["trajectories_agree"]:
-            return (f"oracle: NOT confirmed: kernel and oracle disagree ({what}; largest gap distance "
+            line = (f"oracle: NOT confirmed: kernel and oracle disagree ({what}; largest gap distance "
                     f"{c['max_gap_distance_m']:.2g} m within {T.CONFIRM_SHIFT_S:g} s, limit {T.CONFIRM_GAP_M:g} m, kernel status "
                     f"{c['kernel']['status']}): the failure may be the integration's, not the law's, and the "
                     "suite would not report it as a counterexample")
+            if c.get("oracle_shows_failure"):
+                line += ("; but the oracle's own run fails the same way: an unstable closed loop separates any two "
+                         "integrations of it, so look at the law first")
+            return line
         return (f"oracle: NOT confirmed: the trajectories agree ({agree}) but the oracle's own states do not "
                 f"show the failure ({what})")
 
@@ -158,12 +153,38 @@ class Counterexample(AssertionError):
         return self.message
 
     def __reduce__(self):  # picklable (pytest-xdist ships failures between processes)
-        return (_rebuild, (self.check, self.summary, self.scenario.to_dict(), self.kind, self.comparison,
-                           self.deferred))
+        return (_rebuild, (type(self).__name__, self.check, self.summary, self.scenario.to_dict(), self.kind,
+                           self.comparison, self.deferred))
 
 
-def _rebuild(check, summary, params, kind, comparison, deferred):
-    return Counterexample(check, summary, Scenario.from_dict(params), kind, comparison, deferred)
+class Counterexample(_Failure):
+    """A scenario that violates what an ``assert_*`` helper checks, and that the suite would
+    report as a counterexample: the scipy oracle confirms it (``confirmed`` True), or the oracle
+    was not asked (``confirm=False``: None) or not yet (hypothesis still searching: None,
+    ``deferred``).
+
+    Attributes: ``check`` (the helper's name), ``summary`` (what failed, with numbers),
+    ``kind`` (the oracle check applied: one of :data:`verify.confirm.KINDS`), ``scenario``,
+    ``command`` (the reproducing ``maglev-ftc simulate`` command), ``paper_scenario`` and
+    ``departures`` (see :func:`departures_from_paper`), ``confirmed`` and ``comparison`` (the
+    oracle's numbers, JSON-ready, or None). The message is composed when it is first read
+    (hypothesis raises many of these while it shrinks and shows one).
+    """
+
+
+class UnconfirmedFailure(_Failure):
+    """The kernel's run fails the check but the oracle does not confirm it (``confirmed`` is
+    False): either the two integrators' trajectories disagree (``comparison["trajectories_agree"]``
+    False: the failure may be the integration's, not the law's) or they agree and the oracle's own
+    states do not show the failure (a tolerance below what the integrators resolve). The suite
+    would not report it as a counterexample; it is still a test failure, to be looked at, not a
+    finding about the law. Same attributes as :class:`Counterexample`; not a subclass of it, so
+    ``pytest.raises(Counterexample)`` does not catch it."""
+
+
+def _rebuild(cls, check, summary, params, kind, comparison, deferred):
+    return {"Counterexample": Counterexample, "UnconfirmedFailure": UnconfirmedFailure}[cls](
+        check, summary, Scenario.from_dict(params), kind, comparison, deferred)
 
 
 def confirm_failure(result: SimulationResult | Scenario, kind: str) -> dict[str, Any]:
@@ -188,16 +209,18 @@ def _in_search() -> bool:
 
 
 def _counterexample(check: str, summary: str, sc: Scenario, kind: str, confirm_it: bool,
-                    shows: Callable[[dict], bool] | None = None) -> Counterexample:
-    """The failure to raise: confirmed by the oracle now, or not (``confirm_it`` False, or
-    hypothesis still searching). ``shows`` replaces :func:`verify.confirm.confirm`'s test of
-    whether the oracle's states show the failure (a tolerance of the caller's own)."""
+                    shows: Callable[[dict], bool] | None = None) -> _Failure:
+    """The failure to raise: a :class:`Counterexample` confirmed by the oracle now, or not asked
+    (``confirm_it`` False, or hypothesis still searching); an :class:`UnconfirmedFailure` when the
+    oracle was asked and does not confirm it. ``shows`` replaces :func:`verify.confirm.confirm`'s
+    test of whether the oracle's states show the failure (a tolerance of the caller's own)."""
     if not confirm_it:
         return Counterexample(check, summary, sc, kind)
     if _in_search():
         return Counterexample(check, summary, sc, kind, deferred=True)
     c = confirm(sc, kind, shows=shows)
-    return Counterexample(check, summary, c["_scenario"], kind, public(c))
+    cls = Counterexample if c["confirmed"] else UnconfirmedFailure
+    return cls(check, summary, c["_scenario"], kind, public(c))
 
 
 def _undecided(check: str, m: dict, sc: Scenario) -> None:

@@ -110,7 +110,102 @@ def _resolve(space_or_name: Space | str) -> Space:
     return SPACES[space_or_name]
 
 
-def scenarios(space: Space | str = "paper-gains", *, controller: str | None = None):
+#: What ``scenarios(..., excite=...)`` adds to a space, by name: coordinates that disturb the
+#: closed loop away from the paper's undisturbed start, so that a law that cannot reject a
+#: disturbance fails. Each is at 0 (no disturbance) at the paper's value, where shrinking goes.
+#:
+#: * ``initial``: the magnets start in the air, up to 3 mm above their skids (the reference is held
+#:   at their mean gap until the command, so the two start with opposite errors), moving at up to
+#:   +-0.05 m/s. Not for the ``global`` space, which draws the initial state itself.
+#: * ``noise``: white gap-sensor noise of up to 10 um (sensor.noise_std). The noise acts at the
+#:   controller's samples, so a draw with noise also samples the law at 10 kHz (control.rate_hz);
+#:   the convergence tolerance grows with it (:func:`verify.testing.default_tolerance`).
+#: * ``track``: guideway irregularity up to FRA class 6, a good railway (track.roughness up to
+#:   3.39e-6 m rad), the law regulating the gap (model.target = gap). Theorem 1 has no track: the
+#:   paper's law keeps a residual error of about 0.6 mm there, so with ``track`` a convergence test
+#:   fails for it too; use it with assert_no_contact / assert_current_bounded.
+#: * ``joint``: a guideway joint step of up to +-1 mm every girder (track.joint_height): the step
+#:   disturbance the core has (it has no load step: the carriage mass is constant in eq 12).
+#:   Like ``track``, outside Theorem 1.
+EXCITATIONS: dict[str, tuple[Dim, ...]] = {
+    "initial": (Dim("excite.gap_offset1", 0.0, 0.003, nominal=0.0), Dim("excite.gap_offset2", 0.0, 0.003, nominal=0.0),
+                Dim("excite.velocity1", -0.05, 0.05, nominal=0.0), Dim("excite.velocity2", -0.05, 0.05, nominal=0.0)),
+    "noise": (Dim("excite.noise_std", 0.0, 1e-5, nominal=0.0),),
+    "track": (Dim("excite.roughness", 0.0, 3.39e-6, nominal=0.0),),
+    "joint": (Dim("excite.joint_height", -0.001, 0.001, nominal=0.0),),
+}
+#: The excitations ``scenarios()`` adds unless told otherwise: those Theorem 1 still covers.
+DEFAULT_EXCITE = ("initial", "noise")
+#: The control rate a draw with sensor noise runs the law at [Hz].
+NOISE_RATE_HZ = 10000.0
+
+
+def _excitation_updates(sc: Scenario, pt: dict[str, Any]) -> dict[str, Any]:
+    upd: dict[str, Any] = {}
+    if "excite.gap_offset1" in pt:
+        rest = sc.plant.rest_gap
+        g1, g2 = sc.initial_gaps
+        if pt["excite.gap_offset1"] > 0.0:
+            upd["initial.gap1"] = min(g1, rest - pt["excite.gap_offset1"])
+        if pt["excite.gap_offset2"] > 0.0:
+            upd["initial.gap2"] = min(g2, rest - pt["excite.gap_offset2"])
+        for j in (1, 2):
+            if pt[f"excite.velocity{j}"] != 0.0:
+                upd[f"initial.velocity{j}"] = pt[f"excite.velocity{j}"]
+    if pt.get("excite.noise_std", 0.0) > 0.0:
+        upd["sensor.noise_std"] = pt["excite.noise_std"]
+        if sc.control.rate_hz == 0.0:
+            upd["control.rate_hz"] = NOISE_RATE_HZ
+    if pt.get("excite.roughness", 0.0) > 0.0:
+        upd["track.roughness"] = pt["excite.roughness"]
+        upd["model.target"] = "gap"
+    if pt.get("excite.joint_height", 0.0) != 0.0:
+        upd["track.joint_height"] = pt["excite.joint_height"]
+        upd["model.target"] = "gap"
+    return upd
+
+
+def excited(sp: Space, excite: Iterable[str] = DEFAULT_EXCITE) -> Space:
+    """``sp`` with the coordinates of :data:`EXCITATIONS` named in ``excite`` added (``initial``
+    is left out for a space that draws the initial state itself)."""
+    names = tuple(excite)
+    unknown = [n for n in names if n not in EXCITATIONS]
+    if unknown:
+        raise ValueError(f"excite: unknown excitation {unknown[0]!r} (allowed: {', '.join(EXCITATIONS)})")
+    own = {d.name for d in sp.dims}
+    if "gap1" in own or "initial.gap1" in own:
+        names = tuple(n for n in names if n != "initial")
+    extra = tuple(d for n in names for d in EXCITATIONS[n])
+    if not extra:
+        return sp
+    def build(pt: Mapping[str, Any]) -> Scenario:
+        base_pt = {k: v for k, v in pt.items() if not k.startswith("excite.")}
+        sc = sp.build(base_pt)
+        upd = _excitation_updates(sc, dict(pt))
+        return sc.with_updates(upd) if upd else sc
+
+    return Space(sp.name, sp.dims + extra, build, f"{sp.description}; excited: {', '.join(names)}",
+                 laws=sp.laws, controller=sp.controller)
+
+
+def strategy(sp: Space):
+    """A hypothesis strategy of the cube points of ``sp`` that shrinks each coordinate to exactly
+    the paper's value: each is drawn as v in [-1, 1] (v = 0 the paper's value) or as exactly 0,
+    and hypothesis shrinks a choice towards its first branch, the exact value (a float alone
+    shrinks towards it but often stops short: m1 = 389.3 kg where 350 kg fails the same way)."""
+    from hypothesis import strategies as st
+
+    v = st.one_of(st.just(0.0), st.floats(-1.0, 1.0, allow_nan=False))
+    nominal = sp.nominal_u()
+
+    def to_cube(vs):
+        return [n + x * ((1.0 - n) if x > 0 else n) for n, x in zip(nominal, vs)]
+
+    return st.tuples(*([v] * sp.ndim)).map(to_cube)
+
+
+def scenarios(space: Space | str = "paper-gains", *, controller: str | None = None,
+              excite: Iterable[str] | None = DEFAULT_EXCITE):
     """A hypothesis strategy of :class:`~maglev.params.Scenario` over a claim space
     (``"theorem"``, ``"paper-gains"``, ``"full-model"``, ``"global"``; see
     ``verify/space.py`` for their ranges and why) or over a space built with :func:`space`.
@@ -118,6 +213,12 @@ def scenarios(space: Space | str = "paper-gains", *, controller: str | None = No
     ``controller`` runs the space's scenarios with another registered control law (a name, an
     entry point of ``maglev_ftc.controllers`` or ``package.module:NAME``). The ``theorem`` space
     draws the paper's gains k, c, lambda and applies only to laws tagged ``paper-law``.
+
+    ``excite`` adds disturbances a law has to reject (:data:`EXCITATIONS`: ``initial`` gap and
+    velocity offsets, sensor ``noise``, ``track`` irregularity, a guideway ``joint`` step); the
+    default ``("initial", "noise")`` keeps every draw inside Theorem 1's reach. ``excite=()`` (or
+    None) draws the claim space alone, as ``maglev-ftc verify`` does. Every coordinate shrinks to
+    exactly the paper's value (:func:`strategy`), so a failure shrinks to its fewest departures.
     """
     sp = _resolve(space)
     if controller is not None:
@@ -127,4 +228,7 @@ def scenarios(space: Space | str = "paper-gains", *, controller: str | None = No
                                  f"(gains.k, gains.c, gains.lam); law {controller!r} is not tagged "
                                  "'paper-law' (use 'paper-gains', which keeps each law's own gains)")
         sp = sp.with_controller(controller)
-    return sp.strategy().map(sp.scenario)
+    if isinstance(excite, str):
+        excite = (excite,)
+    sp = excited(sp, excite or ())
+    return strategy(sp).map(sp.scenario)
