@@ -92,6 +92,17 @@ METRICS: dict[str, Quantity] = {
     "v_rise_resolution": Quantity("V rise resolution", "m^2/s^2", "What the integrator can resolve of a rise of V there."),
     "v_rise_time_s": Quantity("V rise time", "s", "When the largest rise of V happened."),
     "lifted_off": Quantity("lifted off", "-", "Whether each magnet left its skids."),
+    "lifted": Quantity("lifted off", "-", "Whether the magnet left its skids."),
+    # the integrator's account of the run (metrics["solver"])
+    "steps": Quantity("accepted steps", "1", "Integration steps accepted."),
+    "rejected_steps": Quantity("rejected steps", "1", "Integration steps rejected by the error test."),
+    "rhs_evaluations": Quantity("rhs evaluations", "1", "Evaluations of the closed loop's vector field."),
+    "jacobian_evaluations": Quantity("Jacobian evaluations", "1", "Jacobians computed for the stiff method (Rodas4)."),
+    "stiff_steps": Quantity("stiff steps", "1", "Steps taken by the stiff method."),
+    "method_switches": Quantity("method switches", "1", "Switches between the explicit and the stiff method."),
+    "min_step_s": Quantity("smallest step", "s", "The smallest step accepted."),
+    "error_controlled": Quantity("error-controlled", "-", "Whether every step passed the error test (False: fixed-step rk4)."),
+    "recorded_rows": Quantity("recorded rows", "1", "Rows of signals recorded."),
 }
 
 

@@ -19,7 +19,8 @@ def register(subparsers) -> None:
                     "./results/studies/NAME of the current directory\n(a run with --samples/--seed changed is "
                     "partial: it goes to partial-<selection>/ there and says so).",
         epilog="examples:\n  maglev-ftc study --list\n  maglev-ftc study liftoff\n"
-               "  maglev-ftc study my-study.toml --samples 64 --n-jobs 2 --out my-results")
+               "  maglev-ftc study my-study.toml --samples 64 --n-jobs 2 --out my-results\n"
+               "  maglev-ftc study mass-load --gains g.json --samples 32   # g.json: maglev-ftc lmi --out g.json")
     p.add_argument("study", nargs="?", metavar="NAME|FILE", help="built-in study name or path to a .toml spec (default: none)")
     p.add_argument("--list", action="store_true", help="list the built-in studies and their questions (default: off)")
     p.add_argument("--samples", type=int, default=None, metavar="N",
@@ -44,6 +45,9 @@ def register(subparsers) -> None:
     p.add_argument("--out", default=None, metavar="DIR",
                    help="output directory (default: ./results/studies/NAME of the current directory)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON, no progress bar (default: a line)")
+    p.add_argument("--gains", metavar="FILE", default=None,
+                   help="run the study with the passive law (eq 27) at the gains of a design document written by "
+                        "'maglev-ftc lmi --out FILE' (added to the spec's base; a partial run) (default: none)")
     progress.add_arguments(p)
     p.set_defaults(func=_cmd_study)
 
@@ -79,7 +83,10 @@ def _cmd_study(args) -> int:
         raise UsageError("--scheduler: the dask backend needs a scheduler address (e.g. tcp://host:8786)")
     own = resolve_spec(args.study, samples=args.samples)   # --samples supplies a count the spec leaves out
     spec = own.with_overrides(samples=args.samples, seed=args.seed)
-    changed = {k: v for k, v in (("samples", args.samples), ("seed", args.seed)) if v is not None}
+    if args.gains is not None:
+        spec = _with_gains(spec, args.gains)
+    changed = {k: v for k, v in (("samples", args.samples), ("seed", args.seed), ("gains", args.gains))
+               if v is not None}
     partial = changed if spec.hash() != own.hash() else None
 
     from .study import run_study
@@ -108,3 +115,27 @@ def _cmd_study(args) -> int:
           + (f" and {len(summary['figures'])} figures" if summary["figures"] else "")
           + (" (a partial run: " + ", ".join(f"--{k} {v}" for k, v in partial.items()) + ")" if partial else ""))
     return 0
+
+
+def _with_gains(spec, path: str):
+    """``spec`` with its base scenario run by the passive law at the gains of the design document
+    at ``path`` (maglev.cli.read_gains); a base that names another law is a conflict."""
+    from dataclasses import replace
+
+    from maglev.cli import GAINS_LAW, read_gains
+    from maglev.errors import ParameterError, UsageError
+    from maglev.params import Scenario
+
+    law = spec.base.get("controller", GAINS_LAW)
+    if law != GAINS_LAW:
+        raise UsageError(f"--gains conflicts with the spec's base.controller = {law!r}: a gains document holds "
+                         f"the gains of the {GAINS_LAW} law")
+    clash = sorted(k for k in spec.base if k.startswith(f"{GAINS_LAW}."))
+    if clash:
+        raise UsageError(f"--gains conflicts with the spec's base.{clash[0]}: give the gains one way")
+    base = {**spec.base, "controller": GAINS_LAW, **read_gains(path)}
+    try:
+        Scenario().with_updates(base)
+    except ParameterError as err:
+        raise UsageError(f"--gains: {err}") from None
+    return replace(spec, base=base)

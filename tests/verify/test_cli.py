@@ -117,3 +117,23 @@ def test_every_committed_verdict_and_counterexample_regenerates(tmp_path):
         if c["counterexample"]:
             assert c["counterexample"]["oracle"]["confirmed"] is True, c["id"]
             assert (tmp_path / c["counterexample"]["figure"]).exists(), c["id"]
+
+
+def test_fail_on_falsified_is_exit_1_after_the_report(tmp_path, capsys):
+    out = tmp_path / "v"
+    assert main(["verify", "--only", "passive-kf-baseline", "no-fault-information", "--fail-on", "falsified",
+                 "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "1 claim(s) with a verdict in --fail-on falsified: passive-kf-baseline: exit 1" in err
+    assert (out / "claims.json").exists() and (out / "index.html").exists()  # the report is written all the same
+    assert main(["verify", "--only", "no-fault-information", "--fail-on", "falsified,not-reproduced",
+                 "--out", str(tmp_path / "w")]) == 0
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["--fail-on", "wrong"], "--fail-on: unknown status 'wrong' (allowed: falsified, not-reproduced"),
+    (["--list", "--fail-on", "falsified"], "--fail-on: only with a run of the claims"),
+])
+def test_fail_on_is_checked_first(argv, match, capsys):
+    assert main(["verify", *argv]) == 2
+    assert match in capsys.readouterr().err
