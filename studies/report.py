@@ -98,6 +98,14 @@ def _label(spec: StudySpec, name: str) -> str:
     return f"{name} [{u}]" if u and u != "1" else name
 
 
+def _metric_label(name: str) -> str:
+    """A metric's label with its unit (maglev.vocabulary), e.g. ``peak error after fault (left)
+    [% of target]`` for ``peak_error_pct_after_fault_1``; the name itself when it has none."""
+    from maglev.vocabulary import label
+
+    return label(name)
+
+
 def _axis(dim: Dimension, rows):
     """(position of each row, cell edges, tick labels or None, log scale)."""
     if not dim.numeric:
@@ -117,7 +125,9 @@ def _axis(dim: Dimension, rows):
             mid = 0.5 * (u[1:] + u[:-1])
             edges = np.concatenate([[2 * u[0] - mid[0]], mid, [2 * u[-1] - mid[-1]]])
         return x, edges, None, log
-    lo, hi = (dim.low, dim.high) if dim.is_range else (u.min(), u.max())
+    # the cells span the samples, not the declared range: a range 0-1 sampled from 0.02 on would
+    # show an empty strip that reads as "no data below 0.02" but is "not asked"
+    lo, hi = u.min(), u.max()
     edges = np.geomspace(lo, hi, 15) if log else np.linspace(lo, hi, 15)
     return x, edges, None, log
 
@@ -185,7 +195,7 @@ def _heatmap(spec, rows, fig_spec: Figure, ax, plt):
         ax.pcolor(ex, ey, np.ma.masked_where(~undefined, np.ones(grid.shape)), hatch="//",
                   cmap=colors.ListedColormap(["white"]), edgecolor="0.5", linewidth=0.0)
     cb = plt.colorbar(mesh, ax=ax)
-    cb.set_label("fraction failed" if metric == "failure" else f"median {metric} (ok runs)")
+    cb.set_label("fraction failed" if metric == "failure" else f"median {_metric_label(metric)}, ok runs")
     for lab, ticks, setter, log, setscale in ((tx, ex, ax.set_xticks, lx, ax.set_xscale),
                                                 (ty, ey, ax.set_yticks, ly, ax.set_yscale)):
         if log:
@@ -197,7 +207,7 @@ def _heatmap(spec, rows, fig_spec: Figure, ax, plt):
     _value_ticks(ax, dx, dy)
     ax.set_xlabel(_label(spec, dx.name))
     ax.set_ylabel(_label(spec, dy.name))
-    ax.set_title(f"{spec.name}: {'failure fraction' if metric == 'failure' else metric}"
+    ax.set_title(f"{spec.name}: {'failure fraction' if metric == 'failure' else _metric_label(metric)}"
                  + ("" if metric == "failure" else
                     "\n(grey: samples, none ended ok; hatched: ok, metric undefined; white: no sample)"), fontsize=9)
 
@@ -221,12 +231,13 @@ def _cdf(spec, rows, fig_spec: Figure, ax, plt):
     allv = np.array(allv)
     if allv.size and allv.min() > 0 and allv.max() / allv.min() > 100:
         ax.set_xscale("log")
-    ax.set_xlabel(metric)
+    ax.set_xlabel(_metric_label(metric))
     ax.set_ylabel("fraction of all samples")
     ax.set_ylim(0, 1.02)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="lower right")
-    ax.set_title(f"{spec.name}: CDF of {metric}\n(runs that did not end ok are missing from the curve)", fontsize=9)
+    ax.set_title(f"{spec.name}: CDF of {_metric_label(metric)}\n(runs that did not end ok are missing from the curve)",
+                 fontsize=9)
 
 
 def _scatter(spec, rows, fig_spec: Figure, ax, plt):
