@@ -376,20 +376,26 @@ def plot(conf: dict[str, Any], path, title: str) -> None:
     ax[0].plot(o.t, 1e3 * g1o, "k:", lw=1.2, label="left (scipy oracle)")
     ax[0].plot(o.t, 1e3 * g2o, ":", color="0.4", lw=1.2, label="right (scipy oracle)")
     ax[0].plot(s["t"], 1e3 * s["x_d"], "k--", lw=0.8, label="x_d")
-    ax[0].axhline(1e3 * res.scenario.solver.min_gap, color="r", lw=0.8)
-    ax[0].set_ylabel("air gap [mm] (up: farther from the track)")
+    ax[0].axhline(1e3 * res.scenario.solver.min_gap, color="r", lw=0.8, label="contact threshold")
+    ax[0].set_ylabel("air gap [mm]")
+    ax[0].set_title("air gap (up: farther from the track)", fontsize=8, loc="left")
     ax[1].plot(s["t"], s["i_act1"], label="left")
     ax[1].plot(s["t"], s["i_act2"], label="right", alpha=0.7)
-    ax[1].set_ylabel("current [A]")
+    ax[1].set_ylabel("coil current [A]")
+    from maglev.vocabulary import signal
+
     names = res.scenario.law.state_names()
+    units = {signal(n).unit for n in names}
     for name in names:
-        ax[2].plot(s["t"], s[name], label=name)
-    ax[2].set_ylabel("law states")
+        ax[2].plot(s["t"], s[name], label=signal(name).label)
+    unit = next(iter(units)) if len(units) == 1 else ""
+    ax[2].set_ylabel("law states" + (f" [{unit}]" if unit and unit != "?" else ""))
     v = np.where(np.isfinite(s["V"]), s["V"], np.nan)
     if np.isfinite(v).any():
         ax[3].semilogy(s["t"], np.maximum(v, 1e-30), label="V (eq 23)")
-    ax[3].set_ylabel("V")
+    ax[3].set_ylabel("Lyapunov V [m^2/s^2]")
     ax[3].set_xlabel("time [s]")
+    fig.align_ylabels(ax)
     for a in ax:
         a.grid(alpha=0.3)
         if a.get_legend_handles_labels()[0]:

@@ -84,9 +84,19 @@ def test_the_plugins_parts_are_there(pytestconfig):
     assert plugin is not None and callable(plugin.maglev_kernel) and callable(plugin.maglev_claim_outcome)
 
 
-def test_the_cores_public_names_used_by_the_api_are_there():
-    gone = [n for n in _sections()["maglev"] if n not in maglev.__all__]
+def test_the_cores_public_names_are_there_and_listed():
+    """maglev's promise (its module docstring): every listed name and attribute is there, and
+    every name of maglev.__all__ is listed."""
+    listed = [_parse(e) for e in _sections()["maglev"]]
+    gone = [name for _, name, _ in listed if name not in maglev.__all__]
     assert not gone, f"maglev.__all__ lost {gone}: an incompatible change (CHANGELOG.md)"
+    unlisted = [n for n in maglev.__all__ if n not in {name for _, name, _ in listed}]
+    assert not unlisted, f"maglev.{unlisted} is public but not in {LISTED.name}: add it there"
+    for kind, name, items in listed:
+        if kind == "class" and name == "SimulationResult":
+            gone = [a for a in items if not hasattr(maglev.SimulationResult, a)]
+            assert not gone, f"maglev.SimulationResult lost {gone}"
+    assert "Stability promise" in maglev.__doc__
 
 
 def test_one_version_everywhere_and_in_the_changelog():
