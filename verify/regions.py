@@ -27,6 +27,8 @@ from typing import Any
 
 import numpy as np
 
+from maglev.paper import PLANT as _PAPER
+
 from .bounds import interval
 from .space import Dim, Space
 
@@ -238,6 +240,24 @@ def _axis_values(d: Dim, u: np.ndarray) -> np.ndarray:
     return np.array([d.value(x) for x in u])
 
 
+#: The claim spaces' coordinates (verify/space.py) in words, with their units.
+COORDINATE_LABELS = {
+    "sides": "faulty side(s)", "varpi_left": "left effectiveness varpi_1", "varpi_right": "right effectiveness varpi_2",
+    "fault_time": "fault time [s]", "m1_scale": f"M1 / the paper's {_PAPER['m1']:g} kg",
+    "m2_scale": f"M2 / the paper's {_PAPER['m2']:g} kg", "load_scale": f"M_h + M_c / the paper's {_PAPER['load_mass']:g} kg",
+    "ks_scale": f"K_s / the paper's {_PAPER['ks']:g} N/m", "k": "gain k [1/s]",
+    "c": "sliding slope c [1/s]", "lam": "adaptation gain lambda [kg s^3/m^2]", "reference": "reference",
+    "target": "target gap [m]", "liftoff_duration": "lift-off duration [s]", "amplitude": "sine amplitude [m]",
+    "omega": "sine frequency [rad/s]", "gap1": "initial left gap [m]", "gap2": "initial right gap [m]",
+    "velocity1": "initial left velocity [m/s]", "velocity2": "initial right velocity [m/s]",
+}
+
+
+def coordinate_label(d) -> str:
+    """A coordinate's axis label: its meaning and unit, and "(log scale)" where it is drawn so."""
+    return COORDINATE_LABELS.get(d.name, d.name) + (" (log scale)" if d.scale == "log" else "")
+
+
 def plot(space: Space, U: np.ndarray, failed: np.ndarray, region: dict, path, title: str,
          max_successes: int = 20000, seed: int = 0) -> None:
     """Failures and successes on the two most informative coordinates (written atomically)."""
@@ -296,8 +316,8 @@ def plot(space: Space, U: np.ndarray, failed: np.ndarray, region: dict, path, ti
         ax.set_xticks(range(len(da.choices)), [str(c) for c in da.choices])
     if db.scale == "choice":
         ax.set_yticks(range(len(db.choices)), [str(c) for c in db.choices])
-    ax.set_xlabel(da.name + (" (log)" if da.scale == "log" else ""))
-    ax.set_ylabel(db.name + (" (log)" if db.scale == "log" else ""))
+    ax.set_xlabel(coordinate_label(da))
+    ax.set_ylabel(coordinate_label(db))
     ax.set_title(title, fontsize=9)
     ax.legend(loc="best", fontsize=8, markerscale=2)
     fig.tight_layout()
