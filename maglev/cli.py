@@ -534,15 +534,12 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser, metavar="COMMAND")
     p = sub.add_parser("simulate", help="simulate one scenario and print its metrics", formatter_class=_FORMATTER,
                        description="Simulate one scenario (the paper's Section 5 values unless changed) and "
-                                   "print its metrics.",
-                       epilog=_examples("maglev-ftc simulate --fault left:0.5@5",
-                                        "maglev-ftc simulate --reference step --set reference.t_command=0 --json",
-                                        "maglev-ftc simulate --controller passive --model full --out run1",
+                                   "print its metrics.\n\nexit codes: 0 the run finished (whatever its status, "
+                                   "unless --fail-on lists it); 1 its status is one of\n--fail-on; 2 bad input "
+                                   "(one line on stderr); 130 interrupted.",
+                       epilog=_examples("maglev-ftc simulate --fault left:0.5@5 --out run1",
                                         "maglev-ftc simulate --set plant.m1=420 --set nominal.m1=350   # a model mismatch",
-                                        "maglev-ftc simulate --gains g.json --fault left:0.5@5   # g.json: maglev-ftc lmi --out g.json",
-                                        "maglev-ftc simulate --fault left:0.3@5 --fail-on contact,drop   # a CI gate")
-                       + "\n\nexit codes: 0 the run finished (whatever its status, unless --fail-on lists it); 1 its "
-                         "status is one of --fail-on;\n2 bad input (one line on stderr); 130 interrupted.")
+                                        "maglev-ftc simulate --gains g.json --fault left:0.5@5 --fail-on contact,drop"))
     add_scenario_arguments(p)
     p.add_argument("--from", dest="from_file", metavar="FILE", default=None,
                    help="replay the scenario of a JSON file: a counterexample record ('params', or an interchange "

@@ -18,7 +18,7 @@ def register(subparsers) -> None:
                     "checkpointing every chunk;\nwrite samples.csv, summary.json, figures and README.md into "
                     "./results/studies/NAME of the current directory\n(a run with --samples/--seed changed is "
                     "partial: it goes to partial-<selection>/ there and says so).",
-        epilog="examples:\n  maglev-ftc study --list\n  maglev-ftc study liftoff\n"
+        epilog="examples:\n  maglev-ftc study --list\n"
                "  maglev-ftc study my-study.toml --samples 64 --n-jobs 2 --out my-results\n"
                "  maglev-ftc study mass-load --gains g.json --samples 32   # g.json: maglev-ftc lmi --out g.json")
     p.add_argument("study", nargs="?", metavar="NAME|FILE", help="built-in study name or path to a .toml spec (default: none)")

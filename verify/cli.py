@@ -1,6 +1,6 @@
 """``maglev-ftc verify``: run the claim checks and print the verdict table.
 
-``--profile quick`` (the README's main job, <= 3 min on 2 cores), ``thorough`` or ``deep``
+``--profile quick`` (the README's main job; the committed run's time is in its claims.json), ``thorough`` or ``deep``
 (>= 10^5 samples per space through :mod:`verify.deep`, resumable with ``--resume``, on a Dask
 cluster with ``--scheduler``, ``--samples N`` per space to measure its cost at a smaller size);
 ``--sampler sobol|uniform`` draws the Monte Carlo points (scrambled Sobol by default); ``--only
@@ -35,17 +35,16 @@ def register(subparsers) -> None:
 
     p = subparsers.add_parser(
         "verify", help="check the paper's claims; print the verdict table",
-        description="Run the checks of the paper's claims and print the verdict table; write claims.md, claims.json\n"
-                    "and one figure per counterexample. Without --out: ./results/verify (thorough: .../thorough,\n"
+        description="Run the checks of the paper's claims and print the verdict table; write claims.md, claims.json,\n"
+                    "index.html and one figure per counterexample. Without --out: ./results/verify (thorough: .../thorough,\n"
                     "another law: .../controller-<law>); a partial run (--only a subset) goes to partial-<ids>/ there,\n"
-                    "says so in its report and never replaces a complete report.",
+                    "says so in its report and never replaces a complete report.\n\n"
+                    "exit codes: 0 the report was written (whatever the verdicts, unless --fail-on lists one); 1 a\n"
+                    "claim's verdict is one of --fail-on; 2 bad input (one line on stderr); 130 interrupted.",
         epilog=("examples:\n  maglev-ftc verify\n  maglev-ftc verify --only exp1-liftoff global-stability\n"
-                "  maglev-ftc verify --profile deep --samples 4096 --resume\n"
-                "  maglev-ftc verify --controller mypkg.laws:MINE --fail-on falsified   # a CI gate\n\n"
-                "exit codes: 0 the report was written (whatever the verdicts, unless --fail-on lists one); 1 a claim's\n"
-                "verdict is one of --fail-on; 2 bad input (one line on stderr); 130 interrupted."))
+                "  maglev-ftc verify --controller mypkg.laws:MINE --fail-on falsified   # a CI gate"))
     p.add_argument("--profile", choices=("quick", "thorough", "deep"), default="quick",
-                   help="sampling effort: quick (<= 3 min on 2 cores), thorough, or deep (>= 1e5 samples per "
+                   help="sampling effort: quick (the main job; results/verify/claims.json records its time), thorough, or deep (>= 1e5 samples per "
                         "space, resumable; see docs/verify-bounds.md) (default: quick)")
     p.add_argument("--sampler", choices=("sobol", "uniform"), default=None,
                    help="how the Monte Carlo points are drawn: scrambled Sobol or independent uniform "
