@@ -390,6 +390,9 @@ def plot(conf: dict[str, Any], path, title: str) -> None:
         ax[2].plot(s["t"], s[name], label=signal(name).label)
     unit = next(iter(units)) if len(units) == 1 else ""
     ax[2].set_ylabel("law states" + (f" [{unit}]" if unit and unit != "?" else ""))
+    if not names:
+        ax[2].text(0.5, 0.5, f"law {res.scenario.controller!r} has no states", transform=ax[2].transAxes,
+                   ha="center", va="center")
     v = np.where(np.isfinite(s["V"]), s["V"], np.nan)
     if np.isfinite(v).any():
         ax[3].semilogy(s["t"], np.maximum(v, 1e-30), label="V (eq 23)")
@@ -400,7 +403,9 @@ def plot(conf: dict[str, Any], path, title: str) -> None:
         a.grid(alpha=0.3)
         if a.get_legend_handles_labels()[0]:
             a.legend(fontsize=7, loc="best")
-    fig.suptitle(title, fontsize=9)
+    import textwrap
+
+    fig.suptitle("\n".join(textwrap.wrap(title, 95)), fontsize=9)  # a long title would run off the page
     fig.tight_layout()
     save_figure(fig, path, dpi=100)
     plt.close(fig)
