@@ -94,7 +94,8 @@ def test_the_cores_public_names_are_there_and_listed():
     assert not unlisted, f"maglev.{unlisted} is public but not in {LISTED.name}: add it there"
     for kind, name, items in listed:
         if kind == "class" and name == "SimulationResult":
-            gone = [a for a in items if not hasattr(maglev.SimulationResult, a)]
+            res = maglev.SimulationResult(Scenario(), "ok", None, {}, {})
+            gone = [a for a in items if a not in vars(res) and not hasattr(type(res), a)]
             assert not gone, f"maglev.SimulationResult lost {gone}"
     assert "Stability promise" in maglev.__doc__
 
