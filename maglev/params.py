@@ -65,17 +65,20 @@ class Nominal(Section):
     """The controller's own copy of the plant parameters. Unset means: equal to the plant's.
 
     The theorem assumes the law knows the plant exactly; setting any of these creates a
-    plant/controller mismatch.
+    plant/controller mismatch. The default is right for the theorem and a trap for robustness
+    questions: ``--set plant.m1=420`` alone changes the controller's M1 too (no mismatch);
+    ``--set plant.m1=420 --set nominal.m1=350`` is "the magnet is 20 % heavier than the law
+    thinks".
     """
 
     SECTION = "nominal"
-    m1: float | None = _p(None, "kg", "Controller's M1 (unset: the plant's).", ("range", 1.0, 1e5, "optional"))
-    m2: float | None = _p(None, "kg", "Controller's M2 (unset: the plant's).", ("range", 1.0, 1e5, "optional"))
-    load_mass: float | None = _p(None, "kg", "Controller's M_h + M_c (unset: the plant's).", ("range", 1.0, 1e6, "optional"))
-    ks: float | None = _p(None, "N/m", "Controller's K_s (unset: the plant's).", ("range", 1e2, 1e10, "optional"))
-    kappa1: float | None = _p(None, "N m^2/A^2", "Controller's kappa1 (unset: the plant's).", ("range", 1e-6, 1.0, "optional"))
-    kappa2: float | None = _p(None, "N m^2/A^2", "Controller's kappa2 (unset: the plant's).", ("range", 1e-6, 1.0, "optional"))
-    g: float | None = _p(None, "m/s^2", "Controller's g (unset: the plant's).", ("range", 0.1, 100.0, "optional"))
+    m1: float | None = _p(None, "kg", "Controller's M1 (unset: follows the plant's, also when you change it: set this too for a model mismatch).", ("range", 1.0, 1e5, "optional"))
+    m2: float | None = _p(None, "kg", "Controller's M2 (unset: follows the plant's, also when you change it: set this too for a model mismatch).", ("range", 1.0, 1e5, "optional"))
+    load_mass: float | None = _p(None, "kg", "Controller's M_h + M_c (unset: follows the plant's, also when you change it: set this too for a model mismatch).", ("range", 1.0, 1e6, "optional"))
+    ks: float | None = _p(None, "N/m", "Controller's K_s (unset: follows the plant's, also when you change it: set this too for a model mismatch).", ("range", 1e2, 1e10, "optional"))
+    kappa1: float | None = _p(None, "N m^2/A^2", "Controller's kappa1 (unset: follows the plant's, also when you change it: set this too for a model mismatch).", ("range", 1e-6, 1.0, "optional"))
+    kappa2: float | None = _p(None, "N m^2/A^2", "Controller's kappa2 (unset: follows the plant's, also when you change it: set this too for a model mismatch).", ("range", 1e-6, 1.0, "optional"))
+    g: float | None = _p(None, "m/s^2", "Controller's g (unset: follows the plant's, also when you change it: set this too for a model mismatch).", ("range", 0.1, 100.0, "optional"))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -404,6 +407,18 @@ class Scenario:
             raise ParameterError("seed", f"must be an integer in [0, 2^63), got {self.seed!r}")
         self._check_consistency()
 
+    def __repr__(self) -> str:
+        """``Scenario(plant.m1=420.0, fault_left.degree=0.5, ...)``: only the departures from the
+        paper's Section 5 scenario (``Scenario()``), so that a failing example reads as what it
+        changes; ``Scenario.from_dict(sc.to_dict())`` rebuilds it whole."""
+        return f"Scenario({', '.join(f'{k}={v!r}' for k, v in self.departures().items())})"
+
+    def departures(self) -> dict[str, Any]:
+        """{dotted name: value} of every parameter that differs from ``Scenario()`` (the paper's
+        Section 5 values and the suite's documented defaults), the controller first."""
+        paper = _paper_dict()
+        return {k: v for k, v in self.to_dict().items() if k not in paper or paper[k] != v}
+
     def __getattr__(self, name: str):
         # Law sections by attribute (sc.gains, sc.passive); only reached when normal lookup fails.
         if name.startswith("_"):
@@ -588,6 +603,17 @@ class Scenario:
         vals = {k: (math.inf if v == "inf" else v) for k, v in values.items()}
         head = {k: vals.pop(k) for k in ("controller",) if k in vals}
         return cls(**head).with_updates(vals)
+
+
+def _paper_dict() -> dict[str, Any]:
+    """``Scenario().to_dict()``, rebuilt when a law registers new sections."""
+    key = tuple(_law_sections())
+    if _PAPER_DICT.get("key") != key:
+        _PAPER_DICT.update(key=key, value=Scenario().to_dict())
+    return _PAPER_DICT["value"]
+
+
+_PAPER_DICT: dict[str, Any] = {}
 
 
 def section_classes() -> dict[str, type]:

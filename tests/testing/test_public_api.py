@@ -42,8 +42,8 @@ def _instance(name: str):
     """An instance of a public class, to look its attributes up on."""
     if name == "Simulator":
         return api.Simulator()
-    if name == "Counterexample":
-        return api.Counterexample("assert_converges", "summary", Scenario(), "stop")
+    if name in ("Counterexample", "UnconfirmedFailure"):
+        return getattr(api, name)("assert_converges", "summary", Scenario(), "stop")
     if name == "ClaimOutcome":
         return api.ClaimOutcome(**{f.name: None for f in dataclasses.fields(api.ClaimOutcome)})
     raise AssertionError(f"no instance recipe for public class {name}")
@@ -84,9 +84,20 @@ def test_the_plugins_parts_are_there(pytestconfig):
     assert plugin is not None and callable(plugin.maglev_kernel) and callable(plugin.maglev_claim_outcome)
 
 
-def test_the_cores_public_names_used_by_the_api_are_there():
-    gone = [n for n in _sections()["maglev"] if n not in maglev.__all__]
+def test_the_cores_public_names_are_there_and_listed():
+    """maglev's promise (its module docstring): every listed name and attribute is there, and
+    every name of maglev.__all__ is listed."""
+    listed = [_parse(e) for e in _sections()["maglev"]]
+    gone = [name for _, name, _ in listed if name not in maglev.__all__]
     assert not gone, f"maglev.__all__ lost {gone}: an incompatible change (CHANGELOG.md)"
+    unlisted = [n for n in maglev.__all__ if n not in {name for _, name, _ in listed}]
+    assert not unlisted, f"maglev.{unlisted} is public but not in {LISTED.name}: add it there"
+    for kind, name, items in listed:
+        if kind == "class" and name == "SimulationResult":
+            res = maglev.SimulationResult(Scenario(), "ok", None, {}, {})
+            gone = [a for a in items if a not in vars(res) and not hasattr(type(res), a)]
+            assert not gone, f"maglev.SimulationResult lost {gone}"
+    assert "Stability promise" in maglev.__doc__
 
 
 def test_one_version_everywhere_and_in_the_changelog():
