@@ -64,7 +64,9 @@ def departures_from_paper(scenario: Scenario) -> tuple[str, dict[str, Any]]:
     here = scenario.to_dict()
     best: tuple[str, dict[str, Any]] | None = None
     for label, ref in _experiments(scenario.controller):
-        diff = {k: v for k, v in here.items() if ref.get(k) != v}
+        # a law registered after the experiments were cached adds its section to to_dict(): not a
+        # departure of this scenario (its own law's keys are in ref)
+        diff = {k: v for k, v in here.items() if k in ref and ref[k] != v}
         if best is None or len(diff) < len(best[1]):
             best = (label, diff)
     assert best is not None
