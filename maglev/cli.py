@@ -119,6 +119,29 @@ def integer_arg(text: str) -> int:
         raise argparse.ArgumentTypeError(err.detail) from None
 
 
+def add_trust_argument(p: argparse.ArgumentParser) -> None:
+    """``--trust-law LAW``: let a record, a spec or ``--set`` name this file or module law."""
+    p.add_argument("--trust-law", action="append", default=[], metavar="LAW",
+                   help="allow a record (--from), a study spec or --set to name this file law (file.py:NAME) or "
+                        "module law (package.module:NAME): importing it runs its code, so data may name only "
+                        "built-in laws and installed entry points unless you vouch for one here; repeatable "
+                        "(default: none)")
+
+
+def trust_laws(args) -> None:
+    """The laws the user named on the command line (``--controller``, ``--trust-law``) are trusted."""
+    from . import lawfiles
+
+    for spec in getattr(args, "trust_law", None) or []:
+        if not lawfiles.is_spec(spec):
+            raise UsageError(f"--trust-law: expected file.py:NAME or package.module:NAME, got {spec!r} "
+                             "(built-in laws and entry points need no trust)")
+        lawfiles.trust(spec)
+    ctl = getattr(args, "controller", None)
+    if ctl and lawfiles.is_spec(ctl):
+        lawfiles.trust(ctl)
+
+
 def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
     """The options that build a Scenario, shared by every subcommand that simulates."""
     p.add_argument("--controller", default=None, metavar="LAW",
@@ -137,6 +160,7 @@ def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
                    help="root seed of noise and track phases (default: 0)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="any parameter by dotted name, repeatable (see 'maglev-ftc params'; default: none)")
+    add_trust_argument(p)
     p.add_argument("--tolerance-scale", type=number_arg, default=None, metavar="F",
                    help="multiply solver.rtol and every solver.atol.* by F (after --set): the way to "
                         "tighten a run, since rtol alone leaves the small states at their atol (default: 1)")
@@ -153,6 +177,7 @@ def scenario_from_args(args, base: Scenario | None = None) -> Scenario:
             raise UsageError(f"{flag} conflicts with {flags[name][0]} ({name})")
         flags[name] = (flag, value)
 
+    trust_laws(args)
     if args.controller:
         Scenario(controller=args.controller)  # registers a user's law first: its own --set names then parse
         put("controller", args.controller, "--controller")
@@ -173,7 +198,14 @@ def scenario_from_args(args, base: Scenario | None = None) -> Scenario:
         sides.add(side)
         for k, v in f.items():
             put(k, v, "--fault")
-    for k, v in parse_set(args.set).items():
+    from . import lawfiles
+
+    with lawfiles.reading_data("--set"):  # a --set list is data: it may not name a law file
+        items = parse_set(args.set)
+        if isinstance(items.get("controller"), str):
+            items["controller"] = lawfiles.admit(items["controller"])
+            Scenario(controller=items["controller"])
+    for k, v in items.items():
         section = k.split(".")[0]
         if section in sides:  # --fault defines the whole section: a --set inside it is a second definition
             raise UsageError(f"--set {k} conflicts with --fault {section[len('fault_'):]}:...: give the "
@@ -197,7 +229,11 @@ def _cmd_simulate(args) -> int:
 
     if args.record is not None and not args.from_file:
         raise UsageError("--record: only with --from")
-    sc = _scenario_from_file(args.from_file, args) if args.from_file else scenario_from_args(args)
+    record = None
+    if args.from_file:
+        sc, record = _scenario_from_file(args.from_file, args)
+    else:
+        sc = scenario_from_args(args)
     if args.tolerance_scale is not None:
         try:
             sc = sc.with_tolerance_scale(args.tolerance_scale)
@@ -220,7 +256,7 @@ def _cmd_simulate(args) -> int:
         print(json.dumps(output.to_jsonable(doc), indent=2))
     else:
         if args.from_file:
-            line = _recorded_line(args.from_file, args)
+            line = _recorded_line(record)
             if line:
                 print(line)
         _print_metrics(res)
@@ -229,27 +265,29 @@ def _cmd_simulate(args) -> int:
     return 0
 
 
-def _scenario_from_file(path: str, args) -> Scenario:
+def _scenario_from_file(path: str, args) -> tuple[Scenario, dict | None]:
     """A scenario from a JSON file: a counterexample record (``{"params": {...}}``, or an
-    interchange record with only its ``"set"`` list of ``KEY=VALUE`` items), or a plain {dotted
-    name: value} mapping; a file holding several records (a JSON list, or JSON Lines) needs
-    ``--record N``. No other scenario flag may be given with it."""
+    interchange record with only its ``"set"`` list of ``KEY=VALUE`` items; both must then
+    describe the same scenario), or a plain {dotted name: value} mapping; a file holding several
+    records (a JSON list, or JSON Lines) needs ``--record N``. No other scenario flag may be
+    given with it. The file is read once (bounded, regular: :func:`maglev.output.read_input`)
+    and is data: the law it names must be built in or an entry point, unless the user trusts it
+    with ``--trust-law``; a relative law path means the record's folder. Returns the scenario
+    and the record (for :func:`_recorded_line`)."""
     if args.controller or args.reference or args.model or args.fault or args.set or args.t_end is not None or args.seed is not None:
         raise UsageError("--from: give the scenario either in the file or with flags, not both")
+    from pathlib import Path
+
+    from . import lawfiles
     from .output import read_input
 
+    trust_laws(args)
     data = read_input(path, "--from")   # a regular file of bounded size, or a one-line refusal
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as err:
         raise UsageError(f"--from: {path!r} is not a readable JSON file ({type(err).__name__})") from None
-    try:
-        doc = json.loads(text)
-    except (json.JSONDecodeError, RecursionError) as err:
-        try:  # JSON Lines: one record per line
-            doc = [json.loads(line) for line in text.splitlines() if line.strip()]
-        except (json.JSONDecodeError, RecursionError):
-            raise UsageError(f"--from: {path!r} is not a readable JSON file ({type(err).__name__})") from None
+    doc = _json_document(path, text)
     if isinstance(doc, list):
         if not doc:
             raise UsageError(f"--from: {path!r} holds no records (an empty list)")
@@ -262,25 +300,76 @@ def _scenario_from_file(path: str, args) -> Scenario:
         raise UsageError(f"--record: {path!r} holds one record, got {args.record}")
     if not isinstance(doc, dict):
         raise UsageError(f"--from: {path!r} holds no scenario (expected an object with 'params' or 'set')")
-    if "params" in doc:
-        params = doc["params"]
-    elif "set" in doc:
-        items = doc["set"]
+    try:
+        folder = Path(path).resolve().parent
+    except OSError:
+        folder = None
+    with lawfiles.reading_data(f"--from {path}", base=folder):
+        return _record_scenario(path, doc), doc
+
+
+def _json_document(path: str, text: str):
+    """A JSON document, or JSON Lines as a list; one line for anything else, an integer too
+    long for Python to read (over 4 300 digits) included."""
+    def refuse(err):
+        what = ("an integer longer than Python reads (4 300 digits)" if "integer string conversion" in str(err)
+                else type(err).__name__)
+        return UsageError(f"--from: {path!r} is not a readable JSON file ({what})")
+
+    try:
+        return json.loads(text)
+    except (ValueError, RecursionError) as err:   # JSONDecodeError is a ValueError; so is a 5 000-digit integer
+        if "integer string conversion" in str(err):
+            raise refuse(err) from None
+        try:  # JSON Lines: one record per line
+            return [json.loads(line) for line in text.splitlines() if line.strip()]
+        except (ValueError, RecursionError) as err2:
+            raise refuse(err2 if "integer string conversion" in str(err2) else err) from None
+
+
+def _record_scenario(path: str, doc: dict) -> Scenario:
+    from . import lawfiles
+
+    def from_set(items) -> Scenario:
         if not (isinstance(items, list) and all(isinstance(x, str) for x in items)):
             raise UsageError(f"--from: {path!r}: 'set' must be a list of KEY=VALUE strings")
-        return Scenario().with_updates(parse_set(items))
-    else:
-        params = doc
-        # parameter names are dotted (but controller and seed): an undotted unknown key means another
-        # document (verify's claims.json, a summary), not a parameter map with a typo in a name
-        other = [k for k in params if "." not in k and not _is_parameter(k)]
-        if other:
-            shown = ", ".join(repr(k) for k in other[:4]) + (", ..." if len(other) > 4 else "")
-            raise UsageError(f"--from: {path!r} holds no scenario (keys {shown} are not parameters): expected a "
-                             "record with 'params' or 'set', a {parameter: value} map, or a list of these")
-    if not isinstance(params, dict):
-        raise UsageError(f"--from: {path!r} holds no scenario (expected an object with 'params' or 'set')")
-    return Scenario.from_dict(params)
+        upd = parse_set(items)
+        if isinstance(upd.get("controller"), str):
+            upd["controller"] = lawfiles.admit(upd["controller"])
+        return Scenario().with_updates(upd)
+
+    def from_params(params) -> Scenario:
+        if not isinstance(params, dict):
+            raise UsageError(f"--from: {path!r} holds no scenario (expected an object with 'params' or 'set')")
+        if isinstance(params.get("controller"), str):
+            params = {**params, "controller": lawfiles.admit(params["controller"])}
+        return Scenario.from_dict(params)
+
+    if "params" in doc:
+        sc = from_params(doc["params"])
+        if "set" in doc:  # an interchange record carries both: they must say the same
+            try:
+                other = from_set(doc["set"])
+            except (UsageError, ParameterError) as err:
+                raise UsageError(f"--from: {path!r}: its 'set' list is not a scenario ({err}), while its 'params' "
+                                 "is: a record whose two descriptions contradict each other is refused") from None
+            if other != sc:
+                a, b = sc.to_dict(), other.to_dict()
+                diff = next((k for k in a if a.get(k) != b.get(k)), None) or next(iter(set(b) - set(a)), "?")
+                raise UsageError(f"--from: {path!r}: its 'params' and its 'set' list describe different scenarios "
+                                 f"({diff}: {a.get(diff)!r} and {b.get(diff)!r}); a record that contradicts "
+                                 "itself is refused")
+        return sc
+    if "set" in doc:
+        return from_set(doc["set"])
+    # parameter names are dotted (but controller and seed): an undotted unknown key means another
+    # document (verify's claims.json, a summary), not a parameter map with a typo in a name
+    other = [k for k in doc if "." not in k and not _is_parameter(k)]
+    if other:
+        shown = ", ".join(repr(k[:80]) for k in other[:4]) + (", ..." if len(other) > 4 else "")
+        raise UsageError(f"--from: {path!r} holds no scenario (keys {shown} are not parameters): expected a "
+                         "record with 'params' or 'set', a {parameter: value} map, or a list of these")
+    return from_params(doc)
 
 
 def _is_parameter(name) -> bool:
@@ -293,20 +382,20 @@ def _is_parameter(name) -> bool:
     return True
 
 
-def _recorded_line(path: str, args) -> str | None:
+def _recorded_line(doc: dict | None) -> str | None:
     """What a counterexample record says of itself (property, formula's robustness), to print
     beside the replay; None for a plain parameter file."""
-    try:
-        doc = json.loads(open(path).read())
-    except (OSError, ValueError):
-        return None
-    if isinstance(doc, list):
-        doc = doc[(args.record or 1) - 1] if doc else {}
     if not isinstance(doc, dict) or "property" not in doc:
         return None
     rob = doc.get("robustness")
-    return (f"record: property {doc['property']} on {doc.get('instance', '-')}, falsified {doc.get('falsified')}, "
-            f"robustness {rob if rob is not None else '-'} (by {doc.get('falsifier', '-')})")
+    return (f"record: property {_brief(doc['property'])} on {_brief(doc.get('instance', '-'))}, falsified "
+            f"{_brief(doc.get('falsified'))}, robustness {_brief(rob) if rob is not None else '-'} "
+            f"(by {_brief(doc.get('falsifier', '-'))})")
+
+
+def _brief(value, limit: int = 120) -> str:
+    text = " ".join(str(value).split())
+    return text if len(text) <= limit else text[:limit] + "..."
 
 
 def _fmt(v, unit="", scale=1.0, digits=4):

@@ -36,9 +36,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
-import importlib.util
 import math
-import os
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -47,6 +45,7 @@ from typing import Any, Callable
 import numba as nb
 import numpy as np
 
+from . import lawfiles
 from .errors import ParameterError
 
 __all__ = ["Law", "PlantModel", "law_function", "register_law", "register_plant", "get_law",
@@ -226,7 +225,8 @@ def register_plant(plant: PlantModel) -> PlantModel:
 
 
 def _load_spec(spec: str) -> Law:
-    """``package.module:NAME`` or ``path/to/file.py:NAME`` -> the Law object it names."""
+    """``package.module:NAME`` or ``path/to/file.py:NAME`` -> the Law object it names (a file
+    under a module name of its own, its folder not put on sys.path: see maglev.lawfiles)."""
     target, _, attr = spec.rpartition(":")
     if not target or not attr:
         raise ParameterError("controller", f"unknown law {spec!r} (allowed: {'|'.join(law_names())} "
@@ -236,16 +236,10 @@ def _load_spec(spec: str) -> Law:
             path = Path(target).expanduser().resolve()
             if not path.is_file():
                 raise ParameterError("controller", f"law {spec!r}: no such file {str(path)!r}")
-            # Importable by name from here on, and in worker processes (which inherit PYTHONPATH).
-            folder = str(path.parent)
-            if folder not in sys.path:
-                sys.path.insert(0, folder)
-            parts = [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
-            if folder not in parts:
-                os.environ["PYTHONPATH"] = os.pathsep.join([folder] + parts)
-            module = importlib.import_module(path.stem)
+            module = lawfiles.import_file(path, spec)
         else:
-            module = importlib.import_module(target)
+            with lawfiles.guarded_import(spec):
+                module = importlib.import_module(target)
     except ParameterError:
         raise
     except (Exception, SystemExit) as err:  # noqa: BLE001 - any import failure (a sys.exit too) is the user's module's
@@ -263,6 +257,10 @@ def _load_spec(spec: str) -> Law:
 def get_law(name: str) -> Law:
     """The law a Scenario's ``controller`` names (a registered name, an entry point, or a spec)."""
     _load_builtins()
+    if ":" in name:
+        key = lawfiles.admit(name)  # data may not name code (maglev.lawfiles); a file by its absolute path
+        if key != name:
+            return get_law(key)
     if name in _LAWS:
         return _LAWS[name]
     if name in _ENTRY_POINTS:

@@ -44,6 +44,10 @@ def register(subparsers) -> None:
     p.add_argument("--out", default=None, metavar="DIR",
                    help="output directory (default: ./results/studies/NAME of the current directory)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON, no progress bar (default: a line)")
+    p.add_argument("--trust-law", action="append", default=[], metavar="LAW",
+                   help="allow the spec to name this file law (file.py:NAME) or module law (package.module:NAME): "
+                        "importing it runs its code, so a spec may name only built-in laws and installed entry "
+                        "points unless you vouch for one here; repeatable (default: none)")
     progress.add_arguments(p)
     p.set_defaults(func=_cmd_study)
 
@@ -77,6 +81,13 @@ def _cmd_study(args) -> int:
         raise UsageError("--scheduler: only with --backend dask")
     if args.backend == "dask" and not args.scheduler:
         raise UsageError("--scheduler: the dask backend needs a scheduler address (e.g. tcp://host:8786)")
+    from maglev import lawfiles
+
+    for law in args.trust_law:
+        if not lawfiles.is_spec(law):
+            raise UsageError(f"--trust-law: expected file.py:NAME or package.module:NAME, got {law!r} "
+                             "(built-in laws and entry points need no trust)")
+        lawfiles.trust(law)
     own = resolve_spec(args.study, samples=args.samples)   # --samples supplies a count the spec leaves out
     spec = own.with_overrides(samples=args.samples, seed=args.seed)
     changed = {k: v for k, v in (("samples", args.samples), ("seed", args.seed)) if v is not None}

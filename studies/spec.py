@@ -80,7 +80,8 @@ from maglev.simulate import ERROR_STATUS, STATUS_NAMES
 
 __all__ = ["SpecError", "Dimension", "Sampler", "Failure", "Figure", "StudySpec", "load_spec",
            "parse_spec", "result_metrics", "builtin_names", "builtin_path", "resolve_spec", "design", "sample_seeds",
-           "SAMPLER_KINDS", "FIGURE_KINDS", "MAX_SAMPLES"]
+           "SAMPLER_KINDS", "FIGURE_KINDS", "MAX_SAMPLES", "check_limits", "MAX_SPEC_DEPTH", "MAX_SPEC_LIST",
+           "MAX_SPEC_ENTRIES", "MAX_SPEC_STRING"]
 
 SAMPLER_KINDS = ("grid", "random", "sobol", "lhs")
 DISTRIBUTIONS = ("uniform", "log-uniform")
@@ -92,6 +93,14 @@ _SAMPLER_SPAWN_KEY = 2**32
 #: The most samples a study may have (``design`` and the per-sample seeds of 1e6 samples take
 #: about 1 GB and 15 s on the 2-core development machine).
 MAX_SAMPLES = 1_000_000
+#: Shape limits of a spec document, checked right after it is read (:func:`check_limits`) and
+#: before any validation or work: the deepest nesting of arrays and tables (a spec needs 4:
+#: ``dimensions.X.also``), the longest array (a dimension's ``values``, ``output.metrics``),
+#: the most entries in all, the longest string.
+MAX_SPEC_DEPTH = 8
+MAX_SPEC_LIST = 10_000
+MAX_SPEC_ENTRIES = 100_000
+MAX_SPEC_STRING = 10_000
 _TOP_KEYS = {"name", "question", "description", "preset", "base", "sampler", "dimensions", "output",
              "failure", "boundary", "figures", "sobol"}
 
@@ -404,6 +413,8 @@ def _parse_dimension(name: str, t: dict, base: Scenario, kinds: dict[str, str], 
         vals = t["values"]
         if not isinstance(vals, list) or not vals:
             raise SpecError(f"{key}.values", "must be a non-empty list")
+        if name == "controller":
+            vals = [_admitted(f"{key}.values", v) for v in vals]
         for v in vals:
             for p in (name, *also):
                 _check_param(f"{key}.values", p, base, v)
@@ -449,8 +460,63 @@ def _string(key: str, v, meaning: str) -> str:
     return v
 
 
+def check_limits(doc: dict[str, Any]) -> None:
+    """Refuse a document beyond the shape limits (:data:`MAX_SPEC_DEPTH`, ...), walking it
+    without recursion, before anything looks at its meaning."""
+    entries = 0
+    stack: list[tuple[str, Any, int]] = [("", doc, 0)]
+    while stack:
+        key, node, depth = stack.pop()
+        where = key or "spec"
+        if isinstance(node, (dict, list)):
+            if depth > MAX_SPEC_DEPTH:
+                raise SpecError(where, f"nested more than {MAX_SPEC_DEPTH} levels deep (arrays and tables)")
+            if len(node) > MAX_SPEC_LIST:
+                raise SpecError(where, f"holds {len(node)} entries, at most {MAX_SPEC_LIST} (split the study)")
+            entries += len(node)
+            if entries > MAX_SPEC_ENTRIES:
+                raise SpecError(where, f"the spec holds more than {MAX_SPEC_ENTRIES} entries in all")
+            items = node.items() if isinstance(node, dict) else enumerate(node)
+            for k, v in items:
+                if isinstance(k, str) and len(k) > MAX_SPEC_STRING:
+                    raise SpecError(where, f"a key of {len(k)} characters, at most {MAX_SPEC_STRING}")
+                sub = f"{key}.{k}" if isinstance(k, str) else f"{key}[{k}]"
+                stack.append((sub.lstrip(".")[:120], v, depth + 1))
+        elif isinstance(node, str) and len(node) > MAX_SPEC_STRING:
+            raise SpecError(where, f"a string of {len(node)} characters, at most {MAX_SPEC_STRING}")
+
+
 def parse_spec(doc: dict[str, Any], default_name: str = "study", source: str = "",
                samples: int | None = None) -> StudySpec:
+    """Validate a parsed TOML document into a :class:`StudySpec` (raises :class:`SpecError`).
+
+    A spec is data: the law its base or its ``controller`` dimension names must be built in or
+    an installed entry point, unless the user trusts it (``--trust-law``, :mod:`maglev.lawfiles`);
+    a relative law path means the spec's folder."""
+    from maglev import lawfiles
+
+    if not isinstance(doc, dict):
+        raise SpecError("spec", f"must be a table of keys, got {_a(doc)}")
+    check_limits(doc)
+    base = Path(source).resolve().parent if source else None
+    with lawfiles.reading_data(f"spec {source or default_name}", base=base):
+        return _parse_spec(doc, default_name, source, samples)
+
+
+def _admitted(key: str, name):
+    """A law a spec names, as the registry loads it (a trusted file by its absolute path)."""
+    from maglev import lawfiles
+
+    if not isinstance(name, str):
+        return name
+    try:
+        return lawfiles.admit(name)
+    except ParameterError as err:
+        raise SpecError(key, err.detail) from None
+
+
+def _parse_spec(doc: dict[str, Any], default_name: str = "study", source: str = "",
+                samples: int | None = None) -> StudySpec:
     """Validate a parsed TOML document into a :class:`StudySpec` (raises :class:`SpecError`).
 
     ``samples`` (the command line's ``--samples``) supplies ``sampler.samples`` to a random,
@@ -482,6 +548,8 @@ def parse_spec(doc: dict[str, Any], default_name: str = "study", source: str = "
             raise SpecError("base.seed", "per-sample seeds come from sampler.seed")
         _check_param(f"base.{k}", k, Scenario())
     base_upd = {**preset_upd, **base_upd}   # the spec's own base entries override the preset's
+    if "controller" in base_upd:
+        base_upd["controller"] = _admitted("base.controller", base_upd["controller"])
     try:
         base = Scenario().with_updates(base_upd)
     except ParameterError as err:
@@ -533,8 +601,12 @@ def parse_spec(doc: dict[str, Any], default_name: str = "study", source: str = "
         raise SpecError("output.metrics", "must be a non-empty list of metric names")
     for m in metrics:
         if not isinstance(m, str) or m not in known:
-            raise SpecError("output.metrics", f"unknown metric {m!r} for controller "
+            raise SpecError("output.metrics", f"unknown metric {str(m)[:80]!r} for controller "
                             f"{'|'.join(dict.fromkeys(controllers))} (see maglev.simulate.metric_names)")
+    seen: set[str] = set()
+    twice = next((m for m in metrics if m in seen or seen.add(m)), None)
+    if twice is not None:
+        raise SpecError("output.metrics", f"names {twice!r} twice: each metric once")
     primary = out_t.get("primary", metrics[0])
     if primary not in metrics:
         raise SpecError("output.primary", f"must be one of output.metrics, got {primary!r}")
@@ -655,7 +727,17 @@ def load_spec(path: str | Path, samples: int | None = None) -> StudySpec:
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
-        raise SpecError(path.name, f"malformed TOML: {err}") from None
+        raise SpecError(path.name, f"malformed TOML: {' '.join(str(err).split())[:200]}") from None
+    except RecursionError:   # tomllib reads nested arrays and tables recursively
+        raise SpecError(path.name, f"nested more than {MAX_SPEC_DEPTH} levels deep (arrays and tables): "
+                        "so deep that the TOML reader cannot read it") from None
+    except ValueError as err:   # an integer past Python's 4 300-digit conversion limit
+        what = "an integer of more than 4 300 digits" if "integer string conversion" in str(err) else str(err)[:200]
+        raise SpecError(path.name, f"not a spec: {what}") from None
+    try:
+        check_limits(doc)
+    except SpecError as err:
+        raise SpecError(f"{path.name}: {err.name}", err.detail) from None
     try:
         return parse_spec(doc, default_name=path.stem, source=str(path), samples=samples)
     except SpecError as err:

@@ -1,0 +1,219 @@
+"""How a user's law module is admitted and imported: data never names code, and a law's file
+is imported under a name of its own.
+
+A law spec (``path/to/file.py:NAME`` or ``package.module:NAME``) is code: importing it runs it.
+So the rule is:
+
+* **Code may name a spec; data may not, unless the user vouches for it.** A Python caller
+  (``Scenario(controller=spec)``, the testing API, a test) and the user's own ``--controller``
+  flag are code. A counterexample record (``simulate --from``), a study spec, a ``--set`` list
+  are data: inside :func:`reading_data` a spec is refused (:class:`ParameterError` naming
+  ``controller``) unless :func:`trust` admitted it first, which ``--controller SPEC`` and
+  ``--trust-law SPEC`` do. Built-in laws and installed entry points are not specs: data may
+  name them.
+* **A relative file path in data is resolved against the data file's folder** (the ``base``
+  of :func:`reading_data`), never against the current directory; :func:`canonical` gives
+  the absolute form the scenario then carries, so worker processes import the same file.
+
+A file law is imported by :func:`import_file` under :func:`module_name` (a digest of its
+absolute path plus its stem), never under its stem, and its folder is not put on
+``sys.path``: ``laws/json.py`` is the user's ``json``, not the standard library's, and a stray
+``json.py`` beside a law shadows nothing. The module is registered in ``sys.modules`` under
+that name, so the generated kernel (``maglev.kernelgen``: ``import <law_module> as _lm``) and
+pickle find it. Other processes (joblib workers, which unpickle a scenario's law parameters
+before they build anything) find it through :class:`_LawFileFinder`, a ``sys.meta_path``
+finder that maps the name back to the file through the environment variable
+:data:`LAW_FILES_ENV` (inherited by every child process). The contract with the kernel
+generator: ``law.control.py_func.__module__`` is an importable name in every process that has
+imported :mod:`maglev.registry` with that environment.
+
+While a law module is imported, ``os._exit`` raises instead of ending the process (a law
+that calls it is refused in one line, like one calling ``sys.exit``), and a module that
+changes the working directory is refused, with the directory put back (a relative ``--out``
+keeps meaning what the user typed).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import importlib.abc
+import importlib.util
+import os
+import re
+import sys
+from pathlib import Path
+from typing import Iterator
+
+from .errors import ParameterError
+
+__all__ = ["LAW_FILES_ENV", "MODULE_PREFIX", "canonical", "trust", "is_trusted", "reading_data", "admit",
+           "import_file", "module_name", "is_spec", "guarded_import"]
+
+#: Environment variable listing (os.pathsep-separated) the law files this process imported,
+#: for its child processes' :class:`_LawFileFinder`.
+LAW_FILES_ENV = "MAGLEV_FTC_LAW_FILES"
+#: Prefix of every file law's module name.
+MODULE_PREFIX = "maglev_ftc_law_"
+
+_TRUSTED: set[str] = set()
+#: The data sources being read (innermost last): (what, folder relative paths resolve against).
+_DATA: list[tuple[str, Path | None]] = []
+
+
+def is_spec(name: str) -> bool:
+    """A law spec (code to import), as opposed to a registered name or an entry point."""
+    return ":" in name
+
+
+def canonical(spec: str, base: str | os.PathLike | None = None) -> str:
+    """``file.py:NAME`` with the file's absolute path (a relative one resolved against
+    ``base``, else the current directory); ``package.module:NAME`` as it is."""
+    target, sep, attr = spec.rpartition(":")
+    if not sep or not target.endswith(".py"):
+        return spec
+    path = Path(target).expanduser()
+    if not path.is_absolute():
+        path = Path(base if base is not None else os.getcwd()) / path
+    return f"{path.resolve()}:{attr}"
+
+
+def trust(spec: str, base: str | os.PathLike | None = None) -> str:
+    """Admit ``spec`` (the user named it on the command line, or in code): data that names the
+    same law may then load it. Returns its canonical form."""
+    key = canonical(spec, base)
+    _TRUSTED.add(key)
+    return key
+
+
+def is_trusted(spec: str, base: str | os.PathLike | None = None) -> bool:
+    return canonical(spec, base) in _TRUSTED
+
+
+@contextlib.contextmanager
+def reading_data(what: str, base: str | os.PathLike | None = None) -> Iterator[None]:
+    """While data (``what``: ``--from FILE``, ``spec FILE``, ``--set``) is turned into
+    scenarios, a law spec it names is refused unless trusted (see the module docstring)."""
+    _DATA.append((what, Path(base) if base is not None else None))
+    try:
+        yield
+    finally:
+        _DATA.pop()
+
+
+def admit(name: str) -> str:
+    """``name`` as the registry should load it: unchanged outside :func:`reading_data`;
+    inside, a spec must be trusted (else a one-line refusal), and a file spec comes back in
+    its canonical form (resolved against the data's folder)."""
+    if not _DATA or not is_spec(name):
+        return name
+    what, base = _DATA[-1]
+    key = canonical(name, base)
+    if key not in _TRUSTED:
+        raise ParameterError("controller", f"{what} names the law {_short(name)!r}, which is code (a file or module "
+                             "to import): data may name only a built-in law or an installed entry point; if you "
+                             f"trust it, run it with --trust-law {_short(key)}")
+    return key
+
+
+def _short(text: str, limit: int = 200) -> str:
+    return text if len(text) <= limit else f"{text[:limit]}... ({len(text)} characters)"
+
+
+def module_name(path: Path) -> str:
+    """The module name of the law file at ``path`` (absolute): unique per file, the same in
+    every process."""
+    digest = hashlib.sha256(str(path).encode()).hexdigest()[:12]
+    stem = re.sub(r"\W", "_", path.stem)[:40]
+    return f"{MODULE_PREFIX}{digest}_{stem}"
+
+
+def _listed_files() -> list[str]:
+    return [p for p in os.environ.get(LAW_FILES_ENV, "").split(os.pathsep) if p]
+
+
+def _remember(path: Path) -> None:
+    files = _listed_files()
+    if str(path) not in files:
+        os.environ[LAW_FILES_ENV] = os.pathsep.join(files + [str(path)])
+
+
+class _LawFileFinder(importlib.abc.MetaPathFinder):
+    """Finds ``maglev_ftc_law_<digest>_<stem>`` among the files of :data:`LAW_FILES_ENV`."""
+
+    def find_spec(self, fullname, path=None, target=None):
+        if not fullname.startswith(MODULE_PREFIX):
+            return None
+        for text in _listed_files():
+            file = Path(text)
+            if module_name(file) == fullname and file.is_file():
+                return importlib.util.spec_from_file_location(fullname, file)
+        return None
+
+
+if not any(isinstance(f, _LawFileFinder) for f in sys.meta_path):
+    sys.meta_path.append(_LawFileFinder())
+
+
+class _ExitCalled(BaseException):
+    def __init__(self, code):
+        super().__init__(code)
+        self.code = code
+
+    def __str__(self) -> str:
+        return f"called os._exit({self.code!r})"
+
+
+@contextlib.contextmanager
+def guarded_import(what: str) -> Iterator[None]:
+    """Run a law module's import: ``os._exit`` raises, and a change of the working directory is
+    undone and refused."""
+    try:
+        cwd = os.getcwd()
+    except OSError:
+        cwd = None
+    real_exit = os._exit
+
+    def no_exit(code=0):
+        raise _ExitCalled(code)
+
+    os._exit = no_exit
+    try:
+        yield
+    except _ExitCalled as err:
+        raise ParameterError("controller", f"law {_short(what)!r}: its module {err} while it was imported "
+                             "(refused: a law module must not end the process)") from None
+    finally:
+        os._exit = real_exit
+        moved = None
+        if cwd is not None:
+            try:
+                moved = os.getcwd() if os.getcwd() != cwd else None
+            except OSError:
+                moved = "(a deleted directory)"
+            if moved is not None:
+                os.chdir(cwd)
+    if moved is not None:
+        raise ParameterError("controller", f"law {_short(what)!r}: its module changed the working directory to "
+                             f"{moved} while it was imported (refused, and the directory put back)")
+
+
+def import_file(path: Path, what: str):
+    """Import the law file at ``path`` (absolute) under :func:`module_name` (once per process)."""
+    name = module_name(path)
+    module = sys.modules.get(name)
+    if module is not None:
+        return module
+    spec = importlib.util.spec_from_file_location(name, path)
+    if spec is None or spec.loader is None:
+        raise ParameterError("controller", f"law {_short(what)!r}: {str(path)!r} cannot be imported as a module")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    try:
+        with guarded_import(what):
+            spec.loader.exec_module(module)
+    except BaseException:
+        sys.modules.pop(name, None)
+        raise
+    _remember(path)
+    return module
