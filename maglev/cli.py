@@ -16,7 +16,7 @@ import math
 import sys
 from typing import Any, Sequence
 
-from .errors import ParameterError, UsageError
+from .errors import Interrupted, OutputError, ParameterError, UsageError
 from .params import Scenario, parse_value, settable_parameters
 from .sections import parse_number
 
@@ -548,19 +548,144 @@ def configure_verbosity(args) -> None:
     progress.configure(quiet=quiet, verbose=verbose, bars=not getattr(args, "json", False))
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+#: The commands that compile or load kernels: the caches are checked before they run.
+_SIMULATING = {"simulate", "study", "verify", "reproduce", "bench"}
+
+
+def _note_caches() -> None:
+    """Say once, on stderr, when a cache of compiled code cannot be used: numba's
+    (``NUMBA_CACHE_DIR``) or the kernels' (``maglev.kernelgen.cache_root``), so that minutes of
+    compiling are not silent. The run then goes on (numba falls back to its own locations or
+    compiles anew; the kernels to a temporary directory); no usable place at all is an error."""
+    import os
+    import tempfile
+    from pathlib import Path
+
+    def usable(folder: Path) -> str | None:
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            fd, probe = tempfile.mkstemp(dir=folder, prefix=".probe-")
+            os.close(fd)
+            os.unlink(probe)
+        except OSError as err:
+            return err.strerror or type(err).__name__
+        return None
+
+    numba_dir = os.environ.get("NUMBA_CACHE_DIR")
+    if numba_dir:
+        why = usable(Path(numba_dir))
+        if why:
+            print(f"maglev-ftc: note: NUMBA_CACHE_DIR={numba_dir} cannot be written ({why}): numba keeps no compiled "
+                  "code there, so each kernel may compile anew in every run (minutes each)", file=sys.stderr, flush=True)
+    from .kernelgen import cache_root
+
+    env = os.environ.get("MAGLEV_FTC_CACHE_DIR")
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    try:   # the first place cache_root tries (it then falls back to the others)
+        wanted = Path(env) if env else Path(xdg) / "maglev-ftc" if xdg else Path.home() / ".cache" / "maglev-ftc"
+    except RuntimeError:   # no home directory at all
+        wanted = None
     try:
-        args = build_parser().parse_args(argv)
-        configure_verbosity(args)
-        return int(args.func(args) or 0)
-    except (UsageError, ParameterError) as err:
-        print(f"maglev-ftc: error: {err}", file=sys.stderr)
+        root = cache_root()
+    except OSError as err:
+        raise UsageError(f"no writable directory for the compiled kernels ({err}): set MAGLEV_FTC_CACHE_DIR "
+                         "to one") from None
+    if Path(root) != wanted:
+        print(f"maglev-ftc: note: the kernel cache {wanted} cannot be written; compiled kernels go to {root} "
+              "instead (set MAGLEV_FTC_CACHE_DIR to choose)", file=sys.stderr, flush=True)
+
+
+class _Terminate:
+    """SIGTERM handled as SIGINT is (an :class:`~maglev.errors.Interrupted` raised in the main
+    thread, so that locks, worker pools and partial outputs are dealt with the same way), for
+    the duration of one :func:`main` call."""
+
+    def __enter__(self):
+        import signal
+        import threading
+
+        self._old = None
+        if threading.current_thread() is threading.main_thread():
+            def stop(signum, frame):
+                raise Interrupted("SIGTERM")
+
+            self._old = signal.signal(signal.SIGTERM, stop)
+        return self
+
+    def __exit__(self, *exc):
+        import signal
+
+        if self._old is not None:
+            signal.signal(signal.SIGTERM, self._old)
+        return False
+
+
+def _silence_stdout() -> None:
+    """After a failed write to stdout (a full device, a closed pipe), point file descriptor 1 at
+    /dev/null, so that the interpreter's own flush at exit does not fail a second time with a
+    traceback-like message."""
+    import os
+
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
+def _describe(err: OSError) -> str:
+    where = f": {err.filename}" if getattr(err, "filename", None) else ""
+    return f"{err.strerror or type(err).__name__}{where}" if err.strerror else str(err)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    from . import output
+
+    if sys.stdout is None:   # started with stdout closed (>&-): nothing it prints would arrive
+        print("maglev-ftc: error: standard output is closed: give the command somewhere to print "
+              "(a file, a pipe, or /dev/null)", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("maglev-ftc: interrupted", file=sys.stderr)
-        return 130
-    except BrokenPipeError:
-        return 1
+    output._CREATED.clear()
+    stdout_failed = False
+    with _Terminate():
+        try:
+            args = build_parser().parse_args(argv)
+            configure_verbosity(args)
+            if getattr(args, "command", None) in _SIMULATING and not any(a in ("-h", "--help") for a in (argv or sys.argv)):
+                _note_caches()
+            code = int(args.func(args) or 0)
+            try:
+                sys.stdout.flush()
+            except OSError:
+                stdout_failed = True
+                raise
+            return code
+        except (UsageError, ParameterError) as err:
+            output.discard_created_dirs()
+            print(f"maglev-ftc: error: {err}", file=sys.stderr)
+            return 2
+        except KeyboardInterrupt as err:
+            output.discard_created_dirs()
+            name = getattr(err, "signal_name", "SIGINT")
+            detail = getattr(err, "detail", "")
+            print(f"maglev-ftc: interrupted ({name}){': ' + detail if detail else ''}", file=sys.stderr)
+            return 143 if name == "SIGTERM" else 130
+        except BrokenPipeError:
+            _silence_stdout()
+            return 1
+        except OutputError as err:
+            output.discard_created_dirs()
+            print(f"maglev-ftc: error: {err}", file=sys.stderr)
+            return 1
+        except OSError as err:   # a write that failed after the start-up checks: a full disk, stdout
+            output.discard_created_dirs()
+            if stdout_failed or (err.filename is None and err.errno in (28, 5, 9)):
+                _silence_stdout()
+                print(f"maglev-ftc: error: cannot write to standard output ({_describe(err)})", file=sys.stderr)
+            else:
+                print(f"maglev-ftc: error: cannot write ({_describe(err)})", file=sys.stderr)
+            return 1
 
 
 if __name__ == "__main__":

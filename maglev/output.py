@@ -18,10 +18,13 @@ from typing import Any
 
 import numpy as np
 
+from .errors import OutputError
+
 __all__ = ["versions", "provenance", "to_jsonable", "write_json", "write_csv", "atomic_write_text",
            "plot_trajectory", "save_figure", "repo_root", "check_out_dir", "check_out_file", "locked",
            "default_out_dir", "read_input", "MIN_FREE_BYTES", "LOCK_NAME", "MAX_INPUT_BYTES", "source_checkout",
-           "require_source_checkout", "partial_dir", "refuse_partial_over_complete", "remove_stale"]
+           "require_source_checkout", "partial_dir", "refuse_partial_over_complete", "remove_stale",
+           "discard_created_dirs"]
 
 #: An output directory needs at least this much free space to be accepted.
 MIN_FREE_BYTES = 20 * 2**20
@@ -57,7 +60,14 @@ def default_out_dir(command: str) -> Path:
     directory (never the installed package's location). ``command`` is the name of the
     directory, which for ``reproduce`` is ``paper`` and for ``study`` is ``studies/NAME``, the
     layout of the committed results (docs/regenerate.md)."""
-    return Path.cwd() / "results" / command
+    from .errors import UsageError
+
+    try:
+        here = Path.cwd()
+    except OSError as err:   # the current directory was deleted under us
+        raise UsageError(f"--out: the current directory is gone ({err.strerror or type(err).__name__}): "
+                         "give --out, or cd into an existing directory") from None
+    return here / "results" / command
 
 
 def partial_dir(base: Path, selection: dict[str, Any]) -> Path:
@@ -136,18 +146,47 @@ def check_out_dir(path: str | os.PathLike | None, flag: str = "--out") -> Path:
     if p.exists() and not p.is_dir():
         raise UsageError(f"{flag}: {str(p)!r} is a file; give a directory")
     try:
+        absolute = Path(os.path.abspath(p))
+    except OSError as err:   # a relative path, and the current directory is gone
+        raise UsageError(f"{flag}: cannot resolve {str(p)!r} ({err.strerror or type(err).__name__}): the current "
+                         "directory is gone; give an absolute path or cd into an existing directory") from None
+    missing = [d for d in [absolute, *absolute.parents] if not d.exists()]
+    _CREATED.extend(d for d in reversed(missing) if d not in _CREATED)
+    try:
         p.mkdir(parents=True, exist_ok=True)
         fd, probe = tempfile.mkstemp(dir=p, prefix=".probe-")
         os.close(fd)
         os.unlink(probe)
     except OSError as err:
+        discard_created_dirs()
         raise UsageError(f"{flag}: cannot write into {str(p)!r} ({err.strerror or type(err).__name__})") from None
     import shutil
 
     free = shutil.disk_usage(p).free
     if free < MIN_FREE_BYTES:
+        discard_created_dirs()
         raise UsageError(f"{flag}: only {free / 2**20:.1f} MiB free in {str(p)!r}, need {MIN_FREE_BYTES / 2**20:.0f} MiB")
     return p
+
+
+#: The directories :func:`check_out_dir` created in this process (parents first).
+_CREATED: list[Path] = []
+
+
+def discard_created_dirs() -> list[Path]:
+    """Remove the directories this process created for its output that are still empty
+    (deepest first): a refused or failed run leaves no empty directory behind. A directory
+    that holds anything (a result, a checkpoint, a file of someone else's) stays."""
+    removed = []
+    for d in reversed(list(_CREATED)):
+        try:
+            d.rmdir()   # only an empty directory
+            removed.append(d)
+        except OSError:
+            continue
+    for d in removed:
+        _CREATED.remove(d)
+    return removed
 
 
 def check_out_file(path: str | os.PathLike | None, flag: str = "--out") -> Path:
@@ -360,9 +399,11 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> None:
             os.fsync(fh.fileno())
         os.chmod(tmp, 0o644)  # mkstemp creates 0600; results are meant to be read by others
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as err:
         if os.path.exists(tmp):
             os.unlink(tmp)
+        if isinstance(err, OSError) and not isinstance(err, OutputError):
+            raise _output_error(path, err) from None
         raise
 
 
@@ -388,10 +429,17 @@ def save_figure(fig, path: str | os.PathLike, **kwargs) -> None:
         fig.savefig(tmp, **kwargs)
         os.chmod(tmp, 0o644)
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as err:
         if os.path.exists(tmp):
             os.unlink(tmp)
+        if isinstance(err, OSError) and not isinstance(err, OutputError):
+            raise _output_error(path, err) from None
         raise
+
+
+def _output_error(path: Path, err: OSError) -> OutputError:
+    """A failed write as one line naming the file (a full disk, most often)."""
+    return OutputError(err.errno, f"cannot write {path} ({err.strerror or type(err).__name__})")
 
 
 def plot_trajectory(result, path: str | os.PathLike, title: str | None = None) -> None:

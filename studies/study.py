@@ -38,6 +38,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
+from maglev.errors import Interrupted, OutputError
 from maglev.output import LOCK_NAME, atomic_write_text, check_out_dir, locked, write_json
 from maglev.params import ParameterError, Scenario
 
@@ -602,23 +603,63 @@ def _run_connected(spec, out, n_jobs, resume, backend, chunk_size, progress, ana
     n_done = sum(b - a for a, b in done)
     bar = _bar(n, spec.name, initial=n_done) if (progress_enabled(progress) and todo) else None
     t0 = time.perf_counter()
+    finish = resume_command(spec, out, partial)
     try:
         write_chunks(chunk_dir, todo, run_tasks(tasks), done, bar)
+    except KeyboardInterrupt as err:   # Ctrl-C, or SIGTERM (maglev.cli raises Interrupted for it)
+        kept = sum(b - a for a, b in done)
+        why = getattr(err, "signal_name", "SIGINT")
+        _mark_incomplete(out, f"interrupted ({why}) with {kept} of {n} samples in chunks/")
+        raise Interrupted(why, f"{out} keeps {kept} of {n} samples in its checkpoints and is marked {INCOMPLETE}; "
+                          f"finish with: {finish}") from None
+    except OSError as err:   # a full disk, most often: the chunks written so far are kept
+        kept = sum(b - a for a, b in done)
+        raise OutputError(err.errno, f"{err}; {out} keeps {kept} of {n} samples in its checkpoints: free space, "
+                          f"then finish with: {finish}") from None
     finally:
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - t0
     header = _csv_lines([columns_of(spec)])
     body = "".join(done[k].read_text() for k in sorted(done))
-    atomic_write_text(out / "samples.csv", header + body)
-    run = StudyRun(spec=spec, out_dir=out, n_samples=n, computed=sum(b - a for a, b in todo),
-                   wall_s=wall, n_jobs=jobs, backend=backend, notes=tuple(notes), partial=partial,
-                   spot_checked=n_checked)
-    if analyse:
-        from .report import write_outputs
+    try:
+        atomic_write_text(out / "samples.csv", header + body)
+        run = StudyRun(spec=spec, out_dir=out, n_samples=n, computed=sum(b - a for a, b in todo),
+                       wall_s=wall, n_jobs=jobs, backend=backend, notes=tuple(notes), partial=partial,
+                       spot_checked=n_checked)
+        if analyse:
+            from .report import write_outputs
 
-        write_outputs(run)
+            write_outputs(run)
+    except OSError as err:
+        done_csv = (out / "samples.csv").is_file()
+        raise OutputError(err.errno, f"{err}; all {n} samples are in the checkpoints of {out}"
+                          f"{' and in samples.csv' if done_csv else ''}: free space, then finish the report with: "
+                          f"{finish}") from None
+    (out / INCOMPLETE).unlink(missing_ok=True)
     return run
+
+
+#: The file that marks a study's output directory as interrupted (removed by the run that
+#: completes it).
+INCOMPLETE = "INCOMPLETE"
+
+
+def resume_command(spec: StudySpec, out: Path, partial: dict | None) -> str:
+    """The command that finishes an interrupted run of ``spec`` into ``out``."""
+    import shlex
+
+    what = spec.source or spec.name
+    extra = "".join(f" --{k} {v}" for k, v in (partial or {}).items())
+    return f"maglev-ftc study {shlex.quote(str(what))}{extra} --out {shlex.quote(str(out))} --resume"
+
+
+def _mark_incomplete(out: Path, why: str) -> None:
+    try:
+        atomic_write_text(out / INCOMPLETE, f"This directory holds an unfinished study: {why}.\n"
+                          "Any samples.csv or summary.json here are from an earlier run. Finish with --resume.\n")
+    except OSError:
+        pass   # a full disk: the stop line still says it
 
 
 def read_samples(path: str | Path) -> tuple[list[str], list[dict[str, Any]]]:
