@@ -106,7 +106,18 @@ _TOP_KEYS = {"name", "question", "description", "preset", "base", "sampler", "di
 
 
 class SpecError(ParameterError):
-    """A spec the runner refuses; ``str(err)`` is ``KEY: what is wrong`` on one line."""
+    """A spec the runner refuses; ``str(err)`` is ``KEY: what is wrong`` on one line, at most
+    :data:`MAX_MESSAGE` characters of it (a value quoted from the spec may be huge)."""
+
+    def __init__(self, name: str, message: str):
+        name = name if len(name) <= 200 else name[:200] + "..."
+        if len(message) > MAX_MESSAGE:
+            message = f"{message[:MAX_MESSAGE]}... ({len(message)} characters)"
+        super().__init__(name, message)
+
+
+#: The longest message of a :class:`SpecError` (beyond it the message is cut and says so).
+MAX_MESSAGE = 400
 
 
 def result_metrics(controllers) -> dict[str, bool]:

@@ -108,7 +108,9 @@ def test_a_small_study_runs_the_example_law(tmp_path):
         metrics = ["tail_error_m_1", "z_int_final_1", "min_demand_1"]
         """))
     out = tmp_path / "out"
-    assert main(["study", str(spec), "--out", str(out), "--n-jobs", "1", "--json"]) == 0
+    # a spec is data: naming a module law needs the user's --trust-law (maglev.lawfiles)
+    assert main(["study", str(spec), "--out", str(out), "--n-jobs", "1", "--json"]) == 2
+    assert main(["study", str(spec), "--out", str(out), "--n-jobs", "1", "--json", "--trust-law", SPEC]) == 0
     rows = (out / "samples.csv").read_text().splitlines()
     assert len(rows) == 5 and all(",ok," in r for r in rows[1:])
 

@@ -1,0 +1,226 @@
+"""Faults of the machine, not of the input: a full disk after the start-up checks, stdout closed
+or full, a deleted working directory, unusable caches, SIGTERM. Each ends in one line on stderr
+and exit 1 or 2 (143 for SIGTERM), never a traceback; a study says what it kept and the
+``--resume`` command that finishes it; a refused run leaves no directory it made.
+
+A full disk is simulated by making ``fsync`` (which every atomic write calls) fail with ENOSPC;
+the real thing (a full tmpfs) was run by hand, docs/robustness.md says how.
+"""
+
+from __future__ import annotations
+
+import errno
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from maglev import output
+from maglev.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
+
+
+def _cli(*args: str, cwd=None, env=None, shell_tail: str = "", timeout=600) -> subprocess.CompletedProcess:
+    """The command line as a user types it (a shell, so that stdout can be closed or redirected)."""
+    import shlex
+
+    cmd = " ".join(shlex.quote(a) for a in [sys.executable, "-m", "maglev.cli", *args]) + shell_tail
+    return subprocess.run(["sh", "-c", cmd], capture_output=True, text=True, cwd=cwd, env=env or ENV, timeout=timeout)
+
+
+def _one_line(err: str) -> bool:
+    return err.count("\n") == 1 and "Traceback" not in err and "Exception ignored" not in err
+
+
+def _no_space(*_args, **_kw):
+    raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+
+# ---- stdout ---------------------------------------------------------------------------------------
+
+
+def test_a_closed_stdout_is_an_error_not_a_silent_success():
+    res = _cli("params", shell_tail=" >&-")
+    assert res.returncode == 2 and _one_line(res.stderr) and "standard output is closed" in res.stderr
+
+
+def test_a_full_stdout_is_one_line_and_exit_1():
+    res = _cli("params", "--json", shell_tail=" > /dev/full")
+    assert res.returncode == 1 and _one_line(res.stderr) and "standard output" in res.stderr, res.stderr
+
+
+# ---- the working directory ----------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("argv", [["study", "liftoff"], ["simulate", "--out", "relative"]])
+def test_a_deleted_cwd_is_one_line(argv, tmp_path):
+    gone = tmp_path / "gone"
+    gone.mkdir()
+    import shlex
+
+    cmd = (f"cd {shlex.quote(str(gone))} && rmdir {shlex.quote(str(gone))} && "
+           + " ".join(shlex.quote(a) for a in [sys.executable, "-m", "maglev.cli", *argv]))
+    res = subprocess.run(["sh", "-c", cmd], capture_output=True, text=True, env=ENV, timeout=300)
+    assert res.returncode == 2 and _one_line(res.stderr) and "current directory is gone" in res.stderr, res.stderr
+
+
+# ---- a refused run leaves nothing behind ------------------------------------------------------------------
+
+
+def test_a_refused_run_leaves_no_directory_it_made(tmp_path, monkeypatch, capsys):
+    import shutil
+
+    usage = shutil.disk_usage
+
+    def tiny(path):
+        u = usage(path)
+        return type(u)(u.total, u.total - 1024, 1024)   # 1 KiB free
+
+    monkeypatch.setattr(shutil, "disk_usage", tiny)
+    target = tmp_path / "a" / "b" / "c"
+    assert main(["simulate", "--out", str(target)]) == 2
+    assert "MiB free" in capsys.readouterr().err
+    assert not (tmp_path / "a").exists()
+
+
+def test_a_directory_that_was_there_stays(tmp_path, monkeypatch, capsys):
+    import shutil
+
+    usage = shutil.disk_usage
+    monkeypatch.setattr(shutil, "disk_usage", lambda p: type(usage(p))(1, 0, 1))
+    (tmp_path / "mine").mkdir()
+    assert main(["simulate", "--out", str(tmp_path / "mine" / "new")]) == 2
+    capsys.readouterr()
+    assert (tmp_path / "mine").is_dir() and not (tmp_path / "mine" / "new").exists()
+
+
+# ---- a full disk after the start-up checks -----------------------------------------------------------------
+
+
+def test_simulate_on_a_full_disk_is_one_line_exit_1(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(output.os, "fsync", _no_space)
+    out = tmp_path / "run"
+    assert main(["simulate", "--t-end", "3", "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert _one_line(err) and "No space left" in err and "trajectory.csv" in err
+    assert not (out / "trajectory.csv").exists() and not list(out.glob(".*.tmp"))
+
+
+SMALL_STUDY = """
+    question = "A two-sample study for the fault tests"
+    [base]
+    "solver.t_end" = 3.0
+    [sampler]
+    kind = "grid"
+    [dimensions."fault_left.degree"]
+    values = [0.5, 0.9]
+"""
+
+
+def test_a_study_that_fills_the_disk_in_its_report_keeps_its_samples_and_says_how_to_finish(
+        tmp_path, monkeypatch, capsys):
+    import studies.report as report
+
+    spec = tmp_path / "small.toml"
+    spec.write_text(textwrap.dedent(SMALL_STUDY))
+    out = tmp_path / "out"
+    real = report.write_outputs
+    monkeypatch.setattr(report, "write_outputs", lambda run: _no_space())
+    assert main(["study", str(spec), "--out", str(out), "--n-jobs", "1", "-q"]) == 1
+    err = capsys.readouterr().err
+    assert _one_line(err) and "No space left" in err and "--resume" in err and str(out) in err
+    assert len((out / "samples.csv").read_text().splitlines()) == 3     # header + both samples
+    monkeypatch.setattr(report, "write_outputs", real)
+    assert main(["study", str(spec), "--out", str(out), "--n-jobs", "1", "-q", "--resume"]) == 0
+    capsys.readouterr()
+    assert json.loads((out / "summary.json").read_text())["n_samples"] == 2
+
+
+# ---- caches ---------------------------------------------------------------------------------------------
+
+
+def test_an_unusable_numba_cache_is_said_once():
+    env = {**ENV, "NUMBA_CACHE_DIR": "/proc/maglev-ftc-cannot-be-here"}
+    res = _cli("simulate", "--t-end", "-1", env=env)   # refused after the note: nothing compiles
+    assert res.returncode == 2
+    assert res.stderr.count("NUMBA_CACHE_DIR") == 1 and "note:" in res.stderr
+
+
+def test_an_unwritable_kernel_cache_is_said_once_and_the_run_goes_on(tmp_path):
+    env = {k: v for k, v in ENV.items() if k not in ("MAGLEV_FTC_CACHE_DIR", "XDG_CACHE_HOME")}
+    env["HOME"] = "/proc"   # not writable, even by root
+    res = _cli("simulate", "--t-end", "-1", env=env)
+    assert res.returncode == 2
+    assert res.stderr.count("kernel cache") == 1 and "/proc/.cache/maglev-ftc" in res.stderr
+
+
+# ---- SIGTERM --------------------------------------------------------------------------------------------
+
+
+BIG_STUDY = """
+    question = "Long enough to be stopped"
+    [base]
+    "solver.t_end" = 15.0
+    [sampler]
+    kind = "random"
+    samples = 200000
+    [dimensions."fault_left.degree"]
+    low = 0.3
+    high = 1.0
+"""
+
+
+def _wait_for(path: Path, proc: subprocess.Popen, limit_s: float = 600) -> None:
+    t0 = time.monotonic()
+    while not path.exists():
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() - t0 < limit_s, f"{path} never appeared"
+        time.sleep(0.2)
+
+
+def _children(pid: int) -> list[int]:
+    res = subprocess.run(["ps", "-o", "pid=", "--ppid", str(pid)], capture_output=True, text=True)
+    return [int(x) for x in res.stdout.split()]
+
+
+def test_sigterm_stops_a_study_like_ctrl_c_and_says_what_it_kept(tmp_path):
+    spec = tmp_path / "big.toml"
+    spec.write_text(textwrap.dedent(BIG_STUDY))
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "maglev.cli", "study", str(spec), "--out", str(out),
+                             "--n-jobs", "2", "--chunk-size", "500", "-q"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+    _wait_for(out / "chunks" / "index.jsonl", proc)
+    workers = _children(proc.pid)
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143 and _one_line(err), (proc.returncode, err)
+    assert "SIGTERM" in err and "--resume" in err and "INCOMPLETE" in err
+    assert (out / "INCOMPLETE").is_file() and not (out / output.LOCK_NAME).exists()
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and any(Path(f"/proc/{w}").exists() for w in workers):
+        time.sleep(0.5)
+    assert not [w for w in workers if Path(f"/proc/{w}/status").exists()
+                and "zombie" not in Path(f"/proc/{w}/status").read_text()], "workers outlived the study"
+
+
+def test_sigterm_stops_verify_with_one_line_and_no_lock_left(tmp_path):
+    out = tmp_path / "verify"
+    proc = subprocess.Popen([sys.executable, "-m", "maglev.cli", "verify", "--only", "theorem1-convergence",
+                             "--out", str(out), "-q"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+    _wait_for(out / output.LOCK_NAME, proc)
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143 and _one_line(err) and "SIGTERM" in err, (proc.returncode, err)
+    assert not (out / output.LOCK_NAME).exists()
