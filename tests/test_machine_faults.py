@@ -154,7 +154,7 @@ def test_an_unusable_numba_cache_is_said_once():
     assert res.stderr.count("NUMBA_CACHE_DIR") == 1 and "note:" in res.stderr
 
 
-def test_an_unwritable_kernel_cache_is_said_once_and_the_run_goes_on(tmp_path):
+def test_an_unwritable_kernel_cache_is_said_once(tmp_path):
     env = {k: v for k, v in ENV.items() if k not in ("MAGLEV_FTC_CACHE_DIR", "XDG_CACHE_HOME")}
     env["HOME"] = "/proc"   # not writable, even by root
     res = _cli("simulate", "--t-end", "-1", env=env)

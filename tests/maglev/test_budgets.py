@@ -99,4 +99,4 @@ def test_a_recording_that_would_not_fit_in_memory_is_refused_before_the_run(tmp_
     err = capsys.readouterr().err
     assert rc == 2 and err.count("\n") == 1, err
     assert "solver.record_dt" in err and "GiB" in err and "set solver.record_dt >=" in err
-    assert not any((tmp_path / "o").iterdir())   # nothing was simulated or written
+    assert not (tmp_path / "o").exists()   # nothing was simulated or written: the refused run removed the directory it made
