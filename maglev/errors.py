@@ -9,9 +9,15 @@ class ParameterError(ValueError):
     """A parameter value outside what is allowed; ``str(err)`` is a one-line message."""
 
     def __init__(self, name: str, message: str):
+        if len(message) > MAX_DETAIL:   # a value quoted from the input may be huge (a 5 000-digit number)
+            message = f"{message[:MAX_DETAIL]}... ({len(message)} characters)"
         self.name = name
         self.detail = message
         super().__init__(f"{name}: {message}")
+
+
+#: The longest detail a :class:`ParameterError` shows (beyond it the message is cut and says so).
+MAX_DETAIL = 600
 
 
 class UsageError(Exception):
