@@ -605,8 +605,12 @@ class _Terminate:
         import threading
 
         self._old = None
+        self.stopping = False
         if threading.current_thread() is threading.main_thread():
             def stop(signum, frame):
+                if self.stopping:   # a second SIGTERM while the first one's cleanup runs: let it finish
+                    return
+                self.stopping = True
                 raise Interrupted("SIGTERM")
 
             self._old = signal.signal(signal.SIGTERM, stop)

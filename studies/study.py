@@ -599,12 +599,13 @@ def _run_connected(spec, out, n_jobs, resume, backend, chunk_size, progress, ana
         say(capped)
     size = chunk_size or default_chunk_size(n, jobs)
     todo = _missing_ranges(n, done, size)
-    tasks = [(base, fields, items_of(range(a, b))) for a, b in todo]
-    n_done = sum(b - a for a, b in done)
-    bar = _bar(n, spec.name, initial=n_done) if (progress_enabled(progress) and todo) else None
-    t0 = time.perf_counter()
     finish = resume_command(spec, out, partial)
-    try:
+    bar = None
+    try:   # from here on the directory holds this run's checkpoints: a stop says what they keep
+        tasks = [(base, fields, items_of(range(a, b))) for a, b in todo]
+        n_done = sum(b - a for a, b in done)
+        bar = _bar(n, spec.name, initial=n_done) if (progress_enabled(progress) and todo) else None
+        t0 = time.perf_counter()
         write_chunks(chunk_dir, todo, run_tasks(tasks), done, bar)
     except KeyboardInterrupt as err:   # Ctrl-C, or SIGTERM (maglev.cli raises Interrupted for it)
         kept = sum(b - a for a, b in done)
