@@ -28,6 +28,7 @@ from typing import Callable
 from maglev import output
 from maglev.output import LOCK_NAME, atomic_write_text, check_out_dir, locked, refuse_partial_over_complete, write_json
 from maglev.progress import say as say_stage
+from maglev.errors import Interrupted, OutputError
 
 from .checkpoints import (CHECKPOINT_FORMAT, INDEX, MANIFEST, SPOT_CHECK_ROWS, StudyError, _check_chunk_dir,
                           _clear_checkpoints, _CHUNK_RE, _load_resumable, _manifest, _missing_ranges, _sha256,
@@ -200,29 +201,72 @@ def _run_connected(spec, out, n_jobs, resume, backend, chunk_size, progress, ana
         say(capped)
     size = chunk_size or default_chunk_size(n, jobs)
     todo = _missing_ranges(n, done, size)
-    tasks = [(base, fields, items_of(range(a, b))) for a, b in todo]
-    n_done = sum(b - a for a, b in done)
-    say_stage(f"study {spec.name}: {n_done} samples from checkpoints, {n - n_done} to simulate in {len(todo)} "
-              f"chunks on {jobs} {backend} job(s)")
-    bar = _bar(n, f"study {spec.name}", initial=n_done) if (progress_enabled(progress) and todo) else None
-    t0 = time.perf_counter()
-    try:
+    finish = resume_command(spec, out, partial)
+    bar = None
+    try:   # from here on the directory holds this run's checkpoints: a stop says what they keep
+        tasks = [(base, fields, items_of(range(a, b))) for a, b in todo]
+        n_done = sum(b - a for a, b in done)
+        say_stage(f"study {spec.name}: {n_done} samples from checkpoints, {n - n_done} to simulate in {len(todo)} "
+                  f"chunks on {jobs} {backend} job(s)")
+        bar = _bar(n, f"study {spec.name}", initial=n_done) if (progress_enabled(progress) and todo) else None
+        t0 = time.perf_counter()
         write_chunks(chunk_dir, todo, run_tasks(tasks), done, bar)
+    except KeyboardInterrupt as err:   # Ctrl-C, or SIGTERM (maglev.cli raises Interrupted for it)
+        kept = sum(b - a for a, b in done)
+        why = getattr(err, "signal_name", "SIGINT")
+        _mark_incomplete(out, f"interrupted ({why}) with {kept} of {n} samples in chunks/")
+        raise Interrupted(why, f"{out} keeps {kept} of {n} samples in its checkpoints and is marked {INCOMPLETE}; "
+                          f"finish with: {finish}") from None
+    except OSError as err:   # a full disk, most often: the chunks written so far are kept
+        kept = sum(b - a for a, b in done)
+        raise OutputError(err.errno, f"{err}; {out} keeps {kept} of {n} samples in its checkpoints: free space, "
+                          f"then finish with: {finish}") from None
     finally:
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - t0
     header = _csv_lines([columns_of(spec)])
     body = "".join(done[k].read_text() for k in sorted(done))
-    atomic_write_text(out / "samples.csv", header + body)
-    say_stage(f"study {spec.name}: wrote {out / 'samples.csv'} ({wall:.1f} s simulating)")
-    run = StudyRun(spec=spec, out_dir=out, n_samples=n, computed=sum(b - a for a, b in todo),
-                   wall_s=wall, n_jobs=jobs, backend=backend, notes=tuple(notes), partial=partial,
-                   spot_checked=n_checked)
-    if analyse:
-        t1 = time.perf_counter()
-        written = write_outputs(run)
-        n_fig = len(written.get("figures", ())) if isinstance(written, dict) else 0
-        say_stage(f"study {spec.name}: wrote summary.json, README.md and {n_fig} figure(s) "
-                  f"({time.perf_counter() - t1:.1f} s)")
+    try:
+        atomic_write_text(out / "samples.csv", header + body)
+        say_stage(f"study {spec.name}: wrote {out / 'samples.csv'} ({wall:.1f} s simulating)")
+        run = StudyRun(spec=spec, out_dir=out, n_samples=n, computed=sum(b - a for a, b in todo),
+                       wall_s=wall, n_jobs=jobs, backend=backend, notes=tuple(notes), partial=partial,
+                       spot_checked=n_checked)
+        if analyse:
+            t1 = time.perf_counter()
+            written = write_outputs(run)
+            n_fig = len(written.get("figures", ())) if isinstance(written, dict) else 0
+            say_stage(f"study {spec.name}: wrote summary.json, README.md and {n_fig} figure(s) "
+                      f"({time.perf_counter() - t1:.1f} s)")
+    except OSError as err:
+        done_csv = (out / "samples.csv").is_file()
+        raise OutputError(err.errno, f"{err}; all {n} samples are in the checkpoints of {out}"
+                          f"{' and in samples.csv' if done_csv else ''}: free space, then finish the report with: "
+                          f"{finish}") from None
+    (out / INCOMPLETE).unlink(missing_ok=True)
     return run
+
+
+#: The file that marks a study's output directory as interrupted (removed by the run that
+#: completes it).
+INCOMPLETE = "INCOMPLETE"
+
+
+def resume_command(spec: StudySpec, out: Path, partial: dict | None) -> str:
+    """The command that finishes an interrupted run of ``spec`` into ``out``."""
+    import shlex
+
+    what = spec.source or spec.name
+    extra = "".join(f" --{k} {v}" for k, v in (partial or {}).items())
+    return f"maglev-ftc study {shlex.quote(str(what))}{extra} --out {shlex.quote(str(out))} --resume"
+
+
+def _mark_incomplete(out: Path, why: str) -> None:
+    try:
+        atomic_write_text(out / INCOMPLETE, f"This directory holds an unfinished study: {why}.\n"
+                          "Any samples.csv or summary.json here are from an earlier run. Finish with --resume.\n")
+    except OSError:
+        pass   # a full disk: the stop line still says it
+
+
