@@ -127,7 +127,7 @@ SMALL_STUDY = """
 
 def test_a_study_that_fills_the_disk_in_its_report_keeps_its_samples_and_says_how_to_finish(
         tmp_path, monkeypatch, capsys):
-    import studies.report as report
+    import studies.study as report  # the orchestration calls write_outputs by the name it imported
 
     spec = tmp_path / "small.toml"
     spec.write_text(textwrap.dedent(SMALL_STUDY))
