@@ -78,7 +78,7 @@ def restricted(space: Space, fixed: dict | None) -> Space:
 
 def targets(only: Sequence[str] | None = None) -> list[Target]:
     """Every claim formula that has a space, in registry order (``only``: those claim ids)."""
-    from .claims import REQUIREMENTS, requirement_formulas
+    from .requirements import REQUIREMENTS, requirement_formulas
 
     out = []
     for cid, req in REQUIREMENTS.items():

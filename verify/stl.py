@@ -954,7 +954,7 @@ def measure_monitor_cost(formulas: Mapping[str, str] | None = None, n: int = 600
     from maglev.simulate import default_threads, simulate_batch
 
     if formulas is None:
-        from .claims import space_formulas
+        from .requirements import space_formulas
 
         formulas = space_formulas("theorem")
     mons = Monitors(formulas)

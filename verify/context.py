@@ -1,0 +1,148 @@
+"""What the checks of one ``verify`` run share (:class:`Context`): the profile, the law under
+test, the Monte Carlo sample of each space with its re-runs of slow trajectories, the tallies
+behind the bounds, the output directory."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from maglev.experiments import experiment
+from maglev.params import Scenario
+from maglev.registry import get_law
+from maglev.seeds import streams
+
+from . import checks as C
+from . import tolerances as T
+from .bounds import Tally
+from .corpus import corpus_points
+from .decision import FEASIBLE, _needs_long_look
+from .evaluate import evaluate
+from .profiles import PROFILES, Profile
+from .robustness import space_monitors
+from .space import PAPER, THEOREM, Space, discrepancy
+
+
+class Context:
+    """What the checks share within one run: the profile, the law under test, Monte Carlo
+    caches, the output dir."""
+
+    def __init__(self, profile: Profile, out_dir=None, figures: bool = True, controller: str = "adaptive",
+                 engine=None):
+        self.profile = profile
+        self.out_dir = out_dir
+        self.figures = figures and out_dir is not None
+        self.controller = controller
+        self.law = get_law(controller)
+        self._mc: dict[tuple[str, str], dict[str, Any]] = {}
+        self.simulations = 0
+        #: evaluates points of a space (verify.deep.DeepEngine for the deep profile; None: in memory)
+        self.engine = engine
+        #: claim id -> the per-sample tallies its verdict rests on (verify.bounds)
+        self.tallies: dict[str, list[Tally]] = {}
+
+    # -- the law under test ----------------------------------------------------------------------
+    @property
+    def paper_law(self) -> bool:
+        """Whether the law under test is the paper's (its spaces with the paper's gains apply)."""
+        return "paper-law" in self.law.tags
+
+    def space(self, space: Space) -> Space:
+        """``space`` with this run's law: a space of any law runs it; a paper-law space (it has
+        the paper law's gains as coordinates) is only ever used with the paper's law."""
+        if space.laws == "any":
+            return space.with_controller(self.controller)
+        if not self.paper_law:
+            raise ValueError(f"space {space.name!r} is the paper's law's; law {self.controller!r} cannot use it")
+        return space
+
+    def theorem_space(self) -> Space:
+        """Theorem 1's setting for this law: the theorem space (gains drawn) for the paper's
+        law, the paper-gains space (the law's own defaults) for any other."""
+        return THEOREM if self.paper_law else PAPER.with_controller(self.controller)
+
+    def experiment(self, number: int, case: int) -> Scenario:
+        """One of the paper's experiments, with this run's law at its own defaults."""
+        return experiment(number, case, self.controller)
+
+    @property
+    def law_label(self) -> str:
+        return "the paper's law" if self.paper_law else f"law {self.controller!r}"
+
+    @property
+    def defaults_label(self) -> str:
+        return "paper's gains" if self.paper_law else f"{self.controller}'s default parameters"
+
+    @property
+    def feasible_premise(self) -> str:
+        f = self.law.feasibility
+        return FEASIBLE if self.paper_law else f"the law's feasibility margin {f} stays >= 0 (the command exists)"
+
+    @property
+    def infeasible_label(self) -> str:
+        f = self.law.feasibility
+        if self.paper_law:
+            return "a negative sqrt argument"
+        return f"the law infeasible ({f} < 0)" if f else "the law infeasible"
+
+    # -- Monte Carlo over a space, with the extended-horizon re-run of slow trajectories -------
+    def monte_carlo(self, space: Space) -> dict[str, Any]:
+        key = (space.name, space.controller)
+        if key in self._mc:
+            return self._mc[key]
+        n = self.profile.mc[space.name]
+        ss = streams(self.profile.root_seed, len(PROFILES["quick"].mc) + 1)
+        idx = list(self.profile.mc).index(space.name)
+        U = space.sample(n, ss[idx], self.profile.sampler)
+        disc = discrepancy(U)
+        extra = corpus_points(space.name)  # hard cases found by deeper searches (verify/corpus.py)
+        if extra:
+            U = np.vstack([U, np.asarray(extra)])
+        if self.engine is None:
+            scs = [space.scenario(u) for u in U]
+            ms = evaluate(scs, monitors=space_monitors(space.name, self.law))  # with the robustness of its formulas
+        else:  # the deep profile's checkpointed engine: metrics only (no STL robustness at 1e5 samples)
+            scs, ms = self.engine.points(space, U)
+        self.simulations += len(scs)
+        slow = [i for i, m in enumerate(ms) if C.outcome(m) == "slow"][: self.profile.max_extended]
+        rec = {"space": space, "U": U, "scenarios": scs, "metrics": ms,
+               "n": n, "slow_capped": max(0, sum(C.outcome(m) == "slow" for m in ms) - len(slow)),
+               "sampler": self.profile.sampler, "discrepancy": disc}
+        ext = self._rerun(rec, slow, T.EXTENDED_FACTOR)
+        # Second look for runs that were still decaying, too slowly to halve (T.LONG_FACTOR).
+        again = [i for i in ext if _needs_long_look(ms[i], ext[i])]
+        ext.update({i: {**m, "_long": True} for i, m in self._rerun(rec, again, T.LONG_FACTOR).items()})
+        rec["extended"] = ext
+        self._mc[key] = rec
+        return rec
+
+    def _rerun(self, rec: dict, which: list[int], factor: float) -> dict[int, dict]:
+        """Metrics of sample i of the Monte Carlo record ``rec`` for each i in ``which``, over
+        ``factor`` times its horizon."""
+        scs = rec["scenarios"]
+        return self.run_at(rec, which, [factor * scs[i].solver.t_end for i in which])
+
+    def run_at(self, rec: dict, which: list[int], t_ends: list[float]) -> dict[int, dict]:
+        """Metrics of sample i of the Monte Carlo record ``rec`` run to ``t_ends[k]`` for the
+        k-th i in ``which`` (one batch; through the engine's checkpoints for the deep profile)."""
+        if not which:
+            return {}
+        self.simulations += len(which)
+        if self.engine is None:
+            scs = rec["scenarios"]
+            return dict(zip(which, evaluate([scs[i].with_updates({"solver.t_end": t})
+                                             for i, t in zip(which, t_ends)])))
+        _, ms = self.engine.points(rec["space"], rec["U"][list(which)], t_ends=list(t_ends))
+        return {i: ms[k] for k, i in enumerate(which)}
+
+    def tally(self, claim_id: str, rec: dict, population: str = "every sample of the space") -> Tally:
+        """A new per-sample tally of ``claim_id`` over the Monte Carlo record ``rec``."""
+        t = Tally(rec["space"].name, rec["n"], rec["sampler"], population, discrepancy=rec["discrepancy"], record=rec)
+        self.tallies.setdefault(claim_id, []).append(t)
+        return t
+
+    def figure_path(self, claim_id: str):
+        from pathlib import Path
+
+        return Path(self.out_dir) / f"counterexample-{claim_id}.png"

@@ -1,0 +1,36 @@
+"""How hard each check looks: the profiles of ``maglev-ftc verify`` (quick, thorough, deep)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Profile:
+    """How hard each check looks. ``quick`` is the README's main job (<= 3 min on 2 cores)."""
+
+    name: str
+    mc: dict[str, int]
+    de_runs: int
+    de_budget: int
+    hypothesis_examples: int
+    derandomize: bool
+    max_extended: int
+    root_seed: int = 20240601
+    #: how the Monte Carlo sample is drawn (verify.space.SAMPLERS): scrambled Sobol or uniform
+    sampler: str = "sobol"
+
+
+PROFILES = {
+    "quick": Profile("quick", {"theorem": 300, "paper-gains": 200, "full-model": 60, "global": 200},
+                     de_runs=3, de_budget=160, hypothesis_examples=25, derandomize=True, max_extended=60),
+    "thorough": Profile("thorough", {"theorem": 3000, "paper-gains": 2000, "full-model": 500, "global": 2000},
+                        de_runs=10, de_budget=1000, hypothesis_examples=400, derandomize=False,
+                        max_extended=600),
+    # >= 10^5 samples per space through verify.deep's resumable engine; every slow run re-run
+    # (no cap); the falsifiers at the thorough budget, hypothesis derandomised (reproducible).
+    "deep": Profile("deep", {"theorem": 100_000, "paper-gains": 100_000, "full-model": 100_000, "global": 100_000},
+                    de_runs=10, de_budget=1000, hypothesis_examples=400, derandomize=True,
+                    max_extended=10**9),
+}
+
