@@ -46,6 +46,8 @@ DECAY_FACTOR = 0.5
 #: The envelope is "flat" (a persistent residual) when first and last windows are within this
 #: factor of each other; between FLAT_FACTOR and 1/DECAY_FACTOR it trends, not decisively.
 FLAT_FACTOR = 1.25
+#: The envelope's trend is read over the part of the segment after this fraction of it.
+LATE_FRACTION = 0.5
 #: V (eq 23) "does not increase" when it never rises above its running minimum by more than this
 #: fraction of V at the segment's start (plus an absolute floor, the claims' TOL_V_INCREASE).
 V_RISE_REL = 1.0e-6
@@ -198,8 +200,12 @@ def classify(t: np.ndarray, e: np.ndarray, tol: float, status: str = "ok", *, t_
     if sel.sum() < 2 * N_WINDOWS:
         return Classification("undecided", "too few samples after the last event to judge")
     ts, es = t[sel], e2[sel]
-    worst = np.max(np.abs(es), axis=1)
-    mid, env = envelope(ts, worst)
+    # The envelope is judged over the segment's second half: the transient right after the event
+    # says nothing of the limit (a run that decays and then holds a residual decays over the
+    # whole segment, not over its end). V is judged over the whole segment.
+    late = ts >= ts[0] + LATE_FRACTION * (ts[-1] - ts[0])
+    worst = np.max(np.abs(es[late]), axis=1)
+    mid, env = envelope(ts[late], worst)
     first, last = float(env[0]), float(env[-1])
     common = {"envelope_first_m": first, "envelope_last_m": last}
     floor = 1e-3 * tol  # below the tolerance the envelope's shape no longer matters
@@ -221,6 +227,14 @@ def classify(t: np.ndarray, e: np.ndarray, tol: float, status: str = "ok", *, t_
         return converging(f"envelope fell {first:.3g} -> {last:.3g} m, rate {rate:.3g} 1/s")
     if ratio >= 1.0 / DECAY_FACTOR and rate < 0:
         return Classification("diverging", f"envelope grew {first:.3g} -> {last:.3g} m", lyapunov=lyap, **common)
+    # A ramp away from a small error never doubles over the segment's second half (at most
+    # (a + bT) / (a + bT/2) < 2): it diverges when its envelope rose in every late window and
+    # ends at least 1/DECAY_FACTOR times above its least value over the whole segment.
+    _, env_all = envelope(ts, np.max(np.abs(es), axis=1))
+    rising = bool(np.all(np.diff(env) > 0))
+    if rising and ratio > FLAT_FACTOR and last >= np.nanmin(env_all) / DECAY_FACTOR:
+        return Classification("diverging", f"envelope rose in every window, {np.nanmin(env_all):.3g} -> {last:.3g} m",
+                              lyapunov=lyap, **common)
     if lyap is not None and lyap["supports_convergence"]:
         return converging(f"V fell {lyap['v_start']:.3g} -> {lyap['v_end']:.3g} without rising, law feasible, "
                           f"∫k s² dt = {lyap['s2_integral']:.3g} <= V(t0) (Barbalat)")

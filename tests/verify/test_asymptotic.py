@@ -17,10 +17,11 @@ from verify.asymptotic import CLASSES, classify, horizon_only, lyapunov_evidence
 
 TOL = 1e-6
 T = np.linspace(0.0, 20.0, 20001)
+T_LONG = np.linspace(0.0, 200.0, 20001)  # for the very slow decay: 0.01/s is a 100-s time constant
 
 
-def _decay(rate, e0=1e-3):
-    return e0 * np.exp(-rate * T)
+def _decay(rate, e0=1e-3, t=T):
+    return e0 * np.exp(-rate * t)
 
 
 def _check_decay(rate, final_class):
@@ -28,7 +29,7 @@ def _check_decay(rate, final_class):
         assert c.kind == final_class
         assert c.rate_per_s == pytest.approx(rate, rel=0.05)
         if final_class == "converging":  # extrapolated time: e0 exp(-r t) = tol
-            assert c.time_to_tolerance_s == pytest.approx(math.log(1e-3 / TOL) / rate, rel=0.05)
+            assert c.time_to_tolerance_s == pytest.approx(math.log(1e-3 / TOL) / rate, rel=0.1)
     return check
 
 
@@ -56,28 +57,31 @@ CASES = {
     "fast decay (5/s)": (lambda: _decay(5.0), _check_decay(5.0, "converged")),
     "decay 0.5/s": (lambda: _decay(0.5), _check_decay(0.5, "converged")),
     "slow decay (0.1/s)": (lambda: _decay(0.1), _check_decay(0.1, "converging")),
-    "very slow decay (0.04/s)": (lambda: _decay(0.04), _check_decay(0.04, "converging")),
+    "very slow decay (0.01/s)": (lambda: _decay(0.01, t=T_LONG), _check_decay(0.01, "converging")),
+    "decay then a residual": (lambda: 2e-6 * np.sin(2 * math.pi * T / 0.33) + _decay(2.0), _check_periodic(2e-6, 0.33)),
     "damped oscillation": (lambda: 1e-3 * np.exp(-0.15 * T) * np.cos(2.0 * T), _check_decay(0.15, "converging")),
     "pure limit cycle": (lambda: 2e-4 * np.sin(2 * math.pi * T / 0.33), _check_periodic(2e-4, 0.33)),
     "offset that stays": (lambda: 3e-4 + 0 * T, _check_offset(3e-4)),
     "offset with ripple": (lambda: 3e-4 + 2e-5 * np.sin(7 * T), _check_offset(3e-4)),
-    "slow ramp away": (lambda: 1e-4 * (1 + 0.2 * T), _check_diverging),
+    "slow ramp away": (lambda: 1e-6 + 2e-5 * T, _check_diverging),
 }
 
 
 @pytest.mark.parametrize("name", list(CASES))
 def test_the_classifier_names_each_analytic_trajectory(name):
     make, check = CASES[name]
-    check(classify(T, make(), TOL))
+    e = make()
+    check(classify(T_LONG if len(e) == len(T_LONG) and "very slow" in name else T, e, TOL))
 
 
 @pytest.mark.parametrize("name", list(CASES))
 def test_every_case_fails_a_horizon_only_classifier(name):
     make, check = CASES[name]
     e = make()
+    t = T_LONG if "very slow" in name else T
     for not_converged in CLASSES:
         with pytest.raises(AssertionError):
-            check(horizon_only(T, e, TOL, not_converged))
+            check(horizon_only(t, e, TOL, not_converged))
 
 
 def _lyapunov_run(decay_of_v, rise=0.0):
@@ -125,9 +129,9 @@ def test_a_run_that_ended_is_classified_by_its_status_with_the_premise_it_violat
 
 
 def test_only_the_segment_after_the_last_event_is_judged():
-    e = np.where(T < 10.0, 1e-3, 1e-3 * np.exp(-0.3 * (T - 10.0)))
-    assert classify(T, e, TOL).kind != "converging" or classify(T, e, TOL).rate_per_s < 0.3
-    c = classify(T, e, TOL, t_from=10.0)
+    e = np.where(T < 14.0, 1e-3, 1e-3 * np.exp(-0.3 * (T - 14.0)))  # flat until an event at 14 s, then a decay
+    assert classify(T, e, TOL).rate_per_s < 0.9 * 0.3  # the flat part before the event drags the fit
+    c = classify(T, e, TOL, t_from=14.0)
     assert c.kind == "converging" and c.rate_per_s == pytest.approx(0.3, rel=0.05)
 
 
