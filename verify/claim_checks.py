@@ -20,11 +20,14 @@ from .commands import command
 from .context import Context
 from .counterexamples import (_counterexample, _distance_to_paper, _reduced_candidates, _sorted_candidates,
                               longer_look_sentence, unconstrained)
-from .decision import FEASIBLE, IN_GAP, Outcome, _final_convergence, _horizon_factor, _longer, _needs_long_look, premise_verdict
+from .asymptotic import CLASSES as ASYMPTOTIC_CLASSES
+from .decision import (FEASIBLE, IN_GAP, TENDS_TO_ZERO, Outcome, _final_convergence, _longer, _needs_long_look,
+                       limit_of_run, premise_verdict)
 from .evaluate import evaluate
 from .falsify import falsify, hypothesis_search
 from .robustness import formula_margin
 from .space import FULL, GLOBAL, PAPER, THEOREM, Space
+from .trajectory_class import classify_scenario
 
 
 # ---------------------------------------------------------------------------------------------
@@ -34,49 +37,72 @@ from .space import FULL, GLOBAL, PAPER, THEOREM, Space
 
 def _convergence_over(ctx: Context, claim_id: str, space: Space, select=None, search: bool = True,
                       extra_scenarios: list[Scenario] | None = None, label: str = "") -> Outcome:
+    """An asymptotic claim (lim e = 0, eq 22) over a space: each sampled run's limit
+    (:func:`verify.decision.limit_of_run`); only a ``persistent`` or ``diverging`` run meeting
+    both implicit premises, confirmed by the oracle, falsifies it; stops and infeasible runs
+    that do not tend to 0 violate a named premise; ``converging`` runs hold, however slow."""
     mc = ctx.monte_carlo(space)
-    U, scs, ms, ext = mc["U"], mc["scenarios"], mc["metrics"], mc["extended"]
+    U, scs, ms = mc["U"], mc["scenarios"], mc["metrics"]
     idx = [i for i in range(len(scs)) if select is None or select(scs[i])]
-    n_conv = n_slow_conv = 0
+    n_conv = 0
+    by_how = {"at the horizon": 0, "extended": 0, "long": 0, "converging": 0}
+    converging: list[tuple[float, float, int]] = []  # (time to tolerance, rate, sample) of converging runs
+    latest_converged: tuple[float, int] | None = None  # (horizon, sample) of the latest converged run
     fail_premises, fail_infeasible, fail_stop = [], [], []
+    refuting: dict[int, dict] = {}  # sample -> its limit, for the persistent/diverging failures
     worst = None
     de_cex = None
     n_undecided = 0
     tally = ctx.tally(claim_id, mc, population=label.rstrip(", ") if select is not None else "every sample of the space")
 
-    def violated(i: int, m_dec) -> list[str]:
-        feas = not (C.infeasible(ms[i]) or C.infeasible(m_dec))
-        return ([] if feas else [ctx.feasible_premise]) + ([IN_GAP] if C.stopped(m_dec) else [])
-
     for i in idx:
-        ok, m_dec = _final_convergence(ms[i], ext.get(i))
-        if ok:
+        lim = ctx.limit(mc, i)
+        feas = not (C.infeasible(ms[i]) or C.infeasible((mc["extended"].get(i) or ms[i])))
+        stop = lim["kind"] == "stopped"
+        violated = ([] if feas else [ctx.feasible_premise]) + ([IN_GAP] if stop else [])
+        if lim["kind"] in TENDS_TO_ZERO:
             n_conv += 1
-            n_slow_conv += C.outcome(ms[i]) == "slow"
-            tally.add(i, False, violated(i, m_dec))
+            if lim["kind"] == "converging":
+                by_how["converging"] += 1
+                converging.append((lim.get("time_to_tolerance_s", math.nan), lim.get("rate_per_s", math.nan), i))
+            else:
+                factor = lim["horizon_s"] / scs[i].solver.t_end
+                by_how["at the horizon" if factor == 1 else ("long" if factor > T.EXTENDED_FACTOR else "extended")] += 1
+                if factor > 1 and (latest_converged is None or lim["horizon_s"] > latest_converged[0]):
+                    latest_converged = (lim["horizon_s"], i)
+            tally.add(i, False, violated)
             continue
-        if C.undecided(ms[i]) or C.undecided(m_dec):
-            n_undecided += 1  # neither a success nor a failure (step budget hit, or refused)
+        if lim["kind"] == "undecided":
+            n_undecided += 1  # neither a success nor a failure (step budget hit, refused, or no class yet)
             tally.skip(i)
             continue
-        tally.add(i, True, violated(i, m_dec))
-        marg = C.convergence_margin(m_dec, scs[i].solver.t_end)
+        tally.add(i, True, violated)
+        m_dec = mc["extended"].get(i) or ms[i]
+        marg = C.convergence_margin(m_dec, lim["horizon_s"])
         if worst is None or marg < worst[0]:
             worst = (marg, i)
-        feas = not (C.infeasible(ms[i]) or C.infeasible(m_dec))
-        in_gap = not C.stopped(m_dec)
-        if feas and in_gap:
+        if feas and not stop:
             fail_premises.append(i)
+            refuting[i] = lim
         elif not feas:
             fail_infeasible.append(i)
         else:
             fail_stop.append(i)
     n = len(idx)
-    n_long = sum(1 for i in idx if (ext.get(i) or {}).get("_long"))
     n_corpus = sum(1 for i in idx if i >= mc["n"])  # the corpus points follow the random sample
+    kinds = {k: sum(1 for i in idx if ctx.limit(mc, i)["kind"] == k) for k in ASYMPTOTIC_CLASSES}
+    slowest = max((c for c in converging if c[0] == c[0]), default=None)
     details: dict[str, Any] = {
         "space": space.name, "space_description": space.description, "samples": n,
-        "converged": n_conv, "converged_or_decaying_only_at_extended_horizon": n_slow_conv,
+        "tend_to_zero": n_conv, "converged_at_horizon": by_how["at the horizon"],
+        "converged_within_extended_horizon": by_how["extended"], "converged_within_long_horizon": by_how["long"],
+        "converging_at_longest_look": by_how["converging"],
+        "asymptotic_classes": kinds,
+        "slowest_converging": None if slowest is None else {
+            "time_to_tolerance_s": slowest[0], "rate_per_s": slowest[1], "params": space.point(U[slowest[2]]),
+            "command": command(scs[slowest[2]]), "limit": ctx.limit(mc, slowest[2])},
+        "latest_converged": None if latest_converged is None else {
+            "converged_by_s": latest_converged[0], "params": space.point(U[latest_converged[1]])},
         "failed_meeting_implicit_premises": len(fail_premises),
         "failed_with_negative_sqrt_argument": len(fail_infeasible),
         "failed_by_stop_while_feasible": len(fail_stop),
@@ -87,16 +113,17 @@ def _convergence_over(ctx: Context, claim_id: str, space: Space, select=None, se
     }
     if worst is not None:
         i = worst[1]
-        details["worst_case"] = {"margin": worst[0], "outcome": C.outcome(ms[i]),
+        details["worst_case"] = {"margin": worst[0], "outcome": C.outcome(ms[i]), "limit": ctx.limit(mc, i)["kind"],
                                  "tail_error_m": C.tail_error(ms[i]), "params": space.point(U[i])}
     # Falsification by search: the same margin, minimised.
     if search:
         rep = falsify(space, _premised_convergence_margin, ctx.profile.de_runs, ctx.profile.de_budget, ctx.profile.root_seed)
         ctx.simulations += rep.summary()["simulations_total"]
         details["falsification"] = rep.summary()
-        details["falsification"]["margin"] = ("premised: < 0 only for a feasible, in-gap trajectory whose error "
-                                               "does not tend to 0 within the extended horizon")
-        # The claim as stated, without the implicit premises, at the horizon (ARCH-COMP's usual setting).
+        details["falsification"]["margin"] = ("premised: < 0 only for a feasible, in-gap trajectory classified "
+                                               "persistent or diverging (verify/asymptotic.py)")
+        # The formula as stated, without the implicit premises, at the horizon (ARCH-COMP's usual setting):
+        # a bounded proxy of the claim (|e| at one horizon), reported beside it.
         raw = falsify(space, formula_margin(claim_id), ctx.profile.de_runs,
                       ctx.profile.de_budget, ctx.profile.root_seed + 7)
         ctx.simulations += raw.summary()["simulations_total"]
@@ -112,10 +139,11 @@ def _convergence_over(ctx: Context, claim_id: str, space: Space, select=None, se
     if extra_scenarios:
         for sc in extra_scenarios:
             m = simulate(sc, record=False).flat
+            lim = limit_of_run(sc, m, None, ctx.classify)
             details.setdefault("paper_scenarios", []).append(
-                {"command": command(sc), "outcome": C.outcome(m), "tail_error_m": C.tail_error(m),
+                {"command": command(sc), "outcome": C.outcome(m), "limit": lim["kind"], "tail_error_m": C.tail_error(m),
                  "infeasible": C.infeasible(m)})
-            if not C.converged(m):
+            if lim["kind"] not in TENDS_TO_ZERO and lim["kind"] != "undecided":
                 (fail_premises if not (C.infeasible(m) or C.stopped(m)) else fail_infeasible).append(None)
                 extra_fails.append(sc)
     # The stops are physics eq (12) does not have: re-run the stopped failures without them (skids 1 m
@@ -147,11 +175,12 @@ def _convergence_over(ctx: Context, claim_id: str, space: Space, select=None, se
             stops = [i for i in order if C.stopped(ms[i])]
             scen, deps = _reduced_candidates(ctx, space, U, stops, lambda m, sc: C.stopped(m) and (select is None or select(sc)))
         else:
-            scen = [_longer(scs[i], _horizon_factor(ext.get(i))) if C.outcome(ms[i]) == "slow" else scs[i]
-                    for i in order]
+            scen = [_longer(scs[i], ctx.limit(mc, i)["horizon_s"] / scs[i].solver.t_end) for i in order]
             deps = None
         cex = _counterexample(ctx, claim_id, space, scen, kind,
                               note=f"{label} reduced towards the paper's scenario", deps=deps)
+        if cex is not None and kind == "not-converged" and cex.get("command"):
+            cex["limit"] = refuting.get(order[0])
     elif de_cex is not None:
         cex = _counterexample(ctx, claim_id, space, [_longer(de_cex, T.EXTENDED_FACTOR)],
                               "not-converged", note=f"{label} found by differential evolution")
@@ -164,22 +193,43 @@ def _convergence_over(ctx: Context, claim_id: str, space: Space, select=None, se
                        f"oracle and are not counted.")
     corpus_note = (f", {n_corpus} of them {'a hard case' if n_corpus == 1 else 'hard cases'} from verify/corpus.py"
                    if n_corpus else "")
-    ev = (f"{n_conv}/{n} sampled trajectories ({space.name} space{corpus_note}) reach |e| <= {T.TOL_ERROR_M:g} m "
-          f"over the last {T.TAIL_WINDOW_S:g} s ({n_slow_conv} only within {T.EXTENDED_FACTOR:g}x the horizon or still "
-          f"decaying there; {n_long} decided over {T.LONG_FACTOR:g}x the horizon); "
-          f"failures: {len(fail_infeasible)} with {ctx.infeasible_label}, {len(fail_stop)} stopped "
-          f"(contact/drop/no lift-off) while feasible, {len(fail_premises)} meeting both implicit premises.{unconfirmed}"
-          + (f" {n_undecided} undecided (the integrator's step budget, or a refused scenario)." if n_undecided else ""))
+    n_persist = sum(1 for i in fail_premises if i is not None and refuting[i]["kind"] == "persistent")
+    n_diverge = sum(1 for i in fail_premises if i is not None and refuting[i]["kind"] == "diverging")
+    ev = (f"{n_conv}/{n} sampled trajectories ({space.name} space{corpus_note}) tend to 0: "
+          f"{by_how['at the horizon']} reach |e| <= {T.TOL_ERROR_M:g} m over the last {T.TAIL_WINDOW_S:g} s of the "
+          f"horizon, {by_how['extended']} within {T.EXTENDED_FACTOR:g}x it, {by_how['long']} within "
+          f"{T.LONG_FACTOR:g}x it, {by_how['converging']} are still converging at their last look "
+          f"(verify/asymptotic.py: a decaying envelope, or V falling with a bounded integral of k s^2)"
+          + slowest_sentence(details) + "; "
+          f"not tending to 0: {len(fail_infeasible)} with {ctx.infeasible_label}, {len(fail_stop)} stopped "
+          f"(contact/drop/no lift-off) while feasible, {len(fail_premises)} meeting both implicit premises"
+          + (f" ({n_persist} persistent, {n_diverge} diverging)" if n_persist or n_diverge else "")
+          + f".{unconfirmed}"
+          + (f" {n_undecided} undecided (the integrator's step budget, a refused scenario, or no class over the "
+             f"last look)." if n_undecided else ""))
     if search:
         f = details["falsification"]
         fr = details["falsification_as_stated"]
-        ev += (f" Falsifier (differential evolution, {f['runs']} seeds x {f['budget_per_run']} sims) on the claim as "
-               f"stated (|e| at the horizon, stops count): rate {fr['falsification_rate']:.2f}, sims to falsify "
-               f"{fr['simulations_to_falsify']}; with the implicit premises (feasible, in gap, extended horizon): rate "
-               f"{f['falsification_rate']:.2f}, sims to falsify {f['simulations_to_falsify']}."
-               + refused_note(f, fr))
+        ev += (f" Falsifier (differential evolution, {f['runs']} seeds x {f['budget_per_run']} sims) on the formula as "
+               f"stated, a bounded proxy (|e| at the horizon, stops count): rate {fr['falsification_rate']:.2f}, sims "
+               f"to falsify {fr['simulations_to_falsify']}; on the claim with its implicit premises (feasible, in gap, "
+               f"persistent or diverging): rate {f['falsification_rate']:.2f}, sims to falsify "
+               f"{f['simulations_to_falsify']}." + refused_note(f, fr))
     ev += longer_look_sentence(cex)
     return Outcome(verdict, ev, details, cex, premise)
+
+
+def slowest_sentence(details: dict) -> str:
+    """The evidence's clause on the slowest convergence found ("" when every run converged at
+    its horizon)."""
+    s, late = details.get("slowest_converging"), details.get("latest_converged")
+    parts = []
+    if s is not None:
+        parts.append(f"slowest still converging: decay rate {s['rate_per_s']:.2g} 1/s at {s['limit']['horizon_s']:g} s, "
+                     f"extrapolated to reach {T.TOL_ERROR_M:g} m at t = {s['time_to_tolerance_s']:.3g} s")
+    if late is not None:
+        parts.append(f"latest to converge: by {late['converged_by_s']:g} s")
+    return f" ({'; '.join(parts)})" if parts else ""
 
 
 def refused_note(*summaries: dict) -> str:
@@ -224,8 +274,9 @@ def check_theorem1(ctx: Context) -> Outcome:
 
 
 def _premised_convergence_margin(m: dict, sc: Scenario) -> float:
-    """>= 0 unless the trajectory meets both implicit premises and still does not tend to 0
-    (slow runs are re-run over the extended horizon and pass if their error still decays)."""
+    """>= 0 unless the trajectory meets both implicit premises and does not tend to 0: slow runs
+    are re-run over the extended (and long) horizon and, still above the tolerance there,
+    classified (verify/asymptotic.py); only a persistent or diverging class is < 0."""
     if C.infeasible(m) or C.stopped(m) or C.converged(m):
         return 1.0
     long = _longer(sc, T.EXTENDED_FACTOR)
@@ -237,6 +288,11 @@ def _premised_convergence_margin(m: dict, sc: Scenario) -> float:
         return 1.0
     if _final_convergence(m, m2)[0]:
         return 0.5
+    cls = classify_scenario(long)[0]
+    if cls.kind in TENDS_TO_ZERO:
+        return 0.25
+    if not cls.refutes:  # undecided: neither a pass nor a counterexample
+        return 0.0
     return C.convergence_margin(m2, long.solver.t_end)
 
 
@@ -355,11 +411,12 @@ def check_global(ctx: Context) -> Outcome:
     space = ctx.space(GLOBAL)
     mc = ctx.monte_carlo(space)
     U, scs, ms, ext = mc["U"], mc["scenarios"], mc["metrics"], mc["extended"]
-    fails = [i for i in range(len(ms)) if not _final_convergence(ms[i], ext.get(i))[0]]
+    # asymptotic stability: a run fails only if it does not tend to 0 (verify/asymptotic.py)
+    fails = [i for i in range(len(ms)) if ctx.limit(mc, i)["kind"] not in TENDS_TO_ZERO + ("undecided",)]
     tally = ctx.tally("global-stability", mc)
     failed = set(fails)
     for i in range(len(ms)):
-        if C.undecided(ms[i]) or C.undecided(ext.get(i) or ms[i]):
+        if ctx.limit(mc, i)["kind"] == "undecided":
             tally.skip(i)
         else:
             tally.add(i, i in failed)
@@ -369,6 +426,8 @@ def check_global(ctx: Context) -> Outcome:
                "converged": len(ms) - len(fails),
                "outcomes": {k: sum(C.outcome(m) == k for m in ms) for k in ("converged", "slow", "contact", "drop", "diverged")},
                "failed_with_negative_sqrt_argument": sum(C.infeasible(ms[i]) for i in fails),
+               "asymptotic_classes": {k: sum(ctx.limit(mc, i)["kind"] == k for i in range(len(ms)))
+                                      for k in ASYMPTOTIC_CLASSES},
                "paper_start": {"command": command(paper_start), "outcome": C.outcome(pm), "t_event_s": pm["t_event"],
                                "infeasible_time_s": pm["infeasible_time_s_1"] + pm["infeasible_time_s_2"]}}
     cands = ([paper_start] if not C.converged(pm) else []) + _sorted_candidates(space, U, scs, fails)
@@ -385,8 +444,8 @@ def check_global(ctx: Context) -> Outcome:
             else f"ends {C.outcome(pm)} at the {pm['t_event']:.3g}-s horizon")
     n_contact = details["outcomes"]["contact"]
     ev = (f"From {len(ms)} initial states (gaps 1-20 mm, velocities +-0.2 m/s, constant target 8-16 mm, "
-          f"{ctx.defaults_label}) {len(ms) - len(fails)} converge, {n_contact} hit the track and "
-          f"{len(fails) - n_contact} otherwise fail to converge. "
+          f"{ctx.defaults_label}) {len(ms) - len(fails)} tend to 0 (converged or converging), {n_contact} hit the track "
+          f"and {len(fails) - n_contact} otherwise do not tend to 0. "
           f"The paper's own start (20 mm at rest, constant 12-mm target) {ends}"
           + (f", after {infeasible_ms:.3g} ms with {ctx.infeasible_label}" if infeasible_ms > 0 else "")
           + (": the stability is not global." if fails or not C.converged(pm) else "."))

@@ -79,9 +79,10 @@ def register(subparsers) -> None:
     p.add_argument("--budget", type=int, default=None, metavar="N",
                    help="simulations per run, with --compare-falsifiers or --formula (default: 300; --formula 100)")
     p.add_argument("--long-factor", type=float, default=None, metavar="F",
-                   help="decide a slowly decaying run over F times its horizon instead of the default "
-                        "(verify/tolerances.py LONG_FACTOR: the paper states no rate, so this choice can change "
-                        "a verdict); a partial report (default: 16)")
+                   help="look at a slowly decaying run over F times its horizon instead of the default "
+                        "(verify/tolerances.py LONG_FACTOR): strength of evidence, how many converging runs are "
+                        "seen converged; a verdict on a limit reads the run's asymptotic class, not this horizon; "
+                        "a partial report (default: 16)")
     p.add_argument("--formula", metavar="STL", default=None,
                    help="falsify this formula over --space with --falsifier, see docs/verify-stl.md (default: none)")
     p.add_argument("--space", choices=sorted(SPACES), default=None,

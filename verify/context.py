@@ -4,6 +4,7 @@ behind the bounds, the output directory."""
 
 from __future__ import annotations
 
+import json
 from typing import Any
 
 import numpy as np
@@ -17,11 +18,12 @@ from . import checks as C
 from . import tolerances as T
 from .bounds import Tally
 from .corpus import corpus_points
-from .decision import FEASIBLE, _needs_long_look
+from .decision import FEASIBLE, _needs_long_look, limit_of_run
 from .evaluate import evaluate
 from .profiles import PROFILES, Profile
 from .robustness import space_monitors
 from .space import PAPER, THEOREM, Space, discrepancy
+from .trajectory_class import classify_scenario
 
 
 class Context:
@@ -41,6 +43,8 @@ class Context:
         self.engine = engine
         #: claim id -> the per-sample tallies its verdict rests on (verify.bounds)
         self.tallies: dict[str, list[Tally]] = {}
+        #: scenario (as JSON) -> its asymptotic class (verify.asymptotic.Classification)
+        self._classes: dict[str, Any] = {}
 
     # -- the law under test ----------------------------------------------------------------------
     @property
@@ -135,6 +139,23 @@ class Context:
                                              for i, t in zip(which, t_ends)])))
         _, ms = self.engine.points(rec["space"], rec["U"][list(which)], t_ends=list(t_ends))
         return {i: ms[k] for k, i in enumerate(which)}
+
+    def classify(self, sc: Scenario):
+        """The asymptotic class of ``sc`` over its own horizon (:mod:`verify.trajectory_class`),
+        simulated once per scenario and run."""
+        key = json.dumps(sc.to_dict(), sort_keys=True, default=str)
+        if key not in self._classes:
+            self.simulations += 1
+            self._classes[key] = classify_scenario(sc)[0]
+        return self._classes[key]
+
+    def limit(self, rec: dict, i: int) -> dict:
+        """What sample i of the Monte Carlo record ``rec`` says about lim e = 0
+        (:func:`verify.decision.limit_of_run`)."""
+        lim = rec.setdefault("limits", {})
+        if i not in lim:
+            lim[i] = limit_of_run(rec["scenarios"][i], rec["metrics"][i], rec["extended"].get(i), self.classify)
+        return lim[i]
 
     def tally(self, claim_id: str, rec: dict, population: str = "every sample of the space") -> Tally:
         """A new per-sample tally of ``claim_id`` over the Monte Carlo record ``rec``."""

@@ -12,7 +12,6 @@ from maglev.params import Scenario
 from maglev.simulate import simulate
 
 from . import checks as C
-from . import tolerances as T
 from .commands import command
 from .confirm import confirm, evidence_numbers, plot, public
 from .context import Context
@@ -55,8 +54,8 @@ def _counterexample(ctx: Context, claim_id: str, space: Space | None, candidates
             "note": "no candidate confirmed by the oracle: not reported as a counterexample"} if tried else None
 
 
-#: A not-converging counterexample is also run over these multiples of its own horizon: what the
-#: decision rule (T.LONG_FACTOR) could not see. Reported beside it; never part of the verdict.
+#: A not-converging counterexample (classified persistent or diverging) is also run by the
+#: kernel over these multiples of its own horizon: a check of its class, reported beside it.
 LONGER_LOOK = (4.0, 16.0)
 
 
@@ -74,20 +73,23 @@ def _longer_look(ctx: Context, sc: Scenario) -> list[dict[str, Any]]:
 
 
 def longer_look_sentence(cex: dict | None) -> str:
-    """The evidence's sentence on a counterexample's longer look ("" without one)."""
-    look = (cex or {}).get("longer_look")
-    if not look or not cex.get("command"):
+    """The evidence's sentences on a not-converging counterexample: its asymptotic class, and
+    the longer look that checks it ("" without one)."""
+    if not cex or not cex.get("command"):
         return ""
+    cls = ((cex.get("limit") or {}).get("classification") or {})
+    out = f" The counterexample is classified {cls['kind']}: {cls['reason']}." if cls else ""
+    look = cex.get("longer_look")
+    if not look:
+        return out
     parts = ", ".join(f"{r['tail_error_m']:.2g} m at {r['t_end_s']:g} s" if r["status"] == "ok"
                       else f"{r['status']} at {r['t_end_s']:g} s" for r in look)
     first = next((r for r in look if r["converged"]), None)
-    tail = (f": it does converge, by {first['t_end_s']:g} s, so it refutes the claim only within the decision "
-            f"horizon of {T.LONG_FACTOR:g}x (verify/tolerances.py LONG_FACTOR; --long-factor)" if first else
+    tail = (f": it converges by {first['t_end_s']:g} s, against its class (reported as found)" if first else
             ": it has not converged there either")
     factors = " and ".join(f"{r['factor']:g}x" for r in look)
     how = "error-controlled" if all(r["error_controlled"] for r in look) else "NOT error-controlled"
-    return (f" The counterexample over {factors} its own horizon (kernel only, {how}): tail error "
-            f"{parts}{tail}.")
+    return out + (f" Over {factors} its own horizon (kernel only, {how}): tail error {parts}{tail}.")
 
 
 def _reduced_candidates(ctx: Context, space: Space, U, idx, fails, k: int = 3) -> tuple[list[Scenario], list[dict]]:

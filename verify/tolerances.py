@@ -29,22 +29,21 @@ TAIL_WINDOW_S = 1.0
 HORIZON_S = 20.0
 
 #: A trajectory above TOL_ERROR_M at HORIZON_S is re-run over EXTENDED_FACTOR times the horizon
-#: before its error counts as "does not tend to 0" (slow but converging runs are not failures).
+#: (a first longer look; slow but converging runs are not failures).
 EXTENDED_FACTOR = 4.0
-
-#: A trajectory still above TOL_ERROR_M at the extended horizon counts as "still tending to 0"
-#: (the theorem states no rate) when its tail error there is at most this fraction of the one at
-#: the horizon; otherwise it counts as not converging.
+#: A trajectory still above TOL_ERROR_M at the extended horizon counts as ``converging`` (the
+#: theorem states no rate) when its tail error there is at most this fraction of the one at the
+#: horizon, at the rate the two give; otherwise its recorded signals are classified
+#: (verify/asymptotic.py).
 SLOW_DECAY = 0.5
-
 #: A run that is still above TOL_ERROR_M at the extended horizon, whose error fell there but by
-#: less than SLOW_DECAY, is re-run once more over LONG_FACTOR times the horizon and decided there
-#: by the same two tests (converged, or error at most SLOW_DECAY of the one at the horizon). A
-#: finite run cannot refute an asymptotic claim by being slow: the thorough profile met a run
-#: (varpi_1 = 0.012, lambda = 607: zeta_hat climbing at ~200 kg/s towards 27 000 kg) whose error
-#: went from 0.29 to 0.17 mm between 20 and 80 s and which the one-stage rule called
-#: not converging. A run whose error does not fall at all over the extended horizon (a periodic
-#: residual, say) is still decided at the extended horizon.
+#: less than SLOW_DECAY, is re-run once more over LONG_FACTOR times the horizon (the long look).
+#: This is strength of evidence, never a verdict: a longer look moves runs from ``converging``
+#: (a measured decay, or V falling with a bounded integral of k s^2) to ``converged``; a claim
+#: about lim e = 0 is refuted only by a run classified persistent, diverging or stopped
+#: (docs/verify.md, "Verdicts on limits"). The thorough profile met a run (varpi_1 = 0.012,
+#: lambda = 607: zeta_hat climbing at ~200 kg/s towards 27 000 kg) whose error went from 0.29 to
+#: 0.17 mm between 20 and 80 s.
 LONG_FACTOR = 16.0
 
 #: zeta_hat "converged" to zeta = M/varpi: relative error at the end of the horizon.
@@ -130,7 +129,8 @@ CONFIRM_ZETA_REL = 1.0e-5
 
 
 #: The choices a user may change for one run (verify --long-factor): name -> (least, largest).
-#: LONG_FACTOR decides verdicts on slow adaptation (the paper states no rate), so it is offered.
+#: LONG_FACTOR sets how long the last look at a slow run is: how many converging runs are seen
+#: converged (the verdicts do not depend on it), so it is offered.
 OVERRIDABLE = {"LONG_FACTOR": (EXTENDED_FACTOR, 4096.0)}
 
 

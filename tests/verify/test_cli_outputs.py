@@ -64,7 +64,7 @@ def test_another_long_factor_is_a_partial_report_that_says_so(tmp_path, monkeypa
     assert doc["partial"] is True and doc["selection"] == {"only": [ONE], "long_factor": 64.0}
     assert doc["tolerances"]["LONG_FACTOR"] == 64.0
     md = (out / "claims.md").read_text()
-    assert "--long-factor 64" in md and "decided over 64x their horizon" in md
+    assert "--long-factor 64" in md and "looked at over 64x their horizon" in md and "decision horizon" not in md
     # the default factor, given explicitly, is the default report
     assert main(["verify", "--only", ONE, "--long-factor", str(before), "-q"]) == 0
     assert (tmp_path / "results" / "verify" / f"partial-only-{ONE}" / "claims.json").exists()

@@ -51,9 +51,13 @@ def test_the_longer_look_sentence_says_whether_the_counterexample_converges():
                                                  "tail_error_m": tail, "converged": ok, "error_controlled": True}
     slow = {"command": "maglev-ftc simulate", "longer_look": [row(4, 1.8e-4, False), row(16, 4e-11)]}
     s = longer_look_sentence(slow)
-    assert "0.00018 m at 1280 s, 4e-11 m at 5120 s" in s and "it does converge, by 5120 s" in s
+    assert "0.00018 m at 1280 s, 4e-11 m at 5120 s" in s and "converges by 5120 s, against its class" in s
+    assert "decision horizon" not in s
     stuck = {"command": "maglev-ftc simulate", "longer_look": [row(4, 1e-5, False), row(16, 1e-5, False)]}
     assert "has not converged there either" in longer_look_sentence(stuck)
     stopped = {"command": "x", "longer_look": [row(4, float("nan"), False, "contact"), row(16, 1e-5, False)]}
     assert "contact at 1280 s" in longer_look_sentence(stopped)
     assert longer_look_sentence(None) == "" and longer_look_sentence({"command": None, "longer_look": None}) == ""
+    classified = {"command": "x", "limit": {"classification": {"kind": "persistent", "reason": "periodic, amplitude 1.2e-06 m"}},
+                  "longer_look": [row(4, 1.2e-6, False), row(16, 1.2e-6, False)]}
+    assert "classified persistent: periodic, amplitude 1.2e-06 m" in longer_look_sentence(classified)
