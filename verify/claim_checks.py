@@ -15,6 +15,7 @@ from maglev.presets import REALISTIC, apply_preset
 from maglev.simulate import simulate
 
 from . import checks as C
+from . import proof
 from . import tolerances as T
 from .commands import command
 from .context import Context
@@ -354,7 +355,18 @@ def check_lyapunov(ctx: Context) -> Outcome:
         cands, deps = _reduced_candidates(ctx, THEOREM, U, infeasible_rise, lambda m, sc: C.lyapunov_margin(m) < 0)
         cex = _counterexample(ctx, "lyapunov-decrease", THEOREM, cands, "v-increase",
                               "V rises where the sqrt argument of eq (20) is negative; reduced towards Section 5", deps)
-    ev = (f"V (eq 23) rose by more than {T.TOL_V_INCREASE:g} inside a constant-fault segment in {len(rise)}/{n} "
+    # The verdict rests on the identity; the sampled runs check the implementation against it.
+    sym = proof.summary()
+    details["symbolic"] = sym
+    if not sym["identity_holds_where_feasible"]:
+        verdict, cex = "falsified", None
+    ev = ("Symbolically (sympy, verify/proof.py): along eq (12) under (20)-(21), dV/dt + k(s1^2 + s2^2) is "
+          + ("identically 0 where the square-root argument is >= 0" if sym["identity_holds_where_feasible"] else
+             f"NOT 0 where the square-root argument is >= 0: {sym['dV/dt + k sum s_j^2 where the square-root argument >= 0']}")
+          + "; where it is negative (i_j = 0) it is sum_j (varpi_j/M_j) zeta_hat_j s_j gamma_j, positive wherever "
+          "s_j < 0 there (zeta_hat_j gamma_j < 0): V can rise only with the law infeasible. The sampled runs check "
+          "the implementation: "
+          f"V (eq 23) rose by more than {T.TOL_V_INCREASE:g} inside a constant-fault segment in {len(rise)}/{n} "
           f"sampled trajectories, {len(rise_feasible)} of them with a real-valued law throughout; "
           f"largest rise on a feasible run {details['largest_rise_feasible_run']:.3g}."
           + (f" The oracle does not confirm the rise on a feasible run (kernel-only, so not counted in the verdict; "

@@ -37,6 +37,7 @@ from maglev.params import Scenario
 
 from .commands import _fmt, command
 from .falsify import FormulaMargin, SearchReport, falsify
+from .requirements import REQUIREMENTS, formula_reading, requirement_formulas
 from .space import SPACES, Dim, Space
 
 __all__ = ["COMPARED", "LABELS", "Target", "targets", "restricted", "compare", "markdown", "write",
@@ -78,8 +79,6 @@ def restricted(space: Space, fixed: dict | None) -> Space:
 
 def targets(only: Sequence[str] | None = None) -> list[Target]:
     """Every claim formula that has a space, in registry order (``only``: those claim ids)."""
-    from .requirements import REQUIREMENTS, requirement_formulas
-
     out = []
     for cid, req in REQUIREMENTS.items():
         if req.space is None or (only is not None and cid not in only):
@@ -123,7 +122,9 @@ def _row(target: Target, falsifier: str, rep: SearchReport, confirmed: list[bool
     s = rep.summary()
     n = len(rep.runs)
     sims = [r.sims_to_falsify for r in rep.runs if r.falsified]
+    reads_as, why = formula_reading(target.name)
     return {"claim": target.claim, "property": target.name, "formula": target.formula, "instance": target.instance,
+            "reads_as": reads_as, "reads_as_why": why,
             "falsifier": falsifier,
             "searcher": s["searcher"], "runs": n, "budget": rep.budget,
             "falsification_rate": s["falsification_rate"],
@@ -216,13 +217,17 @@ def markdown(doc: dict[str, Any]) -> str:
              "tighter ones: `verify.tolerances.CONFIRM_TOLERANCE_SCALES`, the record's `oracle.kernel_tolerance_scale`), "
              "**sims** the median number of simulations to falsify (over the "
              "falsified runs), **best** the least robustness any run found.", "",
-             "How to read it beside `claims.md`: a formula is the claim's requirement on one trace, up to the "
-             "horizon of its space. The claim's check says more than one trace can: it decides a slow decay over 4x "
-             "and 16x the horizon and counts a stop (contact, drop) against the premise 'in the gap'. So a formula "
-             "falsified here at the horizon (a premised convergence formula, say) is what that formula says, not a "
-             "new verdict; the verdicts are in `claims.md`.", ""]
-    head = "| property | instance | " + " | ".join(f"{doc['labels'][f]}: FR / conf / sims / best" for f in falsifiers) + " |"
-    sep = "|---|---|" + "---|" * len(falsifiers)
+             "How to read it beside `claims.md`: each row says what its formula is to its claim (**reads as**). "
+             "*the claim*: a property of every instant of the horizon, or a time the paper itself gives; one "
+             "violating trace refutes the claim. *bounded proxy*: the claim is about a limit (lim e = 0) and the "
+             "formula asks |e| <= TOL_ERROR_M over the last window of the space's horizon; a run that converges "
+             "slowly violates the proxy and not the claim, and a stop violates the premise 'in the gap', which no "
+             "formula here states. `claims.md` judges a limit by each run's asymptotic class (docs/verify.md, "
+             "\"Verdicts on limits\"): a proxy falsified here beside a claim that holds there is no contradiction, "
+             "and the row says why. The verdicts are in `claims.md`.", ""]
+    head = ("| property | instance | reads as | " + " | ".join(f"{doc['labels'][f]}: FR / conf / sims / best" for f in falsifiers)
+            + " |")
+    sep = "|---|---|---|" + "---|" * len(falsifiers)
 
     def table(props):
         out = [head, sep]
@@ -233,7 +238,8 @@ def markdown(doc: dict[str, Any]) -> str:
                 r = rs.get(f)
                 cells.append("-" if r is None else f"{r['falsification_rate']:.1f} / {r['confirmed_rate']:.1f} / "
                              f"{_num(r['median_simulations_to_falsify'], 'g')} / {_num(r['best_robustness'])}")
-            out.append(f"| `{p}` | {by_prop[p][0]['instance']} | " + " | ".join(cells) + " |")
+            kind, why = formula_reading(p)
+            out.append(f"| `{p}` | {by_prop[p][0]['instance']} | {kind}: {why} | " + " | ".join(cells) + " |")
         return out
 
     order = list(by_prop)

@@ -53,6 +53,9 @@ def _requirement_cell(c: dict) -> str:
         tail = (f" ({stat['negative']}/{stat['samples']} samples negative, min {_num(stat['min'])})" if stat else "")
         if ex.get(name):
             tail += " (robustness " + ", ".join(f"{_num(r['robustness'])} on {r['on']}" for r in ex[name]) + ")"
+        reading = (req.get("readings") or {}).get(name)
+        if reading:
+            tail += f" [{reading['reads_as']}]"
         parts.append(f"{head}`{_cell(text)}`{tail}")
     if req.get("space"):
         fixed = f", {req['fixed']}" if req.get("fixed") else ""
@@ -88,9 +91,14 @@ def markdown(doc: dict) -> str:
              "trajectory that agrees with the kernel's); "
              "`not-reproduced` (a figure the paper reports that the simulation does not give). "
              "*Applies to*: the paper's law only (`paper-law`), any law (`any`), laws with an adaptive "
-             "estimate (`estimate`).", "",
+             "estimate (`estimate`). A claim about a limit (lim e = 0) is judged by each run's asymptotic class "
+             "(verify/asymptotic.py): it is `falsified` only by a run, confirmed by the oracle, that keeps a "
+             "persistent residual or diverges within the claim's premises; a run that converges slowly holds, "
+             "with its rate (docs/verify.md, \"Verdicts on limits\").", "",
              "The requirement column is the claim's Signal Temporal Logic formula over the recorded signals "
-             "(verify/claims.py REQUIREMENTS; semantics and constants in docs/verify-stl.md); its robustness is what "
+             "(verify/requirements.py REQUIREMENTS; semantics and constants in docs/verify-stl.md), marked "
+             "[the claim] (a property of every instant, or a time the paper gives) or [bounded proxy] (|e| at the "
+             "space's horizon standing for a limit: a slow run violates it and not the claim); its robustness is what "
              "the falsifiers optimise, and, where the claim has a space, how many Monte Carlo samples have a negative "
              "one; where it is checked on the paper's experiments, its robustness on each trajectory the check "
              "simulates (the kernel's monitors; negative: the formula is violated there).", "",

@@ -145,3 +145,54 @@ def space_formulas(space_name: str) -> dict[str, str]:
             out.update(requirement_formulas(cid))
     return out
 
+
+
+# ---------------------------------------------------------------------------------------------
+# What each formula is to its claim
+# ---------------------------------------------------------------------------------------------
+#
+# A formula over one finite trace either IS the claim (a property of every instant of the horizon,
+# or a time the paper itself gives: one violating trace refutes the claim) or a BOUNDED PROXY of it
+# (the claim is about a limit, and the formula asks |e| <= TOL_ERROR_M over the last window of the
+# space's horizon: a run that converges slowly violates the proxy and not the claim, which the
+# check judges by the run's asymptotic class, verify/asymptotic.py).
+
+THE_CLAIM = "the claim"
+PROXY = "bounded proxy"
+
+_LIMIT_PROXY = ("|e| <= TOL_ERROR_M over the last window of the space's horizon stands for lim e = 0 (eq 22): a "
+                "slow run violates it and not the claim, which claims.md judges by each run's asymptotic class")
+_PREMISED_PROXY = (_LIMIT_PROXY + "; the antecedent is the premise 'feasible' (the premise 'in the gap' is not a "
+                   "formula: a stop falsifies this row and violates a premise in claims.md)")
+_READINGS: dict[str, tuple[str, str]] = {
+    "lyapunov-decrease": (THE_CLAIM, "V non-increasing at every instant, as eq (25) states it without its premise: "
+                                     "the rises are where the sqrt argument is < 0, so claims.md holds it under the "
+                                     "premise 'feasible'"),
+    "lyapunov-decrease/premised": (THE_CLAIM, "the same, where the law is feasible throughout (the premise claims.md names)"),
+    "sqrt-feasibility": (THE_CLAIM, "the square root's argument >= 0 at every instant"),
+    "adaptation-estimate": (PROXY, "zeta_hat within TOL_ZETA_REL of M/varpi at the horizon stands for its limit; "
+                                   "claims.md re-runs slow estimates over a longer horizon"),
+    "exp1-liftoff": (THE_CLAIM, "the paper's own time (within 0.5 s) and 'without overshooting' are the claim; its "
+                                "last conjunct is a bounded proxy of 'the error tends to 0'"),
+    "exp1-fault/proposed, Experiment 1 case 2": (THE_CLAIM, "'about 5.5 %' is the claim; the last conjunct is a "
+                                                            "bounded proxy of 'tending to 0'"),
+    "exp1-fault/passive, Experiment 1 case 2": (THE_CLAIM, "'about 9.0 %' after the fault"),
+    "exp2-tracking/proposed, Experiment 2 case 1": (THE_CLAIM, "the paper's own time: within 1.1 s of the command"),
+    "exp2-tracking/proposed, Experiment 2 case 2": (THE_CLAIM, "'about 7.1 %' and the paper's own time, 'basically "
+                                                               "tending to 0 at 9 s'"),
+    "exp2-tracking/passive, Experiment 2 case 2": (THE_CLAIM, "'about 7.8 %' after the fault"),
+    "realistic-model": (PROXY, "|e| within the noise-level tolerance at the horizon stands for 'can compensate in "
+                               "practice'"),
+    "passive-kf-baseline": (THE_CLAIM, "'maintain the suspension state' after the fault, at every instant of the horizon"),
+}
+
+
+def formula_reading(name: str) -> tuple[str, str]:
+    """Whether the formula ``name`` (as :func:`requirement_formulas` names it) is its claim or a
+    bounded proxy of it, and why in one clause."""
+    if name in _READINGS:
+        return _READINGS[name]
+    cid, _, part = name.partition("/")
+    if REQUIREMENTS[cid].formula == _CONV:  # the convergence claims: theorem, both sides, gains, global, full model
+        return PROXY, (_PREMISED_PROXY if part == "premised" else _LIMIT_PROXY)
+    raise KeyError(f"no reading registered for formula {name!r}")

@@ -11,7 +11,7 @@ from maglev.simulate import simulate
 
 from .commands import command
 from .falsify import FormulaMargin
-from .requirements import REQUIREMENTS, requirement_formulas, space_formulas
+from .requirements import REQUIREMENTS, formula_reading, requirement_formulas, space_formulas
 from .stl import Monitors, ROBUSTNESS_PREFIX, parse, robustness_key, signals_of
 
 
@@ -46,6 +46,7 @@ def requirement_row(claim_id: str, ctx: "Context | None" = None) -> dict[str, An
         return {"formulas": {}, "note": "no requirement registered"}
     row: dict[str, Any] = {"formulas": requirement_formulas(claim_id), "space": req.space, "fixed": req.fixed,
                            "note": req.note}
+    row["readings"] = {name: dict(zip(("reads_as", "why"), formula_reading(name))) for name in row["formulas"]}
     key = (req.space, getattr(ctx, "controller", "adaptive"))
     if ctx is not None and key in ctx._mc:
         mc = ctx._mc[key]
