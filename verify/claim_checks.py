@@ -21,14 +21,14 @@ from .commands import command
 from .context import Context
 from .counterexamples import (_counterexample, _distance_to_paper, _reduced_candidates, _sorted_candidates,
                               longer_look_sentence, unconstrained)
-from .asymptotic import CLASSES as ASYMPTOTIC_CLASSES
+from maglev.asymptotic import CLASSES as ASYMPTOTIC_CLASSES
 from .decision import (FEASIBLE, IN_GAP, TENDS_TO_ZERO, Outcome, _final_convergence, _longer, _needs_long_look,
                        limit_of_run, premise_verdict)
 from .evaluate import evaluate
 from .falsify import falsify, hypothesis_search
 from .robustness import formula_margin
 from .space import FULL, GLOBAL, PAPER, THEOREM, Space
-from .trajectory_class import classify_scenario
+from maglev.asymptotic import classify_scenario
 
 
 # ---------------------------------------------------------------------------------------------
@@ -122,7 +122,7 @@ def _convergence_over(ctx: Context, claim_id: str, space: Space, select=None, se
         ctx.simulations += rep.summary()["simulations_total"]
         details["falsification"] = rep.summary()
         details["falsification"]["margin"] = ("premised: < 0 only for a feasible, in-gap trajectory classified "
-                                               "persistent or diverging (verify/asymptotic.py)")
+                                               "persistent or diverging (maglev/asymptotic.py)")
         # The formula as stated, without the implicit premises, at the horizon (ARCH-COMP's usual setting):
         # a bounded proxy of the claim (|e| at one horizon), reported beside it.
         raw = falsify(space, formula_margin(claim_id), ctx.profile.de_runs,
@@ -200,7 +200,7 @@ def _convergence_over(ctx: Context, claim_id: str, space: Space, select=None, se
           f"{by_how['at the horizon']} reach |e| <= {T.TOL_ERROR_M:g} m over the last {T.TAIL_WINDOW_S:g} s of the "
           f"horizon, {by_how['extended']} within {T.EXTENDED_FACTOR:g}x it, {by_how['long']} within "
           f"{T.LONG_FACTOR:g}x it, {by_how['converging']} are still converging at their last look "
-          f"(verify/asymptotic.py: a decaying envelope, or V falling with a bounded integral of k s^2)"
+          f"(maglev/asymptotic.py: a decaying envelope, or V falling with a bounded integral of k s^2)"
           + slowest_sentence(details) + "; "
           f"not tending to 0: {len(fail_infeasible)} with {ctx.infeasible_label}, {len(fail_stop)} stopped "
           f"(contact/drop/no lift-off) while feasible, {len(fail_premises)} meeting both implicit premises"
@@ -226,8 +226,9 @@ def slowest_sentence(details: dict) -> str:
     s, late = details.get("slowest_converging"), details.get("latest_converged")
     parts = []
     if s is not None:
-        parts.append(f"slowest still converging: decay rate {s['rate_per_s']:.2g} 1/s at {s['limit']['horizon_s']:g} s, "
-                     f"extrapolated to reach {T.TOL_ERROR_M:g} m at t = {s['time_to_tolerance_s']:.3g} s")
+        parts.append(f"slowest still converging: at its last look ({s['limit']['horizon_s']:g} s) the error envelope "
+                     f"decays at {s['rate_per_s']:.2g} 1/s, which extrapolates to {T.TOL_ERROR_M:g} m at "
+                     f"t = {s['time_to_tolerance_s']:.3g} s (an extrapolation; a longer look, --long-factor, measures it)")
     if late is not None:
         parts.append(f"latest to converge: by {late['converged_by_s']:g} s")
     return f" ({'; '.join(parts)})" if parts else ""
@@ -277,7 +278,7 @@ def check_theorem1(ctx: Context) -> Outcome:
 def _premised_convergence_margin(m: dict, sc: Scenario) -> float:
     """>= 0 unless the trajectory meets both implicit premises and does not tend to 0: slow runs
     are re-run over the extended (and long) horizon and, still above the tolerance there,
-    classified (verify/asymptotic.py); only a persistent or diverging class is < 0."""
+    classified (maglev/asymptotic.py); only a persistent or diverging class is < 0."""
     if C.infeasible(m) or C.stopped(m) or C.converged(m):
         return 1.0
     long = _longer(sc, T.EXTENDED_FACTOR)
@@ -289,7 +290,7 @@ def _premised_convergence_margin(m: dict, sc: Scenario) -> float:
         return 1.0
     if _final_convergence(m, m2)[0]:
         return 0.5
-    cls = classify_scenario(long)[0]
+    cls = classify_scenario(long, T.TOL_ERROR_M)[0]
     if cls.kind in TENDS_TO_ZERO:
         return 0.25
     if not cls.refutes:  # undecided: neither a pass nor a counterexample
@@ -423,7 +424,7 @@ def check_global(ctx: Context) -> Outcome:
     space = ctx.space(GLOBAL)
     mc = ctx.monte_carlo(space)
     U, scs, ms, ext = mc["U"], mc["scenarios"], mc["metrics"], mc["extended"]
-    # asymptotic stability: a run fails only if it does not tend to 0 (verify/asymptotic.py)
+    # asymptotic stability: a run fails only if it does not tend to 0 (maglev/asymptotic.py)
     fails = [i for i in range(len(ms)) if ctx.limit(mc, i)["kind"] not in TENDS_TO_ZERO + ("undecided",)]
     tally = ctx.tally("global-stability", mc)
     failed = set(fails)

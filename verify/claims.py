@@ -7,7 +7,7 @@ rooms around it, one job each:
 * :mod:`verify.profiles` — how hard each check looks (quick, thorough, deep);
 * :mod:`verify.context` — what one run's checks share (the Monte Carlo of each space);
 * :mod:`verify.decision` — the verdicts and the rules that turn evidence into one;
-* :mod:`verify.asymptotic` — the asymptotic class of a trajectory (converged ... stopped);
+* :mod:`maglev.asymptotic` — the asymptotic class of a trajectory (converged ... stopped);
 * :mod:`verify.counterexamples` — candidates, reduction, oracle confirmation;
 * :mod:`verify.claim_checks` — the sixteen checks;
 * :mod:`verify.requirements` — each claim's STL requirement (text), :mod:`verify.robustness` —

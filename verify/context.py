@@ -23,7 +23,7 @@ from .evaluate import evaluate
 from .profiles import PROFILES, Profile
 from .robustness import space_monitors
 from .space import PAPER, THEOREM, Space, discrepancy
-from .trajectory_class import classify_scenario
+from maglev.asymptotic import classify_scenario
 
 
 class Context:
@@ -43,7 +43,7 @@ class Context:
         self.engine = engine
         #: claim id -> the per-sample tallies its verdict rests on (verify.bounds)
         self.tallies: dict[str, list[Tally]] = {}
-        #: scenario (as JSON) -> its asymptotic class (verify.asymptotic.Classification)
+        #: scenario (as JSON) -> its asymptotic class (maglev.asymptotic.Classification)
         self._classes: dict[str, Any] = {}
 
     # -- the law under test ----------------------------------------------------------------------
@@ -141,12 +141,12 @@ class Context:
         return {i: ms[k] for k, i in enumerate(which)}
 
     def classify(self, sc: Scenario):
-        """The asymptotic class of ``sc`` over its own horizon (:mod:`verify.trajectory_class`),
+        """The asymptotic class of ``sc`` over its own horizon (:func:`maglev.asymptotic.classify_scenario`),
         simulated once per scenario and run."""
         key = json.dumps(sc.to_dict(), sort_keys=True, default=str)
         if key not in self._classes:
             self.simulations += 1
-            self._classes[key] = classify_scenario(sc)[0]
+            self._classes[key] = classify_scenario(sc, T.TOL_ERROR_M)[0]
         return self._classes[key]
 
     def limit(self, rec: dict, i: int) -> dict:

@@ -9,7 +9,7 @@
 * ``not-reproduced`` — a figure the paper reports that the simulation does not give.
 
 For the asymptotic claims (eq 22: lim e = 0) a run that has not converged at its horizon is not a
-failure: it is re-run and classified by :mod:`verify.asymptotic`, and only a ``persistent``,
+failure: it is re-run and classified by :mod:`maglev.asymptotic`, and only a ``persistent``,
 ``diverging`` or ``stopped`` class counts against the claim (docs/verify.md, "Verdicts on limits").
 """
 
@@ -88,19 +88,19 @@ def two_point_decay(m: dict, m_ext: dict, t0: float, t1: float) -> tuple[float, 
     return rate, t1 + max(0.0, math.log(e1 / T.TOL_ERROR_M)) / rate
 
 
-#: The classes of :mod:`verify.asymptotic` that satisfy an asymptotic claim.
+#: The classes of :mod:`maglev.asymptotic` that satisfy an asymptotic claim.
 TENDS_TO_ZERO = ("converged", "converging")
 
 
 def limit_of_run(sc: Scenario, m: dict, m_ext: dict | None, classify) -> dict[str, Any]:
-    """What one sampled run says about lim e = 0, as a class of :mod:`verify.asymptotic` with
+    """What one sampled run says about lim e = 0, as a class of :mod:`maglev.asymptotic` with
     the deciding horizon and, for ``converging``, the measured rate and the extrapolated time to
     the tolerance.
 
     Converged at the horizon, or at the extended look (EXTENDED_FACTOR), or at the long look
     (LONG_FACTOR): ``converged``. Still above the tolerance there but its tail error fell to at
     most SLOW_DECAY of the one at the horizon: ``converging`` at the two-point rate. Otherwise
-    ``classify(scenario at the deciding horizon)`` (a :class:`verify.asymptotic.Classification`)
+    ``classify(scenario at the deciding horizon)`` (a :class:`maglev.asymptotic.Classification`)
     names it from the recorded signals. A stop or an undecided status is its own class. The look
     lengths only move runs between ``converging`` and ``converged``: the verdict reads the class."""
     t0 = sc.solver.t_end
@@ -121,7 +121,7 @@ def limit_of_run(sc: Scenario, m: dict, m_ext: dict | None, classify) -> dict[st
         return {"kind": "converging", "horizon_s": h, "how": "tail error falling between the looks",
                 "rate_per_s": rate, "time_to_tolerance_s": t_tol}
     cls = classify(_longer(sc, factor) if factor != 1.0 else sc)
-    out = {"kind": cls.kind, "horizon_s": h, "how": "classified from the recorded signals (verify/asymptotic.py)",
+    out = {"kind": cls.kind, "horizon_s": h, "how": "classified from the recorded signals (maglev/asymptotic.py)",
            "classification": cls.to_dict()}
     if cls.kind == "converging":
         out.update(rate_per_s=cls.rate_per_s, time_to_tolerance_s=cls.time_to_tolerance_s)

@@ -92,7 +92,7 @@ def markdown(doc: dict) -> str:
              "`not-reproduced` (a figure the paper reports that the simulation does not give). "
              "*Applies to*: the paper's law only (`paper-law`), any law (`any`), laws with an adaptive "
              "estimate (`estimate`). A claim about a limit (lim e = 0) is judged by each run's asymptotic class "
-             "(verify/asymptotic.py): it is `falsified` only by a run, confirmed by the oracle, that keeps a "
+             "(maglev/asymptotic.py): it is `falsified` only by a run, confirmed by the oracle, that keeps a "
              "persistent residual or diverges within the claim's premises; a run that converges slowly holds, "
              "with its rate (docs/verify.md, \"Verdicts on limits\").", "",
              "The requirement column is the claim's Signal Temporal Logic formula over the recorded signals "

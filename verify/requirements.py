@@ -155,7 +155,7 @@ def space_formulas(space_name: str) -> dict[str, str]:
 # or a time the paper itself gives: one violating trace refutes the claim) or a BOUNDED PROXY of it
 # (the claim is about a limit, and the formula asks |e| <= TOL_ERROR_M over the last window of the
 # space's horizon: a run that converges slowly violates the proxy and not the claim, which the
-# check judges by the run's asymptotic class, verify/asymptotic.py).
+# check judges by the run's asymptotic class, maglev/asymptotic.py).
 
 THE_CLAIM = "the claim"
 PROXY = "bounded proxy"

@@ -34,7 +34,7 @@ EXTENDED_FACTOR = 4.0
 #: A trajectory still above TOL_ERROR_M at the extended horizon counts as ``converging`` (the
 #: theorem states no rate) when its tail error there is at most this fraction of the one at the
 #: horizon, at the rate the two give; otherwise its recorded signals are classified
-#: (verify/asymptotic.py).
+#: (maglev/asymptotic.py).
 SLOW_DECAY = 0.5
 #: A run that is still above TOL_ERROR_M at the extended horizon, whose error fell there but by
 #: less than SLOW_DECAY, is re-run once more over LONG_FACTOR times the horizon (the long look).

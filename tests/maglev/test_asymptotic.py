@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 
-from verify.asymptotic import CLASSES, classify, horizon_only, lyapunov_evidence, residual_shape
+from maglev.asymptotic import CLASSES, classify, horizon_only, lyapunov_evidence, residual_shape
 
 TOL = 1e-6
 T = np.linspace(0.0, 20.0, 20001)
@@ -142,7 +142,33 @@ def test_residual_shape_of_a_sine_about_an_offset():
 
 
 def test_an_unknown_class_is_refused():
-    from verify.asymptotic import Classification
+    from maglev.asymptotic import Classification
 
     with pytest.raises(ValueError, match="kind"):
         Classification("slow", "")
+
+
+def test_on_the_kernel_a_fast_sine_on_the_full_model_keeps_a_periodic_residual():
+    """The full-model counterexample's kind of run: a 19-rad/s target the coil loop cannot follow
+    exactly leaves a residual of the reference's period (2 pi / omega), however long the run
+    (here ~5e-7 m without a fault: judged against a tolerance below it)."""
+    from maglev.asymptotic import classify_scenario
+    from maglev.experiments import experiment
+
+    omega = 18.94623234165867
+    sc = experiment(2, 2).with_updates({"model.plant": "full", "reference.omega": omega, "solver.t_end": 40.0,
+                                        "fault_left.kind": "none"})
+    c, m = classify_scenario(sc, 1e-8)
+    assert m["status"] == "ok"
+    assert c.kind == "persistent" and c.residual == "periodic", c.reason
+    assert c.period_s == pytest.approx(2 * math.pi / omega, rel=0.02)
+
+
+def test_on_the_kernel_the_papers_fault_case_converges_with_the_proofs_signals_clean():
+    from maglev.asymptotic import classify_scenario, windup
+    from maglev.experiments import experiment
+
+    c, m = classify_scenario(experiment(1, 2), TOL)
+    assert c.kind == "converged", c.reason
+    w = windup(experiment(1, 2))
+    assert w[1]["zeta_hat_end_kg"] == pytest.approx(700.0, rel=1e-3) and w[1]["zeta_kg"] == pytest.approx(700.0)

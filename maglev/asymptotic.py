@@ -18,8 +18,16 @@ reads a recorded trajectory and names what it shows, with the numbers behind the
 * ``undecided`` — the envelope trends, but neither clearly enough to name a class nor with the
   proof's signals to back it: a longer horizon is needed (or the integrator's budget ran out).
 
-Everything here is a pure function of arrays; :func:`verify.context.Context.classify` records
-the signals through :func:`maglev.simulate.simulate` and calls :func:`classify`.
+:func:`classify` and the helpers are pure functions of arrays. :func:`classify_scenario` records a
+scenario's signals through :func:`maglev.simulate.simulate` and classifies them: the segment
+judged starts at the scenario's last event (the end of the lift-off or the command, the last
+fault onset or the end of a ramp), because the claims are about what follows it and V (eq 23) is
+non-increasing only between fault events (ζ = M/ϖ jumps with ϖ). The proof's signals are passed
+for a law tagged ``lyapunov`` (the paper's: its s_j = c e_j + ė_j, its k, its V, its square-root
+argument), with ė_j = v_j − ẋ_d and ẋ_d the finite difference of the recorded x_d. A run whose law
+was infeasible anywhere gets no Lyapunov evidence (the recording could miss where), and neither
+does an intermittent fault (no segment without events). It lives in the core, beside the
+metrics, so that the claims (verify) and the studies (studies) classify alike.
 """
 
 from __future__ import annotations
@@ -29,6 +37,9 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
+
+from .params import Scenario
+from .simulate import simulate
 
 CLASSES = ("converged", "converging", "persistent", "diverging", "stopped", "undecided")
 #: the classes that refute an asymptotic claim (within its premises)
@@ -255,3 +266,74 @@ def horizon_only(t: np.ndarray, e: np.ndarray, tol: float, not_converged: str = 
     nothing else (every run above it gets the class ``not_converged``)."""
     last = float(np.max(np.abs(np.asarray(e, float).reshape(len(t), -1)[-1])))
     return Classification("converged" if last <= tol else not_converged, "error at the horizon")
+
+
+# ---------------------------------------------------------------------------------------------
+# On a scenario
+# ---------------------------------------------------------------------------------------------
+
+
+def _was_infeasible(m: dict[str, Any]) -> bool:
+    """Did the law have no value (its feasibility margin < 0) at any time of the run?"""
+    margin = min(m.get("min_feasibility_margin_1", math.nan), m.get("min_feasibility_margin_2", math.nan))
+    return (m.get("infeasible_time_s_1", 0.0) + m.get("infeasible_time_s_2", 0.0)) > 0.0 or margin < 0.0
+
+
+#: At most this many recorded rows per run (record_dt raised to t_end / MAX_ROWS if needed):
+#: 40 000 rows of 23 signals is 7 MB, and resolves a 0.33-s residual period (the full-model
+#: counterexample's 19 rad/s reference) with 40 samples per period over a 320-s run.
+MAX_ROWS = 40_000
+
+
+def last_event_time(sc: Scenario) -> float:
+    """When the scenario's last scheduled change ends: command (and lift-off), fault onsets, ramps."""
+    ref = sc.reference
+    t = ref.t_command + (0.0 if ref.kind == "step" else ref.liftoff_duration)
+    for f in (sc.fault_left, sc.fault_right):
+        if f.kind == "none":
+            continue
+        t = max(t, f.time + (f.duration if f.kind == "ramp" else 0.0))
+    return min(t, 0.5 * sc.solver.t_end) if t >= sc.solver.t_end else t
+
+
+def classify_scenario(sc: Scenario, tol: float) -> tuple[Classification, dict[str, Any]]:
+    """The class of ``sc`` over its own horizon, and the flat metrics of the recorded run."""
+    dt = max(sc.solver.record_dt, sc.solver.t_end / MAX_ROWS)
+    res = simulate(sc.with_updates({"solver.record_dt": dt}), record=True)
+    m = res.flat
+    s = res.signals
+    t = s["t"]
+    if m["status"] != "ok" or len(t) < 2:
+        return classify(t, np.zeros_like(t), tol, m["status"]), m
+    e = np.column_stack([s["z1"] - s["x_d"], s["z2"] - s["x_d"]])
+    proof: dict[str, Any] = {}
+    intermittent = "intermittent" in (sc.fault_left.kind, sc.fault_right.kind)
+    if "lyapunov" in res.scenario.law.tags and "V" in s and not intermittent and not _was_infeasible(m):
+        xd_dot = np.gradient(s["x_d"], t)
+        c = sc.gains.c
+        s1 = c * e[:, 0] + (s["v1"] - xd_dot)
+        s2 = c * e[:, 1] + (s["v2"] - xd_dot)
+        feasible = (s["sqrt_arg1"] >= 0) & (s["sqrt_arg2"] >= 0)
+        proof = {"V": s["V"], "s2_sum": s1 ** 2 + s2 ** 2, "k": sc.gains.k, "feasible": feasible}
+    return classify(t, e, tol, m["status"], t_from=last_event_time(sc), **proof), m
+
+
+def windup(sc: Scenario, res_signals: dict[str, np.ndarray] | None = None) -> dict[str, Any]:
+    """Adaptation wind-up on one run (eqs 20-21 with a unilateral actuator): per magnet, the time
+    the commanded force sat on its zero clip (the square-root argument < 0, or the current 0)
+    and how far zeta_hat grew meanwhile against its start and the true zeta = M/varpi."""
+    if res_signals is None:
+        dt = max(sc.solver.record_dt, sc.solver.t_end / MAX_ROWS)
+        res_signals = simulate(sc.with_updates({"solver.record_dt": dt}), record=True).signals
+    s = res_signals
+    t = s["t"]
+    out = {}
+    for j, f, mass in ((1, sc.fault_left, sc.plant.m1), (2, sc.fault_right, sc.plant.m2)):
+        clip = (s[f"i_cmd{j}"] <= 0.0)
+        dtv = np.diff(t, append=t[-1])
+        zh = s[f"zeta_hat{j}"]
+        w = f.degree if f.kind != "none" else 1.0
+        out[j] = {"time_on_zero_clip_s": float(np.sum(dtv[clip])),
+                  "zeta_hat_start_kg": float(zh[0]), "zeta_hat_max_kg": float(np.nanmax(zh)),
+                  "zeta_hat_end_kg": float(zh[-1]), "zeta_kg": mass / w if w > 0 else float("inf")}
+    return out
