@@ -191,14 +191,15 @@ def lyapunov_evidence(t: np.ndarray, V: np.ndarray, s2_sum: np.ndarray, k: float
 
 def classify(t: np.ndarray, e: np.ndarray, tol: float, status: str = "ok", *, t_from: float | None = None,
              V: np.ndarray | None = None, s2_sum: np.ndarray | None = None, k: float | None = None,
-             feasible: np.ndarray | None = None) -> Classification:
+             feasible: np.ndarray | None = None, lyapunov_from: float | None = None) -> Classification:
     """The asymptotic class of one trajectory.
 
     ``t`` [s] and ``e`` [m] (one error signal, or an (n, m) array of m magnets' errors) over the
     run; ``tol`` the claim's tolerance on |e| [m]; ``status`` the kernel's end status;
     ``t_from`` the start of the segment judged (the last fault event or command: the claim is
     about what follows it); ``V``, ``s2_sum`` (Σ_j s_j², 1/s² ... in V's units), ``k`` and
-    ``feasible`` (the law had a real value at each sample) the proof's signals, when known."""
+    ``feasible`` (the law had a real value at each sample) the proof's signals, when known, read
+    from ``lyapunov_from`` on (default: the segment's start) where it is later."""
     if status in STOPS:
         kind, premise = STOPS[status]
         return Classification(kind, f"the run ended in {status}", premise=premise)
@@ -225,9 +226,10 @@ def classify(t: np.ndarray, e: np.ndarray, tol: float, status: str = "ok", *, t_
     if last <= tol:
         return Classification("converged", f"envelope {last:.3g} m <= {tol:g} m over the last window", **common)
     lyap = None
-    if V is not None and s2_sum is not None and k is not None:
-        lyap = lyapunov_evidence(ts, np.asarray(V, float)[sel], np.asarray(s2_sum, float)[sel], k,
-                                 None if feasible is None else np.asarray(feasible)[sel])
+    lsel = sel if lyapunov_from is None else sel & (t >= lyapunov_from)
+    if V is not None and s2_sum is not None and k is not None and lsel.sum() >= 2 * N_WINDOWS:
+        lyap = lyapunov_evidence(t[lsel], np.asarray(V, float)[lsel], np.asarray(s2_sum, float)[lsel], k,
+                                 None if feasible is None else np.asarray(feasible)[lsel])
     ratio = last / first if first > 0 else math.inf
 
     def converging(why: str) -> Classification:
@@ -273,12 +275,6 @@ def horizon_only(t: np.ndarray, e: np.ndarray, tol: float, not_converged: str = 
 # ---------------------------------------------------------------------------------------------
 
 
-def _was_infeasible(m: dict[str, Any]) -> bool:
-    """Did the law have no value (its feasibility margin < 0) at any time of the run?"""
-    margin = min(m.get("min_feasibility_margin_1", math.nan), m.get("min_feasibility_margin_2", math.nan))
-    return (m.get("infeasible_time_s_1", 0.0) + m.get("infeasible_time_s_2", 0.0)) > 0.0 or margin < 0.0
-
-
 #: At most this many recorded rows per run (record_dt raised to t_end / MAX_ROWS if needed):
 #: 40 000 rows of 23 signals is 7 MB, and resolves a 0.33-s residual period (the full-model
 #: counterexample's 19 rad/s reference) with 40 samples per period over a 320-s run.
@@ -296,8 +292,9 @@ def last_event_time(sc: Scenario) -> float:
     return min(t, 0.5 * sc.solver.t_end) if t >= sc.solver.t_end else t
 
 
-def classify_scenario(sc: Scenario, tol: float) -> tuple[Classification, dict[str, Any]]:
-    """The class of ``sc`` over its own horizon, and the flat metrics of the recorded run."""
+def classify_scenario(sc: Scenario, tol: float, magnets: tuple[int, ...] = (1, 2)) -> tuple[Classification, dict[str, Any]]:
+    """The class of ``sc`` over its own horizon, and the flat metrics of the recorded run
+    (``magnets``: whose errors are judged, both by default; a study's threshold on magnet 1 judges 1)."""
     dt = max(sc.solver.record_dt, sc.solver.t_end / MAX_ROWS)
     res = simulate(sc.with_updates({"solver.record_dt": dt}), record=True)
     m = res.flat
@@ -305,16 +302,22 @@ def classify_scenario(sc: Scenario, tol: float) -> tuple[Classification, dict[st
     t = s["t"]
     if m["status"] != "ok" or len(t) < 2:
         return classify(t, np.zeros_like(t), tol, m["status"]), m
-    e = np.column_stack([s["z1"] - s["x_d"], s["z2"] - s["x_d"]])
+    e = np.column_stack([s[f"z{j}"] - s["x_d"] for j in magnets])
     proof: dict[str, Any] = {}
     intermittent = "intermittent" in (sc.fault_left.kind, sc.fault_right.kind)
-    if "lyapunov" in res.scenario.law.tags and "V" in s and not intermittent and not _was_infeasible(m):
+    if "lyapunov" in res.scenario.law.tags and "V" in s and not intermittent:
         xd_dot = np.gradient(s["x_d"], t)
         c = sc.gains.c
-        s1 = c * e[:, 0] + (s["v1"] - xd_dot)
-        s2 = c * e[:, 1] + (s["v2"] - xd_dot)
+        s1 = c * (s["z1"] - s["x_d"]) + (s["v1"] - xd_dot)
+        s2 = c * (s["z2"] - s["x_d"]) + (s["v2"] - xd_dot)
         feasible = (s["sqrt_arg1"] >= 0) & (s["sqrt_arg2"] >= 0)
-        proof = {"V": s["V"], "s2_sum": s1 ** 2 + s2 ** 2, "k": sc.gains.k, "feasible": feasible}
+        # eq (25) holds from the last recorded infeasible sample on (a wound-up run that left its
+        # clip); an infeasible moment between samples would show as a rise of V, which the
+        # evidence checks (V can rise only where the law is infeasible: verify/proof.py)
+        after = float(t[~feasible].max()) + 2.0 * dt if (~feasible).any() else None
+        proof = {"V": s["V"], "s2_sum": s1 ** 2 + s2 ** 2, "k": sc.gains.k, "feasible": feasible,
+                 "lyapunov_from": after}
+    m = {**m, "windup": windup(sc, s)}
     return classify(t, e, tol, m["status"], t_from=last_event_time(sc), **proof), m
 
 

@@ -161,7 +161,11 @@ def failure_boundary(spec: StudySpec, rows: Sequence[dict]) -> list[dict[str, An
             continue
         x = _num_values(sel, along)
         fail = np.array([is_failure(spec, r) for r in sel])
-        out.append({**key, "along": along, **_stump(x, fail, dim.log)})
+        kinds: dict[str, int] = {}
+        for r in sel:
+            if r.get("failure_kind"):
+                kinds[r["failure_kind"]] = kinds.get(r["failure_kind"], 0) + 1
+        out.append({**key, "along": along, **_stump(x, fail, dim.log), "failure_kinds": kinds})
     return out
 
 

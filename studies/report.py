@@ -14,6 +14,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from . import analysis as A
+from . import failures as F
 from .spec import Dimension, Figure, StudySpec, sample_seeds
 
 __all__ = ["write_outputs", "summarize", "render_readme", "draw_figures", "CHECK_SAMPLES"]
@@ -23,14 +24,40 @@ CHECK_SAMPLES = 4
 _STATUS_COLORS = {"ok": "tab:green", "contact": "tab:red", "drop": "tab:blue", "diverged": "tab:purple",
                   "step-limit": "tab:brown", "no-liftoff": "tab:olive", "law-nonfinite": "tab:gray",
                   "wall-limit": "tab:pink", "error": "black",
-                  "threshold": "tab:orange"}
+                  # an ok run above the failure threshold, by its kind (studies/failures.py)
+                  "slow convergence": "tab:orange", "persistent error": "gold", "diverging": "tab:purple",
+                  "threshold missed": "tab:cyan", "undecided": "tab:brown", "threshold": "tab:orange"}
 
 
 def _check_indices(n: int) -> list[int]:
     return sorted({int(round(k * (n - 1) / max(1, CHECK_SAMPLES - 1))) for k in range(CHECK_SAMPLES)}) if n else []
 
 
-def summarize(run, rows: Sequence[dict], csv_sha256: str) -> dict[str, Any]:
+def windup_summary(rows: Sequence[dict]) -> dict[str, Any] | None:
+    """Adaptation wind-up over the threshold failures that record it (studies/failures.py):
+    zeta_hat's largest value against the true zeta, the time on the zero clip, and the kinds
+    the same samples fail with under gains.adaptation = projection."""
+    sel = [r for r in rows if r.get("failure_kind") and isinstance(r.get("windup_zeta_hat_max_kg"), float)
+           and math.isfinite(r["windup_zeta_hat_max_kg"])]
+    if not sel:
+        return None
+    ratio = np.array([r["windup_zeta_hat_max_kg"] / r["windup_zeta_kg"] for r in sel])
+    clip = np.array([r["windup_zero_clip_s"] for r in sel])
+    zmax = np.array([r["windup_zeta_hat_max_kg"] for r in sel])
+    proj: dict[str, int] = {}
+    for r in sel:
+        k = r.get("kind_with_projection") or "-"
+        proj[k] = proj.get(k, 0) + 1
+    by_kind: dict[str, int] = {}
+    for r in sel:
+        by_kind[r["failure_kind"]] = by_kind.get(r["failure_kind"], 0) + 1
+    return {"n": len(sel), "kinds": by_kind, "zeta_hat_max_kg": [float(zmax.min()), float(np.median(zmax)), float(zmax.max())],
+            "zeta_hat_max_over_zeta": [float(ratio.min()), float(np.median(ratio)), float(ratio.max())],
+            "zero_clip_s": [float(clip.min()), float(np.median(clip)), float(clip.max())],
+            "with_projection": proj}
+
+
+def summarize(run, rows: Sequence[dict], csv_sha256: str, bisected: list | None = None) -> dict[str, Any]:
     from maglev.output import provenance
 
     spec: StudySpec = run.spec
@@ -53,7 +80,11 @@ def summarize(run, rows: Sequence[dict], csv_sha256: str) -> dict[str, Any]:
         "n_failures": len(failed),
         "quantiles_succeeded": A.quantiles(succeeded, spec.metrics),
         "quantiles_failed": A.quantiles(failed, spec.metrics),
+        "failure_kinds": F.counts(rows),
+        "failure_kind_rates": F.rates(rows),
         "failure_boundary": A.failure_boundary(spec, rows),
+        "failure_boundary_bisected": bisected,
+        "windup": windup_summary(rows),
         "rank_correlations": A.rank_correlations(spec, rows, spec.primary),
         "levels": levels,
         "sobol": A.sobol(spec, rows),
@@ -132,7 +163,9 @@ def _value_ticks(ax, dx: Dimension, dy: Dimension) -> None:
 def _outcome(spec: StudySpec, r) -> str:
     if r["status"] != "ok":
         return r["status"]
-    return "threshold" if A.is_failure(spec, r) else "ok"
+    if not A.is_failure(spec, r):
+        return "ok"
+    return r.get("failure_kind") or "threshold"  # "threshold": a samples.csv without the kind column
 
 
 def cell_values(spec, rows, ix, iy, shape: tuple[int, int], metric: str):
@@ -240,7 +273,9 @@ def _scatter(spec, rows, fig_spec: Figure, ax, plt):
         color = _STATUS_COLORS.get(name, "tab:gray")
         sel = outc == name
         if sel.any():
-            label = (f"ok but {spec.failure.metric} > {spec.failure.above:g}" if name == "threshold" else name)
+            label = (f"ok but {spec.failure.metric} > {spec.failure.above:g}" if name == "threshold" else
+                     f"{name} ({spec.failure.metric} > {spec.failure.above:g} at the horizon)"
+                     if name in ("slow convergence", "persistent error", "threshold missed") else name)
             ax.scatter(px[sel], py[sel], s=10 if len(rows) > 300 else 22, c=color, alpha=0.7,
                        label=f"{label} ({int(sel.sum())})", edgecolors="none")
     if lx:
@@ -306,6 +341,53 @@ def _key_of(entry: dict, names: Sequence[str]):
     return None, None
 
 
+def _kind_rates(rates: dict[str, dict[str, float]]) -> str:
+    """The README's clause on the measured envelope rates of the failures of each kind."""
+    parts = [f"{k}: error envelope decay rate {_g(r['min'], 3)}–{_g(r['max'], 3)} 1/s (median {_g(r['median'], 3)})"
+             for k, r in rates.items()]
+    return (" Measured over the second half of the horizon after the last event (maglev/asymptotic.py): "
+            + "; ".join(parts) + ".") if parts else ""
+
+
+def _bisected_lines(spec: StudySpec, s: dict[str, Any]) -> list[str]:
+    """The README's section on the boundary bisected between grid values, per failure kind."""
+    bis = s.get("failure_boundary_bisected")
+    if not bis:
+        return []
+    along, by = spec.boundary
+    lines = ["## Boundaries between grid points, by failure kind", "",
+             f"Each change of outcome (ok, or a failure kind) between two neighbouring grid values of `{along}` was "
+             f"bisected {spec.boundary_bisect} times (each probe simulated and given its kind as the samples are).", "",
+             "| " + " | ".join(f"`{b}`" for b in by) + f" | below | above | grid bracket | `{along}` boundary | resolution |",
+             "|" + "---|" * (len(by) + 5)]
+    for e in bis:
+        if "boundary" not in e:
+            continue
+        lines.append("| " + " | ".join(_g(e[b]) for b in by) + f" | {e['below']} | {e['above']} | "
+                     f"[{_g(e['grid_bracket'][0], 4)}, {_g(e['grid_bracket'][1], 4)}] | {_g(e['boundary'], 6)} | "
+                     f"{_g(e['resolution'], 2)} |")
+    return lines + [""]
+
+
+def _windup_lines(s: dict[str, Any]) -> list[str]:
+    w = s.get("windup")
+    if not w:
+        return []
+    zr, zm, cl = w["zeta_hat_max_over_zeta"], w["zeta_hat_max_kg"], w["zero_clip_s"]
+    return ["## Adaptation wind-up in the threshold failures", "",
+            f"Over the {w['n']} failed runs that ended ok ({', '.join(f'{v} {k}' for k, v in w['kinds'].items())}): "
+            f"zeta_hat reached {_g(zm[0], 3)}–{_g(zm[2], 3)} kg (median {_g(zm[1], 3)}), {_g(zr[0], 3)}–{_g(zr[2], 3)} "
+            f"times the true zeta = M/varpi (median {_g(zr[1], 3)}), while the commanded current sat on its zero clip "
+            f"for {_g(cl[0], 3)}–{_g(cl[2], 3)} s (median {_g(cl[1], 3)}). Eq (21) integrates lambda s gamma while "
+            "the square root of eq (20) has no real value and the magnet cannot be pulled; afterwards the wound-up "
+            "estimate holds the error near the plateau where zeta_hat gamma carries the weight (gamma small, "
+            "e ≈ -g_eq / (k c) at rest) and unwinds only at the rate eq (21) allows there: a property of eqs (20)-(21) "
+            "with a unilateral actuator that the paper does not discuss. The same samples with the law's projection "
+            "option "
+            "(gains.adaptation = projection: zeta_hat frozen while the law is infeasible; not the paper's law): "
+            + ", ".join(f"{v} {k}" for k, v in w["with_projection"].items()) + ".", ""]
+
+
 def render_readme(spec: StudySpec, s: dict[str, Any], command: str) -> str:
     n = s["n_samples"]
     c = {k: v for k, v in s["counts"].items() if v}
@@ -342,6 +424,10 @@ def render_readme(spec: StudySpec, s: dict[str, Any], command: str) -> str:
     nf = s["n_failures"]
     lines.append(f"- {n} samples: " + ", ".join(f"{v} {k}" for k, v in c.items())
                  + f"; {nf} failures by the definition above ({100.0 * nf / n:.1f} %)." if n else "- no samples.")
+    fk = s.get("failure_kinds")
+    if fk:
+        lines.append("- failures by kind (studies/failures.py): " + ", ".join(f"{v} {k}" for k, v in fk.items())
+                     + "." + _kind_rates(s.get("failure_kind_rates") or {}))
     fb = s.get("failure_boundary")
     if fb:
         along = spec.boundary[0]
@@ -350,6 +436,8 @@ def render_readme(spec: StudySpec, s: dict[str, Any], command: str) -> str:
             where = ""
             if by:
                 where = "at " + ", ".join(f"`{b}` = {_g(e[b])}" for b in by) + ": "
+            if e.get("failure_kinds"):
+                where += "(" + ", ".join(f"{v} {k}" for k, v in e["failure_kinds"].items()) + ") "
             if e["threshold"] is None:
                 lines.append(f"- {where}{e['direction']} ({e['n_fail']} of {e['n']} failed).")
             elif e["misclassified"] == 0:
@@ -413,6 +501,7 @@ def render_readme(spec: StudySpec, s: dict[str, Any], command: str) -> str:
         for f in spec.figures:
             lines.append(f"![{f.kind}]({f.filename})")
         lines.append("")
+    lines += _bisected_lines(spec, s) + _windup_lines(s)
     lines += ["Files: `summary.json` (counts, quantiles, boundary, indices, provenance); `samples.csv` "
               "(one row per sample; regenerate with the command above).", ""]
     return "\n".join(lines)
@@ -427,7 +516,18 @@ def write_outputs(run) -> dict[str, Any]:
     csv_path = out / "samples.csv"
     digest = hashlib.sha256(csv_path.read_bytes()).hexdigest()
     _, rows = read_samples(csv_path)
-    summary = summarize(run, rows, digest)
+    bisected = None
+    if run.spec.boundary is not None and run.spec.boundary_bisect:
+        base = run.spec.base_scenario()
+        along = run.spec.boundary[0]
+
+        def scenario_at(row: dict, x: float):
+            from .spec import updates_for
+
+            return base.with_updates(updates_for(run.spec, {**row, along: x}, int(row["seed"])))
+
+        bisected = F.bisect_boundaries(run.spec, rows, scenario_at, run.spec.boundary_bisect)
+    summary = summarize(run, rows, digest, bisected)
     write_json(out / "summary.json", summary)
     drawn = set(draw_figures(run.spec, rows, out))
     for old in out.glob("*.png"):  # figures an earlier version of the spec drew

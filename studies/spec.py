@@ -39,6 +39,7 @@ Sobol sensitivity indices. Format (every key but ``question`` and ``dimensions``
     [boundary]                         # estimate the fail/ok threshold of `along` per value of `by`
     along = "fault_left.degree"
     by = ["gains.lam"]                 # zero or more dimensions to group by
+    bisect = 6                         # optional: bisect each transition between grid values 6 times
 
     [[figures]]
     kind = "heatmap"                   # heatmap (x, y, metric) | cdf (metric, group) | failure-scatter (x, y)
@@ -227,6 +228,9 @@ class StudySpec:
     primary: str
     failure: Failure = field(default_factory=Failure)
     boundary: tuple[str, tuple[str, ...]] | None = None
+    #: bisection steps on each transition of the boundary between two grid values (0: none):
+    #: the boundary then resolves (grid step) / 2^bisect, per failure kind (studies/failures.py)
+    boundary_bisect: int = 0
     figures: tuple[Figure, ...] = ()
     sobol_metrics: tuple[str, ...] = ()
     description: str = ""
@@ -558,8 +562,12 @@ def parse_spec(doc: dict[str, Any], default_name: str = "study", source: str = "
 
     bt = _table("boundary", doc.get("boundary", {})) if "boundary" in doc else None
     boundary = None
+    bisect = 0
     if bt is not None:
-        _unknown("boundary", bt, {"along", "by"})
+        _unknown("boundary", bt, {"along", "by", "bisect"})
+        bisect = bt.get("bisect", 0)
+        if isinstance(bisect, bool) or not isinstance(bisect, int) or not 0 <= bisect <= 20:
+            raise SpecError("boundary.bisect", f"must be an integer number of bisection steps in [0, 20], got {bisect!r}")
         along, by = bt.get("along"), bt.get("by", [])
         by = [by] if isinstance(by, str) else by
         if along not in names:
@@ -630,7 +638,7 @@ def parse_spec(doc: dict[str, Any], default_name: str = "study", source: str = "
 
     spec = StudySpec(name=name, question=question.strip(), base=dict(base_upd), preset=preset, dimensions=dims,
                      sampler=sampler, metrics=tuple(metrics), primary=primary, failure=failure,
-                     boundary=boundary, figures=tuple(figures), sobol_metrics=sobol_metrics,
+                     boundary=boundary, boundary_bisect=bisect, figures=tuple(figures), sobol_metrics=sobol_metrics,
                      description=description.strip(), source=source)
     if kind == "grid" and spec.n_samples() < 1:
         raise SpecError("dimensions", "the grid is empty")

@@ -43,6 +43,7 @@ from maglev.params import ParameterError, Scenario
 
 from .runner import (ERROR_STATUS, _bar, _evaluate_chunk, connect_dask, default_chunk_size, error_message,
                      map_chunks, n_jobs_note, progress_enabled, resolve_n_jobs)
+from . import failures
 from .spec import StudySpec, design, sample_seeds, updates_for
 
 __all__ = ["StudyError", "StudyRun", "run_study", "columns_of", "read_samples", "default_out_dir",
@@ -608,9 +609,8 @@ def _run_connected(spec, out, n_jobs, resume, backend, chunk_size, progress, ana
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - t0
-    header = _csv_lines([columns_of(spec)])
     body = "".join(done[k].read_text() for k in sorted(done))
-    atomic_write_text(out / "samples.csv", header + body)
+    atomic_write_text(out / "samples.csv", with_failure_kinds(spec, base, body))
     run = StudyRun(spec=spec, out_dir=out, n_samples=n, computed=sum(b - a for a, b in todo),
                    wall_s=wall, n_jobs=jobs, backend=backend, notes=tuple(notes), partial=partial,
                    spot_checked=n_checked)
@@ -619,6 +619,28 @@ def _run_connected(spec, out, n_jobs, resume, backend, chunk_size, progress, ana
 
         write_outputs(run)
     return run
+
+
+def with_failure_kinds(spec: StudySpec, base: Scenario, body: str) -> str:
+    """samples.csv's text: the chunks' rows with the failure kind of each failed sample appended
+    (studies/failures.py; the classifier re-simulates the ok runs above an error threshold)."""
+    cols = columns_of(spec)
+    parsed = [{k: _parse(k, v) for k, v in zip(cols, rec)} for rec in csv.reader(io.StringIO(body))]
+
+    def scenario_of(k: int) -> Scenario | None:
+        r = parsed[k]
+        try:
+            return base.with_updates(updates_for(spec, r, int(r["seed"])))
+        except Exception:  # noqa: BLE001 - a sample the core refused has no scenario
+            return None
+
+    extra = failures.kinds(spec, parsed, scenario_of)
+    lines = [cols + list(failures.COLUMNS)]
+    for rec, k in zip(csv.reader(io.StringIO(body)), extra):
+        lines.append(rec + [k[c] if c in failures.TEXT_COLUMNS else _fmt(k[c]) for c in failures.COLUMNS])
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerows(lines)
+    return buf.getvalue()
 
 
 def read_samples(path: str | Path) -> tuple[list[str], list[dict[str, Any]]]:
@@ -633,7 +655,7 @@ def read_samples(path: str | Path) -> tuple[list[str], list[dict[str, Any]]]:
 
 
 def _parse(key: str, text: str):
-    if key in ("status", "error", "block"):
+    if key in ("status", "error", "block") + failures.TEXT_COLUMNS:
         return text
     if text == "":
         return math.nan  # an undefined metric (written empty by _fmt)
