@@ -603,9 +603,18 @@ def overview_markdown(results_dir: Path | None = None) -> str:
         s = json.loads(p.read_text())
         spec = load_spec(builtin_path(name))
         c = ", ".join(f"{v} {k}" for k, v in s["counts"].items() if v)
-        bits = [f"{s['n_samples']} samples ({s['sampler']}): {c}; {s['n_failures']} failures"]
+        kinds = ", ".join(f"{v} {k}" for k, v in (s.get("failure_kinds") or {}).items())
+        bits = [f"{s['n_samples']} samples ({s['sampler']}): {c}; {s['n_failures']} failures"
+                + (f" ({kinds})" if kinds else "")]
         if s.get("failure_boundary"):
             bits.append(_compact_boundary(spec, s["failure_boundary"]))
+        bis = [e for e in (s.get("failure_boundary_bisected") or []) if "boundary" in e]
+        if bis:
+            seen = {}
+            for e in bis:  # one per pair of kinds (groups that agree are one statement)
+                seen.setdefault((e["below"], e["above"], round(e["boundary"], 9)), e)
+            bits.append(f"`{spec.boundary[0]}` bisected to {_g(bis[0]['resolution'], 2)}: " + ", ".join(
+                f"{e['below']} / {e['above']} at {_g(e['boundary'], 5)}" for e in seen.values()))
         if s.get("sobol"):
             for m, e in s["sobol"]["metrics"].items():
                 if "total_order" in e:

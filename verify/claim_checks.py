@@ -28,7 +28,7 @@ from .evaluate import evaluate
 from .falsify import falsify, hypothesis_search
 from .robustness import formula_margin
 from .space import FULL, GLOBAL, PAPER, THEOREM, Space
-from maglev.asymptotic import classify_scenario
+from maglev.asymptotic import classify_scenario, windup
 
 
 # ---------------------------------------------------------------------------------------------
@@ -112,6 +112,9 @@ def _convergence_over(ctx: Context, claim_id: str, space: Space, select=None, se
         "corpus_points": n_corpus,
         "slow_not_rerun": mc["slow_capped"],
     }
+    if slowest is not None and "estimate" in ctx.law.tags:
+        details["slowest_converging"].update(_windup_evidence(ctx, _longer(scs[slowest[2]], ctx.limit(mc, slowest[2])["horizon_s"]
+                                                                          / scs[slowest[2]].solver.t_end)))
     if worst is not None:
         i = worst[1]
         details["worst_case"] = {"margin": worst[0], "outcome": C.outcome(ms[i]), "limit": ctx.limit(mc, i)["kind"],
@@ -220,6 +223,17 @@ def _convergence_over(ctx: Context, claim_id: str, space: Space, select=None, se
     return Outcome(verdict, ev, details, cex, premise)
 
 
+def _windup_evidence(ctx: Context, sc: Scenario) -> dict[str, Any]:
+    """Where a slow run's slowness comes from (eqs 20-21 with a unilateral actuator): each
+    magnet's zeta_hat against the true zeta = M/varpi and the time its command sat on the zero
+    clip; and the same run with the law's projection option (not the paper's law: a diagnosis)."""
+    ctx.simulations += 2
+    proj = sc.with_updates({"gains.adaptation": "projection"})
+    c, m = classify_scenario(proj, T.TOL_ERROR_M)
+    return {"windup": windup(sc), "with_projection": {"kind": c.kind, "tail_error_m": C.tail_error(m),
+                                                      "status": m["status"], "reason": c.reason}}
+
+
 def slowest_sentence(details: dict) -> str:
     """The evidence's clause on the slowest convergence found ("" when every run converged at
     its horizon)."""
@@ -229,6 +243,13 @@ def slowest_sentence(details: dict) -> str:
         parts.append(f"slowest still converging: at its last look ({s['limit']['horizon_s']:g} s) the error envelope "
                      f"decays at {s['rate_per_s']:.2g} 1/s, which extrapolates to {T.TOL_ERROR_M:g} m at "
                      f"t = {s['time_to_tolerance_s']:.3g} s (an extrapolation; a longer look, --long-factor, measures it)")
+    if s is not None and s.get("windup"):
+        w = max(s["windup"].values(), key=lambda r: r["zeta_hat_max_kg"] / r["zeta_kg"] if r["zeta_kg"] else 0.0)
+        p = s["with_projection"]
+        parts[-1] += (f"; there zeta_hat goes {w['zeta_hat_start_kg']:.3g} -> {w['zeta_hat_end_kg']:.3g} kg (peak "
+                      f"{w['zeta_hat_max_kg']:.3g}) against zeta = M/varpi = {w['zeta_kg']:.3g} kg, with "
+                      f"{w['time_on_zero_clip_s']:.3g} s on the zero clip; with the projection option (not the "
+                      f"paper's law) the same run is {p['kind']} (tail error {p['tail_error_m']:.2g} m)")
     if late is not None:
         parts.append(f"latest to converge: by {late['converged_by_s']:g} s")
     return f" ({'; '.join(parts)})" if parts else ""
