@@ -193,6 +193,8 @@ def formula_reading(name: str) -> tuple[str, str]:
     if name in _READINGS:
         return _READINGS[name]
     cid, _, part = name.partition("/")
+    if cid not in REQUIREMENTS:  # a formula of one's own (verify --formula): what it is to a claim is the user's
+        return "a formula of one's own", "not one of the claims' requirements"
     if REQUIREMENTS[cid].formula == _CONV:  # the convergence claims: theorem, both sides, gains, global, full model
         return PROXY, (_PREMISED_PROXY if part == "premised" else _LIMIT_PROXY)
     raise KeyError(f"no reading registered for formula {name!r}")

@@ -301,7 +301,7 @@ def test_the_spot_check_rechecks_a_bounded_deterministic_sample(reference, tmp_p
     _edit_with_checksum(out, unchecked - unchecked % SIZE, _set(unchecked, "min_gap_m_1", "0.123"))
     run = _resume(spec, out)
     assert run.spot_checked == 3 and run.computed == 0 and run.notes == ()
-    assert b",0.123\n" in (out / "samples.csv").read_bytes()  # the documented limit
+    assert b",0.123," in (out / "samples.csv").read_bytes()  # the documented limit (then the failure columns)
     checked = rows[0]
     _edit_with_checksum(out, checked - checked % SIZE, _set(checked, "min_gap_m_1", "0.125"))
     run = _resume(spec, out)
