@@ -55,8 +55,12 @@ def test_a_slow_run_passes_only_through_the_extended_horizon(slow_adaptation):
 
 
 def test_the_rule_is_the_claims_rule(slow_adaptation, exp1_fault):
-    """_decide agrees with verify/claims.py's _final_convergence on runs decided at 1x, 4x
-    (converged there, or still halving) and never."""
+    """_decide agrees with the claims' rule (verify/decision.py: limit_of_run, a run tends to 0
+    when converged or converging) on runs decided at 1x, 4x (converged there, or still halving)
+    and never."""
+    from maglev.asymptotic import classify_scenario
+    from verify.decision import TENDS_TO_ZERO, limit_of_run
+
     cases = [exp1_fault, slow_adaptation, slow_adaptation.with_updates({"gains.lam": 4.0, "fault_left.degree": 0.5}),
              experiment(2, 2, "passive", passive_gains="paper").with_updates({"solver.t_end": 20.0})]
     for sc in cases:
@@ -67,7 +71,8 @@ def test_the_rule_is_the_claims_rule(slow_adaptation, exp1_fault):
             if claims._needs_long_look(m, ext):
                 ext = {**simulate(claims._longer(sc, T.LONG_FACTOR), record=False).flat, "_long": True}
         ours = A._decide(sc, m, T.TOL_ERROR_M, True)
-        assert ours[0] == claims._final_convergence(m, ext)[0], sc.to_dict()
+        lim = limit_of_run(sc, m, ext, lambda s: classify_scenario(s, T.TOL_ERROR_M)[0])
+        assert ours[0] == (lim["kind"] in TENDS_TO_ZERO), sc.to_dict()
 
 
 def test_the_halving_rule_passes_a_run_still_decaying_at_4x(slow_adaptation):

@@ -14,11 +14,13 @@ on failure raises :class:`Counterexample`, an ``AssertionError`` whose message c
 * the departures from the nearest of the paper's four experiments, as ``--set`` names;
 * the ``maglev-ftc simulate ...`` command that reproduces the run.
 
-The decision rules are the claims' (``verify/claims.py``): "the error tends to 0" is max |e_j|
+The decision rules are the claims' (``verify/decision.py``): "the error tends to 0" is max |e_j|
 over the last ``solver.tail_window`` at most ``TOL_ERROR_M`` (plus ``NOISE_SIGMAS`` noise
 standard deviations with sensor noise); a run above it is re-run over ``EXTENDED_FACTOR`` times
 its horizon, and over ``LONG_FACTOR`` times where its error fell but by less than half, and
-passes where it converged there or its error at least halved (the theorem states no rate).
+passes where it converged there, its error at least halved, or its recorded signals classify it
+``converging`` (:mod:`maglev.asymptotic`; the theorem states no rate: only a persistent or
+diverging run fails).
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ import functools
 import math
 from typing import Any, Callable
 
+from maglev.asymptotic import classify_scenario
 from maglev.experiments import experiment
 from maglev.params import Scenario
 from maglev.simulate import SimulationResult, simulate
@@ -278,7 +281,7 @@ def _flat(sc: Scenario) -> dict:
 
 def _decide(sc: Scenario, m: dict, tol: float, extend: bool,
             run: Callable[[Scenario], dict] = _flat) -> tuple[bool, dict, Scenario, float]:
-    """The claims' convergence rule (verify/claims.py: _final_convergence, _needs_long_look) at
+    """The claims' convergence rule (verify/decision.py: limit_of_run) at
     tolerance ``tol``: (converged, the deciding metrics, the deciding scenario, horizon factor).
     ``run`` simulates the longer re-runs (the bench records them through it)."""
     if _converged(m, tol) or m["status"] != "ok" or not extend:
@@ -295,6 +298,9 @@ def _decide(sc: Scenario, m: dict, tol: float, extend: bool,
         if _converged(md, tol):
             return True, md, scd, factor
     still_decaying = md["status"] == "ok" and C.tail_error(md) <= T.SLOW_DECAY * tail0
+    if not still_decaying and md["status"] == "ok":
+        # neither converged nor halved: the run's asymptotic class decides (a slow run holds)
+        still_decaying = classify_scenario(scd, tol)[0].kind in ("converged", "converging")
     return still_decaying, md, scd, factor
 
 
