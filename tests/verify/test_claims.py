@@ -78,6 +78,36 @@ def test_slow_runs_get_a_longer_look_and_stalled_ones_do_not():
     assert not _needs_long_look(horizon, _m(0.0, status="drop"))
 
 
+def test_a_slow_run_is_judged_by_its_asymptotic_class_not_by_the_horizon():
+    """limit_of_run: the looks only move runs between converging and converged; a run neither
+    converged nor halved is classified, and only persistent or diverging counts against lim e = 0."""
+    from maglev.asymptotic import Classification
+    from maglev.experiments import experiment
+    from verify import tolerances as T
+    from verify.decision import TENDS_TO_ZERO, limit_of_run
+
+    tol = T.TOL_ERROR_M
+    sc = experiment(1, 2).with_updates({"solver.t_end": 20.0})
+    asked = []
+
+    def classify_as(kind):
+        def classify(s):
+            asked.append(s.solver.t_end)
+            return Classification(kind, "test", rate_per_s=1e-3, time_to_tolerance_s=5e3)
+        return classify
+
+    horizon, stalled = _m(300 * tol), {**_m(170 * tol), "_long": True}
+    assert limit_of_run(sc, _m(0.5 * tol), None, classify_as("persistent"))["kind"] == "converged" and not asked
+    halved = limit_of_run(sc, horizon, _m(100 * tol), classify_as("persistent"))
+    assert halved["kind"] == "converging" and halved["rate_per_s"] > 0 and not asked
+    for kind in ("converging", "persistent", "diverging", "undecided"):
+        lim = limit_of_run(sc, horizon, stalled, classify_as(kind))
+        assert lim["kind"] == kind and (kind in TENDS_TO_ZERO) == (kind == "converging")
+    assert asked and all(t == T.LONG_FACTOR * 20.0 for t in asked)  # classified at the horizon that decided
+    stop = limit_of_run(sc, horizon, {**_m(0.0, status="contact"), "t_event": 30.0}, classify_as("converging"))
+    assert stop["kind"] == "stopped" and "track" in stop["premise"]
+
+
 def test_corpus_points_are_points_of_their_spaces():
     from verify.corpus import CORPUS, corpus_points, unit_point
     from verify.space import SPACES
