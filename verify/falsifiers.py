@@ -239,6 +239,7 @@ def markdown(doc: dict[str, Any]) -> str:
                 cells.append("-" if r is None else f"{r['falsification_rate']:.1f} / {r['confirmed_rate']:.1f} / "
                              f"{_num(r['median_simulations_to_falsify'], 'g')} / {_num(r['best_robustness'])}")
             kind, why = formula_reading(p)
+            why = why.replace("|", "\\|")  # |e| inside a table cell
             out.append(f"| `{p}` | {by_prop[p][0]['instance']} | {kind}: {why} | " + " | ".join(cells) + " |")
         return out
 
