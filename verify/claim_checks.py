@@ -244,12 +244,19 @@ def slowest_sentence(details: dict) -> str:
                      f"decays at {s['rate_per_s']:.2g} 1/s, which extrapolates to {T.TOL_ERROR_M:g} m at "
                      f"t = {s['time_to_tolerance_s']:.3g} s (an extrapolation; a longer look, --long-factor, measures it)")
     if s is not None and s.get("windup"):
-        w = max(s["windup"].values(), key=lambda r: r["zeta_hat_max_kg"] / r["zeta_kg"] if r["zeta_kg"] else 0.0)
+        # the magnet whose estimate is farthest from its zeta = M/varpi at the end
+        j, w = max(s["windup"].items(), key=lambda kv: abs(math.log(max(kv[1]["zeta_hat_end_kg"], 1e-9)
+                                                                      / kv[1]["zeta_kg"])) if kv[1]["zeta_kg"] else 0.0)
         p = s["with_projection"]
-        parts[-1] += (f"; there zeta_hat goes {w['zeta_hat_start_kg']:.3g} -> {w['zeta_hat_end_kg']:.3g} kg (peak "
+        # wind-up: time on the clip and an estimate that overshot zeta; else the estimate is just slow
+        wound = w["time_on_zero_clip_s"] > 0 and w["zeta_hat_max_kg"] > w["zeta_kg"]
+        why = ("wind-up: the estimate overshot zeta, with the command on its zero clip" if wound
+               else "no wind-up: the estimate is still climbing towards zeta" if w["zeta_hat_end_kg"] < w["zeta_kg"]
+               else "no wind-up: the estimate is still coming down to zeta")
+        parts[-1] += (f"; there zeta_hat_{j} goes {w['zeta_hat_start_kg']:.3g} -> {w['zeta_hat_end_kg']:.3g} kg (peak "
                       f"{w['zeta_hat_max_kg']:.3g}) against zeta = M/varpi = {w['zeta_kg']:.3g} kg, with "
-                      f"{w['time_on_zero_clip_s']:.3g} s on the zero clip; with the projection option (not the "
-                      f"paper's law) the same run is {p['kind']} (tail error {p['tail_error_m']:.2g} m)")
+                      f"{w['time_on_zero_clip_s']:.3g} s on the zero clip ({why}); with the projection option (not "
+                      f"the paper's law) the same run is {p['kind']} (tail error {p['tail_error_m']:.2g} m)")
     if late is not None:
         parts.append(f"latest to converge: by {late['converged_by_s']:g} s")
     return f" ({'; '.join(parts)})" if parts else ""
