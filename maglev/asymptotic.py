@@ -55,7 +55,8 @@ N_WINDOWS = 8
 #: windows (a damped cosine's window maxima scatter by up to its decay over one period).
 DECAY_FACTOR = 0.5
 #: The envelope is "flat" (a persistent residual) when first and last windows are within this
-#: factor of each other; between FLAT_FACTOR and 1/DECAY_FACTOR it trends, not decisively.
+#: factor of each other and the fitted rate moves it by less than this factor over the late part;
+#: between FLAT_FACTOR and 1/DECAY_FACTOR it trends, not decisively.
 FLAT_FACTOR = 1.25
 #: The envelope's trend is read over the part of the segment after this fraction of it.
 LATE_FRACTION = 0.5
@@ -251,7 +252,8 @@ def classify(t: np.ndarray, e: np.ndarray, tol: float, status: str = "ok", *, t_
     if lyap is not None and lyap["supports_convergence"]:
         return converging(f"V fell {lyap['v_start']:.3g} -> {lyap['v_end']:.3g} without rising, law feasible, "
                           f"∫k s² dt = {lyap['s2_integral']:.3g} <= V(t0) (Barbalat)")
-    if 1.0 / FLAT_FACTOR <= ratio <= FLAT_FACTOR:
+    late_s = float(ts[-1] - ts[late][0])
+    if 1.0 / FLAT_FACTOR <= ratio <= FLAT_FACTOR and abs(rate) * late_s <= math.log(FLAT_FACTOR):
         q = ts >= ts[-1] - 0.25 * (ts[-1] - ts[0])
         j = int(np.argmax(np.max(np.abs(es[q]), axis=0)))
         shape = residual_shape(ts[q], es[q, j])
@@ -303,6 +305,7 @@ def classify_scenario(sc: Scenario, tol: float, magnets: tuple[int, ...] = (1, 2
     if m["status"] != "ok" or len(t) < 2:
         return classify(t, np.zeros_like(t), tol, m["status"]), m
     e = np.column_stack([s[f"z{j}"] - s["x_d"] for j in magnets])
+    t_from = last_event_time(sc)
     proof: dict[str, Any] = {}
     intermittent = "intermittent" in (sc.fault_left.kind, sc.fault_right.kind)
     if "lyapunov" in res.scenario.law.tags and "V" in s and not intermittent:
@@ -314,11 +317,15 @@ def classify_scenario(sc: Scenario, tol: float, magnets: tuple[int, ...] = (1, 2
         # eq (25) holds from the last recorded infeasible sample on (a wound-up run that left its
         # clip); an infeasible moment between samples would show as a rise of V, which the
         # evidence checks (V can rise only where the law is infeasible: verify/proof.py)
-        after = float(t[~feasible].max()) + 2.0 * dt if (~feasible).any() else None
+        # V jumps at the event itself (zeta = M/varpi with the new varpi): read it two recorded
+        # steps after the event, and after the last infeasible sample
+        after = t_from + 2.0 * dt
+        if (~feasible).any():
+            after = max(after, float(t[~feasible].max()) + 2.0 * dt)
         proof = {"V": s["V"], "s2_sum": s1 ** 2 + s2 ** 2, "k": sc.gains.k, "feasible": feasible,
                  "lyapunov_from": after}
     m = {**m, "windup": windup(sc, s)}
-    return classify(t, e, tol, m["status"], t_from=last_event_time(sc), **proof), m
+    return classify(t, e, tol, m["status"], t_from=t_from, **proof), m
 
 
 def windup(sc: Scenario, res_signals: dict[str, np.ndarray] | None = None) -> dict[str, Any]:

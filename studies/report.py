@@ -51,7 +51,10 @@ def windup_summary(rows: Sequence[dict]) -> dict[str, Any] | None:
     by_kind: dict[str, int] = {}
     for r in sel:
         by_kind[r["failure_kind"]] = by_kind.get(r["failure_kind"], 0) + 1
-    return {"n": len(sel), "kinds": by_kind, "zeta_hat_max_kg": [float(zmax.min()), float(np.median(zmax)), float(zmax.max())],
+    wound = int(np.sum((clip > 0) & (ratio > 1.0)))
+    below = int(np.sum(np.array([r.get("windup_zeta_hat_max_kg", 0.0) < r["windup_zeta_kg"] for r in sel])))
+    return {"n": len(sel), "kinds": by_kind, "wound_up": wound, "below_zeta": below,
+            "zeta_hat_max_kg": [float(zmax.min()), float(np.median(zmax)), float(zmax.max())],
             "zeta_hat_max_over_zeta": [float(ratio.min()), float(np.median(ratio)), float(ratio.max())],
             "zero_clip_s": [float(clip.min()), float(np.median(clip)), float(clip.max())],
             "with_projection": proj}
@@ -370,22 +373,31 @@ def _bisected_lines(spec: StudySpec, s: dict[str, Any]) -> list[str]:
 
 
 def _windup_lines(s: dict[str, Any]) -> list[str]:
+    """The README's section on adaptation wind-up, said only of the runs that show it."""
     w = s.get("windup")
     if not w:
         return []
     zr, zm, cl = w["zeta_hat_max_over_zeta"], w["zeta_hat_max_kg"], w["zero_clip_s"]
-    return ["## Adaptation wind-up in the threshold failures", "",
-            f"Over the {w['n']} failed runs that ended ok ({', '.join(f'{v} {k}' for k, v in w['kinds'].items())}): "
-            f"zeta_hat reached {_g(zm[0], 3)}–{_g(zm[2], 3)} kg (median {_g(zm[1], 3)}), {_g(zr[0], 3)}–{_g(zr[2], 3)} "
-            f"times the true zeta = M/varpi (median {_g(zr[1], 3)}), while the commanded current sat on its zero clip "
-            f"for {_g(cl[0], 3)}–{_g(cl[2], 3)} s (median {_g(cl[1], 3)}). Eq (21) integrates lambda s gamma while "
-            "the square root of eq (20) has no real value and the magnet cannot be pulled; afterwards the wound-up "
-            "estimate holds the error near the plateau where zeta_hat gamma carries the weight (gamma small, "
-            "e ≈ -g_eq / (k c) at rest) and unwinds only at the rate eq (21) allows there: a property of eqs (20)-(21) "
-            "with a unilateral actuator that the paper does not discuss. The same samples with the law's projection "
-            "option "
-            "(gains.adaptation = projection: zeta_hat frozen while the law is infeasible; not the paper's law): "
-            + ", ".join(f"{v} {k}" for k, v in w["with_projection"].items()) + ".", ""]
+    lines = ["## The estimate in the threshold failures", "",
+             f"Over the {w['n']} failed runs that ended ok ({', '.join(f'{v} {k}' for k, v in w['kinds'].items())}): "
+             f"zeta_hat peaked at {_g(zm[0], 3)}–{_g(zm[2], 3)} kg (median {_g(zm[1], 3)}), {_g(zr[0], 3)}–{_g(zr[2], 3)} "
+             f"times the true zeta = M/varpi (median {_g(zr[1], 3)}); the commanded current sat on its zero clip for "
+             f"{_g(cl[0], 3)}–{_g(cl[2], 3)} s (median {_g(cl[1], 3)})."]
+    nw, nu = w.get("wound_up", 0), w.get("below_zeta", 0)
+    if nw:
+        lines[-1] += (f" {nw} of them wound up (time on the clip, and zeta_hat above zeta): eq (21) integrates "
+                      "lambda s gamma while the square root of eq (20) has no real value and the magnet cannot be "
+                      "pulled; afterwards the wound-up estimate holds the error near the plateau where zeta_hat gamma "
+                      "carries the weight (gamma small, e ≈ -g_eq / (k c) at rest) and unwinds only at the rate eq (21) "
+                      "allows there: a property of eqs (20)-(21) with a unilateral actuator that the paper does not "
+                      "discuss.")
+    if nu:
+        lines[-1] += (f" {nu} of them end with zeta_hat still below zeta: the estimate is slow to climb (no "
+                      "wind-up).")
+    lines[-1] += (" The same samples with the law's projection option (gains.adaptation = projection: zeta_hat frozen "
+                  "while the law is infeasible; not the paper's law): "
+                  + ", ".join(f"{v} {k}" for k, v in w["with_projection"].items()) + ".")
+    return lines + [""]
 
 
 def render_readme(spec: StudySpec, s: dict[str, Any], command: str) -> str:
