@@ -177,7 +177,7 @@ def test_on_the_kernel_the_papers_fault_case_converges_with_the_proofs_signals_c
 def test_v_is_read_after_the_jump_at_the_event():
     """At a fault V jumps (zeta = M/varpi changes with varpi): the evidence starts after it."""
     s, V, a = _lyapunov_run(0.05)
-    V = np.where(T < 10.0, 1e-21, V)  # V before the fault event at 10 s: the estimate was right
+    V = np.where(T <= 10.0, 1e-21, V)  # V up to the fault event at 10 s (its sample included): the estimate was right
     e = s / 500.0 + 2e-6 * np.cos(3 * T) * np.exp(-0.01 * T)
     assert classify(T, e, TOL, t_from=10.0, V=V, s2_sum=s ** 2, k=a).kind != "converging"
     c = classify(T, e, TOL, t_from=10.0, V=V, s2_sum=s ** 2, k=a, lyapunov_from=10.002)
