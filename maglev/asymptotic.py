@@ -324,7 +324,8 @@ def classify_scenario(sc: Scenario, tol: float, magnets: tuple[int, ...] = (1, 2
             after = max(after, float(t[~feasible].max()) + 2.0 * dt)
         proof = {"V": s["V"], "s2_sum": s1 ** 2 + s2 ** 2, "k": sc.gains.k, "feasible": feasible,
                  "lyapunov_from": after}
-    m = {**m, "windup": windup(sc, s)}
+    if "zeta_hat1" in s:  # a law with an adaptive estimate (the windup summary reads it)
+        m = {**m, "windup": windup(sc, s)}
     return classify(t, e, tol, m["status"], t_from=t_from, **proof), m
 
 
