@@ -16,6 +16,7 @@ from typing import Any, Sequence
 
 from maglev.params import Scenario
 
+from .failures import TEXT_COLUMNS
 from .runner import ERROR_STATUS, _evaluate_chunk, error_message
 from .spec import StudySpec
 
@@ -80,7 +81,7 @@ def read_samples(path: str | Path) -> tuple[list[str], list[dict[str, Any]]]:
 
 
 def _parse(key: str, text: str):
-    if key in ("status", "error", "block"):
+    if key in ("status", "error", "block") + TEXT_COLUMNS:
         return text
     if text == "":
         return math.nan  # an undefined metric (written empty by _fmt)

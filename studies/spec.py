@@ -39,6 +39,7 @@ Sobol sensitivity indices. Format (every key but ``question`` and ``dimensions``
     [boundary]                         # estimate the fail/ok threshold of `along` per value of `by`
     along = "fault_left.degree"
     by = ["gains.lam"]                 # zero or more dimensions to group by
+    bisect = 6                         # optional: bisect each transition between grid values 6 times
 
     [[figures]]
     kind = "heatmap"                   # heatmap (x, y, metric) | cdf (metric, group) | failure-scatter (x, y)
@@ -237,6 +238,9 @@ class StudySpec:
     primary: str
     failure: Failure = field(default_factory=Failure)
     boundary: tuple[str, tuple[str, ...]] | None = None
+    #: bisection steps on each transition of the boundary between two grid values (0: none):
+    #: the boundary then resolves (grid step) / 2^bisect, per failure kind (studies/failures.py)
+    boundary_bisect: int = 0
     figures: tuple[Figure, ...] = ()
     sobol_metrics: tuple[str, ...] = ()
     description: str = ""
@@ -362,9 +366,17 @@ FAILURE = Table((
     Key("metric", any_value),
     Key("above", any_value),
 ))
+def _bisect_steps(key: str, n) -> int:
+    """Bisection steps on each transition of the boundary between two grid values: 0 to 20."""
+    if isinstance(n, bool) or not isinstance(n, int) or not 0 <= n <= 20:
+        raise SpecError(key, f"must be an integer number of bisection steps in [0, 20], got {n!r}")
+    return n
+
+
 BOUNDARY = Table((
     Key("along", any_value),
     Key("by", any_value, list),
+    Key("bisect", _bisect_steps, 0),
 ))
 FIGURE = Table((
     Key("kind", choice(FIGURE_KINDS), REQUIRED, missing=f"missing: must be {'|'.join(FIGURE_KINDS)}"),
@@ -649,10 +661,12 @@ def _parse_spec(doc: dict[str, Any], default_name: str = "study", source: str = 
     failure = Failure(statuses=tuple(statuses), metric=fmetric, above=above)
 
     boundary = None
+    bisect = 0
     if top["boundary"] is not None:
         bt = BOUNDARY.read("boundary", top["boundary"])
         along, by_given = bt["along"], bt["by"]
         by = [by_given] if isinstance(by_given, str) else by_given
+        bisect = bt["bisect"]
         if along not in names:
             raise SpecError("boundary.along", f"must name a dimension ({', '.join(names)}), got {along!r}")
         if not isinstance(by, list) or any(b not in names for b in by):
@@ -707,7 +721,7 @@ def _parse_spec(doc: dict[str, Any], default_name: str = "study", source: str = 
 
     spec = StudySpec(name=name, question=question.strip(), base=dict(base_upd), preset=preset, dimensions=dims,
                      sampler=sampler, metrics=tuple(metrics), primary=primary, failure=failure,
-                     boundary=boundary, figures=tuple(figures), sobol_metrics=sobol_metrics,
+                     boundary=boundary, boundary_bisect=bisect, figures=tuple(figures), sobol_metrics=sobol_metrics,
                      description=description.strip(), source=source)
     if kind == "grid" and spec.n_samples() < 1:
         raise SpecError("dimensions", "the grid is empty")

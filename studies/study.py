@@ -19,6 +19,8 @@ directory that holds files no study wrote is refused as ``--out``.
 
 from __future__ import annotations
 
+import csv
+import io
 import json
 import time
 from dataclasses import dataclass
@@ -27,6 +29,7 @@ from typing import Callable
 
 from maglev import output
 from maglev.output import LOCK_NAME, atomic_write_text, check_out_dir, locked, refuse_partial_over_complete, write_json
+from maglev.params import Scenario
 from maglev.progress import say as say_stage
 from maglev.errors import Interrupted, OutputError
 
@@ -35,10 +38,11 @@ from .checkpoints import (CHECKPOINT_FORMAT, INDEX, MANIFEST, SPOT_CHECK_ROWS, S
                           _spot_failed, code_key, load_checkpoints, missing_ranges, spot_check, spot_check_rows,
                           write_checkpoint, write_chunks)
 from .report import write_outputs
-from .rows import _csv_lines, _fmt, _run_chunk, columns_of, read_samples
+from .rows import _fmt, _parse, _run_chunk, columns_of, read_samples
 from .runner import _bar, connect_dask, default_chunk_size, map_chunks, n_jobs_note, progress_enabled, resolve_n_jobs
 from .design import design, sample_seeds, updates_for
 from .spec import StudySpec
+from . import failures
 
 # The checkpoint store's and the rows' names are re-exported: callers (verify.deep, the tests)
 # reach them through this module, the study runner's public face.
@@ -225,10 +229,9 @@ def _run_connected(spec, out, n_jobs, resume, backend, chunk_size, progress, ana
         if bar is not None:
             bar.close()
     wall = time.perf_counter() - t0
-    header = _csv_lines([columns_of(spec)])
     body = "".join(done[k].read_text() for k in sorted(done))
     try:
-        atomic_write_text(out / "samples.csv", header + body)
+        atomic_write_text(out / "samples.csv", with_failure_kinds(spec, base, body))
         say_stage(f"study {spec.name}: wrote {out / 'samples.csv'} ({wall:.1f} s simulating)")
         run = StudyRun(spec=spec, out_dir=out, n_samples=n, computed=sum(b - a for a, b in todo),
                        wall_s=wall, n_jobs=jobs, backend=backend, notes=tuple(notes), partial=partial,
@@ -246,6 +249,28 @@ def _run_connected(spec, out, n_jobs, resume, backend, chunk_size, progress, ana
                           f"{finish}") from None
     (out / INCOMPLETE).unlink(missing_ok=True)
     return run
+
+
+def with_failure_kinds(spec: StudySpec, base: Scenario, body: str) -> str:
+    """samples.csv's text: the chunks' rows with the failure kind of each failed sample appended
+    (studies/failures.py; the classifier re-simulates the ok runs above an error threshold)."""
+    cols = columns_of(spec)
+    parsed = [{k: _parse(k, v) for k, v in zip(cols, rec)} for rec in csv.reader(io.StringIO(body))]
+
+    def scenario_of(k: int) -> Scenario | None:
+        r = parsed[k]
+        try:
+            return base.with_updates(updates_for(spec, r, int(r["seed"])))
+        except Exception:  # noqa: BLE001 - a sample the core refused has no scenario
+            return None
+
+    extra = failures.kinds(spec, parsed, scenario_of)
+    lines = [cols + list(failures.COLUMNS)]
+    for rec, k in zip(csv.reader(io.StringIO(body)), extra):
+        lines.append(rec + [k[c] if c in failures.TEXT_COLUMNS else _fmt(k[c]) for c in failures.COLUMNS])
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerows(lines)
+    return buf.getvalue()
 
 
 #: The file that marks a study's output directory as interrupted (removed by the run that
