@@ -108,3 +108,68 @@ def test_the_wall_clock_budget_holds_for_a_slow_law(tmp_path, budget):
                    record=False)
     assert res.status == "wall-limit"
     assert res.flat["t_event"] < 3.0
+
+
+# ---- fuzz: any misbehaviour at any time is its status -------------------------------------------
+
+_FUZZ_LAW = """\
+import math
+from dataclasses import dataclass
+from maglev.registry import Law, law_function
+from maglev.sections import Section, param
+
+@dataclass(frozen=True)
+class P(Section):
+    SECTION = "fuzzlaw"
+    mode: float = param(0.0, "1", "0 none, 1 raise, 2 NaN command, 3 out-of-bounds write, 4 infinite state rate",
+                        ("range", 0.0, 4.0))
+    t_fail: float = param(1.0, "s", "when it starts misbehaving", ("range", 0.0, 10.0))
+
+@law_function
+def control(t, meas, ref, lp, xs, dxs, out):
+    out[0] = 37.0
+    out[1] = 37.0
+    dxs[0] = 0.0
+    dxs[1] = 0.0
+    if t >= lp.t_fail:
+        m = int(lp.mode)
+        if m == 1:
+            raise ValueError("fuzz")
+        elif m == 2:
+            out[1] = math.nan
+        elif m == 3:
+            out[int(1e6 * (1.0 + t))] = 1.0
+        elif m == 4:
+            dxs[0] = math.inf
+
+LAW = Law(name="fuzzlaw", params=P, control=control, states=("q",), state_classes=("law",),
+          initial_states=lambda sc: ((0.0,), (0.0,)))
+"""
+
+#: The status each misbehaviour must end in.
+_EXPECTED = {1: "law-error", 2: "law-nonfinite", 3: "law-error", 4: "law-nonfinite"}
+
+
+def test_any_misbehaviour_at_any_time_ends_in_its_status(tmp_path_factory):
+    """Hypothesis draws a misbehaviour and the time it starts; the run ends in that
+    misbehaviour's status at or after that time, never a crash, never another status. Every
+    example is counted, and each misbehaviour must have been drawn (a harness that let nothing
+    through would fail)."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+
+    f = tmp_path_factory.mktemp("fuzzlaw") / "fuzzlaw.py"
+    f.write_text(_FUZZ_LAW)
+    spec = f"{f}:LAW"
+    seen: dict[int, int] = {}
+
+    @settings(max_examples=24, deadline=None, derandomize=True)
+    @given(mode=st.sampled_from(sorted(_EXPECTED)), t_fail=st.floats(0.0, 2.5))
+    def check(mode, t_fail):
+        res = simulate(_scenario(spec, **{"fuzzlaw.mode": float(mode), "fuzzlaw.t_fail": t_fail}), record=False)
+        assert res.status == _EXPECTED[mode], (mode, t_fail, res.status)
+        assert res.flat["t_event"] >= t_fail - 1e-12 and res.law_failure
+        seen[mode] = seen.get(mode, 0) + 1
+
+    check()
+    assert set(seen) == set(_EXPECTED), seen
