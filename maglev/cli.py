@@ -17,7 +17,8 @@ import sys
 from typing import Any, Sequence
 
 from .errors import Interrupted, OutputError, ParameterError, UsageError
-from .params import Scenario, parse_value, settable_parameters
+from . import lawfiles
+from .params import Plant, Scenario, parse_value, settable_parameters
 from .sections import parse_number
 
 __all__ = ["main", "build_parser", "add_scenario_arguments", "scenario_from_args", "parse_set",
@@ -135,8 +136,6 @@ def add_trust_argument(p: argparse.ArgumentParser) -> None:
 
 def trust_laws(args) -> None:
     """The laws the user named on the command line (``--controller``, ``--trust-law``) are trusted."""
-    from . import lawfiles
-
     for spec in getattr(args, "trust_law", None) or []:
         if not lawfiles.is_spec(spec):
             raise UsageError(f"--trust-law: expected file.py:NAME or package.module:NAME, got {spec!r} "
@@ -218,7 +217,6 @@ def nominal_note(sc: Scenario) -> str | None:
     """A sentence when the plant departs from the paper's and the controller's nominal copy
     follows it (``nominal.*`` unset): the law then knows the true values, so the run has no model
     mismatch. None when there is nothing to say."""
-    from .params import Plant
 
     paper = Plant()
     followed = []
@@ -285,8 +283,6 @@ def scenario_from_args(args, base: Scenario | None = None) -> Scenario:
         put("controller", GAINS_LAW, "--gains")
         for k, v in read_gains(args.gains).items():
             put(k, v, "--gains")
-    from . import lawfiles
-
     with lawfiles.reading_data("--set"):  # a --set list is data: it may not name a law file
         items = parse_set(args.set)
         if isinstance(items.get("controller"), str):
@@ -384,7 +380,6 @@ def _scenario_from_file(path: str, args) -> tuple[Scenario, dict | None]:
         raise UsageError("--from: give the scenario either in the file or with flags, not both")
     from pathlib import Path
 
-    from . import lawfiles
     from .output import read_input
 
     trust_laws(args)
@@ -434,8 +429,6 @@ def _json_document(path: str, text: str):
 
 
 def _record_scenario(path: str, doc: dict) -> Scenario:
-    from . import lawfiles
-
     def from_set(items) -> Scenario:
         if not (isinstance(items, list) and all(isinstance(x, str) for x in items)):
             raise UsageError(f"--from: {path!r}: 'set' must be a list of KEY=VALUE strings")

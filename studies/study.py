@@ -38,7 +38,7 @@ from .checkpoints import (CHECKPOINT_FORMAT, INDEX, MANIFEST, SPOT_CHECK_ROWS, S
                           _spot_failed, code_key, load_checkpoints, missing_ranges, spot_check, spot_check_rows,
                           write_checkpoint, write_chunks)
 from .report import write_outputs
-from .rows import _fmt, _parse, _run_chunk, columns_of, read_samples
+from .rows import _csv_lines, _fmt, _parse, _run_chunk, columns_of, read_samples  # noqa: F401 - _csv_lines re-exported
 from .runner import _bar, connect_dask, default_chunk_size, map_chunks, n_jobs_note, progress_enabled, resolve_n_jobs
 from .design import design, sample_seeds, updates_for
 from .spec import StudySpec
