@@ -256,36 +256,33 @@ def core_module() -> ModuleType:
         return mod
 
 
-def law_unit(law) -> ModuleType:
-    """The compiled unit of ``law`` (compiled at its first import, then loaded from the cache)."""
+def _unit(cache_key: tuple, binding: str, key: str, template: str, prefix: str, what: str) -> ModuleType:
+    """A unit's module: its template with ``binding`` for its binding block, written into the
+    cache under ``prefix`` and ``key``, compiled at its first import, then loaded from the cache."""
     with _LOCK:
-        k = ("law", law.name, law.origin, id(law.control))
-        mod = _LOADED.get(k)
+        mod = _LOADED.get(cache_key)
         if mod is None:
-            binding, key = _law_binding(law)
-            name = f"maglev_law_{_slug(law.name)}_{key}"
+            name = f"{prefix}_{key}"
             path = _folder() / f"{name}.py"
-            _write(path, _BINDING.sub(lambda m: binding, _UNIT_LAW, count=1))
-            with _FirstUse(path, f"the law {law.name!r}"):
+            _write(path, _BINDING.sub(lambda m: binding, template, count=1))
+            with _FirstUse(path, what):
                 mod = _import(name, path)
-            _LOADED[k] = mod
+            _LOADED[cache_key] = mod
         return mod
+
+
+def law_unit(law) -> ModuleType:
+    """The compiled unit of ``law``."""
+    binding, key = _law_binding(law)
+    return _unit(("law", law.name, law.origin, id(law.control), key), binding, key, _UNIT_LAW,
+                 f"maglev_law_{_slug(law.name)}", f"the law {law.name!r}")
 
 
 def plant_unit(plant) -> ModuleType:
     """The compiled unit of ``plant``."""
-    with _LOCK:
-        k = ("plant", plant.name, id(plant.deriv))
-        mod = _LOADED.get(k)
-        if mod is None:
-            binding, key = _plant_binding(plant)
-            name = f"maglev_plant_{_slug(plant.name)}_{key}"
-            path = _folder() / f"{name}.py"
-            _write(path, _BINDING.sub(lambda m: binding, _UNIT_PLANT, count=1))
-            with _FirstUse(path, f"the plant model {plant.name!r}"):
-                mod = _import(name, path)
-            _LOADED[k] = mod
-        return mod
+    binding, key = _plant_binding(plant)
+    return _unit(("plant", plant.name, id(plant.deriv), key), binding, key, _UNIT_PLANT,
+                 f"maglev_plant_{_slug(plant.name)}", f"the plant model {plant.name!r}")
 
 
 def source_key(plant, law) -> str:
