@@ -18,6 +18,7 @@ from typing import Any, Sequence
 
 from .errors import Interrupted, OutputError, ParameterError, UsageError
 from . import lawfiles
+from .output import unwritable
 from .params import Plant, Scenario, parse_value, settable_parameters
 from .sections import parse_number
 
@@ -681,22 +682,11 @@ def _note_caches() -> None:
     compiling are not silent. The run then goes on (numba falls back to its own locations or
     compiles anew; the kernels to a temporary directory); no usable place at all is an error."""
     import os
-    import tempfile
     from pathlib import Path
-
-    def usable(folder: Path) -> str | None:
-        try:
-            folder.mkdir(parents=True, exist_ok=True)
-            fd, probe = tempfile.mkstemp(dir=folder, prefix=".probe-")
-            os.close(fd)
-            os.unlink(probe)
-        except OSError as err:
-            return err.strerror or type(err).__name__
-        return None
 
     numba_dir = os.environ.get("NUMBA_CACHE_DIR")
     if numba_dir:
-        why = usable(Path(numba_dir))
+        why = unwritable(Path(numba_dir))
         if why:
             print(f"maglev-ftc: note: NUMBA_CACHE_DIR={numba_dir} cannot be written ({why}): numba keeps no compiled "
                   "code there, so each kernel may compile anew in every run (minutes each)", file=sys.stderr, flush=True)

@@ -132,6 +132,19 @@ def _check_path(path, flag: str, what: str) -> Path:
     return p
 
 
+def unwritable(folder: Path) -> str | None:
+    """Why a file cannot be created in ``folder`` (made if missing), or None if it can: a real
+    probe file, created and removed (permissions alone do not tell: a read-only mount, root)."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(dir=folder, prefix=".probe-")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as err:
+        return err.strerror or type(err).__name__
+    return None
+
+
 def check_out_dir(path: str | os.PathLike | None, flag: str = "--out") -> Path:
     """An output directory that can be used, created if needed, before any computation; a
     UsageError naming ``flag`` and the reason otherwise (empty, a file, under a file, not
@@ -146,14 +159,10 @@ def check_out_dir(path: str | os.PathLike | None, flag: str = "--out") -> Path:
                          "directory is gone; give an absolute path or cd into an existing directory") from None
     missing = [d for d in [absolute, *absolute.parents] if not d.exists()]
     _CREATED.extend(d for d in reversed(missing) if d not in _CREATED)
-    try:
-        p.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(dir=p, prefix=".probe-")
-        os.close(fd)
-        os.unlink(probe)
-    except OSError as err:
+    why = unwritable(p)
+    if why:
         discard_created_dirs()
-        raise UsageError(f"{flag}: cannot write into {str(p)!r} ({err.strerror or type(err).__name__})") from None
+        raise UsageError(f"{flag}: cannot write into {str(p)!r} ({why})") from None
     import shutil
 
     free = shutil.disk_usage(p).free
