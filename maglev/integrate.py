@@ -24,7 +24,8 @@ numerics:
   of the right-hand side: fault onset, step command, sample instant ...), lets ``seg`` apply the
   discrete update there, and restarts;
 * **events**: terminal or resetting zero crossings of ``events(t, y)`` (g > 0 to g <= 0) are
-  located on the dense output by the Illinois method to ``EVENT_TOL_S``; the located time is the
+  located on the dense output by the Illinois method (:func:`illinois_update`, the core's one
+  root finder, which the observer uses too) to ``EVENT_TOL_S``; the located time is the
   last point on the g > 0 side, so no observed value lies past the event. A function positive
   at both ends of a step may still dip through zero inside it (a graze: the gap touches
   ``min_gap`` and turns back within one step); where the cubic through its values and rates
@@ -87,7 +88,7 @@ from numba.extending import intrinsic
 __all__ = ["NMAX", "METHOD_AUTO", "METHOD_TSIT5", "METHOD_RODAS4", "METHOD_RK4", "METHODS",
            "STATUS_OK", "STATUS_STEP_LIMIT", "STATUS_DIVERGED", "STATUS_WALL_LIMIT", "DENSE_TSIT5",
            "DENSE_HERMITE", "DENSE_RODAS4", "OPTIONS_DTYPE", "STATS_DTYPE", "WALL_CHECK_STEPS", "WALL_CHECK_S", "monotonic_s",
-           "EVENT_TOL_S", "leaf", "solve", "dense",
+           "EVENT_TOL_S", "leaf", "solve", "dense", "illinois_point", "illinois_update",
            "new_options", "new_stats"]
 
 #: Largest state dimension a kernel may have.
@@ -630,27 +631,46 @@ def _event_value(events, c, k, kind, t, theta, h, y0, y1, K, n, yt, g):
 
 
 @leaf
+def illinois_point(ta, tb, fa, fb):
+    """The regula falsi point of the bracket [ta, tb] whose end values fa, fb have opposite signs;
+    the midpoint where rounding puts it outside the open bracket."""
+    tm = tb - fb * (tb - ta) / (fb - fa)
+    if not (ta < tm < tb):
+        tm = 0.5 * (ta + tb)
+    return tm
+
+
+@leaf
+def illinois_update(ta, tb, fa, fb, tm, fm, kept):
+    """The bracket after a value fm at tm: the half with the sign change. An end kept twice in a
+    row has its value halved (the Illinois modification: regula falsi otherwise moves one end
+    only, and converges linearly). ``kept`` is +1 after the a-side moved, -1 after the b-side,
+    0 at the start; returns (ta, tb, fa, fb, kept).
+
+    The one root finder of the core: the integrator locates its events with it
+    (:func:`_locate`), the observer the zeros of its watched functions
+    (``observer._locate_watch``)."""
+    if (fm > 0.0) == (fa > 0.0):
+        if kept == 1:
+            fb *= 0.5
+        return tm, tb, fm, fb, 1
+    if kept == -1:
+        fa *= 0.5
+    return ta, tm, fa, fm, -1
+
+
+@leaf
 def _locate(events, c, k, kind, t0, h, ta, tb, ga, gb, y0, y1, K, n, yt, g):
     """The last time on the g_k > 0 side of event k's crossing in [ta, tb] (ga > 0 >= gb), by the
-    Illinois variant of regula falsi on the dense output, to EVENT_TOL_S."""
-    side = 0
+    Illinois variant of regula falsi (:func:`illinois_update`) on the dense output, to
+    EVENT_TOL_S."""
+    kept = 0
     for _ in range(200):
         if tb - ta <= EVENT_TOL_S * max(1.0, abs(tb)):
             break
-        tm = tb - gb * (tb - ta) / (gb - ga)
-        if not (ta < tm < tb):
-            tm = 0.5 * (ta + tb)
+        tm = illinois_point(ta, tb, ga, gb)
         gm = _event_value(events, c, k, kind, tm, (tm - t0) / h, h, y0, y1, K, n, yt, g)
-        if gm > 0.0:
-            ta, ga = tm, gm
-            if side == 1:
-                gb *= 0.5
-            side = 1
-        else:
-            tb, gb = tm, gm
-            if side == -1:
-                ga *= 0.5
-            side = -1
+        ta, tb, ga, gb, kept = illinois_update(ta, tb, ga, gb, tm, gm, kept)
     return ta
 
 

@@ -73,35 +73,24 @@ def _watched(p, w, t, y, side, which):
 @leaf
 def _locate_watch(rhs, kind, t0, h, ta, tb, fa, fb, y0, y1, K, n, c, side, which, yt):
     """A zero of watched function ``which`` between ta (value fa) and tb (value fb), by the
-    Illinois method on the dense output; returns its time (state at it left in yt)."""
+    integrator's Illinois bracket (:func:`maglev.integrate.illinois_update`) on the dense
+    output, to LOCATE_TOL_S; returns its time (state at it left in yt)."""
     p = c[0]
     w = c[2]
     law_needed = which == WA_FEAS
     tol = LOCATE_TOL_S * max(1.0, abs(tb))
-    sgn = 0
-    tm = 0.5 * (ta + tb)
+    kept = 0
     for _ in range(60):
         if tb - ta <= tol:
             break
-        tm = tb - fb * (tb - ta) / (fb - fa)
-        if not (ta < tm < tb):
-            tm = 0.5 * (ta + tb)
+        tm = I.illinois_point(ta, tb, fa, fb)
         I.dense(kind, (tm - t0) / h, h, y0, y1, K, n, yt)
         if law_needed:
             rhs(tm, yt, w[W_DY:W_DY + NMAX], c)
         else:
             exogenous(p, w, tm, w[W_TSEG])
         fm = _watched(p, w, tm, yt, side, which)
-        if (fm > 0.0) == (fa > 0.0):
-            ta, fa = tm, fm
-            if sgn == 1:
-                fb *= 0.5
-            sgn = 1
-        else:
-            tb, fb = tm, fm
-            if sgn == -1:
-                fa *= 0.5
-            sgn = -1
+        ta, tb, fa, fb, kept = I.illinois_update(ta, tb, fa, fb, tm, fm, kept)
     tm = 0.5 * (ta + tb)
     I.dense(kind, (tm - t0) / h, h, y0, y1, K, n, yt)
     rhs(tm, yt, w[W_DY:W_DY + NMAX], c)
