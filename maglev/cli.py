@@ -23,7 +23,7 @@ from .params import Plant, Scenario, parse_value, settable_parameters
 from .sections import parse_number
 
 __all__ = ["main", "build_parser", "add_scenario_arguments", "scenario_from_args", "parse_set",
-           "COMMAND_GROUP", "UsageError", "fault_updates", "gains_updates", "read_gains", "nominal_note",
+           "COMMAND_GROUP", "UsageError", "fault_updates", "gains_updates", "read_gains", "read_gains_file", "nominal_note",
            "parse_fail_on", "EXIT_FAIL_ON"]
 
 #: Exit code of ``simulate --fail-on`` when the run ended with one of the listed statuses (and of
@@ -204,6 +204,14 @@ def gains_updates(doc: Any, source: str = "--gains") -> dict[str, float]:
 
 def read_gains(path: str, flag: str = "--gains") -> dict[str, float]:
     """:func:`gains_updates` of the JSON file at ``path`` (a regular file of bounded size)."""
+    return read_gains_file(path, flag)[0]
+
+
+def read_gains_file(path: str, flag: str = "--gains") -> tuple[dict[str, float], str]:
+    """:func:`gains_updates` of the JSON file at ``path`` and the SHA-256 of the bytes they were
+    read from (one read: the hash a report records is that of the gains it ran)."""
+    import hashlib
+
     from .output import read_input
 
     data = read_input(path, flag)
@@ -211,7 +219,7 @@ def read_gains(path: str, flag: str = "--gains") -> dict[str, float]:
         doc = json.loads(data.decode("utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as err:
         raise UsageError(f"{flag}: {path!r} is not a readable JSON file ({type(err).__name__})") from None
-    return gains_updates(doc, f"{flag} {path}")
+    return gains_updates(doc, f"{flag} {path}"), hashlib.sha256(data).hexdigest()
 
 
 def nominal_note(sc: Scenario) -> str | None:

@@ -530,18 +530,31 @@ def _number_rows(pairs: list[tuple[str, float | None, float]]) -> tuple[bool, li
     return all(r["matches"] for r in rows), rows
 
 
-def _experiment_numbers(number: int, base: Scenario | None = None) -> dict:
+def _experiment_numbers(ctx: Context, number: int, base: Scenario | None = None) -> dict:
+    """Experiment ``number`` case 2 with the adaptive law, the passive law at the paper's K_f and
+    at the passive design (``passive_lmi``: lmi/'s, or ``verify --gains``'s), and case 1 adaptive."""
     a = _metrics(experiment(number, 2, "adaptive", base))
     pa = _metrics(experiment(number, 2, "passive", base))
     c1 = _metrics(experiment(number, 1, "adaptive", base))
-    lmi = _metrics(experiment(number, 2, "passive", base, passive_gains="lmi"))
+    lmi = _metrics(ctx.passive_design(number, 2, base))
     return {"adaptive": a, "passive": pa, "case1": c1, "passive_lmi": lmi}
 
 
+def _design(ctx: Context, default: str) -> str:
+    """The evidence's name of the passive design: ``default`` (the words the committed report
+    uses for lmi/'s design) unless ``verify --gains`` gave another."""
+    return default if ctx.passive_gains is None else ctx.passive_design_label
+
+
+def _with_design(ctx: Context, details: dict) -> dict:
+    """``details`` with the gains document named when ``verify --gains`` gave one."""
+    return details if ctx.passive_gains is None else {**details, "passive_design_gains": ctx.gains_label}
+
+
 def check_exp1_fault(ctx: Context) -> Outcome:
-    r = _experiment_numbers(1)
+    r = _experiment_numbers(ctx, 1)
     a, pa = r["adaptive"], r["passive"]
-    full = _experiment_numbers(1, Scenario().with_updates({"model.plant": "full"}))
+    full = _experiment_numbers(ctx, 1, Scenario().with_updates({"model.plant": "full"}))
     match, rows = _number_rows([
         ("proposed: peak error after the fault [%]", a["peak_error_pct_after_fault_1"], PAPER_NUMBERS["exp1_adaptive_error_pct_at_fault"]),
         ("passive: peak error after the fault [%]", pa["peak_error_pct_after_fault_1"] if pa["status"] == "ok" else None,
@@ -554,15 +567,15 @@ def check_exp1_fault(ctx: Context) -> Outcome:
           f"then {C.outcome(a)} (tail {C.tail_error(a):.2g} m); the passive law with K_f read in SI ends in "
           f"{pa['status']} at t = {pa['t_event']:.3g} s (paper: keeps suspension with ~9.0 % error). Full model eq (9): "
           f"proposed {full['adaptive']['peak_error_pct_after_fault_1']:.2f} %, passive {C.outcome(full['passive'])}. "
-          f"For comparison, the passive law with the certified LMI gains of lmi/ (not the paper's): "
+          f"For comparison, the passive law with {_design(ctx, 'the certified LMI gains of lmi/')} (not the paper's): "
           f"{r['passive_lmi']['peak_error_pct_after_fault_1']:.2f} % and a remaining error of "
           f"{C.tail_error(r['passive_lmi']):.2g} m.")
     details["passive_lmi_peak_pct"] = r["passive_lmi"]["peak_error_pct_after_fault_1"]
-    return Outcome(verdict, ev, details)
+    return Outcome(verdict, ev, _with_design(ctx, details))
 
 
 def check_exp2(ctx: Context) -> Outcome:
-    r = _experiment_numbers(2)
+    r = _experiment_numbers(ctx, 2)
     a, pa, c1 = r["adaptive"], r["passive"], r["case1"]
     settle_after = a["settling_time_after_fault_s_1"]
     converged_by = 5.0 + settle_after if settle_after == settle_after else math.nan
@@ -578,9 +591,9 @@ def check_exp2(ctx: Context) -> Outcome:
     ev = (f"Case 1: within the 2 % band {c1_settle:.3g} s after the command (paper: error -> 0 within 1.1 s). "
           f"Case 2: proposed peak {a['peak_error_pct_after_fault_1']:.2f} % (paper 7.1 %), back in the band at "
           f"{converged_by:.3g} s (paper: ~0 at 9 s), tail {C.tail_error(a):.2g} m; passive (K_f in SI) ends in "
-          f"{pa['status']} at t = {pa['t_event']:.3g} s (paper: ~7.8 % error, tracks roughly); with the LMI gains of lmi/ "
+          f"{pa['status']} at t = {pa['t_event']:.3g} s (paper: ~7.8 % error, tracks roughly); with {_design(ctx, 'the LMI gains of lmi/')} "
           f"{r['passive_lmi']['peak_error_pct_after_fault_1']:.2f} %, remaining error {C.tail_error(r['passive_lmi']):.2g} m.")
-    return Outcome(verdict, ev, details)
+    return Outcome(verdict, ev, _with_design(ctx, details))
 
 
 def check_adaptation(ctx: Context) -> Outcome:
@@ -751,8 +764,8 @@ def check_superior(ctx: Context) -> Outcome:
         a = _metrics(experiment(num, 2))
         row = {"experiment": num, "adaptive": C.outcome(a), "adaptive_peak_pct": a["peak_error_pct_after_fault_1"],
                "adaptive_tail_m": C.tail_error(a)}
-        for gains in ("paper", "lmi"):
-            p = _metrics(experiment(num, 2, "passive", passive_gains=gains))
+        for gains in ("paper", "lmi"):  # "lmi": the passive design (lmi/'s, or verify --gains's)
+            p = _metrics(experiment(num, 2, "passive") if gains == "paper" else ctx.passive_design(num, 2))
             row[f"passive_{gains}"] = {"outcome": C.outcome(p), "t_event_s": p["t_event"],
                                        "peak_pct": p["peak_error_pct_after_fault_1"] if not C.stopped(p) else None,
                                        "tail_m": C.tail_error(p) if not C.stopped(p) else None}
@@ -768,10 +781,10 @@ def check_superior(ctx: Context) -> Outcome:
 
     ev = "; ".join(
         f"Exp {r['experiment']} case 2: adaptive peak {r['adaptive_peak_pct']:.2f} %, tail {r['adaptive_tail_m']:.2g} m; "
-        f"passive with the certified LMI gains (lmi/) peak {fmt(r['passive_lmi']['peak_pct'], '.2f')} %, "
+        f"passive with {_design(ctx, 'the certified LMI gains (lmi/)')} peak {fmt(r['passive_lmi']['peak_pct'], '.2f')} %, "
         f"tail {fmt(r['passive_lmi']['tail_m'], '.2g')} m; passive with the paper's K_f in SI: "
         f"{r['passive_paper']['outcome']}" for r in rows) + "."
-    return Outcome(verdict, ev, {"rows": rows})
+    return Outcome(verdict, ev, _with_design(ctx, {"rows": rows}))
 
 
 def check_chattering(ctx: Context) -> Outcome:

@@ -38,7 +38,7 @@ from .profiles import PROFILES, Profile
 from .requirements import REQUIREMENTS, Requirement, requirement_formulas, space_formulas
 from .robustness import experiment_robustness, formula_margin, requirement_row, space_monitors
 
-__all__ = ["CLAIMS", "BY_ID", "APPLIES_TO", "LAW_CLASSES", "Claim", "not_applicable", "run_claims",
+__all__ = ["CLAIMS", "BY_ID", "APPLIES_TO", "LAW_CLASSES", "PASSIVE_DESIGN_CLAIMS", "Claim", "not_applicable", "run_claims",
            "Context", "Outcome", "Profile", "PROFILES", "VERDICTS", "FEASIBLE", "IN_GAP", "premise_verdict",
            "REQUIREMENTS", "Requirement", "requirement_formulas", "space_formulas", "space_monitors",
            "formula_margin", "requirement_row", "experiment_robustness", "refused_note", "longer_look_sentence",
@@ -142,6 +142,11 @@ APPLIES_TO: dict[str, str] = {
 }
 LAW_CLASSES = ("paper-law", "any", "estimate")
 
+#: The claims that hold the paper's law against the passive design (lmi/'s certified gains, or
+#: the gains document of ``verify --gains FILE``) besides the paper's printed K_f. With another
+#: law under test, a gains document sets the law's own gains only if that law is the passive one.
+PASSIVE_DESIGN_CLAIMS = ("exp1-fault", "exp2-tracking", "superior-to-passive")
+
 
 def not_applicable(claim_id: str, controller: str) -> str | None:
     """Why claim ``claim_id`` does not apply to law ``controller`` (None if it does)."""
@@ -158,15 +163,21 @@ def not_applicable(claim_id: str, controller: str) -> str | None:
 
 def run_claims(ids: list[str] | None, profile: Profile, out_dir=None, figures: bool = True,
                controller: str = "adaptive", progress: Callable[[str], None] | None = None,
-               done: Callable[[dict], None] | None = None, engine=None) -> tuple[list[dict], dict]:
+               done: Callable[[dict], None] | None = None, engine=None,
+               passive_gains: dict[str, float] | None = None, gains_label: str | None = None) -> tuple[list[dict], dict]:
     """Run the checks of ``ids`` (all if None) that apply to ``controller``; return one
     JSON-ready row per claim run, and run info (with the claims skipped and why).
     ``progress(claim id)`` is called before each check, ``done(row)`` after it.
 
     ``engine``: what evaluates the Monte Carlo points (a :class:`verify.deep.DeepEngine` for
     the deep profile; None: in memory). Each row's ``bounds`` (verify/bounds.py) say how many
-    sampled trajectories its verdict rests on and the failure probability they still allow."""
-    ctx = Context(profile, out_dir, figures, controller, engine=engine)
+    sampled trajectories its verdict rests on and the failure probability they still allow.
+
+    ``passive_gains``: ``passive.*`` settings of a gains document (named ``gains_label`` in the
+    evidence) that replace the certified LMI design of lmi/ wherever it runs: the passive design
+    of :data:`PASSIVE_DESIGN_CLAIMS`, and the law under test when it is the passive law."""
+    ctx = Context(profile, out_dir, figures, controller, engine=engine, passive_gains=passive_gains,
+                  gains_label=gains_label)
     rows = []
     skipped = []
     t0 = time.time()

@@ -14,6 +14,12 @@ goes to its own ``partial-<ids>`` subdirectory. A partial report says so (``"par
 and the selection) and never replaces a complete one; figures of claims the run did not
 produce are removed from the directory the report owns.
 
+``--gains FILE`` (a design document of ``maglev-ftc lmi --out FILE``) replaces the certified LMI
+design of lmi/ by the file's gains wherever verify runs it: the passive design the comparison
+claims hold the paper's law against (:data:`verify.claims.PASSIVE_DESIGN_CLAIMS`) and, with
+``--controller passive``, the law under test; the paper's printed K_f stays the paper's. Such a run
+is partial (``partial-gains-<file>-<hash>/``) and its provenance names the file and its SHA-256.
+
 ``--falsifier de|psytaliro|psytaliro:uniform|psytaliro:annealing`` chooses the search the
 claims' falsification checks run (the built-in differential evolution, or PSY-TaLiRo's
 optimisers: ``pip install -e '.[stl]'``); ``--compare-falsifiers`` runs them all on every claim
@@ -42,7 +48,8 @@ def register(subparsers) -> None:
                     "exit codes: 0 the report was written (whatever the verdicts, unless --fail-on lists one); 1 a\n"
                     "claim's verdict is one of --fail-on; 2 bad input (one line on stderr); 130 interrupted.",
         epilog=("examples:\n  maglev-ftc verify\n  maglev-ftc verify --only exp1-liftoff global-stability\n"
-                "  maglev-ftc verify --controller mypkg.laws:MINE --fail-on falsified   # a CI gate"))
+                "  maglev-ftc verify --controller mypkg.laws:MINE --fail-on falsified   # a CI gate\n"
+                "  maglev-ftc verify --gains g.json --only superior-to-passive   # g.json: maglev-ftc lmi --out g.json"))
     p.add_argument("--profile", choices=("quick", "thorough", "deep"), default="quick",
                    help="sampling effort: quick (the main job; results/verify/claims.json records its time), thorough, or deep (>= 1e5 samples per "
                         "space, resumable; see docs/verify-bounds.md) (default: quick)")
@@ -67,6 +74,12 @@ def register(subparsers) -> None:
     p.add_argument("--controller", metavar="LAW", default="adaptive",
                    help="the law whose claims are checked; claims that do not apply to it are skipped and "
                         "listed (default: adaptive, the paper's)")
+    p.add_argument("--gains", metavar="FILE", default=None,
+                   help="a design document written by 'maglev-ftc lmi --out FILE': its passive gains replace the "
+                        "certified LMI design of lmi/ in the claims that compare the paper's law with the passive "
+                        "one (exp1-fault, exp2-tracking, superior-to-passive; the paper's printed K_f stays) and, "
+                        "with --controller passive, are the law's gains in every claim; a partial run, its file and "
+                        "SHA-256 in the provenance (default: lmi/'s design)")
     p.add_argument("--json", action="store_true", help="print the result document as JSON, no progress bar (default: a table)")
     p.add_argument("--out", metavar="DIR", default=None,
                    help="output directory (default: ./results/verify of the current directory; see above)")
@@ -155,6 +168,50 @@ def _written_figures(doc: dict) -> set[str]:
     return out
 
 
+def _selection(chosen: list[str], applicable: list[str], long_factor: float, gains: dict | None) -> dict | None:
+    """What makes a run partial (None: the complete report of its profile and law): a subset of
+    the claims, another --long-factor, or another passive design than the committed one
+    (--gains, named by its file and hash): each goes to its own ``partial-...`` directory."""
+    from pathlib import Path
+
+    from . import tolerances as T
+
+    partial: dict = {}
+    if set(chosen) != set(applicable):
+        partial["only"] = chosen
+    if long_factor != T.LONG_FACTOR:
+        partial["long_factor"] = long_factor
+    if gains is not None:
+        partial["gains"] = f"{Path(gains['file']).name}-{gains['sha256'][:12]}"
+    return partial or None
+
+
+def _gains(args) -> dict:
+    """What ``--gains FILE`` gives the run: the ``passive.*`` settings of the design document,
+    the file and the SHA-256 of its bytes (the provenance), and how the evidence names it; a
+    UsageError naming --gains for a bad file or a law it cannot set."""
+    from maglev.cli import GAINS_LAW, read_gains_file
+    from maglev.errors import UsageError
+
+    from .claims import PASSIVE_DESIGN_CLAIMS
+
+    if args.controller not in ("adaptive", GAINS_LAW):
+        raise UsageError(f"--gains conflicts with --controller {args.controller}: a gains document holds the gains "
+                         f"of the {GAINS_LAW} law (eq 27); with the paper's law it sets the passive design the "
+                         "comparison claims use")
+    if args.compare_falsifiers or args.formula:
+        raise UsageError("--gains: not with --compare-falsifiers or --formula (they use the paper's law)")
+    if args.profile == "deep" and args.controller == GAINS_LAW:
+        # the deep engine's workers and checkpoints know a space by its name and law, not by gains
+        raise UsageError("--gains with --controller passive: not with --profile deep (its checkpointed spaces "
+                         "carry the law's default gains); use --profile quick or thorough")
+    settings, sha = read_gains_file(args.gains, "--gains")
+    return {"file": args.gains, "sha256": sha, "settings": settings,
+            "used_by": ("every claim run (the law under test)" if args.controller == GAINS_LAW else
+                        "the passive design of " + ", ".join(PASSIVE_DESIGN_CLAIMS)),
+            "label": f"{args.gains} (sha256 {sha[:12]})"}
+
+
 def _cmd_verify(args) -> int:
     import math
     from dataclasses import replace
@@ -163,7 +220,7 @@ def _cmd_verify(args) -> int:
     from maglev.errors import UsageError
     from maglev.registry import get_law
 
-    from .claims import APPLIES_TO, BY_ID, CLAIMS, PROFILES, not_applicable, run_claims
+    from .claims import APPLIES_TO, BY_ID, CLAIMS, PASSIVE_DESIGN_CLAIMS, PROFILES, not_applicable, run_claims
     from . import tolerances as T
     from .falsify import using
     from . import html as page
@@ -210,6 +267,7 @@ def _cmd_verify(args) -> int:
         raise UsageError("--space: only with --formula")
     if args.controller != "adaptive" and (args.compare_falsifiers or args.formula):
         raise UsageError("--controller: not with --compare-falsifiers or --formula (they use the paper's law)")
+    gains = _gains(args) if args.gains is not None else None
     if args.long_factor is not None:
         lo, hi = T.OVERRIDABLE["LONG_FACTOR"]
         if not (math.isfinite(args.long_factor) and lo < args.long_factor <= hi):
@@ -226,10 +284,11 @@ def _cmd_verify(args) -> int:
         raise UsageError(f"--only conflicts with --controller {args.controller}: none of "
                          f"{', '.join(args.only)} applies to that law (see --list)")
     chosen = [i for i in applicable if args.only is None or i in args.only]
-    partial = {"only": chosen} if args.only and set(chosen) != set(applicable) else None
+    if gains is not None and args.controller == "adaptive" and not set(chosen) & set(PASSIVE_DESIGN_CLAIMS):
+        raise UsageError(f"--gains: none of the claims run uses the passive design (those that do: "
+                         f"{', '.join(PASSIVE_DESIGN_CLAIMS)}; or give --controller passive)")
     long_factor = T.LONG_FACTOR if args.long_factor is None else args.long_factor
-    if long_factor != T.LONG_FACTOR:
-        partial = {**(partial or {}), "long_factor": long_factor}
+    partial = _selection(chosen, applicable, long_factor, gains)
     out_dir = output.check_out_dir(args.out if args.out is not None else _default_out(args.profile, args.controller,
                                                                                        partial), "--out")
     output.refuse_partial_over_complete(out_dir, "claims.json", partial is not None)
@@ -238,6 +297,7 @@ def _cmd_verify(args) -> int:
         profile = replace(profile, sampler=args.sampler)
     if args.samples:
         profile = replace(profile, mc={name: args.samples for name in profile.mc})
+    design = ({"passive_gains": gains["settings"], "gains_label": gains["label"]} if gains is not None else {})
     with (output.locked(out_dir, "verify"), _ClaimsBar(len(chosen)) as bar, using(args.falsifier),
           T.overridden(LONG_FACTOR=long_factor)):
         if deep:
@@ -250,12 +310,14 @@ def _cmd_verify(args) -> int:
             with DeepEngine(str(out_dir), resume=args.resume, n_jobs=args.jobs, scheduler=args.scheduler,
                             root_seed=profile.root_seed, log=note) as engine:
                 rows, info = run_claims(args.only, profile, out_dir=str(out_dir), controller=args.controller,
-                                        progress=bar.start, done=bar.done, engine=engine)
+                                        progress=bar.start, done=bar.done, engine=engine, **design)
             info["deep"] = {**engine.info(), "load_average_at_start": load0, "load_average_at_end": load_average()}
         else:
             rows, info = run_claims(args.only, profile, out_dir=str(out_dir), controller=args.controller,
-                                    progress=bar.start, done=bar.done)
+                                    progress=bar.start, done=bar.done, **design)
         info["falsifier"] = args.falsifier
+        if gains is not None:
+            info["gains"] = {k: v for k, v in gains.items() if k != "label"}
         doc = document(rows, info)
         doc["partial"] = partial is not None
         doc["selection"] = partial

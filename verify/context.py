@@ -26,13 +26,22 @@ from .space import PAPER, THEOREM, Space, discrepancy
 from maglev.asymptotic import classify_scenario
 
 
+#: The law a gains document (``maglev-ftc lmi --out FILE``) holds the gains of (maglev.cli.GAINS_LAW).
+GAINS_LAW = "passive"
+
+
 class Context:
     """What the checks share within one run: the profile, the law under test, Monte Carlo
     caches, the output dir."""
 
     def __init__(self, profile: Profile, out_dir=None, figures: bool = True, controller: str = "adaptive",
-                 engine=None):
+                 engine=None, passive_gains: dict[str, float] | None = None, gains_label: str | None = None):
         self.profile = profile
+        #: ``passive.*`` settings of a gains document (``verify --gains FILE``), or None: the
+        #: passive design the comparison claims run, and the passive law under test, use them
+        #: instead of the certified LMI design of lmi/ (docs/verify.md, "A design of one's own")
+        self.passive_gains = dict(passive_gains) if passive_gains else None
+        self.gains_label = gains_label
         self.out_dir = out_dir
         self.figures = figures and out_dir is not None
         self.controller = controller
@@ -56,7 +65,7 @@ class Context:
         """``space`` with this run's law: a space of any law runs it; a paper-law space (it has
         the paper law's gains as coordinates) is only ever used with the paper's law."""
         if space.laws == "any":
-            return space.with_controller(self.controller)
+            return self._with_law_gains(space.with_controller(self.controller))
         if not self.paper_law:
             raise ValueError(f"space {space.name!r} is the paper's law's; law {self.controller!r} cannot use it")
         return space
@@ -64,11 +73,40 @@ class Context:
     def theorem_space(self) -> Space:
         """Theorem 1's setting for this law: the theorem space (gains drawn) for the paper's
         law, the paper-gains space (the law's own defaults) for any other."""
-        return THEOREM if self.paper_law else PAPER.with_controller(self.controller)
+        return THEOREM if self.paper_law else self._with_law_gains(PAPER.with_controller(self.controller))
 
     def experiment(self, number: int, case: int) -> Scenario:
-        """One of the paper's experiments, with this run's law at its own defaults."""
-        return experiment(number, case, self.controller)
+        """One of the paper's experiments, with this run's law at its own defaults (the passive
+        law: at the gains document's gains when one is given)."""
+        sc = experiment(number, case, self.controller)
+        return sc.with_updates(self.law_gains) if self.law_gains else sc
+
+    # -- the passive design the comparison claims run ------------------------------------------
+    @property
+    def law_gains(self) -> dict[str, float]:
+        """The gains document's settings when the law under test is the passive law; else none."""
+        return self.passive_gains if (self.passive_gains and self.controller == GAINS_LAW) else {}
+
+    def _with_law_gains(self, space: Space) -> Space:
+        if not self.law_gains:
+            return space
+        from dataclasses import replace
+
+        build, gains = space.build, self.law_gains
+        return replace(space, build=lambda point: build(point).with_updates(gains))
+
+    def passive_design(self, number: int, case: int, base: Scenario | None = None) -> Scenario:
+        """Experiment ``number`` case ``case`` with the passive law at the designed gains the
+        comparison claims hold the adaptive law against: the certified LMI design of lmi/, or
+        the gains document of ``verify --gains``. (The paper's printed K_f is another run:
+        ``experiment(..., "passive")``, and stays the paper's whatever the design.)"""
+        sc = experiment(number, case, GAINS_LAW, base, passive_gains="lmi")
+        return sc.with_updates(self.passive_gains) if self.passive_gains else sc
+
+    @property
+    def passive_design_label(self) -> str:
+        """How the evidence names the passive design of :meth:`passive_design`."""
+        return f"the gains of {self.gains_label}" if self.passive_gains else "the certified LMI gains of lmi/"
 
     @property
     def law_label(self) -> str:

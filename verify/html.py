@@ -116,6 +116,9 @@ def _provenance(doc: dict) -> str:
             ("git commit", prov.get("git_commit")), ("date", prov.get("date")), ("machine", prov.get("machine")),
             ("cpus", prov.get("cpus")),
             ("versions", ", ".join(f"{k} {v}" for k, v in versions.items()))]
+    gains = run.get("gains")
+    if gains:  # verify --gains: the passive design is a file's, not lmi/'s
+        rows.insert(2, ("passive gains (--gains)", f"{gains['file']}, sha256 {gains['sha256']}: {gains['used_by']}"))
     body = "".join(f"<tr><th>{_e(k)}</th><td>{_e(v) if v is not None else '-'}</td></tr>" for k, v in rows)
     return f"<table>{body}</table>"
 

@@ -1,4 +1,4 @@
-"""simulate and verify as CI steps (--fail-on), the LMI design as a run (--gains), the
+"""simulate and verify as CI steps (--fail-on), the LMI design as a run and in verify (--gains), the
 nominal-follows-plant note, and one vocabulary of names and units (maglev/vocabulary.py)."""
 
 from __future__ import annotations
@@ -91,6 +91,84 @@ def test_study_takes_the_gains_into_its_base(tmp_path):
 
     with pytest.raises(UsageError, match="--gains conflicts with the spec's base.controller = 'adaptive'"):
         _with_gains(replace(spec, base={**spec.base, "controller": "adaptive"}), str(GAINS))
+
+
+def _half_kp_design(tmp_path) -> Path:
+    """The committed design with kp halved: certified in name only, but a design whose passive
+    runs differ visibly from lmi/'s (what the verify --gains tests need)."""
+    design = json.loads(GAINS.read_text())
+    path = tmp_path / "g.json"
+    path.write_text(json.dumps({**design, "gains": {**design["gains"], "kp": 0.5 * design["gains"]["kp"]}}))
+    return path
+
+
+def test_verify_gains_sets_the_passive_design_the_comparison_uses(tmp_path, capsys):
+    import hashlib
+
+    path = _half_kp_design(tmp_path)
+    code, out, err = run(["verify", "--only", "superior-to-passive", "--json", "--out", str(tmp_path / "lmi")], capsys)
+    assert code == 0, err
+    ours = json.loads(out)
+    code, out, err = run(["verify", "--gains", str(path), "--only", "superior-to-passive", "--json",
+                          "--out", str(tmp_path / "g")], capsys)
+    assert code == 0, err
+    doc = json.loads(out)
+    row, row0 = doc["claims"][0], ours["claims"][0]
+    # the passive design's run changed (and the paper's printed K_f did not)
+    for r, r0 in zip(row["details"]["rows"], row0["details"]["rows"]):
+        assert r["passive_lmi"]["peak_pct"] != r0["passive_lmi"]["peak_pct"]
+        assert r["passive_paper"] == r0["passive_paper"]
+    assert f"the gains of {path}" in row["evidence"] and str(path) in row["details"]["passive_design_gains"]
+    sha = hashlib.sha256(path.read_bytes()).hexdigest()
+    assert doc["run"]["gains"]["sha256"] == sha and doc["run"]["gains"]["file"] == str(path)
+    assert doc["run"]["gains"]["settings"]["passive.kp"] == 0.5 * json.loads(GAINS.read_text())["gains"]["kp"]
+    assert doc["partial"] and doc["selection"]["gains"] == f"g.json-{sha[:12]}"
+    md = (tmp_path / "g" / "claims.md").read_text()
+    assert f"--gains {path}" in md and sha in md and sha in (tmp_path / "g" / "index.html").read_text()
+    assert "gains" not in ours["run"] and "passive_design_gains" not in row0["details"]
+
+
+def test_verify_gains_are_the_passive_laws_own_under_test(tmp_path, capsys):
+    path = _half_kp_design(tmp_path)
+    code, out, err = run(["verify", "--controller", "passive", "--gains", str(path), "--only", "no-fault-information",
+                          "--json", "--out", str(tmp_path / "g")], capsys)
+    assert code == 0, err
+    from verify.context import Context
+    from verify.profiles import PROFILES
+
+    ctx = Context(PROFILES["quick"], controller="passive", passive_gains={"passive.kp": 1234.0})
+    assert ctx.experiment(1, 2).passive.kp == 1234.0
+    from verify.space import GLOBAL
+
+    space = ctx.space(GLOBAL)
+    assert space.scenario(space.nominal_u()).passive.kp == 1234.0
+    assert json.loads(out)["run"]["gains"]["used_by"].startswith("every claim")
+
+
+def test_a_gains_run_of_all_claims_is_still_partial():
+    from verify.cli import _selection
+    from verify.tolerances import LONG_FACTOR
+
+    every = ["a", "b"]
+    assert _selection(every, every, LONG_FACTOR, None) is None  # the complete report
+    assert _selection(every, every, LONG_FACTOR, {"file": "/x/g.json", "sha256": "ab" * 32}) == {
+        "gains": "g.json-" + "ab" * 6}
+
+
+@pytest.mark.parametrize("doc, extra, match", [
+    ({"status": "infeasible", "gains": {"kp": 1.0}}, [], "--gains /"),
+    ({"status": "certified", "gains": {"kq": 1.0}}, [], "unknown gain 'kq'"),
+    ({"status": "certified", "gains": {"kp": 1.0}}, ["--controller", "passive", "--profile", "deep"],
+     "not with --profile deep"),
+    ({"status": "certified", "gains": {"kp": 1.0}}, ["--only", "exp1-liftoff"], "none of the claims run uses"),
+])
+def test_a_bad_verify_gains_is_one_line(doc, extra, match, tmp_path, capsys):
+    path = tmp_path / "g.json"
+    path.write_text(json.dumps(doc))
+    code, _, err = run(["verify", "--gains", str(path), "--only", "superior-to-passive", *extra,
+                        "--out", str(tmp_path / "o")], capsys)
+    assert code == 2 and match in err and err.count("\n") == 1, err
+    assert not (tmp_path / "o").exists()
 
 
 def test_a_changed_plant_with_a_following_nominal_says_so(capsys):
