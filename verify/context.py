@@ -78,7 +78,9 @@ class Context:
     def experiment(self, number: int, case: int) -> Scenario:
         """One of the paper's experiments, with this run's law at its own defaults (the passive
         law: at the gains document's gains when one is given)."""
-        sc = experiment(number, case, self.controller)
+        # passive_gains="lmi": the passive law's defaults (the paper's printed K_f is the
+        # passive-kf-baseline claim's, not the law's own)
+        sc = experiment(number, case, self.controller, passive_gains="lmi")
         return sc.with_updates(self.law_gains) if self.law_gains else sc
 
     # -- the passive design the comparison claims run ------------------------------------------

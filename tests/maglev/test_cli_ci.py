@@ -136,6 +136,10 @@ def test_verify_gains_are_the_passive_laws_own_under_test(tmp_path, capsys):
     from verify.context import Context
     from verify.profiles import PROFILES
 
+    from maglev.laws.passive import Passive
+
+    # without a file: the law's own defaults, in the experiments as in the spaces (not the paper's K_f)
+    assert Context(PROFILES["quick"], controller="passive").experiment(2, 2).passive == Passive()
     ctx = Context(PROFILES["quick"], controller="passive", passive_gains={"passive.kp": 1234.0})
     assert ctx.experiment(1, 2).passive.kp == 1234.0
     from verify.space import GLOBAL
