@@ -12,7 +12,10 @@ their own committed JSON beside it when they are there. The page needs nothing b
 script, no font, no stylesheet from anywhere; every figure is embedded as a ``data:`` URI.
 
 Regenerate it from the committed JSON without running anything (``python3 -m verify.html
-results/verify``); ``maglev-ftc verify`` writes it with every report.
+results/verify``); ``maglev-ftc verify`` writes it with every report. ``python3 -m verify.html
+--screenshot DIR PNG`` renders DIR/index.html in headless Chromium (Debian's ``chromium``), cut off
+from the network as the browser test is, and writes the top of the page as a small PNG
+(docs/img/verdict-page.png).
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-__all__ = ["page", "write", "PAGE_NAME", "VERDICT_MEANING", "main"]
+__all__ = ["page", "write", "screenshot", "chromium", "CHROMIUM_FLAGS", "PAGE_NAME", "VERDICT_MEANING", "main"]
 
 PAGE_NAME = "index.html"
 
@@ -247,10 +250,78 @@ def write(doc: dict, out_dir: str | Path) -> Path:
     return path
 
 
+#: Headless Chromium with the browser's own services turned off and every connection it still
+#: tries sent to a closed port of this machine (a proxy at 127.0.0.1:9, names unresolvable): a
+#: rendering never reaches the network, whatever the page or the browser asks for.
+CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                  "--disable-component-update", "--no-first-run", "--hide-scrollbars", "--disable-sync",
+                  "--disable-default-apps", "--disable-extensions", "--disable-domain-reliability", "--no-pings",
+                  "--disable-features=Translate,OptimizationHints,MediaRouter,SpellcheckService",
+                  "--proxy-server=127.0.0.1:9", "--host-resolver-rules=MAP * ~NOTFOUND")
+
+#: The window a screenshot shows: the title, the verdict table and the verdicts' meanings.
+SCREENSHOT_SIZE = (1280, 1260)
+
+
+def chromium() -> str | None:
+    """The Chromium executable on the PATH (Debian: ``chromium``), or None."""
+    import shutil
+
+    return shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+def screenshot(html_path: str | Path, png: str | Path, size: tuple[int, int] = SCREENSHOT_SIZE,
+               timeout_s: float = 180.0) -> Path:
+    """Render ``html_path`` in headless Chromium (:data:`CHROMIUM_FLAGS`, a throw-away profile)
+    at ``size`` = (width, height) CSS pixels, one device pixel each, and write the window to
+    ``png``, reduced to a 256-colour palette (a page of text and line plots loses nothing a
+    reader sees, and the file is a fraction of the size). RuntimeError if there is no Chromium or
+    it wrote nothing."""
+    import subprocess
+    import tempfile
+
+    exe = chromium()
+    if exe is None:
+        raise RuntimeError("no chromium on the PATH (Debian: apt-get install chromium)")
+    png = Path(png).resolve()
+    png.parent.mkdir(parents=True, exist_ok=True)
+    png.unlink(missing_ok=True)
+    with tempfile.TemporaryDirectory() as profile:
+        res = subprocess.run([exe, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", f"--screenshot={png}",
+                              f"--window-size={size[0]},{size[1]}", "--force-device-scale-factor=1",
+                              Path(html_path).resolve().as_uri()], capture_output=True, text=True, timeout=timeout_s,
+                             check=False)  # its exit code means little: the file it wrote is the answer
+    if not png.exists():
+        raise RuntimeError(f"chromium wrote no screenshot (exit {res.returncode}): {res.stderr.strip()[-300:]}")
+    from PIL import Image
+
+    with Image.open(png) as im:
+        small = im.convert("RGB").quantize(colors=256, method=Image.Quantize.MEDIANCUT)
+    small.save(png, optimize=True)
+    return png
+
+
 def main(argv: list[str] | None = None) -> int:
     """``python3 -m verify.html [DIR]``: regenerate DIR/index.html (default results/verify) from
-    DIR/claims.json and the figures beside it, without running anything."""
+    DIR/claims.json and the figures beside it, without running anything.
+    ``python3 -m verify.html --screenshot DIR PNG``: write the top of DIR/index.html as rendered
+    by headless Chromium to PNG (:func:`screenshot`)."""
     args = sys.argv[1:] if argv is None else argv
+    if args and args[0] == "--screenshot":
+        if len(args) != 3:
+            print("verify.html: --screenshot: expected DIR PNG (the directory of index.html, the picture to write)",
+                  file=sys.stderr)
+            return 2
+        html_path = Path(args[1]) / PAGE_NAME
+        if not html_path.is_file():
+            print(f"verify.html: --screenshot: no {PAGE_NAME} in {args[1]}", file=sys.stderr)
+            return 2
+        try:
+            print(f"wrote {screenshot(html_path, args[2])}")
+        except (RuntimeError, OSError) as err:  # no browser, or an unwritable PNG: one line
+            print(f"verify.html: --screenshot: {err}", file=sys.stderr)
+            return 2
+        return 0
     out_dir = Path(args[0] if args else "results/verify")
     doc = _read(out_dir / "claims.json")
     if doc is None:

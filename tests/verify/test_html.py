@@ -63,15 +63,8 @@ def test_python_m_verify_html_rewrites_the_page(tmp_path):
     assert page.main([str(tmp_path / "none")]) == 2
 
 
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-# The brief's flags, then the browser's own services turned off, and every connection it still
-# tries sent to a closed port of this machine (a proxy at 127.0.0.1:9, names unresolvable): the
-# test never reaches the network, whatever the page or the browser asks for.
-FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-         "--disable-component-update", "--no-first-run", "--hide-scrollbars", "--disable-sync",
-         "--disable-default-apps", "--disable-extensions", "--disable-domain-reliability", "--no-pings",
-         "--disable-features=Translate,OptimizationHints,MediaRouter,SpellcheckService",
-         "--proxy-server=127.0.0.1:9", "--host-resolver-rules=MAP * ~NOTFOUND"]
+CHROMIUM = page.chromium()
+FLAGS = list(page.CHROMIUM_FLAGS)  # the browser's own services off, every connection to a closed port
 
 # Appended to a copy of the page for the check only (the page itself has no script): after load,
 # write into the DOM how many images there are, how many decoded to a non-empty picture, the
@@ -141,3 +134,25 @@ def test_the_page_in_a_browser(tmp_path):
         "</h1>", '</h1><img src="http://127.0.0.1:9/x.png" alt="external">', 1)
     seen = _probe(leaky, tmp_path, "leaky")
     assert seen["loaded"] == seen["images"] - 1 and (seen["fetched"] >= 1 or seen["requests"]), seen
+
+
+def test_a_screenshot_needs_a_page_and_a_picture(tmp_path, capsys):
+    assert page.main(["--screenshot", str(tmp_path)]) == 2
+    assert page.main(["--screenshot", str(tmp_path), str(tmp_path / "x.png")]) == 2
+    err = capsys.readouterr().err
+    assert "expected DIR PNG" in err and f"no index.html in {tmp_path}" in err and err.count("\n") == 2
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(CHROMIUM is None, reason="needs Debian's chromium (apt-get install chromium)")
+def test_python_m_verify_html_screenshots_the_page(tmp_path):
+    """docs/img/verdict-page.png is made this way: the top of the committed page, small."""
+    from PIL import Image
+
+    png = tmp_path / "shot.png"
+    assert page.main(["--screenshot", str(VERIFY), str(png)]) == 0
+    with Image.open(png) as im:
+        assert im.size == page.SCREENSHOT_SIZE and im.mode == "P"
+        # not a blank window: the page's text and its verdict colours are there
+        assert len(im.convert("RGB").getcolors(maxcolors=1 << 16) or ()) > 16
+    assert 10_000 < png.stat().st_size < 300_000
