@@ -414,6 +414,26 @@ def write_csv(path: str | os.PathLike, columns: dict[str, np.ndarray], fmt: str 
     atomic_write_text(path, "\n".join(lines) + "\n")
 
 
+def plain_log_ticks(ax) -> None:
+    """On each log-scaled axis of ``ax`` spanning less than two decades, plain tick labels (200,
+    500, 1000; 0.5, 1, 2) at 1, 2 and 5 times each power of ten: matplotlib's default labels
+    some minor ticks there as 3x10^2 4x10^2, side by side and overlapping. Call after the limits
+    are set; wider axes keep the default powers of ten."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    for axis in (ax.xaxis, ax.yaxis):
+        if axis.get_scale() != "log":
+            continue
+        lo, hi = sorted(axis.get_view_interval())
+        if not (lo > 0 and hi / lo < 100):
+            continue
+        plain = FuncFormatter(lambda v, _pos: f"{v:g}")
+        axis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+        axis.set_major_formatter(plain)
+        axis.set_minor_locator(LogLocator(subs=(3.0, 4.0, 6.0, 7.0, 8.0, 9.0)))
+        axis.set_minor_formatter(NullFormatter())
+
+
 def save_figure(fig, path: str | os.PathLike, **kwargs) -> None:
     """Save a matplotlib figure so that its final name never holds half a file (temp + rename)."""
     path = Path(path)

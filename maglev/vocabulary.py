@@ -20,7 +20,10 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-__all__ = ["Quantity", "SIGNALS", "METRICS", "LAW_QUANTITIES", "signal", "metric", "describe", "label"]
+from .params import settable_parameters
+
+__all__ = ["Quantity", "SIGNALS", "METRICS", "LAW_QUANTITIES", "PARAMETER_WORDS", "signal", "metric", "describe", "label",
+           "parameter_label"]
 
 
 @dataclass(frozen=True)
@@ -148,6 +151,33 @@ def label(name: str) -> str:
     base, _ = _split(name)
     q = signal(name) if (base in SIGNALS or base in LAW_QUANTITIES) and base not in METRICS else metric(name)
     return q.axis() if q.unit != "?" else name
+
+
+#: Settable parameters in words, for a figure's axis (the unit comes from the parameter itself,
+#: :func:`maglev.params.settable_parameters`): the ones the built-in studies sweep, and a few more.
+PARAMETER_WORDS = {
+    "fault_left.degree": "left actuator effectiveness $\\varpi_1$", "fault_right.degree": "right actuator effectiveness $\\varpi_2$",
+    "fault_left.time": "left fault time", "fault_right.time": "right fault time",
+    "plant.m1": "left magnet mass $M_1$", "plant.m2": "right magnet mass $M_2$",
+    "plant.load_mass": "hover frame and carriage $M_h + M_c$", "plant.ks": "spring stiffness $K_s$",
+    "gains.k": "reaching gain k", "gains.c": "sliding slope c", "gains.lam": "adaptation gain $\\lambda$",
+    "gains.adaptation": "update law", "limits.i_max": "current limit $i_{max}$",
+    "initial.gap1": "initial left gap", "initial.gap2": "initial right gap",
+    "reference.kind": "reference", "reference.liftoff_duration": "lift-off duration",
+    "sensor.noise_std": "gap-sensor noise (std)", "sensor.velocity": "velocity from",
+    "solver.t_end": "horizon", "track.roughness": "track irregularity $A_v$", "track.speed": "train speed",
+    "control.rate_hz": "control sample rate", "control.delay_steps": "command delay", "model.target": "regulated quantity",
+}
+
+
+def parameter_label(name: str) -> str:
+    """A settable parameter's axis label: words, unit, and the dotted name a spec or ``--set``
+    uses, e.g. ``left magnet mass $M_1$ [kg] (plant.m1)``; the name with its unit when the
+    vocabulary has no words for it."""
+    unit = next((r["unit"] for r in settable_parameters() if r["name"] == name), "")
+    tail = f" [{unit}]" if unit and unit not in ("1", "-") else ""
+    words = PARAMETER_WORDS.get(name)
+    return f"{words}{tail} ({name})" if words else f"{name}{tail}"
 
 
 def describe(names) -> str:

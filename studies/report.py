@@ -14,8 +14,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from maglev.output import atomic_write_text, provenance, repo_root, save_figure, write_json
-from maglev.params import settable_parameters
+from maglev.output import atomic_write_text, plain_log_ticks, provenance, repo_root, save_figure, write_json
+from maglev.vocabulary import label as vocabulary_label
+from maglev.vocabulary import parameter_label
 
 from . import analysis as A
 from . import failures as F
@@ -126,17 +127,14 @@ def _run_info(run) -> dict[str, Any]:
 
 
 def _label(spec: StudySpec, name: str) -> str:
-    units = {r["name"]: r["unit"] for r in settable_parameters()}
-    u = units.get(name, "")
-    return f"{name} [{u}]" if u and u != "1" else name
+    """A dimension's axis label: words, unit and the spec's dotted name (maglev.vocabulary)."""
+    return parameter_label(name)
 
 
 def _metric_label(name: str) -> str:
     """A metric's label with its unit (maglev.vocabulary), e.g. ``peak error after fault (left)
     [% of target]`` for ``peak_error_pct_after_fault_1``; the name itself when it has none."""
-    from maglev.vocabulary import label
-
-    return label(name)
+    return vocabulary_label(name)
 
 
 def _axis(dim: Dimension, rows):
@@ -239,7 +237,8 @@ def _heatmap(spec, rows, fig_spec: Figure, ax, plt):
         ax.set_xticks(np.arange(len(tx)), tx)
     if ty:
         ax.set_yticks(np.arange(len(ty)), ty)
-    _value_ticks(ax, dx, dy)
+    plain_log_ticks(ax)
+    _value_ticks(ax, dx, dy)  # after: a handful of explicit values keep their own ticks
     ax.set_xlabel(_label(spec, dx.name))
     ax.set_ylabel(_label(spec, dy.name))
     ax.set_title(f"{spec.name}: {'failure fraction' if metric == 'failure' else _metric_label(metric)}"
@@ -286,11 +285,14 @@ def _scatter(spec, rows, fig_spec: Figure, ax, plt):
         color = _STATUS_COLORS.get(name, "tab:gray")
         sel = outc == name
         if sel.any():
-            label = (f"ok but {spec.failure.metric} > {spec.failure.above:g}" if name == "threshold" else
-                     f"{name} ({spec.failure.metric} > {spec.failure.above:g} at the horizon)"
+            what = _metric_label(spec.failure.metric)
+            label = (f"ok but {what} > {spec.failure.above:g}" if name == "threshold" else
+                     f"{name} ({what} > {spec.failure.above:g} at the horizon)"
                      if name in ("slow convergence", "persistent error", "threshold missed") else name)
+            import textwrap
+
             ax.scatter(px[sel], py[sel], s=10 if len(rows) > 300 else 22, c=color, alpha=0.7,
-                       label=f"{label} ({int(sel.sum())})", edgecolors="none")
+                       label="\n".join(textwrap.wrap(f"{label} ({int(sel.sum())})", 34)), edgecolors="none")
     if lx:
         ax.set_xscale("log")
     if ly:
@@ -299,10 +301,12 @@ def _scatter(spec, rows, fig_spec: Figure, ax, plt):
         ax.set_xticks(np.arange(len(tx)), tx)
     if ty:
         ax.set_yticks(np.arange(len(ty)), ty)
-    _value_ticks(ax, dx, dy)
+    plain_log_ticks(ax)
+    _value_ticks(ax, dx, dy)  # after: a handful of explicit values keep their own ticks
     ax.set_xlabel(_label(spec, dx.name))
     ax.set_ylabel(_label(spec, dy.name))
-    ax.legend(fontsize=7, loc="best")
+    # beside the axes: inside, the legend covered the samples of a corner (draw_figures widens the figure)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
     ax.set_title(f"{spec.name}: outcome of each sample", fontsize=9)
 
 
@@ -314,7 +318,8 @@ def draw_figures(spec: StudySpec, rows: Sequence[dict], out: Path) -> list[str]:
 
     drawn = []
     for f in spec.figures:
-        fig, ax = plt.subplots(figsize=(6.4, 4.8))
+        # a scatter's legend stands beside its axes: the figure is wider by that much
+        fig, ax = plt.subplots(figsize=(8.6 if f.kind == "failure-scatter" else 6.4, 4.8))
         sel = [r for r in rows if f.selects(r)]
         {"heatmap": _heatmap, "cdf": _cdf, "failure-scatter": _scatter}[f.kind](spec, sel, f, ax, plt)
         if f.where:

@@ -370,7 +370,8 @@ def plot(conf: dict[str, Any], path, title: str) -> None:
     res, o = conf["_result"], conf["_oracle"]
     g1o, g2o = conf["_oracle_gaps"]
     s = res.signals
-    fig, ax = plt.subplots(4, 1, figsize=(7.5, 9.0), sharex=True)
+    # wide enough for the legends beside the panels: inside, they covered the trajectories
+    fig, ax = plt.subplots(4, 1, figsize=(9.0, 9.0), sharex=True)
     ax[0].plot(s["t"], 1e3 * s["gap1"], label="left gap (kernel)")
     ax[0].plot(s["t"], 1e3 * s["gap2"], label="right gap (kernel)", alpha=0.7)
     ax[0].plot(o.t, 1e3 * g1o, "k:", lw=1.2, label="left (scipy oracle)")
@@ -393,19 +394,24 @@ def plot(conf: dict[str, Any], path, title: str) -> None:
     if not names:
         ax[2].text(0.5, 0.5, f"law {res.scenario.controller!r} has no states", transform=ax[2].transAxes,
                    ha="center", va="center")
+        ax[2].set_yticks([])  # a 0-1 scale of nothing
     v = np.where(np.isfinite(s["V"]), s["V"], np.nan)
     if np.isfinite(v).any():
         ax[3].semilogy(s["t"], np.maximum(v, 1e-30), label="V (eq 23)")
+    else:  # an empty panel would read as a missing curve
+        ax[3].text(0.5, 0.5, f"law {res.scenario.controller!r} has no Lyapunov function V (eq 23 is the adaptive law's)",
+                   transform=ax[3].transAxes, ha="center", va="center")
+        ax[3].set_yticks([])
     ax[3].set_ylabel("Lyapunov V [m^2/s^2]")
     ax[3].set_xlabel("time [s]")
     fig.align_ylabels(ax)
     for a in ax:
         a.grid(alpha=0.3)
         if a.get_legend_handles_labels()[0]:
-            a.legend(fontsize=7, loc="best")
+            a.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     import textwrap
 
-    fig.suptitle("\n".join(textwrap.wrap(title, 95)), fontsize=9)  # a long title would run off the page
+    fig.suptitle("\n".join(textwrap.wrap(title, 110)), fontsize=9)  # a long title would run off the page
     fig.tight_layout()
     save_figure(fig, path, dpi=100)
     plt.close(fig)

@@ -44,7 +44,7 @@ def _counterexample(ctx: Context, claim_id: str, space: Space | None, candidates
             fig = None
             if ctx.figures:
                 path = ctx.figure_path(claim_id)
-                plot(conf, path, f"{claim_id}: counterexample ({kind}) — {note}"[:110])
+                plot(conf, path, f"{claim_id}: counterexample ({kind}) — {note}")  # plot wraps it
                 fig = path.name
             return {"command": command(sc), "params": sc.to_dict(), "kind": kind,
                     "oracle": public(conf), "figure": fig, "note": note,

@@ -138,7 +138,9 @@ def draw_figure(number: int, runs: dict[str, Any], path: Path) -> dict[str, Any]
             az.set_ylim(vmin - pad, vmax + pad)
         az.set_title("magnified: " + ("fault transient" if case == 2 else "lift-off"), fontsize=9)
     ax.legend(loc="best", fontsize=7.5)
-    fig.suptitle("\n".join(textwrap.wrap(f"Fig. {number} (simulated, left magnet): {caption}", 110)), fontsize=10)
+    # the symbols as the legends draw them (the caption itself stays plain text in table.json)
+    shown = caption.replace("varpi_1", r"$\varpi_1$").replace("zeta_hat_1", r"$\hat\zeta_1$")
+    fig.suptitle("\n".join(textwrap.wrap(f"Fig. {number} (simulated, left magnet): {shown}", 110)), fontsize=10)
     if notes:
         fig.text(0.01, 0.005, "; ".join(notes), fontsize=7.5, color="0.3", va="bottom")
     fig.tight_layout(rect=(0, 0.03, 1, 1))

@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from maglev.output import plain_log_ticks, save_figure
 from maglev.paper import PLANT as _PAPER
 
 from .bounds import interval
@@ -266,7 +267,6 @@ def plot(space: Space, U: np.ndarray, failed: np.ndarray, region: dict, path, ti
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from maglev.output import save_figure
 
     U = np.asarray(U, dtype=float)
     y = np.asarray(failed, dtype=bool)
@@ -282,7 +282,7 @@ def plot(space: Space, U: np.ndarray, failed: np.ndarray, region: dict, path, ti
     ok = np.flatnonzero(~y)
     if len(ok) > max_successes:
         ok = np.sort(np.random.default_rng(seed).choice(ok, max_successes, replace=False))
-    fig, ax = plt.subplots(figsize=(6.4, 5.0))
+    fig, ax = plt.subplots(figsize=(7.8, 5.0))  # the legend stands beside the axes
     jitter = np.random.default_rng(seed + 1)
 
     def xy(idx):
@@ -318,8 +318,14 @@ def plot(space: Space, U: np.ndarray, failed: np.ndarray, region: dict, path, ti
         ax.set_yticks(range(len(db.choices)), [str(c) for c in db.choices])
     ax.set_xlabel(coordinate_label(da))
     ax.set_ylabel(coordinate_label(db))
+    plain_log_ticks(ax)  # 0.5 1 2, not 6x10^-1 2x10^0
+    if da.scale == "choice":
+        ax.set_xticks(range(len(da.choices)), [str(c) for c in da.choices])
+    if db.scale == "choice":
+        ax.set_yticks(range(len(db.choices)), [str(c) for c in db.choices])
     ax.set_title(title, fontsize=9)
-    ax.legend(loc="best", fontsize=8, markerscale=2)
+    # beside the axes: inside, "best" still sat on failures in a corner of the space
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, fontsize=8, markerscale=2)
     fig.tight_layout()
     save_figure(fig, path, dpi=110)
     plt.close(fig)

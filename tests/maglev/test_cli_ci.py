@@ -4,6 +4,7 @@ nominal-follows-plant note, and one vocabulary of names and units (maglev/vocabu
 from __future__ import annotations
 
 import csv
+import itertools
 import json
 import shutil
 from pathlib import Path
@@ -246,3 +247,33 @@ def test_the_trajectory_figure_zooms_the_error_on_the_fault():
     assert what == "around the fault" and lo < 5.0 < hi <= 5.0 + 5.0 and hi - lo < 1.0
     lo, hi, what = _error_window(simulate(Scenario()))
     assert what == "after the command" and lo == pytest.approx(2.4)
+
+
+def test_a_study_axis_names_the_parameter_in_words_with_its_unit():
+    from maglev.vocabulary import parameter_label
+
+    assert parameter_label("plant.m1") == "left magnet mass $M_1$ [kg] (plant.m1)"
+    assert parameter_label("fault_left.degree") == r"left actuator effectiveness $\varpi_1$ (fault_left.degree)"
+    assert parameter_label("control.delay_steps").endswith("[samples] (control.delay_steps)")
+    assert parameter_label("no.such") == "no.such"
+
+
+def test_a_short_log_axis_gets_plain_ticks_that_do_not_collide(tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from maglev.output import plain_log_ticks
+
+    fig, ax = plt.subplots()
+    ax.set_xscale("log")
+    ax.set_xlim(150.0, 2000.0)  # 1.1 decades: matplotlib labels minor ticks 3x10^2, 4x10^2 ... here
+    plain_log_ticks(ax)
+    fig.canvas.draw()
+    labels = [t for t in ax.get_xticklabels(minor=False) + ax.get_xticklabels(minor=True)
+              if t.get_text() and 150.0 <= t.get_position()[0] <= 2000.0]
+    assert [t.get_text() for t in labels] == ["200", "500", "1000", "2000"]
+    boxes = sorted((t.get_window_extent().x0, t.get_window_extent().x1) for t in labels)
+    assert all(a[1] < b[0] for a, b in itertools.pairwise(boxes))  # no two labels overlap
+    plt.close(fig)
