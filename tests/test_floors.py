@@ -7,7 +7,7 @@ Python >= 3.11 because studies/spec.py reads TOML with ``tomllib``. A floor rais
 pyproject.toml without .ci/floors.txt (or the other way round) fails the fast test; a floor
 the code outgrew fails the slow one.
 
-    python3 -m pytest -m slow tests/test_floors.py     # a throwaway venv: ~1 min of pip, ~3 min of tests
+    python3 -m pytest -m slow tests/test_floors.py     # a throwaway venv: pip, then a fast subset of the tests
 """
 
 from __future__ import annotations

@@ -7,7 +7,8 @@ from dataclasses import dataclass
 
 @dataclass(frozen=True)
 class Profile:
-    """How hard each check looks. ``quick`` is the README's main job (<= 3 min on 2 cores)."""
+    """How hard each check looks. ``quick`` is the README's main job (its committed run's time is in
+    results/verify/claims.json, ``run.seconds``; results/bench/bench.md times it warm and cold)."""
 
     name: str
     mc: dict[str, int]

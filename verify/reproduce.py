@@ -156,7 +156,7 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the table (and calibration) as JSON, no progress bar "
                                                        "(default: a markdown table)")
     p.add_argument("--quick", action="store_true",
-                   help="coarse calibration grid, <= 2 min on 2 cores; a partial run (default: off, the full grid)")
+                   help="a coarse calibration grid (most of a full run's time is the grid); a partial run (default: off, the full grid)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures; a partial run (default: off)")
     p.add_argument("--no-calibrate", action="store_true", help="skip the calibration search; a partial run (default: off)")
     p.add_argument("--threads", type=int, default=None, metavar="N",

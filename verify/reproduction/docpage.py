@@ -38,8 +38,8 @@ def docs_block(out_dir: Path, interpretation: str) -> str:
         rel = out_dir.resolve()
     figs = "\n".join(f"![Fig. {n} simulated]({rel.as_posix()}/fig{n:02d}.png)" for n in DOC_FIGURES)
     parts = [
-        "`maglev-ftc reproduce` (about 70 s on 2 cores, most of it the calibration grid; `--quick`: coarse grid, "
-        "about 15 s; `--no-calibrate`: about 6 s) "
+        "`maglev-ftc reproduce` (most of its time is the calibration grid; `--quick`: a coarse grid; "
+        "`--no-calibrate`: none, the table and figures only) "
         "runs Experiments 1 and 2, cases 1 and 2, with the adaptive law and the passive law (certified LMI "
         "gains; the paper's K_f read in SI) on the design model (eq 12) and the realistic model "
         "(`maglev.presets.REALISTIC`), and writes `./results/paper/` of the current directory: "

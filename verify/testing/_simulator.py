@@ -1,7 +1,9 @@
 """The compiled kernels a test session uses, loaded once: what the ``maglev_kernel`` fixture gives.
 
-The first simulation of each (plant, law) compiles its kernel (15-20 s) or loads it from the
-on-disk cache (~1 s); a :class:`Simulator` pays that in :meth:`Simulator.warm`, at fixture
+The first simulation of each (plant, law) loads its compiled code from the on-disk cache, or
+compiles what is missing: the core once per installation, a law's or a plant's small unit on its
+first use (docs/core.md "Compile once"; results/bench/bench.md measures both); a
+:class:`Simulator` pays that in :meth:`Simulator.warm`, at fixture
 set-up, so that no test (and no hypothesis example, whose time hypothesis measures) pays it.
 """
 
