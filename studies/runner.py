@@ -18,17 +18,14 @@ from __future__ import annotations
 
 import math
 import os
-import statistics
 import sys
 import threading
 import time
 from typing import Any, Callable, Iterator, Sequence
 
-import numpy as np
-
-from maglev import Scenario, progress
+from maglev import progress
 from maglev.errors import ParameterError, UsageError
-from maglev.simulate import ERROR_STATUS, STATUS_NAMES, simulate_batch
+from maglev.simulate import ERROR_STATUS, STATUS_NAMES
 
 #: The core module itself (``maglev.simulate`` the package attribute is the function): a chunk calls
 #: its ``simulate_batch`` through it, at call time, so that a substitute set on the module (a
@@ -36,7 +33,7 @@ from maglev.simulate import ERROR_STATUS, STATUS_NAMES, simulate_batch
 _CORE = sys.modules["maglev.simulate"]
 
 __all__ = ["evaluate", "evaluate_chunks", "default_chunk_size", "resolve_n_jobs", "n_jobs_note", "progress_enabled",
-           "map_chunks", "benchmark", "error_message", "connect_dask", "DASK_CONNECT_TIMEOUT_S",
+           "map_chunks", "error_message", "connect_dask", "DASK_CONNECT_TIMEOUT_S",
            "ERROR_STATUS", "STATUS_NAMES"]
 
 # Chunks big enough that the per-task overhead (pickling scenarios, a round trip to the worker)
@@ -233,81 +230,3 @@ def evaluate(scenarios: list, n_jobs: int | None = None, chunk_size: int | None 
 def _bar(total: int, desc: str, initial: int = 0, leave: bool = True):
     """Progress over ``total`` simulations (:func:`maglev.progress.bar`)."""
     return progress.bar(total, desc, unit="sim", leave=leave, initial=initial)
-
-
-def benchmark(n_samples: int = 2000, t_end: float = 15.0, repeats: int = 3) -> dict[str, Any]:
-    """Throughput of :func:`evaluate` against the bare batch kernel, and its 2-job/1-job scaling.
-
-    ``kernel_s``: :func:`maglev.simulate_batch` on all cores (the core's GIL-free threads) of
-    the same scenarios; ``runner_s``: :func:`evaluate` with all cores; ``runner_1job_s`` and
-    ``runner_2job_s`` for the scaling. Workers are warmed up (compiled kernel loaded) first, so
-    the figures are steady-state throughput. Goals from issue 6: ratio >= 0.8, scaling >= 1.8.
-    Each figure is the median of ``repeats`` interleaved pairs (kernel, runner; 1 job, 2 jobs),
-    with the pairs' spread: a single pair read 1.56 and 2.25 for the same code on this machine.
-    Wall-clock figures need an otherwise idle machine (``load_average_1min`` is reported);
-    ``cpu_efficiency`` (kernel CPU seconds / runner CPU seconds, workers included) measures the
-    runner's overhead even on a busy one.
-    """
-    if n_samples < 1 or not t_end > 0 or repeats < 1:
-        raise ValueError("benchmark needs n_samples >= 1, t_end > 0 and repeats >= 1")
-    base = Scenario().with_updates({"solver.t_end": float(t_end), "fault_left.kind": "abrupt",
-                                    "fault_left.time": min(5.0, 0.5 * t_end),
-                                    "reference.t_command": min(2.0, 0.2 * t_end)})
-    rng = np.random.default_rng(0)
-    degrees = rng.uniform(0.2, 1.0, n_samples)
-    scs = [base.with_updates({"fault_left.degree": float(d)}) for d in degrees]
-    cores = resolve_n_jobs(None)
-    # warm-up: compile/load the (plant, law) kernel here and in the loky workers
-    simulate_batch(scs[: min(8, n_samples)])
-    evaluate(scs[: min(4 * cores, n_samples)], n_jobs=cores, chunk_size=1)
-
-    def kernel_timed():
-        t, c = time.perf_counter(), _cpu_seconds()
-        simulate_batch(scs, n_threads=cores)
-        return time.perf_counter() - t, _cpu_seconds() - c
-
-    def timed(jobs):
-        t, c = time.perf_counter(), _cpu_seconds()
-        evaluate(scs, n_jobs=jobs)
-        return time.perf_counter() - t, _cpu_seconds() - c
-
-    kern, run, one, two = [], [], [], []
-    for _ in range(repeats):
-        kern.append(kernel_timed())
-        run.append(timed(cores))
-        one.append(timed(1)[0])
-        two.append(timed(2)[0] if cores >= 2 else float("nan"))
-    kernel_s, kernel_cpu = (statistics.median(x) for x in zip(*kern))
-    runner_s, runner_cpu = (statistics.median(x) for x in zip(*run))
-    throughput = sorted(k[0] / r[0] for k, r in zip(kern, run))
-    scaling = sorted(a / b for a, b in zip(one, two))
-    traj_s = n_samples * t_end
-    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    return {
-        "n_samples": n_samples, "t_end_s": t_end, "cores": cores, "load_average_1min": load,
-        "repeats": repeats, "kernel_s": kernel_s, "runner_s": runner_s,
-        "kernel_traj_s_per_s": traj_s / kernel_s, "runner_traj_s_per_s": traj_s / runner_s,
-        "throughput_ratio": statistics.median(throughput), "throughput_pairs_min_max": [throughput[0], throughput[-1]],
-        "throughput_goal": 0.8,
-        # CPU seconds (this process and its worker processes): the overhead, independent of
-        # how busy the machine is; the wall-clock ratios above are only meaningful when idle
-        "kernel_cpu_s": kernel_cpu, "runner_cpu_s": runner_cpu,
-        "cpu_efficiency": kernel_cpu / runner_cpu if runner_cpu > 0 else float("nan"),
-        "runner_1job_s": statistics.median(one), "runner_2job_s": statistics.median(two),
-        "scaling_2_over_1": statistics.median(scaling) if cores >= 2 else float("nan"),
-        "scaling_pairs_min_max": [scaling[0], scaling[-1]] if cores >= 2 else None, "scaling_goal": 1.8,
-    }
-
-
-def _cpu_seconds() -> float:
-    """CPU time of this process and all its live children (the loky workers)."""
-    import psutil
-
-    me = psutil.Process()
-    total = sum(me.cpu_times()[:2])
-    for child in me.children(recursive=True):
-        try:
-            total += sum(child.cpu_times()[:2])
-        except psutil.Error:
-            pass
-    return total

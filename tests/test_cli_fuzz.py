@@ -154,7 +154,7 @@ def tripwires(monkeypatch, tmp_path):
     for modname, attrs in (("lmi.design", ["design_and_certify", "write_default"]),
                            ("lmi.report", ["write_report"]), ("lmi.limits", ["smallest_varpi_min", "largest_alpha"]),
                            ("studies.study", ["_run_locked"]), ("verify.claims", ["run_claims"]),
-                           ("verify.bench", ["run_all"]), ("verify.reproduce", ["reproduce", "update_doc"])):
+                           ("verify.bench.sections", ["run_all"]), ("verify.reproduce", ["reproduce", "update_doc"])):
         mod = importlib.import_module(modname)
         for attr in attrs:
             monkeypatch.setattr(mod, attr, trip)

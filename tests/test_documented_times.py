@@ -16,7 +16,7 @@ import json
 import re
 from pathlib import Path
 
-from verify import bench
+from verify.bench import report
 
 ROOT = Path(__file__).resolve().parents[1]
 COMMITTED = ROOT / "results" / "bench" / "bench.json"
@@ -35,7 +35,7 @@ def _prose(path: Path) -> str:
 def test_the_docs_speed_table_is_the_committed_benchs():
     doc = json.loads(COMMITTED.read_text())
     text = (ROOT / "docs" / "core.md").read_text()
-    assert bench.docs_block(doc) in text, "docs/core.md's bench table differs from results/bench/bench.json: " \
+    assert report.docs_block(doc) in text, "docs/core.md's bench table differs from results/bench/bench.json: " \
         "run `python3 -m verify.bench --docs`"
 
 

@@ -37,7 +37,7 @@ def no_computation(monkeypatch):
 
     import lmi.design
     import studies.study
-    import verify.bench
+    import verify.bench.sections
     import verify.claims
     import verify.reproduce
 
@@ -50,7 +50,7 @@ def no_computation(monkeypatch):
 
     for mod, attr in ((core, "simulate"), (core, "simulate_batch"),
                       (lmi.design, "design_and_certify"), (studies.study, "_run_locked"),
-                      (verify.claims, "run_claims"), (verify.bench, "run_all"),
+                      (verify.claims, "run_claims"), (verify.bench.sections, "run_all"),
                       (verify.reproduce, "reproduce")):
         monkeypatch.setattr(mod, attr, trip(f"{mod.__name__}.{attr}"))
 

@@ -40,104 +40,19 @@ oracle confirmation's evaluator), to 1e-9 relative. docs/verify-stl.md is the us
 The code lives in three rooms, one job each: :mod:`verify.stl_parser` (the language: named
 constants, syntax tree, parser and its limits), :mod:`verify.stl_compiler` (the kernel's monitor
 programs) and :mod:`verify.stl_rtamt` (the reference semantics: traces, RTAMT, numpy). This
-module keeps their public names importable from one place and measures the monitors' cost.
+module keeps their public names importable from one place (what the monitors cost is measured by
+:mod:`verify.bench.stl`).
 """
 
 from __future__ import annotations
 
-import time
-from typing import Any, Iterable, Mapping
-
-import numpy as np
-
-from maglev.errors import UsageError
-
 from .stl_compiler import ROBUSTNESS_PREFIX, Monitors, check_signals, robustness_key, signals_of
 from .stl_parser import (ALIASES, MAX_FORMULA_CHARS, MAX_NESTING, MAX_TREE_DEPTH, SYMBOLS, Formula, parse)
-from .stl_rtamt import (RTAMT_INSTALL, Trace, _import_rtamt, oracle_trace, record, robustness, rtamt_robustness,
-                        rtamt_text, trace)
+from .stl_rtamt import (RTAMT_INSTALL, Trace, oracle_trace, record, robustness, rtamt_robustness, rtamt_text,
+                        trace)
+from .stl_rtamt import _import_rtamt  # noqa: F401 - verify.cli imports it from here
 
 __all__ = ["Formula", "parse", "Monitors", "SYMBOLS", "ALIASES", "rtamt_robustness", "rtamt_text", "trace",
            "record", "Trace", "robustness", "oracle_trace",
-           "signals_of", "check_signals", "measure_monitor_cost", "ROBUSTNESS_PREFIX", "robustness_key",
+           "signals_of", "check_signals", "ROBUSTNESS_PREFIX", "robustness_key",
            "RTAMT_INSTALL", "MAX_FORMULA_CHARS", "MAX_NESTING", "MAX_TREE_DEPTH"]
-
-
-# ---------------------------------------------------------------------------------------------
-# Cost
-# ---------------------------------------------------------------------------------------------
-
-
-def measure_monitor_cost(formulas: Mapping[str, str] | None = None, n: int = 600, t_end: float = 15.0,
-                         repeats: int = 3, threads: int | None = None, rtamt_runs: int = 3,
-                         grids: Iterable[float | None] = (None, 1e-3)) -> dict[str, Any]:
-    """The cost of the compiled monitors, for ``maglev-ftc bench``: the throughput of a
-    metrics-only Monte Carlo batch (``n`` Experiment 1 case 2 variants, fault degree 0.3-1, as
-    the bench's batch figure runs it) without monitors and with the monitors of ``formulas``
-    (default: every claim formula over the theorem space) on each trace in ``grids`` (None: the
-    integrator's accepted points, the default; a number: a uniform grid of that step), medians of
-    ``repeats`` interleaved runs; and, for reference, RTAMT's own cost per trajectory (its
-    offline evaluation of the same formulas on the recorded trace, median of ``rtamt_runs``).
-    Nothing is asserted; ratios are what to read on a shared machine."""
-    import statistics
-
-    from maglev.experiments import experiment
-    from maglev.simulate import default_threads, simulate_batch
-
-    if formulas is None:
-        from .requirements import space_formulas
-
-        formulas = space_formulas("theorem")
-    mons = Monitors(formulas)
-    grids = list(grids)
-    threads = threads or default_threads()
-    base = experiment(1, 2).with_updates({"solver.t_end": t_end})
-    degrees = np.linspace(0.3, 1.0, n)
-    batches = {g: [base.with_updates({"fault_left.degree": float(d), "solver.monitor_dt": g}) for d in degrees]
-               for g in grids}
-    plain = [base.with_updates({"fault_left.degree": float(d)}) for d in degrees]
-    simulate_batch(plain[:2], n_threads=threads)
-    samples = {}
-    for g, scs in batches.items():
-        samples[g] = simulate_batch(scs[:1], n_threads=threads, monitors=mons)[0]["stl_samples"]
-    t_off: list[float] = []
-    t_on: dict = {g: [] for g in grids}
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        simulate_batch(plain, n_threads=threads)
-        t_off.append(time.perf_counter() - t0)
-        for g, scs in batches.items():
-            t0 = time.perf_counter()
-            simulate_batch(scs, n_threads=threads, monitors=mons)
-            t_on[g].append(time.perf_counter() - t0)
-    off = statistics.median(t_off)
-    have_rtamt = True
-    try:
-        _import_rtamt()
-    except UsageError:
-        have_rtamt = False
-    modes = []
-    for g in grids:
-        on = statistics.median(t_on[g])
-        mode = {"trace": "the integrator's accepted points" if g is None else f"uniform grid, {g:g} s",
-                "monitor_dt_s": g, "samples_per_trajectory": samples[g],
-                "traj_seconds_per_s_without_monitors": n * t_end / off,
-                "traj_seconds_per_s_with_monitors": n * t_end / on,
-                "throughput_ratio_with_over_without": off / on}
-        if have_rtamt:
-            res = record(batches[g][0], mons)
-            tr = trace(res)
-            ts = []
-            for _ in range(max(1, rtamt_runs)):
-                t0 = time.perf_counter()
-                for f in mons.formulas.values():
-                    rtamt_robustness(f, res, tr)
-                ts.append(time.perf_counter() - t0)
-            mode["rtamt_s_per_trajectory"] = statistics.median(ts)
-        else:
-            mode["rtamt_s_per_trajectory"] = None
-        modes.append(mode)
-    return {"trajectories": n, "t_end_s": t_end, "threads": threads, "repeats": repeats,
-            "formulas": dict(formulas), "kernel_s_per_trajectory_without_monitors": off / n * threads,
-            "modes": modes}
-

@@ -100,5 +100,5 @@ def test_an_error_never_echoes_a_long_formula():
 def test_the_public_names_stay_importable_from_verify_stl():
     for name in ("Formula", "parse", "Monitors", "SYMBOLS", "ALIASES", "rtamt_robustness", "rtamt_text", "trace",
                  "record", "Trace", "robustness", "oracle_trace", "signals_of", "check_signals",
-                 "measure_monitor_cost", "ROBUSTNESS_PREFIX", "robustness_key", "RTAMT_INSTALL", "_import_rtamt"):
+                 "ROBUSTNESS_PREFIX", "robustness_key", "RTAMT_INSTALL", "_import_rtamt"):
         assert hasattr(stl, name), name

@@ -1,4 +1,4 @@
-"""What the testing API costs over the simulations it runs: the figure ``maglev-ftc bench`` reports.
+"""What the testing API costs over the simulations it runs: the ``testing`` section of ``maglev-ftc bench``.
 
 The downstream property test measured is the one docs/testing.md starts with: scenarios of a
 claim space drawn by :func:`verify.testing.scenarios`, each simulated (metrics only) and checked
@@ -23,6 +23,15 @@ import time
 from typing import Any
 
 import numpy as np
+from hypothesis import given, settings
+
+from maglev.simulate import kernel, metric_names, pack, signal_names, simulate
+
+from ..testing import _assertions as A
+from ..testing._profiles import hypothesis_settings
+from ..testing._strategies import SPACES, scenarios
+
+__all__ = ["GOAL_RATIO", "measure_overhead"]
 
 #: The goal of issue 16: the property test takes at most this many times its kernel calls.
 GOAL_RATIO = 1.2
@@ -31,14 +40,6 @@ GOAL_RATIO = 1.2
 def measure_overhead(n_examples: int = 25, t_end: float = 20.0, repeats: int = 5,
                      space: str = "paper-gains") -> dict[str, Any]:
     """Time the property test and its bare kernel calls (module docstring); medians in seconds."""
-    from hypothesis import given, settings
-
-    from maglev.simulate import kernel, metric_names, pack, signal_names, simulate
-
-    from . import _assertions as A
-    from ._profiles import hypothesis_settings
-    from ._strategies import SPACES, scenarios
-
     if n_examples < 1 or repeats < 1:
         raise ValueError("n_examples and repeats must be >= 1")
     strategy = scenarios(space)

@@ -1,5 +1,6 @@
-"""The peer comparison (verify/peers.py): a missing peer is reported, the JAX transcription is the
-kernel's vector field, numbalsoda on the kernel's vector field reproduces the oracle."""
+"""The peer comparison (verify/bench/peers/): a missing peer is reported, numbalsoda on the
+kernel's vector field reproduces the oracle, the bench's single-run ratios are the interleaved
+rounds' (the JAX transcription's tests: test_diffrax_jax.py)."""
 
 import builtins
 import importlib.util
@@ -10,8 +11,8 @@ import numpy as np
 import pytest
 
 from maglev.experiments import experiment, hold_scenario
-from maglev.pointwise import ClosedLoop
-from verify import peers
+from verify.bench import report, sections
+from verify.bench.peers import common, compare, diffrax_jax, numbalsoda_lsoda
 
 _HAS_NUMBALSODA = importlib.util.find_spec("numbalsoda") is not None
 _HAS_DIFFRAX = importlib.util.find_spec("jax") is not None and importlib.util.find_spec("diffrax") is not None
@@ -32,23 +33,23 @@ def no_optional_peers(monkeypatch):
 
 def test_a_missing_peer_is_reported_not_raised(no_optional_peers):
     sc = experiment(1, 2)
-    for fn in (peers.peer_numbalsoda, peers.peer_diffrax):
+    for fn in (numbalsoda_lsoda.peer_numbalsoda, diffrax_jax.peer_diffrax):
         out = fn(sc, "e1c2", repeats=1)
         assert out["available"] is False
         assert "pip install -e '.[peers]'" in out["note"]
         assert math.isnan(out["time_s"])
-    assert "gfortran" in peers.peer_numbalsoda(sc)["note"]
-    assert peers.diffrax_batch([sc], 1e-8)["available"] is False
+    assert "gfortran" in numbalsoda_lsoda.peer_numbalsoda(sc)["note"]
+    assert diffrax_jax.diffrax_batch([sc], 1e-8)["available"] is False
 
 
 def test_compare_single_reports_missing_peers_side_by_side_as_json(no_optional_peers):
     sc = experiment(1, 2).with_updates({"solver.t_end": 6.0})
-    doc = peers.compare_single({"short": sc}, repeats=1, ladder=(1e-8,), scipy_repeats=1)
+    doc = compare.compare_single({"short": sc}, repeats=1, ladder=(1e-8,), scipy_repeats=1)
     json.dumps(doc, allow_nan=False)  # JSON-ready: no NaN, no numpy
     rows = {p["peer"]: p for p in doc["scenarios"][0]["peers"]}
     assert len(rows) == 5
     kern = next(p for name, p in rows.items() if name.startswith("maglev-ftc"))
-    assert kern["available"] and kern["meets_target"] and kern["max_gap_error_m"] <= peers.TARGET_GAP_ERROR_M
+    assert kern["available"] and kern["meets_target"] and kern["max_gap_error_m"] <= common.TARGET_GAP_ERROR_M
     assert kern["time_vs_kernel"] == 1.0
     assert 0.0 < kern["rhs_evaluation_s"] < kern["time_s_integration_only"]  # one call of many
     lsoda = next(p for name, p in rows.items() if name.startswith("scipy solve_ivp LSODA"))
@@ -66,21 +67,19 @@ def test_compare_single_reports_missing_peers_side_by_side_as_json(no_optional_p
 
 @pytest.mark.skipif(not _HAS_NUMBALSODA, reason="numbalsoda is not installed")
 def test_the_single_run_ratios_are_medians_of_interleaved_rounds(monkeypatch):
-    import verify.bench as B
-
-    doc = peers.compare_single({"hold": hold_scenario()}, repeats=1, ladder=(1e-7,), scipy_repeats=1, rounds=5)
+    doc = compare.compare_single({"hold": hold_scenario()}, repeats=1, ladder=(1e-7,), scipy_repeats=1, rounds=5)
     inter = doc["scenarios"][0]["interleaved"]
-    assert inter["rounds"] == 5 and inter["block"] == peers.INTERLEAVED_BLOCK
+    assert inter["rounds"] == 5 and inter["block"] == compare.INTERLEAVED_BLOCK
     nb = next(p["peer"] for p in doc["scenarios"][0]["peers"] if p["peer"].startswith("numbalsoda"))
     for base in ("kernel", "kernel_run_only", "kernel_integration_only"):
         r = inter["ratios"][f"{nb} / {base}"]
         assert r["min_max"][0] <= r["median"] <= r["min_max"][1]
     # the bench's headline ratio is the rounds' median, not the ratio of the block medians
-    monkeypatch.setattr(peers, "compare_single", lambda repeats: doc)
-    out = B.bench_single(quick=True)
+    monkeypatch.setattr(compare, "compare_single", lambda repeats: doc)
+    out = sections.bench_single(quick=True)
     assert out["scenarios"][0]["ratios"]["numbalsoda_over_kernel"] == inter["ratios"][f"{nb} / kernel"]["median"]
     assert out["scenarios"][0]["ratios"]["from_interleaved_rounds"] is True
-    rows = B.headline({"single": out})
+    rows = report.headline({"single": out})
     assert rows[0]["what"].endswith("(medians of 5 interleaved rounds)")
     # the accounting: the rhs's cost and each solver's evaluations, and simulate()'s Python part
     # against numbalsoda's whole solve (what the goal is up against)
@@ -94,67 +93,22 @@ def test_the_single_run_ratios_are_medians_of_interleaved_rounds(monkeypatch):
     assert py["measured"] == pytest.approx((t["kernel"] - t["kernel_run_only"]) / t[nb])
 
 
-def _random_states(rng, sc, m):
-    cl = ClosedLoop(sc)
-    p = cl.P[0]
-    rest = float(p["rest_gap"])
-    y0 = cl.initial_state()
-    ys = []
-    for i in range(m):
-        z = rng.uniform(0.3 * rest, 1.1 * rest, 2)
-        v = rng.uniform(-0.3, 0.3, 2)
-        zh = y0[4:6] * rng.uniform(0.3, 3.0, 2)
-        if i % 5 == 1:  # resting on the skids (moving down or at rest): the skids carry it
-            z[0], v[0] = rest + rng.uniform(0.0, 1e-3), abs(v[0]) * (i % 2)
-        if i % 7 == 2:  # a negative estimate: the square root's argument < 0, zero command
-            zh[1] = -zh[1]
-        ys.append(np.array([z[0], v[0], z[1], v[1], zh[0], zh[1]]))
-    return cl, ys
-
-
-@pytest.mark.skipif(not _HAS_DIFFRAX, reason="jax/diffrax not installed (pip install -e '.[peers]')")
-@pytest.mark.parametrize("which", ["experiment1_case2", "hold"])
-def test_jax_transcription_is_the_kernels_vector_field(which):
-    jax = peers._jax()
-    import jax.numpy as jnp
-
-    sc = experiment(1, 2) if which == "experiment1_case2" else hold_scenario()
-    vf, y0_of = peers.jax_model(peers._structure(sc))
-    params = {k: jnp.asarray(v) for k, v in peers._jax_params(sc).items()}
-    cl, ys = _random_states(np.random.default_rng(12), sc, 40)
-    np.testing.assert_array_equal(np.asarray(y0_of(params)), cl.initial_state())
-    f = jax.jit(vf)
-    t_end = sc.solver.t_end
-    bps = peers._breakpoints(sc)
-    times = list(np.random.default_rng(3).uniform(0.0, t_end, len(ys) - 2 * len(bps)))
-    for b in bps:  # on both sides of every jump and at it
-        times += [b * (1 - 1e-12), b]
-    got = np.array([np.asarray(f(jnp.asarray(t), jnp.asarray(y), params)) for t, y in zip(times, ys)])
-    want = np.array([cl.rhs(float(t), y) for t, y in zip(times, ys)])
-    assert np.all(np.isfinite(want))
-    # 1e-12 relative, component by component (measured: ~2e-13 at worst; XLA may fuse a
-    # multiply-add or reassociate, so bitwise equality is not expected)
-    np.testing.assert_allclose(got, want, rtol=1e-12, atol=0.0)
-    # the cases the random states were built to reach did occur
-    assert any(w[0] == 0.0 for w in want) and any(y[5] < 0 for y in ys)
-
-
 @pytest.mark.skipif(not _HAS_NUMBALSODA, reason="numbalsoda not installed (pip install -e '.[peers]', needs gfortran)")
 def test_numbalsoda_on_the_kernels_vector_field_reproduces_the_oracle():
     sc = experiment(1, 2)
-    err = peers.numbalsoda_error(sc, 1e-8)
+    err = numbalsoda_lsoda.numbalsoda_error(sc, 1e-8)
     assert err <= 1e-8
     # and the timed form (segment ends only) ends where the grid run ends
-    Y, y_end, segments = peers._lsoda_solve(sc, 1e-8, peers.reference(sc).t)
-    _, y_end2, _ = peers._lsoda_solve(sc, 1e-8)
-    assert segments == len(peers._breakpoints(sc)) + 1
+    Y, y_end, segments = numbalsoda_lsoda.lsoda_solve(sc, 1e-8, common.reference(sc).t)
+    _, y_end2, _ = numbalsoda_lsoda.lsoda_solve(sc, 1e-8)
+    assert segments == len(common.breakpoints(sc)) + 1
     np.testing.assert_allclose(y_end2[[0, 2]], Y[-1, [0, 2]], rtol=0, atol=1e-9)
 
 
 @pytest.mark.slow
 @pytest.mark.skipif(not (_HAS_NUMBALSODA and _HAS_DIFFRAX), reason="the optional peers are not installed")
 def test_every_peer_meets_the_target_on_the_papers_case():
-    doc = peers.compare_single({"e1c2": experiment(1, 2)}, repeats=1)
+    doc = compare.compare_single({"e1c2": experiment(1, 2)}, repeats=1)
     for p in doc["scenarios"][0]["peers"]:
         assert p["available"], p["note"]
-        assert p["max_gap_error_m"] <= peers.TARGET_GAP_ERROR_M, p
+        assert p["max_gap_error_m"] <= common.TARGET_GAP_ERROR_M, p

@@ -2,7 +2,8 @@
 
 import math
 
-from verify.testing._bench import GOAL_RATIO, measure_overhead
+from verify.bench.report import headline
+from verify.bench.testing_overhead import GOAL_RATIO, measure_overhead
 
 
 def test_measure_overhead_times_the_same_examples_both_ways():
@@ -17,8 +18,6 @@ def test_measure_overhead_times_the_same_examples_both_ways():
 
 def test_the_bench_table_shows_the_goal_and_its_floor():
     """bench.md once lost this row: headline() looked for a key measure_overhead never wrote."""
-    from verify.bench import headline
-
     r = measure_overhead(n_examples=2, t_end=20.0, repeats=1)
     rows = {row["what"]: row for row in headline({"testing": r})}
     goal = next(row for w, row in rows.items() if w.startswith("downstream property test"))

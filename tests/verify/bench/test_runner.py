@@ -1,11 +1,12 @@
-"""studies.runner.benchmark returns the figures maglev-ftc bench prints: each is checked against
+"""verify.bench.runner.benchmark returns the figures maglev-ftc bench prints: each is checked against
 the others it is computed from (no timing asserted: the machine's speed is not under test)."""
 
 import math
 
 import pytest
 
-from studies.runner import benchmark, resolve_n_jobs
+from studies.runner import resolve_n_jobs
+from verify.bench.runner import benchmark
 
 
 def test_one_repeat_the_figures_follow_from_the_timings():
