@@ -8,8 +8,8 @@ From it :meth:`Tally.summary` reports, for the random part of the sample:
   space: the space is built to meet them), and how many of them violate the claim;
 * ``implicit``: the samples that also met the implicit premises, and how many of them fail;
 * for each, the exact (Clopper-Pearson) one-sided 95 % upper bound on the failure probability
-  (:func:`upper_bound`), i.e. the largest p for which seeing so few failures in N draws still
-  has probability >= 5 %.
+  (:func:`upper_bound`, from :mod:`verify.binomial`), i.e. the largest p for which seeing so
+  few failures in N draws still has probability >= 5 %.
 
 The probability is the space's *sampling measure* (:data:`MEASURE`), not a physical failure
 rate: nobody claims that faults, masses and gains occur log-uniformly in the field.
@@ -32,42 +32,22 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
+from . import regions
+from .binomial import CONFIDENCE, METHOD, interval, upper_bound
+from .falsify import departures
+
+__all__ = ["MEASURE", "CONFIDENCE", "METHOD", "CORPUS_CANDIDATES", "upper_bound", "interval", "Tally",
+           "search_effort", "claim_bounds", "corpus_candidates"]
+
 #: What the probabilities here are probabilities of.
 MEASURE = ("uniform on the unit cube of verify/space.py, i.e. uniform in the linear coordinates and "
            "log-uniform in the log ones (ranges in verify/space.py), each choice equally likely; a bound "
            "on the share of that parameter box where the claim fails, not a physical failure rate")
 
-CONFIDENCE = 0.95
-
-#: How the bounds are computed, as the report names it.
-METHOD = ("exact one-sided Clopper-Pearson 95 % upper bound (scipy.stats.binomtest, method 'exact'); "
-          "with no failure in N samples it is 1 - 0.05^(1/N), about 3/N (the rule of three)")
-
 #: How many failing samples per claim and space the report lists as corpus candidates.
 CORPUS_CANDIDATES = 5
-
-
-def upper_bound(failures: int, n: int, confidence: float = CONFIDENCE) -> float | None:
-    """Exact one-sided Clopper-Pearson upper confidence bound on p from ``failures`` in ``n``
-    Bernoulli(p) draws (scipy.stats.binomtest, method "exact"); None for n = 0.
-
-    With no failure it is 1 - (1 - confidence)^(1/n), ~3/n at 95 % (the 'rule of three')."""
-    if n <= 0:
-        return None
-    from scipy.stats import binomtest
-
-    return float(binomtest(int(failures), int(n), alternative="less")
-                 .proportion_ci(confidence_level=confidence, method="exact").high)
-
-
-def interval(k: int, n: int, confidence: float = CONFIDENCE) -> tuple[float, float] | None:
-    """Exact two-sided Clopper-Pearson interval for p from k successes in n draws."""
-    if n <= 0:
-        return None
-    from scipy.stats import binomtest
-
-    ci = binomtest(int(k), int(n)).proportion_ci(confidence_level=confidence, method="exact")
-    return float(ci.low), float(ci.high)
 
 
 @dataclass
@@ -156,10 +136,6 @@ def claim_bounds(ctx, claim_id: str, details: dict[str, Any]) -> dict[str, Any] 
     (:meth:`Tally.summary`), where failures were found their region (:mod:`verify.regions`,
     with a figure when the run writes figures), and the falsifiers' effort; None for a claim
     decided without sampling."""
-    import numpy as np
-
-    from . import regions
-
     tallies = ctx.tallies.get(claim_id, [])
     effort = search_effort(details)
     if not tallies and not effort:
@@ -191,8 +167,6 @@ def corpus_candidates(t: Tally, limit: int = CORPUS_CANDIDATES) -> list[dict[str
     """Up to ``limit`` failing random samples of ``t`` as departures from the paper's values
     (the form of :data:`verify.corpus.CORPUS`), those meeting every implicit premise first:
     the points a deeper profile found that a regression corpus entry would keep."""
-    from .falsify import departures
-
     space = t.record["space"]
     fails = t.failures()
     fails.sort(key=lambda i: (bool(t.violated[i]), i))

@@ -36,8 +36,9 @@ from maglev import output
 from maglev.params import Scenario
 
 from .commands import _fmt, command
-from .falsify import FormulaMargin, SearchReport, falsify
+from .falsify import falsify
 from .requirements import REQUIREMENTS, formula_reading, requirement_formulas
+from .search import FormulaMargin, SearchReport
 from .space import SPACES, Dim, Space
 
 __all__ = ["COMPARED", "LABELS", "Target", "targets", "restricted", "compare", "markdown", "write",

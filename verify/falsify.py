@@ -13,7 +13,8 @@ falsifying input as a ``maglev-ftc simulate ...`` command.
 The margin is the robustness of the claim's STL formula (:class:`FormulaMargin`, computed by the
 kernel's monitors, see :mod:`verify.stl`) wherever the claim has one; a plain function of the
 metrics is a secondary score (see docs/verify-stl.md for which remain and why). A margin that
-carries ``monitors`` has its simulations run with them.
+carries ``monitors`` has its simulations run with them. The margin and the report are
+:mod:`verify.search`'s, shared with the PSY-TaLiRo searcher (:mod:`verify.psytaliro`).
 """
 
 from __future__ import annotations
@@ -21,102 +22,30 @@ from __future__ import annotations
 import math
 import time
 from contextlib import contextmanager
-from dataclasses import dataclass, field
 from typing import Any, Callable, Sequence
 
 import numpy as np
 
 from maglev.errors import UsageError
 from maglev.params import Scenario
+from maglev.seeds import streams
+from maglev.simulate import simulate
 
 from .evaluate import evaluate
+from .psytaliro import psytaliro_falsify, require
+from .search import FormulaMargin, Margin, SearchReport, SearchRun, monitors_of
 from .space import Space
-
-Margin = Callable[[dict, Scenario], float]
-
-
-class FormulaMargin:
-    """The margin that is a formula's robustness: ``rho:<name>`` of the flat metrics of a run
-    simulated with ``monitors`` (NaN when the run has none: a refused scenario)."""
-
-    def __init__(self, name: str, monitors):
-        from .stl import robustness_key
-
-        self.name = name
-        self.key = robustness_key(name)
-        self.monitors = monitors
-
-    def __call__(self, m: dict, sc: Scenario) -> float:
-        return float(m.get(self.key, math.nan))
-
-    def __repr__(self) -> str:
-        return f"FormulaMargin({self.name!r})"
-
-
-def _monitors(margin) -> Any:
-    return getattr(margin, "monitors", None)
 
 
 class _Falsified(Exception):
     pass
 
 
-@dataclass
-class SearchRun:
-    seed_entropy: int
-    simulations: int = 0
-    sims_to_falsify: int | None = None
-    best_margin: float = math.inf
-    best_u: list[float] | None = None
-    #: samples the core refused (status error) and samples whose margin is undefined (a run
-    #: that hit its step budget): neither counts as satisfying nor as falsifying the claim.
-    errors: int = 0
-    undecided: int = 0
-    #: wall-clock time of the run [s]
-    seconds: float = 0.0
-
-    @property
-    def falsified(self) -> bool:
-        return self.sims_to_falsify is not None
-
-
-@dataclass
-class SearchReport:
-    space: str
-    runs: list[SearchRun] = field(default_factory=list)
-    budget: int = 0
-    root_seed: int | None = None
-    searcher: str = "scipy differential_evolution"
-
-    @property
-    def rate(self) -> float:
-        return sum(r.falsified for r in self.runs) / max(1, len(self.runs))
-
-    def best(self) -> SearchRun | None:
-        runs = [r for r in self.runs if r.best_u is not None]
-        return min(runs, key=lambda r: r.best_margin) if runs else None
-
-    def summary(self) -> dict[str, Any]:
-        sims = [r.sims_to_falsify for r in self.runs if r.falsified]
-        b = self.best()
-        total = sum(r.simulations for r in self.runs)
-        errors = sum(r.errors for r in self.runs)
-        return {"searcher": self.searcher, "space": self.space,
-                "runs": len(self.runs), "budget_per_run": self.budget,
-                "falsification_rate": self.rate, "simulations_to_falsify": sims,
-                "median_simulations_to_falsify": float(np.median(sims)) if sims else None,
-                "best_margin": None if b is None else b.best_margin,
-                "simulations_total": total, "refused_samples": errors,
-                "refused_rate": errors / total if total else 0.0,
-                "undecided_samples": sum(r.undecided for r in self.runs),
-                "root_seed": self.root_seed, "seeds": [r.seed_entropy for r in self.runs]}
-
-
 def margins(space: Space, U: np.ndarray, margin: Margin) -> tuple[np.ndarray, list[dict], list[Scenario]]:
     """Margins of the points U (rows of the unit cube), their metrics and scenarios. A refused
     scenario (status error) or an undefined margin (NaN) is NaN here; the caller counts it."""
     scs = [space.scenario(u) for u in U]
-    ms = evaluate(scs, monitors=_monitors(margin))
+    ms = evaluate(scs, monitors=monitors_of(margin))
     vals = np.array([margin(m, sc) if m.get("status") != "error" else math.nan for m, sc in zip(ms, scs)])
     return vals, ms, scs
 
@@ -134,8 +63,6 @@ def using(name: str):
     if name not in FALSIFIERS:
         raise UsageError(f"--falsifier: unknown falsifier {name!r} (allowed: {', '.join(FALSIFIERS)})")
     if name.startswith("psytaliro"):
-        from .psytaliro import require
-
         require()
     _ACTIVE.append(name)
     try:
@@ -154,8 +81,6 @@ def falsify(space: Space, margin: Margin, n_runs: int, budget: int, root_seed: i
     ``falsifier`` (default: the active one, see :func:`using`; 'de' is differential evolution)."""
     name = falsifier or active()
     if name.startswith("psytaliro"):
-        from .psytaliro import psytaliro_falsify
-
         opt = name.split(":", 1)[1] if ":" in name else "annealing"
         return psytaliro_falsify(space, margin, n_runs, budget, root_seed, optimizer=opt,
                                  stop_on_falsify=stop_on_falsify)
@@ -164,8 +89,6 @@ def falsify(space: Space, margin: Margin, n_runs: int, budget: int, root_seed: i
     from scipy.optimize import differential_evolution
 
     rep = SearchReport(space.name, budget=budget, root_seed=root_seed)
-    from maglev.seeds import streams
-
     seeds = streams(root_seed, n_runs)
     popsize = max(2, math.ceil(popsize_total / space.ndim))
     for ss in seeds:
@@ -220,11 +143,10 @@ def hypothesis_search(space: Space, margin: Margin, max_examples: int, derandomi
     ``min_margin`` reports the guide's least robustness and ``min_decision_margin`` the margin's."""
     from hypothesis import HealthCheck, given, settings, target
     from hypothesis import seed as hseed
-    from maglev.simulate import simulate
 
-    if guide is not None and _monitors(margin) is not None:
+    if guide is not None and monitors_of(margin) is not None:
         raise ValueError("hypothesis_search: a guide goes with a margin that needs no monitors of its own")
-    monitors = _monitors(guide) if guide is not None else _monitors(margin)
+    monitors = monitors_of(guide) if guide is not None else monitors_of(margin)
     state: dict[str, Any] = {"n": 0, "fail_u": None, "fail_margin": None, "min_margin": math.inf,
                              "min_decision_margin": math.inf, "undecided": 0}
 
@@ -270,8 +192,6 @@ def minimize_departure(space: Space, u: Sequence[float], fails: Callable[[dict, 
     value and keep the reset while the point still fails. Returns the reduced point (every
     coordinate left differs from the paper's and is needed for the failure, one at a time) and
     the number of simulations spent."""
-    from maglev.simulate import simulate
-
     u = list(u)
     nominal = space.nominal_u()
     sims = 0

@@ -4,7 +4,7 @@ PSY-TaLiRo (``pip install psy-taliro``, the Python successor of S-TaLiRo) drives
 over a box of static inputs and minimises a cost. Here the box is a space's unit cube
 (:mod:`verify.space`: the same points the built-in differential evolution searches), the cost is
 the margin the built-in search minimises (a formula's robustness, computed by the kernel's
-monitors: :class:`verify.falsify.FormulaMargin`), one run per seed with the seeds spawned from
+monitors: :class:`verify.search.FormulaMargin`), one run per seed with the seeds spawned from
 the same root (``numpy.random.SeedSequence(root).spawn(n)``), and the budget is the number of
 simulations. Two of its optimisers:
 
@@ -13,7 +13,7 @@ simulations. Two of its optimisers:
 * ``annealing``: :class:`staliro.optimizers.DualAnnealing`, scipy's generalised simulated
   annealing without local search, PSY-TaLiRo's global optimiser.
 
-Both stop at the first negative cost. The result is a :class:`verify.falsify.SearchReport`, as
+Both stop at the first negative cost. The result is a :class:`verify.search.SearchReport`, as
 the built-in search returns, so the claims and the comparison (:mod:`verify.falsifiers`) read
 either the same way. PSY-TaLiRo evaluates one sample at a time (no batch), so a run costs a
 single-trajectory simulation per sample. A sample the core refuses or whose robustness is
@@ -30,8 +30,9 @@ import numpy as np
 
 from maglev.errors import UsageError
 from maglev.params import ParameterError
+from maglev.simulate import simulate
 
-from .falsify import SearchReport, SearchRun, _monitors
+from .search import SearchReport, SearchRun, monitors_of
 from .space import Space
 
 __all__ = ["OPTIMIZERS", "INSTALL", "available", "require", "psytaliro_falsify"]
@@ -75,9 +76,7 @@ def psytaliro_falsify(space: Space, margin, n_runs: int, budget: int, root_seed:
     import staliro
     from staliro.optimizers import DualAnnealing, UniformRandom
 
-    from maglev.simulate import simulate
-
-    monitors = _monitors(margin)
+    monitors = monitors_of(margin)
     rep = SearchReport(space.name, budget=budget, root_seed=root_seed)
     rep.searcher = f"PSY-TaLiRo {_version()} {'UniformRandom' if optimizer == 'uniform' else 'DualAnnealing'}"
     stop = 0.0 if stop_on_falsify else None

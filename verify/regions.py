@@ -29,7 +29,7 @@ import numpy as np
 
 from maglev.paper import PLANT as _PAPER
 
-from .bounds import interval
+from .binomial import interval
 from .space import Dim, Space
 
 MAX_DEPTH = 3

@@ -10,8 +10,8 @@ from maglev.params import Scenario
 from maglev.simulate import simulate
 
 from .commands import command
-from .falsify import FormulaMargin
 from .requirements import REQUIREMENTS, formula_reading, requirement_formulas, space_formulas
+from .search import FormulaMargin
 from .stl import Monitors, ROBUSTNESS_PREFIX, parse, robustness_key, signals_of
 
 

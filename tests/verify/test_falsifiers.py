@@ -4,7 +4,6 @@ command line's answers to bad input. Tiny budgets: the committed report is made 
 
 import builtins
 import json
-import math
 
 import pytest
 
@@ -34,7 +33,7 @@ def test_psytaliro_falsifies_sqrt_feasibility_at_the_papers_gains(optimizer):
 
 def test_a_formula_that_holds_comes_back_empty_within_the_budget():
     margin = stl.Monitors({"horizon": "always(t <= T)"})
-    from verify.falsify import FormulaMargin
+    from verify.search import FormulaMargin
 
     for fz in ("de", "psytaliro:uniform", "psytaliro:annealing"):
         rep = falsify(GLOBAL, FormulaMargin("horizon", margin), n_runs=1, budget=12, root_seed=3, falsifier=fz)
