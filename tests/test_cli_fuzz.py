@@ -23,6 +23,7 @@ from hypothesis import strategies as st
 
 from maglev.cli import main
 from maglev.params import settable_parameters
+from tests._preload import import_every_project_module
 from tests._tally import Tally
 
 #: A run of one drawn argument list may take at most this long [s] (a hang guard, not a speed
@@ -150,14 +151,18 @@ def tripwires(monkeypatch, tmp_path):
     def trip(*a, **k):
         raise Accepted()
 
+    patched = (("lmi.design", ["design_and_certify", "write_default"]),
+               ("lmi.report", ["write_report"]), ("lmi.limits", ["smallest_varpi_min", "largest_alpha"]),
+               ("studies.study", ["_run_locked"]), ("verify.claims", ["run_claims"]),
+               ("verify.bench.sections", ["run_all"]), ("verify.reproduce", ["reproduce", "update_doc"]))
+    # Every module first, then the patches (tests/_preload.py): lmi.limits, imported here while
+    # lmi.design was patched, kept the tripwire, and tests/lmi/test_cli.py failed after this file.
+    import_every_project_module()
+    mods = {name: importlib.import_module(name) for name, _ in patched}
     monkeypatch.setattr(core, "simulate", bounded)
-    for modname, attrs in (("lmi.design", ["design_and_certify", "write_default"]),
-                           ("lmi.report", ["write_report"]), ("lmi.limits", ["smallest_varpi_min", "largest_alpha"]),
-                           ("studies.study", ["_run_locked"]), ("verify.claims", ["run_claims"]),
-                           ("verify.bench.sections", ["run_all"]), ("verify.reproduce", ["reproduce", "update_doc"])):
-        mod = importlib.import_module(modname)
+    for modname, attrs in patched:
         for attr in attrs:
-            monkeypatch.setattr(mod, attr, trip)
+            monkeypatch.setattr(mods[modname], attr, trip)
     monkeypatch.chdir(tmp_path)
 
 

@@ -14,6 +14,7 @@ import pytest
 
 from maglev import output
 from maglev.cli import main
+from tests._preload import import_every_project_module
 
 #: argv of each writing command, without --out; cheap options where the command has them.
 COMMANDS = {
@@ -42,6 +43,7 @@ def no_computation(monkeypatch):
     import verify.reproduce
 
     core = importlib.import_module("maglev.simulate")   # the module: the package exports the function
+    import_every_project_module()   # none imported during the test binds a tripwire (tests/_preload.py)
 
     def trip(name):
         def f(*a, **k):
