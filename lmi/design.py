@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from maglev import Scenario
+from maglev import Scenario, output
 
 from .certify import DEFAULT_MARGIN, Certificate, certify, vertex_eigenvalues
 from .linearize import LinearModel, linearize, rational_model
@@ -99,8 +99,6 @@ def design_and_certify(varpi_min: float = DEFAULT.varpi_min, alpha: float = DEFA
 
 def gains_document(res: DesignResult) -> dict:
     """results/lmi/gains.json: everything needed to trust and to regenerate the gains."""
-    from maglev import output
-
     syn = res.synthesis
     spec = res.spec
     v = output.versions()
@@ -160,16 +158,12 @@ def passive_gains_document(doc: dict) -> dict:
 
 def passive_gains_text(doc: dict) -> str:
     """The data file's exact text (as :func:`maglev.output.write_json` writes it)."""
-    from maglev import output
-
     return json.dumps(output.to_jsonable(passive_gains_document(doc)), indent=2) + "\n"
 
 
 def write_default(root: Path | None = None) -> DesignResult:
     """Design the default, refuse anything but a certified result, write both files from the
     same document: results/lmi/gains.json and the core's maglev/data/passive_gains.json."""
-    from maglev import output
-
     root = Path(root) if root is not None else output.repo_root()
     res = design_and_certify(spec=DEFAULT)
     if not res.certified:

@@ -26,7 +26,8 @@ from itertools import product
 
 import numpy as np
 
-from maglev import Scenario
+from maglev import Scenario, simulate_batch
+from maglev.experiments import experiment
 from maglev.paper import PASSIVE_KF  # the one place the paper's numbers are written down
 
 from .linearize import LinearModel, linearize
@@ -108,9 +109,6 @@ def evaluate_nonlinear(n_threads: int = 2, base: Scenario | None = None, stiff: 
     ``stiff=False`` leaves out the two readings with the rate gain per mm/s (kd ~ 9e5 A s/m,
     closed-loop poles near 1e7 1/s). They once needed about 1e8 fixed RK4 steps; the core's
     error-controlled integrator (stiffness switching to Rodas4) now takes a few hundred."""
-    from maglev import simulate_batch
-    from maglev.experiments import experiment
-
     model = linearize(base)
     its = [it for it in interpretations(model)
            if stiff or not (it.output == "current" and it.rate_unit == "mm/s")]

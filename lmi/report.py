@@ -14,6 +14,9 @@ from .design import DEFAULT, design_and_certify
 from .limits import largest_alpha, smallest_varpi_min
 from .paper_kf import evaluate_linear, evaluate_nonlinear, nonlinear_verdict, solver_stats
 
+from maglev import output, simulate_batch
+from maglev.experiments import experiment
+
 __all__ = ["limits_table", "designed_gains_in_simulation", "build_report", "write_report", "REPORT_PATH",
            "LIMIT_ALPHAS", "LIMIT_VARPI_MINS", "SIM_FAULT_DEGREES"]
 
@@ -38,9 +41,6 @@ def limits_table() -> list[dict]:
 def designed_gains_in_simulation(n_threads: int = 2) -> list[dict]:
     """Experiments 1 and 2 (:func:`maglev.experiments.experiment`) with the default design of
     each structure, the left actuator failing to each of SIM_FAULT_DEGREES at 5 s."""
-    from maglev import simulate_batch
-    from maglev.experiments import experiment
-
     cases = []
     for st in ("decentralized", "full"):
         res = design_and_certify(spec=DEFAULT.with_(structure=st))
@@ -68,8 +68,6 @@ def designed_gains_in_simulation(n_threads: int = 2) -> list[dict]:
 
 
 def build_report(n_threads: int = 2) -> dict:
-    from maglev import output
-
     res = design_and_certify(spec=DEFAULT)
     return {
         "default_design": {"structure": DEFAULT.structure, "varpi_min": DEFAULT.varpi_min,
@@ -86,8 +84,6 @@ def build_report(n_threads: int = 2) -> dict:
 
 def write_report(root: Path | None = None) -> Path:
     """Write ``root/results/lmi/report.json`` (``root`` default: the current directory)."""
-    from maglev import output
-
     root = Path(root) if root is not None else Path.cwd()
     path = root / REPORT_PATH
     output.write_json(path, build_report())

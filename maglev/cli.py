@@ -16,11 +16,13 @@ import math
 import sys
 from typing import Any, Sequence
 
-from .errors import Interrupted, OutputError, ParameterError, UsageError
 from . import lawfiles
+from .errors import Interrupted, OutputError, ParameterError, UsageError
+from .kernelgen import cache_root
 from .output import unwritable
 from .params import Plant, Scenario, parse_value, settable_parameters
 from .sections import parse_number
+from .vocabulary import metric
 
 __all__ = ["main", "build_parser", "add_scenario_arguments", "scenario_from_args", "parse_set",
            "COMMAND_GROUP", "UsageError", "fault_updates", "gains_updates", "read_gains", "nominal_note",
@@ -517,8 +519,6 @@ _TABLE = (("peak_error_pct_after_fault", "%", 1.0), ("peak_error_m_after_fault",
 def _print_metrics(res) -> None:
     """The metrics table: every row a label and a unit from maglev.vocabulary, the same words
     as trajectory.units.csv and docs/core.md."""
-    from .vocabulary import metric
-
     m = res.metrics
     sv = m["solver"]
     acc = (f"{sv['method']}, rtol {sv['rtol']:g}, {sv['steps']} steps" if sv["error_controlled"]
@@ -690,7 +690,6 @@ def _note_caches() -> None:
         if why:
             print(f"maglev-ftc: note: NUMBA_CACHE_DIR={numba_dir} cannot be written ({why}): numba keeps no compiled "
                   "code there, so each kernel may compile anew in every run (minutes each)", file=sys.stderr, flush=True)
-    from .kernelgen import cache_root
 
     env = os.environ.get("MAGLEV_FTC_CACHE_DIR")
     xdg = os.environ.get("XDG_CACHE_HOME")

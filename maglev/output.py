@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from .errors import OutputError, UsageError
+from .vocabulary import signal
 
 __all__ = ["versions", "provenance", "to_jsonable", "write_json", "write_csv", "atomic_write_text",
            "plot_trajectory", "save_figure", "write_units", "repo_root", "check_out_dir", "check_out_file", "locked",
@@ -60,8 +61,6 @@ def default_out_dir(command: str) -> Path:
     directory (never the installed package's location). ``command`` is the name of the
     directory, which for ``reproduce`` is ``paper`` and for ``study`` is ``studies/NAME``, the
     layout of the committed results (docs/regenerate.md)."""
-    from .errors import UsageError
-
     try:
         here = Path.cwd()
     except OSError as err:   # the current directory was deleted under us
@@ -438,8 +437,6 @@ def write_units(path: str | os.PathLike, names) -> None:
     import csv
     import io
 
-    from .vocabulary import signal
-
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(["name", "unit", "label", "meaning"])
@@ -492,8 +489,6 @@ def plot_trajectory(result, path: str | os.PathLike, title: str | None = None) -
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from .vocabulary import signal
 
     s = result.signals
     sc = result.scenario

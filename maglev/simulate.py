@@ -23,9 +23,11 @@ from . import integrate as I
 from . import layout as L
 from . import registry
 from .errors import ParameterError
+from .kernelgen import kernel_for
 from .laws.passive import holding_current_a
 from .monitor import MonitorSet, no_monitor_fields, pack_fields
 from .params import Scenario
+from .vocabulary import signal
 
 __all__ = ["SimulationResult", "Packed", "pack", "simulate", "simulate_batch", "fastest_rate",
            "holding_current_a", "RK4_STABLE", "metric_names", "signal_names", "nested_metrics",
@@ -74,8 +76,6 @@ def kernel(sc: Scenario):
     key = (sc.model.plant, sc.controller)
     k = _KERNELS.get(key)
     if k is None:
-        from .kernelgen import kernel_for
-
         law = sc.law
         k = _KERNELS[key] = _compiled(law, lambda: kernel_for(registry.get_plant(sc.model.plant), law))
     return k
@@ -503,8 +503,6 @@ class SimulationResult:
 
     def units(self) -> dict[str, str]:
         """{signal name: SI unit} of :attr:`signals` (maglev.vocabulary; '' dimensionless)."""
-        from .vocabulary import signal
-
         return {name: signal(name).unit for name in self.signals}
 
     def columns(self) -> dict[str, np.ndarray]:

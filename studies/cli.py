@@ -5,6 +5,10 @@ from __future__ import annotations
 import json
 import sys
 
+from maglev import lawfiles
+from maglev.cli import GAINS_LAW, read_gains
+from maglev.params import Scenario
+
 __all__ = ["register"]
 
 
@@ -85,7 +89,6 @@ def _cmd_study(args) -> int:
         raise UsageError("--scheduler: only with --backend dask")
     if args.backend == "dask" and not args.scheduler:
         raise UsageError("--scheduler: the dask backend needs a scheduler address (e.g. tcp://host:8786)")
-    from maglev import lawfiles
 
     for law in args.trust_law:
         if not lawfiles.is_spec(law):
@@ -133,9 +136,7 @@ def _with_gains(spec, path: str):
     at ``path`` (maglev.cli.read_gains); a base that names another law is a conflict."""
     from dataclasses import replace
 
-    from maglev.cli import GAINS_LAW, read_gains
     from maglev.errors import ParameterError, UsageError
-    from maglev.params import Scenario
 
     law = spec.base.get("controller", GAINS_LAW)
     if law != GAINS_LAW:

@@ -26,7 +26,7 @@ from maglev.asymptotic import classify_scenario
 from maglev.params import Scenario
 from maglev.simulate import simulate
 
-from .analysis import is_failure
+from .analysis import _groups_multi, is_failure
 from .spec import StudySpec
 
 #: columns appended to samples.csv (empty for a sample that did not fail, the wind-up columns
@@ -122,8 +122,6 @@ def bisect_boundaries(spec: StudySpec, rows: Sequence[dict[str, Any]], scenario_
     as in ``group_row``) with ``along`` = x. Returns one record per transition: the group, the two
     kinds, the bracket on the grid and the bracket after bisection (each probe's kind by
     :func:`kind_of` with the study's own failure definition)."""
-    from .analysis import _groups_multi
-
     along, by = spec.boundary
     out = []
     for key, sel in _groups_multi(spec, rows, by):

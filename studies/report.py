@@ -16,11 +16,12 @@ import numpy as np
 
 from maglev.output import atomic_write_text, provenance, repo_root, save_figure, write_json
 from maglev.params import settable_parameters
+from maglev.vocabulary import label
 
 from . import analysis as A
 from . import failures as F
 from .rows import read_samples
-from .spec import Dimension, Figure, StudySpec, builtin_names, builtin_path, load_spec
+from .spec import Dimension, Figure, StudySpec, builtin_names, builtin_path, load_spec, updates_for
 
 __all__ = ["write_outputs", "summarize", "render_readme", "draw_figures", "CHECK_SAMPLES"]
 
@@ -134,8 +135,6 @@ def _label(spec: StudySpec, name: str) -> str:
 def _metric_label(name: str) -> str:
     """A metric's label with its unit (maglev.vocabulary), e.g. ``peak error after fault (left)
     [% of target]`` for ``peak_error_pct_after_fault_1``; the name itself when it has none."""
-    from maglev.vocabulary import label
-
     return label(name)
 
 
@@ -539,8 +538,6 @@ def write_outputs(run) -> dict[str, Any]:
         along = run.spec.boundary[0]
 
         def scenario_at(row: dict, x: float):
-            from .spec import updates_for
-
             return base.with_updates(updates_for(run.spec, {**row, along: x}, int(row["seed"])))
 
         bisected = F.bisect_boundaries(run.spec, rows, scenario_at, run.spec.boundary_bisect)

@@ -79,6 +79,7 @@ from typing import Any
 
 import numpy as np
 
+from maglev import lawfiles
 from maglev.errors import UsageError
 from maglev.output import read_input
 from maglev.params import ParameterError, Scenario, section_classes, settable_parameters
@@ -543,8 +544,6 @@ def parse_spec(doc: dict[str, Any], default_name: str = "study", source: str = "
     A spec is data: the law its base or its ``controller`` dimension names must be built in or
     an installed entry point, unless the user trusts it (``--trust-law``, :mod:`maglev.lawfiles`);
     a relative law path means the spec's folder."""
-    from maglev import lawfiles
-
     if not isinstance(doc, dict):
         raise SpecError("spec", f"must be a table of keys, got {_a(doc)}")
     check_limits(doc)
@@ -555,8 +554,6 @@ def parse_spec(doc: dict[str, Any], default_name: str = "study", source: str = "
 
 def _admitted(key: str, name):
     """A law a spec names, as the registry loads it (a trusted file by its absolute path)."""
-    from maglev import lawfiles
-
     if not isinstance(name, str):
         return name
     try:

@@ -46,9 +46,18 @@ from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
+from maglev.experiments import experiment
+from maglev.oracle import ORACLE_RTOL, oracle
 from maglev.params import Scenario
+from maglev.presets import REALISTIC
+from maglev.seeds import streams
+from studies.runner import map_chunks, resolve_n_jobs
+from studies.spec import builtin_names, resolve_spec
 
 from . import tolerances as T
+from .commands import command
+from .confirm import _gap_distance, _state_difference, _state_distance, compare
+from .space import SPACES
 
 __all__ = ["Point", "points", "compare_point", "run", "summarize", "compress", "MAX_SAMPLES", "MAX_T_END", "SOURCES"]
 
@@ -114,8 +123,6 @@ def compress(sc: Scenario, max_samples: int = MAX_SAMPLES, max_t_end: float | No
 
 
 def _space_points(n: int, rng: np.random.Generator, max_samples: int, max_t_end: float | None) -> list[Point]:
-    from .space import SPACES
-
     out = []
     for name, sp in SPACES.items():
         seed = int(rng.integers(2**63))
@@ -126,8 +133,6 @@ def _space_points(n: int, rng: np.random.Generator, max_samples: int, max_t_end:
 
 
 def _study_points(n: int, rng: np.random.Generator, max_samples: int, max_t_end: float | None) -> list[Point]:
-    from studies.spec import builtin_names, resolve_spec
-
     out = []
     for name in builtin_names():
         spec = resolve_spec(name)
@@ -153,9 +158,6 @@ def _study_points(n: int, rng: np.random.Generator, max_samples: int, max_t_end:
 
 
 def _realistic_points(n: int, rng: np.random.Generator, max_samples: int, max_t_end: float | None) -> list[Point]:
-    from maglev.experiments import experiment
-    from maglev.presets import REALISTIC
-
     out = []
     for i in range(n):
         number = 1 + i % 2
@@ -175,8 +177,6 @@ def points(n_space: int = 8, n_study: int = 2, n_realistic: int = 2, seed: int =
     stream: adding points to one source does not move the others); sampled-control points
     time-compressed to ``max_samples`` samples and every point to ``max_t_end`` seconds
     (:func:`compress`; None: the full horizon)."""
-    from maglev.seeds import streams
-
     ss = streams(seed, 3)
     return (_space_points(n_space, np.random.default_rng(ss[0]), max_samples, max_t_end)
             + _study_points(n_study, np.random.default_rng(ss[1]), max_samples, max_t_end)
@@ -191,9 +191,6 @@ def _class(tail: float) -> str | None:
 
 def compare_point(p: Point) -> dict[str, Any]:
     """The kernel and the oracle at one point, and which of the criteria they agree on."""
-    from .commands import command
-    from .confirm import compare
-
     t0 = time.perf_counter()
     row: dict[str, Any] = {"label": p.label, "source": p.source, "name": p.name, "index": p.index,
                            "compressed": p.compressed, "t_end_s": p.scenario.solver.t_end,
@@ -243,10 +240,6 @@ def compare_point(p: Point) -> dict[str, Any]:
 def _oracle_self_check(sc: Scenario, c: dict[str, Any], failed: list[str]) -> dict[str, Any]:
     """The oracle at rtol x SELF_CHECK_RTOL_FACTOR against the oracle, on the criteria the
     kernel ``failed``: which of them the oracle's own two runs fail too."""
-    from maglev.oracle import ORACLE_RTOL, oracle
-
-    from .confirm import _gap_distance, _state_difference, _state_distance
-
     o, om, op = c["_oracle_shifted"]
     rtol = ORACLE_RTOL * SELF_CHECK_RTOL_FACTOR
     o2 = oracle(sc, o.t, rtol=rtol)
@@ -275,8 +268,6 @@ def run(pts: Sequence[Point], n_jobs: int | None = None, progress: Callable[[int
         ) -> list[dict[str, Any]]:
     """:func:`compare_point` over ``pts`` in ``n_jobs`` processes (joblib; default: all cores),
     rows in the order of ``pts``. ``progress(done, total)`` is called as chunks finish."""
-    from studies.runner import map_chunks, resolve_n_jobs
-
     n_jobs = resolve_n_jobs(n_jobs)
     if n_jobs == 1 or len(pts) < 2:
         rows = []

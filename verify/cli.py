@@ -26,6 +26,10 @@ from __future__ import annotations
 import json
 import sys
 
+from maglev.cli import parse_fail_on
+
+from . import html as page
+
 
 def register(subparsers) -> None:
     from maglev import progress
@@ -102,8 +106,6 @@ EXIT_FAIL_ON = 1
 
 
 def _fail_on(text: str | None) -> frozenset[str]:
-    from maglev.cli import parse_fail_on
-
     return parse_fail_on(text, VERDICTS)
 
 
@@ -166,7 +168,6 @@ def _cmd_verify(args) -> int:
     from .claims import APPLIES_TO, BY_ID, CLAIMS, PROFILES, not_applicable, run_claims
     from . import tolerances as T
     from .falsify import using
-    from . import html as page
     from .report import document, write
 
     fail_on = _fail_on(args.fail_on)

@@ -33,11 +33,14 @@ import numpy as np
 
 from maglev.errors import ParameterError
 from maglev.oracle import ORACLE_METHOD, ORACLE_RTOL, oracle
+from maglev.output import save_figure
 from maglev.params import Scenario
 from maglev.pointwise import ClosedLoop
 from maglev.simulate import simulate
+from maglev.vocabulary import signal
 
 from . import checks as C
+from . import stl
 from . import tolerances as T
 
 KINDS = ("stop", "not-converged", "infeasible", "v-increase", "metric", "stl")
@@ -256,8 +259,6 @@ def confirm_formula(sc: Scenario, formula, oracle_sc: Scenario | None = None) ->
     ``CONFIRM_GAP_M``, the same status, end times within ``CONFIRM_EVENT_S``). One comparison,
     at ``sc``'s tolerances (the oracle on ``oracle_sc``, default ``sc``); :func:`confirm` with
     kind ``stl`` also tightens the kernel where it disagrees."""
-    from . import stl
-
     mons = stl.Monitors({"formula": formula})
     res = stl.record(sc, mons)
     s = res.signals
@@ -365,8 +366,6 @@ def plot(conf: dict[str, Any], path, title: str) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from maglev.output import save_figure
-
     res, o = conf["_result"], conf["_oracle"]
     g1o, g2o = conf["_oracle_gaps"]
     s = res.signals
@@ -382,7 +381,6 @@ def plot(conf: dict[str, Any], path, title: str) -> None:
     ax[1].plot(s["t"], s["i_act1"], label="left")
     ax[1].plot(s["t"], s["i_act2"], label="right", alpha=0.7)
     ax[1].set_ylabel("coil current [A]")
-    from maglev.vocabulary import signal
 
     names = res.scenario.law.state_names()
     units = {signal(n).unit for n in names}

@@ -40,7 +40,13 @@ from typing import Any
 
 import numpy as np
 
+from maglev.output import write_json
 from maglev.params import Scenario
+from studies.runner import ERROR_STATUS, _bar, _evaluate_chunk, error_message, map_chunks, progress_enabled
+import studies.runner
+from studies.study import (CHECKPOINT_FORMAT, code_key, load_checkpoints, missing_ranges, spot_check, spot_check_rows,
+                           write_chunks)
+from maglev.simulate import result_fields
 
 from .space import SPACES, Space
 
@@ -135,8 +141,6 @@ def _point_scenario(space: Space, u, t_end: float | None) -> Scenario:
 def _points_chunk(space_name: str, controller: str, rows: np.ndarray, t_ends, fields: list[str]) -> str:
     """Worker task: simulate the points ``rows`` of a space (at horizons ``t_ends`` or the
     space's own); CSV lines ``error, *fields`` in row order."""
-    from studies.runner import ERROR_STATUS, _evaluate_chunk, error_message
-
     space = SPACES[space_name].with_controller(controller)
     results: list[dict | None] = [None] * len(rows)
     scenarios, slots = [], []
@@ -205,9 +209,6 @@ def _code_key(space: Space) -> str:
     """What the results depend on besides the points (:func:`studies.checkpoints.code_key`): the
     kernel's sources (plant, law), the core's version and sources, the spaces' definitions and
     the code that turns a simulation into a row (this module, the studies' runner)."""
-    import studies.runner
-    from studies.study import code_key
-
     sc = space.scenario(space.nominal_u())
     here = Path(__file__).resolve()
     return code_key([(sc.model.plant, sc.controller)],
@@ -255,11 +256,6 @@ class DeepEngine:
         space's own). ``stage`` labels the call in :meth:`info` (default: ``mc`` for the first
         call per space, ``rerun-1``, ``rerun-2``, ... after); the checkpoint directory is named by
         a hash of the points, horizons, fields and code, so that ``--resume`` finds it again."""
-        from maglev.output import write_json
-        from maglev.simulate import result_fields
-        from studies.runner import _bar, progress_enabled
-        from studies.study import CHECKPOINT_FORMAT, load_checkpoints, missing_ranges, spot_check_rows, write_chunks
-
         U = np.ascontiguousarray(U, dtype=float)
         key = f"{space.name}-{space.controller}"
         if stage is None:
@@ -324,8 +320,6 @@ class DeepEngine:
     def _spot_check(self, space: Space, U: np.ndarray, t_ends, fields: list[str], done, checked: list[int]):
         """None if the rows ``checked`` of the checkpoints ``done``, simulated again, come out
         identical (every column as written); otherwise which differs, in words."""
-        from studies.study import spot_check
-
         jobs = 1 if self.n_jobs == 1 else 2  # a handful of rows: two tasks at most
         parts = [checked[k::jobs] for k in range(min(jobs, len(checked)))]
         tasks = [(space.name, space.controller, U[part], None if t_ends is None else [t_ends[i] for i in part],
@@ -335,8 +329,6 @@ class DeepEngine:
         return spot_check(done, order, "".join(got[k] for k in range(len(parts))))
 
     def _map(self, tasks):
-        from studies.runner import map_chunks
-
         if self.scheduler:
             import joblib
 

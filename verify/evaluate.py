@@ -13,6 +13,7 @@ from __future__ import annotations
 import os
 from typing import Any, Sequence
 
+from maglev import progress
 from maglev.params import Scenario
 
 #: Below this many scenarios the joblib workers' start-up costs more than it saves.
@@ -22,7 +23,7 @@ MIN_FOR_RUNNER = 200
 def _runner():
     if os.environ.get("MAGLEV_VERIFY_NO_RUNNER"):
         return None
-    from studies import runner
+    from studies import runner  # on use: the testing API loads this module and must not load studies/
 
     return runner
 
@@ -36,8 +37,6 @@ def _monitored_chunk(scenarios: Sequence[Scenario], monitors) -> list[dict[str, 
 
 def evaluate(scenarios: Sequence[Scenario], n_jobs: int | None = None, monitors=None) -> list[dict[str, Any]]:
     """Flat metric dicts of every scenario, in input order."""
-    from maglev import progress
-
     scenarios = list(scenarios)
     if not scenarios:
         return []

@@ -36,10 +36,13 @@ from maglev import output
 from maglev.params import Scenario
 
 from .commands import _fmt, command
+from .confirm import confirm as confirm_by_oracle  # (``confirm`` is compare()'s flag)
+from .confirm import public
 from .falsify import falsify
 from .requirements import REQUIREMENTS, formula_reading, requirement_formulas
 from .search import FormulaMargin, SearchReport
 from .space import SPACES, Dim, Space
+from .stl import Monitors
 
 __all__ = ["COMPARED", "LABELS", "Target", "targets", "restricted", "compare", "markdown", "write",
            "counterexample_record", "set_list", "DEFAULT_SEEDS", "DEFAULT_BUDGET"]
@@ -112,8 +115,6 @@ def counterexample_record(target: Target, falsifier: str, run, conf: dict | None
            "robustness": run.best_margin, "unit_cube_point": list(u), "command": command(sc),
            "set": set_list(sc), "params": sc.to_dict()}
     if conf is not None:
-        from .confirm import public
-
         rec["oracle"] = {k: v for k, v in public(conf).items() if k not in ("formula",)}
         rec["confirmed"] = conf["confirmed"]
     return rec
@@ -142,9 +143,6 @@ def compare(seeds: int = DEFAULT_SEEDS, budget: int = DEFAULT_BUDGET, root_seed:
             log=None, targets_: Sequence[Target] | None = None) -> dict[str, Any]:
     """Run every falsifier on every target (default: :func:`targets`); the JSON document of the
     report."""
-    from .confirm import confirm as confirm_by_oracle  # (``confirm`` is this function's flag)
-    from .stl import Monitors
-
     t_start = time.time()
     rows, runs = [], []
     confirmations: dict[tuple, dict] = {}

@@ -24,6 +24,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from maglev import output
+
 __all__ = ["page", "write", "PAGE_NAME", "VERDICT_MEANING", "main"]
 
 PAGE_NAME = "index.html"
@@ -237,8 +239,6 @@ def page(doc: dict, out_dir: str | Path, deep: dict | None = None, falsifiers: d
 
 def write(doc: dict, out_dir: str | Path) -> Path:
     """Write ``out_dir/index.html`` for ``doc`` (atomically)."""
-    from maglev import output
-
     path = Path(out_dir) / PAGE_NAME
     output.atomic_write_text(path, page(doc, out_dir))
     return path

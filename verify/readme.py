@@ -28,6 +28,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from maglev import output
+
 __all__ = ["BLOCKS", "blocks", "sentence", "update", "main", "ASIDE_MAX", "SENTENCE_MAX"]
 
 ASIDE_MAX = 24
@@ -168,7 +170,6 @@ def update(readme: str | Path, root: str | Path | None = None) -> str:
         current(text, name)  # raises naming a missing block
         i, j = text.find(begin(name)), text.find(end(name))
         text = text[:i + len(begin(name))] + "\n" + body + "\n" + text[j:]
-    from maglev import output
 
     output.atomic_write_text(readme, text)
     return text

@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from maglev.output import save_figure
 from maglev.paper import PLANT as _PAPER
 
 from .binomial import interval
@@ -265,8 +266,6 @@ def plot(space: Space, U: np.ndarray, failed: np.ndarray, region: dict, path, ti
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from maglev.output import save_figure
 
     U = np.asarray(U, dtype=float)
     y = np.asarray(failed, dtype=bool)

@@ -8,12 +8,12 @@ from typing import Any
 from maglev import output
 
 from . import tolerances as T
+from .bounds import CONFIDENCE, MEASURE, METHOD
+from .evaluate import engine
 
 
 def document(rows: list[dict], info: dict) -> dict[str, Any]:
     """The JSON document ``maglev-ftc verify --json`` prints and claims.json holds."""
-    from .evaluate import engine
-
     return {"claims": [{"id": r["id"], "statement": r["statement"], "source": r["source"], "verdict": r["verdict"],
                         "premise_needed": r["premise_needed"], "evidence": r["evidence"],
                         "counterexample": ({"command": r["counterexample"]["command"], "params": r["counterexample"]["params"],
@@ -170,8 +170,6 @@ def bounds_section(doc: dict) -> list[str]:
     """The claims.md section that says how much failure each sampled verdict still allows
     (verify/bounds.py): counts, the bound and its method, the sampler, the corpus points re-checked,
     the falsifiers' effort and, where the sample failed, the failure region (verify/regions.py)."""
-    from .bounds import CONFIDENCE, MEASURE, METHOD
-
     rows = [c for c in doc["claims"] if c.get("bounds")]
     if not rows:
         return []

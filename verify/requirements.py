@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 from maglev.experiments import experiment
 from maglev.params import Scenario
+from maglev.presets import apply_preset
 
 
 @dataclass(frozen=True)
@@ -41,7 +42,6 @@ def _on_experiment(number: int, case: int, law: str = "adaptive", preset: str | 
         sc = experiment(number, case, law)
         if preset is None:
             return sc
-        from maglev.presets import apply_preset
 
         return apply_preset(sc, preset)
     tail = f", {preset} preset" if preset else ""

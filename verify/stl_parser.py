@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 from maglev.errors import ParameterError, UsageError
+from maglev.paper import REPORTED
 from maglev.params import Scenario
 
 from . import tolerances as TOL
@@ -59,8 +60,6 @@ def _first_fault(sc: Scenario) -> float:
 
 
 def _symbols() -> dict[str, tuple[Callable[[Scenario], float], str]]:
-    from maglev.paper import REPORTED
-
     out: dict[str, tuple[Callable[[Scenario], float], str]] = {
         "T": (lambda sc: sc.solver.t_end, "solver.t_end, the horizon [s]"),
         "w": (lambda sc: sc.solver.tail_window, "solver.tail_window [s]"),

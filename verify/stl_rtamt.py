@@ -18,6 +18,7 @@ import numpy as np
 from maglev import monitor as MON
 from maglev.errors import UsageError
 from maglev.params import Scenario
+from maglev.pointwise import ClosedLoop
 
 from .stl_compiler import Monitors, _const, _nan_max, _nan_min, _window, check_signals
 from .stl_parser import ALIASES, SYMBOLS, Bin, Bool, Formula, Name, Num, Pred, Temporal, Un, parse
@@ -256,8 +257,6 @@ def oracle_trace(result, oracle_result) -> Trace:
     :func:`record`): every signal from the kernel's pointwise maps at the oracle's states, each
     sample on its own segment's side of any jump (the left limit at a breakpoint, as the kernel
     records it), held after the oracle's own end."""
-    from maglev.pointwise import ClosedLoop
-
     sc = result.scenario
     o = oracle_result
     cl = ClosedLoop(sc)

@@ -14,6 +14,7 @@ from typing import Any, Iterable
 
 from maglev.registry import get_law
 
+from ..claims import BY_ID, CLAIMS, Context, PROFILES, VERDICTS, not_applicable
 from ._profiles import CLAIM_PROFILE, check_profile
 
 #: The verdicts a claim test accepts by default: the claim holds, possibly only under the
@@ -54,14 +55,10 @@ _OUTCOMES: dict[tuple[str, str], ClaimOutcome] = {}
 
 def claim_ids() -> tuple[str, ...]:
     """The ids of the registry's claims, in its order (``maglev-ftc verify --list``)."""
-    from ..claims import CLAIMS
-
     return tuple(c.id for c in CLAIMS)
 
 
 def _claim(claim_id: str):
-    from ..claims import BY_ID
-
     if claim_id not in BY_ID:
         raise ValueError(f"unknown claim id {claim_id!r} (allowed: {', '.join(BY_ID)})")
     return BY_ID[claim_id]
@@ -71,8 +68,6 @@ def claim_applies(claim_id: str, controller: str | None = None) -> str | None:
     """None if the registry checks ``claim_id`` for ``controller`` (None: the paper's law),
     else the reason it does not, in one line (``verify.claims.APPLIES_TO``: the paper's law
     only, any law, or laws with an adaptive estimate)."""
-    from ..claims import not_applicable
-
     _claim(claim_id)
     if controller is None:
         return None
@@ -93,8 +88,6 @@ def check_claim(claim_id: str, *, controller: str | None = None, profile: str = 
     if key not in _OUTCOMES:
         import time
 
-        from ..claims import PROFILES, Context
-
         ctx = _CONTEXTS.get((profile, law))
         if ctx is None:
             ctx = _CONTEXTS[(profile, law)] = Context(PROFILES[CLAIM_PROFILE[profile]], out_dir=None, figures=False,
@@ -109,8 +102,6 @@ def check_claim(claim_id: str, *, controller: str | None = None, profile: str = 
 
 
 def _expected(expect: str | Iterable[str]) -> tuple[str, ...]:
-    from ..claims import VERDICTS
-
     verdicts = (expect,) if isinstance(expect, str) else tuple(expect)
     bad = [v for v in verdicts if v not in VERDICTS]
     if bad or not verdicts:

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from verify.claims import PROFILES
+
 #: Testing profile name -> the claim-check profile of verify/claims.py it follows.
 CLAIM_PROFILE = {"ci": "quick", "thorough": "thorough"}
 PROFILE_NAMES = tuple(CLAIM_PROFILE)
@@ -35,8 +37,6 @@ def hypothesis_settings(name: str) -> dict[str, Any]:
     paper's scenario instead.
     """
     from hypothesis import HealthCheck, Phase
-
-    from verify.claims import PROFILES
 
     prof = PROFILES[CLAIM_PROFILE[check_profile(name)]]
     out: dict[str, Any] = {"max_examples": prof.hypothesis_examples, "derandomize": prof.derandomize,
