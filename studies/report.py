@@ -21,7 +21,7 @@ from maglev.vocabulary import parameter_label
 from . import analysis as A
 from . import failures as F
 from .rows import read_samples
-from .spec import Dimension, Figure, StudySpec, builtin_names, builtin_path, load_spec
+from .spec import Dimension, Figure, StudySpec, builtin_names, builtin_path, load_spec, updates_for
 
 __all__ = ["write_outputs", "summarize", "render_readme", "draw_figures", "CHECK_SAMPLES"]
 
@@ -544,8 +544,6 @@ def write_outputs(run) -> dict[str, Any]:
         along = run.spec.boundary[0]
 
         def scenario_at(row: dict, x: float):
-            from .spec import updates_for
-
             return base.with_updates(updates_for(run.spec, {**row, along: x}, int(row["seed"])))
 
         bisected = F.bisect_boundaries(run.spec, rows, scenario_at, run.spec.boundary_bisect)

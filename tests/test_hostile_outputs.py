@@ -14,6 +14,7 @@ import pytest
 
 from maglev import output
 from maglev.cli import main
+from tests._preload import import_every_project_module
 
 #: argv of each writing command, without --out; cheap options where the command has them.
 COMMANDS = {
@@ -37,11 +38,12 @@ def no_computation(monkeypatch):
 
     import lmi.design
     import studies.study
-    import verify.bench
+    import verify.bench.sections
     import verify.claims
     import verify.reproduce
 
     core = importlib.import_module("maglev.simulate")   # the module: the package exports the function
+    import_every_project_module()   # none imported during the test binds a tripwire (tests/_preload.py)
 
     def trip(name):
         def f(*a, **k):
@@ -50,7 +52,7 @@ def no_computation(monkeypatch):
 
     for mod, attr in ((core, "simulate"), (core, "simulate_batch"),
                       (lmi.design, "design_and_certify"), (studies.study, "_run_locked"),
-                      (verify.claims, "run_claims"), (verify.bench, "run_all"),
+                      (verify.claims, "run_claims"), (verify.bench.sections, "run_all"),
                       (verify.reproduce, "reproduce")):
         monkeypatch.setattr(mod, attr, trip(f"{mod.__name__}.{attr}"))
 

@@ -30,7 +30,7 @@ import numpy as np
 from maglev.output import plain_log_ticks, save_figure
 from maglev.paper import PLANT as _PAPER
 
-from .bounds import interval
+from .binomial import interval
 from .space import Dim, Space
 
 MAX_DEPTH = 3
@@ -266,7 +266,6 @@ def plot(space: Space, U: np.ndarray, failed: np.ndarray, region: dict, path, ti
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
 
     U = np.asarray(U, dtype=float)
     y = np.asarray(failed, dtype=bool)
