@@ -35,6 +35,12 @@ Sections (``--only`` selects some; ``--quick`` shrinks every sample):
   over the theorem space against the same batch without them, on the integrator's accepted
   points (the default; goal: >= 0.9 of the throughput) and on a 1-ms uniform grid; RTAMT's own
   offline cost per trajectory beside it, for reference (:func:`verify.bench.stl.measure_monitor_cost`).
+* ``levers``: where the deep profile's time goes (:mod:`verify.bench.levers`): whether Tsit5's
+  steps on sampled points of its spaces are held by stability or by accuracy, the real
+  stability interval per evaluation of Tsit5 and of Verner's 7(6) pair, and the kernel's
+  evaluations and time against numbalsoda's LSODA (a multistep stiff method that keeps its
+  Jacobian) at the same tolerances; beside them the committed deep run's own wall time (goal
+  <= 15 min), which the bench cannot afford to measure itself.
 
 The package, one job per file:
 
@@ -46,6 +52,7 @@ The package, one job per file:
 * :mod:`~verify.bench.peers`: the other integrators on the same closed loop, one file each;
 * :mod:`~verify.bench.runner`, :mod:`~verify.bench.stl`, :mod:`~verify.bench.testing_overhead`:
   what the study runner, the compiled STL monitors and the testing API cost;
+  :mod:`~verify.bench.levers`: the deep profile's levers;
 * ``python3 -m verify.bench --docs`` (:mod:`~verify.bench.__main__`): docs/core.md's table from
   the committed results/bench/bench.json.
 """

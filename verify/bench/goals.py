@@ -10,7 +10,7 @@ __all__ = ["SECTIONS", "GOALS"]
 
 #: The sections, in the order a full run measures them (``--only`` selects some).
 SECTIONS = ("compile", "single", "batch", "memory", "transients", "agreement", "external-law", "testing", "runner",
-            "lmi", "stl")
+            "lmi", "stl", "levers")
 
 #: The goals, by the figure each judges (units in the figure's name; ratios are dimensionless).
 GOALS = {
@@ -32,5 +32,6 @@ GOALS = {
     "runner_vs_kernel": 0.8,
     "runner_scaling": 1.8,
     "stl_monitor_throughput_ratio": 0.9,  # with the claims' monitors / without, accepted points
+    "deep_profile_s": 900.0,            # `verify --profile deep`, its own wall time (the committed run)
 }
 

@@ -210,6 +210,27 @@ def headline(doc: dict[str, Any]) -> list[dict[str, Any]]:
             if mode.get("rtamt_s_per_trajectory") is not None:
                 add("STL: RTAMT offline on the same trace, per trajectory (reference)",
                     1e3 * mode["rtamt_s_per_trajectory"], None, None, "ms")
+    lv = doc.get("levers")
+    if lv and "spaces" in lv:
+        dp = lv.get("deep_profile")
+        if dp:
+            g = GOALS["deep_profile_s"]
+            load = dp.get("load_average_at_start") or [math.nan]
+            add(f"`verify --profile deep`, the committed run's own wall time ({str(dp.get('git_commit'))[:10]}, "
+                f"{str(dp.get('date'))[:10]}, load {load[0]:.2g} at its start)", dp["wall_s"], f"<= {g:g} s",
+                dp["wall_s"] <= g, "s")
+        add("levers: real stability interval per evaluation, Vern7 / Tsit5 (from their tableaus)",
+            lv["vern7_interval_per_evaluation"] / lv["tsit5_interval_per_evaluation"], None, None)
+        for name, sp in lv["spaces"].items():
+            add(f"levers, {name} space ({sp['points']} points): Tsit5 steps at 100x looser tolerances / at "
+                "the default (2.5^-1 = 0.40 if held by accuracy, 1 if by stability)",
+                sp["tsit5_loose100_steps"] / sp["tsit5_steps"], None, None)
+            if sp.get("numbalsoda_evaluations"):
+                add(f"levers, {name} space: kernel evaluations / numbalsoda LSODA's, same rtol and atol "
+                    f"({sp['compared_with_numbalsoda']} runs)", sp["kernel_evaluations_compared"] / sp["numbalsoda_evaluations"],
+                    None, None)
+                add(f"levers, {name} space: kernel time / numbalsoda LSODA time (one thread each)",
+                    sp["kernel_s"] / sp["numbalsoda_s"], None, None)
     return rows
 
 

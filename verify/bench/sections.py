@@ -29,7 +29,7 @@ from maglev.simulate import simulate, simulate_batch
 
 from .. import agreement as A
 from ..space import FULL, GLOBAL, THEOREM
-from . import runner, stl, testing_overhead
+from . import levers, runner, stl, testing_overhead
 from .goals import GOALS, SECTIONS
 from .harness import load_average, median_time
 from .peers import compare
@@ -295,9 +295,13 @@ def bench_stl(quick: bool) -> dict[str, Any]:
     return stl.measure_monitor_cost(n=300 if quick else 1000, repeats=3 if quick else 5)
 
 
+def bench_levers(quick: bool) -> dict[str, Any]:
+    return levers.bench_levers(quick)
+
+
 _RUNNERS = {"compile": bench_compile, "single": bench_single, "batch": bench_batch, "memory": bench_memory, "transients": bench_transients,
             "agreement": bench_agreement, "external-law": bench_external_law, "testing": bench_testing,
-            "runner": bench_runner, "lmi": bench_lmi, "stl": bench_stl}
+            "runner": bench_runner, "lmi": bench_lmi, "stl": bench_stl, "levers": bench_levers}
 
 
 def run_all(quick: bool = False, only: list[str] | None = None, log: Callable[[str], None] | None = None) -> dict[str, Any]:
