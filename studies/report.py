@@ -9,19 +9,35 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import textwrap
 from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
 
-from maglev.output import atomic_write_text, plain_log_ticks, provenance, repo_root, save_figure, write_json
+from maglev.output import (
+    atomic_write_text,
+    plain_log_ticks,
+    provenance,
+    repo_root,
+    save_figure,
+    write_json,
+)
 from maglev.vocabulary import label as vocabulary_label
 from maglev.vocabulary import parameter_label
 
 from . import analysis as A
 from . import failures as F
 from .rows import read_samples
-from .spec import Dimension, Figure, StudySpec, builtin_names, builtin_path, load_spec, updates_for
+from .spec import (
+    Dimension,
+    Figure,
+    StudySpec,
+    builtin_names,
+    builtin_path,
+    load_spec,
+    updates_for,
+)
 
 __all__ = ["write_outputs", "summarize", "render_readme", "draw_figures", "CHECK_SAMPLES"]
 
@@ -285,12 +301,12 @@ def _scatter(spec, rows, fig_spec: Figure, ax, plt):
         color = _STATUS_COLORS.get(name, "tab:gray")
         sel = outc == name
         if sel.any():
-            what = _metric_label(spec.failure.metric)
-            label = (f"ok but {what} > {spec.failure.above:g}" if name == "threshold" else
-                     f"{name} ({what} > {spec.failure.above:g} at the horizon)"
-                     if name in ("slow convergence", "persistent error", "threshold missed") else name)
-            import textwrap
-
+            label = name
+            if spec.failure.metric is not None:  # a study with a threshold: name what it bounds
+                what = _metric_label(spec.failure.metric)
+                label = (f"ok but {what} > {spec.failure.above:g}" if name == "threshold" else
+                         f"{name} ({what} > {spec.failure.above:g} at the horizon)"
+                         if name in ("slow convergence", "persistent error", "threshold missed") else name)
             ax.scatter(px[sel], py[sel], s=10 if len(rows) > 300 else 22, c=color, alpha=0.7,
                        label="\n".join(textwrap.wrap(f"{label} ({int(sel.sum())})", 34)), edgecolors="none")
     if lx:

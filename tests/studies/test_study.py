@@ -256,3 +256,17 @@ def test_a_changed_design_is_a_partial_run_in_its_own_subdirectory(tmp_path, mon
     capsys.readouterr()
     assert main(["study", str(path), "--samples", "3", "--n-jobs", "1", "--out", str(full)]) == 2
     assert "complete report" in capsys.readouterr().err
+
+
+def test_a_failure_scatter_without_a_threshold_is_drawn(tmp_path):
+    """A study with no [failure] threshold (track-irregularity's kind) still gets its
+    failure-scatter figure, its legend naming the statuses only (the legend once read the
+    threshold's metric, None there, and the whole report failed)."""
+    text = textwrap.dedent(TINY.format(n=6))
+    text = text.replace('[failure]\nmetric = "tail_error_m_1"\nabove = 2.4e-4\n', "")
+    p = tmp_path / "nothreshold.toml"
+    p.write_text(text)
+    sp = load_spec(p)
+    assert sp.failure.metric is None
+    run_study(sp, tmp_path / "out", n_jobs=1, progress=False)
+    assert list((tmp_path / "out").glob("failure-scatter-*.png"))
