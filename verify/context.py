@@ -19,12 +19,15 @@ from . import tolerances as T
 from .bounds import Tally
 from .corpus import corpus_points
 from .decision import FEASIBLE, _needs_long_look, limit_of_run
-from .evaluate import evaluate
+from .evaluate import classify_all, evaluate
 from .profiles import PROFILES, Profile
 from .robustness import space_monitors
 from .space import PAPER, THEOREM, Space, discrepancy
-from maglev.asymptotic import classify_scenario
+from maglev.asymptotic import Classification, classify_scenario
 
+
+#: What :meth:`Context._classify_ahead`'s note gives limit_of_run while it only collects scenarios.
+_NOTED = Classification("undecided", "noted, classified ahead")
 
 #: The law a gains document (``maglev-ftc lmi --out FILE``) holds the gains of (maglev.cli.GAINS_LAW).
 GAINS_LAW = "passive"
@@ -180,18 +183,48 @@ class Context:
         _, ms = self.engine.points(rec["space"], rec["U"][list(which)], t_ends=list(t_ends))
         return {i: ms[k] for k, i in enumerate(which)}
 
+    @staticmethod
+    def _class_key(sc: Scenario) -> str:
+        return json.dumps(sc.to_dict(), sort_keys=True, default=str)
+
     def classify(self, sc: Scenario):
         """The asymptotic class of ``sc`` over its own horizon (:func:`maglev.asymptotic.classify_scenario`),
         simulated once per scenario and run."""
-        key = json.dumps(sc.to_dict(), sort_keys=True, default=str)
+        key = self._class_key(sc)
         if key not in self._classes:
             self.simulations += 1
             self._classes[key] = classify_scenario(sc, T.TOL_ERROR_M)[0]
         return self._classes[key]
 
+    def _classify_ahead(self, rec: dict) -> None:
+        """Classify at once, on every core, each sample of ``rec`` whose limit needs its recorded
+        signals (:func:`verify.decision.limit_of_run`'s last branch), so that :meth:`limit` finds
+        them cached. Which samples need it is told by asking limit_of_run itself with a
+        ``classify`` that only notes the scenario; each class is then the same function of the
+        same scenario as one at a time (verify.evaluate.classify_all). At 10^5 samples the
+        thousands of classifications one after the other held the deep profile for hours on one
+        core (the global space's, measured: ~4 h forecast for the whole run)."""
+        wanted: dict[str, Scenario] = {}
+
+        def note(sc: Scenario):
+            wanted.setdefault(self._class_key(sc), sc)
+            return _NOTED
+
+        scs, ms, ext = rec["scenarios"], rec["metrics"], rec["extended"]
+        for i in range(len(ms)):
+            limit_of_run(scs[i], ms[i], ext.get(i), note)
+        todo = [(k, sc) for k, sc in wanted.items() if k not in self._classes]
+        if not todo:
+            return
+        self.simulations += len(todo)
+        for (k, _), cls in zip(todo, classify_all([sc for _, sc in todo], T.TOL_ERROR_M)):
+            self._classes[k] = cls
+
     def limit(self, rec: dict, i: int) -> dict:
         """What sample i of the Monte Carlo record ``rec`` says about lim e = 0
         (:func:`verify.decision.limit_of_run`)."""
+        if "limits" not in rec:
+            self._classify_ahead(rec)
         lim = rec.setdefault("limits", {})
         if i not in lim:
             lim[i] = limit_of_run(rec["scenarios"][i], rec["metrics"][i], rec["extended"].get(i), self.classify)

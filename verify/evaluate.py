@@ -14,6 +14,7 @@ import os
 from typing import Any, Sequence
 
 from maglev import progress
+from maglev.asymptotic import classify_scenario
 from maglev.params import Scenario
 
 #: Below this many scenarios the joblib workers' start-up costs more than it saves.
@@ -60,6 +61,38 @@ def evaluate(scenarios: Sequence[Scenario], n_jobs: int | None = None, monitors=
     with progress.bar(len(scenarios), "simulate", unit="sim", leave=False) as bar:
         out = simulate_batch(scenarios, n_threads=n_jobs, monitors=monitors)
         bar.update(len(out))
+    return out
+
+
+#: Below this many classifications the worker processes' start-up costs more than it saves.
+MIN_CLASSIFY_FOR_RUNNER = 16
+
+
+def _classify_chunk(scenarios: Sequence[Scenario], tol: float) -> list:
+    """Worker task: the asymptotic class of each scenario (maglev.asymptotic.classify_scenario)."""
+    return [classify_scenario(sc, tol)[0] for sc in scenarios]
+
+
+def classify_all(scenarios: Sequence[Scenario], tol: float, n_jobs: int | None = None) -> list:
+    """The asymptotic class of every scenario at tolerance ``tol``, in input order: each one is
+    :func:`maglev.asymptotic.classify_scenario` of its scenario, computed in the study runner's
+    worker processes when there are many (``tol`` is passed, not read from verify.tolerances
+    there: a worker does not see an override of the parent's)."""
+    from maglev import progress
+
+    scenarios = list(scenarios)
+    runner = _runner()
+    if runner is None or len(scenarios) < MIN_CLASSIFY_FOR_RUNNER:
+        return _classify_chunk(scenarios, tol)
+    jobs = runner.resolve_n_jobs(n_jobs)
+    size = max(1, min(64, -(-len(scenarios) // (4 * jobs))))
+    tasks = [(scenarios[a:a + size], tol) for a in range(0, len(scenarios), size)]
+    progress.say(f"verify: {len(scenarios)} runs re-simulated with their signals and classified")
+    out: list = []
+    with progress.bar(len(scenarios), "classify", unit="run", leave=False) as bar:
+        for _, res in runner.map_chunks(_classify_chunk, tasks, n_jobs=jobs):  # in task order
+            out.extend(res)
+            bar.update(len(res))
     return out
 
 
