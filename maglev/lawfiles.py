@@ -27,8 +27,8 @@ finder that maps the name back to the file through the environment variable
 generator: ``law.control.py_func.__module__`` is an importable name in every process that has
 imported :mod:`maglev.registry` with that environment.
 
-While a law module is imported, ``os._exit`` raises instead of ending the process (a law
-that calls it is refused in one line, like one calling ``sys.exit``), and a module that
+While a law module is imported, ``os._exit`` and ``os.abort`` raise instead of ending the
+process (a law that calls one is refused in one line, like one calling ``sys.exit``), and a module that
 changes the working directory is refused, with the directory put back (a relative ``--out``
 keeps meaning what the user typed).
 """
@@ -156,35 +156,48 @@ if not any(isinstance(f, _LawFileFinder) for f in sys.meta_path):
 
 
 class _ExitCalled(BaseException):
+    """Raised in place of ``os._exit(code)`` or ``os.abort()`` (``code`` None) while a law module is imported."""
+
     def __init__(self, code):
         super().__init__(code)
         self.code = code
 
     def __str__(self) -> str:
-        return f"called os._exit({self.code!r})"
+        return "called os.abort()" if self.code is None else f"called os._exit({self.code!r})"
 
 
 @contextlib.contextmanager
 def guarded_import(what: str) -> Iterator[None]:
-    """Run a law module's import: ``os._exit`` raises, and a change of the working directory is
-    undone and refused."""
+    """Run a law module's import: ``os._exit`` and ``os.abort`` raise, and a change of the working
+    directory is undone and refused. What this does not catch: a signal the module sends itself
+    (``os.kill(os.getpid(), signal.SIGABRT)``, ``signal.raise_signal``), a reference to the real
+    function taken before the guard (by a module imported earlier), or C code that aborts."""
     try:
         cwd = os.getcwd()
     except OSError:
         cwd = None
-    real_exit = os._exit
+    real_exit, real_abort = os._exit, os.abort
 
     def no_exit(code=0):
         raise _ExitCalled(code)
 
-    os._exit = no_exit
+    def no_abort():
+        raise _ExitCalled(None)
+
+    # os.abort is posix.abort: patch both names a module may call it by
+    real_posix = getattr(sys.modules.get("posix"), "abort", None)
+    os._exit, os.abort = no_exit, no_abort
+    if real_posix is not None:
+        sys.modules["posix"].abort = no_abort
     try:
         yield
     except _ExitCalled as err:
         raise ParameterError("controller", f"law {_short(what)!r}: its module {err} while it was imported "
                              "(refused: a law module must not end the process)") from None
     finally:
-        os._exit = real_exit
+        os._exit, os.abort = real_exit, real_abort
+        if real_posix is not None:
+            sys.modules["posix"].abort = real_posix
         moved = None
         if cwd is not None:
             try:

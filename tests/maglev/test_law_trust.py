@@ -207,6 +207,19 @@ def test_a_law_that_calls_os_exit_at_import_is_refused_not_a_silent_exit(tmp_pat
     assert "os._exit(0)" in res.stderr and res.stderr.count("\n") == 1
 
 
+@pytest.mark.parametrize("call", ["os.abort()", "posix.abort()", "_abort()"])
+def test_a_law_that_calls_os_abort_at_import_is_refused_not_a_crash(tmp_path, call):
+    """os.abort() at import ended the process with SIGABRT (exit 134) and no message."""
+    law = tmp_path / "aborts.py"
+    law.write_text(f"import os, posix\nfrom os import abort as _abort\n{call}\n")
+    code = f"import sys; from maglev.cli import main; sys.exit(main(['simulate', '--controller', '{law}:LAW']))"
+    res = subprocess.run([sys.executable, "-c", code], check=False, capture_output=True, text=True, timeout=120,
+                         env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert res.returncode == 2, (res.returncode, res.stderr)
+    assert "os.abort()" in res.stderr and res.stderr.count("\n") == 1
+    assert "Traceback" not in res.stderr
+
+
 def test_a_law_that_changes_directory_at_import_is_refused_and_the_cwd_restored(tmp_path, monkeypatch, capsys):
     law = tmp_path / "moves.py"
     law.write_text("import os\nos.chdir('/')\n")
