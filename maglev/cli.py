@@ -13,7 +13,9 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 import sys
+from pathlib import Path
 from typing import Any, Sequence
 
 from .errors import Interrupted, OutputError, ParameterError, UsageError
@@ -135,12 +137,24 @@ def add_trust_argument(p: argparse.ArgumentParser) -> None:
                         "(default: none)")
 
 
+def _is_file(path: str) -> bool:
+    try:
+        return Path(path).expanduser().is_file()
+    except (OSError, ValueError):   # a NUL byte, a name too long
+        return False
+
+
 def trust_laws(args) -> None:
     """The laws the user named on the command line (``--controller``, ``--trust-law``) are trusted."""
     for spec in getattr(args, "trust_law", None) or []:
         if not lawfiles.is_spec(spec):
             raise UsageError(f"--trust-law: expected file.py:NAME or package.module:NAME, got {spec!r} "
                              "(built-in laws and entry points need no trust)")
+        target = spec.rpartition(":")[0]
+        if target.endswith(".py") and not _is_file(target):
+            # a typo here would leave the record's law refused with a hint to trust what was trusted
+            raise UsageError(f"--trust-law: no law file {lawfiles._short(target)!r} (a file law must exist to be "
+                             "trusted)")
         lawfiles.trust(spec)
     ctl = getattr(args, "controller", None)
     if ctl and lawfiles.is_spec(ctl):
@@ -756,6 +770,15 @@ def _describe(err: OSError) -> str:
     return f"{err.strerror or type(err).__name__}{where}" if err.strerror else str(err)
 
 
+_CONTROL = re.compile(r"[\x00-\x1f\x7f-\x9f]")
+
+
+def one_line(message) -> str:
+    """``message`` as one line of stderr: a newline or another control character that reached it
+    from the input (a path, a law's name) is shown escaped, so every error stays one line."""
+    return _CONTROL.sub(lambda m: repr(m.group())[1:-1], str(message))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     from . import output
 
@@ -780,28 +803,29 @@ def main(argv: Sequence[str] | None = None) -> int:
             return code
         except (UsageError, ParameterError) as err:
             output.discard_created_dirs()
-            print(f"maglev-ftc: error: {err}", file=sys.stderr)
+            print(f"maglev-ftc: error: {one_line(err)}", file=sys.stderr)
             return 2
         except KeyboardInterrupt as err:
             output.discard_created_dirs()
             name = getattr(err, "signal_name", "SIGINT")
             detail = getattr(err, "detail", "")
-            print(f"maglev-ftc: interrupted ({name}){': ' + detail if detail else ''}", file=sys.stderr)
+            print(f"maglev-ftc: interrupted ({name}){': ' + one_line(detail) if detail else ''}", file=sys.stderr)
             return 143 if name == "SIGTERM" else 130
         except BrokenPipeError:
             _silence_stdout()
             return 1
         except OutputError as err:
             output.discard_created_dirs()
-            print(f"maglev-ftc: error: {err}", file=sys.stderr)
+            print(f"maglev-ftc: error: {one_line(err)}", file=sys.stderr)
             return 1
         except OSError as err:   # a write that failed after the start-up checks: a full disk, stdout
             output.discard_created_dirs()
             if stdout_failed or (err.filename is None and err.errno in (28, 5, 9)):
                 _silence_stdout()
-                print(f"maglev-ftc: error: cannot write to standard output ({_describe(err)})", file=sys.stderr)
+                print(f"maglev-ftc: error: cannot write to standard output ({one_line(_describe(err))})",
+                      file=sys.stderr)
             else:
-                print(f"maglev-ftc: error: cannot write ({_describe(err)})", file=sys.stderr)
+                print(f"maglev-ftc: error: cannot write ({one_line(_describe(err))})", file=sys.stderr)
             return 1
 
 

@@ -268,3 +268,20 @@ def test_data_context_refuses_through_the_api_too():
         with pytest.raises(ParameterError, match="controller"):
             Scenario(controller="/nowhere/law.py:LAW")
         assert Scenario(controller="passive").controller == "passive"   # a built-in is not code
+
+
+@pytest.mark.parametrize("char", ["\n", "\r", "\x1b"])
+def test_a_control_character_in_a_records_law_keeps_the_refusal_one_line(tmp_path, capsys, char):
+    """The hint ``--trust-law <path>`` printed the path as it was: a newline in it made two lines."""
+    mark = _marker_law(tmp_path)[1]
+    rec = tmp_path / "rec.json"
+    rec.write_text(json.dumps({"params": {"controller": f"{tmp_path}/evil.py{char}:LAW"}}))
+    err = _one_line(capsys, ["simulate", "--from", str(rec)])
+    assert "controller" in err and repr(char)[1:-1] in err and char not in err.rstrip("\n")
+    assert not mark.exists()
+
+
+def test_trusting_a_law_file_that_does_not_exist_is_refused(tmp_path, capsys):
+    """A typo in --trust-law was accepted in silence, and the record then refused with a hint to trust it."""
+    err = _one_line(capsys, ["simulate", "--trust-law", f"{tmp_path}/nope.py:LAW", "--t-end", "0.5"])
+    assert err.startswith("maglev-ftc: error: --trust-law:") and "nope.py" in err
