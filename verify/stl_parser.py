@@ -405,13 +405,23 @@ def _check_interval(op: str, lo, hi, text: str) -> None:
 
 
 def check_window(op: str, lo: float, hi: float, text: str = "") -> None:
-    """Refuse a window that is not a number or is inverted: over it ``always`` would be +inf
-    and ``eventually`` -inf, a verdict no run could change."""
-    if math.isnan(lo) or math.isnan(hi) or lo > hi:
-        where = f" in {shown(text)}" if text else ""
-        raise UsageError(f"formula: the interval [{lo:g} : {hi:g}] of {op} is "
-                         f"{'not a number' if math.isnan(lo) or math.isnan(hi) else 'inverted (lo > hi)'}: "
-                         f"an interval needs lo <= hi{where}")
+    """Refuse a window that holds no time a run can reach: not a number, inverted, infinite
+    (``[0 / 0 : 0 / 0]`` is [inf : inf]) or wholly before t = 0 (``[-5 : -1]``). Over such a
+    window ``always`` would be +inf and ``eventually`` -inf, a verdict no run could change. (A
+    window that starts before 0 and ends after it means its part from 0.)"""
+    if math.isnan(lo) or math.isnan(hi):
+        why = "not a number"
+    elif lo > hi:
+        why = "inverted (lo > hi)"
+    elif math.isinf(lo) or math.isinf(hi):
+        why = "infinite (no run reaches it)"
+    elif hi < 0:
+        why = "before t = 0 (no run reaches it)"
+    else:
+        return
+    where = f" in {shown(text)}" if text else ""
+    raise UsageError(f"formula: the interval [{lo:g} : {hi:g}] of {op} is {why}: an interval needs finite bounds "
+                     f"with 0 <= hi and lo <= hi{where}")
 
 
 def parse(text: str) -> Formula:

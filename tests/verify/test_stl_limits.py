@@ -71,6 +71,12 @@ def test_every_claim_formula_is_inside_the_limits():
     ("eventually[2 * 3 : 5](z1 <= 1)", "inverted"),
     ("always[1e999 - 1e999 : 1](z1 <= 1)", "not a number"),
     ("always[0 : 1e999 - 1e999](z1 <= 1)", "not a number"),
+    # these were accepted, and "not falsified" by any run: no run reaches the window
+    ("always[0 / 0 : 0 / 0](z1 <= 1)", "infinite"),
+    ("eventually[1e308 * 10 : 1e308 * 10](z1 <= 1)", "infinite"),
+    ("always[0 : 1e308 * 10](z1 <= 1)", "infinite"),
+    ("always[-5 : -1](z1 <= 1)", "before t = 0"),
+    ("(z1 <= 1) and eventually[0 - 3 : 0 - 2](z1 <= 1)", "before t = 0"),
 ])
 def test_an_inverted_or_nan_window_is_refused(text, word):
     with pytest.raises(UsageError, match=word):
@@ -86,6 +92,9 @@ def test_a_window_of_constants_is_checked_for_each_scenario():
 
     tpl = _Template({"f": stl.parse("always[T : 1](z1 <= 1)")}, get_law("adaptive"))
     with pytest.raises(UsageError, match="inverted"):
+        tpl.program(Scenario())
+    tpl = _Template({"f": stl.parse("always[0 - T : 0 - 1](z1 <= 1)")}, get_law("adaptive"))
+    with pytest.raises(UsageError, match="before t = 0"):
         tpl.program(Scenario())
 
 
