@@ -48,7 +48,7 @@ from typing import Iterator
 from .errors import ParameterError
 
 __all__ = ["LAW_FILES_ENV", "MODULE_PREFIX", "canonical", "trust", "is_trusted", "reading_data", "admit",
-           "import_file", "module_name", "is_spec", "guarded_import"]
+           "import_file", "module_name", "is_spec", "guarded_import", "call_hook"]
 
 #: Environment variable listing (os.pathsep-separated) the law files this process imported,
 #: for its child processes' :class:`_LawFileFinder`.
@@ -167,8 +167,9 @@ class _ExitCalled(BaseException):
 
 
 @contextlib.contextmanager
-def guarded_import(what: str) -> Iterator[None]:
-    """Run a law module's import: ``os._exit`` and ``os.abort`` raise, and a change of the working
+def guarded_import(what: str, doing: str = "its module", when: str = "while it was imported") -> Iterator[None]:
+    """Run a law module's import (or, with ``doing``/``when``, another call of the law's Python
+    code: :func:`call_hook`): ``os._exit`` and ``os.abort`` raise, and a change of the working
     directory is undone and refused. What this does not catch: a signal the module sends itself
     (``os.kill(os.getpid(), signal.SIGABRT)``, ``signal.raise_signal``), a reference to the real
     function taken before the guard (by a module imported earlier), or C code that aborts."""
@@ -192,8 +193,8 @@ def guarded_import(what: str) -> Iterator[None]:
     try:
         yield
     except _ExitCalled as err:
-        raise ParameterError("controller", f"law {_short(what)!r}: its module {err} while it was imported "
-                             "(refused: a law module must not end the process)") from None
+        raise ParameterError("controller", f"law {_short(what)!r}: {doing} {err} {when} "
+                             "(refused: a law must not end the process)") from None
     finally:
         os._exit, os.abort = real_exit, real_abort
         if real_posix is not None:
@@ -207,8 +208,30 @@ def guarded_import(what: str) -> Iterator[None]:
             if moved is not None:
                 os.chdir(cwd)
     if moved is not None:
-        raise ParameterError("controller", f"law {_short(what)!r}: its module changed the working directory to "
-                             f"{moved} while it was imported (refused, and the directory put back)")
+        raise ParameterError("controller", f"law {_short(what)!r}: {doing} changed the working directory to "
+                             f"{moved} {when} (refused, and the directory put back)")
+
+
+def call_hook(law, hook: str, *args):
+    """``law.<hook>(*args)`` for one of a law's Python functions (``derived``, ``rate``,
+    ``initial_states``), which run outside the compiled kernel, before each run: for a law that
+    is not built in, a raise, ``sys.exit``, ``os._exit``, ``os.abort`` or a change of directory
+    there is a one-line :class:`ParameterError` naming the law and the function (a raise was a
+    traceback, ``os._exit(0)`` a silent exit 0). A built-in law's hook is called as it is: its
+    failure is a bug of the suite, and its traceback says where."""
+    fn = getattr(law, hook)
+    if law.origin == "built-in":
+        return fn(*args)
+    doing = f"its {hook}()"
+    try:
+        with guarded_import(law.name, doing, "while the run was set up"):
+            return fn(*args)
+    except ParameterError:
+        raise
+    except (Exception, SystemExit) as err:  # noqa: BLE001 - whatever the user's function raises is its failure
+        message = _short(str(err), 200)
+        raise ParameterError("controller", f"law {_short(law.name)!r}: {doing} raised {type(err).__name__}"
+                             f"{': ' + message if message else ''}") from None
 
 
 def import_file(path: Path, what: str):

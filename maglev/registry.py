@@ -293,6 +293,6 @@ def law_values(law: Law, sc, dtype) -> tuple:
             x = math.nan
         v[f.name] = x
     if law.derived is not None:
-        v.update(law.derived(sc))
+        v.update(lawfiles.call_hook(law, "derived", sc))
     return tuple(v[name] for name in dtype.names)
 

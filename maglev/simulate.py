@@ -20,6 +20,7 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from . import integrate as I
+from . import lawfiles
 from . import layout as L
 from . import registry
 from .errors import ParameterError
@@ -121,7 +122,7 @@ def fastest_rate(sc: Scenario) -> float:
     plant = registry.get_plant(sc.model.plant)
     rates = list(plant.rate(sc)) if plant.rate else []
     if law.rate is not None:
-        rates += list(law.rate(sc))
+        rates += list(lawfiles.call_hook(law, "rate", sc))
     rates = [r for r in rates if math.isfinite(r)]
     return max(rates) if rates else 1.0
 
@@ -177,7 +178,7 @@ def _core_values(sc: Scenario, law: registry.Law, plant: registry.PlantModel) ->
     v["v01"], v["v02"] = sc.initial.velocity1, sc.initial.velocity2
     xs0 = np.zeros(2 * registry.NLAW_STATES_MAX)
     if law.states:
-        first, second = law.initial_states(sc)
+        first, second = lawfiles.call_hook(law, "initial_states", sc)
         vals = list(first) + list(second)
         xs0[: len(vals)] = vals
     v["xs0"] = xs0

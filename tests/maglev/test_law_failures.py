@@ -13,13 +13,19 @@ current), so that the failure is met inside the integration, not at the first co
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 import textwrap
+from pathlib import Path
 
 import pytest
 
 from maglev import Scenario, simulate
 from maglev.cli import main
 from maglev.simulate import simulate_batch
+
+ROOT = Path(__file__).resolve().parents[2]
 
 _LAW = """\
 import math
@@ -173,3 +179,65 @@ def test_any_misbehaviour_at_any_time_ends_in_its_status(tmp_path_factory):
 
     check()
     assert set(seen) == set(_EXPECTED), seen
+
+
+# ---- a law's Python functions, called before the run -----------------------------------------
+
+_HOOK_LAW = """\
+import os
+from dataclasses import dataclass
+from maglev.registry import Law, law_function
+from maglev.sections import Section, param
+
+@dataclass(frozen=True)
+class P(Section):
+    SECTION = "{name}"
+    gain: float = param(1.0, "1", "a gain", ("range", 0.0, 10.0))
+
+@law_function
+def control(t, meas, ref, lp, xs, dxs, out):
+    out[0] = 37.0
+    out[1] = 37.0
+    dxs[0] = 0.0
+    dxs[1] = 0.0
+
+def failing(sc):
+    {failure}
+
+LAW = Law(name="{name}", params=P, control=control, states=("w",), state_classes=("law",),
+          initial_states=failing if "{hook}" == "initial_states" else (lambda sc: ((0.0,), (0.0,))),
+          derived=failing if "{hook}" == "derived" else None, derived_fields=("dg",) if "{hook}" == "derived" else (),
+          rate=failing if "{hook}" == "rate" else None)
+"""
+
+
+def _hook_law(tmp_path, hook: str, failure: str) -> str:
+    name = f"hook_{hook}"
+    f = tmp_path / f"{name}.py"
+    f.write_text(_HOOK_LAW.format(name=name, hook=hook, failure=failure))
+    return f"{f}:LAW"
+
+
+@pytest.mark.parametrize("hook", ["derived", "initial_states", "rate"])
+def test_a_laws_python_function_that_raises_is_a_one_line_refusal(tmp_path, capsys, hook):
+    """derived(), initial_states() and rate() are Python, called as a run is set up: a raise there
+    was a traceback with exit 1."""
+    spec = _hook_law(tmp_path, hook, "raise KeyError('no table for this plant')")
+    argv = ["simulate", "--controller", spec, "--t-end", "0.5", "--set", "reference.t_command=0.1"]
+    if hook == "rate":   # the law's rate is asked for only to choose the RK4 step
+        argv += ["--set", "solver.method=rk4"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert "controller" in err and f"hook_{hook}" in err and f"{hook}()" in err and "KeyError" in err
+
+
+@pytest.mark.parametrize("call", ["os._exit(0)", "os.abort()", "os.chdir('/')"])
+def test_a_laws_python_function_cannot_end_the_process_or_move_it(tmp_path, call):
+    """os._exit(0) in derived() ended the run with exit 0 and no output."""
+    spec = _hook_law(tmp_path, "derived", call)
+    res = subprocess.run([sys.executable, "-m", "maglev.cli", "simulate", "--controller", spec, "--t-end", "0.5",
+                          "--set", "reference.t_command=0.1", "--json"], check=False, capture_output=True, text=True,
+                         timeout=300, cwd=tmp_path, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert res.returncode == 2 and res.stdout == "", (res.returncode, res.stderr)
+    assert res.stderr.count("\n") == 1 and "derived()" in res.stderr and "controller" in res.stderr
