@@ -341,9 +341,13 @@ def _cmd_simulate(args) -> int:
     out_dir = output.check_out_dir(args.out, "--out") if args.out is not None else None
     with output.locked(out_dir, "simulate"):
         res = simulate(sc, record=out_dir is not None)
-        if res.status == "law-nonfinite":
+        if res.status == "law-nonfinite" and not res.flat.get("steps"):
+            # nothing was simulated: the law has no finite command at the scenario's initial state (or
+            # within the first step), which is the law's input to fix; a non-finite command later
+            # is a result, with exit 0 like any other status
             raise ParameterError("controller", f"law {sc.controller!r} returns a non-finite command or state rate "
-                                 "at the first step (t = 0, the scenario's initial state): nothing was simulated")
+                                 f"in the first step (t = {res.flat.get('t_event', 0.0):.3g} s, from the scenario's "
+                                 "initial state): nothing was simulated")
         doc = dict(res.metrics)
         if res.law_failure:
             doc["law_failure"] = res.law_failure

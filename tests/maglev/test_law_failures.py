@@ -104,6 +104,18 @@ def test_a_nan_command_mid_run_is_law_nonfinite_at_its_time(tmp_path):
     assert simulate_batch([_scenario(spec)])[0]["status"] == "law-nonfinite"
 
 
+def test_the_cli_reports_a_nan_command_mid_run_as_a_status_with_exit_0(tmp_path, capsys):
+    """The CLI turned every law-nonfinite into the refusal meant for a law with no finite first
+    command ("at the first step (t = 0)... nothing was simulated", exit 2), even at t = 1 s."""
+    import json
+
+    code = main(["simulate", "--controller", _law(tmp_path, "nan"), "--t-end", "3", "--json"])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    doc = json.loads(out)
+    assert doc["status"] == "law-nonfinite" and "nan" in doc["law_failure"] and "t = 1" in doc["law_failure"]
+
+
 @pytest.mark.parametrize("budget", [0.05])
 def test_the_wall_clock_budget_holds_for_a_slow_law(tmp_path, budget):
     """1e7 dependent multiply-adds per call, from t = 0: >= 10 ms on any machine, and even a run
