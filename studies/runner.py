@@ -158,6 +158,18 @@ def error_message(err: BaseException) -> str:
     return " ".join(text.split())
 
 
+def check_cwd_for_workers(jobs: int, backend: str | None = None) -> None:
+    """loky starts its worker processes in the current directory (``os.getcwd()``), so with a
+    deleted one a pool fails with a bare ``FileNotFoundError``: refuse first, in one line."""
+    if backend not in (None, "loky") or jobs <= 1:
+        return
+    try:
+        os.getcwd()
+    except OSError:
+        raise UsageError("--n-jobs: worker processes start in the current directory, and it is gone: cd into an "
+                         "existing directory, or run with --n-jobs 1") from None
+
+
 def map_chunks(func: Callable, tasks: Sequence[tuple], n_jobs: int | None = None,
                backend: str | None = None) -> Iterator[tuple[int, Any]]:
     """Run ``func(*task)`` for every task; yield ``(task index, result)`` in task order.
@@ -176,6 +188,7 @@ def map_chunks(func: Callable, tasks: Sequence[tuple], n_jobs: int | None = None
     import joblib
 
     if backend in (None, "loky"):
+        check_cwd_for_workers(min(jobs, len(tasks)), backend)
         par = joblib.Parallel(n_jobs=min(jobs, len(tasks)), backend="loky", return_as="generator")
         parent = os.getpid()
         yield from enumerate(par(joblib.delayed(_in_worker)(func, parent, *task) for task in tasks))

@@ -39,7 +39,7 @@ from .checkpoints import (CHECKPOINT_FORMAT, INDEX, MANIFEST, SPOT_CHECK_ROWS, S
                           write_checkpoint, write_chunks)
 from .report import write_outputs
 from .rows import _csv_lines, _fmt, _parse, _run_chunk, columns_of, read_samples  # noqa: F401 - _csv_lines re-exported
-from .runner import _bar, connect_dask, default_chunk_size, map_chunks, n_jobs_note, progress_enabled, resolve_n_jobs
+from .runner import _bar, check_cwd_for_workers, connect_dask, default_chunk_size, map_chunks, n_jobs_note, progress_enabled, resolve_n_jobs
 from .design import design, sample_seeds, updates_for
 from .spec import StudySpec
 from . import failures
@@ -158,6 +158,7 @@ def _run_connected(spec, out, n_jobs, resume, backend, chunk_size, progress, ana
                 + [seeds[i]]]
 
     jobs = resolve_n_jobs(n_jobs, cap=backend == "loky")
+    check_cwd_for_workers(jobs, backend)
 
     def run_tasks(tasks):
         if backend == "dask":

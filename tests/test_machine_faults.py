@@ -224,3 +224,20 @@ def test_sigterm_stops_verify_with_one_line_and_no_lock_left(tmp_path):
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 143 and _one_line(err) and "SIGTERM" in err, (proc.returncode, err)
     assert not (out / output.LOCK_NAME).exists()
+
+
+def test_a_study_with_workers_in_a_deleted_cwd_is_refused_in_one_line(tmp_path):
+    """loky starts its workers in the current directory: with a deleted one the pool failed with
+    a bare FileNotFoundError, reported as a full disk ("free space, then finish with ...")."""
+    spec = tmp_path / "s.toml"
+    spec.write_text('question = "q"\n[base]\n"solver.t_end" = 0.5\n"reference.t_command" = 0.1\n'
+                    '[sampler]\nkind = "random"\nseed = 1\n[dimensions."fault_left.degree"]\nlow = 0.3\nhigh = 1.0\n')
+    gone = tmp_path / "gone"
+    gone.mkdir()
+    code = ("import os, sys; os.chdir(sys.argv[1]); os.rmdir(sys.argv[1]); from maglev.cli import main; "
+            "sys.exit(main(['study', sys.argv[2], '--samples', '8', '--n-jobs', '2', '--out', sys.argv[3], '-q']))")
+    res = subprocess.run([sys.executable, "-c", code, str(gone), str(spec), str(tmp_path / "out")], check=False,
+                         capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert res.returncode == 2, (res.returncode, res.stderr)
+    assert res.stderr.count("\n") == 1 and "--n-jobs" in res.stderr and "current directory" in res.stderr
+    assert not (tmp_path / "out").exists()
