@@ -47,6 +47,11 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # one line instead of usage + message
         raise UsageError(f"{self.prog}: {message}")
 
+    def _print_message(self, message, file=None):
+        # argparse's own swallows an OSError: --help > /dev/full exited 0 with the help lost
+        if message:
+            (file or sys.stderr).write(message)
+
 
 _FORMATTER = argparse.RawDescriptionHelpFormatter
 
@@ -777,10 +782,19 @@ def _describe(err: OSError) -> str:
 _CONTROL = re.compile(r"[\x00-\x1f\x7f-\x9f]")
 
 
+#: The longest error line: a longer message keeps its start (what is refused) and its end (what
+#: is allowed), not the echo of a huge input in between.
+MAX_ERROR_CHARS = 1000
+
+
 def one_line(message) -> str:
     """``message`` as one line of stderr: a newline or another control character that reached it
-    from the input (a path, a law's name) is shown escaped, so every error stays one line."""
-    return _CONTROL.sub(lambda m: repr(m.group())[1:-1], str(message))
+    from the input (a path, a law's name) is shown escaped, so every error stays one line, and a
+    message longer than :data:`MAX_ERROR_CHARS` is cut in the middle."""
+    text = _CONTROL.sub(lambda m: repr(m.group())[1:-1], str(message))
+    if len(text) > MAX_ERROR_CHARS:
+        text = f"{text[:600]} ... [{len(text) - 900} characters cut] ... {text[-300:]}"
+    return text
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -794,7 +808,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     stdout_failed = False
     with _Terminate():
         try:
-            args = build_parser().parse_args(argv)
+            try:
+                args = build_parser().parse_args(argv)
+            except SystemExit as stop:   # --help, --version: printed, and argparse exits
+                if stop.code in (0, None):
+                    stdout_failed = True
+                    sys.stdout.flush()   # a full stdout fails here, not silently at exit
+                    stdout_failed = False
+                raise
             configure_verbosity(args)
             if getattr(args, "command", None) in _SIMULATING and not any(a in ("-h", "--help") for a in (argv or sys.argv)):
                 _note_caches()

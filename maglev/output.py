@@ -150,6 +150,15 @@ def check_out_dir(path: str | os.PathLike | None, flag: str = "--out") -> Path:
     UsageError naming ``flag`` and the reason otherwise (empty, a file, under a file, not
     writable, no space)."""
     p = _check_path(path, flag, "directory")
+    try:
+        return _check_out_dir(p, flag)
+    except OSError as err:   # the path itself cannot be used: a name too long, a loop of links
+        discard_created_dirs()
+        shown = str(p) if len(str(p)) <= 200 else f"{str(p)[:200]}... ({len(str(p))} characters)"
+        raise UsageError(f"{flag}: cannot use {shown!r} ({err.strerror or type(err).__name__})") from None
+
+
+def _check_out_dir(p: Path, flag: str) -> Path:
     if p.exists() and not p.is_dir():
         raise UsageError(f"{flag}: {str(p)!r} is a file; give a directory")
     try:

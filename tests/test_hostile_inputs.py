@@ -68,3 +68,17 @@ def test_a_law_module_that_exits_at_import_is_a_refusal_naming_the_controller(tm
     law = tmp_path / "exits_at_import.py"
     law.write_text("import sys\nsys.exit(5)\n")
     _refused(capsys, ["simulate", "--controller", f"{law}:LAW"], "controller", "SystemExit: 5")
+
+
+def test_an_error_line_never_echoes_a_huge_input(capsys):
+    """A 10 000-character --set key came back whole in a 10 064-character error line."""
+    rc = main(["simulate", "--set", "x" * 10_000 + "=1"])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and len(err) <= 1100 and "characters cut" in err
+
+
+def test_an_out_path_with_a_name_too_long_is_refused_by_name(tmp_path, capsys):
+    """ENAMETOOLONG from the start-up check was a write failure (exit 1) quoting all 5 000 characters."""
+    _refused(capsys, ["simulate", "--t-end", "0.5", "--set", "reference.t_command=0.1", "--out",
+                      str(tmp_path / ("x" * 5000))], "--out", "File name too long")
+    assert list(tmp_path.iterdir()) == []

@@ -57,6 +57,13 @@ def test_a_full_stdout_is_one_line_and_exit_1():
     assert res.returncode == 1 and _one_line(res.stderr) and "standard output" in res.stderr, res.stderr
 
 
+@pytest.mark.parametrize("argv", [["--help"], ["simulate", "--help"], ["--version"]])
+def test_help_and_version_to_a_full_stdout_are_exit_1(argv):
+    """argparse swallows the OSError of its own print: --help > /dev/full exited 0, the help lost."""
+    res = _cli(*argv, shell_tail=" > /dev/full")
+    assert res.returncode == 1 and _one_line(res.stderr) and "standard output" in res.stderr, res.stderr
+
+
 # ---- the working directory ----------------------------------------------------------------------------
 
 
