@@ -11,6 +11,7 @@ interrupted command exits 130.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import re
@@ -345,7 +346,10 @@ def _cmd_simulate(args) -> int:
             raise UsageError(f"--tolerance-scale: {err.detail}") from None
     out_dir = output.check_out_dir(args.out, "--out") if args.out is not None else None
     with output.locked(out_dir, "simulate"):
-        res = simulate(sc, record=out_dir is not None)
+        # what a user's law prints (a compiled print goes through sys.stdout) goes to stderr:
+        # stdout holds the metrics, a JSON document with --json
+        with contextlib.redirect_stdout(sys.stderr):
+            res = simulate(sc, record=out_dir is not None)
         if res.status == "law-nonfinite" and not res.flat.get("steps"):
             # nothing was simulated: the law has no finite command at the scenario's initial state (or
             # within the first step), which is the law's input to fix; a non-finite command later

@@ -166,13 +166,79 @@ class _ExitCalled(BaseException):
         return "called os.abort()" if self.code is None else f"called os._exit({self.code!r})"
 
 
+class _ToStderr:
+    """What a law module sees as ``sys.stdout`` while it runs in the guard: its prints go to stderr
+    (stdout holds the command's output, a JSON document with ``--json``); closing it closes nothing."""
+
+    def __init__(self, err):
+        self._err = err
+
+    def write(self, text):
+        return self._err.write(text)
+
+    def flush(self):
+        self._err.flush()
+
+    def close(self):
+        pass
+
+    closed = False
+
+    def isatty(self):
+        return False
+
+
+def _process_state() -> dict:
+    """What a law module could change that the rest of the command relies on."""
+    import builtins
+    import signal
+
+    state = {"sys.stderr": sys.stderr, "builtins.print": builtins.print,
+             "the recursion limit": sys.getrecursionlimit()}
+    for name in ("SIGINT", "SIGTERM"):
+        try:
+            state[f"the {name} handler"] = signal.getsignal(getattr(signal, name))
+        except (ValueError, AttributeError):   # not the main thread; no such signal
+            pass
+    return state
+
+
+def _restore(state: dict) -> list[str]:
+    """Put back what changed in ``state``; the names of what had changed."""
+    import builtins
+    import signal
+
+    changed = []
+    for key, value in state.items():
+        if key == "sys.stderr" and sys.stderr is not value:
+            sys.stderr = value
+        elif key == "builtins.print" and builtins.print is not value:
+            builtins.print = value
+        elif key == "the recursion limit" and sys.getrecursionlimit() != value:
+            sys.setrecursionlimit(value)
+        elif key.endswith("handler") and signal.getsignal(getattr(signal, key.split()[1])) is not value:
+            signal.signal(getattr(signal, key.split()[1]), value)
+        else:
+            continue
+        changed.append(key)
+    return changed
+
+
 @contextlib.contextmanager
 def guarded_import(what: str, doing: str = "its module", when: str = "while it was imported") -> Iterator[None]:
     """Run a law module's import (or, with ``doing``/``when``, another call of the law's Python
-    code: :func:`call_hook`): ``os._exit`` and ``os.abort`` raise, and a change of the working
-    directory is undone and refused. What this does not catch: a signal the module sends itself
-    (``os.kill(os.getpid(), signal.SIGABRT)``, ``signal.raise_signal``), a reference to the real
-    function taken before the guard (by a module imported earlier), or C code that aborts."""
+    code: :func:`call_hook`) so that it cannot end, move or rewire the process:
+
+    * ``os._exit`` and ``os.abort`` raise (a one-line refusal);
+    * a change of the working directory is undone and refused;
+    * ``sys.stdout`` is stderr meanwhile (a print would corrupt the command's output), and a
+      module that replaces ``sys.stdout``, ``sys.stderr`` or ``print``, sets the recursion limit
+      or installs a SIGINT/SIGTERM handler (which would defeat the command's own) is refused,
+      with all of it put back.
+
+    What this does not catch: a signal the module sends itself (``os.kill(os.getpid(),
+    signal.SIGABRT)``, ``signal.raise_signal``), a reference to the real function taken before the
+    guard (by a module imported earlier), a thread it starts, or C code that aborts."""
     try:
         cwd = os.getcwd()
     except OSError:
@@ -187,9 +253,14 @@ def guarded_import(what: str, doing: str = "its module", when: str = "while it w
 
     # os.abort is posix.abort: patch both names a module may call it by
     real_posix = getattr(sys.modules.get("posix"), "abort", None)
+    state = _process_state()
+    real_stdout = sys.stdout
+    law_stdout = _ToStderr(sys.stderr) if sys.stderr is not None else real_stdout
     os._exit, os.abort = no_exit, no_abort
     if real_posix is not None:
         sys.modules["posix"].abort = no_abort
+    sys.stdout = law_stdout
+    changed: list[str] = []
     try:
         yield
     except _ExitCalled as err:
@@ -199,6 +270,10 @@ def guarded_import(what: str, doing: str = "its module", when: str = "while it w
         os._exit, os.abort = real_exit, real_abort
         if real_posix is not None:
             sys.modules["posix"].abort = real_posix
+        if sys.stdout is not law_stdout:
+            changed.append("sys.stdout")
+        sys.stdout = real_stdout
+        changed += _restore(state)
         moved = None
         if cwd is not None:
             try:
@@ -210,6 +285,9 @@ def guarded_import(what: str, doing: str = "its module", when: str = "while it w
     if moved is not None:
         raise ParameterError("controller", f"law {_short(what)!r}: {doing} changed the working directory to "
                              f"{moved} {when} (refused, and the directory put back)")
+    if changed:
+        raise ParameterError("controller", f"law {_short(what)!r}: {doing} changed {', '.join(changed)} {when} "
+                             "(refused, and put back: the command relies on them)")
 
 
 def call_hook(law, hook: str, *args):

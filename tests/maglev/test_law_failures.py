@@ -53,6 +53,7 @@ FAILURES = {
     "raises": "raise ValueError('the gain table has no entry here')",
     "oob": "out[100000000] = 1.0",
     "nan": "out[0] = math.nan",
+    "prints": "print(t)",
     "slow": """acc = 0.0
 for k in range(int(lp.spin)):
     acc = acc * 0.999999 + 1e-9
@@ -253,3 +254,12 @@ def test_a_laws_python_function_cannot_end_the_process_or_move_it(tmp_path, call
                          timeout=300, cwd=tmp_path, env={**os.environ, "PYTHONPATH": str(ROOT)})
     assert res.returncode == 2 and res.stdout == "", (res.returncode, res.stderr)
     assert res.stderr.count("\n") == 1 and "derived()" in res.stderr and "controller" in res.stderr
+
+
+def test_what_a_compiled_law_prints_goes_to_stderr_not_into_the_json(tmp_path, capsys):
+    """A compiled print goes through sys.stdout: its lines came before the JSON document."""
+    import json
+
+    code = main(["simulate", "--controller", _law(tmp_path, "prints"), "--t-end", "3", "--json"])
+    out, err = capsys.readouterr()
+    assert code == 0 and json.loads(out)["status"] and "1." in err

@@ -285,3 +285,30 @@ def test_trusting_a_law_file_that_does_not_exist_is_refused(tmp_path, capsys):
     """A typo in --trust-law was accepted in silence, and the record then refused with a hint to trust it."""
     err = _one_line(capsys, ["simulate", "--trust-law", f"{tmp_path}/nope.py:LAW", "--t-end", "0.5"])
     assert err.startswith("maglev-ftc: error: --trust-law:") and "nope.py" in err
+
+
+@pytest.mark.parametrize("change, what", [
+    ("import sys\nsys.stdout = None", "sys.stdout"),
+    ("import builtins\nbuiltins.print = None", "builtins.print"),
+    ("import sys\nsys.setrecursionlimit(sys.getrecursionlimit() + 7)", "the recursion limit"),
+    ("import signal\nsignal.signal(signal.SIGTERM, signal.SIG_IGN)", "the SIGTERM handler"),
+])
+def test_a_law_module_that_rewires_the_process_at_import_is_refused_and_undone(tmp_path, capsys, change, what):
+    """Each was a traceback later in the command (or, for SIGTERM, a command that no longer stops)."""
+    import signal as _signal
+
+    before = (sys.stdout, sys.getrecursionlimit(), _signal.getsignal(_signal.SIGTERM))
+    law = tmp_path / "rewires.py"
+    law.write_text(change + "\n")
+    err = _one_line(capsys, ["params", "--controller", f"{law}:LAW"])
+    assert "controller" in err and what in err and "put back" in err
+    assert (sys.stdout, sys.getrecursionlimit(), _signal.getsignal(_signal.SIGTERM)) == before
+
+
+def test_what_a_law_module_prints_at_import_goes_to_stderr(tmp_path, capsys):
+    """A print at import came before the JSON on stdout, which then did not parse."""
+    law = tmp_path / "chatty.py"
+    law.write_text("print('hello from the law')\nsys_stdout_closed = __import__('sys').stdout.close()\n")
+    main(["params", "--controller", f"{law}:LAW"])
+    out, err = capsys.readouterr()
+    assert "hello from the law" in err and "hello" not in out
