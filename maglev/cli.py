@@ -760,7 +760,9 @@ class _Terminate:
         import signal
 
         if self._old is not None:
-            signal.signal(signal.SIGTERM, self._old)
+            # once stopped by SIGTERM the process is on its way out: a second SIGTERM during the
+            # interpreter's own shutdown (worker pools, atexit) would end it with -15 instead of 143
+            signal.signal(signal.SIGTERM, signal.SIG_IGN if self.stopping else self._old)
         return False
 
 

@@ -248,3 +248,24 @@ def test_a_study_with_workers_in_a_deleted_cwd_is_refused_in_one_line(tmp_path):
     assert res.returncode == 2, (res.returncode, res.stderr)
     assert res.stderr.count("\n") == 1 and "--n-jobs" in res.stderr and "current directory" in res.stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_after_a_sigterm_a_second_one_cannot_cut_the_exit_short():
+    """Two SIGTERMs 50 ms apart to a study: the first was handled (INCOMPLETE, one line), the
+    second arrived during the interpreter's shutdown, with the default handler back: exit -15, not 143."""
+    from maglev.cli import _Terminate
+    from maglev.errors import Interrupted
+
+    before = signal.getsignal(signal.SIGTERM)
+    try:
+        with pytest.raises(Interrupted), _Terminate():
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(5)   # the handler raises in the main thread at once
+        assert signal.getsignal(signal.SIGTERM) == signal.SIG_IGN
+        with _Terminate():   # a main() not stopped puts the handler back
+            pass
+    finally:
+        signal.signal(signal.SIGTERM, before)
+    with _Terminate():
+        pass
+    assert signal.getsignal(signal.SIGTERM) == before
