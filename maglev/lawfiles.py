@@ -290,26 +290,34 @@ def guarded_import(what: str, doing: str = "its module", when: str = "while it w
                              "(refused, and put back: the command relies on them)")
 
 
-def call_hook(law, hook: str, *args):
+def call_hook(law, hook: str, *args, use=None):
     """``law.<hook>(*args)`` for one of a law's Python functions (``derived``, ``rate``,
-    ``initial_states``), which run outside the compiled kernel, before each run: for a law that
-    is not built in, a raise, ``sys.exit``, ``os._exit``, ``os.abort`` or a change of directory
+    ``initial_states``), which run outside the compiled kernel, before each run, and ``use``
+    (the caller's use of the value: a wrong shape, a missing field) on what it returns: for a
+    law that is not built in, a raise, ``sys.exit``, ``os._exit``, ``os.abort`` or a change of directory
     there is a one-line :class:`ParameterError` naming the law and the function (a raise was a
     traceback, ``os._exit(0)`` a silent exit 0). A built-in law's hook is called as it is: its
     failure is a bug of the suite, and its traceback says where."""
     fn = getattr(law, hook)
     if law.origin == "built-in":
-        return fn(*args)
+        return fn(*args) if use is None else use(fn(*args))
     doing = f"its {hook}()"
     try:
         with guarded_import(law.name, doing, "while the run was set up"):
-            return fn(*args)
+            value = fn(*args)
     except ParameterError:
         raise
     except (Exception, SystemExit) as err:  # noqa: BLE001 - whatever the user's function raises is its failure
         message = _short(str(err), 200)
         raise ParameterError("controller", f"law {_short(law.name)!r}: {doing} raised {type(err).__name__}"
                              f"{': ' + message if message else ''}") from None
+    if use is None:
+        return value
+    try:   # what the caller makes of the value: a wrong shape or a missing field is the law's too
+        return use(value)
+    except (TypeError, ValueError, KeyError, IndexError) as err:
+        raise ParameterError("controller", f"law {_short(law.name)!r}: {doing} returned {_short(repr(value), 80)}, "
+                             f"which cannot be used ({type(err).__name__}: {_short(str(err), 120)})") from None
 
 
 def import_file(path: Path, what: str):

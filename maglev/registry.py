@@ -292,7 +292,7 @@ def law_values(law: Law, sc, dtype) -> tuple:
         elif x is None:
             x = math.nan
         v[f.name] = x
-    if law.derived is not None:
-        v.update(lawfiles.call_hook(law, "derived", sc))
-    return tuple(v[name] for name in dtype.names)
+    if law.derived is None:
+        return tuple(v[name] for name in dtype.names)
+    return lawfiles.call_hook(law, "derived", sc, use=lambda extra: tuple({**v, **extra}[name] for name in dtype.names))
 

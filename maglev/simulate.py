@@ -113,6 +113,12 @@ def _numba_reason(text: str) -> str:
     return next((ln for ln in lines if not ln.startswith(("Failed in", "During:", "File", "<source"))), "")
 
 
+def _two_magnets_states(value) -> list[float]:
+    """A law's ``initial_states(sc)``: (states of magnet 1, states of magnet 2), as one list."""
+    first, second = value
+    return [float(x) for x in first] + [float(x) for x in second]
+
+
 def fastest_rate(sc: Scenario) -> float:
     """The fastest rate [rad/s] of the closed loop, from which the RK4 step is chosen: the
     law's (c, k and the adaptation loop for the paper's law; the poles of its linearisation for
@@ -122,7 +128,7 @@ def fastest_rate(sc: Scenario) -> float:
     plant = registry.get_plant(sc.model.plant)
     rates = list(plant.rate(sc)) if plant.rate else []
     if law.rate is not None:
-        rates += list(lawfiles.call_hook(law, "rate", sc))
+        rates += lawfiles.call_hook(law, "rate", sc, use=lambda value: [float(r) for r in value])
     rates = [r for r in rates if math.isfinite(r)]
     return max(rates) if rates else 1.0
 
@@ -178,8 +184,7 @@ def _core_values(sc: Scenario, law: registry.Law, plant: registry.PlantModel) ->
     v["v01"], v["v02"] = sc.initial.velocity1, sc.initial.velocity2
     xs0 = np.zeros(2 * registry.NLAW_STATES_MAX)
     if law.states:
-        first, second = lawfiles.call_hook(law, "initial_states", sc)
-        vals = list(first) + list(second)
+        vals = lawfiles.call_hook(law, "initial_states", sc, use=_two_magnets_states)
         xs0[: len(vals)] = vals
     v["xs0"] = xs0
     ref = sc.reference

@@ -245,6 +245,20 @@ def test_a_laws_python_function_that_raises_is_a_one_line_refusal(tmp_path, caps
     assert "controller" in err and f"hook_{hook}" in err and f"{hook}()" in err and "KeyError" in err
 
 
+@pytest.mark.parametrize("hook, value", [("derived", "{}"), ("initial_states", "5"), ("rate", "None")])
+def test_what_a_laws_python_function_returns_wrong_is_a_one_line_refusal(tmp_path, capsys, hook, value):
+    """derived() without its fields (KeyError) and initial_states() of the wrong shape (TypeError)
+    were tracebacks."""
+    spec = _hook_law(tmp_path, hook, f"return {value}")
+    argv = ["simulate", "--controller", spec, "--t-end", "0.5", "--set", "reference.t_command=0.1"]
+    if hook == "rate":
+        argv += ["--set", "solver.method=rk4"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert f"hook_{hook}" in err and f"{hook}() returned" in err and "cannot be used" in err
+
+
 @pytest.mark.parametrize("call", ["os._exit(0)", "os.abort()", "os.chdir('/')"])
 def test_a_laws_python_function_cannot_end_the_process_or_move_it(tmp_path, call):
     """os._exit(0) in derived() ended the run with exit 0 and no output."""
