@@ -1,0 +1,1 @@
+"""Re-runnable campaigns that are not part of the default test run (see docs/robustness.md)."""
