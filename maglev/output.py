@@ -149,12 +149,12 @@ def check_out_dir(path: str | os.PathLike | None, flag: str = "--out") -> Path:
     """An output directory that can be used, created if needed, before any computation; a
     UsageError naming ``flag`` and the reason otherwise (empty, a file, under a file, not
     writable, no space)."""
-    p = _check_path(path, flag, "directory")
     try:
-        return _check_out_dir(p, flag)
+        return _check_out_dir(_check_path(path, flag, "directory"), flag)
     except OSError as err:   # the path itself cannot be used: a name too long, a loop of links
         discard_created_dirs()
-        shown = str(p) if len(str(p)) <= 200 else f"{str(p)[:200]}... ({len(str(p))} characters)"
+        p = str(path)
+        shown = p if len(p) <= 200 else f"{p[:200]}... ({len(p)} characters)"
         raise UsageError(f"{flag}: cannot use {shown!r} ({err.strerror or type(err).__name__})") from None
 
 
@@ -204,8 +204,14 @@ def discard_created_dirs() -> list[Path]:
 def check_out_file(path: str | os.PathLike | None, flag: str = "--out") -> Path:
     """A file that can be written (its directory created if needed, writable, with space), before
     any computation; a UsageError naming ``flag`` and the reason otherwise."""
-    p = _check_path(path, flag, "file")
-    if p.is_dir():
+    try:
+        p = _check_path(path, flag, "file")
+        is_dir = p.is_dir()
+    except OSError as err:   # a name too long, a loop of links
+        text = str(path)
+        shown = text if len(text) <= 200 else f"{text[:200]}... ({len(text)} characters)"
+        raise UsageError(f"{flag}: cannot use {shown!r} ({err.strerror or type(err).__name__})") from None
+    if is_dir:
         raise UsageError(f"{flag}: {str(p)!r} is a directory; give a file name")
     check_out_dir(p.parent, flag)
     return p

@@ -81,4 +81,6 @@ def test_an_out_path_with_a_name_too_long_is_refused_by_name(tmp_path, capsys):
     """ENAMETOOLONG from the start-up check was a write failure (exit 1) quoting all 5 000 characters."""
     _refused(capsys, ["simulate", "--t-end", "0.5", "--set", "reference.t_command=0.1", "--out",
                       str(tmp_path / ("x" * 5000))], "--out", "File name too long")
+    _refused(capsys, ["simulate", "--t-end", "0.5", "--set", "reference.t_command=0.1", "--out",
+                      str(tmp_path / ("y" * 300) / "z")], "--out", "File name too long")
     assert list(tmp_path.iterdir()) == []

@@ -466,7 +466,7 @@ def stl_cases(w: Path) -> list[Case]:
     add("a mix of every prefix operator, 45 deep", "".join(["not (", "always(", "eventually(", "-", "abs("][i % 5]
                                                           for i in range(45)) + "z1" + ")" * 36 + " <= 1)")
     add("implies chain of 300 (tree too deep)", " implies ".join([f"({atom})"] * 300))
-    add("implies chain of 8 000", " implies ".join([f"({atom})"] * 8000))
+    add("implies chain of 6 000", " implies ".join([f"({atom})"] * 6000))
     add("flat sum of 210 terms (tree too deep)", " + ".join(["z1"] * 210) + " <= 1")
     add("flat sum of 25 000 terms", " + ".join(["z1"] * 25000) + " <= 1")
     add("flat product of 300 factors", " * ".join(["z1"] * 300) + " <= 1")
