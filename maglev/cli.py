@@ -736,33 +736,37 @@ def _note_caches() -> None:
 
 
 class _Terminate:
-    """SIGTERM handled as SIGINT is (an :class:`~maglev.errors.Interrupted` raised in the main
-    thread, so that locks, worker pools and partial outputs are dealt with the same way), for
-    the duration of one :func:`main` call."""
+    """SIGTERM and SIGINT each raise an :class:`~maglev.errors.Interrupted` (a KeyboardInterrupt)
+    in the main thread, once, so that locks, worker pools and partial outputs are dealt with the
+    same way, and a second signal cannot cut that cleanup short; for the duration of one
+    :func:`main` call."""
 
     def __enter__(self):
         import signal
         import threading
 
-        self._old = None
+        self._old = {}
         self.stopping = False
         if threading.current_thread() is threading.main_thread():
             def stop(signum, frame):
-                if self.stopping:   # a second SIGTERM while the first one's cleanup runs: let it finish
+                if self.stopping:   # a second signal while the first one's cleanup runs: let it finish
                     return
                 self.stopping = True
-                raise Interrupted("SIGTERM")
+                raise Interrupted(signal.Signals(signum).name)
 
-            self._old = signal.signal(signal.SIGTERM, stop)
+            self._old[signal.SIGTERM] = signal.signal(signal.SIGTERM, stop)
+            # SIGINT the same way, unless it is ignored (a background job's, which must stay so)
+            if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+                self._old[signal.SIGINT] = signal.signal(signal.SIGINT, stop)
         return self
 
     def __exit__(self, *exc):
         import signal
 
-        if self._old is not None:
-            # once stopped by SIGTERM the process is on its way out: a second SIGTERM during the
-            # interpreter's own shutdown (worker pools, atexit) would end it with -15 instead of 143
-            signal.signal(signal.SIGTERM, signal.SIG_IGN if self.stopping else self._old)
+        for signum, old in self._old.items():
+            # once stopped the process is on its way out: a second signal during the interpreter's
+            # own shutdown (worker pools, atexit) would end it with -15 or -2 instead of 143 or 130
+            signal.signal(signum, signal.SIG_IGN if self.stopping else old)
         return False
 
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import os
+import signal
 import statistics
 import sys
 import threading
@@ -117,8 +118,12 @@ def _watch_parent(parent: int) -> None:
 
 
 def _in_worker(func: Callable, parent: int, *args):
-    """A task as a loky worker runs it: watching its parent first."""
+    """A task as a loky worker runs it: watching its parent first, and deaf to SIGINT: Ctrl-C
+    reaches the whole process group, and the parent, which handles it, ends the pool (each worker
+    printed its own KeyboardInterrupt traceback)."""
     _watch_parent(parent)
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
     return func(*args)
 
 

@@ -250,6 +250,26 @@ def test_a_study_with_workers_in_a_deleted_cwd_is_refused_in_one_line(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_after_a_stop_a_second_signal_cannot_cut_the_exit_short(sig):
+    """Two SIGINTs (Ctrl-C twice) 50 ms apart to a study ended it with -2: the second raised
+    KeyboardInterrupt again in the first one's cleanup or the interpreter's shutdown."""
+    from maglev.cli import _Terminate
+    from maglev.errors import Interrupted
+
+    before = signal.getsignal(sig)
+    if sig == signal.SIGINT:   # Python's own (a run started in the background has SIGINT ignored)
+        signal.signal(sig, signal.default_int_handler)
+    try:
+        with pytest.raises(Interrupted) as info, _Terminate():
+            os.kill(os.getpid(), sig)
+            time.sleep(5)   # the handler raises in the main thread at once
+        assert info.value.signal_name == sig.name
+        assert signal.getsignal(sig) == signal.SIG_IGN
+    finally:
+        signal.signal(sig, before)
+
+
 def test_after_a_sigterm_a_second_one_cannot_cut_the_exit_short():
     """Two SIGTERMs 50 ms apart to a study: the first was handled (INCOMPLETE, one line), the
     second arrived during the interpreter's shutdown, with the default handler back: exit -15, not 143."""
@@ -269,3 +289,17 @@ def test_after_a_sigterm_a_second_one_cannot_cut_the_exit_short():
     with _Terminate():
         pass
     assert signal.getsignal(signal.SIGTERM) == before
+
+
+def test_a_study_worker_leaves_ctrl_c_to_its_parent():
+    """Ctrl-C reaches the whole process group: each loky worker printed its own KeyboardInterrupt
+    traceback beside the parent's one line; the parent alone handles it and ends the pool."""
+    from studies import runner
+
+    before = signal.getsignal(signal.SIGINT)
+    try:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        seen = runner._in_worker(lambda: signal.getsignal(signal.SIGINT), os.getppid())
+        assert seen == signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, before)
