@@ -807,6 +807,27 @@ def one_line(message) -> str:
     return text
 
 
+def _interrupt_in(err: BaseException) -> KeyboardInterrupt | None:
+    """The KeyboardInterrupt (a signal's Interrupted) in ``err``'s chain of causes, if any."""
+    seen = set()
+    while err is not None and id(err) not in seen:
+        if isinstance(err, KeyboardInterrupt):
+            return err
+        seen.add(id(err))
+        err = err.__cause__ or err.__context__
+    return None
+
+
+def _interrupted(err: KeyboardInterrupt) -> int:
+    from . import output
+
+    output.discard_created_dirs()
+    name = getattr(err, "signal_name", "SIGINT")
+    detail = getattr(err, "detail", "")
+    print(f"maglev-ftc: interrupted ({name}){': ' + one_line(detail) if detail else ''}", file=sys.stderr)
+    return 143 if name == "SIGTERM" else 130
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     from . import output
 
@@ -841,11 +862,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"maglev-ftc: error: {one_line(err)}", file=sys.stderr)
             return 2
         except KeyboardInterrupt as err:
-            output.discard_created_dirs()
-            name = getattr(err, "signal_name", "SIGINT")
-            detail = getattr(err, "detail", "")
-            print(f"maglev-ftc: interrupted ({name}){': ' + one_line(detail) if detail else ''}", file=sys.stderr)
-            return 143 if name == "SIGTERM" else 130
+            return _interrupted(err)
+        except ImportError as err:   # a signal that lands in a C extension's initialisation comes out as
+            stop = _interrupt_in(err)   # "ImportError: initialization failed", the Interrupted as its context
+            if stop is None:
+                raise
+            return _interrupted(stop)
         except BrokenPipeError:
             _silence_stdout()
             return 1

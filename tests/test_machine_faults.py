@@ -303,3 +303,29 @@ def test_a_study_worker_leaves_ctrl_c_to_its_parent():
         assert seen == signal.SIG_IGN
     finally:
         signal.signal(signal.SIGINT, before)
+
+
+def test_a_signal_inside_an_extensions_import_is_an_interruption(monkeypatch, capsys):
+    """SIGTERM while scipy initialised a C extension came out as 'ImportError: initialization
+    failed' (the Interrupted as its context): a traceback with exit 1, not the stop's one line."""
+    from maglev import cli
+    from maglev.errors import Interrupted
+
+    def stopped_in_an_import(args):
+        try:
+            raise Interrupted("SIGTERM")
+        except Interrupted:
+            raise ImportError("initialization failed")  # noqa: B904 - what the C import does
+
+    parser = cli.build_parser
+    monkeypatch.setattr(cli, "build_parser", lambda: _with_func(parser(), stopped_in_an_import))
+    assert cli.main(["params"]) == 143
+    assert capsys.readouterr().err == "maglev-ftc: interrupted (SIGTERM)\n"
+
+
+def _with_func(parser, func):
+    parser.set_defaults(func=func)
+    sub = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction")
+    for p in sub.choices.values():
+        p.set_defaults(func=func)
+    return parser
