@@ -315,7 +315,7 @@ def test_a_signal_inside_an_extensions_import_is_an_interruption(monkeypatch, ca
         try:
             raise Interrupted("SIGTERM")
         except Interrupted:
-            raise ImportError("initialization failed")  # noqa: B904 - what the C import does
+            raise ImportError("initialization failed")  # what the C import does
 
     parser = cli.build_parser
     monkeypatch.setattr(cli, "build_parser", lambda: _with_func(parser(), stopped_in_an_import))
