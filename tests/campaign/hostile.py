@@ -766,7 +766,8 @@ def output_cases(w: Path, mnt: Path | None) -> list[Case]:
                               codes=(0, 1) if "may fit" in what else (1, 2), timeout=240,
                               check=_no_temp_left(mnt)))
         spec = d / "fill.toml"
-        spec.write_text(spec_text(base='"solver.t_end" = 3.0\n', sampler='kind = "random"\nseed = 1\nsamples = 6000\n'))
+        # 30 000 rows are about 35 MB (chunks and samples.csv): more than the 20 MiB left, less than the disk
+        spec.write_text(spec_text(base='"solver.t_end" = 3.0\n', sampler='kind = "random"\nseed = 1\nsamples = 30000\n'))
         cases.append(Case("output", "tmpfs: a study that fills the disk says how to resume",
                           fill.format(mib=20.02) + f"{CLI} study {spec} --out {mnt}/st -q --n-jobs 1", codes=(1,),
                           timeout=400, check=lambda r: [] if r.rc != 1 or "--resume" in r.err else
@@ -774,7 +775,7 @@ def output_cases(w: Path, mnt: Path | None) -> list[Case]:
         cases.append(Case("output", "tmpfs: ... resumed after freeing space",
                           f"rm -f {mnt}/filler; {CLI} study {spec} --out {mnt}/st -q --n-jobs 1 --resume", codes=(0,),
                           timeout=400, files=(str(mnt / "st" / "samples.csv"), str(mnt / "st" / "summary.json")),
-                          check=_rows_check(mnt / "st" / "samples.csv", 6000)))
+                          check=_rows_check(mnt / "st" / "samples.csv", 30000)))
     return cases
 
 
@@ -951,7 +952,7 @@ def _mount_tmpfs(work: Path) -> Path | None:
     mnt.mkdir(exist_ok=True)
     if os.geteuid() != 0:
         return None
-    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=40m", "tmpfs", str(mnt)], check=False, capture_output=True)
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=64m", "tmpfs", str(mnt)], check=False, capture_output=True)
     return mnt if r.returncode == 0 else None
 
 
