@@ -168,7 +168,10 @@ def judge(r: Result) -> list[str]:
             if Path(g).exists():
                 faults.append(f"silent: a refused run left {g}")
     lines = [ln for ln in r.err.splitlines() if ln.strip()]
-    if r.rc == 2 and len([ln for ln in lines if "warning" not in ln.lower() and "note:" not in ln]) > 1:
+    # a refusal is one line; progress ("compiling the law ...") and notes beside it are not part of it
+    said = [ln for ln in lines if "warning" not in ln.lower() and "note:" not in ln
+            and not ln.startswith(("maglev-ftc: compiling", "maglev-ftc: compiled"))]
+    if r.rc == 2 and len(said) > 1:
         faults.append(f"noisy: a refusal of {len(lines)} lines")
     if any(len(ln) > MAX_ERROR_LINE for ln in lines):
         faults.append(f"noisy: an error line of {max(map(len, lines))} characters")
