@@ -11,9 +11,12 @@ interrupted command exits 130.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
+import re
 import sys
+from pathlib import Path
 from typing import Any, Sequence
 
 from . import lawfiles
@@ -46,6 +49,11 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message: str):  # one line instead of usage + message
         raise UsageError(f"{self.prog}: {message}")
+
+    def _print_message(self, message, file=None):
+        # argparse's own swallows an OSError: --help > /dev/full exited 0 with the help lost
+        if message:
+            (file or sys.stderr).write(message)
 
 
 _FORMATTER = argparse.RawDescriptionHelpFormatter
@@ -137,12 +145,24 @@ def add_trust_argument(p: argparse.ArgumentParser) -> None:
                         "(default: none)")
 
 
+def _is_file(path: str) -> bool:
+    try:
+        return Path(path).expanduser().is_file()
+    except (OSError, ValueError):   # a NUL byte, a name too long
+        return False
+
+
 def trust_laws(args) -> None:
     """The laws the user named on the command line (``--controller``, ``--trust-law``) are trusted."""
     for spec in getattr(args, "trust_law", None) or []:
         if not lawfiles.is_spec(spec):
             raise UsageError(f"--trust-law: expected file.py:NAME or package.module:NAME, got {spec!r} "
                              "(built-in laws and entry points need no trust)")
+        target = spec.rpartition(":")[0]
+        if target.endswith(".py") and not _is_file(target):
+            # a typo here would leave the record's law refused with a hint to trust what was trusted
+            raise UsageError(f"--trust-law: no law file {lawfiles._short(target)!r} (a file law must exist to be "
+                             "trusted)")
         lawfiles.trust(spec)
     ctl = getattr(args, "controller", None)
     if ctl and lawfiles.is_spec(ctl):
@@ -336,10 +356,17 @@ def _cmd_simulate(args) -> int:
             raise UsageError(f"--tolerance-scale: {err.detail}") from None
     out_dir = output.check_out_dir(args.out, "--out") if args.out is not None else None
     with output.locked(out_dir, "simulate"):
-        res = simulate(sc, record=out_dir is not None)
-        if res.status == "law-nonfinite":
+        # what a user's law prints (a compiled print goes through sys.stdout) goes to stderr:
+        # stdout holds the metrics, a JSON document with --json
+        with contextlib.redirect_stdout(sys.stderr):
+            res = simulate(sc, record=out_dir is not None)
+        if res.status == "law-nonfinite" and not res.flat.get("steps"):
+            # nothing was simulated: the law has no finite command at the scenario's initial state (or
+            # within the first step), which is the law's input to fix; a non-finite command later
+            # is a result, with exit 0 like any other status
             raise ParameterError("controller", f"law {sc.controller!r} returns a non-finite command or state rate "
-                                 "at the first step (t = 0, the scenario's initial state): nothing was simulated")
+                                 f"in the first step (t = {res.flat.get('t_event', 0.0):.3g} s, from the scenario's "
+                                 "initial state): nothing was simulated")
         doc = dict(res.metrics)
         if res.law_failure:
             doc["law_failure"] = res.law_failure
@@ -716,31 +743,37 @@ def _note_caches() -> None:
 
 
 class _Terminate:
-    """SIGTERM handled as SIGINT is (an :class:`~maglev.errors.Interrupted` raised in the main
-    thread, so that locks, worker pools and partial outputs are dealt with the same way), for
-    the duration of one :func:`main` call."""
+    """SIGTERM and SIGINT each raise an :class:`~maglev.errors.Interrupted` (a KeyboardInterrupt)
+    in the main thread, once, so that locks, worker pools and partial outputs are dealt with the
+    same way, and a second signal cannot cut that cleanup short; for the duration of one
+    :func:`main` call."""
 
     def __enter__(self):
         import signal
         import threading
 
-        self._old = None
+        self._old = {}
         self.stopping = False
         if threading.current_thread() is threading.main_thread():
             def stop(signum, frame):
-                if self.stopping:   # a second SIGTERM while the first one's cleanup runs: let it finish
+                if self.stopping:   # a second signal while the first one's cleanup runs: let it finish
                     return
                 self.stopping = True
-                raise Interrupted("SIGTERM")
+                raise Interrupted(signal.Signals(signum).name)
 
-            self._old = signal.signal(signal.SIGTERM, stop)
+            self._old[signal.SIGTERM] = signal.signal(signal.SIGTERM, stop)
+            # SIGINT the same way, unless it is ignored (a background job's, which must stay so)
+            if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+                self._old[signal.SIGINT] = signal.signal(signal.SIGINT, stop)
         return self
 
     def __exit__(self, *exc):
         import signal
 
-        if self._old is not None:
-            signal.signal(signal.SIGTERM, self._old)
+        for signum, old in self._old.items():
+            # once stopped the process is on its way out: a second signal during the interpreter's
+            # own shutdown (worker pools, atexit) would end it with -15 or -2 instead of 143 or 130
+            signal.signal(signum, signal.SIG_IGN if self.stopping else old)
         return False
 
 
@@ -763,6 +796,45 @@ def _describe(err: OSError) -> str:
     return f"{err.strerror or type(err).__name__}{where}" if err.strerror else str(err)
 
 
+_CONTROL = re.compile(r"[\x00-\x1f\x7f-\x9f]")
+
+
+#: The longest error line: a longer message keeps its start (what is refused) and its end (what
+#: is allowed), not the echo of a huge input in between.
+MAX_ERROR_CHARS = 1000
+
+
+def one_line(message) -> str:
+    """``message`` as one line of stderr: a newline or another control character that reached it
+    from the input (a path, a law's name) is shown escaped, so every error stays one line, and a
+    message longer than :data:`MAX_ERROR_CHARS` is cut in the middle."""
+    text = _CONTROL.sub(lambda m: repr(m.group())[1:-1], str(message))
+    if len(text) > MAX_ERROR_CHARS:
+        text = f"{text[:600]} ... [{len(text) - 900} characters cut] ... {text[-300:]}"
+    return text
+
+
+def _interrupt_in(err: BaseException) -> KeyboardInterrupt | None:
+    """The KeyboardInterrupt (a signal's Interrupted) in ``err``'s chain of causes, if any."""
+    seen = set()
+    while err is not None and id(err) not in seen:
+        if isinstance(err, KeyboardInterrupt):
+            return err
+        seen.add(id(err))
+        err = err.__cause__ or err.__context__
+    return None
+
+
+def _interrupted(err: KeyboardInterrupt) -> int:
+    from . import output
+
+    output.discard_created_dirs()
+    name = getattr(err, "signal_name", "SIGINT")
+    detail = getattr(err, "detail", "")
+    print(f"maglev-ftc: interrupted ({name}){': ' + one_line(detail) if detail else ''}", file=sys.stderr)
+    return 143 if name == "SIGTERM" else 130
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     from . import output
 
@@ -774,7 +846,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     stdout_failed = False
     with _Terminate():
         try:
-            args = build_parser().parse_args(argv)
+            try:
+                args = build_parser().parse_args(argv)
+            except SystemExit as stop:   # --help, --version: printed, and argparse exits
+                if stop.code in (0, None):
+                    stdout_failed = True
+                    sys.stdout.flush()   # a full stdout fails here, not silently at exit
+                    stdout_failed = False
+                raise
             configure_verbosity(args)
             if getattr(args, "command", None) in _SIMULATING and not any(a in ("-h", "--help") for a in (argv or sys.argv)):
                 _note_caches()
@@ -787,28 +866,30 @@ def main(argv: Sequence[str] | None = None) -> int:
             return code
         except (UsageError, ParameterError) as err:
             output.discard_created_dirs()
-            print(f"maglev-ftc: error: {err}", file=sys.stderr)
+            print(f"maglev-ftc: error: {one_line(err)}", file=sys.stderr)
             return 2
         except KeyboardInterrupt as err:
-            output.discard_created_dirs()
-            name = getattr(err, "signal_name", "SIGINT")
-            detail = getattr(err, "detail", "")
-            print(f"maglev-ftc: interrupted ({name}){': ' + detail if detail else ''}", file=sys.stderr)
-            return 143 if name == "SIGTERM" else 130
+            return _interrupted(err)
+        except ImportError as err:   # a signal that lands in a C extension's initialisation comes out as
+            stop = _interrupt_in(err)   # "ImportError: initialization failed", the Interrupted as its context
+            if stop is None:
+                raise
+            return _interrupted(stop)
         except BrokenPipeError:
             _silence_stdout()
             return 1
         except OutputError as err:
             output.discard_created_dirs()
-            print(f"maglev-ftc: error: {err}", file=sys.stderr)
+            print(f"maglev-ftc: error: {one_line(err)}", file=sys.stderr)
             return 1
         except OSError as err:   # a write that failed after the start-up checks: a full disk, stdout
             output.discard_created_dirs()
             if stdout_failed or (err.filename is None and err.errno in (28, 5, 9)):
                 _silence_stdout()
-                print(f"maglev-ftc: error: cannot write to standard output ({_describe(err)})", file=sys.stderr)
+                print(f"maglev-ftc: error: cannot write to standard output ({one_line(_describe(err))})",
+                      file=sys.stderr)
             else:
-                print(f"maglev-ftc: error: cannot write ({_describe(err)})", file=sys.stderr)
+                print(f"maglev-ftc: error: cannot write ({one_line(_describe(err))})", file=sys.stderr)
             return 1
 
 

@@ -27,8 +27,8 @@ finder that maps the name back to the file through the environment variable
 generator: ``law.control.py_func.__module__`` is an importable name in every process that has
 imported :mod:`maglev.registry` with that environment.
 
-While a law module is imported, ``os._exit`` raises instead of ending the process (a law
-that calls it is refused in one line, like one calling ``sys.exit``), and a module that
+While a law module is imported, ``os._exit`` and ``os.abort`` raise instead of ending the
+process (a law that calls one is refused in one line, like one calling ``sys.exit``), and a module that
 changes the working directory is refused, with the directory put back (a relative ``--out``
 keeps meaning what the user typed).
 """
@@ -48,7 +48,7 @@ from typing import Iterator
 from .errors import ParameterError
 
 __all__ = ["LAW_FILES_ENV", "MODULE_PREFIX", "canonical", "trust", "is_trusted", "reading_data", "admit",
-           "import_file", "module_name", "is_spec", "guarded_import"]
+           "import_file", "module_name", "is_spec", "guarded_import", "call_hook"]
 
 #: Environment variable listing (os.pathsep-separated) the law files this process imported,
 #: for its child processes' :class:`_LawFileFinder`.
@@ -156,35 +156,124 @@ if not any(isinstance(f, _LawFileFinder) for f in sys.meta_path):
 
 
 class _ExitCalled(BaseException):
+    """Raised in place of ``os._exit(code)`` or ``os.abort()`` (``code`` None) while a law module is imported."""
+
     def __init__(self, code):
         super().__init__(code)
         self.code = code
 
     def __str__(self) -> str:
-        return f"called os._exit({self.code!r})"
+        return "called os.abort()" if self.code is None else f"called os._exit({self.code!r})"
+
+
+class _ToStderr:
+    """What a law module sees as ``sys.stdout`` while it runs in the guard: its prints go to stderr
+    (stdout holds the command's output, a JSON document with ``--json``); closing it closes nothing."""
+
+    def __init__(self, err):
+        self._err = err
+
+    def write(self, text):
+        return self._err.write(text)
+
+    def flush(self):
+        self._err.flush()
+
+    def close(self):
+        pass
+
+    closed = False
+
+    def isatty(self):
+        return False
+
+
+def _process_state() -> dict:
+    """What a law module could change that the rest of the command relies on."""
+    import builtins
+    import signal
+
+    state = {"sys.stderr": sys.stderr, "builtins.print": builtins.print,
+             "the recursion limit": sys.getrecursionlimit()}
+    for name in ("SIGINT", "SIGTERM"):
+        try:
+            state[f"the {name} handler"] = signal.getsignal(getattr(signal, name))
+        except (ValueError, AttributeError):   # not the main thread; no such signal
+            pass
+    return state
+
+
+def _restore(state: dict) -> list[str]:
+    """Put back what changed in ``state``; the names of what had changed."""
+    import builtins
+    import signal
+
+    changed = []
+    for key, value in state.items():
+        if key == "sys.stderr" and sys.stderr is not value:
+            sys.stderr = value
+        elif key == "builtins.print" and builtins.print is not value:
+            builtins.print = value
+        elif key == "the recursion limit" and sys.getrecursionlimit() != value:
+            sys.setrecursionlimit(value)
+        elif key.endswith("handler") and signal.getsignal(getattr(signal, key.split()[1])) is not value:
+            signal.signal(getattr(signal, key.split()[1]), value)
+        else:
+            continue
+        changed.append(key)
+    return changed
 
 
 @contextlib.contextmanager
-def guarded_import(what: str) -> Iterator[None]:
-    """Run a law module's import: ``os._exit`` raises, and a change of the working directory is
-    undone and refused."""
+def guarded_import(what: str, doing: str = "its module", when: str = "while it was imported") -> Iterator[None]:
+    """Run a law module's import (or, with ``doing``/``when``, another call of the law's Python
+    code: :func:`call_hook`) so that it cannot end, move or rewire the process:
+
+    * ``os._exit`` and ``os.abort`` raise (a one-line refusal);
+    * a change of the working directory is undone and refused;
+    * ``sys.stdout`` is stderr meanwhile (a print would corrupt the command's output), and a
+      module that replaces ``sys.stdout``, ``sys.stderr`` or ``print``, sets the recursion limit
+      or installs a SIGINT/SIGTERM handler (which would defeat the command's own) is refused,
+      with all of it put back.
+
+    What this does not catch: a signal the module sends itself (``os.kill(os.getpid(),
+    signal.SIGABRT)``, ``signal.raise_signal``), a reference to the real function taken before the
+    guard (by a module imported earlier), a thread it starts, or C code that aborts."""
     try:
         cwd = os.getcwd()
     except OSError:
         cwd = None
-    real_exit = os._exit
+    real_exit, real_abort = os._exit, os.abort
 
     def no_exit(code=0):
         raise _ExitCalled(code)
 
-    os._exit = no_exit
+    def no_abort():
+        raise _ExitCalled(None)
+
+    # os.abort is posix.abort: patch both names a module may call it by
+    real_posix = getattr(sys.modules.get("posix"), "abort", None)
+    state = _process_state()
+    real_stdout = sys.stdout
+    law_stdout = _ToStderr(sys.stderr) if sys.stderr is not None else real_stdout
+    os._exit, os.abort = no_exit, no_abort
+    if real_posix is not None:
+        sys.modules["posix"].abort = no_abort
+    sys.stdout = law_stdout
+    changed: list[str] = []
     try:
         yield
     except _ExitCalled as err:
-        raise ParameterError("controller", f"law {_short(what)!r}: its module {err} while it was imported "
-                             "(refused: a law module must not end the process)") from None
+        raise ParameterError("controller", f"law {_short(what)!r}: {doing} {err} {when} "
+                             "(refused: a law must not end the process)") from None
     finally:
-        os._exit = real_exit
+        os._exit, os.abort = real_exit, real_abort
+        if real_posix is not None:
+            sys.modules["posix"].abort = real_posix
+        if sys.stdout is not law_stdout:
+            changed.append("sys.stdout")
+        sys.stdout = real_stdout
+        changed += _restore(state)
         moved = None
         if cwd is not None:
             try:
@@ -194,8 +283,41 @@ def guarded_import(what: str) -> Iterator[None]:
             if moved is not None:
                 os.chdir(cwd)
     if moved is not None:
-        raise ParameterError("controller", f"law {_short(what)!r}: its module changed the working directory to "
-                             f"{moved} while it was imported (refused, and the directory put back)")
+        raise ParameterError("controller", f"law {_short(what)!r}: {doing} changed the working directory to "
+                             f"{moved} {when} (refused, and the directory put back)")
+    if changed:
+        raise ParameterError("controller", f"law {_short(what)!r}: {doing} changed {', '.join(changed)} {when} "
+                             "(refused, and put back: the command relies on them)")
+
+
+def call_hook(law, hook: str, *args, use=None):
+    """``law.<hook>(*args)`` for one of a law's Python functions (``derived``, ``rate``,
+    ``initial_states``), which run outside the compiled kernel, before each run, and ``use``
+    (the caller's use of the value: a wrong shape, a missing field) on what it returns: for a
+    law that is not built in, a raise, ``sys.exit``, ``os._exit``, ``os.abort`` or a change of directory
+    there is a one-line :class:`ParameterError` naming the law and the function (a raise was a
+    traceback, ``os._exit(0)`` a silent exit 0). A built-in law's hook is called as it is: its
+    failure is a bug of the suite, and its traceback says where."""
+    fn = getattr(law, hook)
+    if law.origin == "built-in":
+        return fn(*args) if use is None else use(fn(*args))
+    doing = f"its {hook}()"
+    try:
+        with guarded_import(law.name, doing, "while the run was set up"):
+            value = fn(*args)
+    except ParameterError:
+        raise
+    except (Exception, SystemExit) as err:  # noqa: BLE001 - whatever the user's function raises is its failure
+        message = _short(str(err), 200)
+        raise ParameterError("controller", f"law {_short(law.name)!r}: {doing} raised {type(err).__name__}"
+                             f"{': ' + message if message else ''}") from None
+    if use is None:
+        return value
+    try:   # what the caller makes of the value: a wrong shape or a missing field is the law's too
+        return use(value)
+    except (TypeError, ValueError, KeyError, IndexError) as err:
+        raise ParameterError("controller", f"law {_short(law.name)!r}: {doing} returned {_short(repr(value), 80)}, "
+                             f"which cannot be used ({type(err).__name__}: {_short(str(err), 120)})") from None
 
 
 def import_file(path: Path, what: str):

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import os
+import signal
 import sys
 import threading
 import time
@@ -114,8 +115,12 @@ def _watch_parent(parent: int) -> None:
 
 
 def _in_worker(func: Callable, parent: int, *args):
-    """A task as a loky worker runs it: watching its parent first."""
+    """A task as a loky worker runs it: watching its parent first, and deaf to SIGINT: Ctrl-C
+    reaches the whole process group, and the parent, which handles it, ends the pool (each worker
+    printed its own KeyboardInterrupt traceback)."""
     _watch_parent(parent)
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
     return func(*args)
 
 
@@ -155,6 +160,18 @@ def error_message(err: BaseException) -> str:
     return " ".join(text.split())
 
 
+def check_cwd_for_workers(jobs: int, backend: str | None = None) -> None:
+    """loky starts its worker processes in the current directory (``os.getcwd()``), so with a
+    deleted one a pool fails with a bare ``FileNotFoundError``: refuse first, in one line."""
+    if backend not in (None, "loky") or jobs <= 1:
+        return
+    try:
+        os.getcwd()
+    except OSError:
+        raise UsageError("--n-jobs: worker processes start in the current directory, and it is gone: cd into an "
+                         "existing directory, or run with --n-jobs 1") from None
+
+
 def map_chunks(func: Callable, tasks: Sequence[tuple], n_jobs: int | None = None,
                backend: str | None = None) -> Iterator[tuple[int, Any]]:
     """Run ``func(*task)`` for every task; yield ``(task index, result)`` in task order.
@@ -173,6 +190,7 @@ def map_chunks(func: Callable, tasks: Sequence[tuple], n_jobs: int | None = None
     import joblib
 
     if backend in (None, "loky"):
+        check_cwd_for_workers(min(jobs, len(tasks)), backend)
         par = joblib.Parallel(n_jobs=min(jobs, len(tasks)), backend="loky", return_as="generator")
         parent = os.getpid()
         yield from enumerate(par(joblib.delayed(_in_worker)(func, parent, *task) for task in tasks))

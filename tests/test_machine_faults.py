@@ -57,6 +57,13 @@ def test_a_full_stdout_is_one_line_and_exit_1():
     assert res.returncode == 1 and _one_line(res.stderr) and "standard output" in res.stderr, res.stderr
 
 
+@pytest.mark.parametrize("argv", [["--help"], ["simulate", "--help"], ["--version"]])
+def test_help_and_version_to_a_full_stdout_are_exit_1(argv):
+    """argparse swallows the OSError of its own print: --help > /dev/full exited 0, the help lost."""
+    res = _cli(*argv, shell_tail=" > /dev/full")
+    assert res.returncode == 1 and _one_line(res.stderr) and "standard output" in res.stderr, res.stderr
+
+
 # ---- the working directory ----------------------------------------------------------------------------
 
 
@@ -224,3 +231,101 @@ def test_sigterm_stops_verify_with_one_line_and_no_lock_left(tmp_path):
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 143 and _one_line(err) and "SIGTERM" in err, (proc.returncode, err)
     assert not (out / output.LOCK_NAME).exists()
+
+
+def test_a_study_with_workers_in_a_deleted_cwd_is_refused_in_one_line(tmp_path):
+    """loky starts its workers in the current directory: with a deleted one the pool failed with
+    a bare FileNotFoundError, reported as a full disk ("free space, then finish with ...")."""
+    spec = tmp_path / "s.toml"
+    spec.write_text('question = "q"\n[base]\n"solver.t_end" = 0.5\n"reference.t_command" = 0.1\n'
+                    '[sampler]\nkind = "random"\nseed = 1\n[dimensions."fault_left.degree"]\nlow = 0.3\nhigh = 1.0\n')
+    gone = tmp_path / "gone"
+    gone.mkdir()
+    code = ("import os, sys; os.chdir(sys.argv[1]); os.rmdir(sys.argv[1]); from maglev.cli import main; "
+            "sys.exit(main(['study', sys.argv[2], '--samples', '8', '--n-jobs', '2', '--out', sys.argv[3], '-q']))")
+    res = subprocess.run([sys.executable, "-c", code, str(gone), str(spec), str(tmp_path / "out")], check=False,
+                         capture_output=True, text=True, timeout=300, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert res.returncode == 2, (res.returncode, res.stderr)
+    assert res.stderr.count("\n") == 1 and "--n-jobs" in res.stderr and "current directory" in res.stderr
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_after_a_stop_a_second_signal_cannot_cut_the_exit_short(sig):
+    """Two SIGINTs (Ctrl-C twice) 50 ms apart to a study ended it with -2: the second raised
+    KeyboardInterrupt again in the first one's cleanup or the interpreter's shutdown."""
+    from maglev.cli import _Terminate
+    from maglev.errors import Interrupted
+
+    before = signal.getsignal(sig)
+    if sig == signal.SIGINT:   # Python's own (a run started in the background has SIGINT ignored)
+        signal.signal(sig, signal.default_int_handler)
+    try:
+        with pytest.raises(Interrupted) as info, _Terminate():
+            os.kill(os.getpid(), sig)
+            time.sleep(5)   # the handler raises in the main thread at once
+        assert info.value.signal_name == sig.name
+        assert signal.getsignal(sig) == signal.SIG_IGN
+    finally:
+        signal.signal(sig, before)
+
+
+def test_after_a_sigterm_a_second_one_cannot_cut_the_exit_short():
+    """Two SIGTERMs 50 ms apart to a study: the first was handled (INCOMPLETE, one line), the
+    second arrived during the interpreter's shutdown, with the default handler back: exit -15, not 143."""
+    from maglev.cli import _Terminate
+    from maglev.errors import Interrupted
+
+    before = signal.getsignal(signal.SIGTERM)
+    try:
+        with pytest.raises(Interrupted), _Terminate():
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(5)   # the handler raises in the main thread at once
+        assert signal.getsignal(signal.SIGTERM) == signal.SIG_IGN
+        with _Terminate():   # a main() not stopped puts the handler back
+            pass
+    finally:
+        signal.signal(signal.SIGTERM, before)
+    with _Terminate():
+        pass
+    assert signal.getsignal(signal.SIGTERM) == before
+
+
+def test_a_study_worker_leaves_ctrl_c_to_its_parent():
+    """Ctrl-C reaches the whole process group: each loky worker printed its own KeyboardInterrupt
+    traceback beside the parent's one line; the parent alone handles it and ends the pool."""
+    from studies import runner
+
+    before = signal.getsignal(signal.SIGINT)
+    try:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        seen = runner._in_worker(lambda: signal.getsignal(signal.SIGINT), os.getppid())
+        assert seen == signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, before)
+
+
+def test_a_signal_inside_an_extensions_import_is_an_interruption(monkeypatch, capsys):
+    """SIGTERM while scipy initialised a C extension came out as 'ImportError: initialization
+    failed' (the Interrupted as its context): a traceback with exit 1, not the stop's one line."""
+    from maglev import cli
+    from maglev.errors import Interrupted
+
+    def stopped_in_an_import(args):
+        try:
+            raise Interrupted("SIGTERM")
+        except Interrupted:
+            raise ImportError("initialization failed")  # what the C import does
+
+    parser = cli.build_parser
+    monkeypatch.setattr(cli, "build_parser", lambda: _with_func(parser(), stopped_in_an_import))
+    assert cli.main(["params"]) == 143
+    assert capsys.readouterr().err == "maglev-ftc: interrupted (SIGTERM)\n"
+
+
+def _with_func(parser, func):
+    parser.set_defaults(func=func)
+    sub = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction")
+    for p in sub.choices.values():
+        p.set_defaults(func=func)
+    return parser

@@ -78,8 +78,6 @@ def classify_all(scenarios: Sequence[Scenario], tol: float, n_jobs: int | None =
     :func:`maglev.asymptotic.classify_scenario` of its scenario, computed in the study runner's
     worker processes when there are many (``tol`` is passed, not read from verify.tolerances
     there: a worker does not see an override of the parent's)."""
-    from maglev import progress
-
     scenarios = list(scenarios)
     runner = _runner()
     if runner is None or len(scenarios) < MIN_CLASSIFY_FOR_RUNNER:

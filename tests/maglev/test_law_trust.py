@@ -207,6 +207,19 @@ def test_a_law_that_calls_os_exit_at_import_is_refused_not_a_silent_exit(tmp_pat
     assert "os._exit(0)" in res.stderr and res.stderr.count("\n") == 1
 
 
+@pytest.mark.parametrize("call", ["os.abort()", "posix.abort()", "_abort()"])
+def test_a_law_that_calls_os_abort_at_import_is_refused_not_a_crash(tmp_path, call):
+    """os.abort() at import ended the process with SIGABRT (exit 134) and no message."""
+    law = tmp_path / "aborts.py"
+    law.write_text(f"import os, posix\nfrom os import abort as _abort\n{call}\n")
+    code = f"import sys; from maglev.cli import main; sys.exit(main(['simulate', '--controller', '{law}:LAW']))"
+    res = subprocess.run([sys.executable, "-c", code], check=False, capture_output=True, text=True, timeout=120,
+                         env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert res.returncode == 2, (res.returncode, res.stderr)
+    assert "os.abort()" in res.stderr and res.stderr.count("\n") == 1
+    assert "Traceback" not in res.stderr
+
+
 def test_a_law_that_changes_directory_at_import_is_refused_and_the_cwd_restored(tmp_path, monkeypatch, capsys):
     law = tmp_path / "moves.py"
     law.write_text("import os\nos.chdir('/')\n")
@@ -255,3 +268,47 @@ def test_data_context_refuses_through_the_api_too():
         with pytest.raises(ParameterError, match="controller"):
             Scenario(controller="/nowhere/law.py:LAW")
         assert Scenario(controller="passive").controller == "passive"   # a built-in is not code
+
+
+@pytest.mark.parametrize("char", ["\n", "\r", "\x1b"])
+def test_a_control_character_in_a_records_law_keeps_the_refusal_one_line(tmp_path, capsys, char):
+    """The hint ``--trust-law <path>`` printed the path as it was: a newline in it made two lines."""
+    mark = _marker_law(tmp_path)[1]
+    rec = tmp_path / "rec.json"
+    rec.write_text(json.dumps({"params": {"controller": f"{tmp_path}/evil.py{char}:LAW"}}))
+    err = _one_line(capsys, ["simulate", "--from", str(rec)])
+    assert "controller" in err and repr(char)[1:-1] in err and char not in err.rstrip("\n")
+    assert not mark.exists()
+
+
+def test_trusting_a_law_file_that_does_not_exist_is_refused(tmp_path, capsys):
+    """A typo in --trust-law was accepted in silence, and the record then refused with a hint to trust it."""
+    err = _one_line(capsys, ["simulate", "--trust-law", f"{tmp_path}/nope.py:LAW", "--t-end", "0.5"])
+    assert err.startswith("maglev-ftc: error: --trust-law:") and "nope.py" in err
+
+
+@pytest.mark.parametrize("change, what", [
+    ("import sys\nsys.stdout = None", "sys.stdout"),
+    ("import builtins\nbuiltins.print = None", "builtins.print"),
+    ("import sys\nsys.setrecursionlimit(sys.getrecursionlimit() + 7)", "the recursion limit"),
+    ("import signal\nsignal.signal(signal.SIGTERM, signal.SIG_IGN)", "the SIGTERM handler"),
+])
+def test_a_law_module_that_rewires_the_process_at_import_is_refused_and_undone(tmp_path, capsys, change, what):
+    """Each was a traceback later in the command (or, for SIGTERM, a command that no longer stops)."""
+    import signal as _signal
+
+    before = (sys.stdout, sys.getrecursionlimit(), _signal.getsignal(_signal.SIGTERM))
+    law = tmp_path / "rewires.py"
+    law.write_text(change + "\n")
+    err = _one_line(capsys, ["params", "--controller", f"{law}:LAW"])
+    assert "controller" in err and what in err and "put back" in err
+    assert (sys.stdout, sys.getrecursionlimit(), _signal.getsignal(_signal.SIGTERM)) == before
+
+
+def test_what_a_law_module_prints_at_import_goes_to_stderr(tmp_path, capsys):
+    """A print at import came before the JSON on stdout, which then did not parse."""
+    law = tmp_path / "chatty.py"
+    law.write_text("print('hello from the law')\nsys_stdout_closed = __import__('sys').stdout.close()\n")
+    main(["params", "--controller", f"{law}:LAW"])
+    out, err = capsys.readouterr()
+    assert "hello from the law" in err and "hello" not in out
