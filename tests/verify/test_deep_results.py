@@ -21,8 +21,9 @@ pytestmark = pytest.mark.skipif(
 
 
 #: The committed deep run (results/verify/deep, committed at 2075d44) was made before the asymptotic
-#: verdict rule (issue 24): it still judges lim e = 0 at a finite horizon. Rerunning it takes ~48
-#: min on 2 cores, which this change did not have; strict, so that the mark must go once it is.
+#: verdict rule (issue 24): it still judges lim e = 0 at a finite horizon. A rerun under the rule
+#: was stopped after 84 min with 5 of 16 claims done (docs/verify-bounds.md: the classification
+#: of tens of thousands of slow runs); strict, so that the mark must go once it is rerun.
 _DEEP_PREDATES_THE_RULE = pytest.mark.xfail(
     strict=True, reason="results/verify/deep predates the asymptotic verdict rule: rerun `maglev-ftc verify --profile deep`")
 
