@@ -59,14 +59,16 @@ def _halt(c, status, t, meas, ref, xs):
 @leaf
 def _control(c, t, meas, ref, xs, dxs, out):
     """The law's command at t (its unit's control): a law that raises, or returns a command
-    or a state rate that is not finite from finite inputs, halts the run."""
+    or a state rate that is not finite from finite inputs, halts the run. A command whose square
+    is not finite (|i| > 1.3e154 A, e.g. 1e308) counts as not finite: the force, ~i^2, cannot
+    be, and the run would end later in the integrator's step limit with the law's fault unnamed."""
     st = A.call_control(c[5][A.F_CONTROL], t, A.data_address(meas), A.data_address(ref),
                         A.data_address(c[1]), A.data_address(xs), A.data_address(dxs),
                         A.data_address(out), xs.shape[0])
     if st != 0:
         _halt(c, STATUS_LAW_ERROR, t, meas, ref, xs)
         return
-    if math.isfinite(out[0]) and math.isfinite(out[1]):
+    if math.isfinite(out[0] * out[0]) and math.isfinite(out[1] * out[1]):
         ok = True
         for j in range(xs.shape[0]):
             ok = ok and math.isfinite(dxs[j])

@@ -53,6 +53,7 @@ FAILURES = {
     "raises": "raise ValueError('the gain table has no entry here')",
     "oob": "out[100000000] = 1.0",
     "nan": "out[0] = math.nan",
+    "huge": "out[0] = 1e308",
     "prints": "print(t)",
     "slow": """acc = 0.0
 for k in range(int(lp.spin)):
@@ -103,6 +104,14 @@ def test_a_nan_command_mid_run_is_law_nonfinite_at_its_time(tmp_path):
     assert "nan" in res.law_failure
     # a batch says the same
     assert simulate_batch([_scenario(spec)])[0]["status"] == "law-nonfinite"
+
+
+def test_a_command_whose_square_overflows_is_law_nonfinite_at_its_time(tmp_path):
+    """1e308 A is finite, but no force follows from it (i^2 overflows): the run ended
+    step-limit, which verify counts as undecided, with the law's fault unnamed."""
+    res = simulate(_scenario(_law(tmp_path, "huge")))
+    assert res.status == "law-nonfinite" and 1.0 <= res.flat["t_event"] < 1.05
+    assert "1e+308" in res.law_failure
 
 
 def test_the_cli_reports_a_nan_command_mid_run_as_a_status_with_exit_0(tmp_path, capsys):
