@@ -855,6 +855,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                     stdout_failed = False
                 raise
             configure_verbosity(args)
+            output.pin_commit()  # the code this command loaded is the checkout as it is now
             if getattr(args, "command", None) in _SIMULATING and not any(a in ("-h", "--help") for a in (argv or sys.argv)):
                 _note_caches()
             code = int(args.func(args) or 0)
@@ -891,6 +892,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             else:
                 print(f"maglev-ftc: error: cannot write ({one_line(_describe(err))})", file=sys.stderr)
             return 1
+        finally:
+            output.pin_commit(False)   # main() returns: a later caller in this process pins its own
 
 
 if __name__ == "__main__":

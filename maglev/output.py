@@ -367,9 +367,24 @@ def _git_commit() -> str | None:
     return None
 
 
+#: The checkout's commit as a command found it when it started (:func:`pin_commit`), or _UNPINNED.
+_UNPINNED = object()
+_PINNED_COMMIT: Any = _UNPINNED
+
+
+def pin_commit(pin: bool = True) -> None:
+    """Record the checkout's commit now, for every later :func:`provenance` of this command (or
+    forget it, ``pin=False``). A command calls it as it starts: a long run has loaded its code
+    then, and a commit made, or a file edited, while it runs is not the code that produced it."""
+    global _PINNED_COMMIT
+    _PINNED_COMMIT = _git_commit() if pin else _UNPINNED
+
+
 def provenance(**extra: Any) -> dict[str, Any]:
-    """What produced a result: versions, commit, host, date, plus whatever the caller adds."""
-    return {"versions": versions(), "git_commit": _git_commit(), "machine": platform.machine(),
+    """What produced a result: versions, commit (as the command found it when it started, where
+    it pinned it), host, date, plus whatever the caller adds."""
+    commit = _git_commit() if _PINNED_COMMIT is _UNPINNED else _PINNED_COMMIT
+    return {"versions": versions(), "git_commit": commit, "machine": platform.machine(),
             "cpus": os.cpu_count(), "date": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
             **extra}
 

@@ -37,3 +37,18 @@ def test_a_change_to_the_code_does(checkout):
     clean = output._git_commit()
     (checkout / "code.py").write_text("x = 2\n")
     assert output._git_commit() == clean + "+dirty"
+
+
+def test_a_command_records_the_commit_it_started_at(checkout, monkeypatch):
+    """A long run loads its code when it starts: a commit made while it runs must not be named
+    as what produced it (a thorough run once named the tree at its end, 53e168e+dirty, for code
+    it had loaded at d03eeca)."""
+    calls = iter(["aaaa", "bbbb+dirty"])
+    monkeypatch.setattr(output, "_git_commit", lambda: next(calls))
+    output.pin_commit()
+    try:
+        assert output.provenance()["git_commit"] == "aaaa"
+        assert output.provenance()["git_commit"] == "aaaa"
+    finally:
+        output.pin_commit(False)
+    assert output.provenance()["git_commit"] == "bbbb+dirty"
