@@ -233,6 +233,25 @@ def test_sigterm_stops_verify_with_one_line_and_no_lock_left(tmp_path):
     assert not (out / output.LOCK_NAME).exists()
 
 
+def test_a_verify_stopped_over_an_earlier_report_marks_it_incomplete(tmp_path):
+    """A stopped verify may have written figures beside an earlier run's claims.json (the deep
+    profile stopped at 5 of 16 claims had redrawn 11 figures of results/verify/deep): the
+    directory says so in INCOMPLETE, which the next complete run removes."""
+    out = tmp_path / "verify"
+    out.mkdir()
+    (out / "claims.md").write_text("an earlier run's report\n")
+    proc = subprocess.Popen([sys.executable, "-m", "maglev.cli", "verify", "--only", "theorem1-convergence",
+                             "--out", str(out), "-q"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
+    _wait_for(out / output.LOCK_NAME, proc)
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 143, (proc.returncode, err)
+    assert "stopped (SIGTERM)" in (out / "INCOMPLETE").read_text()
+    assert not (out / output.LOCK_NAME).exists()
+
+
 def test_a_study_with_workers_in_a_deleted_cwd_is_refused_in_one_line(tmp_path):
     """loky starts its workers in the current directory: with a deleted one the pool failed with
     a bare FileNotFoundError, reported as a full disk ("free space, then finish with ...")."""

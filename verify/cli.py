@@ -299,33 +299,38 @@ def _cmd_verify(args) -> int:
     if args.samples:
         profile = replace(profile, mc={name: args.samples for name in profile.mc})
     design = ({"passive_gains": gains["settings"], "gains_label": gains["label"]} if gains is not None else {})
-    with (output.locked(out_dir, "verify"), _ClaimsBar(len(chosen)) as bar, using(args.falsifier),
-          T.overridden(LONG_FACTOR=long_factor)):
-        if deep:
-            from .deep import DeepEngine, load_average
+    try:
+        with (output.locked(out_dir, "verify"), _ClaimsBar(len(chosen)) as bar, using(args.falsifier),
+              T.overridden(LONG_FACTOR=long_factor)):
+            if deep:
+                from .deep import DeepEngine, load_average
 
-            load0 = load_average()
-            def note(text: str) -> None:
-                print(f"maglev-ftc verify: {text}", file=sys.stderr, flush=True)
+                load0 = load_average()
+                def note(text: str) -> None:
+                    print(f"maglev-ftc verify: {text}", file=sys.stderr, flush=True)
 
-            with DeepEngine(str(out_dir), resume=args.resume, n_jobs=args.jobs, scheduler=args.scheduler,
-                            root_seed=profile.root_seed, log=note) as engine:
+                with DeepEngine(str(out_dir), resume=args.resume, n_jobs=args.jobs, scheduler=args.scheduler,
+                                root_seed=profile.root_seed, log=note) as engine:
+                    rows, info = run_claims(args.only, profile, out_dir=str(out_dir), controller=args.controller,
+                                            progress=bar.start, done=bar.done, engine=engine, **design)
+                info["deep"] = {**engine.info(), "load_average_at_start": load0, "load_average_at_end": load_average()}
+            else:
                 rows, info = run_claims(args.only, profile, out_dir=str(out_dir), controller=args.controller,
-                                        progress=bar.start, done=bar.done, engine=engine, **design)
-            info["deep"] = {**engine.info(), "load_average_at_start": load0, "load_average_at_end": load_average()}
-        else:
-            rows, info = run_claims(args.only, profile, out_dir=str(out_dir), controller=args.controller,
-                                    progress=bar.start, done=bar.done, **design)
-        info["falsifier"] = args.falsifier
-        if gains is not None:
-            info["gains"] = {k: v for k, v in gains.items() if k != "label"}
-        doc = document(rows, info)
-        doc["partial"] = partial is not None
-        doc["selection"] = partial
-        write(doc, out_dir)
-        page.write(doc, out_dir)  # index.html: the same document, for a reader (verify/html.py)
-        for path in output.remove_stale(out_dir, _figure_names(), _written_figures(doc)):
-            progress.say(f"verify: removed {path} (a figure this run did not produce)")
+                                        progress=bar.start, done=bar.done, **design)
+            info["falsifier"] = args.falsifier
+            if gains is not None:
+                info["gains"] = {k: v for k, v in gains.items() if k != "label"}
+            doc = document(rows, info)
+            doc["partial"] = partial is not None
+            doc["selection"] = partial
+            write(doc, out_dir)
+            page.write(doc, out_dir)  # index.html: the same document, for a reader (verify/html.py)
+            for path in output.remove_stale(out_dir, _figure_names(), _written_figures(doc)):
+                progress.say(f"verify: removed {path} (a figure this run did not produce)")
+    except KeyboardInterrupt as err:   # SIGINT, or SIGTERM as maglev.errors.Interrupted
+        _mark_incomplete(output, out_dir, getattr(err, "signal_name", "SIGINT"), deep)
+        raise
+    (out_dir / INCOMPLETE).unlink(missing_ok=True)
     failing = [c["id"] for c in doc["claims"] if c["verdict"] in fail_on]
     code = 0
     if failing:
@@ -345,6 +350,29 @@ def _cmd_verify(args) -> int:
     print(f"\n{info['simulations']} simulations in {info['seconds']:g} s (profile {info['profile']}, falsifier "
           f"{args.falsifier}); wrote {out_dir}/claims.md, claims.json and index.html" + (" (a partial report)" if partial else ""))
     return code
+
+
+
+#: The file that marks a verify output directory whose last run was stopped (removed by the next
+#: run that completes); as a study's (studies.study.INCOMPLETE).
+INCOMPLETE = "INCOMPLETE"
+
+
+def _mark_incomplete(output, out_dir, why: str, deep: bool) -> None:
+    """A stopped run may have written counterexample and failure figures beside the claims.md,
+    claims.json and index.html of an earlier complete run, or of none: say so in the directory,
+    unless the run left nothing in it (a directory it created is then removed, as before).
+    ``output`` is maglev.output (imported on use by the command, for its start-up)."""
+    try:
+        if not any(p.name != output.LOCK_NAME for p in out_dir.iterdir()):
+            return
+        again = " (--resume keeps the deep profile's finished chunks)" if deep else ""
+        output.atomic_write_text(out_dir / INCOMPLETE, (
+            f"This directory's last verify run was stopped ({why}) before it wrote its report: figures here may "
+            f"be from that run, while claims.md, claims.json and index.html (if any) are from an earlier complete "
+            f"one. Run the same command again to complete it{again}.\n"))
+    except OSError:
+        pass   # a full disk, a removed directory: the stop line still says what happened
 
 
 def _compare(args) -> int:
