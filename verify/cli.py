@@ -51,7 +51,7 @@ def register(subparsers) -> None:
                     "says so in its report and never replaces a complete report.\n\n"
                     "exit codes: 0 the report was written (whatever the verdicts, unless --fail-on lists one); 1 a\n"
                     "claim's verdict is one of --fail-on; 2 bad input (one line on stderr); 130 interrupted.",
-        epilog=("examples:\n  maglev-ftc verify\n  maglev-ftc verify --only exp1-liftoff global-stability\n"
+        epilog=("examples:\n  maglev-ftc verify\n"
                 "  maglev-ftc verify --controller mypkg.laws:MINE --fail-on falsified   # a CI gate\n"
                 "  maglev-ftc verify --gains g.json --only superior-to-passive   # g.json: maglev-ftc lmi --out g.json"))
     p.add_argument("--profile", choices=("quick", "thorough", "deep"), default="quick",
@@ -324,7 +324,8 @@ def _cmd_verify(args) -> int:
             doc["partial"] = partial is not None
             doc["selection"] = partial
             write(doc, out_dir)
-            page.write(doc, out_dir)  # index.html: the same document, for a reader (verify/html.py)
+            # index.html from the JSON just written (provenance included), as `python3 -m verify.html` makes it
+            page.write(json.loads((out_dir / "claims.json").read_text()), out_dir)
             for path in output.remove_stale(out_dir, _figure_names(), _written_figures(doc)):
                 progress.say(f"verify: removed {path} (a figure this run did not produce)")
     except KeyboardInterrupt as err:   # SIGINT, or SIGTERM as maglev.errors.Interrupted

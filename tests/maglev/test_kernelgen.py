@@ -94,7 +94,10 @@ def test_a_downstream_law_package_edited_compiles_its_unit_alone(tmp_path):
     env = {**os.environ, "MAGLEV_FTC_CACHE_DIR": str(K.cache_root())}
 
     def built():
-        return {m.name for m in kernels.glob("*.built")}
+        """The cache's built modules, but other laws' units: with -n 2 on a cold cache, another
+        test's law may compile beside this one (a unit 'maglev_law_ism_...' did)."""
+        return {m.name for m in kernels.glob("*.built")
+                if not m.name.startswith("maglev_law_") or m.name.startswith("maglev_law_downstreampd_")}
 
     import uuid
 
