@@ -94,10 +94,14 @@ def test_a_downstream_law_package_edited_compiles_its_unit_alone(tmp_path):
     env = {**os.environ, "MAGLEV_FTC_CACHE_DIR": str(K.cache_root())}
 
     def built():
-        """The cache's built modules, but other laws' units: with -n 2 on a cold cache, another
-        test's law may compile beside this one (a unit 'maglev_law_ism_...' did)."""
-        return {m.name for m in kernels.glob("*.built")
-                if not m.name.startswith("maglev_law_") or m.name.startswith("maglev_law_downstreampd_")}
+        """The cache's built modules, but what other tests may compile beside this one with -n 2
+        on a cold cache: other laws' units (a 'maglev_law_ism_...' did) and the core's entries
+        other than its run, compiled on first use by whoever needs them (a '....next_breakpoint'
+        did); the core's run and this law's and the plant's units stay counted."""
+        def theirs(name: str) -> bool:
+            return ((name.startswith("maglev_law_") and not name.startswith("maglev_law_downstreampd_"))
+                    or (name.startswith("maglev_core_") and not name.endswith(".run.built")))
+        return {m.name for m in kernels.glob("*.built") if not theirs(m.name)}
 
     import uuid
 
