@@ -220,8 +220,9 @@ def test_sigterm_stops_a_study_like_ctrl_c_and_says_what_it_kept(tmp_path):
                 and "zombie" not in Path(f"/proc/{w}/status").read_text()], "workers outlived the study"
 
 
-def test_sigterm_stops_verify_with_one_line_and_no_lock_left(tmp_path):
-    out = tmp_path / "verify"
+def _sigterm_verify(out: Path) -> tuple[int, str]:
+    """A quick one-claim verify into ``out``, stopped by SIGTERM a second after it took its lock:
+    (exit code, stderr)."""
     proc = subprocess.Popen([sys.executable, "-m", "maglev.cli", "verify", "--only", "theorem1-convergence",
                              "--out", str(out), "-q"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
@@ -229,7 +230,13 @@ def test_sigterm_stops_verify_with_one_line_and_no_lock_left(tmp_path):
     time.sleep(1.0)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 143 and _one_line(err) and "SIGTERM" in err, (proc.returncode, err)
+    return proc.returncode, err
+
+
+def test_sigterm_stops_verify_with_one_line_and_no_lock_left(tmp_path):
+    out = tmp_path / "verify"
+    code, err = _sigterm_verify(out)
+    assert code == 143 and _one_line(err) and "SIGTERM" in err, (code, err)
     assert not (out / output.LOCK_NAME).exists()
 
 
@@ -240,14 +247,8 @@ def test_a_verify_stopped_over_an_earlier_report_marks_it_incomplete(tmp_path):
     out = tmp_path / "verify"
     out.mkdir()
     (out / "claims.md").write_text("an earlier run's report\n")
-    proc = subprocess.Popen([sys.executable, "-m", "maglev.cli", "verify", "--only", "theorem1-convergence",
-                             "--out", str(out), "-q"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
-    _wait_for(out / output.LOCK_NAME, proc)
-    time.sleep(1.0)
-    proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 143, (proc.returncode, err)
+    code, err = _sigterm_verify(out)
+    assert code == 143, (code, err)
     assert "stopped (SIGTERM)" in (out / "INCOMPLETE").read_text()
     assert not (out / output.LOCK_NAME).exists()
 
