@@ -114,10 +114,47 @@ def _watch_parent(parent: int) -> None:
     threading.Thread(target=watch, name="maglev-ftc-parent-watch", daemon=True).start()
 
 
+def _deaf_to_sigint(fork_exec: Callable) -> Callable:
+    """loky's process launcher, wrapped so that every worker starts with SIGINT blocked.
+
+    Ctrl-C reaches the whole process group. A worker still importing its modules when it comes
+    printed a KeyboardInterrupt traceback of fifty lines before :func:`_in_worker` could make it
+    deaf. A blocked signal mask is inherited through fork and kept through exec, and Python never
+    unblocks SIGINT, so a worker started this way cannot receive it at all. The parent blocks it
+    only for the fork itself (on the thread that forks, the main one or loky's manager): a Ctrl-C
+    in that window is held pending and delivered to the parent when the mask is restored, not lost.
+    The parent, which handles SIGINT, ends the pool."""
+    if getattr(fork_exec, "_maglev_deaf", False):
+        return fork_exec
+
+    def launch(*args, **kwargs):
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        try:
+            return fork_exec(*args, **kwargs)
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+    launch._maglev_deaf = True
+    return launch
+
+
+def _deafen_loky() -> None:
+    """Install :func:`_deaf_to_sigint` on loky's launcher (idempotent). loky's POSIX Popen
+    imports ``fork_exec`` from its module at each launch, so the module attribute is what it calls;
+    with another loky layout nothing is patched and the workers keep the guard of _in_worker."""
+    try:
+        from joblib.externals.loky.backend import fork_exec as fe
+    except ImportError:  # pragma: no cover - a loky without the module (not the pinned one)
+        return
+    if hasattr(fe, "fork_exec"):
+        fe.fork_exec = _deaf_to_sigint(fe.fork_exec)
+
+
 def _in_worker(func: Callable, parent: int, *args):
-    """A task as a loky worker runs it: watching its parent first, and deaf to SIGINT: Ctrl-C
-    reaches the whole process group, and the parent, which handles it, ends the pool (each worker
-    printed its own KeyboardInterrupt traceback)."""
+    """A task as a loky worker runs it: watching its parent first, and deaf to SIGINT (the
+    workers start with it blocked, :func:`_deaf_to_sigint`; ignoring it too keeps them deaf under a
+    launcher that was not wrapped): Ctrl-C reaches the whole process group, and the parent, which
+    handles it, ends the pool."""
     _watch_parent(parent)
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -191,6 +228,7 @@ def map_chunks(func: Callable, tasks: Sequence[tuple], n_jobs: int | None = None
 
     if backend in (None, "loky"):
         check_cwd_for_workers(min(jobs, len(tasks)), backend)
+        _deafen_loky()
         par = joblib.Parallel(n_jobs=min(jobs, len(tasks)), backend="loky", return_as="generator")
         parent = os.getpid()
         yield from enumerate(par(joblib.delayed(_in_worker)(func, parent, *task) for task in tasks))

@@ -16,6 +16,7 @@ import signal
 import subprocess
 import sys
 import textwrap
+import threading
 import time
 from pathlib import Path
 
@@ -321,6 +322,54 @@ def test_a_study_worker_leaves_ctrl_c_to_its_parent():
         signal.signal(signal.SIGINT, signal.default_int_handler)
         seen = runner._in_worker(lambda: signal.getsignal(signal.SIGINT), os.getppid())
         assert seen == signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, before)
+
+
+def _blocked_signals() -> set:
+    """Worker task: the signals the calling thread has blocked."""
+    return set(signal.pthread_sigmask(signal.SIG_BLOCK, []))
+
+
+def test_a_study_worker_is_deaf_to_ctrl_c_from_its_start():
+    """A worker still importing its modules when Ctrl-C came printed fifty lines of
+    KeyboardInterrupt traceback (the hostile campaign's one traceback, a 2-job study interrupted at
+    2.2 s): its guard in _in_worker had not run yet. The workers now start with SIGINT blocked."""
+    from joblib.externals.loky import reusable_executor
+    from studies import runner
+
+    if reusable_executor._executor is not None:  # workers started by an earlier test: start afresh
+        reusable_executor._executor.shutdown(wait=True, kill_workers=True)
+    masks = [m for _, m in runner.map_chunks(_blocked_signals, [()] * 4, n_jobs=2)]
+    assert masks and all(signal.SIGINT in m for m in masks)
+    assert signal.SIGINT not in _blocked_signals()   # the parent, which handles it, is not deaf
+
+
+def test_the_deaf_launcher_blocks_sigint_only_for_the_fork_and_loses_none():
+    """The parent blocks SIGINT only around the launch, on the launching thread; one sent to that
+    thread meanwhile is held pending and delivered once the mask is restored (a KeyboardInterrupt
+    in the parent, not lost). Sent to the process, another thread takes it, as it always could."""
+    from studies import runner
+
+    seen = []
+
+    def fork_exec(*args):
+        seen.append(signal.SIGINT in _blocked_signals())
+        signal.pthread_kill(threading.main_thread().ident, signal.SIGINT)   # Ctrl-C during the fork
+        time.sleep(0.05)
+        seen.append("still running")          # held pending: not raised inside the launch
+        return 12345
+
+    before = signal.getsignal(signal.SIGINT)
+    try:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        launch = runner._deaf_to_sigint(fork_exec)
+        assert runner._deaf_to_sigint(launch) is launch   # wrapping twice is once
+        with pytest.raises(KeyboardInterrupt):
+            launch("python")
+            time.sleep(1)   # delivered at the restore, before this
+        assert seen == [True, "still running"]
+        assert signal.SIGINT not in _blocked_signals()
     finally:
         signal.signal(signal.SIGINT, before)
 
