@@ -15,9 +15,13 @@ version is 0: a new minor version, announced in CHANGELOG.md). Every other modul
 may change in any release. ``tests/testing/public_api.txt`` is the committed list a test checks.
 """
 
-from .errors import ParameterError, UsageError
-from .params import Scenario, settable_parameters
-from .simulate import SimulationResult, fastest_rate, holding_current_a, pack, simulate, simulate_batch
+from . import _startup
+
+_startup.guard()  # first: a signal while the command imports is one line (maglev/_startup.py)
+
+from .errors import ParameterError, UsageError  # noqa: E402
+from .params import Scenario, settable_parameters  # noqa: E402
+from .simulate import SimulationResult, fastest_rate, holding_current_a, pack, simulate, simulate_batch  # noqa: E402
 
 __all__ = ["ParameterError", "UsageError", "Scenario", "settable_parameters", "SimulationResult",
            "simulate", "simulate_batch", "pack", "fastest_rate", "holding_current_a"]

@@ -19,7 +19,7 @@ import sys
 from pathlib import Path
 from typing import Any, Sequence
 
-from . import lawfiles
+from . import _startup, lawfiles
 from .errors import Interrupted, OutputError, ParameterError, UsageError
 from .kernelgen import cache_root
 from .output import unwritable
@@ -761,10 +761,16 @@ class _Terminate:
                 self.stopping = True
                 raise Interrupted(signal.Signals(signum).name)
 
-            self._old[signal.SIGTERM] = signal.signal(signal.SIGTERM, stop)
+            # the start-up guard's handlers (maglev/_startup.py) are replaced by these in one step
+            # each; the handlers to put back are those the guard found
+            before = _startup.take_over()
+            self._old[signal.SIGTERM] = before.get(signal.SIGTERM, signal.getsignal(signal.SIGTERM))
+            signal.signal(signal.SIGTERM, stop)
             # SIGINT the same way, unless it is ignored (a background job's, which must stay so)
-            if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
-                self._old[signal.SIGINT] = signal.signal(signal.SIGINT, stop)
+            sigint = before.get(signal.SIGINT, signal.getsignal(signal.SIGINT))
+            if sigint is signal.default_int_handler:
+                self._old[signal.SIGINT] = sigint
+                signal.signal(signal.SIGINT, stop)
         return self
 
     def __exit__(self, *exc):

@@ -374,6 +374,72 @@ def test_the_deaf_launcher_blocks_sigint_only_for_the_fork_and_loses_none():
         signal.signal(signal.SIGINT, before)
 
 
+_AS_CLI = "import sys; sys.orig_argv = [sys.executable, '-m', 'maglev.cli', 'simulate']\n"
+
+
+def _signal_during_import(sig: int, as_cli: bool) -> subprocess.CompletedProcess:
+    """A process that imports maglev (started as the command or not) and gets ``sig`` right after,
+    before any main could run: the moment the campaign's 0.3-s signals hit."""
+    code = (_AS_CLI if as_cli else "") + textwrap.dedent(f"""
+        import os, signal, time
+        signal.signal(signal.SIGINT, signal.default_int_handler)   # as an interactive start has it
+        import maglev
+        os.kill(os.getpid(), {int(sig)})
+        time.sleep(10)
+        print("not stopped")
+    """)
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_signal_while_the_command_imports_is_one_line(sig, code):
+    """SIGINT in the first second of ``maglev-ftc`` (the imports, before main) was Python's own
+    KeyboardInterrupt traceback: the campaign's two known limits. The start-up guard makes it
+    one line and exit 130 (143 for SIGTERM)."""
+    r = _signal_during_import(sig, as_cli=True)
+    assert r.returncode == code, r.stderr
+    assert r.stderr.strip() == f"maglev-ftc: interrupted ({signal.Signals(sig).name}) while starting; nothing was written"
+    assert "not stopped" not in r.stdout
+
+
+def test_importing_maglev_as_a_library_leaves_the_signal_handlers_alone():
+    r = _signal_during_import(signal.SIGINT, as_cli=False)
+    assert "KeyboardInterrupt" in r.stderr and "maglev-ftc" not in r.stderr
+
+
+def test_main_takes_over_the_start_up_guard_and_puts_the_original_handlers_back():
+    code = _AS_CLI + textwrap.dedent("""
+        import signal
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        import maglev
+        from maglev import _startup
+        from maglev.cli import _Terminate
+        assert signal.getsignal(signal.SIGINT) is _startup._stop
+        with _Terminate() as t:
+            assert signal.getsignal(signal.SIGINT) not in (_startup._stop, signal.default_int_handler)
+            assert signal.getsignal(signal.SIGTERM) is not _startup._stop
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+        print("ok")
+    """)
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.stdout.strip() == "ok", r.stderr
+
+
+@pytest.mark.parametrize("argv, cli", [
+    (["/venv/bin/python3", "/venv/bin/maglev-ftc", "verify"], True),
+    (["python3", "-m", "maglev.cli", "simulate"], True),
+    (["python3", "-X", "importtime", "-m", "maglev.cli"], True),
+    (["python3", "-m", "pytest", "tests"], False),
+    (["python3", "my_script.py", "maglev-ftc"], False),
+    (["python3", "-c", "import maglev"], False),
+])
+def test_only_the_command_gets_the_start_up_guard(argv, cli):
+    from maglev import _startup
+
+    assert _startup.started_as_cli(argv) is cli
+
+
 def test_a_signal_inside_an_extensions_import_is_an_interruption(monkeypatch, capsys):
     """SIGTERM while scipy initialised a C extension came out as 'ImportError: initialization
     failed' (the Interrupted as its context): a traceback with exit 1, not the stop's one line."""

@@ -584,7 +584,8 @@ LAW_AT_RUN = {
     "NaN in out[1]": ("out[1] = math.nan", ("law-nonfinite",)),
     "+inf command": ("out[0] = math.inf", ("law-nonfinite",)),
     "-inf command": ("out[0] = -math.inf", ("law-nonfinite",)),
-    "1e308 command": ("out[0] = 1e308", ("law-nonfinite", "diverged", "ok", "drop")),  # known: step-limit
+    # F ~ i^2 overflows: the core names a command whose square is not finite (maglev/field.py)
+    "1e308 command": ("out[0] = 1e308", ("law-nonfinite",)),
     # a negative current is no current (attraction only): the law's -1e308 is its 0 A
     "-1e308 command": ("out[0] = -1e308", ("law-nonfinite", "diverged", "no-liftoff", "drop")),
     "a NaN from 0/0 (numpy error model)": ("out[0] = (t - t) / (t - t)", ("law-nonfinite",)),
@@ -639,9 +640,7 @@ def law_cases(w: Path) -> list[Case]:
         f.write_text(law_source(f"run{i}", "", failure, t_fail=t_fail))
         extra = f" --set solver.max_wall_s=0.3 --set run{i}.spin=3e7" if "slow" in name else ""
         cases.append(Case("law", f"at run time: {name}", f"{SIM} --controller {f}:LAW{extra} --json", codes=(0,),
-                          status=statuses, timeout=180, check=_json_stdout_check if "prints" in name else None,
-                          known="the force overflows and the run ends step-limit; naming it law-nonfinite needs "
-                                "the core's vector field (maglev/field.py)" if name == "1e308 command" else ""))
+                          status=statuses, timeout=180, check=_json_stdout_check if "prints" in name else None))
     for i, (name, (failure, imports)) in enumerate(LAW_AT_RUN_COMPILE.items()):
         f = d / f"cmp{i}.py"
         f.write_text(law_source(f"cmp{i}", "", failure, imports=imports))
@@ -857,25 +856,23 @@ def signal_cases(w: Path) -> list[Case]:
     cases = []
     for sig, code in ((signal.SIGTERM, 143), (signal.SIGINT, 130)):
         sn = sig.name
+        # 0.3 s lands in the imports, before main runs: the start-up guard's one line (maglev/_startup.py)
         for delay in (0.3, 1.0, 1.6, 2.5):
-            early = "a signal in the first fraction of a second, before the CLI's main runs, is Python's own " \
-                    "(KeyboardInterrupt during the imports)" if delay < 0.5 else ""
             out = d / f"study-{sn}-{delay}"
             cases.append(Case("signal", f"{sn} to study --samples 8 after {delay} s",
                               f"exec {CLI} study {small} --samples 8 --out {out} -q", codes=(0, code, -sig),
-                              stop=(sig, delay), timeout=120, known=early,
+                              stop=(sig, delay), timeout=120,
                               check=_then(_study_stop_check(out, code), _dead_check(out, sig))))
             out = d / f"verify-{sn}-{delay}"
             cases.append(Case("signal", f"{sn} to verify --only exp1-liftoff after {delay * 2} s",
                               f"exec {CLI} verify --only exp1-liftoff --out {out} -q", codes=(0, code, -sig),
-                              stop=(sig, delay * 2), timeout=120, known=early if delay * 2 < 0.5 else "",
+                              stop=(sig, delay * 2), timeout=120,
                               check=_then(_verify_stop_check(out, code), _dead_check(out, sig))))
         for delay in (0.3, 1.5):
             out = d / f"sim-{sn}-{delay}"
             cases.append(Case("signal", f"{sn} to simulate --out after {delay} s",
                               f"exec {CLI} simulate --t-end 3000 --set solver.max_wall_s=60 --out {out}",
                               codes=(code, -sig), stop=(sig, delay), timeout=120,
-                              known="a signal before the CLI's main runs is Python's own" if delay < 0.5 else "",
                               check=_then(_lock_check(out),
                                                                                               _dead_check(out, sig))))
         out = d / f"big-{sn}"
