@@ -284,9 +284,12 @@ MAX_ROWS = 40_000
 
 
 def last_event_time(sc: Scenario) -> float:
-    """When the scenario's last scheduled change ends: command (and lift-off), fault onsets, ramps."""
+    """When the scenario's last scheduled change ends: command (and lift-off), fault onsets, ramps,
+    the load step."""
     ref = sc.reference
     t = ref.t_command + (0.0 if ref.kind == "step" else ref.liftoff_duration)
+    if sc.plant.load_step != 0.0:
+        t = max(t, sc.plant.load_step_time)
     for f in (sc.fault_left, sc.fault_right):
         if f.kind == "none":
             continue

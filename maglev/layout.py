@@ -43,6 +43,9 @@ PARAM_DTYPE = np.dtype([
     ("m1", _f8), ("m2", _f8), ("load", _f8), ("ks", _f8), ("kap1", _f8), ("kap2", _f8),
     ("g", _f8), ("rest_gap", _f8),
     ("g_eq1", _f8), ("g_eq2", _f8), ("ks_half1", _f8), ("ks_half2", _f8), ("inv_m1", _f8), ("inv_m2", _f8),
+    # load step (plant.load_step): the carriage heavier by dload from t_load on (t_load = inf: none);
+    # dg_eq the matching change of g_eq
+    ("dload", _f8), ("t_load", _f8), ("dg_eq1", _f8), ("dg_eq2", _f8),
     # initial state
     ("z01", _f8), ("z02", _f8), ("v01", _f8), ("v02", _f8), ("xs0", _f8, (2 * NLAW_STATES_MAX,)),
     # reference

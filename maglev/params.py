@@ -58,6 +58,13 @@ class Plant(Section):
     g: float = _p(paper.PLANT["g"], "m/s^2", "Gravitational acceleration (paper).", ("range", 0.1, 100.0))
     rest_gap: float = _p(paper.INITIAL_GAP_M, "m", "Gap at which the magnet rests on its landing skids; the paper's initial gap "
                          "(values far beyond a few cm are not a rig: verify uses 1 m to take the skids out of reach).", ("range", 1e-3, 1.0))
+    load_step: float = _p(
+        0.0, "kg", "A load step: payload added to the carriage at load_step_time (passengers boarding; negative: "
+        "unloading; 0: none), carried by both magnets as load_mass is. The law is not told: its model keeps "
+        "nominal.load_mass (a disturbance Theorem 1 does not cover; the paper has none).", ("range", -1e6, 1e6))
+    load_step_time: float = _p(
+        8.0, "s", "Time of the load step (assumed: after the paper's lift-off at 2 s and its fault at 5 s, inside "
+        "its 10-s horizon).", ("range", 0.0, 1e5))
 
 
 @dataclass(frozen=True)
@@ -484,6 +491,15 @@ class Scenario:
             raise ParameterError("track.wavelength_min", f"must be < track.wavelength_max = {self.track.wavelength_max:g} m")
         if self.full.hover_mass >= self.plant.load_mass:
             raise ParameterError("full.hover_mass", f"must be < plant.load_mass = {self.plant.load_mass:g} kg")
+        pl = self.plant
+        if pl.load_step != 0.0:
+            if not pl.load_mass + pl.load_step > self.full.hover_mass:
+                raise ParameterError("plant.load_step", f"must leave a carriage: plant.load_mass + load_step > "
+                                     f"full.hover_mass = {self.full.hover_mass:g} kg, so load_step > "
+                                     f"{self.full.hover_mass - pl.load_mass:g} kg, got {pl.load_step:g}")
+            if pl.load_step_time >= so.t_end:
+                raise ParameterError("plant.load_step_time", f"must be inside the horizon [0, {so.t_end:g}) s, got "
+                                     f"{pl.load_step_time:g}")
         if so.t_end / so.observe_dt > MAX_OBSERVATIONS:
             # the observer's points between two steps are not steps: the step budget does not
             # bound them, and one long step at rest may hold all of them

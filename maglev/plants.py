@@ -9,6 +9,7 @@
   conditionally frozen integrator. States (z1, v1, z2, v2, H, dH/dt, i1, i2, q1, q2).
 
 Forces F_j = varpi_j kappa_j (i_j / delta_j)^2 (eqs 2, 18); gaps delta_j = z_j - z_gj (eq 1).
+A load step (``plant.load_step``, not in the paper) adds its mass to the carriage from its time on.
 Below the magnets' landing skids (gap >= rest_gap) a magnet cannot hang lower: the skid carries
 any net downward force while it rests there.
 
@@ -50,8 +51,13 @@ def design_deriv(p, t, y, act, zg, dy, aux):
     r2 = ia2 / gap2
     F1 = act[2] * p.kap1 * r1 * r1
     F2 = act[3] * p.kap2 * r2 * r2
-    a1 = p.g_eq1 - F1 * p.inv_m1 + p.ks_half1 * (y[2] - y[0])
-    a2 = p.g_eq2 - F2 * p.inv_m2 + p.ks_half2 * (y[0] - y[2])
+    g1 = p.g_eq1
+    g2 = p.g_eq2
+    if t >= p.t_load:   # the load step: the carriage's share of weight on each magnet grows
+        g1 += p.dg_eq1
+        g2 += p.dg_eq2
+    a1 = g1 - F1 * p.inv_m1 + p.ks_half1 * (y[2] - y[0])
+    a2 = g2 - F2 * p.inv_m2 + p.ks_half2 * (y[0] - y[2])
     dy[0], dy[1] = _skid(p, gap1, y[1], a1)
     dy[2], dy[3] = _skid(p, gap2, y[3], a2)
     aux[0] = ia1
@@ -88,7 +94,8 @@ def full_deriv(p, t, y, act, zg, dy, aux):
     dy[0], dy[1] = _skid(p, gap1, y[1], a1)
     dy[2], dy[3] = _skid(p, gap2, y[3], a2)
     dy[4] = y[5]
-    dy[5] = p.g * p.load / p.mh - (fs1 + fs2) / p.mh
+    load = p.load + p.dload if t >= p.t_load else p.load   # the load step, on the hover frame
+    dy[5] = p.g * load / p.mh - (fs1 + fs2) / p.mh
     aux[0] = ia1
     aux[1] = ia2
     aux[2] = F1
@@ -127,7 +134,8 @@ def full_deriv(p, t, y, act, zg, dy, aux):
 def full_initialize(p, y, i1, i2):
     """The hover frame at static equilibrium (eq 10), the coils carrying the first commands and
     the PI integrators at the matching steady state."""
-    y[4] = 0.5 * (y[0] + y[2]) + p.load * p.g / (2.0 * p.ks)
+    load = p.load + p.dload if p.t_load <= 0.0 else p.load   # a load step at t = 0 is there from the start
+    y[4] = 0.5 * (y[0] + y[2]) + load * p.g / (2.0 * p.ks)
     y[5] = 0.0
     y[6] = max(i1, 0.0)
     y[7] = max(i2, 0.0)

@@ -225,7 +225,7 @@ TRACK_SCAN_PER_PERIOD = 16.0
 @leaf
 def next_breakpoint(p, t):
     """The first time after t at which the closed loop's right-hand side jumps or kinks, or
-    t_end: command start and end, fault onsets, ramp ends, intermittent windows, sample
+    t_end: command start and end, fault onsets, ramp ends, intermittent windows, the load step, sample
     instants (which are also the delay releases), the start of the track and of its blend, the
     track joints under each magnet, and on a rough track the event scan of the gap
     (TRACK_SCAN_PER_PERIOD per period of its shortest harmonic)."""
@@ -235,6 +235,7 @@ def next_breakpoint(p, t):
         best = _later(best, p.t_cmd + p.t_lift, t)
     best = _next_fault(best, p.fk1, p.ft1, p.fdur1, p.fper1, p.fduty1, t)
     best = _next_fault(best, p.fk2, p.ft2, p.fdur2, p.fper2, p.fduty2, t)
+    best = _later(best, p.t_load, t)   # inf without a load step
     if p.ts > 0.0:
         best = _next_periodic(best, 0.0, p.ts, t)
     if p.track_on == 1:

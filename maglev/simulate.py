@@ -179,6 +179,9 @@ def _core_values(sc: Scenario, law: registry.Law, plant: registry.PlantModel) ->
         v[f"g_eq{j}"] = pl.g * (1.0 + pl.load_mass / (2.0 * m))
         v[f"ks_half{j}"] = pl.ks / (2.0 * m)
         v[f"inv_m{j}"] = 1.0 / m
+        v[f"dg_eq{j}"] = pl.g * pl.load_step / (2.0 * m)
+    v["dload"] = pl.load_step
+    v["t_load"] = pl.load_step_time if pl.load_step != 0.0 else math.inf
     g1, g2 = sc.initial_gaps
     v["z01"], v["z02"] = g1, g2
     v["v01"], v["v02"] = sc.initial.velocity1, sc.initial.velocity2

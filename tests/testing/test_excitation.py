@@ -66,8 +66,21 @@ def test_track_and_joint_are_on_request_and_regulate_the_gap():
     sc = sp.scenario(u)
     assert sc.track.roughness == pytest.approx(3.39e-6) and sc.track.joint_height == -0.001
     assert sc.model.target == "gap"
-    with pytest.raises(ValueError, match="excite: unknown excitation 'load'"):
-        excited(SPACES["paper-gains"], ("load",))
+    with pytest.raises(ValueError, match="excite: unknown excitation 'payload'"):
+        excited(SPACES["paper-gains"], ("payload",))
+
+
+def test_a_load_step_is_on_request_after_the_last_scheduled_change():
+    base = SPACES["paper-gains"]
+    sp = excited(base, ("load",))
+    assert sp.scenario(sp.nominal_u()) == base.scenario(base.nominal_u())   # no step at the paper's values
+    u = sp.nominal_u()
+    u[-2], u[-1] = 1.0, 1.0
+    sc = sp.scenario(u)
+    assert sc.plant.load_step == pytest.approx(0.2 * sc.plant.load_mass)
+    fault_end = max(f.time for f in (sc.fault_left, sc.fault_right) if f.kind != "none")
+    assert fault_end < sc.plant.load_step_time < sc.solver.t_end
+    assert sc.nominal_value("load_mass") == sc.plant.load_mass   # the law's model: the carriage before the step
 
 
 def test_the_global_space_keeps_its_own_initial_state():

@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from typing import Any, Iterable, Mapping
 
+from maglev.asymptotic import last_event_time
 from maglev.errors import ParameterError
 from maglev.experiments import experiment
 from maglev.params import Scenario, settable_parameters
@@ -124,15 +125,19 @@ def _resolve(space_or_name: Space | str) -> Space:
 #:   3.39e-6 m rad), the law regulating the gap (model.target = gap). Theorem 1 has no track: the
 #:   paper's law keeps a residual error of about 0.6 mm there, so with ``track`` a convergence test
 #:   fails for it too; use it with assert_no_contact / assert_current_bounded.
-#: * ``joint``: a guideway joint step of up to +-1 mm every girder (track.joint_height): the step
-#:   disturbance the core has (it has no load step: the carriage mass is constant in eq 12).
-#:   Like ``track``, outside Theorem 1.
+#: * ``joint``: a guideway joint step of up to +-1 mm every girder (track.joint_height), the law
+#:   regulating the gap. Like ``track``, outside Theorem 1.
+#: * ``load``: a load step (plant.load_step) of up to +-20 % of the carriage M_h + M_c (passengers
+#:   boarding or leaving), at a time drawn in the middle of what is left of the horizon after the
+#:   space's last scheduled change (the command, the fault). The law is not told (its model keeps
+#:   nominal.load_mass): outside Theorem 1, which assumes the plant known.
 EXCITATIONS: dict[str, tuple[Dim, ...]] = {
     "initial": (Dim("excite.gap_offset1", 0.0, 0.003, nominal=0.0), Dim("excite.gap_offset2", 0.0, 0.003, nominal=0.0),
                 Dim("excite.velocity1", -0.05, 0.05, nominal=0.0), Dim("excite.velocity2", -0.05, 0.05, nominal=0.0)),
     "noise": (Dim("excite.noise_std", 0.0, 1e-5, nominal=0.0),),
     "track": (Dim("excite.roughness", 0.0, 3.39e-6, nominal=0.0),),
     "joint": (Dim("excite.joint_height", -0.001, 0.001, nominal=0.0),),
+    "load": (Dim("excite.load_fraction", -0.2, 0.2, nominal=0.0), Dim("excite.load_at", 0.25, 0.75, nominal=0.5)),
 }
 #: The excitations ``scenarios()`` adds unless told otherwise: those Theorem 1 still covers.
 DEFAULT_EXCITE = ("initial", "noise")
@@ -162,6 +167,10 @@ def _excitation_updates(sc: Scenario, pt: dict[str, Any]) -> dict[str, Any]:
     if pt.get("excite.joint_height", 0.0) != 0.0:
         upd["track.joint_height"] = pt["excite.joint_height"]
         upd["model.target"] = "gap"
+    if pt.get("excite.load_fraction", 0.0) != 0.0:
+        t0 = last_event_time(sc)
+        upd["plant.load_step"] = pt["excite.load_fraction"] * sc.plant.load_mass
+        upd["plant.load_step_time"] = t0 + pt["excite.load_at"] * (sc.solver.t_end - t0)
     return upd
 
 
