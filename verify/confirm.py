@@ -359,57 +359,171 @@ def public(conf: dict[str, Any]) -> dict[str, Any]:
     return {k: v for k, v in conf.items() if not k.startswith("_")}
 
 
-def plot(conf: dict[str, Any], path, title: str) -> None:
-    """Gap (kernel and oracle), coil current, zeta_hat and V of a counterexample."""
+#: A counterexample figure draws at least this many recorded points over its run: a run that ends
+#: in contact after 17 ms had 18 rows at the default 1-ms record, a polyline of a current peak.
+#: Fewer, and the figure's kernel and oracle curves are recomputed on a finer grid (for the figure
+#: only: the reported comparison is the one made at the recorded times).
+FIGURE_MIN_ROWS = 400
+#: ... recomputed with this many rows over the run.
+FIGURE_ROWS = 2000
+#: A not-converged counterexample gets a second column: the last ZOOM_FRACTION of its horizon (at
+#: least ZOOM_MIN_S), where its residual is; over 80 s, a 0.33-s residual period is a solid band.
+ZOOM_FRACTION = 0.025
+ZOOM_MIN_S = 1.0
+
+
+#: ... but never more rows than this over a whole run (23 signals: 70 MB)
+FIGURE_MAX_ROWS = 400_000
+
+
+def _figure_runs(conf: dict[str, Any], window: tuple[float, float] | None) -> tuple[Any, Any, tuple]:
+    """The kernel's result, the oracle's and its gaps to draw: those of the comparison, or, where
+    the run or the zoom ``window`` holds fewer than FIGURE_MIN_ROWS records, both again on a grid
+    that gives it FIGURE_ROWS."""
+    res = conf["_result"]
+    t = res.signals["t"]
+    if len(t) < 2 or not t[-1] > 0.0:
+        return res, conf["_oracle"], conf["_oracle_gaps"]
+    t_end = float(t[-1])
+    dts = []
+    if len(t) < FIGURE_MIN_ROWS:
+        dts.append(t_end / FIGURE_ROWS)
+    if window is not None and np.count_nonzero((t >= window[0]) & (t <= window[1])) < FIGURE_MIN_ROWS:
+        dts.append((window[1] - window[0]) / FIGURE_ROWS)
+    if not dts:
+        return res, conf["_oracle"], conf["_oracle_gaps"]
+    fine = res.scenario.with_updates({"solver.record_dt": max(min(dts), t_end / FIGURE_MAX_ROWS)})
+    res = simulate(fine, record=True)
+    o = oracle(fine, res.signals["t"])
+    return res, o, o.gaps(fine)
+
+
+#: A run that stops within this fraction of its length after its last scheduled change (a drop
+#: 20 ms after a fault at 5 s) gets a second column on that change and the stop.
+STOP_ZOOM_FRACTION = 0.1
+
+
+def zoom_window(kind: str, res) -> tuple[float, float] | None:
+    """The second column's time window of a counterexample's figure, or None: for a not-converged
+    one the end of its horizon (its residual); for one that stops soon after its last scheduled
+    change (the command, a fault onset or ramp, the load step) that change and the stop."""
+    t = res.signals["t"]
+    if len(t) < 2 or not t[-1] > 0.0:
+        return None
+    t_end = float(t[-1])
+    if kind == "not-converged":
+        return max(0.0, t_end - max(ZOOM_MIN_S, ZOOM_FRACTION * t_end)), t_end
+    if res.status == "ok":
+        return None
+    sc = res.scenario
+    ref = sc.reference
+    changes = [ref.t_command] + ([] if ref.kind == "step" else [ref.t_command + ref.liftoff_duration])
+    for f in (sc.fault_left, sc.fault_right):
+        if f.kind != "none":
+            changes += [f.time] + ([f.time + f.duration] if f.kind == "ramp" else [])
+    if sc.plant.load_step != 0.0:
+        changes.append(sc.plant.load_step_time)
+    before = [c for c in changes if 0.0 < c < t_end]
+    if not before:
+        return None
+    d = t_end - max(before)
+    if d >= STOP_ZOOM_FRACTION * t_end:
+        return None
+    return max(0.0, max(before) - 0.25 * d), t_end
+
+
+def plot(conf: dict[str, Any], path, title: str, kind: str | None = None) -> None:
+    """Gap (kernel and oracle), coil current, zeta_hat and V of a counterexample of ``kind``;
+    a second column on :func:`zoom_window`'s window where it has one (the error e = x - x_d for
+    a not-converged one, whose residual the gap's scale hides)."""
+    import textwrap
+
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import NullFormatter
 
-    res, o = conf["_result"], conf["_oracle"]
-    g1o, g2o = conf["_oracle_gaps"]
+    window = zoom_window(kind, conf["_result"]) if kind else None
+    zoom = window is not None
+    res, o, (g1o, g2o) = _figure_runs(conf, window)
     s = res.signals
+    t = s["t"]
+    t_end = float(t[-1]) if len(t) else 0.0
+    cols = 2 if zoom else 1
     # wide enough for the legends beside the panels: inside, they covered the trajectories
-    fig, ax = plt.subplots(4, 1, figsize=(9.0, 9.0), sharex=True)
-    ax[0].plot(s["t"], 1e3 * s["gap1"], label="left gap (kernel)")
-    ax[0].plot(s["t"], 1e3 * s["gap2"], label="right gap (kernel)", alpha=0.7)
-    ax[0].plot(o.t, 1e3 * g1o, "k:", lw=1.2, label="left (scipy oracle)")
-    ax[0].plot(o.t, 1e3 * g2o, ":", color="0.4", lw=1.2, label="right (scipy oracle)")
-    ax[0].plot(s["t"], 1e3 * s["x_d"], "k--", lw=0.8, label="x_d")
-    ax[0].axhline(1e3 * res.scenario.solver.min_gap, color="r", lw=0.8, label="contact threshold")
-    ax[0].set_ylabel("air gap [mm]")
-    ax[0].set_title("air gap (up: farther from the track)", fontsize=8, loc="left")
-    ax[1].plot(s["t"], s["i_act1"], label="left")
-    ax[1].plot(s["t"], s["i_act2"], label="right", alpha=0.7)
-    ax[1].set_ylabel("coil current [A]")
-
+    fig, axes = plt.subplots(4, cols, figsize=(12.0 if zoom else 9.0, 9.0), squeeze=False, sharex="col",
+                             gridspec_kw={"width_ratios": [3, 1]} if zoom else None)
     names = res.scenario.law.state_names()
     units = {signal(n).unit for n in names}
-    for name in names:
-        ax[2].plot(s["t"], s[name], label=signal(name).label)
     unit = next(iter(units)) if len(units) == 1 else ""
-    ax[2].set_ylabel("law states" + (f" [{unit}]" if unit and unit != "?" else ""))
-    if not names:
-        ax[2].text(0.5, 0.5, f"law {res.scenario.controller!r} has no states", transform=ax[2].transAxes,
-                   ha="center", va="center")
-        ax[2].set_yticks([])  # a 0-1 scale of nothing
     v = np.where(np.isfinite(s["V"]), s["V"], np.nan)
-    if np.isfinite(v).any():
-        ax[3].semilogy(s["t"], np.maximum(v, 1e-30), label="V (eq 23)")
-    else:  # an empty panel would read as a missing curve
-        ax[3].text(0.5, 0.5, f"law {res.scenario.controller!r} has no Lyapunov function V (eq 23 is the adaptive law's)",
-                   transform=ax[3].transAxes, ha="center", va="center")
-        ax[3].set_yticks([])
-    ax[3].set_ylabel("Lyapunov V [m^2/s^2]")
-    ax[3].set_xlabel("time [s]")
-    fig.align_ylabels(ax)
-    for a in ax:
-        a.grid(alpha=0.3)
-        if a.get_legend_handles_labels()[0]:
-            a.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
-    import textwrap
 
-    fig.suptitle("\n".join(textwrap.wrap(title, 110)), fontsize=9)  # a long title would run off the page
+    on_gap = res.scenario.model.target == "gap"
+    n_o = len(o.t)   # the oracle's times are the kernel's first n_o records (it may end sooner)
+    # a run over in a fraction of a second (contact within 17 ms) reads in milliseconds
+    t_unit, t_scale = ("ms", 1e3) if 0.0 < t_end < 0.5 else ("s", 1.0)
+    ot = o.t * t_scale
+
+    def draw(ax, sel, ot_sel, legend: bool, error: bool = False):
+        tt = t_scale * t[sel]
+        if error:   # the zoom: the residual itself, e = x - x_d, which the gap's scale hides
+            xd = s["x_d"]
+            for j, (side, style, go) in enumerate((("left", ":", g1o), ("right", ":", g2o)), start=1):
+                ek = (s[f"gap{j}"] if on_gap else s[f"z{j}"]) - xd
+                eo = (go if on_gap else o[f"z{j}"]) - xd[:n_o]
+                ax[0].plot(tt, 1e3 * ek[sel], label=f"{side} (kernel)", alpha=1.0 if j == 1 else 0.7)
+                ax[0].plot(ot[ot_sel], 1e3 * eo[ot_sel], style, color="k" if j == 1 else "0.4", lw=1.2,
+                           label=f"{side} (scipy oracle)")
+        else:
+            ax[0].plot(tt, 1e3 * s["gap1"][sel], label="left gap (kernel)")
+            ax[0].plot(tt, 1e3 * s["gap2"][sel], label="right gap (kernel)", alpha=0.7)
+            ax[0].plot(ot[ot_sel], 1e3 * g1o[ot_sel], "k:", lw=1.2, label="left (scipy oracle)")
+            ax[0].plot(ot[ot_sel], 1e3 * g2o[ot_sel], ":", color="0.4", lw=1.2, label="right (scipy oracle)")
+            ax[0].plot(tt, 1e3 * s["x_d"][sel], "k--", lw=0.8, label="x_d")
+            ax[0].axhline(1e3 * res.scenario.solver.min_gap, color="r", lw=0.8, label="contact threshold")
+        ax[1].plot(tt, s["i_act1"][sel], label="left")
+        ax[1].plot(tt, s["i_act2"][sel], label="right", alpha=0.7)
+        for name in names:
+            ax[2].plot(tt, s[name][sel], label=signal(name).label)
+        if not names:
+            ax[2].text(0.5, 0.5, f"law {res.scenario.controller!r} has no states", transform=ax[2].transAxes,
+                       ha="center", va="center")
+            ax[2].set_yticks([])  # a 0-1 scale of nothing
+        if np.isfinite(v[sel]).any():
+            ax[3].semilogy(tt, np.maximum(v[sel], 1e-30), label="V (eq 23)")
+            ax[3].yaxis.set_minor_formatter(NullFormatter())   # a label at every minor tick of a short decade
+        elif legend:  # an empty panel would read as a missing curve
+            ax[3].text(0.5, 0.5, f"law {res.scenario.controller!r} has no Lyapunov function V (eq 23 is the adaptive "
+                       "law's)", transform=ax[3].transAxes, ha="center", va="center")
+            ax[3].set_yticks([])
+        for a in ax:
+            a.grid(alpha=0.3)
+            if a.get_yscale() == "linear":   # no "1e-5 + 1.2e1" offset above a zoomed axis
+                a.ticklabel_format(axis="y", useOffset=False, style="plain")
+            if legend and a.get_legend_handles_labels()[0]:
+                a.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
+
+    everything = np.ones(len(t), bool)
+    draw(axes[:, 0], everything, np.ones(n_o, bool), legend=True)
+    left = axes[:, 0]
+    left[0].set_ylabel("air gap [mm]")
+    left[0].set_title("air gap (up: farther from the track)", fontsize=8, loc="left")
+    left[1].set_ylabel("coil current [A]")
+    left[2].set_ylabel("law states" + (f" [{unit}]" if unit and unit != "?" else ""))
+    left[3].set_ylabel("Lyapunov V [m^2/s^2]")
+    left[3].set_xlabel(f"time [{t_unit}]")
+    if zoom:
+        t0, t1 = window
+        error = kind == "not-converged"
+        draw(axes[:, 1], (t >= t0) & (t <= t1), (o.t >= t0) & (o.t <= t1), legend=False, error=error)
+        what = f"error e = {'gap' if on_gap else 'x'} - x_d [mm]" if error else "air gap [mm]"
+        span = (f"the last {t_scale * (t1 - t0):.3g} {t_unit}" if error else
+                f"{t_scale * t0:.4g}-{t_scale * t1:.4g} {t_unit}")
+        axes[0, 1].set_title(f"{span}: {what}", fontsize=8, loc="left")
+        axes[3, 1].set_xlabel(f"time [{t_unit}]")
+    fig.align_ylabels(left)
+    fig.suptitle("\n".join(textwrap.wrap(title, 110 if not zoom else 150)), fontsize=9)  # a long title would run off
     fig.tight_layout()
     save_figure(fig, path, dpi=100)
     plt.close(fig)

@@ -30,6 +30,11 @@ def unconstrained(sc: Scenario) -> Scenario:
     return sc.with_updates({"plant.rest_gap": 1.0, "initial.gap1": g1, "initial.gap2": g2, "solver.min_gap": 1e-9})
 
 
+def figure_title(claim_id: str, kind: str, note: str) -> str:
+    """The title of a counterexample's figure (:func:`verify.confirm.plot` wraps it)."""
+    return f"{claim_id}: counterexample ({kind}) — {note}"
+
+
 def _counterexample(ctx: Context, claim_id: str, space: Space | None, candidates: list, kind: str,
                     note: str = "", deps: list | None = None) -> dict | None:
     """Confirm candidates (scenarios, closest to the paper's first) with the oracle; the first
@@ -44,7 +49,7 @@ def _counterexample(ctx: Context, claim_id: str, space: Space | None, candidates
             fig = None
             if ctx.figures:
                 path = ctx.figure_path(claim_id)
-                plot(conf, path, f"{claim_id}: counterexample ({kind}) — {note}")  # plot wraps it
+                plot(conf, path, figure_title(claim_id, kind, note), kind=kind)
                 fig = path.name
             return {"command": command(sc), "params": sc.to_dict(), "kind": kind,
                     "oracle": public(conf), "figure": fig, "note": note,
