@@ -364,17 +364,16 @@ def public(conf: dict[str, Any]) -> dict[str, Any]:
 #: Fewer, and the figure's kernel and oracle curves are recomputed on a finer grid (for the figure
 #: only: the reported comparison is the one made at the recorded times).
 FIGURE_MIN_ROWS = 400
-#: ... recomputed with this many rows over the run.
+#: ... recomputed with this many rows over the run (or over the zoom's window, where it holds fewer),
 FIGURE_ROWS = 1000
+#: ... but never more rows than this over a whole run (23 signals: 18 MB; recording 400 000 rows took
+#: 1.0 s where 100 000 took 0.07 s, measured on the theorem1 counterexample).
+FIGURE_MAX_ROWS = 100_000
 #: A not-converged counterexample gets a second column: the last ZOOM_FRACTION of its horizon (at
 #: least ZOOM_MIN_S), where its residual is; over 80 s, a 0.33-s residual period is a solid band.
 ZOOM_FRACTION = 0.025
 ZOOM_MIN_S = 1.0
 
-
-#: ... but never more rows than this over a whole run (23 signals: 18 MB; recording 400 000 rows took
-#: 1.0 s where 100 000 took 0.07 s, measured on the theorem1 counterexample)
-FIGURE_MAX_ROWS = 100_000
 
 
 def _figure_runs(conf: dict[str, Any], window: tuple[float, float] | None) -> tuple[Any, Any, tuple]:
