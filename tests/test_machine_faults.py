@@ -382,7 +382,8 @@ def _signal_during_import(sig: int, as_cli: bool) -> subprocess.CompletedProcess
     before any main could run: the moment the campaign's 0.3-s signals hit."""
     code = (_AS_CLI if as_cli else "") + textwrap.dedent(f"""
         import os, signal, time
-        signal.signal(signal.SIGINT, signal.default_int_handler)   # as an interactive start has it
+        signal.signal(signal.SIGINT, signal.default_int_handler)   # as an interactive start has them (a test
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)              # before may have left them ignored)
         import maglev
         os.kill(os.getpid(), {int(sig)})
         time.sleep(10)
@@ -411,6 +412,7 @@ def test_main_takes_over_the_start_up_guard_and_puts_the_original_handlers_back(
     code = _AS_CLI + textwrap.dedent("""
         import signal
         signal.signal(signal.SIGINT, signal.default_int_handler)
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
         import maglev
         from maglev import _startup
         from maglev.cli import _Terminate
