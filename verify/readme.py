@@ -98,13 +98,13 @@ def _bounds(deep: dict | None) -> str:
             im = sp["implicit"]
             if im.get("upper_bound") is None:
                 continue
-            parts.append(f"`{c['id']}` {im['failed']} failures in {im['n']} runs meeting its premises "
-                         f"(share ≤ {im['upper_bound']:.2g})")
+            parts.append(f"`{c['id']}` {im['failed']} in {im['n']} (≤ {im['upper_bound']:.2g})")
     run = deep.get("run") or {}
     samples = sorted(set((run.get("monte_carlo_samples") or {}).values()))
     per = f"{samples[-1]} " if samples else ""
-    return (f"The deep profile (`results/verify/deep/`, {per}Sobol samples per space) bounds where the "
-            "claims that hold fail (95 % Clopper–Pearson): " + "; ".join(parts) + ".")
+    return (f"Deep profile (`results/verify/deep/`, {per}Sobol samples a space), each claim that holds: "
+            "failures in runs meeting its premises (95 % Clopper–Pearson bound on their share): "
+            + "; ".join(parts) + ".")
 
 
 def _cost(bench: dict | None) -> str:

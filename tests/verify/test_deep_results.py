@@ -20,14 +20,6 @@ pytestmark = pytest.mark.skipif(
     not DEEP.exists(), reason="results/verify/deep is not committed yet (maglev-ftc verify --profile deep)")
 
 
-#: The committed deep run (results/verify/deep, committed at 2075d44) was made before the asymptotic
-#: verdict rule (issue 24): it still judges lim e = 0 at a finite horizon. A rerun under the rule
-#: was stopped after 84 min with 5 of 16 claims done (docs/verify-bounds.md: the classification
-#: of tens of thousands of slow runs); strict, so that the mark must go once it is rerun.
-_DEEP_PREDATES_THE_RULE = pytest.mark.xfail(
-    strict=True, reason="results/verify/deep predates the asymptotic verdict rule: rerun `maglev-ftc verify --profile deep`")
-
-
 def _docs():
     return json.loads((RESULTS / "claims.json").read_text()), json.loads(DEEP.read_text())
 
@@ -46,7 +38,6 @@ def test_deep_run_has_1e5_samples_per_space_and_its_wall_time():
     assert all(n >= 100_000 for n in whole.values()), whole
 
 
-@_DEEP_PREDATES_THE_RULE
 def test_quick_verdicts_equal_the_deep_verdicts():
     quick, deep = _docs()
     q = {c["id"]: c["verdict"] for c in quick["claims"]}
@@ -54,7 +45,6 @@ def test_quick_verdicts_equal_the_deep_verdicts():
     assert not differ, f"quick vs deep verdicts differ: {differ}; add the deep failures to verify/corpus.py"
 
 
-@_DEEP_PREDATES_THE_RULE
 def test_every_kind_of_deep_failure_is_met_by_the_quick_profile():
     quick, deep = _docs()
     qb = {(c["id"], sp["space"]): sp for c in quick["claims"] for sp in (c.get("bounds") or {}).get("spaces", [])}
