@@ -283,17 +283,23 @@ def horizon_only(t: np.ndarray, e: np.ndarray, tol: float, not_converged: str = 
 MAX_ROWS = 40_000
 
 
-def last_event_time(sc: Scenario) -> float:
-    """When the scenario's last scheduled change ends: command (and lift-off), fault onsets, ramps,
-    the load step."""
+def scheduled_changes(sc: Scenario) -> list[float]:
+    """The times at which the scenario changes by schedule, in order: the command (and the end of
+    the lift-off), each fault's onset (and the end of a ramp), the load step."""
     ref = sc.reference
-    t = ref.t_command + (0.0 if ref.kind == "step" else ref.liftoff_duration)
-    if sc.plant.load_step != 0.0:
-        t = max(t, sc.plant.load_step_time)
+    times = [ref.t_command] + ([] if ref.kind == "step" else [ref.t_command + ref.liftoff_duration])
     for f in (sc.fault_left, sc.fault_right):
-        if f.kind == "none":
-            continue
-        t = max(t, f.time + (f.duration if f.kind == "ramp" else 0.0))
+        if f.kind != "none":
+            times += [f.time] + ([f.time + f.duration] if f.kind == "ramp" else [])
+    if sc.plant.load_step != 0.0:
+        times.append(sc.plant.load_step_time)
+    return sorted(times)
+
+
+def last_event_time(sc: Scenario) -> float:
+    """When the scenario's last scheduled change ends (:func:`scheduled_changes`); one at or after
+    the horizon counts as its middle."""
+    t = scheduled_changes(sc)[-1]
     return min(t, 0.5 * sc.solver.t_end) if t >= sc.solver.t_end else t
 
 

@@ -31,6 +31,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from maglev.asymptotic import scheduled_changes
 from maglev.errors import ParameterError
 from maglev.oracle import ORACLE_METHOD, ORACLE_RTOL, oracle
 from maglev.output import save_figure
@@ -415,15 +416,7 @@ def zoom_window(kind: str, res) -> tuple[float, float] | None:
         return max(0.0, t_end - max(ZOOM_MIN_S, ZOOM_FRACTION * t_end)), t_end
     if res.status == "ok":
         return None
-    sc = res.scenario
-    ref = sc.reference
-    changes = [ref.t_command] + ([] if ref.kind == "step" else [ref.t_command + ref.liftoff_duration])
-    for f in (sc.fault_left, sc.fault_right):
-        if f.kind != "none":
-            changes += [f.time] + ([f.time + f.duration] if f.kind == "ramp" else [])
-    if sc.plant.load_step != 0.0:
-        changes.append(sc.plant.load_step_time)
-    before = [c for c in changes if 0.0 < c < t_end]
+    before = [c for c in scheduled_changes(res.scenario) if 0.0 < c < t_end]
     if not before:
         return None
     d = t_end - max(before)

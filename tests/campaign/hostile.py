@@ -1000,13 +1000,6 @@ def main(argv=None) -> int:
                     r = run_case(case, work)
                 if getattr(case, "err_optional", False):
                     r.faults = [f for f in r.faults if "nothing on stderr" not in f]
-                if case.stop and r.faults and _before_main(r):
-                    r.known, r.faults = r.faults, []
-                    case.known = "a signal before the CLI's main runs ends Python's own start-up (its traceback)"
-                elif case.stop and r.faults and _worker_start_up(r):
-                    r.known, r.faults = r.faults, []
-                    case.known = ("Ctrl-C reaches a loky worker still starting (Python's start-up traceback); the "
-                                  "parent's stop is whole")
                 if case.known and r.faults:
                     r.known, r.faults = r.faults, []
                 results.append(r)
@@ -1031,19 +1024,6 @@ def main(argv=None) -> int:
     (args.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     print(json.dumps(summary, indent=2))
     return 1 if summary["failed_cases"] else 0
-
-
-def _before_main(r: Result) -> bool:
-    """Stopped while Python imported the CLI: no line of the CLI's own, a KeyboardInterrupt at the end."""
-    return r.rc in (-signal.SIGINT, -signal.SIGTERM) and "maglev-ftc:" not in r.err and (
-        not r.err.strip() or r.err.strip().endswith("KeyboardInterrupt"))
-
-
-def _worker_start_up(r: Result) -> bool:
-    """The only traceback is a worker's start-up (site.py), and the parent stopped in its one line."""
-    head, _, tail = r.err.rpartition("KeyboardInterrupt\n")
-    return (r.rc == 130 and r.err.count("Traceback") == 1 and "<frozen site>" in head
-            and tail.startswith("maglev-ftc: interrupted") and "INCOMPLETE" in tail)
 
 
 def _run_twice(case: Case, work: Path) -> Result:
