@@ -151,9 +151,9 @@ def claim_bounds(ctx, claim_id: str, details: dict[str, Any]) -> dict[str, Any] 
             reg = regions.describe(space, U, failed, [t.violated[i] for i in rnd], t.population)
             if ctx.figures:
                 path = ctx.figure_path(claim_id).with_name(f"failures-{claim_id}-{space.name}.png")
-                regions.plot(space, U, failed, reg, path,
-                             f"{claim_id} on {space.name}: {int(failed.sum())} failures in {len(rnd)} samples "
-                             f"({t.sampler})\ndashed: failure leaves of the depth-3 tree, projected")
+                ctx.drawer.draw(regions.plot, space, U, failed, dict(reg), path,
+                                f"{claim_id} on {space.name}: {int(failed.sum())} failures in {len(rnd)} samples "
+                                f"({t.sampler})\ndashed: failure leaves of the depth-3 tree, projected")
                 reg["figure"] = path.name
             reg.pop("_plot")
             summ["failure_region"] = reg

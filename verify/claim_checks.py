@@ -3,6 +3,7 @@ names them is :mod:`verify.claims`)."""
 
 from __future__ import annotations
 
+import json
 import math
 from typing import Any
 
@@ -303,27 +304,71 @@ def check_theorem1(ctx: Context) -> Outcome:
     return out
 
 
-def _premised_convergence_margin(m: dict, sc: Scenario) -> float:
-    """>= 0 unless the trajectory meets both implicit premises and does not tend to 0: slow runs
-    are re-run over the extended (and long) horizon and, still above the tolerance there,
-    classified (maglev/asymptotic.py); only a persistent or diverging class is < 0."""
-    if C.infeasible(m) or C.stopped(m) or C.converged(m):
-        return 1.0
-    long = _longer(sc, T.EXTENDED_FACTOR)
-    m2 = simulate(long, record=False).flat
-    if not (C.infeasible(m2) or C.stopped(m2)) and _needs_long_look(m, m2):
-        long = _longer(sc, T.LONG_FACTOR)
-        m2 = {**simulate(long, record=False).flat, "_long": True}
-    if C.infeasible(m2) or C.stopped(m2):
-        return 1.0
-    if _final_convergence(m, m2)[0]:
-        return 0.5
-    cls = classify_scenario(long, T.TOL_ERROR_M)[0]
-    if cls.kind in TENDS_TO_ZERO:
-        return 0.25
-    if not cls.refutes:  # undecided: neither a pass nor a counterexample
-        return 0.0
-    return C.convergence_margin(m2, long.solver.t_end)
+class _PremisedConvergence:
+    """The margin of Theorem 1's premised property, >= 0 unless the trajectory meets both
+    implicit premises and does not tend to 0: slow runs are re-run over the extended (and long)
+    horizon and, still above the tolerance there, classified (maglev/asymptotic.py); only a
+    persistent or diverging class is < 0.
+
+    A search asks for the margins of a whole generation at once; :meth:`prepare` runs that
+    generation's longer runs as two batches on every core (the extended ones, then the long
+    ones those call for) instead of one after the other in the margin. Each is the same
+    simulation of the same scenario, so the margin is the same number either way; a margin
+    asked for alone (hypothesis's examples) simulates its own."""
+
+    def __init__(self):
+        self._runs: dict[str, dict] = {}
+
+    @staticmethod
+    def _key(sc: Scenario) -> str:
+        return json.dumps(sc.to_dict(), sort_keys=True, default=str)
+
+    @staticmethod
+    def _open(m: dict) -> bool:
+        return not (C.infeasible(m) or C.stopped(m) or C.converged(m))
+
+    def _keep(self, scs: list[Scenario]) -> list[dict]:
+        ms = evaluate(scs)
+        for sc, m in zip(scs, ms):
+            if m.get("status") != "error":  # a refused one raises in __call__, as it always did
+                self._runs[self._key(sc)] = m
+        return ms
+
+    def prepare(self, ms: list[dict], scs: list[Scenario]) -> None:
+        """Simulate, as batches, the longer runs :meth:`__call__` will need for (ms, scs)."""
+        self._runs = {}
+        todo = [(m, sc) for m, sc in zip(ms, scs) if m.get("status") != "error" and self._open(m)]
+        ext = self._keep([_longer(sc, T.EXTENDED_FACTOR) for _, sc in todo])
+        self._keep([_longer(sc, T.LONG_FACTOR) for (m, sc), m2 in zip(todo, ext)
+                    if m2.get("status") != "error" and not (C.infeasible(m2) or C.stopped(m2))
+                    and _needs_long_look(m, m2)])
+
+    def _run(self, sc: Scenario) -> dict:
+        m = self._runs.pop(self._key(sc), None) if self._runs else None
+        return m if m is not None else simulate(sc, record=False).flat
+
+    def __call__(self, m: dict, sc: Scenario) -> float:
+        if not self._open(m):
+            return 1.0
+        long = _longer(sc, T.EXTENDED_FACTOR)
+        m2 = self._run(long)
+        if not (C.infeasible(m2) or C.stopped(m2)) and _needs_long_look(m, m2):
+            long = _longer(sc, T.LONG_FACTOR)
+            m2 = {**self._run(long), "_long": True}
+        if C.infeasible(m2) or C.stopped(m2):
+            return 1.0
+        if _final_convergence(m, m2)[0]:
+            return 0.5
+        cls = classify_scenario(long, T.TOL_ERROR_M)[0]
+        if cls.kind in TENDS_TO_ZERO:
+            return 0.25
+        if not cls.refutes:  # undecided: neither a pass nor a counterexample
+            return 0.0
+        return C.convergence_margin(m2, long.solver.t_end)
+
+
+#: See :class:`_PremisedConvergence`.
+_premised_convergence_margin = _PremisedConvergence()
 
 
 def _hyp_public(space: Space, hyp: dict) -> dict:
@@ -495,6 +540,16 @@ def check_global(ctx: Context) -> Outcome:
 
 def _metrics(sc: Scenario) -> dict:
     return simulate(sc, record=False).flat
+
+
+def _metrics_of(scs: list[Scenario]) -> list[dict]:
+    """The flat metrics of each scenario, as :func:`_metrics` gives them, simulated as one batch
+    (a scenario the core refuses raises here, as it does there)."""
+    ms = evaluate(scs)
+    for sc, m in zip(scs, ms):
+        if m.get("status") == "error":
+            _metrics(sc)  # raises the core's own error
+    return ms
 
 
 def check_exp1_liftoff(ctx: Context) -> Outcome:
@@ -679,20 +734,11 @@ def check_full_model(ctx: Context) -> Outcome:
 def check_realistic(ctx: Context) -> Outcome:
     rows = {}
     fails = []
-    for a, b in ((1, 1), (1, 2), (2, 1), (2, 2)):
-        sc = apply_preset(ctx.experiment(a, b), "realistic")
-        m = _metrics(sc)
-        tol = T.TOL_ERROR_M + T.NOISE_SIGMAS * sc.sensor.noise_std
-        ok = not C.stopped(m) and C.tail_error(m) <= tol
-        rows[f"exp{a}-case{b}"] = {"outcome": C.outcome(m) if not ok else "converged (noise-level tolerance)",
-                                   "t_event_s": m["t_event"], "tail_error_m": C.tail_error(m), "tolerance_m": tol,
-                                   "peak_error_pct_after_fault": m["peak_error_pct_after_fault_1"], "command": command(sc)}
-        if not ok:
-            fails.append(f"exp{a}-case{b}")
+    cases = ((1, 1), (1, 2), (2, 1), (2, 2))
     # Which assumed non-ideality decides the outcome: remove each one in turn (Experiment 1, case 2).
     default = Scenario().to_dict()
-    ablation = {}
     base = ctx.experiment(1, 2)
+    removed = {}
     for key in REALISTIC:
         if key == "model.plant":
             continue
@@ -700,7 +746,19 @@ def check_realistic(ctx: Context) -> Outcome:
         upd[key] = math.inf if default[key] == "inf" else default[key]
         if key == "control.rate_hz":  # the sampled-data extras need a sampled law
             upd.update({"control.delay_steps": 0, "sensor.noise_std": 0.0, "sensor.velocity": "exact"})
-        m = _metrics(base.with_updates(upd))
+        removed[key] = base.with_updates(upd)
+    scs = [apply_preset(ctx.experiment(a, b), "realistic") for a, b in cases]
+    metrics = _metrics_of(scs + list(removed.values()))  # one batch, on every core
+    for (a, b), sc, m in zip(cases, scs, metrics):
+        tol = T.TOL_ERROR_M + T.NOISE_SIGMAS * sc.sensor.noise_std
+        ok = not C.stopped(m) and C.tail_error(m) <= tol
+        rows[f"exp{a}-case{b}"] = {"outcome": C.outcome(m) if not ok else "converged (noise-level tolerance)",
+                                   "t_event_s": m["t_event"], "tail_error_m": C.tail_error(m), "tolerance_m": tol,
+                                   "peak_error_pct_after_fault": m["peak_error_pct_after_fault_1"], "command": command(sc)}
+        if not ok:
+            fails.append(f"exp{a}-case{b}")
+    ablation = {}
+    for key, m in zip(removed, metrics[len(cases):]):
         ablation[key] = {"outcome": C.outcome(m), "t_event_s": m["t_event"],
                          "peak_error_pct_after_fault": m["peak_error_pct_after_fault_1"]}
     decisive = [k for k, v in ablation.items() if v["outcome"] not in ("contact", "drop", "diverged")]

@@ -178,6 +178,19 @@ def run_claims(ids: list[str] | None, profile: Profile, out_dir=None, figures: b
     of :data:`PASSIVE_DESIGN_CLAIMS`, and the law under test when it is the passive law."""
     ctx = Context(profile, out_dir, figures, controller, engine=engine, passive_gains=passive_gains,
                   gains_label=gains_label)
+    with ctx.drawer:
+        rows, skipped, t0 = _run_checks(ctx, ids, controller, progress, done)
+        ctx.drawer.finish()  # every figure on disk before the report that names it is written
+    info = {"profile": profile.name, "simulations": ctx.simulations, "seconds": round(time.time() - t0, 1),
+            "sampler": profile.sampler, "monte_carlo_samples": dict(profile.mc),
+            "controller": controller, "law": ctx.law.description or controller, "law_origin": ctx.law.origin,
+            "skipped": skipped}
+    return rows, info
+
+
+def _run_checks(ctx: Context, ids, controller: str, progress, done) -> tuple[list[dict], list[dict], float]:
+    """The checks of :func:`run_claims`, in the registry's order: the rows, the claims skipped
+    and why, and the start time."""
     rows = []
     skipped = []
     t0 = time.time()
@@ -203,9 +216,5 @@ def run_claims(ids: list[str] | None, profile: Profile, out_dir=None, figures: b
         rows[-1]["bounds"] = claim_bounds(ctx, claim.id, out.details)
         if done is not None:
             done(rows[-1])
-    info = {"profile": profile.name, "simulations": ctx.simulations, "seconds": round(time.time() - t0, 1),
-            "sampler": profile.sampler, "monte_carlo_samples": dict(profile.mc),
-            "controller": controller, "law": ctx.law.description or controller, "law_origin": ctx.law.origin,
-            "skipped": skipped}
-    return rows, info
+    return rows, skipped, t0
 

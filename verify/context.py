@@ -18,6 +18,7 @@ from . import checks as C
 from . import tolerances as T
 from .bounds import Tally
 from .corpus import corpus_points
+from .drawing import Drawer
 from .decision import FEASIBLE, _needs_long_look, limit_of_run
 from .evaluate import classify_all, evaluate
 from .profiles import PROFILES, Profile
@@ -57,6 +58,8 @@ class Context:
         self.tallies: dict[str, list[Tally]] = {}
         #: scenario (as JSON) -> its asymptotic class (maglev.asymptotic.Classification)
         self._classes: dict[str, Any] = {}
+        #: draws the figures beside the checks (verify.drawing); run_claims collects them
+        self.drawer = Drawer(background=None if self.figures else False)
 
     # -- the law under test ----------------------------------------------------------------------
     @property

@@ -16,6 +16,7 @@ from .commands import command
 from .confirm import confirm, evidence_numbers, plot, public
 from .context import Context
 from .decision import _longer
+from .evaluate import evaluate
 from .falsify import departures, minimize_departure
 from .space import Space
 
@@ -49,7 +50,7 @@ def _counterexample(ctx: Context, claim_id: str, space: Space | None, candidates
             fig = None
             if ctx.figures:
                 path = ctx.figure_path(claim_id)
-                plot(conf, path, figure_title(claim_id, kind, note), kind=kind)
+                ctx.drawer.draw(plot, conf, path, figure_title(claim_id, kind, note), kind)
                 fig = path.name
             return {"command": command(sc), "params": sc.to_dict(), "kind": kind,
                     "oracle": public(conf), "figure": fig, "note": note,
@@ -68,8 +69,11 @@ def _longer_look(ctx: Context, sc: Scenario) -> list[dict[str, Any]]:
     """The counterexample ``sc`` over LONGER_LOOK times its horizon, by the kernel alone (the
     oracle was compared over ``sc``'s own horizon): tail errors and statuses."""
     rows = []
-    for f in LONGER_LOOK:
-        m = simulate(_longer(sc, f), record=False).flat
+    longer = [_longer(sc, f) for f in LONGER_LOOK]
+    ms = evaluate(longer)  # one batch: the runs side by side
+    for f, lsc, m in zip(LONGER_LOOK, longer, ms):
+        if m.get("status") == "error":
+            simulate(lsc, record=False)  # raises the core's own error, as one run at a time did
         ctx.simulations += 1
         rows.append({"factor": f, "t_end_s": f * sc.solver.t_end, "status": m["status"],
                      "tail_error_m": C.tail_error(m), "converged": bool(C.converged(m)),

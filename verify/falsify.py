@@ -46,6 +46,9 @@ def margins(space: Space, U: np.ndarray, margin: Margin) -> tuple[np.ndarray, li
     scenario (status error) or an undefined margin (NaN) is NaN here; the caller counts it."""
     scs = [space.scenario(u) for u in U]
     ms = evaluate(scs, monitors=monitors_of(margin))
+    prepare = getattr(margin, "prepare", None)  # a margin that simulates more: for the batch at once
+    if prepare is not None:
+        prepare(ms, scs)
     vals = np.array([margin(m, sc) if m.get("status") != "error" else math.nan for m, sc in zip(ms, scs)])
     return vals, ms, scs
 

@@ -10,6 +10,7 @@ from maglev.params import Scenario
 from maglev.simulate import simulate
 
 from .commands import command
+from .evaluate import evaluate
 from .requirements import REQUIREMENTS, formula_reading, requirement_formulas, space_formulas
 from .search import FormulaMargin
 from .stl import Monitors, ROBUSTNESS_PREFIX, parse, robustness_key, signals_of
@@ -77,9 +78,11 @@ def experiment_robustness(claim_id: str) -> dict[str, list[dict[str, Any]]]:
     for name, runs in (req.on or {}).items():
         mons = Monitors({name: texts[name]})
         out[name] = []
-        for label, build in runs:
-            sc = build()
-            m = simulate(sc, record=False, monitors=mons).flat
+        scs = [build() for _, build in runs]
+        ms = evaluate(scs, monitors=mons)  # one batch, on every core
+        for (label, _), sc, m in zip(runs, scs, ms):
+            if m.get("status") == "error":
+                simulate(sc, record=False, monitors=mons)  # raises the core's own error, as one run did
             out[name].append({"on": label, "robustness": m[robustness_key(name)], "status": m["status"],
                               "command": command(sc)})
     return out

@@ -24,6 +24,9 @@ from .stl_compiler import robustness_key
 
 __all__ = ["Margin", "FormulaMargin", "monitors_of", "SearchRun", "SearchReport"]
 
+#: A margin: ``margin(flat metrics, scenario) -> float`` (>= 0: the claim holds there). One that
+#: simulates more than the run it is given may also have ``prepare(metrics, scenarios)``, which
+#: the searches call with a whole generation first, so that those runs go as one batch.
 Margin = Callable[[dict, Scenario], float]
 
 

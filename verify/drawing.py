@@ -1,0 +1,94 @@
+"""Figures drawn beside the checks: one worker process draws while the parent goes on.
+
+A figure (a counterexample's, a failure region's) is a file, and no verdict reads it back. In a
+quick ``verify`` drawing them took about 14 s of the parent's 73 (py-spy, idle machine), in
+stretches when the parent ran one thread (oracle confirmations, serial re-runs) and a core stood
+idle. :class:`Drawer` hands each figure to one loky worker process instead and collects them
+before the report is written: the same function with the same arguments draws the same bytes
+in either process, so the committed figures do not change.
+
+The worker is the study runner's kind (:func:`studies.runner._in_worker`): it starts with
+SIGINT blocked and exits when its parent is gone, so Ctrl-C is the parent's alone and a killed
+parent leaves nothing behind. What a drawing raises is raised again by :meth:`Drawer.finish`
+(a full disk is the same one-line :class:`maglev.errors.OutputError`); a worker that dies (the
+kernel's signal, the OOM killer) has its figures drawn again in the parent, not lost.
+
+``MAGLEV_VERIFY_INLINE_FIGURES=1``, or a single usable core, draws in the parent as before.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any, Callable
+
+#: Set to 1 to draw every figure in the parent process, when it is asked for.
+INLINE_ENV = "MAGLEV_VERIFY_INLINE_FIGURES"
+
+
+def _background_wanted() -> bool:
+    if os.environ.get(INLINE_ENV, "") not in ("", "0"):
+        return False
+    try:
+        return len(os.sched_getaffinity(0)) > 1
+    except AttributeError:  # pragma: no cover - not Linux
+        return (os.cpu_count() or 1) > 1
+
+
+class Drawer:
+    """Draw figures in one background worker process (or inline, see the module doc).
+
+    ``draw(fn, *args)`` queues ``fn(*args)``; :meth:`finish` waits for every queued figure and
+    raises the first error; :meth:`close` (also the context manager's exit) ends the worker,
+    at once when the block is left by an exception."""
+
+    def __init__(self, background: bool | None = None):
+        self.background = _background_wanted() if background is None else background
+        self._pool = None
+        self._queued: list[tuple[Any, Callable, tuple]] = []
+
+    def _executor(self):
+        if self._pool is None:
+            from joblib.externals.loky import ProcessPoolExecutor
+
+            from studies.runner import _deafen_loky
+
+            _deafen_loky()
+            self._pool = ProcessPoolExecutor(max_workers=1)
+        return self._pool
+
+    def draw(self, fn: Callable, *args) -> None:
+        if not self.background:
+            fn(*args)
+            return
+        from studies.runner import _in_worker
+
+        self._queued.append((self._executor().submit(_in_worker, fn, os.getpid(), *args), fn, args))
+
+    def finish(self) -> None:
+        """Wait for every queued figure; draw again here any the worker could not (it died)."""
+        from joblib.externals.loky.process_executor import BrokenProcessPool
+
+        queued, self._queued = self._queued, []
+        first: BaseException | None = None
+        for fut, fn, args in queued:
+            try:
+                fut.result()
+            except BrokenProcessPool:
+                fn(*args)  # the worker is gone: the figure is drawn here instead
+            except BaseException as err:  # noqa: BLE001 - raised below, after the others finished
+                if first is None:
+                    first = err
+        if first is not None:
+            raise first.with_traceback(None)
+
+    def close(self, abandon: bool = False) -> None:
+        pool, self._pool = self._pool, None
+        self._queued = []
+        if pool is not None:
+            pool.shutdown(wait=not abandon, kill_workers=abandon)
+
+    def __enter__(self) -> "Drawer":
+        return self
+
+    def __exit__(self, kind, err, tb) -> None:
+        self.close(abandon=kind is not None)
