@@ -82,10 +82,21 @@ class Drawer:
             raise first.with_traceback(None)
 
     def close(self, abandon: bool = False) -> None:
+        """End the worker: after its figures (``abandon`` False), or at once, the figures not
+        yet drawn given up (an interrupted run)."""
         pool, self._pool = self._pool, None
-        self._queued = []
-        if pool is not None:
-            pool.shutdown(wait=not abandon, kill_workers=abandon)
+        queued, self._queued = self._queued, []
+        if pool is None:
+            return
+        if abandon:
+            # loky's own kill_workers races its manager thread (a KeyError traceback on stderr, or
+            # a worker left for the exit to wait on): the pending figures are cancelled, the worker
+            # killed, and the pool then shut down as a broken one
+            for fut, _, _ in queued:
+                fut.cancel()
+            for proc in list(getattr(pool, "_processes", {}).values()):
+                proc.terminate()
+        pool.shutdown(wait=True)
 
     def __enter__(self) -> "Drawer":
         return self

@@ -64,3 +64,33 @@ def test_inline_draws_at_once(tmp_path, monkeypatch):
     assert (tmp_path / "c.txt").read_text() == "c"  # before finish
     d.finish()
     assert d._pool is None
+
+
+_ABANDON = """
+import sys, time
+from verify.drawing import Drawer
+d = Drawer(background=True)
+with d:
+    for _ in range(4):
+        d.draw(time.sleep, 2.0)
+    time.sleep(float(sys.argv[1]))
+    pid = list(d._pool._processes)[0]
+    print(pid, flush=True)
+    raise KeyboardInterrupt
+"""
+
+
+@pytest.mark.parametrize("after", [0.5, 2.5])
+def test_an_interrupted_run_gives_up_its_figures_quietly(after):
+    """Leaving the block by an exception with figures still queued: the worker is gone at once,
+    and nothing is printed (loky's own kill_workers left a KeyError traceback of its manager
+    thread, or a worker that the interpreter's exit then waited on)."""
+    import subprocess
+    import sys
+
+    p = subprocess.run([sys.executable, "-c", _ABANDON, str(after)], capture_output=True, text=True, timeout=60)
+    assert p.returncode == -2  # the KeyboardInterrupt, raised through the block (Python exits by SIGINT)
+    assert p.stderr.strip().splitlines()[-1] == "KeyboardInterrupt"
+    assert "Exception in thread" not in p.stderr and "KeyError" not in p.stderr
+    worker = int(p.stdout.split()[0])
+    assert not Path(f"/proc/{worker}").exists() or "zombie" in Path(f"/proc/{worker}/status").read_text()
