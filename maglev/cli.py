@@ -748,11 +748,16 @@ class _Terminate:
     same way, and a second signal cannot cut that cleanup short; for the duration of one
     :func:`main` call."""
 
+    #: How long after a dropped Interrupted the signal is delivered again [s] (see
+    #: :meth:`_redeliver_swallowed`): the finalizer and the hook have long returned by then.
+    REDELIVER_AFTER_S = 0.02
+
     def __enter__(self):
         import signal
         import threading
 
         self._old = {}
+        self._hook = None
         self.stopping = False
         if threading.current_thread() is threading.main_thread():
             def stop(signum, frame):
@@ -760,6 +765,10 @@ class _Terminate:
                     return
                 self.stopping = True
                 raise Interrupted(signal.Signals(signum).name)
+
+            self._prev_hook = sys.unraisablehook
+            self._hook = self._redeliver_swallowed(self._prev_hook)
+            sys.unraisablehook = self._hook
 
             # the start-up guard's handlers (maglev/_startup.py) are replaced by these in one step
             # each; the handlers to put back are those the guard found
@@ -773,9 +782,38 @@ class _Terminate:
                 signal.signal(signal.SIGINT, stop)
         return self
 
+    def _redeliver_swallowed(self, previous):
+        """An unraisable-exception hook that re-delivers a signal whose Interrupted was raised
+        inside a finalizer (a ``__del__``, a weakref callback, which a garbage collection runs
+        at any bytecode): Python prints such an exception and drops it, so the command went on
+        to its end with exit 0 while this object already counted itself as stopping (one of 18
+        SIGINTs to a quick ``verify`` ended so; this is the way there that the tests show). The
+        signal is raised again in the main
+        thread once the finalizer is left (from another thread, REDELIVER_AFTER_S later: raised
+        in the hook, it would be dropped the same way), and nothing is printed for the dropped
+        one."""
+        import _thread
+        import signal
+        import threading
+
+        def hook(unraisable):
+            err = unraisable.exc_value
+            if isinstance(err, Interrupted) and self.stopping:
+                self.stopping = False
+                signum = signal.Signals[err.signal_name]
+                later = threading.Timer(self.REDELIVER_AFTER_S, _thread.interrupt_main, args=(signum,))
+                later.daemon = True
+                later.start()
+                return
+            previous(unraisable)
+
+        return hook
+
     def __exit__(self, *exc):
         import signal
 
+        if self._hook is not None and sys.unraisablehook is self._hook:
+            sys.unraisablehook = self._prev_hook
         for signum, old in self._old.items():
             # once stopped the process is on its way out: a second signal during the interpreter's
             # own shutdown (worker pools, atexit) would end it with -15 or -2 instead of 143 or 130

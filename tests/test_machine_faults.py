@@ -291,6 +291,39 @@ def test_after_a_stop_a_second_signal_cannot_cut_the_exit_short(sig):
         signal.signal(sig, before)
 
 
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_a_signal_that_lands_in_a_finalizer_still_stops_the_command(sig):
+    """One SIGINT to a quick verify, of 18 sent at 5-48 s, ended it with exit 0 after the whole
+    run. This is a way to get there (that run's stderr was not kept, so not caught in the act):
+    the handler's Interrupted raised inside a finalizer (a __del__ or weakref callback that a
+    garbage collection runs), where Python prints an exception and drops it, while the handler
+    already counts itself as stopping. The signal is now delivered again."""
+    from maglev.cli import _Terminate
+    from maglev.errors import Interrupted
+
+    class Finalized:
+        def __del__(self):
+            os.kill(os.getpid(), sig)
+            for _ in range(100_000):   # the handler runs at a bytecode in here
+                pass
+
+    before = signal.getsignal(sig)
+    if sig == signal.SIGINT:
+        signal.signal(sig, signal.default_int_handler)
+    seen = []
+    hook = sys.unraisablehook
+    try:
+        with pytest.raises(Interrupted) as info, _Terminate():
+            Finalized()   # its finalizer runs here, and swallows the first Interrupted
+            seen.append("after the finalizer")
+            time.sleep(5)   # the signal, delivered again, interrupts this
+        assert info.value.signal_name == sig.name
+        assert seen == ["after the finalizer"]
+    finally:
+        signal.signal(sig, before)
+        sys.unraisablehook = hook
+
+
 def test_after_a_sigterm_a_second_one_cannot_cut_the_exit_short():
     """Two SIGTERMs 50 ms apart to a study: the first was handled (INCOMPLETE, one line), the
     second arrived during the interpreter's shutdown, with the default handler back: exit -15, not 143."""
