@@ -134,6 +134,12 @@ def _register(law: Law, key: str) -> Law:
     return law
 
 
+def is_builtin(law: Law) -> bool:
+    """Whether ``law`` is one of the laws this package ships (the same object, under any name):
+    a fresh process finds it by its name alone."""
+    return law is _adaptive.LAW or law is _passive.LAW
+
+
 def register_law(law: Law, name: str | None = None) -> Law:
     """Register ``law`` under ``name`` (default ``law.name``) for this process."""
     _load_builtins()

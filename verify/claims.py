@@ -19,18 +19,22 @@ names the tests and the testing API import from here are re-exported below.
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass
 from typing import Callable
 
-from maglev.registry import get_law
+from maglev.registry import get_law, is_builtin
 
 from .bounds import claim_bounds
 from .claim_checks import (check_adaptation, check_both_actuators, check_chattering, check_exp1_fault,
                            check_exp1_liftoff, check_exp2, check_full_model, check_global, check_lyapunov,
                            check_no_fault_info, check_paper_gains, check_passive, check_realistic, check_sqrt,
                            check_superior, check_theorem1, refused_note)
+from . import tolerances as T
 from .context import Context
+from .drawing import Drawer
+from .falsify import active as active_falsifier
 from .counterexamples import LONGER_LOOK, longer_look_sentence, unconstrained
 from .decision import (FEASIBLE, IN_GAP, VERDICTS, Outcome, _final_convergence, _horizon_factor, _longer,
                        _needs_long_look, premise_verdict)
@@ -178,8 +182,11 @@ def run_claims(ids: list[str] | None, profile: Profile, out_dir=None, figures: b
     of :data:`PASSIVE_DESIGN_CLAIMS`, and the law under test when it is the passive law."""
     ctx = Context(profile, out_dir, figures, controller, engine=engine, passive_gains=passive_gains,
                   gains_label=gains_label)
-    with ctx.drawer:
-        rows, skipped, t0 = _run_checks(ctx, ids, controller, progress, done)
+    ahead = _ahead(ids, controller, engine, ctx.drawer.background)
+    with ctx.drawer, Drawer(background=bool(ahead)) as beside:
+        started = {cid: beside.submit(_claim_ahead, os.getpid(), cid, profile, out_dir, figures, controller, passive_gains,
+                                      gains_label, T.as_dict(), active_falsifier()) for cid in ahead}
+        rows, skipped, t0 = _run_checks(ctx, ids, controller, progress, done, started)
         ctx.drawer.finish()  # every figure on disk before the report that names it is written
     info = {"profile": profile.name, "simulations": ctx.simulations, "seconds": round(time.time() - t0, 1),
             "sampler": profile.sampler, "monte_carlo_samples": dict(profile.mc),
@@ -188,9 +195,50 @@ def run_claims(ids: list[str] | None, profile: Profile, out_dir=None, figures: b
     return rows, info
 
 
-def _run_checks(ctx: Context, ids, controller: str, progress, done) -> tuple[list[dict], list[dict], float]:
+#: Claims whose checks share nothing with the others' (their own space, the paper's experiments)
+#: and are run from the start by a second worker process while the parent runs the rest
+#: (quick and thorough profiles, two usable cores or more): about a quarter of a quick run,
+#: spent mostly on one core (the full model's oracle confirmation, its classifications).
+AHEAD = ("full-model", "realistic-model")
+
+
+def _ahead(ids, controller: str, engine, background: bool) -> tuple[str, ...]:
+    """Which of :data:`AHEAD` this run starts ahead. Only in a report run with figures on two
+    cores or more (``background``: the figure worker's own condition) of a built-in law (the
+    worker finds it by name; a law registered in this process alone, or a test's monkeypatch,
+    would not be there), and neither for the deep profile (its checkpointed engine is the
+    parent's) nor when it is the only claim run."""
+    chosen = [c.id for c in CLAIMS if (ids is None or c.id in ids) and not_applicable(c.id, controller) is None]
+    if engine is not None or not background or len(chosen) < 2 or not is_builtin(get_law(controller)):
+        return ()
+    return tuple(c for c in AHEAD if c in chosen)
+
+
+def _claim_ahead(parent: int, claim_id: str, profile: Profile, out_dir, figures: bool, controller: str, passive_gains,
+                 gains_label, tolerances: dict[str, float], falsifier: str) -> tuple[dict, int, list[dict]]:
+    """In the second worker: claim ``claim_id``'s row (as :func:`_run_checks` makes it), the
+    simulations it ran, and the claims it skipped; with the parent's tolerances and falsifier.
+    Batches use threads here and figures are drawn here (no pools inside the worker)."""
+    from maglev import progress as P
+
+    from .falsify import using
+
+    if os.getpid() != parent:  # in the worker (not the parent's own run of it, its worker gone)
+        os.environ["MAGLEV_VERIFY_NO_RUNNER"] = "1"
+        os.environ["MAGLEV_VERIFY_ONE_PROCESS"] = "1"
+        P.configure(quiet=True)  # the parent reports the claim when it takes its row
+    ctx = Context(profile, out_dir, figures, controller, passive_gains=passive_gains, gains_label=gains_label)
+    overrides = {k: v for k, v in tolerances.items() if k in T.OVERRIDABLE}
+    with T.overridden(**overrides), using(falsifier):
+        rows, skipped, _ = _run_checks(ctx, [claim_id], controller, None, None)
+    return rows[0], ctx.simulations, skipped
+
+
+def _run_checks(ctx: Context, ids, controller: str, progress, done,
+                started: dict | None = None) -> tuple[list[dict], list[dict], float]:
     """The checks of :func:`run_claims`, in the registry's order: the rows, the claims skipped
-    and why, and the start time."""
+    and why, and the start time. ``started``: claim id -> the handle of its row computed by the
+    second worker (:func:`_claim_ahead`), taken in its place in the order."""
     rows = []
     skipped = []
     t0 = time.time()
@@ -203,6 +251,13 @@ def _run_checks(ctx: Context, ids, controller: str, progress, done) -> tuple[lis
             continue
         if progress is not None:
             progress(claim.id)
+        if started and claim.id in started:
+            row, sims, _ = Drawer.result(started[claim.id])
+            ctx.simulations += sims
+            rows.append(row)
+            if done is not None:
+                done(row)
+            continue
         t = time.time()
         out = claim.check(ctx)
         cex = out.counterexample if (out.counterexample and out.counterexample.get("command")) else None

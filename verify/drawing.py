@@ -13,7 +13,8 @@ parent leaves nothing behind. What a drawing raises is raised again by :meth:`Dr
 (a full disk is the same one-line :class:`maglev.errors.OutputError`); a worker that dies (the
 kernel's signal, the OOM killer) has its figures drawn again in the parent, not lost.
 
-``MAGLEV_VERIFY_INLINE_FIGURES=1``, or a single usable core, draws in the parent as before.
+``MAGLEV_VERIFY_ONE_PROCESS=1``, or a single usable core, draws in the parent as before (and
+runs every claim there: :data:`verify.claims.AHEAD` uses a second instance of this class).
 """
 
 from __future__ import annotations
@@ -21,8 +22,8 @@ from __future__ import annotations
 import os
 from typing import Any, Callable
 
-#: Set to 1 to draw every figure in the parent process, when it is asked for.
-INLINE_ENV = "MAGLEV_VERIFY_INLINE_FIGURES"
+#: Set to 1 to draw every figure, and run every claim, in the parent process.
+INLINE_ENV = "MAGLEV_VERIFY_ONE_PROCESS"
 
 
 def _background_wanted() -> bool:
@@ -60,22 +61,34 @@ class Drawer:
         if not self.background:
             fn(*args)
             return
+        self._queued.append(self.submit(fn, *args))
+
+    def submit(self, fn: Callable, *args) -> tuple[Any, Callable, tuple]:
+        """Start ``fn(*args)`` in the worker (in the background only); :meth:`result` of the
+        handle returned gives its value. What :meth:`finish` waits for is only what ``draw`` queued."""
         from studies.runner import _in_worker
 
-        self._queued.append((self._executor().submit(_in_worker, fn, os.getpid(), *args), fn, args))
+        return self._executor().submit(_in_worker, fn, os.getpid(), *args), fn, args
+
+    @staticmethod
+    def result(handle: tuple[Any, Callable, tuple]) -> Any:
+        """The value of a :meth:`submit`: computed in this process instead when the worker died."""
+        from joblib.externals.loky.process_executor import BrokenProcessPool
+
+        fut, fn, args = handle
+        try:
+            return fut.result()
+        except BrokenProcessPool:
+            return fn(*args)
 
     def finish(self) -> None:
         """Wait for every queued figure; draw again here any the worker could not (it died)."""
-        from joblib.externals.loky.process_executor import BrokenProcessPool
-
         queued, self._queued = self._queued, []
         first: BaseException | None = None
-        for fut, fn, args in queued:
+        for handle in queued:
             try:
-                fut.result()
-            except BrokenProcessPool:
-                fn(*args)  # the worker is gone: the figure is drawn here instead
-            except BaseException as err:  # noqa: BLE001 - raised below, after the others finished
+                self.result(handle)  # a worker gone: the figure is drawn here instead
+            except Exception as err:  # noqa: BLE001 - raised below, after the others finished
                 if first is None:
                     first = err
         if first is not None:

@@ -57,7 +57,7 @@ def test_a_dead_workers_figure_is_drawn_by_the_parent(tmp_path):
 
 
 def test_inline_draws_at_once(tmp_path, monkeypatch):
-    monkeypatch.setenv("MAGLEV_VERIFY_INLINE_FIGURES", "1")
+    monkeypatch.setenv("MAGLEV_VERIFY_ONE_PROCESS", "1")
     d = Drawer()
     assert not d.background
     d.draw(_write, str(tmp_path / "c.txt"), "c")
