@@ -199,42 +199,105 @@ class _FirstUse:
     """Says on stderr that a module is being compiled for the first time in this installation
     (a marker file beside it records that it was built), and how long that took. The line comes
     once the compile has taken NOTICE_AFTER_S (a unit compiles in about that: a person waiting
-    longer is told why; a compile that fails at once leaves only its error)."""
+    longer is told why; a compile that fails at once leaves only its error).
+
+    A first compile also holds an exclusive lock on a file beside the module (``flock``, released
+    by the kernel if the process dies), so that processes of one installation starting together
+    (a report's second worker, a study's pool) compile each module once: the others wait, then
+    load what it cached. Measured on an idle 2-core machine: two processes compiling the core's
+    ``run`` side by side took 75 s each, where one takes 46 s."""
 
     NOTICE_AFTER_S = 2.0
 
     def __init__(self, path: Path, what: str):
         self.marker = path.with_suffix(".built")
+        self.lockfile = path.with_suffix(".lock")
         self.what = what
         self.first = not self.marker.exists()
+        self.elsewhere = False  # another process compiled it while this one waited
         self.t0 = 0.0
         self.said = threading.Event()
         self.timer: threading.Timer | None = None
+        self.lock = None
+        self.waiting = False  # another process holds the lock
 
     def _say(self) -> None:
         self.said.set()
-        progress.notice(f"maglev-ftc: compiling {self.what}, first use ...")
+        if self.waiting:
+            progress.notice(f"maglev-ftc: waiting for another process compiling {self.what}, first use ...")
+        else:
+            progress.notice(f"maglev-ftc: compiling {self.what}, first use ...")
 
     def __enter__(self):
         self.t0 = time.perf_counter()
         if self.first:
+            self.lock = _exclusive(self.lockfile, self)
             self.timer = threading.Timer(self.NOTICE_AFTER_S, self._say)
             self.timer.daemon = True
             self.timer.start()
+            if self.lock is not None and self.waiting:
+                try:
+                    _wait_for(self.lock)
+                except BaseException:  # interrupted while waiting: __exit__ will not run
+                    self.timer.cancel()
+                    raise
+            if self.marker.exists():
+                self.first, self.elsewhere = False, True
         return self
 
     def __exit__(self, exc_type, exc, tb):
-        if self.timer is not None:
-            self.timer.cancel()
-        if self.first and exc_type is None:
+        try:
+            if self.timer is not None:
+                self.timer.cancel()
             dt = time.perf_counter() - self.t0
-            if self.said.is_set():
-                progress.notice(f"maglev-ftc: compiled {self.what} in {dt:.1f} s (cached for later runs)")
-            try:
-                _write(self.marker, f"{dt:.3f}\n")
-            except OSError:
-                pass
+            if self.first and exc_type is None:
+                if self.said.is_set():
+                    progress.notice(f"maglev-ftc: compiled {self.what} in {dt:.1f} s (cached for later runs)")
+                try:
+                    _write(self.marker, f"{dt:.3f}\n")
+                except OSError:
+                    pass
+            elif self.elsewhere and self.said.is_set():
+                progress.notice(f"maglev-ftc: {self.what} was compiled by another process; waited {dt:.1f} s")
+        finally:
+            if self.lock is not None:
+                self.lock.close()  # releases the flock
         return False
+
+
+def _exclusive(path: Path, use: _FirstUse):
+    """An open file to hold an exclusive ``flock`` on ``path``: held already, or, with
+    ``use.waiting`` set, held by another process (:func:`_wait_for` takes it once it is free).
+    None where there is no such lock (no fcntl, a file system that refuses it): then each process
+    compiles for itself, as numba's cache allows."""
+    try:
+        import fcntl
+    except ImportError:
+        return None
+    try:
+        fh = open(path, "a")
+    except OSError:
+        return None
+    try:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        use.waiting = True
+    except OSError:
+        fh.close()
+        return None
+    return fh
+
+
+def _wait_for(fh) -> None:
+    """Block until the lock of :func:`_exclusive` is this process's (an interruption meanwhile
+    closes the file and propagates)."""
+    import fcntl
+
+    try:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX)
+    except BaseException:
+        fh.close()
+        raise
 
 
 def _folder() -> Path:

@@ -134,3 +134,34 @@ def test_a_compile_that_takes_long_is_said_on_stderr_with_its_time(tmp_path, mon
     with K._FirstUse(path, "the law 'x'"):
         pass
     assert capsys.readouterr().err == ""
+
+
+def test_a_module_another_process_is_compiling_is_waited_for_not_compiled_again(tmp_path, monkeypatch, capsys):
+    """Two processes of one installation starting on the same uncompiled module (a report's
+    second worker, a study's pool): the second waits for the first's lock, then finds the module
+    built and does not build it again, and says whose compile it waited for."""
+    import subprocess
+    import sys
+    import time
+
+    monkeypatch.setattr(K._FirstUse, "NOTICE_AFTER_S", 0.0)
+    path = tmp_path / "unit.py"
+    holder = subprocess.Popen(
+        [sys.executable, "-c",
+         "import sys, time; from pathlib import Path; from maglev import kernelgen as K\n"
+         f"with K._FirstUse(Path({str(path)!r}), 'x'):\n"
+         "    print('holding', flush=True); time.sleep(1.5)\n"],
+        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "holding"
+        t0 = time.perf_counter()
+        with K._FirstUse(path, "the law 'x'") as use:
+            waited = time.perf_counter() - t0
+            assert use.elsewhere and not use.first  # built by the other: loaded, not compiled
+    finally:
+        holder.wait(timeout=60)
+    assert holder.returncode == 0
+    assert waited > 0.5, "the second process did not wait for the first's compile"
+    err = capsys.readouterr().err.splitlines()
+    assert err[0] == "maglev-ftc: waiting for another process compiling the law 'x', first use ..."
+    assert err[-1].startswith("maglev-ftc: the law 'x' was compiled by another process; waited ")
