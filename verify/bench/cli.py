@@ -10,6 +10,7 @@ every ``maglev-ftc --help`` would otherwise pay for (measured in tests/function_
 from __future__ import annotations
 
 import json
+import sys
 
 from maglev import output, progress
 from maglev.errors import UsageError
@@ -61,6 +62,10 @@ def _cmd_bench(args) -> int:
             met = "" if r["met"] is None else ("  ok" if r["met"] else "  NOT MET")
             print(f"{r['what'][:70]:70s} {format_figure(r['measured'], r['unit']):>16s}  {r['goal'] or '':>8s}{met}")
         print(f"wrote {out_dir}/bench.md and bench.json" + (" (a partial run)" if partial else ""))
+    failed = [name for name in selected if isinstance(doc.get(name), dict) and "failed" in doc[name]]
+    if failed:  # the others are measured and written; the run is still not a clean one
+        print(f"maglev-ftc: bench: section(s) failed: {', '.join(failed)} (see bench.md)", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -69,7 +74,9 @@ def register(sub) -> None:
                        description=__doc__.split("\n\n")[0].replace("``maglev-ftc bench``: ", "")
                        + "\nWithout --out: ./results/bench of the current directory; a partial run (--quick, "
                          "--only) goes to partial-<selection>/ there\nand says so in bench.json (\"partial\": true).",
-                       epilog="examples:\n  maglev-ftc bench\n  maglev-ftc bench --quick --only single batch\n"
+                       epilog="exit codes: 0 every section measured; 1 a section failed (the others are measured "
+                              "and written,\nbench.md names it); 2 bad input; 130 interrupted.\n\n"
+                              "examples:\n  maglev-ftc bench\n  maglev-ftc bench --quick --only single batch\n"
                               "  maglev-ftc bench --only lmi --json --out /tmp/bench")
     p.add_argument("--quick", action="store_true",
                    help="smaller samples and fewer repeats, minutes not tens of minutes; a partial run (default: off)")

@@ -48,6 +48,15 @@ def headline(doc: dict[str, Any]) -> list[dict[str, Any]]:
     def add(what, value, goal, met, unit=""):
         rows.append({"what": what, "measured": value, "unit": unit, "goal": goal, "met": met})
 
+    # a section skipped (a peer not installed) or failed has no figures: it is read as absent,
+    # and a failed one is a row of its own, so that the table cannot look complete
+    absent = {name for name in doc.get("sections", {})
+              if isinstance(doc.get(name), dict) and {"skipped", "failed"} & doc[name].keys()}
+    for name in sorted(absent):
+        if "failed" in doc[name]:
+            add(f"section `{name}`: failed, its figures are missing (bench.md says why)", "failed", None, False)
+    doc = {k: v for k, v in doc.items() if k not in absent}
+
     cp = doc.get("compile")
     if cp:
         g = GOALS["first_simulate_s"]
@@ -289,6 +298,8 @@ def markdown(doc: dict[str, Any]) -> str:
         sec = doc.get(name) or {}
         if "skipped" in sec:
             lines.append(f"\n`{name}` skipped: {sec['skipped']}")
+        if "failed" in sec:
+            lines.append(f"\n`{name}` **failed** (its rows are missing above): {sec['failed']}")
     a = doc.get("agreement")
     if a and a.get("disagreements"):
         lines += ["", "## Disagreements with the oracle", "",

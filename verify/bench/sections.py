@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import statistics
 import subprocess
 import sys
@@ -241,11 +242,11 @@ def _external_copy(folder: Path) -> str:
     """The built-in adaptive law's module, copied into ``folder`` as a user's file (its own
     name and section prefix): a law registered from outside the package."""
     text = Path(adaptive.__file__).read_text()
-    text = (text.replace("from .. import paper", "from maglev import paper")
-            .replace("from ..registry import", "from maglev.registry import")
-            .replace("from ..sections import", "from maglev.sections import")
-            .replace("from ..errors import", "from maglev.errors import")
-            .replace('SECTION = "gains"', 'SECTION = "extgains"')
+    # every relative import made absolute (a file law is one file, imported outside the package:
+    # listing them by name broke when the law's module moved an import to maglev.interface)
+    text = re.sub(r"^(\s*)from \.\.(\w*) import", lambda m: f"{m[1]}from maglev{'.' + m[2] if m[2] else ''} import",
+                  text, flags=re.M)
+    text = (text.replace('SECTION = "gains"', 'SECTION = "extgains"')
             .replace('name="adaptive"', 'name="external-adaptive"')
             .replace("sc.gains.", 'sc.section("extgains").'))
     path = folder / "maglev_bench_external_law.py"
@@ -314,6 +315,8 @@ def run_all(quick: bool = False, only: list[str] | None = None, log: Callable[[s
             doc[name] = _RUNNERS[name](quick)
         except ImportError as exc:  # an optional peer or extra that is not installed
             doc[name] = {"skipped": f"{exc} (pip install -e '.[peers]')"}
+        except Exception as exc:  # noqa: BLE001 - one section's defect must not cost the others' measurements
+            doc[name] = {"failed": f"{type(exc).__name__}: {exc}"}
         doc["sections"][name] = {"wall_s": time.perf_counter() - t0, "load_avg_after": load_average()}
     doc["headline"] = headline(doc)
     doc["goals"] = GOALS
