@@ -42,13 +42,14 @@ import importlib.util
 import os
 import re
 import sys
+import threading
 from pathlib import Path
 from typing import Iterator
 
 from .errors import ParameterError
 
 __all__ = ["LAW_FILES_ENV", "MODULE_PREFIX", "canonical", "trust", "is_trusted", "reading_data", "admit",
-           "import_file", "module_name", "is_spec", "guarded_import", "call_hook"]
+           "import_file", "module_name", "is_spec", "guarded_import", "call_hook", "hooks_guarded"]
 
 #: Environment variable listing (os.pathsep-separated) the law files this process imported,
 #: for its child processes' :class:`_LawFileFinder`.
@@ -224,6 +225,16 @@ def _restore(state: dict) -> list[str]:
     return changed
 
 
+#: The guard swaps process-wide state (``sys.stdout``, ``os._exit``, ...) and puts it back: two
+#: threads in it at once (simulate_batch packs its chunks in several) would each take the other's
+#: swapped state for the real one, leave stdout on stderr and report the other's swap as the
+#: law's. One thread at a time, then; re-entrant, since a guarded set-up calls guarded hooks.
+_GUARD_LOCK = threading.RLock()
+#: Per thread: the law whose Python functions this thread is running inside
+#: :func:`hooks_guarded` (its hooks are then called without a guard of their own).
+_ACTIVE = threading.local()
+
+
 @contextlib.contextmanager
 def guarded_import(what: str, doing: str = "its module", when: str = "while it was imported") -> Iterator[None]:
     """Run a law module's import (or, with ``doing``/``when``, another call of the law's Python
@@ -238,7 +249,17 @@ def guarded_import(what: str, doing: str = "its module", when: str = "while it w
 
     What this does not catch: a signal the module sends itself (``os.kill(os.getpid(),
     signal.SIGABRT)``, ``signal.raise_signal``), a reference to the real function taken before the
-    guard (by a module imported earlier), a thread it starts, or C code that aborts."""
+    guard (by a module imported earlier), a thread it starts, or C code that aborts.
+
+    One thread at a time (:data:`_GUARD_LOCK`)."""
+    with _GUARD_LOCK:
+        with _guarded(what, doing, when):
+            yield
+
+
+@contextlib.contextmanager
+def _guarded(what: str, doing: str, when: str) -> Iterator[None]:
+    """The guard of :func:`guarded_import`, without its lock."""
     try:
         cwd = os.getcwd()
     except OSError:
@@ -303,8 +324,16 @@ def call_hook(law, hook: str, *args, use=None):
         return fn(*args) if use is None else use(fn(*args))
     doing = f"its {hook}()"
     try:
-        with guarded_import(law.name, doing, "while the run was set up"):
-            value = fn(*args)
+        if getattr(_ACTIVE, "law", None) is law:  # inside hooks_guarded: guarded already
+            _ACTIVE.doing = doing  # what the enclosing guard names, should this call change the process
+            try:
+                value = fn(*args)
+            except _ExitCalled as err:
+                raise ParameterError("controller", f"law {_short(law.name)!r}: {doing} {err} while the run was "
+                                     "set up (refused: a law must not end the process)") from None
+        else:
+            with guarded_import(law.name, doing, "while the run was set up"):
+                value = fn(*args)
     except ParameterError:
         raise
     except (Exception, SystemExit) as err:  # noqa: BLE001 - whatever the user's function raises is its failure
@@ -318,6 +347,38 @@ def call_hook(law, hook: str, *args, use=None):
     except (TypeError, ValueError, KeyError, IndexError) as err:
         raise ParameterError("controller", f"law {_short(law.name)!r}: {doing} returned {_short(repr(value), 80)}, "
                              f"which cannot be used ({type(err).__name__}: {_short(str(err), 120)})") from None
+
+
+@contextlib.contextmanager
+def hooks_guarded(law) -> Iterator[None]:
+    """One guard (:func:`guarded_import`) around all of a scenario's calls of ``law``'s Python
+    functions (:func:`call_hook`), instead of one each: packing a scenario calls two or three,
+    and a guard costs ~18 us (two signal handlers read and compared, the working directory,
+    stdout swapped), which made a batch of a law from outside 15 % slower than the same law built
+    in (the bench's external-law row, 0.854). Each refusal still names the hook: a raise or
+    ``os._exit`` the one that did it, a change of the process (the directory, stdout, a handler),
+    found when the guard ends, the last one called. Built-in laws are called as they are."""
+    if law.origin == "built-in" or getattr(_ACTIVE, "law", None) is law:
+        yield
+        return
+    _ACTIVE.doing = "its Python functions"
+    with guarded_import(law.name, _LastHook(), "while the run was set up"):
+        _ACTIVE.law = law
+        try:
+            yield
+        finally:
+            _ACTIVE.law = None
+
+
+class _LastHook:
+    """The ``doing`` of :func:`hooks_guarded`'s guard: the hook this thread called last, named
+    when the guard finds the process changed at its end."""
+
+    def __str__(self) -> str:
+        return getattr(_ACTIVE, "doing", "its Python functions")
+
+    def __format__(self, spec: str) -> str:  # f-strings format it
+        return format(str(self), spec)
 
 
 def import_file(path: Path, what: str):

@@ -257,11 +257,13 @@ _RECORD_TUPLE = operator.itemgetter(*L.PARAM_DTYPE.names)
 
 def _records(sc: Scenario, law: registry.Law, plant: registry.PlantModel, law_dtype: np.dtype,
              monitors: MonitorSet | None = None) -> tuple[tuple, tuple]:
-    """One scenario's rows of the two records (and its monitors' program), as tuples."""
-    v = _core_values(sc, law, plant)
-    if monitors is not None:
-        v.update(pack_fields(monitors.program(sc), law))
-    return _RECORD_TUPLE(v), registry.law_values(law, sc, law_dtype)
+    """One scenario's rows of the two records (and its monitors' program), as tuples; the law's
+    Python functions it calls run under one guard (:func:`maglev.lawfiles.hooks_guarded`)."""
+    with lawfiles.hooks_guarded(law):
+        v = _core_values(sc, law, plant)
+        if monitors is not None:
+            v.update(pack_fields(monitors.program(sc), law))
+        return _RECORD_TUPLE(v), registry.law_values(law, sc, law_dtype)
 
 
 def _arrays(rows: list[tuple[tuple, tuple]], law_dtype: np.dtype) -> tuple[np.ndarray, np.ndarray]:

@@ -286,3 +286,42 @@ def test_what_a_compiled_law_prints_goes_to_stderr_not_into_the_json(tmp_path, c
     code = main(["simulate", "--controller", _law(tmp_path, "prints"), "--t-end", "3", "--json"])
     out, err = capsys.readouterr()
     assert code == 0 and json.loads(out)["status"] and "1." in err
+
+
+def test_the_guard_admits_one_thread_at_a_time():
+    """simulate_batch packs its chunks in several threads, each calling a law's Python functions
+    under the guard, which swaps sys.stdout and puts it back: a second thread entering while the
+    first was inside took the first's swapped stdout for the real one, and reported the first's
+    swap as its own law's change ("changed sys.stdout"), or left stdout on stderr."""
+    import threading
+    import time
+
+    from maglev import lawfiles
+
+    real = sys.stdout
+    inside = threading.Event()
+    seen: dict[str, float] = {}
+    errors: list[BaseException] = []
+
+    def first():
+        with lawfiles.guarded_import("a", "its derived()", "while the run was set up"):
+            inside.set()
+            time.sleep(0.3)
+            seen["first_out"] = time.perf_counter()
+
+    def second():
+        inside.wait()
+        try:
+            with lawfiles.guarded_import("b", "its derived()", "while the run was set up"):
+                seen["second_in"] = time.perf_counter()
+        except BaseException as err:  # noqa: BLE001 - the assertion below says what it was
+            errors.append(err)
+
+    threads = [threading.Thread(target=first), threading.Thread(target=second)]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join(timeout=30)
+    assert not errors, errors
+    assert seen["second_in"] >= seen["first_out"]
+    assert sys.stdout is real
