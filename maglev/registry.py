@@ -140,6 +140,14 @@ def is_builtin(law: Law) -> bool:
     return law is _adaptive.LAW or law is _passive.LAW
 
 
+def only_builtins_registered() -> bool:
+    """Whether every law registered in this process is one this package ships: then a fresh
+    process (a worker) knows the same laws and the same parameter sections (a scenario's dump
+    lists every registered law's section), and writes the same scenarios."""
+    _load_builtins()
+    return all(is_builtin(law) for law in _LAWS.values())
+
+
 def register_law(law: Law, name: str | None = None) -> Law:
     """Register ``law`` under ``name`` (default ``law.name``) for this process."""
     _load_builtins()

@@ -18,6 +18,7 @@ PACKAGES = ("maglev", "verify", "studies", "lmi")
 ALLOWED = {
     ("maglev/kernelgen.py", "probe.write_text"): "a probe of the cache directory, empty by design",
     ("maglev/kernelgen.py", 'os.fdopen(fd, "w")'): "the kernel cache's own temp + rename",
+    ("maglev/kernelgen.py", 'fh = open(path, "a")'): "a first compile's lock file: flock'd, never written",
     ("verify/bench/sections.py", "path.write_text"): "a throw-away module in a temp directory, imported at once",
     ("studies/checkpoints.py", "open(chunk_dir / INDEX, \"a\""): "the checkpoint journal, append-only: a line cut "
     "by a kill is dropped when read and only makes its chunk be recomputed (tests/studies/test_checkpoints.py)",

@@ -24,7 +24,8 @@ import time
 from dataclasses import dataclass
 from typing import Callable
 
-from maglev.registry import get_law, is_builtin
+from maglev import progress as P
+from maglev.registry import get_law, only_builtins_registered
 
 from .bounds import claim_bounds
 from .claim_checks import (check_adaptation, check_both_actuators, check_chattering, check_exp1_fault,
@@ -35,6 +36,7 @@ from . import tolerances as T
 from .context import Context
 from .drawing import Drawer
 from .falsify import active as active_falsifier
+from .falsify import using
 from .counterexamples import LONGER_LOOK, longer_look_sentence, unconstrained
 from .decision import (FEASIBLE, IN_GAP, VERDICTS, Outcome, _final_convergence, _horizon_factor, _longer,
                        _needs_long_look, premise_verdict)
@@ -204,12 +206,14 @@ AHEAD = ("full-model", "realistic-model")
 
 def _ahead(ids, controller: str, engine, background: bool) -> tuple[str, ...]:
     """Which of :data:`AHEAD` this run starts ahead. Only in a report run with figures on two
-    cores or more (``background``: the figure worker's own condition) of a built-in law (the
-    worker finds it by name; a law registered in this process alone, or a test's monkeypatch,
-    would not be there), and neither for the deep profile (its checkpointed engine is the
+    cores or more (``background``: the figure worker's own condition) of a built-in law, with no
+    other registered in this process (the worker finds a built-in law by its name; a law from
+    outside, or a test's monkeypatch, would not be there, nor its parameter section, which every
+    scenario's dump lists), and neither for the deep profile (its checkpointed engine is the
     parent's) nor when it is the only claim run."""
     chosen = [c.id for c in CLAIMS if (ids is None or c.id in ids) and not_applicable(c.id, controller) is None]
-    if engine is not None or not background or len(chosen) < 2 or not is_builtin(get_law(controller)):
+    get_law(controller)  # registered now, if it is a law from outside
+    if engine is not None or not background or len(chosen) < 2 or not only_builtins_registered():
         return ()
     return tuple(c for c in AHEAD if c in chosen)
 
@@ -219,10 +223,6 @@ def _claim_ahead(parent: int, claim_id: str, profile: Profile, out_dir, figures:
     """In the second worker: claim ``claim_id``'s row (as :func:`_run_checks` makes it), the
     simulations it ran, and the claims it skipped; with the parent's tolerances and falsifier.
     Batches use threads here and figures are drawn here (no pools inside the worker)."""
-    from maglev import progress as P
-
-    from .falsify import using
-
     if os.getpid() != parent:  # in the worker (not the parent's own run of it, its worker gone)
         os.environ["MAGLEV_VERIFY_NO_RUNNER"] = "1"
         os.environ["MAGLEV_VERIFY_ONE_PROCESS"] = "1"
