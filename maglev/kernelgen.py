@@ -231,11 +231,11 @@ class _FirstUse:
     def __enter__(self):
         self.t0 = time.perf_counter()
         if self.first:
-            self.lock = _exclusive(self.lockfile, self)
+            self.lock, self.waiting = _exclusive(self.lockfile)
             self.timer = threading.Timer(self.NOTICE_AFTER_S, self._say)
             self.timer.daemon = True
             self.timer.start()
-            if self.lock is not None and self.waiting:
+            if self.waiting:
                 try:
                     _wait_for(self.lock)
                 except BaseException:  # interrupted while waiting: __exit__ will not run
@@ -265,27 +265,27 @@ class _FirstUse:
         return False
 
 
-def _exclusive(path: Path, use: _FirstUse):
-    """An open file to hold an exclusive ``flock`` on ``path``: held already, or, with
-    ``use.waiting`` set, held by another process (:func:`_wait_for` takes it once it is free).
-    None where there is no such lock (no fcntl, a file system that refuses it): then each process
-    compiles for itself, as numba's cache allows."""
+def _exclusive(path: Path):
+    """(an open file for an exclusive ``flock`` on ``path``, whether another process holds it):
+    held already when not (:func:`_wait_for` takes it once it is free). (None, False) where there
+    is no such lock (no fcntl, a file system that refuses it): then each process compiles for
+    itself, as numba's cache allows."""
     try:
         import fcntl
     except ImportError:
-        return None
+        return None, False
     try:
         fh = open(path, "a")
     except OSError:
-        return None
+        return None, False
     try:
         fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:
-        use.waiting = True
+        return fh, True
     except OSError:
         fh.close()
-        return None
-    return fh
+        return None, False
+    return fh, False
 
 
 def _wait_for(fh) -> None:

@@ -325,12 +325,8 @@ def call_hook(law, hook: str, *args, use=None):
     doing = f"its {hook}()"
     try:
         if getattr(_ACTIVE, "law", None) is law:  # inside hooks_guarded: guarded already
-            _ACTIVE.doing = doing  # what the enclosing guard names, should this call change the process
-            try:
-                value = fn(*args)
-            except _ExitCalled as err:
-                raise ParameterError("controller", f"law {_short(law.name)!r}: {doing} {err} while the run was "
-                                     "set up (refused: a law must not end the process)") from None
+            _ACTIVE.doing = doing  # what the enclosing guard names, should this call end or change the process
+            value = fn(*args)
         else:
             with guarded_import(law.name, doing, "while the run was set up"):
                 value = fn(*args)

@@ -3,7 +3,6 @@ names them is :mod:`verify.claims`)."""
 
 from __future__ import annotations
 
-import json
 import math
 from typing import Any
 
@@ -19,13 +18,13 @@ from . import checks as C
 from . import proof
 from . import tolerances as T
 from .commands import command
-from .context import Context
+from .context import Context, scenario_key
 from .counterexamples import (_counterexample, _distance_to_paper, _reduced_candidates, _sorted_candidates,
                               longer_look_sentence, unconstrained)
 from maglev.asymptotic import CLASSES as ASYMPTOTIC_CLASSES
 from .decision import (FEASIBLE, IN_GAP, TENDS_TO_ZERO, Outcome, _final_convergence, _longer, _needs_long_look,
                        limit_of_run, premise_verdict)
-from .evaluate import evaluate
+from .evaluate import evaluate, evaluate_or_raise
 from .falsify import falsify, hypothesis_search
 from .robustness import formula_margin
 from .space import FULL, GLOBAL, PAPER, THEOREM, Space
@@ -320,10 +319,6 @@ class _PremisedConvergence:
         self._runs: dict[str, dict] = {}
 
     @staticmethod
-    def _key(sc: Scenario) -> str:
-        return json.dumps(sc.to_dict(), sort_keys=True, default=str)
-
-    @staticmethod
     def _open(m: dict) -> bool:
         return not (C.infeasible(m) or C.stopped(m) or C.converged(m))
 
@@ -331,7 +326,7 @@ class _PremisedConvergence:
         ms = evaluate(scs)
         for sc, m in zip(scs, ms):
             if m.get("status") != "error":  # a refused one raises in __call__, as it always did
-                self._runs[self._key(sc)] = m
+                self._runs[scenario_key(sc)] = m
         return ms
 
     def prepare(self, ms: list[dict], scs: list[Scenario]) -> None:
@@ -344,7 +339,7 @@ class _PremisedConvergence:
                     and _needs_long_look(m, m2)])
 
     def _run(self, sc: Scenario) -> dict:
-        m = self._runs.pop(self._key(sc), None) if self._runs else None
+        m = self._runs.pop(scenario_key(sc), None) if self._runs else None
         return m if m is not None else simulate(sc, record=False).flat
 
     def __call__(self, m: dict, sc: Scenario) -> float:
@@ -540,16 +535,6 @@ def check_global(ctx: Context) -> Outcome:
 
 def _metrics(sc: Scenario) -> dict:
     return simulate(sc, record=False).flat
-
-
-def _metrics_of(scs: list[Scenario]) -> list[dict]:
-    """The flat metrics of each scenario, as :func:`_metrics` gives them, simulated as one batch
-    (a scenario the core refuses raises here, as it does there)."""
-    ms = evaluate(scs)
-    for sc, m in zip(scs, ms):
-        if m.get("status") == "error":
-            _metrics(sc)  # raises the core's own error
-    return ms
 
 
 def check_exp1_liftoff(ctx: Context) -> Outcome:
@@ -748,7 +733,7 @@ def check_realistic(ctx: Context) -> Outcome:
             upd.update({"control.delay_steps": 0, "sensor.noise_std": 0.0, "sensor.velocity": "exact"})
         removed[key] = base.with_updates(upd)
     scs = [apply_preset(ctx.experiment(a, b), "realistic") for a, b in cases]
-    metrics = _metrics_of(scs + list(removed.values()))  # one batch, on every core
+    metrics = evaluate_or_raise(scs + list(removed.values()))  # one batch, on every core
     for (a, b), sc, m in zip(cases, scs, metrics):
         tol = T.TOL_ERROR_M + T.NOISE_SIGMAS * sc.sensor.noise_std
         ok = not C.stopped(m) and C.tail_error(m) <= tol

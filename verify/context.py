@@ -34,6 +34,11 @@ _NOTED = Classification("undecided", "noted, classified ahead")
 GAINS_LAW = "passive"
 
 
+
+def scenario_key(sc: Scenario) -> str:
+    """A scenario as a key: its parameters as sorted JSON (equal keys, the same simulation)."""
+    return json.dumps(sc.to_dict(), sort_keys=True, default=str)
+
 class Context:
     """What the checks share within one run: the profile, the law under test, Monte Carlo
     caches, the output dir."""
@@ -186,14 +191,10 @@ class Context:
         _, ms = self.engine.points(rec["space"], rec["U"][list(which)], t_ends=list(t_ends))
         return {i: ms[k] for k, i in enumerate(which)}
 
-    @staticmethod
-    def _class_key(sc: Scenario) -> str:
-        return json.dumps(sc.to_dict(), sort_keys=True, default=str)
-
     def classify(self, sc: Scenario):
         """The asymptotic class of ``sc`` over its own horizon (:func:`maglev.asymptotic.classify_scenario`),
         simulated once per scenario and run."""
-        key = self._class_key(sc)
+        key = scenario_key(sc)
         if key not in self._classes:
             self.simulations += 1
             self._classes[key] = classify_scenario(sc, T.TOL_ERROR_M)[0]
@@ -210,7 +211,7 @@ class Context:
         wanted: dict[str, Scenario] = {}
 
         def note(sc: Scenario):
-            wanted.setdefault(self._class_key(sc), sc)
+            wanted.setdefault(scenario_key(sc), sc)
             return _NOTED
 
         scs, ms, ext = rec["scenarios"], rec["metrics"], rec["extended"]

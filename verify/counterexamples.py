@@ -9,14 +9,13 @@ from typing import Any
 import numpy as np
 
 from maglev.params import Scenario
-from maglev.simulate import simulate
 
 from . import checks as C
 from .commands import command
 from .confirm import confirm, evidence_numbers, plot, public
 from .context import Context
 from .decision import _longer
-from .evaluate import evaluate
+from .evaluate import evaluate_or_raise
 from .falsify import departures, minimize_departure
 from .space import Space
 
@@ -69,11 +68,8 @@ def _longer_look(ctx: Context, sc: Scenario) -> list[dict[str, Any]]:
     """The counterexample ``sc`` over LONGER_LOOK times its horizon, by the kernel alone (the
     oracle was compared over ``sc``'s own horizon): tail errors and statuses."""
     rows = []
-    longer = [_longer(sc, f) for f in LONGER_LOOK]
-    ms = evaluate(longer)  # one batch: the runs side by side
-    for f, lsc, m in zip(LONGER_LOOK, longer, ms):
-        if m.get("status") == "error":
-            simulate(lsc, record=False)  # raises the core's own error, as one run at a time did
+    ms = evaluate_or_raise([_longer(sc, f) for f in LONGER_LOOK])  # one batch: the runs side by side
+    for f, m in zip(LONGER_LOOK, ms):
         ctx.simulations += 1
         rows.append({"factor": f, "t_end_s": f * sc.solver.t_end, "status": m["status"],
                      "tail_error_m": C.tail_error(m), "converged": bool(C.converged(m)),

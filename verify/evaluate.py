@@ -11,11 +11,18 @@ Both give, per scenario, the flat metric dict of :func:`maglev.simulate.flat_met
 from __future__ import annotations
 
 import os
+import sys
 from typing import Any, Sequence
 
+import maglev.simulate  # noqa: F401 - bound below as the module
 from maglev import progress
 from maglev.asymptotic import classify_scenario
 from maglev.params import Scenario
+
+#: The core module itself (the package attribute ``maglev.simulate`` is the function), called
+#: through at call time so that a substitute set on it (the tripwires of
+#: tests/test_hostile_outputs.py) is the one used, as in :mod:`studies.runner`.
+_CORE = sys.modules["maglev.simulate"]
 
 #: Below this many scenarios the joblib workers' start-up costs more than it saves.
 MIN_FOR_RUNNER = 200
@@ -31,9 +38,7 @@ def _runner():
 
 def _monitored_chunk(scenarios: Sequence[Scenario], monitors) -> list[dict[str, Any]]:
     """Worker task: one chunk with monitors, on one thread (as the runner's own chunks)."""
-    from maglev.simulate import simulate_batch
-
-    return simulate_batch(list(scenarios), n_threads=1, monitors=monitors)
+    return _CORE.simulate_batch(list(scenarios), n_threads=1, monitors=monitors)
 
 
 def evaluate(scenarios: Sequence[Scenario], n_jobs: int | None = None, monitors=None) -> list[dict[str, Any]]:
@@ -56,11 +61,20 @@ def evaluate(scenarios: Sequence[Scenario], n_jobs: int | None = None, monitors=
                 out.extend(res)
                 bar.update(len(res))
         return out
-    from maglev.simulate import simulate_batch
-
     with progress.bar(len(scenarios), "simulate", unit="sim", leave=False) as bar:
-        out = simulate_batch(scenarios, n_threads=n_jobs, monitors=monitors)
+        out = _CORE.simulate_batch(scenarios, n_threads=n_jobs, monitors=monitors)
         bar.update(len(out))
+    return out
+
+
+def evaluate_or_raise(scenarios: Sequence[Scenario], monitors=None) -> list[dict[str, Any]]:
+    """:func:`evaluate`, as one batch, for callers that ran these scenarios one at a time with
+    :func:`maglev.simulate.simulate`: a scenario the core refuses raises the core's own error
+    here, as it did there, instead of becoming a status."""
+    out = evaluate(scenarios, monitors=monitors)
+    for sc, m in zip(scenarios, out):
+        if m.get("status") == "error":
+            _CORE.simulate(sc, record=False, monitors=monitors)  # raises
     return out
 
 

@@ -7,10 +7,9 @@ import math
 from typing import Any
 
 from maglev.params import Scenario
-from maglev.simulate import simulate
 
 from .commands import command
-from .evaluate import evaluate
+from .evaluate import evaluate_or_raise
 from .requirements import REQUIREMENTS, formula_reading, requirement_formulas, space_formulas
 from .search import FormulaMargin
 from .stl import Monitors, ROBUSTNESS_PREFIX, parse, robustness_key, signals_of
@@ -79,10 +78,8 @@ def experiment_robustness(claim_id: str) -> dict[str, list[dict[str, Any]]]:
         mons = Monitors({name: texts[name]})
         out[name] = []
         scs = [build() for _, build in runs]
-        ms = evaluate(scs, monitors=mons)  # one batch, on every core
+        ms = evaluate_or_raise(scs, monitors=mons)  # one batch, on every core
         for (label, _), sc, m in zip(runs, scs, ms):
-            if m.get("status") == "error":
-                simulate(sc, record=False, monitors=mons)  # raises the core's own error, as one run did
             out[name].append({"on": label, "robustness": m[robustness_key(name)], "status": m["status"],
                               "command": command(sc)})
     return out

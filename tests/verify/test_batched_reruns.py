@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 import verify.claim_checks as CC
-from verify.evaluate import evaluate
+from verify.evaluate import evaluate, evaluate_or_raise
 from verify.space import THEOREM
 
 
@@ -38,4 +38,4 @@ def test_prepared_premised_margin_equals_the_unprepared_one(monkeypatch):
 
 def test_batched_metrics_are_one_runs_metrics():
     scs, ms = _open_points(6, seed=1)
-    assert CC._metrics_of(scs) == [CC._metrics(sc) for sc in scs]
+    assert evaluate_or_raise(scs) == [CC._metrics(sc) for sc in scs]
