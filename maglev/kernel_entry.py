@@ -37,19 +37,17 @@ _this = sys.modules[__name__]
 
 @_int.leaf
 def observe(kind, t0, h, t_stop, y0, y1, K, n, c):
+    if c[0].integration_only == 1:  # the bench's split: the same compiled run, nothing observed
+        return 0
     return _obs.observe(_field.closed_loop_rhs, kind, t0, h, t_stop, y0, y1, K, n, c)
-
-
-@_int.leaf
-def observe_nothing(kind, t0, h, t_stop, y0, y1, K, n, c):
-    return 0
 
 
 @nb.njit(cache=True, nogil=True)
 def run(P, L, rec, M, F, first, last, fns):
     """Trajectories first..last-1: metrics into M, a failed law's inputs into F; signals of the
     first into rec (if it has rows). Releases the GIL: threads run disjoint ranges of one batch
-    in parallel."""
+    in parallel. A record with ``integration_only`` = 1 is integrated with nothing observed (the
+    solver's counts in M are valid, the metrics are not)."""
     rows = 0
     for i in range(first, last):
         sub = rec if i == first else rec[:0]
@@ -57,15 +55,6 @@ def run(P, L, rec, M, F, first, last, fns):
         if i == first:
             rows = r
     return rows
-
-
-@nb.njit(cache=True, nogil=True)
-def run_integration_only(P, L, M, F, fns):
-    """Trajectory 0 with an observer that does nothing: the integration alone (status and the
-    solver's counts in M are valid, the metrics are not). For the bench, which splits a run's
-    cost into integration, observation and Python."""
-    rec = np.zeros((0, 1))
-    _loop.run_one(_field.closed_loop_rhs, _field.segment, _this.observe_nothing, P[0], L[0], rec, M[0], F[0], fns)
 
 
 @nb.njit(cache=True)

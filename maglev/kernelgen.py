@@ -417,8 +417,13 @@ class Kernel:
         return self._call("run", P, _as_bytes(Lr), rec, M, F, first, last, self.fns)
 
     def run_integration_only(self, P, Lr, M):
-        F = np.zeros((len(P), L.N_FAIL))
-        return self._call("run_integration_only", P, _as_bytes(Lr), M, F, self.fns)
+        """Trajectory 0 integrated with nothing observed, through the same compiled ``run``
+        (``integration_only`` set in a copy of its record): the bench's split of a run's cost
+        into integration, observation and Python. Status and the solver's counts in M are
+        valid, the metrics are not."""
+        P1 = P[:1].copy()
+        P1["integration_only"] = 1
+        return self.run(P1, Lr[:1], np.zeros((0, 1)), M, 0, 1)
 
     def prepare(self, P, Lr, w, ms, y):
         return self._call("prepare", P, _as_bytes(Lr), w, ms, y, self.fns)

@@ -75,6 +75,9 @@ PARAM_DTYPE = np.dtype([
     ("rate_floor", _f8),
     # layout of the state vector and of the law's outputs
     ("n_plant", _i8), ("n_law", _i8), ("n_diag", _i8), ("feas", _i8), ("has_v", _i8),
+    # 1: the integration alone, the observer skipped (the bench's split of a run's cost; the
+    # metrics are then not valid, the solver's counts are); 0 in every packed scenario
+    ("integration_only", _i8),
     # monitors (see "Monitors" below; mon_nat = 0: none, the observer runs as without them)
     ("mon_dt", _f8), ("mon_kend", _i8), ("mon_klo", _i8), ("mon_khi", _i8), ("mon_need", _i8),
     ("mon_vrise", _i8), ("mon_nat", _i8), ("mon_rec", _i8), ("mon_prog", _f8, (MON_PROG,)),

@@ -247,6 +247,7 @@ def _core_values(sc: Scenario, law: registry.Law, plant: registry.PlantModel) ->
     v["n_diag"] = len(law.diagnostics)
     v["feas"] = law.diagnostics.index(law.feasibility) if law.feasibility else -1
     v["has_v"] = 1 if law.lyapunov is not None else 0
+    v["integration_only"] = 0
     v.update(no_monitor_fields())
     return v
 
