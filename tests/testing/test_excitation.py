@@ -10,6 +10,7 @@ import pytest
 from hypothesis import find, given, settings
 
 from maglev import Scenario, simulate
+from verify import tolerances as T
 from verify.space import SPACES
 from verify.testing import (Counterexample, UnconfirmedFailure, assert_converges, assert_no_contact,
                             hypothesis_settings, scenarios)
@@ -29,13 +30,30 @@ def _documented_test(controller: str | None):
     return test_the_law_converges_at_the_papers_gains
 
 
-def test_the_documented_property_test_fails_for_a_law_with_kp_10():
+def _the_documented_test_fails_for_kp10():
     with pytest.raises((Counterexample, UnconfirmedFailure)) as err:
         _documented_test(KP10)()
     failure = err.value
     assert failure.check in ("assert_no_contact", "assert_converges")
     assert failure.kind == "stop" and "kp10-downstream" not in failure.summary
     assert "reproduce: maglev-ftc simulate --controller" in str(failure)
+    return failure
+
+
+def test_the_documented_property_test_fails_for_a_law_with_kp_10(monkeypatch):
+    """The oracle compares the minimal example once, at the kernel's tolerances. The kernel is
+    not compared again tightened (CONFIRM_TOLERANCE_SCALES, the oracle run again each time):
+    no tolerance makes two integrations of this unstable loop agree, and each comparison is
+    ~9 s of 10-kHz sampled control in the oracle; the tightening is test_confirm.py's subject,
+    and the slow twin below runs this test with it."""
+    monkeypatch.setattr(T, "CONFIRM_TOLERANCE_SCALES", ())
+    failure = _the_documented_test_fails_for_kp10()
+    assert failure.comparison["kernel_tolerance_scale"] == 1.0
+
+
+@pytest.mark.slow
+def test_the_documented_property_test_fails_for_a_law_with_kp_10_with_every_tightened_comparison():
+    _the_documented_test_fails_for_kp10()
 
 
 def test_the_documented_property_test_passes_for_the_papers_law():
