@@ -55,15 +55,39 @@ def test_the_kernel_agrees_with_the_oracle_everywhere_sampled(rows):
     assert not any(d["ill_conditioned"] for d in s["disagreements"]), s["disagreements"]
 
 
+def _known_points():
+    return {p.label: p for p in A.points(n_space=2, n_study=1, n_realistic=1, seed=7, max_samples=2000, max_t_end=0.5)
+            if p.label in KNOWN}
+
+
+#: The wound-up point's disagreement is its zeta_hat winding up, in its first 30 ms (see KNOWN);
+#: the oracle compares its first 50 ms in 0.1 s, its whole 0.5 s in ~20 s (most of it after 0.25 s).
+WOUND_WINDOW_S = 0.05
+
+
 def test_the_known_disagreements_are_the_tolerances_and_go_with_them():
     """Each KNOWN point agrees with the oracle once every tolerance is tightened: the kernel is
-    as accurate as its tolerances there, and no integration defect hides behind the list."""
+    as accurate as its tolerances there, and no integration defect hides behind the list. The
+    wound-up point over the window where it disagrees (which it still does there at the default
+    tolerances, by 3.3e-5 as over its whole horizon); that horizon: the slow twin below."""
+    from verify import tolerances as T
     from verify.confirm import compare
 
-    pts = {p.label: p for p in A.points(n_space=2, n_study=1, n_realistic=1, seed=7, max_samples=2000, max_t_end=0.5)}
+    pts = _known_points()
     graze = compare(pts["study:fault-gain-map-realistic#0"].scenario.with_tolerance_scale(0.01))
     assert graze["max_gap_distance_m"] < 1e-7 and graze["event_time_difference_s"] < 1e-5, graze["max_gap_distance_m"]
-    wound = compare(pts["space:global#1"].scenario.with_tolerance_scale(0.001))
+    window = pts["space:global#1"].scenario.with_updates({"solver.t_end": WOUND_WINDOW_S, "solver.tail_window": 0.01})
+    assert compare(window)["max_zeta_relative_difference"] > T.CONFIRM_ZETA_REL  # the disagreement is in the window
+    wound = compare(window.with_tolerance_scale(0.001))
+    assert wound["max_zeta_relative_difference"] < 1e-7, wound["max_zeta_relative_difference"]
+
+
+@pytest.mark.slow
+def test_the_wound_up_disagreement_goes_with_the_tolerances_over_its_whole_horizon():
+    """~20 s of oracle."""
+    from verify.confirm import compare
+
+    wound = compare(_known_points()["space:global#1"].scenario.with_tolerance_scale(0.001))
     assert wound["max_zeta_relative_difference"] < 1e-7, wound["max_zeta_relative_difference"]
 
 
