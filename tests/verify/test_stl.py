@@ -6,8 +6,8 @@ and with RTAMT's offline discrete-time interpreter on the signals the same run r
 monitors' samples, and asks them to agree to 1e-9 relative; verify.stl's numpy evaluator (what
 the oracle's confirmation computes on the oracle's trajectory) does the same arithmetic in the
 same order as the kernel and must give the kernel's number exactly, which pins the kernel's
-monitor arithmetic bit for bit. The default run takes a few dozen trajectories; ``-m slow`` a few
-hundred per space.
+monitor arithmetic bit for bit. The default run takes a few dozen trajectories (RTAMT: those of
+at most RTAMT_MAX_SAMPLES samples); ``-m slow`` a few hundred per space, RTAMT on every one.
 """
 
 import math
@@ -55,7 +55,15 @@ def _same(a: float, b: float) -> bool:
     return a == b or (math.isnan(a) and math.isnan(b))
 
 
-def _compare(space_name: str, n: int, seed: int, monitor_dt=None) -> dict:
+#: The default run asks RTAMT only about traces of at most this many samples. Its offline
+#: interpreter's windows cost it time quadratic in a trace's length: 0.1-1.4 s for the 800-6 000
+#: samples of most theorem points, 21 s for the one of 23 000 (of 31 s for the test's twelve).
+#: Every point is still compared with verify.stl's numpy evaluator, bit for bit; the slow runs
+#: ask RTAMT about every trace.
+RTAMT_MAX_SAMPLES = 8000
+
+
+def _compare(space_name: str, n: int, seed: int, monitor_dt=None, rtamt_max_samples: int | None = None) -> dict:
     space = SPACES[space_name]
     U = space.sample(n, np.random.SeedSequence(seed))
     scs = [space.scenario(u) for u in U]
@@ -64,29 +72,34 @@ def _compare(space_name: str, n: int, seed: int, monitor_dt=None) -> dict:
     mons = stl.Monitors(_formulas(space_name, scs[0].law))
     batch = simulate_batch(scs, monitors=mons)  # metrics only, as the Monte Carlo runs them
     statuses = []
+    rtamt = 0
     for sc, m in zip(scs, batch):
         if m["status"] == "error":
             continue
         res = stl.record(sc, mons)
         tr = stl.trace(res)
         statuses.append(m["status"])
+        ask_rtamt = rtamt_max_samples is None or len(tr) <= rtamt_max_samples
+        rtamt += ask_rtamt
         for name, f in mons.formulas.items():
             kernel = m[stl.robustness_key(name)]
             assert res.flat[stl.robustness_key(name)] == kernel  # recording changes nothing
-            ref = stl.rtamt_robustness(f, res, tr)
-            assert _close(kernel, ref), (space_name, name, kernel, ref, sc.to_dict())
+            if ask_rtamt:
+                ref = stl.rtamt_robustness(f, res, tr)
+                assert _close(kernel, ref), (space_name, name, kernel, ref, sc.to_dict())
             # the numpy evaluator (the oracle's confirmation uses it): the same semantics, and the
             # same arithmetic in the same order as the kernel's monitors, so the same number
             mine = stl.robustness(f, tr, sc)
             assert _same(mine, kernel), (space_name, name, mine, kernel, sc.to_dict())
-    return {"runs": len(statuses), "stopped": sum(s != "ok" for s in statuses)}
+    return {"runs": len(statuses), "stopped": sum(s != "ok" for s in statuses), "rtamt": rtamt}
 
 
 @pytest.mark.parametrize("space_name", sorted(SPACES))
 def test_compiled_robustness_is_rtamts_at_the_accepted_points(space_name):
     n = 12 if space_name != "global" else 16
-    out = _compare(space_name, n, 20260101)
+    out = _compare(space_name, n, 20260101, rtamt_max_samples=RTAMT_MAX_SAMPLES)
     assert out["runs"] >= n - 1
+    assert out["rtamt"] >= n // 2  # the cut takes the longest traces only
     if space_name == "global":
         assert out["stopped"] >= 3  # contact runs are in the comparison
 
