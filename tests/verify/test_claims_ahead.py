@@ -16,6 +16,14 @@ TINY = Profile("tiny", {"theorem": 4, "paper-gains": 4, "full-model": 3, "global
                hypothesis_examples=2, derandomize=True, max_extended=2)
 IDS = ["exp1-liftoff", "full-model", "realistic-model", "no-chattering"]
 
+#: The default run's selection, and the claims it starts ahead in AHEAD's place: realistic-model
+#: (of AHEAD: the full plant in the second worker) and, for full-model, global-stability, the
+#: cheapest claim whose counterexample the oracle confirms and whose figures (the counterexample,
+#: the failure region) the second worker draws. full-model ahead, as verify runs it, costs its
+#: oracle confirmation twice (~20 s each): the slow twin below.
+IDS_CHEAP = ["global-stability", "exp1-liftoff", "realistic-model", "no-chattering"]
+AHEAD_CHEAP = ("global-stability", "realistic-model")
+
 
 def _strip(rows):
     return json.dumps([{k: v for k, v in r.items() if k != "seconds"} for r in rows], sort_keys=True, default=str)
@@ -31,24 +39,37 @@ def builtins_only(monkeypatch):
     monkeypatch.setattr(R, "_SECTIONS_CACHE", {})
 
 
-def test_rows_ahead_are_the_parents_rows(tmp_path, monkeypatch, builtins_only):
+def _rows_ahead_are_the_parents_rows(ids, drawn, tmp_path, monkeypatch):
     submitted = []
     real = Drawer.submit
-    monkeypatch.setattr(Drawer, "submit", lambda self, fn, *a: submitted.append(fn.__name__) or real(self, fn, *a))
-    rows_ahead, info_ahead = VC.run_claims(IDS, TINY, out_dir=tmp_path / "ahead")
-    assert submitted.count("_claim_ahead") == 2, "the run did not start its claims ahead: the test compares nothing"
+    monkeypatch.setattr(Drawer, "submit", lambda self, fn, *a: submitted.append((fn.__name__, a[1] if len(a) > 1 else None))
+                        or real(self, fn, *a))
+    rows_ahead, info_ahead = VC.run_claims(ids, TINY, out_dir=tmp_path / "ahead")
+    assert [c for f, c in submitted if f == "_claim_ahead"] == list(VC.AHEAD), \
+        "the run did not start its claims ahead: the test compares nothing"
 
     monkeypatch.setenv("MAGLEV_VERIFY_ONE_PROCESS", "1")
     submitted.clear()
-    rows_here, info_here = VC.run_claims(IDS, TINY, out_dir=tmp_path / "here")
+    rows_here, info_here = VC.run_claims(ids, TINY, out_dir=tmp_path / "here")
     assert not submitted
-    assert [r["id"] for r in rows_ahead] == IDS
+    assert [r["id"] for r in rows_ahead] == ids
     assert _strip(rows_ahead) == _strip(rows_here)
     assert info_ahead["simulations"] == info_here["simulations"]
     figures = sorted(p.name for p in (tmp_path / "here").glob("*.png"))
     assert figures == sorted(p.name for p in (tmp_path / "ahead").glob("*.png"))
+    assert {f"counterexample-{c}.png" for c in drawn} <= set(figures)  # the figures compared include these
     for name in figures:
         assert (tmp_path / "ahead" / name).read_bytes() == (tmp_path / "here" / name).read_bytes()
+
+
+def test_rows_ahead_are_the_parents_rows(tmp_path, monkeypatch, builtins_only):
+    monkeypatch.setattr(VC, "AHEAD", AHEAD_CHEAP)
+    _rows_ahead_are_the_parents_rows(IDS_CHEAP, ("global-stability", "exp1-liftoff"), tmp_path, monkeypatch)
+
+
+@pytest.mark.slow
+def test_rows_of_the_claims_verify_runs_ahead_are_the_parents_rows(tmp_path, monkeypatch, builtins_only):
+    _rows_ahead_are_the_parents_rows(IDS, ("exp1-liftoff", "full-model"), tmp_path, monkeypatch)
 
 
 def test_what_is_not_started_ahead(builtins_only, tmp_path):
