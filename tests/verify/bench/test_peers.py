@@ -18,17 +18,28 @@ _HAS_NUMBALSODA = importlib.util.find_spec("numbalsoda") is not None
 _HAS_DIFFRAX = importlib.util.find_spec("jax") is not None and importlib.util.find_spec("diffrax") is not None
 
 
-@pytest.fixture
-def no_optional_peers(monkeypatch):
-    """Every import of numbalsoda, jax or diffrax fails, as on a machine without the extras."""
+def _without(monkeypatch, packages):
     real = builtins.__import__
 
     def fake(name, *args, **kwargs):
-        if name.split(".")[0] in ("numbalsoda", "jax", "jaxlib", "diffrax"):
+        if name.split(".")[0] in packages:
             raise ImportError(f"No module named {name!r}")
         return real(name, *args, **kwargs)
 
     monkeypatch.setattr(builtins, "__import__", fake)
+
+
+@pytest.fixture
+def no_optional_peers(monkeypatch):
+    """Every import of numbalsoda, jax or diffrax fails, as on a machine without the extras."""
+    _without(monkeypatch, ("numbalsoda", "jax", "jaxlib", "diffrax"))
+
+
+@pytest.fixture
+def no_jax(monkeypatch):
+    """Every import of jax or diffrax fails: the diffrax peer is reported missing, not traced and
+    compiled (~9 s); test_diffrax_jax.py is about it."""
+    _without(monkeypatch, ("jax", "jaxlib", "diffrax"))
 
 
 def test_a_missing_peer_is_reported_not_raised(no_optional_peers):
@@ -66,7 +77,7 @@ def test_compare_single_reports_missing_peers_side_by_side_as_json(no_optional_p
 
 
 @pytest.mark.skipif(not _HAS_NUMBALSODA, reason="numbalsoda is not installed")
-def test_the_single_run_ratios_are_medians_of_interleaved_rounds(monkeypatch):
+def test_the_single_run_ratios_are_medians_of_interleaved_rounds(monkeypatch, no_jax):
     doc = compare.compare_single({"hold": hold_scenario()}, repeats=1, ladder=(1e-7,), scipy_repeats=1, rounds=5)
     inter = doc["scenarios"][0]["interleaved"]
     assert inter["rounds"] == 5 and inter["block"] == compare.INTERLEAVED_BLOCK
