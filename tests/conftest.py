@@ -31,7 +31,7 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 #: one core busy while the other waits; first, they are one worker's first ~170 s while the other
 #: works through the rest (measured: the two finished 1.3 s apart). Each needs nothing a module
 #: neighbour computes (their module fixtures serve them alone), so moving it splits no shared work
-#: across the workers. A name that no longer matches only stops being moved.
+#: across the workers. A name that no longer matches fails tests/test_longest_first.py.
 LONGEST_FIRST = (
     "tests/verify/test_agreement.py::test_the_kernel_agrees_with_the_oracle_everywhere_sampled",  # ~45, 2 processes
     "tests/verify/test_claims_ahead.py::test_rows_ahead_are_the_parents_rows",  # ~20
