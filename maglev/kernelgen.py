@@ -416,14 +416,21 @@ class Kernel:
             F = np.zeros((len(P), L.N_FAIL))
         return self._call("run", P, _as_bytes(Lr), rec, M, F, first, last, self.fns)
 
-    def run_integration_only(self, P, Lr, M):
-        """Trajectory 0 integrated with nothing observed, through the same compiled ``run``
-        (``integration_only`` set in a copy of its record): the bench's split of a run's cost
-        into integration, observation and Python. Status and the solver's counts in M are
-        valid, the metrics are not."""
+    @staticmethod
+    def integration_only(P: np.ndarray) -> np.ndarray:
+        """A copy of the first record with ``integration_only`` set: :meth:`run` integrates it
+        with nothing observed (status and the solver's counts valid, the metrics not). Made once
+        and reused by a caller that times it (the copy of a record costs ~30 us, a fifth of a
+        short run)."""
         P1 = P[:1].copy()
         P1["integration_only"] = 1
-        return self.run(P1, Lr[:1], np.zeros((0, 1)), M, 0, 1)
+        return P1
+
+    def run_integration_only(self, P, Lr, M):
+        """Trajectory 0 integrated with nothing observed, through the same compiled ``run``
+        (:meth:`integration_only`): the bench's split of a run's cost into integration,
+        observation and Python."""
+        return self.run(self.integration_only(P), Lr[:1], np.zeros((0, 1)), M, 0, 1)
 
     def prepare(self, P, Lr, w, ms, y):
         return self._call("prepare", P, _as_bytes(Lr), w, ms, y, self.fns)

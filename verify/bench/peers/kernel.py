@@ -53,16 +53,18 @@ def _kernel_run_only_fn(sc: Scenario) -> Callable[[], Any]:
 
 
 def _kernel_integration_only_fn(sc: Scenario) -> tuple[Callable[[], Any], dict[str, float]]:
-    """The compiled integration alone (the kernel's own steps, an observer that does nothing),
-    warmed, and its solver counts (the same as the full run's: the observer never changes a
-    step)."""
+    """The compiled integration alone (the kernel's own steps: the same compiled run with the
+    observer skipped, :meth:`maglev.kernelgen.Kernel.integration_only`), warmed, and its solver
+    counts (the same as the full run's: the observer never changes a step)."""
     pk = pack(sc)
     k = kernel(sc)
     names = metric_names(pk.law)
     M = np.zeros((1, len(names)))
-    k.run_integration_only(pk.P, pk.L, M)
+    P1 = k.integration_only(pk.P)  # flagged once: timed like the run alone, record for record
+    rec = np.zeros((0, len(signal_names(pk.law))))
+    k.run(P1, pk.L, rec, M, 0, 1)
     flat = flat_metrics(M[0], names, sc)
-    return (lambda: k.run_integration_only(pk.P, pk.L, M),
+    return (lambda: k.run(P1, pk.L, rec, M, 0, 1),
             {key: flat[key] for key in ("steps", "rejected_steps", "rhs_evaluations")})
 
 
