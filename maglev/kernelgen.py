@@ -426,12 +426,6 @@ class Kernel:
         P1["integration_only"] = 1
         return P1
 
-    def run_integration_only(self, P, Lr, M):
-        """Trajectory 0 integrated with nothing observed, through the same compiled ``run``
-        (:meth:`integration_only`): the bench's split of a run's cost into integration,
-        observation and Python."""
-        return self.run(self.integration_only(P), Lr[:1], np.zeros((0, 1)), M, 0, 1)
-
     def prepare(self, P, Lr, w, ms, y):
         return self._call("prepare", P, _as_bytes(Lr), w, ms, y, self.fns)
 

@@ -34,10 +34,10 @@ _NOTED = Classification("undecided", "noted, classified ahead")
 GAINS_LAW = "passive"
 
 
-
 def scenario_key(sc: Scenario) -> str:
     """A scenario as a key: its parameters as sorted JSON (equal keys, the same simulation)."""
     return json.dumps(sc.to_dict(), sort_keys=True, default=str)
+
 
 class Context:
     """What the checks share within one run: the profile, the law under test, Monte Carlo

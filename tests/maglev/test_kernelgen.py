@@ -27,19 +27,20 @@ def test_the_key_covers_the_compiled_code_of_the_plant_and_the_law():
 
 
 def test_the_integration_alone_takes_the_full_runs_steps():
-    """The bench's integration-only entry point (an observer that does nothing) integrates the
-    same trajectory: the observer never changes a step."""
+    """The bench's integration alone (the run of a record flagged by Kernel.integration_only,
+    nothing observed) integrates the same trajectory: the observer never changes a step."""
     import numpy as np
 
     from maglev import simulate
     from maglev.experiments import experiment
-    from maglev.simulate import flat_metrics, kernel, metric_names, pack
+    from maglev.simulate import flat_metrics, kernel, metric_names, pack, signal_names
 
     sc = experiment(1, 2)
     pk = pack(sc)
     names = metric_names(pk.law)
     M = np.zeros((1, len(names)))
-    kernel(sc).run_integration_only(pk.P, pk.L, M)
+    k = kernel(sc)
+    k.run(k.integration_only(pk.P), pk.L, np.zeros((0, len(signal_names(pk.law)))), M, 0, 1)
     bare, full = flat_metrics(M[0], names, sc), simulate(sc, record=False).flat
     for key in ("steps", "rejected_steps", "rhs_evaluations", "jacobian_evaluations", "t_event"):
         assert bare[key] == full[key], key
