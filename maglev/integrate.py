@@ -85,17 +85,17 @@ from llvmlite import ir
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-__all__ = ["NMAX", "METHOD_AUTO", "METHOD_TSIT5", "METHOD_RODAS4", "METHOD_RK4", "METHODS",
+__all__ = ["NMAX", "METHOD_AUTO", "METHOD_TSIT5", "METHOD_RODAS4", "METHOD_RK4", "METHOD_BDF", "METHODS",
            "STATUS_OK", "STATUS_STEP_LIMIT", "STATUS_DIVERGED", "STATUS_WALL_LIMIT", "DENSE_TSIT5",
-           "DENSE_HERMITE", "DENSE_RODAS4", "OPTIONS_DTYPE", "STATS_DTYPE", "WALL_CHECK_STEPS", "WALL_CHECK_S", "monotonic_s",
-           "EVENT_TOL_S", "leaf", "solve", "dense", "illinois_point", "illinois_update",
+           "DENSE_HERMITE", "DENSE_RODAS4", "DENSE_BDF", "OPTIONS_DTYPE", "STATS_DTYPE", "WALL_CHECK_STEPS", "WALL_CHECK_S", "monotonic_s",
+           "EVENT_TOL_S", "leaf", "solve", "solve_bdf", "dense", "illinois_point", "illinois_update",
            "new_options", "new_stats"]
 
 #: Largest state dimension a kernel may have.
 NMAX = 24
 
-METHOD_AUTO, METHOD_TSIT5, METHOD_RODAS4, METHOD_RK4 = 0, 1, 2, 3
-METHODS = ("auto", "tsit5", "rodas4", "rk4")
+METHOD_AUTO, METHOD_TSIT5, METHOD_RODAS4, METHOD_RK4, METHOD_BDF = 0, 1, 2, 3, 4
+METHODS = ("auto", "tsit5", "rodas4", "rk4", "bdf")
 
 # Status codes the integrator itself produces: 0 is "ran to the end", its own failures are
 # negative; a hook's status (> 0) ends the run and is returned as it is. The caller names them
@@ -105,7 +105,7 @@ STATUS_DIVERGED = -1
 STATUS_STEP_LIMIT = -2
 STATUS_WALL_LIMIT = -3
 
-DENSE_TSIT5, DENSE_HERMITE, DENSE_RODAS4 = 0, 1, 2
+DENSE_TSIT5, DENSE_HERMITE, DENSE_RODAS4, DENSE_BDF = 0, 1, 2, 3
 
 #: The integrator's options, a record (one per run): the method (METHOD_*), rtol, the step budget,
 #: the fixed step (rk4), the state's dimension, the number of events, the horizon, the wall-clock
@@ -541,6 +541,189 @@ def _rodas4_error(y, yn, U, atol, rtol, n):
 
 
 # ---------------------------------------------------------------------------------------------
+# BDF: variable-order (1-5), quasi-constant step, Jacobian reused across steps
+# ---------------------------------------------------------------------------------------------
+# The numerical differentiation formulas of Shampine & Reichelt (*The MATLAB ODE suite*, SIAM J.
+# Sci. Comput. 18, 1997), in the difference form and with the order and step policy of scipy's
+# ``_ivp/bdf.py``: the solution is the interpolating polynomial of the last ``order + 1``
+# points on an equal grid, held in its backward differences D[0..order] (D[0] = y_n); a step
+# solves the corrector by a simplified Newton iteration with the factorised I - c J, c = h /
+# alpha_k; the step is kept for ``order + 1`` steps and then chosen with the order among
+# k - 1, k, k + 1 (a change rescales D to the new grid). The Jacobian is only recomputed when
+# the Newton iteration fails to converge with the one it has: that reuse is what makes BDF
+# cheap on a long, mildly stiff run (LSODA's and CVODE's policy).
+
+BDF_MAX_ORDER = 5
+BDF_NEWTON_MAXITER = 4
+#: D holds BDF_MAX_ORDER + 3 differences (the two beyond the order serve the order choice).
+BDF_ROWS = BDF_MAX_ORDER + 3
+#: After this many Newton failures in a row, each with a Jacobian of the step's own start, Tsit5
+#: takes BDF_FALLBACK_STEPS steps (doubling at each fallback in a row, up to
+#: BDF_FALLBACK_MAX_STEPS) before BDF starts again at order 1.
+BDF_FAILS_TO_FALLBACK = 2
+BDF_FALLBACK_STEPS = 32
+BDF_FALLBACK_MAX_STEPS = 4096
+
+
+@leaf
+def _bdf_kappa(k):
+    """The NDF's kappa for order k (Shampine & Reichelt, Table 1; zero at order 5, where the
+    NDF is the BDF)."""
+    if k == 1:
+        return -0.1850
+    if k == 2:
+        return -1.0 / 9.0
+    if k == 3:
+        return -0.0823
+    if k == 4:
+        return -0.0415
+    return 0.0
+
+
+@leaf
+def _bdf_gamma(k):
+    """gamma_k = sum_{j=1..k} 1/j."""
+    g = 0.0
+    for j in range(1, k + 1):
+        g += 1.0 / j
+    return g
+
+
+@leaf
+def _bdf_alpha(k):
+    return (1.0 - _bdf_kappa(k)) * _bdf_gamma(k)
+
+
+@leaf
+def _bdf_error_const(k):
+    return _bdf_kappa(k) * _bdf_gamma(k) + 1.0 / (k + 1.0)
+
+
+@leaf
+def _bdf_rescale(D, order, factor, R, Dt, n):
+    """Re-express the differences D[0..order] of the interpolating polynomial on the grid of
+    spacing ``factor`` times the current one (scipy's ``change_D``: D <- (R(factor) U)^T D, U =
+    R(1), R_ij = prod_{m=1..i} (m - 1 - factor j) / m). R: 2 (order+1)^2 scratch, Dt: (order+1) n."""
+    N = NMAX
+    m = order + 1
+    S = BDF_MAX_ORDER + 1
+    # R(factor) into R[0:S*S], U = R(1) into R[S*S:2*S*S] (row i, column j at i*S + j)
+    for which in range(2):
+        fac = factor if which == 0 else 1.0
+        base = which * S * S
+        for j in range(m):
+            R[base + j] = 1.0
+        for i in range(1, m):
+            R[base + i * S] = 0.0
+            for j in range(1, m):
+                R[base + i * S + j] = R[base + (i - 1) * S + j] * (i - 1.0 - fac * j) / i
+    for i in range(m):
+        for j in range(n):
+            Dt[i * N + j] = D[i * N + j]
+    for i in range(m):
+        for j in range(n):
+            D[i * N + j] = 0.0
+        for k in range(m):
+            # (R U)[k, i] = sum_l R[k, l] U[l, i]
+            ru = 0.0
+            for q in range(m):
+                ru += R[k * S + q] * R[S * S + q * S + i]
+            if ru != 0.0:
+                for j in range(n):
+                    D[i * N + j] += ru * Dt[k * N + j]
+
+
+@leaf
+def _bdf_factor(J, W, piv, cc, n):
+    """W = I - cc J, factorised in place; False if singular."""
+    N = NMAX
+    for i in range(n):
+        for j in range(n):
+            W[i * N + j] = -cc * J[i * N + j]
+        W[i * N + i] += 1.0
+    return _lu(W, piv, n)
+
+
+@leaf
+def _bdf_newton(f, c, t_new, ypred, cc, psi, W, piv, scale, tol, yn, d, ftmp, b, n):
+    """The corrector of one BDF step: solve y - cc f(t_new, y) - psi = 0 from ypred by the
+    simplified Newton iteration with the factorised W = I - cc J; y into yn, its difference from
+    ypred into d. Returns (converged, evaluations); converged only with a contraction rate
+    that puts the remaining error below ``tol`` (in the scaled norm), as scipy's
+    ``solve_bdf_system``."""
+    for j in range(n):
+        yn[j] = ypred[j]
+        d[j] = 0.0
+    old = -1.0
+    for k in range(BDF_NEWTON_MAXITER):
+        f(t_new, yn, ftmp, c)
+        for j in range(n):
+            if not math.isfinite(ftmp[j]):
+                return False, k + 1
+        for j in range(n):
+            b[j] = cc * ftmp[j] - psi[j] - d[j]
+        _lu_solve(W, piv, b, n)
+        acc = 0.0
+        for j in range(n):
+            q = b[j] / scale[j]
+            acc += q * q
+        dnorm = math.sqrt(acc / n)
+        if not math.isfinite(dnorm):
+            return False, k + 1
+        rate = -1.0
+        if old > 0.0:
+            rate = dnorm / old
+            if rate >= 1.0 or rate ** (BDF_NEWTON_MAXITER - k) / (1.0 - rate) * dnorm > tol:
+                return False, k + 1
+        for j in range(n):
+            yn[j] += b[j]
+            d[j] += b[j]
+        if dnorm == 0.0 or (rate >= 0.0 and rate / (1.0 - rate) * dnorm < tol):
+            return True, k + 1
+        old = dnorm
+    return False, BDF_NEWTON_MAXITER
+
+
+@leaf
+def _bdf_predict(D, order, ypred, psi, n):
+    """The predictor (the polynomial extrapolated one step) and the corrector's constant
+    psi = sum_{j=1..k} gamma_j D_j / alpha_k."""
+    N = NMAX
+    ia = 1.0 / _bdf_alpha(order)
+    for j in range(n):
+        s = 0.0
+        p = 0.0
+        for i in range(order + 1):
+            s += D[i * N + j]
+        for i in range(1, order + 1):
+            p += _bdf_gamma(i) * D[i * N + j]
+        ypred[j] = s
+        psi[j] = p * ia
+
+
+@leaf
+def _bdf_accept(D, order, d, n):
+    """The differences after an accepted step: D^{j+1} y_n = D^j y_n - D^j y_{n-1}, with d =
+    D^{k+1} y_n (scipy's update)."""
+    N = NMAX
+    for j in range(n):
+        D[(order + 2) * N + j] = d[j] - D[(order + 1) * N + j]
+        D[(order + 1) * N + j] = d[j]
+    for i in range(order, -1, -1):
+        for j in range(n):
+            D[i * N + j] += D[(i + 1) * N + j]
+
+
+@leaf
+def _scaled_norm(v, fac, scale, n):
+    acc = 0.0
+    for j in range(n):
+        q = fac * v[j] / scale[j]
+        acc += q * q
+    return math.sqrt(acc / n)
+
+
+# ---------------------------------------------------------------------------------------------
 # Dense output
 # ---------------------------------------------------------------------------------------------
 
@@ -550,7 +733,8 @@ def dense(kind, theta, h, y0, y1, K, n, out):
     """The state at t0 + theta h of the step whose data are (kind, y0, y1, K), into out.
 
     DENSE_TSIT5: Tsitouras' fourth-order interpolant from the seven stages. DENSE_RODAS4: Hairer's
-    third-order Rodas4 interpolant, D2 = K[NMAX:], D3 = K[2 NMAX:]. DENSE_HERMITE: the cubic
+    third-order Rodas4 interpolant, D2 = K[NMAX:], D3 = K[2 NMAX:]. DENSE_BDF: the BDF's own
+    interpolating polynomial (its order in K[5 NMAX], its differences D_1.. in K). DENSE_HERMITE: the cubic
     Hermite interpolant of y0, y1, f0 = K[0:], f1 = K[6 NMAX:] (RK4 only: it knows nothing of
     the stages, so inside a long stiff step it can leave the trajectory)."""
     N = NMAX
@@ -572,6 +756,18 @@ def dense(kind, theta, h, y0, y1, K, n, out):
         s = 1.0 - th
         for j in range(n):
             out[j] = s * y0[j] + th * (y1[j] + s * (K[N + j] + th * K[2 * N + j]))
+        return
+    if kind == DENSE_BDF:
+        # the BDF's interpolating polynomial through y1 and the points before it, spaced h:
+        # y1 + sum_j D_j prod_{m<j} (theta - 1 + m) / (m + 1), D_j = K[(j-1) NMAX:], j <= order
+        order = int(K[5 * N])
+        for j in range(n):
+            out[j] = y1[j]
+        pr = 1.0
+        for m in range(order):
+            pr *= (th - 1.0 + m) / (m + 1.0)
+            for j in range(n):
+                out[j] += pr * K[m * N + j]
         return
     s = 1.0 - th
     h00 = (1.0 + 2.0 * th) * s * s
@@ -732,285 +928,464 @@ def _dip(events, c, k, kind, t0, h, g0, g1, d0, d1, y0, y1, K, n, yt, g):
     return t0 - 1.0, 0.0
 
 
-@_jit
-def solve(f, seg, events, event_rates, on_event, observe, halted, c, y, t0, atol, options, statistics):
-    """Integrate from (t0, y) to opt.t_end; y holds the final state on return.
+def _make_solve(WITH_BDF: bool):
+    """The driver, compiled with (WITH_BDF) or without the BDF method: ``WITH_BDF`` is a
+    constant of the closure, so numba prunes every branch it guards, and the driver that serves
+    auto, tsit5, rodas4 and rk4 pays nothing in compile time for BDF (the BDF code made the
+    core's compile ~10 s longer)."""
 
-    ``options`` and ``statistics`` are one-record arrays (OPTIONS_DTYPE, STATS_DTYPE: :func:`new_options`,
-    :func:`new_stats`); writes the statistics and returns the status: 0 (the horizon
-    was reached), an ``on_event``/``observe`` status, STATUS_DIVERGED, STATUS_STEP_LIMIT or
-    STATUS_WALL_LIMIT.
-    """
-    opt = options[0]  # views: the arrays the caller holds keep them alive
-    stats = statistics[0]
-    n = int(opt.n)
-    n_ev = int(opt.n_events)
-    method = int(opt.method)
-    rtol = opt.rtol
-    max_steps = opt.max_steps
-    t_end = opt.t_end
-    max_wall = opt.max_wall
-    ev_atol = opt.event_atol
-    wall_guard = max_wall < math.inf
-    wall0 = _clock_monotonic() if wall_guard else 0.0
-    wall_last = wall0
-    wall_stride = 1
-    wall_next = 0
-    N = NMAX
-    K = np.zeros(7 * N)
-    U = np.zeros(6 * N)
-    J = np.zeros(N * N)
-    W = np.zeros(N * N)
-    piv = np.zeros(N, dtype=np.int64)
-    ft = np.zeros(N)
-    yt = np.zeros(N)
-    y6 = np.zeros(N)
-    ed = np.zeros(N)
-    yn = np.zeros(N)
-    y0 = np.zeros(N)
-    ftmp = np.zeros(N)
-    pv = np.zeros(N)
-    pw = np.zeros(N)
-    g0 = np.zeros(max(n_ev, 1))
-    g1 = np.zeros(max(n_ev, 1))
-    gt = np.zeros(max(n_ev, 1))
-    d0 = np.zeros(max(n_ev, 1))
-    d1 = np.zeros(max(n_ev, 1))
+    @_jit
+    def solve(f, seg, events, event_rates, on_event, observe, halted, c, y, t0, atol, options, statistics):
+        """Integrate from (t0, y) to opt.t_end; y holds the final state on return.
 
-    stiff = method == METHOD_RODAS4
-    fixed = method == METHOD_RK4
-    count = 0
-    t = t0
-    status = STATUS_OK
-    n_steps = 0
-    min_step = math.inf
-    err_prev = 1e-4
-    rejected_last = False
+        ``options`` and ``statistics`` are one-record arrays (OPTIONS_DTYPE, STATS_DTYPE: :func:`new_options`,
+        :func:`new_stats`); writes the statistics and returns the status: 0 (the horizon
+        was reached), an ``on_event``/``observe`` status, STATUS_DIVERGED, STATUS_STEP_LIMIT or
+        STATUS_WALL_LIMIT.
+        """
+        opt = options[0]  # views: the arrays the caller holds keep them alive
+        stats = statistics[0]
+        n = int(opt.n)
+        n_ev = int(opt.n_events)
+        method = int(opt.method)
+        rtol = opt.rtol
+        max_steps = opt.max_steps
+        t_end = opt.t_end
+        max_wall = opt.max_wall
+        ev_atol = opt.event_atol
+        wall_guard = max_wall < math.inf
+        wall0 = _clock_monotonic() if wall_guard else 0.0
+        wall_last = wall0
+        wall_stride = 1
+        wall_next = 0
+        N = NMAX
+        K = np.zeros(7 * N)
+        U = np.zeros(6 * N)
+        J = np.zeros(N * N)
+        W = np.zeros(N * N)
+        piv = np.zeros(N, dtype=np.int64)
+        ft = np.zeros(N)
+        yt = np.zeros(N)
+        y6 = np.zeros(N)
+        ed = np.zeros(N)
+        yn = np.zeros(N)
+        y0 = np.zeros(N)
+        ftmp = np.zeros(N)
+        pv = np.zeros(N)
+        pw = np.zeros(N)
+        g0 = np.zeros(max(n_ev, 1))
+        g1 = np.zeros(max(n_ev, 1))
+        gt = np.zeros(max(n_ev, 1))
+        d0 = np.zeros(max(n_ev, 1))
+        d1 = np.zeros(max(n_ev, 1))
+        # BDF: the differences, scratch for their rescaling, the predictor, the corrector's psi, the
+        # error scale, the Newton correction and right-hand side
+        # (one array, of one element in the driver without BDF: an allocation costs compile time)
+        bw = np.zeros((BDF_ROWS + BDF_MAX_ORDER + 6) * N + 2 * (BDF_MAX_ORDER + 1) ** 2 if WITH_BDF else 1)
+        Dm = bw[:BDF_ROWS * N]
+        Dt = bw[BDF_ROWS * N:(BDF_ROWS + BDF_MAX_ORDER + 1) * N]
+        o = (BDF_ROWS + BDF_MAX_ORDER + 1) * N
+        bpred = bw[o:o + N]
+        bpsi = bw[o + N:o + 2 * N]
+        bsc = bw[o + 2 * N:o + 3 * N]
+        bd = bw[o + 3 * N:o + 4 * N]
+        bb = bw[o + 4 * N:o + 5 * N]
+        Rs = bw[o + 5 * N:]
 
-    # segment start
-    b = seg(t, y, c)
-    f(t, y, K, c)
-    stats.nfev += 1.0
-    events(t, y, c, g0)
-    if n_ev > 0:
-        event_rates(t, y, K, c, d0)
-    if fixed:
-        h = opt.dt
-    else:
-        h = _initial_step(f, c, t, y, K, yt, ftmp, atol, rtol, n, 4.0 if stiff else 5.0, b - t)
-        stats.nfev += 1.0
-    have_jac = False
-    while True:
-        for j in range(n):
-            if not math.isfinite(y[j]):
-                status = STATUS_DIVERGED
-        hs = halted(c)
-        if hs != 0:
-            status = hs
-            break
-        if status != STATUS_OK or t >= t_end:
-            break
-        if n_steps >= max_steps:
-            status = STATUS_STEP_LIMIT
-            break
-        if wall_guard and n_steps >= wall_next:
-            now = _clock_monotonic()
-            if now - wall0 > max_wall:
-                status = STATUS_WALL_LIMIT
-                break
-            if now - wall_last < WALL_CHECK_S:
-                wall_stride = min(2 * wall_stride, WALL_CHECK_STEPS)
-            else:
-                wall_stride = max(wall_stride // 2, 1)
-            wall_last = now
-            wall_next = n_steps + wall_stride
-        # -- the step, clipped to the next breakpoint (and stretched to it past a sliver) -----
-        remaining = b - t
-        if not remaining > 0.0:  # a hook announced no time ahead: nothing sensible to do
-            status = STATUS_STEP_LIMIT
-            break
-        last = h >= remaining * 0.99999
-        h_prop = h
-        hh = remaining if last else h
-        h_min = max(1e-13, 64.0 * 2.220446049250313e-16 * abs(t))
-        if hh < h_min and not last:
-            status = STATUS_STEP_LIMIT
-            break
-        n_steps += 1
-        kind = DENSE_TSIT5
-        if fixed:
-            _rk4(f, c, t, hh, y, K, yt, yn, n)
-            stats.nfev += 3.0
-            err = 0.0
-            order = 4.0
-            kind = DENSE_HERMITE
-        elif stiff:
-            if not have_jac:
-                _jacobian(f, c, t, y, K, J, ft, yt, ftmp, atol, rtol, n)
-                stats.nfev += n + 1.0
-                stats.njev += 1.0
-                have_jac = True
-            ok = _rodas4(f, c, t, hh, y, K, J, ft, W, piv, U, yt, ftmp, yn, n)
-            stats.nfev += 5.0
-            err = _rodas4_error(y, yn, U, atol, rtol, n) if ok else math.inf
-            if err <= 1.0:
-                # the end point is good enough: is the interpolant, inside the step?
-                _rodas4_dense(U, K, n)
-                err = max(err, _rodas4_dense_error(f, c, t, hh, y, yn, K, W, piv, yt, ftmp, ed,
-                                                   atol, rtol, n))
-                stats.nfev += len(DENSE_CHECK_POINTS)
-            order = 4.0
-            kind = DENSE_RODAS4
+        stiff = method == METHOD_RODAS4
+        bdf = False
+        if WITH_BDF:
+            bdf = method == METHOD_BDF
         else:
-            _tsit5(f, c, t, hh, y, K, yt, y6, yn, n)
-            stats.nfev += 6.0
-            err = _tsit5_error(hh, y, yn, K, atol, rtol, n)
-            order = 5.0
-        hs = halted(c)
-        if hs != 0:  # the vector field failed in this attempt: end at the last accepted state
-            status = hs
-            break
-        if not math.isfinite(err):
-            err = math.inf
-        if err > 1.0:
-            # -- rejected ---------------------------------------------------------------------
-            stats.rejected += 1.0
-            fac = FAC_MIN if err == math.inf else max(FAC_MIN, SAFETY * err ** (-1.0 / order))
-            h = hh * fac
-            rejected_last = True
-            if h < h_min:
-                status = STATUS_STEP_LIMIT
-                break
-            continue
-        # -- accepted -------------------------------------------------------------------------
-        stats.accepted += 1.0
-        if stiff:
-            stats.stiff_steps += 1.0
-        min_step = min(min_step, hh)
-        t1 = b if last else t + hh
-        if fixed:
-            fac = 1.0
-        elif err == 0.0:
-            fac = FAC_MAX
-        else:
-            fac = SAFETY * err ** (-(1.0 / order - 0.75 * BETA)) * err_prev ** BETA
-            fac = min(1.0 if rejected_last else FAC_MAX, max(FAC_MIN, fac))
-        err_prev = max(err, 1e-4)
+            if method == METHOD_BDF:
+                raise ValueError("solver.method bdf runs through maglev.integrate.solve_bdf")
+        bdf_order = 1
+        bdf_h = 0.0  # the step the differences are spaced by
+        bdf_equal = 0  # steps taken at bdf_h and bdf_order
+        bdf_lu = False  # W = I - (h / alpha_k) J is factorised for bdf_h, bdf_order and J
+        bdf_restart = True  # a segment starts: order 1 from (y, f(t, y))
+        bdf_safety = SAFETY
+        have_j = False  # a Jacobian is held (BDF keeps it across steps) ...
+        j_current = False  # ... and was computed at this step's start
+        converged = True
+        bdf_fails = 0  # Newton failures in a row with a Jacobian of the step's own start
+        explicit_left = 0  # Tsit5 steps to take before BDF is tried again ...
+        explicit_run = BDF_FALLBACK_STEPS  # ... and how many the next fallback takes
+        bdf_reenter = False
+        newton_tol = max(10.0 * 2.220446049250313e-16 / rtol, min(0.03, math.sqrt(rtol)))
+        fixed = method == METHOD_RK4
+        count = 0
+        t = t0
+        status = STATUS_OK
+        n_steps = 0
+        min_step = math.inf
+        err_prev = 1e-4
         rejected_last = False
-        # f(t1, y1): Tsit5 has it (FSAL, stage 7); the others evaluate it now. Either way the
-        # auxiliary outputs in c now belong to (t1, y1).
-        if kind != DENSE_TSIT5:
-            f(t1, yn, K[6 * N:], c)
-            stats.nfev += 1.0
-        for j in range(n):
-            y0[j] = y[j]
-        finite = True
-        for j in range(n):
-            if not math.isfinite(yn[j]):
-                finite = False
-        if not finite:
-            status = STATUS_DIVERGED
-            t = t1
-            break
-        # -- events ---------------------------------------------------------------------------
-        ev_k = -1
-        t_ev = t1
+
+        # segment start
+        b = seg(t, y, c)
+        f(t, y, K, c)
+        stats.nfev += 1.0
+        events(t, y, c, g0)
         if n_ev > 0:
-            events(t1, yn, c, g1)
-            event_rates(t1, yn, K[6 * N:], c, d1)  # f was last evaluated at (t1, y1)
-            for k in range(n_ev):
-                hit = False
-                tk = t1
-                if g0[k] > 0.0 and g1[k] <= 0.0:
-                    hit = True
-                    tk = _locate(events, c, k, kind, t, hh, t, t1, g0[k], g1[k], y0, yn, K, n, yt, gt)
-                elif g0[k] > ev_atol and g1[k] > ev_atol:
-                    # The cubic is (1-s) g0 + s g1 + s(1-s) [(1-s) A - s B], A = h d0 - dg and
-                    # B = h d1 - dg: it stays above min(g0, g1) - 4/27 (|A| + |B|). Most steps
-                    # (all at rest) are cleared by that bound, without _dip's call.
-                    dg = g1[k] - g0[k]
-                    if (4.0 / 27.0) * (abs(hh * d0[k] - dg) + abs(hh * d1[k] - dg)) > \
-                            (1.0 - DIP_SEARCH_FRACTION) * min(g0[k], g1[k]):
-                        tm, gm = _dip(events, c, k, kind, t, hh, g0[k], g1[k], d0[k], d1[k], y0, yn, K, n, yt, gt)
-                        if tm > t:
-                            hit = True
-                            tk = _locate(events, c, k, kind, t, hh, t, tm, g0[k], gm, y0, yn, K, n, yt, gt)
-                if hit and (ev_k < 0 or tk < t_ev):
-                    ev_k = k
-                    t_ev = tk
-        t_stop = t_ev if ev_k >= 0 else t1
-        st = observe(kind, t, hh, t_stop, y0, yn, K, n, c)
-        if st != 0:
-            status = st
-            if ev_k < 0:
-                for j in range(n):
-                    y[j] = yn[j]
-                t = t1
-            else:
-                dense(kind, (t_ev - t) / hh, hh, y0, yn, K, n, y)
-                t = t_ev
-            break
-        if ev_k >= 0:
-            dense(kind, (t_ev - t) / hh, hh, y0, yn, K, n, y)
-            t = t_ev
-            st = on_event(ev_k, t, y, c)
-            if st != 0:
-                status = st
-                break
-            # a reset: restart the segment here
-            b = seg(t, y, c)
-            f(t, y, K, c)
-            stats.nfev += 1.0
-            events(t, y, c, g0)
             event_rates(t, y, K, c, d0)
-            g0[ev_k] = min(g0[ev_k], 0.0)  # no immediate re-trigger from the event surface
-            have_jac = False
-            h = hh if fixed else max(hh * fac, 1e-9)
-            continue
-        # -- advance --------------------------------------------------------------------------
-        # stiffness switching (auto)
-        if method == METHOD_AUTO:
-            if not stiff:
-                if _tsit5_stiffness(hh, K, yn, y6, n) > STIFF_H_RHO:
-                    count += 1
-                else:
-                    count = 0
-                if count >= STIFF_STEPS:
-                    stiff = True
-                    count = 0
-                    stats.switches += 1.0
-            else:
-                rho = _spectral_radius(J, pv, pw, n)
-                if rho * hh * fac < NONSTIFF_H_RHO:
-                    count += 1
-                else:
-                    count = 0
-                if count >= NONSTIFF_STEPS:
-                    stiff = False
-                    count = 0
-                    stats.switches += 1.0
-        for j in range(n):
-            y[j] = yn[j]
-            K[j] = K[6 * N + j]
-        for k in range(n_ev):
-            g0[k] = g1[k]
-            d0[k] = d1[k]
-        have_jac = False
-        t = t1
         if fixed:
             h = opt.dt
         else:
-            h = hh * fac
-            if last:
-                h = max(h, h_prop)  # a step shortened to land on a breakpoint says little about h
-        if last and t < t_end:
-            b = seg(t, y, c)
-            f(t, y, K, c)
+            h = _initial_step(f, c, t, y, K, yt, ftmp, atol, rtol, n, 1.0 if bdf else (4.0 if stiff else 5.0), b - t)
             stats.nfev += 1.0
-            events(t, y, c, g0)
+        have_jac = False
+        while True:
+            for j in range(n):
+                if not math.isfinite(y[j]):
+                    status = STATUS_DIVERGED
+            hs = halted(c)
+            if hs != 0:
+                status = hs
+                break
+            if status != STATUS_OK or t >= t_end:
+                break
+            if n_steps >= max_steps:
+                status = STATUS_STEP_LIMIT
+                break
+            if wall_guard and n_steps >= wall_next:
+                now = _clock_monotonic()
+                if now - wall0 > max_wall:
+                    status = STATUS_WALL_LIMIT
+                    break
+                if now - wall_last < WALL_CHECK_S:
+                    wall_stride = min(2 * wall_stride, WALL_CHECK_STEPS)
+                else:
+                    wall_stride = max(wall_stride // 2, 1)
+                wall_last = now
+                wall_next = n_steps + wall_stride
+            # -- the step, clipped to the next breakpoint (and stretched to it past a sliver) -----
+            remaining = b - t
+            if not remaining > 0.0:  # a hook announced no time ahead: nothing sensible to do
+                status = STATUS_STEP_LIMIT
+                break
+            last = h >= remaining * 0.99999
+            h_prop = h
+            hh = remaining if last else h
+            h_min = max(1e-13, 64.0 * 2.220446049250313e-16 * abs(t))
+            if hh < h_min and not last:
+                status = STATUS_STEP_LIMIT
+                break
+            n_steps += 1
+            kind = DENSE_TSIT5
+            if fixed:
+                _rk4(f, c, t, hh, y, K, yt, yn, n)
+                stats.nfev += 3.0
+                err = 0.0
+                order = 4.0
+                kind = DENSE_HERMITE
+            elif stiff:
+                if not have_jac:
+                    _jacobian(f, c, t, y, K, J, ft, yt, ftmp, atol, rtol, n)
+                    stats.nfev += n + 1.0
+                    stats.njev += 1.0
+                    have_jac = True
+                ok = _rodas4(f, c, t, hh, y, K, J, ft, W, piv, U, yt, ftmp, yn, n)
+                stats.nfev += 5.0
+                err = _rodas4_error(y, yn, U, atol, rtol, n) if ok else math.inf
+                if err <= 1.0:
+                    # the end point is good enough: is the interpolant, inside the step?
+                    _rodas4_dense(U, K, n)
+                    err = max(err, _rodas4_dense_error(f, c, t, hh, y, yn, K, W, piv, yt, ftmp, ed,
+                                                       atol, rtol, n))
+                    stats.nfev += len(DENSE_CHECK_POINTS)
+                order = 4.0
+                kind = DENSE_RODAS4
+            else:
+                explicit = True
+                if WITH_BDF:
+                    if bdf and explicit_left == 0:
+                        explicit = False
+                        if bdf_restart:
+                            for j in range(n):
+                                Dm[j] = y[j]
+                                Dm[N + j] = hh * K[j]
+                            for j in range(2 * N, BDF_ROWS * N):
+                                Dm[j] = 0.0
+                            bdf_order = 1
+                            bdf_h = hh
+                            bdf_equal = 0
+                            bdf_lu = False
+                            bdf_restart = False
+                            j_current = False
+                        elif hh != bdf_h:
+                            _bdf_rescale(Dm, bdf_order, hh / bdf_h, Rs, Dt, n)
+                            bdf_h = hh
+                            bdf_equal = 0
+                            bdf_lu = False
+                        t_new = b if last else t + hh
+                        _bdf_predict(Dm, bdf_order, bpred, bpsi, n)
+                        for j in range(n):
+                            bsc[j] = atol[j] + rtol * abs(bpred[j])
+                        cc = hh / _bdf_alpha(bdf_order)
+                        iters = 0
+                        while True:
+                            if not have_j:
+                                _jacobian(f, c, t, y, K, J, ft, yt, ftmp, atol, rtol, n)
+                                stats.nfev += n + 1.0
+                                stats.njev += 1.0
+                                have_j = True
+                                j_current = True
+                                bdf_lu = False
+                            if not bdf_lu:
+                                bdf_lu = _bdf_factor(J, W, piv, cc, n)
+                            converged = False
+                            if bdf_lu:
+                                converged, iters = _bdf_newton(f, c, t_new, bpred, cc, bpsi, W, piv, bsc, newton_tol,
+                                                               yn, bd, ftmp, bb, n)
+                                stats.nfev += iters
+                            if converged or j_current or halted(c) != 0:
+                                break
+                            have_j = False  # the Newton iteration failed with an old Jacobian: a new one
+                        bdf_fails = 0 if converged else bdf_fails + 1
+                        if bdf_fails >= BDF_FAILS_TO_FALLBACK:
+                            # No solution of the corrector near the predictor, whatever the step: the vector
+                            # field is not smooth here (a magnet resting on its skids, where the support
+                            # switches on the sign of v). Tsit5 only evaluates it: it takes over for a while,
+                            # for twice as long at each fallback in a row, and BDF then starts again.
+                            explicit_left = explicit_run
+                            explicit_run = min(2 * explicit_run, BDF_FALLBACK_MAX_STEPS)
+                            bdf_fails = 0
+                            bdf_restart = True
+                            stats.switches += 1.0
+                        if converged:
+                            bdf_safety = SAFETY * (2.0 * BDF_NEWTON_MAXITER + 1.0) / (2.0 * BDF_NEWTON_MAXITER + iters)
+                            for j in range(n):
+                                bsc[j] = atol[j] + rtol * abs(yn[j])
+                            err = _scaled_norm(bd, _bdf_error_const(bdf_order), bsc, n)
+                        else:
+                            err = math.inf
+                        order = bdf_order + 1.0
+                        kind = DENSE_BDF
+                if explicit:
+                    _tsit5(f, c, t, hh, y, K, yt, y6, yn, n)
+                    stats.nfev += 6.0
+                    err = _tsit5_error(hh, y, yn, K, atol, rtol, n)
+                    order = 5.0
+            hs = halted(c)
+            if hs != 0:  # the vector field failed in this attempt: end at the last accepted state
+                status = hs
+                break
+            if not math.isfinite(err):
+                err = math.inf
+            if err > 1.0:
+                # -- rejected ---------------------------------------------------------------------
+                stats.rejected += 1.0
+                fac = FAC_MIN if err == math.inf else max(FAC_MIN, SAFETY * err ** (-1.0 / order))
+                if WITH_BDF:
+                    if kind == DENSE_BDF:
+                        # a Newton failure halves the step (scipy), unless Tsit5 takes over (then the
+                        # step is kept for it to judge); an error too large shrinks it as usual
+                        if not converged:
+                            fac = 1.0 if explicit_left > 0 else 0.5
+                        else:
+                            fac = max(FAC_MIN, bdf_safety * err ** (-1.0 / order))
+                h = hh * fac
+                rejected_last = True
+                if h < h_min:
+                    status = STATUS_STEP_LIMIT
+                    break
+                continue
+            # -- accepted -------------------------------------------------------------------------
+            stats.accepted += 1.0
+            if stiff or kind == DENSE_BDF:
+                stats.stiff_steps += 1.0
+            min_step = min(min_step, hh)
+            t1 = b if last else t + hh
+            if fixed:
+                fac = 1.0
+            elif err == 0.0:
+                fac = FAC_MAX
+            else:
+                fac = SAFETY * err ** (-(1.0 / order - 0.75 * BETA)) * err_prev ** BETA
+                fac = min(1.0 if rejected_last else FAC_MAX, max(FAC_MIN, fac))
+            err_prev = max(err, 1e-4)
+            rejected_last = False
+            # f(t1, y1): Tsit5 has it (FSAL, stage 7); the others evaluate it now. Either way the
+            # auxiliary outputs in c now belong to (t1, y1).
+            if kind != DENSE_TSIT5:
+                f(t1, yn, K[6 * N:], c)
+                stats.nfev += 1.0
+            bdf_reenter = False
+            if WITH_BDF:
+                if bdf and kind != DENSE_BDF:  # a Tsit5 step of a fallback
+                    explicit_left -= 1
+                    bdf_reenter = explicit_left == 0
+                if kind == DENSE_BDF:
+                    explicit_run = BDF_FALLBACK_STEPS  # a BDF step went through: the next fallback is short
+                    bdf_equal += 1
+                    j_current = False
+                    _bdf_accept(Dm, bdf_order, bd, n)
+                    # the accepted step's polynomial for the dense output, before any rescaling
+                    for i in range(bdf_order):
+                        for j in range(n):
+                            K[i * N + j] = Dm[(i + 1) * N + j]
+                    K[5 * N] = float(bdf_order)
+                    # the next step: kept for order + 1 steps, then chosen with the order (scipy)
+                    fac = 1.0
+                    if bdf_equal >= bdf_order + 1:
+                        e_m = math.inf
+                        e_p = math.inf
+                        if bdf_order > 1:
+                            e_m = _scaled_norm(Dm[bdf_order * N:], _bdf_error_const(bdf_order - 1), bsc, n)
+                        if bdf_order < BDF_MAX_ORDER:
+                            e_p = _scaled_norm(Dm[(bdf_order + 2) * N:], _bdf_error_const(bdf_order + 1), bsc, n)
+                        f_m = e_m ** (-1.0 / bdf_order)
+                        f_0 = err ** (-1.0 / (bdf_order + 1.0))
+                        f_p = e_p ** (-1.0 / (bdf_order + 2.0))
+                        # the order among k - 1, k, k + 1 that allows the longest step (the first of
+                        # equals, as numpy's argmax)
+                        best = f_m
+                        delta = -1
+                        if f_0 > best:
+                            best = f_0
+                            delta = 0
+                        if f_p > best:
+                            best = f_p
+                            delta = 1
+                        bdf_order += delta
+                        fac = min(FAC_MAX, bdf_safety * best)
+                        _bdf_rescale(Dm, bdf_order, fac, Rs, Dt, n)
+                        bdf_h = hh * fac
+                        bdf_equal = 0
+                        bdf_lu = False
+            for j in range(n):
+                y0[j] = y[j]
+            finite = True
+            for j in range(n):
+                if not math.isfinite(yn[j]):
+                    finite = False
+            if not finite:
+                status = STATUS_DIVERGED
+                t = t1
+                break
+            # -- events ---------------------------------------------------------------------------
+            ev_k = -1
+            t_ev = t1
             if n_ev > 0:
+                events(t1, yn, c, g1)
+                event_rates(t1, yn, K[6 * N:], c, d1)  # f was last evaluated at (t1, y1)
+                for k in range(n_ev):
+                    hit = False
+                    tk = t1
+                    if g0[k] > 0.0 and g1[k] <= 0.0:
+                        hit = True
+                        tk = _locate(events, c, k, kind, t, hh, t, t1, g0[k], g1[k], y0, yn, K, n, yt, gt)
+                    elif g0[k] > ev_atol and g1[k] > ev_atol:
+                        # The cubic is (1-s) g0 + s g1 + s(1-s) [(1-s) A - s B], A = h d0 - dg and
+                        # B = h d1 - dg: it stays above min(g0, g1) - 4/27 (|A| + |B|). Most steps
+                        # (all at rest) are cleared by that bound, without _dip's call.
+                        dg = g1[k] - g0[k]
+                        if (4.0 / 27.0) * (abs(hh * d0[k] - dg) + abs(hh * d1[k] - dg)) > \
+                                (1.0 - DIP_SEARCH_FRACTION) * min(g0[k], g1[k]):
+                            tm, gm = _dip(events, c, k, kind, t, hh, g0[k], g1[k], d0[k], d1[k], y0, yn, K, n, yt, gt)
+                            if tm > t:
+                                hit = True
+                                tk = _locate(events, c, k, kind, t, hh, t, tm, g0[k], gm, y0, yn, K, n, yt, gt)
+                    if hit and (ev_k < 0 or tk < t_ev):
+                        ev_k = k
+                        t_ev = tk
+            t_stop = t_ev if ev_k >= 0 else t1
+            st = observe(kind, t, hh, t_stop, y0, yn, K, n, c)
+            if st != 0:
+                status = st
+                if ev_k < 0:
+                    for j in range(n):
+                        y[j] = yn[j]
+                    t = t1
+                else:
+                    dense(kind, (t_ev - t) / hh, hh, y0, yn, K, n, y)
+                    t = t_ev
+                break
+            if ev_k >= 0:
+                dense(kind, (t_ev - t) / hh, hh, y0, yn, K, n, y)
+                t = t_ev
+                st = on_event(ev_k, t, y, c)
+                if st != 0:
+                    status = st
+                    break
+                # a reset: restart the segment here
+                b = seg(t, y, c)
+                f(t, y, K, c)
+                stats.nfev += 1.0
+                events(t, y, c, g0)
                 event_rates(t, y, K, c, d0)
-    stats.status = status
-    stats.t = t
-    stats.min_step = min_step
-    return status
+                g0[ev_k] = min(g0[ev_k], 0.0)  # no immediate re-trigger from the event surface
+                have_jac = False
+                h = hh if fixed else max(hh * fac, 1e-9)
+                if WITH_BDF:
+                    if bdf:  # the multistep history ends here: order 1 again, from a first step
+                        bdf_restart = True
+                        h = _initial_step(f, c, t, y, K, yt, ftmp, atol, rtol, n, 1.0, b - t)
+                        stats.nfev += 1.0
+                continue
+            # -- advance --------------------------------------------------------------------------
+            # stiffness switching (auto)
+            if method == METHOD_AUTO:
+                if not stiff:
+                    if _tsit5_stiffness(hh, K, yn, y6, n) > STIFF_H_RHO:
+                        count += 1
+                    else:
+                        count = 0
+                    if count >= STIFF_STEPS:
+                        stiff = True
+                        count = 0
+                        stats.switches += 1.0
+                else:
+                    rho = _spectral_radius(J, pv, pw, n)
+                    if rho * hh * fac < NONSTIFF_H_RHO:
+                        count += 1
+                    else:
+                        count = 0
+                    if count >= NONSTIFF_STEPS:
+                        stiff = False
+                        count = 0
+                        stats.switches += 1.0
+            for j in range(n):
+                y[j] = yn[j]
+                K[j] = K[6 * N + j]
+            for k in range(n_ev):
+                g0[k] = g1[k]
+                d0[k] = d1[k]
+            have_jac = False
+            t = t1
+            if fixed:
+                h = opt.dt
+            else:
+                h = hh * fac
+                if last:
+                    h = max(h, h_prop)  # a step shortened to land on a breakpoint says little about h
+                elif WITH_BDF:
+                    if bdf_reenter:  # BDF starts again here, at order 1: its own first step
+                        h = _initial_step(f, c, t, y, K, yt, ftmp, atol, rtol, n, 1.0, b - t)
+                        stats.nfev += 1.0
+            if last and t < t_end:
+                b = seg(t, y, c)
+                f(t, y, K, c)
+                stats.nfev += 1.0
+                events(t, y, c, g0)
+                if n_ev > 0:
+                    event_rates(t, y, K, c, d0)
+                if WITH_BDF:
+                    if bdf:  # the right-hand side may jump here: order 1 again, from a first step
+                        bdf_restart = True
+                        h = _initial_step(f, c, t, y, K, yt, ftmp, atol, rtol, n, 1.0, b - t)
+                        stats.nfev += 1.0
+        stats.status = status
+        stats.t = t
+        stats.min_step = min_step
+        return status
+
+    return solve
+
+
+#: The driver for auto, tsit5, rodas4 and rk4 ...
+solve = _make_solve(False)
+#: ... and the one that also has BDF (it serves every method; the kernel compiles it on the
+#: first run that asks for bdf).
+solve_bdf = _make_solve(True)

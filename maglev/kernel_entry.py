@@ -51,7 +51,23 @@ def run(P, L, rec, M, F, first, last, fns):
     rows = 0
     for i in range(first, last):
         sub = rec if i == first else rec[:0]
-        r = _loop.run_one(_field.closed_loop_rhs, _field.segment, _this.observe, P[i], L[i], sub, M[i], F[i], fns)
+        r = _loop.run_one(_int.solve, _field.closed_loop_rhs, _field.segment, _this.observe, P[i], L[i], sub, M[i],
+                          F[i], fns)
+        if i == first:
+            rows = r
+    return rows
+
+
+@nb.njit(cache=True, nogil=True)
+def run_bdf(P, L, rec, M, F, first, last, fns):
+    """:func:`run` with the driver that also has BDF: a batch in which any record asks for
+    solver.method = bdf runs here (every other method too). A compile of its own, on the first
+    such run, so that the core's ``run`` carries none of it."""
+    rows = 0
+    for i in range(first, last):
+        sub = rec if i == first else rec[:0]
+        r = _loop.run_one(_int.solve_bdf, _field.closed_loop_rhs, _field.segment, _this.observe, P[i], L[i], sub,
+                          M[i], F[i], fns)
         if i == first:
             rows = r
     return rows

@@ -47,7 +47,7 @@ import numba
 import numpy as np
 
 from . import abi as A
-from . import integrate as _integrate  # noqa: F401 - the core is imported before it is hashed
+from . import integrate as _integrate  # the core is imported before it is hashed
 from . import loop as _loop  # noqa: F401
 from . import field as _field
 from . import layout as L
@@ -414,7 +414,9 @@ class Kernel:
         inputs into F (n, N_FAIL) if given."""
         if F is None:
             F = np.zeros((len(P), L.N_FAIL))
-        return self._call("run", P, _as_bytes(Lr), rec, M, F, first, last, self.fns)
+        # BDF has the largest method code: a batch with any bdf record takes the driver with BDF
+        entry = "run_bdf" if P["method"][first:last].max(initial=0) == _integrate.METHOD_BDF else "run"
+        return self._call(entry, P, _as_bytes(Lr), rec, M, F, first, last, self.fns)
 
     @staticmethod
     def integration_only(P: np.ndarray) -> np.ndarray:

@@ -122,8 +122,9 @@ def prologue(c, y):
 
 
 @_jit
-def run_one(rhs, seg, obs, p, lp, rec, mout, fout, fns):
-    """Integrate one trajectory; metrics into ``mout`` (CORE_METRICS, MAGNET_METRICS per magnet,
+def run_one(solve, rhs, seg, obs, p, lp, rec, mout, fout, fns):
+    """Integrate one trajectory with the driver ``solve`` (:func:`maglev.integrate.solve`, or
+    ``solve_bdf`` for solver.method = bdf); metrics into ``mout`` (CORE_METRICS, MAGNET_METRICS per magnet,
     then the law's), signals into ``rec`` when it has rows; where the law failed (status
     law-error or law-nonfinite), the failing call's inputs into ``fout`` (meas, ref, xs: see
     W_FAIL). ``fns``: the units' entry points (maglev.abi). Returns the rows recorded."""
@@ -159,8 +160,8 @@ def run_one(rhs, seg, obs, p, lp, rec, mout, fout, fns):
     # failure (the integrator's "diverged").
     first_ok = w[W_HALT] == 0.0
     if first_ok:
-        status = I.solve(rhs, seg, EV.events, EV.event_rates, EV.on_event, obs, F.halted, c, y, 0.0,
-                         atol, options, statistics)
+        status = solve(rhs, seg, EV.events, EV.event_rates, EV.on_event, obs, F.halted, c, y, 0.0,
+                       atol, options, statistics)
     else:
         status = int(w[W_HALT])
         statistics[0].min_step = math.inf

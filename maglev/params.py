@@ -33,7 +33,7 @@ __all__ = [
 ]
 
 _INF = math.inf
-SOLVER_METHODS = ("auto", "tsit5", "rodas4", "rk4")
+SOLVER_METHODS = ("auto", "tsit5", "rodas4", "rk4", "bdf")
 #: The most observation points a run may ask for (solver.t_end / solver.observe_dt); at ~2.5 us
 #: each (measured, Experiment 1) about 25 s.
 MAX_OBSERVATIONS = 1e7
@@ -274,7 +274,8 @@ class Solver(Section):
     t_end: float = _p(15.0, "s", "Simulated horizon.", ("range", 0.0, 1e5, "open_lo"))
     method: str = _p(
         "auto", "", "auto (Tsit5 with switching to Rodas4 where the loop is stiff), tsit5, rodas4, "
-        "or rk4 (fixed step, not error-controlled; for comparison).", ("choice", SOLVER_METHODS))
+        "rk4 (fixed step, not error-controlled; for comparison), or bdf (variable-order BDF/NDF with the "
+        "Jacobian reused across steps: for long, mildly stiff runs with few breakpoints).", ("choice", SOLVER_METHODS))
     rtol: float = _p(
         1e-8, "1", "Relative tolerance of every accepted step (error-controlled methods).",
         ("range", 1e-14, 1e-2, "open_hi"))

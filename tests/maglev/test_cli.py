@@ -68,7 +68,7 @@ def test_out_writes_csv_json_and_png(tmp_path, capsys):
     (["simulate", "--set", "solver.rtol=0"], "solver.rtol: must be in [1e-14, 0.01)"),
     (["simulate", "--set", "solver.rtol=0.01"], "solver.rtol: must be in [1e-14, 0.01)"),
     (["simulate", "--set", "solver.atol.position=0"], "solver.atol.position: must be in (0, 0.001] m"),
-    (["simulate", "--set", "solver.method=euler"], "solver.method: must be one of auto|tsit5|rodas4|rk4"),
+    (["simulate", "--set", "solver.method=euler"], "solver.method: must be one of auto|tsit5|rodas4|rk4|bdf"),
     (["simulate", "--set", "solver.max_steps=0"], "solver.max_steps: must be an integer in [1, 2000000000]"),
     (["simulate", "--set", "solver.dt=1e-4"], "solver.dt: a fixed step needs solver.method=rk4"),
     (["simulate", "--set", "plant.load_mass=0"], "plant.load_mass"),

@@ -102,6 +102,12 @@ def _run(data, y, atol, opt, stats, log):
     return I.solve(f, seg, events, event_rates, on_event, observe, halted, (data, log), y, 0.0, atol, opt, stats)
 
 
+@nb.njit(cache=False)
+def _run_bdf(data, y, atol, opt, stats, log):
+    return I.solve_bdf(f, seg, events, event_rates, on_event, observe, halted, (data, log), y, 0.0, atol, opt,
+                       stats)
+
+
 def run(problem, y0, t_end, method="auto", rtol=1e-8, atol=1e-12, n_events=0, max_steps=10**7, dt=0.0,
         extra=0.0):
     n = len(y0)
@@ -112,22 +118,24 @@ def run(problem, y0, t_end, method="auto", rtol=1e-8, atol=1e-12, n_events=0, ma
     opt = I.new_options(I.METHODS.index(method), rtol, max_steps, dt, n, n_events, t_end)
     stats = I.new_stats()
     log = np.zeros((200_000, 4))
-    status = _run(data, y, at, opt, stats, log)
+    status = (_run_bdf if method == "bdf" else _run)(data, y, at, opt, stats, log)
     k = int(log[0, 0])
     return status, y[:n].copy(), stats, log[1:k + 1]
 
 
-@pytest.mark.parametrize("method", ["tsit5", "rodas4", "auto"])
+@pytest.mark.parametrize("method", ["tsit5", "rodas4", "auto", "bdf"])
 @pytest.mark.parametrize("rtol", [1e-6, 1e-8, 1e-10])
 def test_decay_meets_the_tolerance_it_was_asked_for(method, rtol):
     status, y, stats, _ = run(DECAY, [1.0], 5.0, method, rtol, atol=rtol * 1e-3)
     assert status == I.STATUS_OK
     err = abs(y[0] - math.exp(-5.0)) / (rtol * math.exp(-5.0))
-    assert err < 50.0, f"global error {err:.3g} x tolerance"
+    # a multistep method's global error grows faster with the number of steps: scipy's BDF
+    # itself ends 57 x rtol off at rtol 1e-10 here (test_bdf_is_scipys_bdf)
+    assert err < (100.0 if method == "bdf" else 50.0), f"global error {err:.3g} x tolerance"
     assert stats[0]["accepted"] > 3
 
 
-@pytest.mark.parametrize("method", ["tsit5", "rodas4", "auto"])
+@pytest.mark.parametrize("method", ["tsit5", "rodas4", "auto", "bdf"])
 def test_oscillator_error_falls_with_the_tolerance(method):
     errs = []
     for rtol in (1e-6, 1e-9):
@@ -155,6 +163,66 @@ def test_the_rodas4_dense_output_is_accurate_inside_long_stiff_steps(rtol):
     # be off by h^2/8 |y''| ~ 1e-5 here)
     assert np.max(np.abs(ym - np.sin(tm))) < 5.0 * rtol
     assert abs(y[1] - (1.0 - math.cos(10.0))) < 5.0 * rtol
+
+
+@pytest.mark.parametrize("rtol", [1e-6, 1e-9])
+def test_bdf_reuses_its_jacobian_and_its_dense_output_stays_on_the_solution(rtol):
+    """Prothero-Robinson at lambda = -1e6: a long stiff run on a smooth solution, BDF's case.
+    The Jacobian is constant, so one evaluation must serve the whole run (a method that
+    recomputed it per step, as Rodas4 does, would show one per step), the steps are long, the
+    answer and the interpolant between the steps meet the tolerance."""
+    status, y, stats, log = run(PROTHERO, [0.0, 0.0], 10.0, "bdf", rtol, atol=rtol * 1e-2, extra=-1e6)
+    st = stats[0]
+    assert status == I.STATUS_OK
+    assert st["njev"] == 1, st
+    assert st["stiff_steps"] == st["accepted"] > 0
+    assert 10.0 / st["accepted"] * 1e6 > 1e3  # the stiff regime: h |lambda| >> 1
+    tm, ym = log[:, 2], log[:, 3]
+    assert np.max(np.abs(ym - np.sin(tm))) < 20.0 * rtol
+    # the slow integral state accumulates the multistep method's global error: scipy's BDF ends
+    # 2.72e-8 off at rtol 1e-9 too (27 x rtol), the same digits as this port
+    assert abs(y[1] - (1.0 - math.cos(10.0))) < 50.0 * rtol
+
+
+@pytest.mark.parametrize("rtol", [1e-6, 1e-10])
+def test_bdf_is_scipys_bdf(rtol):
+    """The port follows scipy's ``_ivp/bdf.py`` step for step (same predictor, corrector,
+    error estimate, step and order policy): on y' = -y both take the same steps to the same
+    answer, up to rounding. (scipy starts from the same Hairer initial step at order 1.)"""
+    from scipy.integrate import solve_ivp
+
+    status, y, stats, _ = run(DECAY, [1.0], 5.0, "bdf", rtol, atol=rtol * 1e-3)
+    ref = solve_ivp(lambda t, x: -x, (0.0, 5.0), [1.0], method="BDF", rtol=rtol, atol=rtol * 1e-3)
+    assert status == I.STATUS_OK
+    assert stats[0]["accepted"] == len(ref.t) - 1
+    assert y[0] == pytest.approx(ref.y[0, -1], rel=1e-9 * (rtol / 1e-10) + 1e-12)
+
+
+def test_the_driver_without_bdf_refuses_it_and_the_one_with_it_runs_the_others_alike():
+    # solve is compiled without BDF (numba prunes it): asked for bdf it says so, it does not
+    # quietly run Tsit5; solve_bdf runs the other methods step for step as solve does
+    data = np.array([DECAY, 0.0, 1.0, 0.0])
+    y = np.zeros(I.NMAX)
+    y[0] = 1.0
+    at = np.full(I.NMAX, 1e-12)
+    opt = I.new_options(I.METHOD_BDF, 1e-8, 10**6, 0.0, 1, 0, 1.0)
+    with pytest.raises(ValueError, match="solve_bdf"):
+        _run(data, y, at, opt, I.new_stats(), np.zeros((10, 4)))
+    for method in ("tsit5", "auto", "rodas4"):
+        opt = I.new_options(I.METHODS.index(method), 1e-8, 10**6, 0.0, 1, 0, 1.0)
+        ya, yb = y.copy(), y.copy()
+        sa, sb = I.new_stats(), I.new_stats()
+        _run(data, ya, at, opt, sa, np.zeros((10, 4)))
+        _run_bdf(data, yb, at, opt, sb, np.zeros((10, 4)))
+        assert ya[0] == yb[0] and sa[0]["accepted"] == sb[0]["accepted"], method
+
+
+def test_bdf_restarts_at_a_breakpoint_and_lands_on_it():
+    t_jump = 0.3141592653589793
+    status, y, stats, log = run(JUMP, [0.0], 1.0, "bdf", 1e-8, atol=1e-12, extra=t_jump)
+    assert status == I.STATUS_OK
+    assert t_jump in log[:, 0]
+    assert y[0] == pytest.approx(t_jump - 2.0 * (1.0 - t_jump), abs=1e-10)
 
 
 @nb.njit(cache=False)
@@ -211,7 +279,7 @@ def test_an_event_is_located_on_the_dense_output():
     assert log[-1, 0] == stats[0]["t"]  # the last observation stops at the event
 
 
-@pytest.mark.parametrize("method", ["tsit5", "rodas4", "rk4"])
+@pytest.mark.parametrize("method", ["tsit5", "rodas4", "rk4", "bdf"])
 def test_a_graze_inside_one_step_is_an_event(method):
     """x = cos 3t dips below -0.99999 for 3 ms around t = pi / 3, inside one step: the event
     function x + 0.99999 is positive at both ends of that step. The sign test alone stepped over
@@ -219,7 +287,10 @@ def test_a_graze_inside_one_step_is_an_event(method):
     min gap of 0.4994 mm against 0.5, found by a hostile look at the deep profile's samples)."""
     depth = 0.99999
     kw = {"dt": 0.05} if method == "rk4" else {}
-    status, y, stats, log = run(GRAZE, [1.0, 0.0], 2.0, method, 1e-6, atol=1e-9, n_events=1, extra=depth, **kw)
+    # BDF's global error at 1e-6 (~10 x rtol) alone moves the crossing by 5e-5 s at dx/dt = 0.013:
+    # it is asked for the accuracy that the one-step methods give at 1e-6
+    rtol = 1e-8 if method == "bdf" else 1e-6
+    status, y, stats, log = run(GRAZE, [1.0, 0.0], 2.0, method, rtol, atol=1e-9, n_events=1, extra=depth, **kw)
     t_hit = (math.pi - math.acos(depth)) / 3.0  # the first time cos 3t = -depth
     assert status == 7, (status, stats[0]["t"])
     # the first crossing, not the turning point 1.5 ms later (the crossing's time is as accurate
@@ -270,7 +341,7 @@ _RODAS_POINT = {"sides": "right", "varpi_left": 0.12140486621933406, "varpi_righ
                 "amplitude": 0.0010788102736696602, "omega": 2.9819205439656162}
 
 
-@pytest.mark.parametrize("method", ["rodas4", "auto"])
+@pytest.mark.parametrize("method", ["rodas4", "auto", "bdf"])
 def test_the_stiff_steps_keep_every_state_on_the_trajectory(method):
     import numpy as np
 

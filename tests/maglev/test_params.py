@@ -43,7 +43,7 @@ def test_nominal_follows_the_plant_until_set():
     ("fault_right.degree", -0.1, r"fault_right\.degree"),
     ("solver.t_end", 0.0, r"solver\.t_end"),
     ("solver.dt", -1e-4, r"solver\.dt"),
-    ("solver.method", "euler", r"solver\.method: must be one of auto\|tsit5\|rodas4\|rk4"),
+    ("solver.method", "euler", r"solver\.method: must be one of auto\|tsit5\|rodas4\|rk4\|bdf"),
     ("reference.kind", "ramp", r"reference\.kind: must be one of liftoff\|step\|sine"),
     ("control.delay_steps", -1, r"control\.delay_steps"),
     ("control.delay_steps", 1.5, r"control\.delay_steps"),
