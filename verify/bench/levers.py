@@ -15,12 +15,21 @@ points of those spaces:
 * **what a multistep stiff method with Jacobian reuse buys.** numbalsoda's LSODA (Adams/BDF,
   one Jacobian kept for many steps) on the kernel's own compiled vector field, at the kernel's
   default rtol and atol, against the kernel's run: evaluations and time, one thread each.
+* **the kernel's own BDF** (``solver.method = bdf``, :mod:`maglev.integrate`) at a tenth of the
+  space's rtol (``BDF_RTOL_FACTOR``: there its error against the oracle is no larger than the
+  default method's, measured here on the theorem space), against the default method on the
+  same points: time, evaluations, and whether every run ends with the same status.
+* **the floor of the deep profile's Monte Carlo stages**: its samples per space times
+  numbalsoda LSODA's measured time per run of that space, over the machine's cores. Integration
+  alone at LSODA's speed, before any re-run at a longer horizon, falsifier or confirmation: no
+  kernel, however fast its integrator, brings the profile below it at these sample sizes.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import os
 import time
 from pathlib import Path
 from typing import Any
@@ -28,11 +37,14 @@ from typing import Any
 import numpy as np
 
 from maglev import integrate as I
+from maglev.oracle import oracle
 from maglev.output import source_checkout
-from maglev.simulate import simulate_batch
+from maglev.simulate import simulate, simulate_batch
 
 from ..deep import _point_scenario
+from ..profiles import PROFILES
 from ..space import SPACES
+from ..tolerances import EXTENDED_FACTOR, LONG_FACTOR
 from .peers.numbalsoda_lsoda import _lsoda_runner
 
 #: Verner's 7(6) "most efficient" pair (J. H. Verner, Numerically optimal Runge-Kutta pairs with
@@ -60,6 +72,44 @@ VERN7_EVALUATIONS_PER_STEP = 10
 TSIT5_EVALUATIONS_PER_STEP = 6  # seven stages, the last one the next step's first (FSAL)
 
 SPACES_MEASURED = ("theorem", "paper-gains", "full-model")
+#: The kernel's BDF is measured at this fraction of a space's rtol: at it, its largest and its
+#: median gap error against the oracle on the theorem space are no larger than the default
+#: method's at the default rtol (the bench measures both, ``oracle_*`` in bench.json); at the
+#: default rtol its median error is ~4 x the default method's (a multistep method's global error
+#: grows with the number of steps).
+BDF_RTOL_FACTOR = 0.1
+#: Points of the theorem space compared with the oracle (scipy LSODA at rtol 1e-11, a Python
+#: call per evaluation: ~0.5 s a point).
+ORACLE_POINTS = 8
+
+
+def _timed(scs) -> tuple[float, list[dict]]:
+    """One thread, one call per scenario, after a first call that compiles: seconds, metrics."""
+    simulate_batch(scs[:1], n_threads=1)
+    total = 0.0
+    ms = []
+    for sc in scs:
+        t = time.perf_counter()
+        ms.append(simulate_batch([sc], n_threads=1)[0])
+        total += time.perf_counter() - t
+    return total, ms
+
+
+def _bdf(sc):
+    return sc.with_tolerance_scale(BDF_RTOL_FACTOR).with_updates({"solver.method": "bdf"})
+
+
+def _gap_error(sc) -> float:
+    """The largest difference of either gap from the oracle's at 40 recorded instants [m]."""
+    te = sc.solver.t_end
+    tt = np.round(np.linspace(0.05 * te, te, 40) / sc.solver.record_dt) * sc.solver.record_dt
+    ref = oracle(sc, tt)
+    res = simulate(sc, record=True)
+    t = res.signals["t"]
+    i = np.clip(np.searchsorted(t, ref.t - 0.5 * sc.solver.record_dt), 0, len(t) - 1)
+    if not len(ref.t) or not np.allclose(t[i], ref.t, rtol=0.0, atol=1e-9):
+        return math.nan  # the runs ended at different times: the statuses say so
+    return float(max(np.max(np.abs(res.signals[z][i] - ref[z])) for z in ("z1", "z2")))
 
 
 def _tableau(rows: dict[int, dict[int, float]], weights: dict[int, float], stages: int):
@@ -137,7 +187,48 @@ def _space(space_name: str, n: int) -> dict[str, Any]:
         compared += 1
     out.update(compared_with_numbalsoda=compared, kernel_evaluations_compared=int(kev),
                numbalsoda_evaluations=int(lev), kernel_s=kt, numbalsoda_s=lt)
+    # the kernel's BDF against the default method, every point
+    auto_s, ma = _timed(scs)
+    bdf_s, mb = _timed([_bdf(s) for s in scs])
+    out.update(auto_s=auto_s, bdf_s=bdf_s, bdf_rtol_factor=BDF_RTOL_FACTOR,
+               auto_evaluations=int(sum(m["rhs_evaluations"] for m in ma)),
+               bdf_evaluations=int(sum(m["rhs_evaluations"] for m in mb)),
+               bdf_status_differs=int(sum(a["status"] != b["status"] for a, b in zip(ma, mb))))
+    if space_name == "theorem":
+        ea = [_gap_error(s) for s in scs[:ORACLE_POINTS]]
+        eb = [_gap_error(_bdf(s)) for s in scs[:ORACLE_POINTS]]
+        out.update(oracle_points=ORACLE_POINTS, oracle_auto_max_m=float(np.nanmax(ea)),
+                   oracle_auto_median_m=float(np.nanmedian(ea)), oracle_bdf_max_m=float(np.nanmax(eb)),
+                   oracle_bdf_median_m=float(np.nanmedian(eb)))
     return out
+
+
+def longer_looks(n: int) -> list[dict[str, Any]]:
+    """The default method and the kernel's BDF on ``n`` theorem-space points at the asymptotic
+    rule's longer horizons (EXTENDED_FACTOR and LONG_FACTOR times the space's), where the deep
+    profile re-runs its slow samples: seconds (one thread) and statuses that differ."""
+    out = []
+    for factor in (EXTENDED_FACTOR, LONG_FACTOR):
+        scs = [s.with_updates({"solver.t_end": s.solver.t_end * factor}) for s in _points("theorem", n, seed=5)]
+        auto_s, ma = _timed(scs)
+        bdf_s, mb = _timed([_bdf(s) for s in scs])
+        out.append({"factor": factor, "points": n, "auto_s": auto_s, "bdf_s": bdf_s,
+                    "bdf_status_differs": int(sum(a["status"] != b["status"] for a, b in zip(ma, mb)))})
+    return out
+
+
+def deep_floor(spaces: dict[str, dict[str, Any]], cores: int) -> dict[str, Any] | None:
+    """The deep profile's Monte Carlo stages at numbalsoda LSODA's measured time per run (and at
+    the kernel's BDF's), over ``cores``: the spaces measured only (global's 1-s runs are cheap)."""
+    samples = PROFILES["deep"].mc
+    lsoda = bdf = 0.0
+    for name, sp in spaces.items():
+        if not sp.get("compared_with_numbalsoda") or name not in samples:
+            return None
+        lsoda += samples[name] * sp["numbalsoda_s"] / sp["compared_with_numbalsoda"]
+        bdf += samples[name] * sp["bdf_s"] / sp["points"]
+    return {"cores": cores, "samples": {k: samples[k] for k in spaces},
+            "lsoda_s": lsoda / cores, "kernel_bdf_s": bdf / cores}
 
 
 def bench_levers(quick: bool) -> dict[str, Any]:
@@ -151,7 +242,9 @@ def bench_levers(quick: bool) -> dict[str, Any]:
         "vern7_interval_per_evaluation": r_vern7 / VERN7_EVALUATIONS_PER_STEP,
         "spaces": {name: _space(name, 8 if quick else 32) for name in SPACES_MEASURED},
     }
+    doc["longer_looks"] = longer_looks(4 if quick else 8)
     doc["deep_profile"] = committed_deep_run()
+    doc["deep_floor"] = deep_floor(doc["spaces"], os.cpu_count() or 1)
     return doc
 
 

@@ -240,6 +240,30 @@ def headline(doc: dict[str, Any]) -> list[dict[str, Any]]:
                     None, None)
                 add(f"levers, {name} space: kernel time / numbalsoda LSODA time (one thread each)",
                     sp["kernel_s"] / sp["numbalsoda_s"], None, None)
+            if sp.get("bdf_s"):
+                f = sp["bdf_rtol_factor"]
+                add(f"levers, {name} space: default method time / the kernel's BDF time (bdf at {f:g} x rtol; "
+                    f"runs ending with another status: {sp['bdf_status_differs']} of {sp['points']})",
+                    sp["auto_s"] / sp["bdf_s"], None, None)
+                add(f"levers, {name} space: the kernel's BDF evaluations / the default method's",
+                    sp["bdf_evaluations"] / sp["auto_evaluations"], None, None)
+            if sp.get("oracle_points"):
+                add(f"levers, {name} space: largest gap error against the oracle ({sp['oracle_points']} points), "
+                    "default method / BDF", f"{sp['oracle_auto_max_m']:.2g} / {sp['oracle_bdf_max_m']:.2g}", None,
+                    None, "m")
+        for lk in lv.get("longer_looks") or []:
+            add(f"levers, theorem space at {lk['factor']:g}x its horizon ({lk['points']} points): default method time / "
+                f"the kernel's BDF time (runs ending with another status: {lk['bdf_status_differs']})",
+                lk["auto_s"] / lk["bdf_s"], None, None)
+        fl = lv.get("deep_floor")
+        if fl:
+            g = GOALS["deep_profile_s"]
+            n = sum(fl["samples"].values())
+            add(f"the deep profile's floor: its Monte Carlo stages ({n:,} runs of {', '.join(fl['samples'])}) "
+                f"at numbalsoda LSODA's time per run, on {fl['cores']} cores (integration alone, no re-run, "
+                "no falsifier)", fl["lsoda_s"], f"<= {g:g} s", fl["lsoda_s"] <= g, "s")
+            add("... the same stages at the kernel's BDF's time per run (observer and metrics included)",
+                fl["kernel_bdf_s"], None, None, "s")
     return rows
 
 

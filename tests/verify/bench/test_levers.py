@@ -43,7 +43,16 @@ def test_the_rows_read_the_section():
                                        "load_average_at_start": [1.0, 1.0, 1.0]},
                       "spaces": {"theorem": {"points": 8, "tsit5_steps": 1000, "tsit5_loose100_steps": 900,
                                              "compared_with_numbalsoda": 8, "kernel_evaluations_compared": 4000,
-                                             "numbalsoda_evaluations": 1000, "kernel_s": 2.0, "numbalsoda_s": 0.5}}}}
+                                             "numbalsoda_evaluations": 1000, "kernel_s": 2.0, "numbalsoda_s": 0.5,
+                                             "auto_s": 3.0, "bdf_s": 1.5, "bdf_rtol_factor": 0.1,
+                                             "auto_evaluations": 9000, "bdf_evaluations": 3000,
+                                             "bdf_status_differs": 0, "oracle_points": 8,
+                                             "oracle_auto_max_m": 1e-9, "oracle_auto_median_m": 2e-11,
+                                             "oracle_bdf_max_m": 2e-10, "oracle_bdf_median_m": 1e-11}},
+                      "longer_looks": [{"factor": 4.0, "points": 8, "auto_s": 1.0, "bdf_s": 0.4,
+                                        "bdf_status_differs": 1}],
+                      "deep_floor": {"cores": 2, "samples": {"theorem": 100}, "lsoda_s": 1000.0,
+                                     "kernel_bdf_s": 2000.0}}}
     rows = {r["what"].split(" (")[0]: r for r in headline(doc)}
     deep = next(r for w, r in rows.items() if w.startswith("`verify --profile deep`"))
     assert deep["measured"] == 1800.0 and deep["met"] is False
@@ -51,6 +60,24 @@ def test_the_rows_read_the_section():
     assert steps["measured"] == pytest.approx(0.9)
     evals = next(r for r in headline(doc) if "evaluations / numbalsoda" in r["what"])
     assert evals["measured"] == pytest.approx(4.0)
+    bdf = next(r for r in headline(doc) if "default method time / the kernel's BDF time" in r["what"]
+               and "horizon" not in r["what"])
+    assert bdf["measured"] == pytest.approx(2.0) and "0 of 8" in bdf["what"]
+    looks = next(r for r in headline(doc) if "at 4x its horizon" in r["what"])
+    assert looks["measured"] == pytest.approx(2.5) and "another status: 1" in looks["what"]
+    floor = next(r for r in headline(doc) if r["what"].startswith("the deep profile's floor"))
+    assert floor["measured"] == 1000.0 and floor["met"] is False and "100 runs" in floor["what"]
+
+
+def test_the_deep_floor_prices_each_space_at_lsodas_time_per_run():
+    spaces = {"theorem": {"points": 4, "compared_with_numbalsoda": 2, "numbalsoda_s": 0.01, "bdf_s": 0.04},
+              "full-model": {"points": 4, "compared_with_numbalsoda": 4, "numbalsoda_s": 0.04, "bdf_s": 0.08}}
+    fl = levers.deep_floor(spaces, cores=2)
+    n_th, n_fm = levers.PROFILES["deep"].mc["theorem"], levers.PROFILES["deep"].mc["full-model"]
+    assert fl["lsoda_s"] == pytest.approx((n_th * 0.005 + n_fm * 0.01) / 2)
+    assert fl["kernel_bdf_s"] == pytest.approx((n_th * 0.01 + n_fm * 0.02) / 2)
+    # a space LSODA could not be compared on: no floor, rather than a low one
+    assert levers.deep_floor({**spaces, "paper-gains": {"points": 4, "compared_with_numbalsoda": 0}}, 2) is None
 
 
 def test_the_committed_deep_run_is_read_from_its_own_record(tmp_path):
