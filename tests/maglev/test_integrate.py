@@ -341,7 +341,9 @@ _RODAS_POINT = {"sides": "right", "varpi_left": 0.12140486621933406, "varpi_righ
                 "amplitude": 0.0010788102736696602, "omega": 2.9819205439656162}
 
 
-@pytest.mark.parametrize("method", ["rodas4", "auto", "bdf"])
+# bdf through the kernel compiles its second entry, run_bdf (~55 CPU-s on a cold cache): slow;
+# the routing itself is checked without it (tests/maglev/test_kernelgen.py)
+@pytest.mark.parametrize("method", ["rodas4", "auto", pytest.param("bdf", marks=pytest.mark.slow)])
 def test_the_stiff_steps_keep_every_state_on_the_trajectory(method):
     import numpy as np
 

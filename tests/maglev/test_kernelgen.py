@@ -46,6 +46,28 @@ def test_the_integration_alone_takes_the_full_runs_steps():
         assert bare[key] == full[key], key
 
 
+def test_a_batch_with_a_bdf_record_runs_through_the_entry_that_has_bdf(monkeypatch):
+    """solve_bdf is its own compile (run_bdf): Kernel.run takes it exactly when a record of the
+    range asks for bdf, the core's run otherwise (whose driver refuses bdf, tests/maglev/
+    test_integrate.py), so neither a silent Tsit5 nor a compile nobody asked for."""
+    import numpy as np
+
+    from maglev import integrate as I
+    from maglev.experiments import experiment
+    from maglev.simulate import kernel, pack
+
+    k = kernel(experiment(1, 2))
+    calls = []
+    monkeypatch.setattr(k, "_call", lambda name, *args: calls.append(name))
+    pk = pack(experiment(1, 2))
+    P, Lr = np.concatenate([pk.P] * 3), np.concatenate([pk.L] * 3)
+    k.run(P, Lr, None, None, 0, 3, F=0)
+    P["method"][1] = I.METHOD_BDF
+    for first, last in ((0, 1), (0, 2), (2, 3)):
+        k.run(P, Lr, None, None, first, last, F=0)
+    assert calls == ["run", "run", "run_bdf", "run"]
+
+
 _DOWNSTREAM_LAW = """\
 # {tag}: a new law each time the test runs (its unit's key hashes its source)
 from dataclasses import dataclass
