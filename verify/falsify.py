@@ -135,6 +135,36 @@ def falsify(space: Space, margin: Margin, n_runs: int, budget: int, root_seed: i
     return rep
 
 
+@contextmanager
+def _without_source_constants():
+    """hypothesis (>= 6.131) draws about one value in twenty from the literals of every local
+    module loaded (``providers._get_local_constants``), so a derandomized search's examples
+    changed with any edit of the project's source, even of code the search never runs (a new
+    constant in the integrator moved the quick profile's third example). Inside verify's
+    searches that pool is empty: a derandomized profile draws the same examples whatever the
+    source, for a given hypothesis version. A private API: where it is absent, nothing is
+    patched, and the result says so (``source_constants``)."""
+    try:
+        from hypothesis.internal.conjecture import providers
+        from hypothesis.internal.constants_ast import Constants
+    except ImportError:
+        yield False
+        return
+    original = getattr(providers, "_get_local_constants", None)
+    cache = getattr(getattr(providers, "CONSTANTS_CACHE", None), "cache", None)
+    if original is None or cache is None:
+        yield False
+        return
+    empty = Constants()
+    providers._get_local_constants = lambda: empty
+    cache.clear()  # it holds the pools drawn from, per choice type
+    try:
+        yield True
+    finally:
+        providers._get_local_constants = original
+        cache.clear()
+
+
 def hypothesis_search(space: Space, margin: Margin, max_examples: int, derandomize: bool = True,
                       seed: int | None = None, guide: FormulaMargin | None = None) -> dict[str, Any]:
     """Search ``space`` with hypothesis, guided by ``target(-margin)``; a failing point is
@@ -175,11 +205,13 @@ def hypothesis_search(space: Space, margin: Margin, max_examples: int, derandomi
 
     if seed is not None and not derandomize:
         prop = hseed(seed)(prop)
-    try:
-        prop()
-    except AssertionError:
-        pass
+    with _without_source_constants() as patched:
+        try:
+            prop()
+        except AssertionError:
+            pass
     return {"searcher": "hypothesis (target + shrinking)", "space": space.name,
+            "source_constants": not patched,
             "guide": guide.name if guide is not None else None,
             "examples": state["n"], "undecided_examples": state["undecided"],
             "seed": None if derandomize else seed, "derandomize": derandomize,

@@ -204,3 +204,51 @@ def test_committed_counterexample_records_replay_with_their_robustness(capsys):
         m = simulate(sc, record=False, monitors=stl.Monitors({"p": rec["formula"]})).flat
         assert replay["status"] == m["status"] == rec["oracle"]["kernel"]["status"]
         assert m["rho:p"] == pytest.approx(rec["robustness"], rel=1e-12, abs=0.0)
+
+
+def test_a_derandomized_search_draws_the_same_examples_whatever_the_projects_source(tmp_path, monkeypatch):
+    """hypothesis mines the literals of every local module loaded and draws some values from
+    them; verify's searches switch that off (verify.falsify._without_source_constants), so a
+    module with new constants, imported between two derandomized searches, changes nothing.
+    (Without the switch the two searches part at the third example: measured, with the
+    integrator's BDF constants, and with the module below.)"""
+    import sys
+
+    import verify.falsify as F
+    from verify.space import THEOREM
+
+    class Space:
+        name = "theorem"
+        ndim = THEOREM.ndim
+
+        def __init__(self):
+            self.draws = []
+
+        def strategy(self):
+            return THEOREM.strategy()
+
+        def scenario(self, u):
+            self.draws.append(tuple(u))
+
+    class Flat:
+        flat = {}
+
+    monkeypatch.setattr(F, "simulate", lambda sc, **kw: Flat())
+    margin = lambda m, sc: 1.0  # noqa: E731 - never fails: every example is drawn, none shrunk
+
+    def search():
+        sp = Space()
+        res = F.hypothesis_search(sp, margin, 40, derandomize=True)
+        return sp.draws, res
+
+    first, res = search()
+    # a local module full of constants in the search's range, as an edit of the project would add
+    (tmp_path / "fresh_constants_mod.py").write_text(
+        "K = [" + ", ".join(f"{(-1) ** i * (i + 0.5) / 97:.17g}" for i in range(90)) + "]\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    import fresh_constants_mod  # noqa: F401
+
+    second, _ = search()
+    sys.modules.pop("fresh_constants_mod", None)
+    assert len(first) == 40 and first == second
+    assert res["source_constants"] is False
