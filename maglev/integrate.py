@@ -15,6 +15,11 @@ numerics:
 * **auto**: Tsit5, switching to Rodas4 when Hairer's stiffness estimate h |lambda| of the last two
   stages stays beyond the explicit pair's stability boundary, and back when the Rosenbrock step
   times the Jacobian's spectral radius is small enough for Tsit5 to be stable (LSODA's idea);
+* **BDF**, the variable-order (1-5) NDF of Shampine & Reichelt with scipy's step and order
+  policy, its Jacobian kept across steps and recomputed only when the corrector fails with it,
+  the interpolating polynomial of its last points as dense output; Tsit5 takes a few steps where
+  the corrector has no solution (a right-hand side that switches inside the step). Compiled into
+  :func:`solve_bdf` only (see :func:`_make_solve`);
 * **RK4**, classic fixed step with cubic Hermite dense output (not error-controlled: for
   comparison only);
 * a PI step-size controller (Gustafsson; Hairer's DOPRI5 constants), the error measured in the
@@ -120,8 +125,8 @@ OPTIONS_DTYPE = np.dtype([("method", np.int64), ("rtol", np.float64), ("max_step
 WALL_CHECK_S = 1e-3
 WALL_CHECK_STEPS = 256
 #: What a run of the integrator did, a record: accepted and rejected steps, vector-field and
-#: Jacobian evaluations, Rodas4 steps, method switches, the smallest accepted step, the status
-#: and the time it ended at.
+#: Jacobian evaluations, implicit steps (Rodas4's or BDF's), method switches (auto's, or BDF's
+#: hand-overs to Tsit5), the smallest accepted step, the status and the time it ended at.
 STATS_DTYPE = np.dtype([("accepted", np.float64), ("rejected", np.float64), ("nfev", np.float64), ("njev", np.float64),
                         ("stiff_steps", np.float64), ("switches", np.float64), ("min_step", np.float64),
                         ("status", np.int64), ("t", np.float64)])
