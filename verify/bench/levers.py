@@ -20,9 +20,10 @@ points of those spaces:
   default method's, measured here on the theorem space), against the default method on the
   same points: time, evaluations, and whether every run ends with the same status.
 * **the floor of the deep profile's Monte Carlo stages**: its samples per space times
-  numbalsoda LSODA's measured time per run of that space, over the machine's cores. Integration
-  alone at LSODA's speed, before any re-run at a longer horizon, falsifier or confirmation: no
-  kernel, however fast its integrator, brings the profile below it at these sample sizes.
+  numbalsoda LSODA's measured time per run of that space, over the machine's cores: what a
+  kernel that integrated at LSODA's speed and did nothing else (no observer, no re-run at a
+  longer horizon, no falsifier or confirmation) would spend on those stages alone. Where it is
+  above the 15-min goal, no kernel as fast as LSODA meets the goal at these sample sizes.
 """
 
 from __future__ import annotations
