@@ -84,16 +84,27 @@ BDF_RTOL_FACTOR = 0.1
 ORACLE_POINTS = 8
 
 
-def _timed(scs) -> tuple[float, list[dict]]:
-    """One thread, one call per scenario, after a first call that compiles: seconds, metrics."""
+#: Passes over a space's points behind each time of the BDF rows (the median pass counts): one
+#: pass of 8 points read 1.06 and 1.76 for the same code in two benches.
+TIMED_PASSES = 3
+
+
+def _timed(scs, passes: int = TIMED_PASSES) -> tuple[float, list[dict]]:
+    """One thread, one call per scenario, after a first call that compiles: the median over
+    ``passes`` passes of the seconds all the scenarios took, and the first pass's metrics."""
     simulate_batch(scs[:1], n_threads=1)
-    total = 0.0
-    ms = []
-    for sc in scs:
-        t = time.perf_counter()
-        ms.append(simulate_batch([sc], n_threads=1)[0])
-        total += time.perf_counter() - t
-    return total, ms
+    totals = []
+    ms: list[dict] = []
+    for k in range(passes):
+        total = 0.0
+        for sc in scs:
+            t = time.perf_counter()
+            m = simulate_batch([sc], n_threads=1)[0]
+            total += time.perf_counter() - t
+            if k == 0:
+                ms.append(m)
+        totals.append(total)
+    return float(np.median(totals)), ms
 
 
 def _bdf(sc):
@@ -191,7 +202,7 @@ def _space(space_name: str, n: int) -> dict[str, Any]:
     # the kernel's BDF against the default method, every point
     auto_s, ma = _timed(scs)
     bdf_s, mb = _timed([_bdf(s) for s in scs])
-    out.update(auto_s=auto_s, bdf_s=bdf_s, bdf_rtol_factor=BDF_RTOL_FACTOR,
+    out.update(auto_s=auto_s, bdf_s=bdf_s, bdf_rtol_factor=BDF_RTOL_FACTOR, timed_passes=TIMED_PASSES,
                auto_evaluations=int(sum(m["rhs_evaluations"] for m in ma)),
                bdf_evaluations=int(sum(m["rhs_evaluations"] for m in mb)),
                bdf_status_differs=int(sum(a["status"] != b["status"] for a, b in zip(ma, mb))))
@@ -213,7 +224,7 @@ def longer_looks(n: int) -> list[dict[str, Any]]:
         scs = [s.with_updates({"solver.t_end": s.solver.t_end * factor}) for s in _points("theorem", n, seed=5)]
         auto_s, ma = _timed(scs)
         bdf_s, mb = _timed([_bdf(s) for s in scs])
-        out.append({"factor": factor, "points": n, "auto_s": auto_s, "bdf_s": bdf_s,
+        out.append({"factor": factor, "points": n, "auto_s": auto_s, "bdf_s": bdf_s, "timed_passes": TIMED_PASSES,
                     "bdf_status_differs": int(sum(a["status"] != b["status"] for a, b in zip(ma, mb)))})
     return out
 

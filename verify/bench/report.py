@@ -242,8 +242,9 @@ def headline(doc: dict[str, Any]) -> list[dict[str, Any]]:
                     sp["kernel_s"] / sp["numbalsoda_s"], None, None)
             if sp.get("bdf_s"):
                 f = sp["bdf_rtol_factor"]
-                add(f"levers, {name} space: default method time / the kernel's BDF time (bdf at {f:g} x rtol; "
-                    f"runs ending with another status: {sp['bdf_status_differs']} of {sp['points']})",
+                add(f"levers, {name} space: default method time / the kernel's BDF time (bdf at {f:g} x rtol, "
+                    f"median of {sp.get('timed_passes', 1)} passes; runs ending with another status: "
+                    f"{sp['bdf_status_differs']} of {sp['points']})",
                     sp["auto_s"] / sp["bdf_s"], None, None)
                 add(f"levers, {name} space: the kernel's BDF evaluations / the default method's",
                     sp["bdf_evaluations"] / sp["auto_evaluations"], None, None)
@@ -252,8 +253,9 @@ def headline(doc: dict[str, Any]) -> list[dict[str, Any]]:
                     "default method / BDF", f"{sp['oracle_auto_max_m']:.2g} / {sp['oracle_bdf_max_m']:.2g}", None,
                     None, "m")
         for lk in lv.get("longer_looks") or []:
-            add(f"levers, theorem space at {lk['factor']:g}x its horizon ({lk['points']} points): default method time / "
-                f"the kernel's BDF time (runs ending with another status: {lk['bdf_status_differs']})",
+            add(f"levers, theorem space at {lk['factor']:g}x its horizon ({lk['points']} points, median of "
+                f"{lk.get('timed_passes', 1)} passes): default method time / the kernel's BDF time (runs ending "
+                f"with another status: {lk['bdf_status_differs']})",
                 lk["auto_s"] / lk["bdf_s"], None, None)
         fl = lv.get("deep_floor")
         if fl:
