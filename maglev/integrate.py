@@ -696,14 +696,15 @@ def _bdf_predict(D, order, ypred, psi, n):
     N = NMAX
     ia = 1.0 / _bdf_alpha(order)
     for j in range(n):
-        s = 0.0
-        p = 0.0
-        for i in range(order + 1):
-            s += D[i * N + j]
-        for i in range(1, order + 1):
-            p += _bdf_gamma(i) * D[i * N + j]
-        ypred[j] = s
-        psi[j] = p * ia
+        ypred[j] = D[j]
+        psi[j] = 0.0
+    for i in range(1, order + 1):  # the same sums, in the same order, each gamma_i computed once
+        g = _bdf_gamma(i)
+        for j in range(n):
+            ypred[j] += D[i * N + j]
+            psi[j] += g * D[i * N + j]
+    for j in range(n):
+        psi[j] *= ia
 
 
 @leaf

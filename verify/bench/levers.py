@@ -38,7 +38,6 @@ from typing import Any
 import numpy as np
 
 from maglev import integrate as I
-from maglev.oracle import oracle
 from maglev.output import source_checkout
 from maglev.simulate import simulate, simulate_batch
 
@@ -46,6 +45,7 @@ from ..deep import _point_scenario
 from ..profiles import PROFILES
 from ..space import SPACES
 from ..tolerances import EXTENDED_FACTOR, LONG_FACTOR
+from .peers.common import reference
 from .peers.numbalsoda_lsoda import _lsoda_runner
 
 #: Verner's 7(6) "most efficient" pair (J. H. Verner, Numerically optimal Runge-Kutta pairs with
@@ -79,8 +79,9 @@ SPACES_MEASURED = ("theorem", "paper-gains", "full-model")
 #: default rtol its median error is ~4 x the default method's (a multistep method's global error
 #: grows with the number of steps).
 BDF_RTOL_FACTOR = 0.1
-#: Points of the theorem space compared with the oracle (scipy LSODA at rtol 1e-11, a Python
-#: call per evaluation: ~0.5 s a point).
+#: Points of the theorem space compared with the oracle (the bench's reference: scipy LSODA at
+#: rtol 1e-11 and its self-check at a tighter rtol, on the 1-ms grid, a Python call per evaluation:
+#: ~10 s a point).
 ORACLE_POINTS = 8
 
 
@@ -111,17 +112,16 @@ def _bdf(sc):
     return sc.with_tolerance_scale(BDF_RTOL_FACTOR).with_updates({"solver.method": "bdf"})
 
 
-def _gap_error(sc) -> float:
-    """The largest difference of either gap from the oracle's at 40 recorded instants [m]."""
-    te = sc.solver.t_end
-    tt = np.round(np.linspace(0.05 * te, te, 40) / sc.solver.record_dt) * sc.solver.record_dt
-    ref = oracle(sc, tt)
-    res = simulate(sc, record=True)
-    t = res.signals["t"]
-    i = np.clip(np.searchsorted(t, ref.t - 0.5 * sc.solver.record_dt), 0, len(t) - 1)
-    if not len(ref.t) or not np.allclose(t[i], ref.t, rtol=0.0, atol=1e-9):
-        return math.nan  # the runs ended at different times: the statuses say so
-    return float(max(np.max(np.abs(res.signals[z][i] - ref[z])) for z in ("z1", "z2")))
+def _gap_errors(sc) -> tuple[float, float]:
+    """The largest gap error on the 1-ms grid against the bench's tight oracle
+    (:func:`~verify.bench.peers.common.reference`, the accuracy ladder's), of the default method
+    and of the kernel's BDF on ``sc`` [m]; infinite for a run that ends before the oracle's."""
+    ref = reference(sc)
+    out = []
+    for s in (sc, _bdf(sc)):
+        r = simulate(s, record=True).signals
+        out.append(ref.error(r["t"], r["gap1"], r["gap2"]))
+    return out[0], out[1]
 
 
 def _tableau(rows: dict[int, dict[int, float]], weights: dict[int, float], stages: int):
@@ -207,11 +207,10 @@ def _space(space_name: str, n: int) -> dict[str, Any]:
                bdf_evaluations=int(sum(m["rhs_evaluations"] for m in mb)),
                bdf_status_differs=int(sum(a["status"] != b["status"] for a, b in zip(ma, mb))))
     if space_name == "theorem":
-        ea = [_gap_error(s) for s in scs[:ORACLE_POINTS]]
-        eb = [_gap_error(_bdf(s)) for s in scs[:ORACLE_POINTS]]
-        out.update(oracle_points=ORACLE_POINTS, oracle_auto_max_m=float(np.nanmax(ea)),
-                   oracle_auto_median_m=float(np.nanmedian(ea)), oracle_bdf_max_m=float(np.nanmax(eb)),
-                   oracle_bdf_median_m=float(np.nanmedian(eb)))
+        ea, eb = zip(*(_gap_errors(s) for s in scs[:ORACLE_POINTS]))
+        out.update(oracle_points=ORACLE_POINTS, oracle_auto_max_m=float(np.max(ea)),
+                   oracle_auto_median_m=float(np.median(ea)), oracle_bdf_max_m=float(np.max(eb)),
+                   oracle_bdf_median_m=float(np.median(eb)))
     return out
 
 
