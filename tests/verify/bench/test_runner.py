@@ -21,7 +21,12 @@ def test_one_repeat_the_figures_follow_from_the_timings():
     assert b["runner_traj_s_per_s"] == pytest.approx(work / b["runner_s"], rel=1e-12)
     assert b["throughput_ratio"] == pytest.approx(b["kernel_s"] / b["runner_s"], rel=1e-12)
     assert b["throughput_pairs_min_max"] == [b["throughput_ratio"]] * 2
-    assert b["cpu_efficiency"] == pytest.approx(b["kernel_cpu_s"] / b["runner_cpu_s"], rel=1e-12)
+    # CPU time is counted in clock ticks (10 ms): a run this short may read none, and the
+    # benchmark then says nan rather than dividing by zero (a cold CI runner met it)
+    if b["runner_cpu_s"] > 0:
+        assert b["cpu_efficiency"] == pytest.approx(b["kernel_cpu_s"] / b["runner_cpu_s"], rel=1e-12)
+    else:
+        assert b["runner_cpu_s"] == 0 and math.isnan(b["cpu_efficiency"])
     if b["cores"] >= 2:
         assert b["scaling_2_over_1"] == pytest.approx(b["runner_1job_s"] / b["runner_2job_s"], rel=1e-12)
         assert b["scaling_pairs_min_max"] == [b["scaling_2_over_1"]] * 2
