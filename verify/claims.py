@@ -192,6 +192,8 @@ def run_claims(ids: list[str] | None, profile: Profile, out_dir=None, figures: b
         ctx.drawer.finish()  # every figure on disk before the report that names it is written
     info = {"profile": profile.name, "simulations": ctx.simulations, "seconds": round(time.time() - t0, 1),
             "sampler": profile.sampler, "monte_carlo_samples": dict(profile.mc),
+            **({"monte_carlo_integration": {k: v.describe() for k, v in profile.integration.items()}}
+               if profile.integration else {}),
             "controller": controller, "law": ctx.law.description or controller, "law_origin": ctx.law.origin,
             "skipped": skipped}
     return rows, info

@@ -146,6 +146,7 @@ class Context:
         key = (space.name, space.controller)
         if key in self._mc:
             return self._mc[key]
+        space = space.with_integration(self.profile.integration.get(space.name))
         n = self.profile.mc[space.name]
         ss = streams(self.profile.root_seed, len(PROFILES["quick"].mc) + 1)
         idx = list(self.profile.mc).index(space.name)

@@ -48,7 +48,7 @@ from studies.study import (CHECKPOINT_FORMAT, code_key, load_checkpoints, missin
                            write_chunks)
 from maglev.simulate import result_fields
 
-from .space import SPACES, Space
+from .space import SPACES, Integration, Space
 
 #: Samples per worker task: a checkpoint is written every this many trajectories.
 CHUNK = 256
@@ -138,10 +138,11 @@ def _point_scenario(space: Space, u, t_end: float | None) -> Scenario:
     return sc if t_end is None else sc.with_updates({"solver.t_end": float(t_end)})
 
 
-def _points_chunk(space_name: str, controller: str, rows: np.ndarray, t_ends, fields: list[str]) -> str:
-    """Worker task: simulate the points ``rows`` of a space (at horizons ``t_ends`` or the
-    space's own); CSV lines ``error, *fields`` in row order."""
-    space = SPACES[space_name].with_controller(controller)
+def _points_chunk(space_name: str, controller: str, integration: Integration | None, rows: np.ndarray, t_ends,
+                  fields: list[str]) -> str:
+    """Worker task: simulate the points ``rows`` of a space (integrated as ``integration`` says,
+    at horizons ``t_ends`` or the space's own); CSV lines ``error, *fields`` in row order."""
+    space = SPACES[space_name].with_controller(controller).with_integration(integration)
     results: list[dict | None] = [None] * len(rows)
     scenarios, slots = [], []
     for k, u in enumerate(rows):
@@ -264,7 +265,8 @@ class DeepEngine:
             self._counts[key] = k + 1
         fields = list(result_fields(space.scenario(space.nominal_u()).law))
         code = _code_key(space)
-        h = hashlib.sha256(json.dumps([space.name, space.controller, code, fields]).encode())
+        how = None if space.integration is None else [space.integration.method, space.integration.tolerance_scale]
+        h = hashlib.sha256(json.dumps([space.name, space.controller, code, fields] + ([how] if how else [])).encode())
         h.update(U.tobytes())
         if t_ends is not None:
             h.update(np.asarray(t_ends, dtype=float).tobytes())
@@ -295,8 +297,8 @@ class DeepEngine:
         chunk_dir.mkdir(parents=True, exist_ok=True)
         write_json(chunk_dir / "manifest.json", manifest)
         todo = missing_ranges(len(U), done, CHUNK)
-        tasks = [(space.name, space.controller, U[a:b], None if t_ends is None else list(t_ends[a:b]), fields)
-                 for a, b in todo]
+        tasks = [(space.name, space.controller, space.integration, U[a:b],
+                  None if t_ends is None else list(t_ends[a:b]), fields) for a, b in todo]
         kept = sum(b - a for a, b in done)
         bar = _bar(len(U), f"{key} {stage}", initial=kept) if (self.progress and progress_enabled() and todo) else None
         t0 = time.perf_counter()
@@ -308,6 +310,7 @@ class DeepEngine:
         wall = time.perf_counter() - t0
         table = read_table([done[r] for r in sorted(done)], fields)
         self.stages.append({"space": space.name, "controller": space.controller, "stage": stage,
+                            "integration": "the scenarios' own solver settings" if space.integration is None else space.integration.describe(),
                             "points": len(U), "computed": len(U) - kept, "from_checkpoints": kept,
                             "wall_s": round(wall, 2), "backend": self.backend})
         return LazyScenarios(space, U) if t_ends is None else _AtHorizons(space, U, t_ends), table
@@ -322,8 +325,8 @@ class DeepEngine:
         identical (every column as written); otherwise which differs, in words."""
         jobs = 1 if self.n_jobs == 1 else 2  # a handful of rows: two tasks at most
         parts = [checked[k::jobs] for k in range(min(jobs, len(checked)))]
-        tasks = [(space.name, space.controller, U[part], None if t_ends is None else [t_ends[i] for i in part],
-                  fields) for part in parts]
+        tasks = [(space.name, space.controller, space.integration, U[part],
+                  None if t_ends is None else [t_ends[i] for i in part], fields) for part in parts]
         got = dict(self._map(tasks))
         order = [i for part in parts for i in part]
         return spot_check(done, order, "".join(got[k] for k in range(len(parts))))

@@ -2,7 +2,19 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Mapping
+
+from .space import Integration
+
+#: The deep profile's integration of the theorem and paper-gains spaces: the kernel's BDF
+#: (Jacobian reused across steps, maglev/integrate.py) at a tenth of every tolerance, where its
+#: largest gap error against the oracle is no larger than the default method's (results/bench,
+#: "levers"; verify.bench.levers.BDF_RTOL_FACTOR). Measured on the deep profile's own first 2 048
+#: Sobol points of each space (2 threads, one run each, docs/verify-bounds.md): the same outcome
+#: for every point, 1.8x (theorem) and 2.0x (paper-gains) faster, 3x on the re-runs over 4x and
+#: 16x the horizon. Not for the full model (no gain there) nor the global space (1-s runs).
+DEEP_BDF = Integration("bdf", tolerance_scale=0.1)
 
 
 @dataclass(frozen=True)
@@ -20,6 +32,10 @@ class Profile:
     root_seed: int = 20240601
     #: how the Monte Carlo sample is drawn (verify.space.SAMPLERS): scrambled Sobol or uniform
     sampler: str = "sobol"
+    #: space name -> how its Monte Carlo stages are integrated (the sample, its re-runs over
+    #: longer horizons and their classification); a space not named here runs its scenarios'
+    #: own solver settings, as the falsifiers and hypothesis always do
+    integration: Mapping[str, Integration] = field(default_factory=dict)
 
 
 PROFILES = {
@@ -32,6 +48,6 @@ PROFILES = {
     # (no cap); the falsifiers at the thorough budget, hypothesis derandomised (reproducible).
     "deep": Profile("deep", {"theorem": 100_000, "paper-gains": 100_000, "full-model": 100_000, "global": 100_000},
                     de_runs=10, de_budget=1000, hypothesis_examples=400, derandomize=True,
-                    max_extended=10**9),
+                    max_extended=10**9, integration={"theorem": DEEP_BDF, "paper-gains": DEEP_BDF}),
 }
 

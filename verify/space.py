@@ -69,13 +69,33 @@ class Dim:
 
 
 @dataclass(frozen=True)
+class Integration:
+    """How a space's runs are integrated when a profile chooses it instead of the scenarios'
+    own solver settings: ``solver.method`` and a factor on every tolerance
+    (:meth:`maglev.params.Scenario.with_tolerance_scale`, rtol and each atol together)."""
+
+    method: str
+    tolerance_scale: float = 1.0
+
+    def apply(self, sc: Scenario) -> Scenario:
+        if self.tolerance_scale != 1.0:
+            sc = sc.with_tolerance_scale(self.tolerance_scale)
+        return sc.with_updates({"solver.method": self.method})
+
+    def describe(self) -> str:
+        scale = "" if self.tolerance_scale == 1.0 else f" at {self.tolerance_scale:g} x the tolerances"
+        return f"solver.method = {self.method}{scale}"
+
+
+@dataclass(frozen=True)
 class Space:
     """A named parameter space: coordinates and the map from a point to a Scenario.
 
     ``laws`` says which control laws the space applies to: ``"paper-law"`` (it has coordinates
     only the paper's law has, its gains) or ``"any"`` (every coordinate is the plant's, the
     fault's, the reference's or the initial state's; the law is given, with its own defaults).
-    ``controller`` is the law its scenarios use (:meth:`with_controller`).
+    ``controller`` is the law its scenarios use (:meth:`with_controller`); ``integration``, if
+    set, how they are integrated (:meth:`with_integration`; None: the scenarios' own solver).
     """
 
     name: str
@@ -84,12 +104,19 @@ class Space:
     description: str = ""
     laws: str = "any"
     controller: str = "adaptive"
+    integration: Integration | None = None
 
     def with_controller(self, controller: str) -> "Space":
         """The same space, its scenarios run with ``controller``."""
         from dataclasses import replace
 
         return replace(self, controller=controller)
+
+    def with_integration(self, integration: Integration | None) -> "Space":
+        """The same space, its scenarios integrated as ``integration`` says (None: as built)."""
+        from dataclasses import replace
+
+        return replace(self, integration=integration)
 
     @property
     def ndim(self) -> int:
@@ -102,7 +129,9 @@ class Space:
 
     def scenario(self, u: Sequence[float]) -> Scenario:
         sc = self.build(self.point(u))
-        return sc if sc.controller == self.controller else sc.with_updates({"controller": self.controller})
+        if sc.controller != self.controller:
+            sc = sc.with_updates({"controller": self.controller})
+        return sc if self.integration is None else self.integration.apply(sc)
 
     def sample(self, n: int, seed: int | np.random.SeedSequence, sampler: str = "uniform") -> np.ndarray:
         """n points of the unit cube (rows), from a SeedSequence.
