@@ -203,6 +203,10 @@ def headline(doc: dict[str, Any]) -> list[dict[str, Any]]:
         if r.get("scaling_pairs_min_max"):
             lo, hi = r["scaling_pairs_min_max"]
             add("... 2 jobs / 1 job, the pairs' range", f"{lo:.3g} - {hi:.3g}", None, None)
+        if r.get("kernel_scaling_2_over_1") is not None:
+            add("... the bare kernel's own 2 threads / 1 thread, same scenarios, same rounds (what the machine allowed)",
+                r["kernel_scaling_2_over_1"], None, None)
+            add("... runner scaling / the kernel's, per round (the runner's own share)", r["scaling_vs_kernel"], None, None)
     lm = doc.get("lmi")
     if lm:
         add("LMI design + exact certificate", lm["design_and_certify_s"], None, None, "s")

@@ -33,6 +33,10 @@ def benchmark(n_samples: int = 2000, t_end: float = 15.0, repeats: int = 3) -> d
     the figures are steady-state throughput. Goals from issue 6: ratio >= 0.8, scaling >= 1.8.
     Each figure is the median of ``repeats`` interleaved pairs (kernel, runner; 1 job, 2 jobs),
     with the pairs' spread: a single pair read 1.56 and 2.25 for the same code on this machine.
+    ``kernel_scaling_2_over_1`` is the bare kernel's own (1 thread / 2 threads of
+    ``simulate_batch``) on the same scenarios in the same rounds: what the machine allowed two
+    workers at that moment (on a shared host two cores do not always give twice one), so that
+    ``scaling_vs_kernel`` (runner scaling / kernel scaling) is the runner's own share.
     Wall-clock figures need an otherwise idle machine (``load_average_1min`` is reported);
     ``cpu_efficiency`` (kernel CPU seconds / runner CPU seconds, workers included) measures the
     runner's overhead even on a busy one.
@@ -60,16 +64,25 @@ def benchmark(n_samples: int = 2000, t_end: float = 15.0, repeats: int = 3) -> d
         evaluate(scs, n_jobs=jobs)
         return time.perf_counter() - t, _cpu_seconds() - c
 
-    kern, run, one, two = [], [], [], []
+    def kernel_threads(n):
+        t = time.perf_counter()
+        simulate_batch(scs, n_threads=n)
+        return time.perf_counter() - t
+
+    kern, run, one, two, k1, k2 = [], [], [], [], [], []
     for _ in range(repeats):
         kern.append(kernel_timed())
         run.append(timed(cores))
         one.append(timed(1)[0])
         two.append(timed(2)[0] if cores >= 2 else float("nan"))
+        k1.append(kernel_threads(1))
+        k2.append(kernel_threads(2) if cores >= 2 else float("nan"))
     kernel_s, kernel_cpu = (statistics.median(x) for x in zip(*kern))
     runner_s, runner_cpu = (statistics.median(x) for x in zip(*run))
     throughput = sorted(k[0] / r[0] for k, r in zip(kern, run))
     scaling = sorted(a / b for a, b in zip(one, two))
+    kernel_scaling = sorted(a / b for a, b in zip(k1, k2))
+    relative = sorted((a / b) / (c / d) for a, b, c, d in zip(one, two, k1, k2))
     traj_s = n_samples * t_end
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     return {
@@ -85,6 +98,9 @@ def benchmark(n_samples: int = 2000, t_end: float = 15.0, repeats: int = 3) -> d
         "runner_1job_s": statistics.median(one), "runner_2job_s": statistics.median(two),
         "scaling_2_over_1": statistics.median(scaling) if cores >= 2 else float("nan"),
         "scaling_pairs_min_max": [scaling[0], scaling[-1]] if cores >= 2 else None, "scaling_goal": 1.8,
+        "kernel_1thread_s": statistics.median(k1), "kernel_2thread_s": statistics.median(k2),
+        "kernel_scaling_2_over_1": statistics.median(kernel_scaling) if cores >= 2 else float("nan"),
+        "scaling_vs_kernel": statistics.median(relative) if cores >= 2 else float("nan"),
     }
 
 

@@ -30,8 +30,11 @@ def test_one_repeat_the_figures_follow_from_the_timings():
     if b["cores"] >= 2:
         assert b["scaling_2_over_1"] == pytest.approx(b["runner_1job_s"] / b["runner_2job_s"], rel=1e-12)
         assert b["scaling_pairs_min_max"] == [b["scaling_2_over_1"]] * 2
+        assert b["kernel_scaling_2_over_1"] == pytest.approx(b["kernel_1thread_s"] / b["kernel_2thread_s"], rel=1e-12)
+        assert b["scaling_vs_kernel"] == pytest.approx(b["scaling_2_over_1"] / b["kernel_scaling_2_over_1"], rel=1e-12)
     else:
         assert math.isnan(b["scaling_2_over_1"]) and b["scaling_pairs_min_max"] is None
+        assert math.isnan(b["kernel_scaling_2_over_1"]) and math.isnan(b["scaling_vs_kernel"])
     # the goals are issue 6's, stated with the figures they judge
     assert (b["throughput_goal"], b["scaling_goal"]) == (0.8, 1.8)
 
