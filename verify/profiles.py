@@ -12,8 +12,9 @@ from .space import Integration
 #: largest gap error against the oracle is no larger than the default method's (results/bench,
 #: "levers"; verify.bench.levers.BDF_RTOL_FACTOR). Measured on the deep profile's own first 2 048
 #: Sobol points of each space (2 threads, one run each, docs/verify-bounds.md): the same outcome
-#: for every point, 1.8x (theorem) and 2.0x (paper-gains) faster, 3x on the re-runs over 4x and
-#: 16x the horizon. Not for the full model (no gain there) nor the global space (1-s runs).
+#: for every point, 1.8x (theorem) and 2.0x (paper-gains) faster; 3x on the theorem space's slow
+#: runs re-run over 4x and 16x the horizon (the 123 of its first 1 024 points). Not for the full
+#: model (no gain there, the bench's levers rows) nor the global space (its 1-s runs: 0.8x).
 DEEP_BDF = Integration("bdf", tolerance_scale=0.1)
 
 
