@@ -112,6 +112,8 @@ def headline(doc: dict[str, Any]) -> list[dict[str, Any]]:
                         " / ".join(f"{1e3 * x:.3f}" for x in (
                             times["integration"], times["run"] - times["integration"],
                             times["simulate"] - times["run"])), None, None)
+                    # a difference of two medians: below 0 it is the rounds' noise, not a time
+                    python_s = times["simulate"] - times["run"]
                     # what the single-run goal is up against, measured: every solver pays the
                     # same rhs per evaluation, and simulate() pays its Python part on top
                     counts = _evaluations(sc, kern, nb)
@@ -122,9 +124,13 @@ def headline(doc: dict[str, Any]) -> list[dict[str, Any]]:
                             + ", ".join(f"{v:.0f}" for v in counts.values()), None, None)
                     nb_t = (inter.get("median_time_s") or {}).get(nb["peer"]) if nb else None
                     if nb_t:
-                        add(f"single {sc['name']}: simulate()'s Python part alone / numbalsoda time "
-                            f"(the goal needs the whole of simulate() below {1 / g:g})",
-                            (times["simulate"] - times["run"]) / nb_t, None, None)
+                        what = (f"single {sc['name']}: simulate()'s Python part alone / numbalsoda time "
+                                f"(the goal needs the whole of simulate() below {1 / g:g})")
+                        if python_s > 0:
+                            add(what, python_s / nb_t, None, None)
+                        else:
+                            add(what, f"not resolved: simulate()'s median is {1e3 * -python_s:.3f} ms below the "
+                                "run alone's (the rounds' noise exceeds the Python part)", None, None)
             if r["fastest_solve_ivp_over_kernel"] is not None:
                 g = GOALS["single_vs_solve_ivp"]
                 add(f"single {sc['name']}: fastest solve_ivp time / kernel time", r["fastest_solve_ivp_over_kernel"],

@@ -101,7 +101,15 @@ def test_the_single_run_ratios_are_medians_of_interleaved_rounds(monkeypatch, no
     assert acct["measured"].startswith(f"{1e9 * kern['rhs_evaluation_s']:.1f} ns / {n_kernel:.0f}, ")
     py = next(r for r in rows if "Python part alone" in r["what"])
     t = inter["median_time_s"]
-    assert py["measured"] == pytest.approx((t["kernel"] - t["kernel_run_only"]) / t[nb])
+    if t["kernel"] > t["kernel_run_only"]:
+        assert py["measured"] == pytest.approx((t["kernel"] - t["kernel_run_only"]) / t[nb])
+    else:  # a difference of two medians below 0 is noise, and is said to be (not printed as a time)
+        assert py["measured"].startswith("not resolved")
+    # forced: the run alone's median above simulate()'s
+    t_noisy = {**t, "kernel_run_only": t["kernel"] * 1.05}
+    noisy = {"single": {**out, "scenarios": [{**out["scenarios"][0], "interleaved": {**inter, "median_time_s": t_noisy}}]}}
+    row = next(r for r in report.headline(noisy) if "Python part alone" in r["what"])
+    assert isinstance(row["measured"], str) and row["measured"].startswith("not resolved")
 
 
 @pytest.mark.skipif(not _HAS_NUMBALSODA, reason="numbalsoda not installed (pip install -e '.[peers]', needs gfortran)")
