@@ -197,16 +197,18 @@ def test_dask_backend_gives_the_loky_table(tmp_path, points, monkeypatch):
 def test_a_spaces_integration_reaches_the_workers_and_names_its_own_checkpoints(tmp_path, points, monkeypatch):
     """A profile's integration choice (verify/profiles.py) is carried to the workers: the table
     is the in-memory evaluation of the chosen integration's scenarios, bit for bit, not the
-    default's, and its checkpoints are not those of the default integration."""
+    default's, and its checkpoints are not those of the default integration. (Tsit5 alone, not
+    the deep profile's BDF: the same plumbing, without compiling the kernel's second entry
+    run_bdf, about a minute on a cold CI runner.)"""
     from verify.space import Integration
 
     monkeypatch.setattr(deep, "CHUNK", 8)
-    how = Integration("bdf", tolerance_scale=0.1)
+    how = Integration("tsit5", tolerance_scale=0.1)
     space = GLOBAL.with_integration(how)
     with deep.DeepEngine(tmp_path, n_jobs=1, progress=False) as eng:
         scs, table = eng.points(space, points[:6])
         eng.points(GLOBAL, points[:6])
-    assert scs[0].solver.method == "bdf" and scs[0].solver.rtol == GLOBAL.scenario(points[0]).solver.rtol * 0.1
+    assert scs[0].solver.method == "tsit5" and scs[0].solver.rtol == GLOBAL.scenario(points[0]).solver.rtol * 0.1
     want = evaluate([space.scenario(u) for u in points[:6]], n_jobs=1)
     default = evaluate([GLOBAL.scenario(u) for u in points[:6]], n_jobs=1)
     assert all(_same(row[k], w[k]) for row, w in zip(table, want) for k in w)
@@ -218,18 +220,19 @@ def test_a_spaces_integration_reaches_the_workers_and_names_its_own_checkpoints(
 
 def test_the_profile_integration_is_used_by_the_monte_carlo_stages_only():
     """Context.monte_carlo integrates a space as the profile says; the space the falsifiers
-    and hypothesis use is left as it is."""
+    and hypothesis use is left as it is (Tsit5 alone standing for BDF, as above)."""
     from dataclasses import replace
 
     from verify.context import Context
     from verify.profiles import PROFILES
     from verify.space import THEOREM, Integration
 
-    how = Integration("bdf", tolerance_scale=0.1)
+    how = Integration("tsit5", tolerance_scale=0.1)
     prof = replace(PROFILES["quick"], mc={**PROFILES["quick"].mc, "theorem": 2}, max_extended=0,
                    integration={"theorem": how})
     ctx = Context(prof, out_dir=None, figures=False)
     rec = ctx.monte_carlo(ctx.space(THEOREM))
-    assert {sc.solver.method for sc in rec["scenarios"]} == {"bdf"}
+    assert {sc.solver.method for sc in rec["scenarios"]} == {"tsit5"}
     assert rec["space"].integration == how and ctx.space(THEOREM).integration is None
     assert PROFILES["deep"].integration and not PROFILES["quick"].integration and not PROFILES["thorough"].integration
+    assert {how.method for how in PROFILES["deep"].integration.values()} == {"bdf"}
