@@ -10,7 +10,7 @@ from .space import Integration
 #: The deep profile's integration of the theorem and paper-gains spaces: the kernel's BDF
 #: (Jacobian reused across steps, maglev/integrate.py) at a tenth of every tolerance, where its
 #: largest gap error against the oracle is no larger than the default method's (results/bench,
-#: "levers"; verify.bench.levers.BDF_RTOL_FACTOR). Measured on the deep profile's own first 2 048
+#: "levers", which measure this same setting). Measured on the deep profile's own first 2 048
 #: Sobol points of each space (2 threads, one run each, docs/verify-bounds.md): the same outcome
 #: for every point, 1.8x (theorem) and 2.0x (paper-gains) faster; 3x on the theorem space's slow
 #: runs re-run over 4x and 16x the horizon (the 123 of its first 1 024 points). Not for the full

@@ -42,7 +42,7 @@ from maglev.output import source_checkout
 from maglev.simulate import simulate, simulate_batch
 
 from ..deep import _point_scenario
-from ..profiles import PROFILES
+from ..profiles import DEEP_BDF, PROFILES
 from ..space import SPACES
 from ..tolerances import EXTENDED_FACTOR, LONG_FACTOR
 from .peers.common import reference
@@ -73,12 +73,12 @@ VERN7_EVALUATIONS_PER_STEP = 10
 TSIT5_EVALUATIONS_PER_STEP = 6  # seven stages, the last one the next step's first (FSAL)
 
 SPACES_MEASURED = ("theorem", "paper-gains", "full-model")
-#: The kernel's BDF is measured at this fraction of a space's rtol: at it, its largest and its
-#: median gap error against the oracle on the theorem space are no larger than the default
-#: method's at the default rtol (the bench measures both, ``oracle_*`` in bench.json); at the
-#: default rtol its median error is ~4 x the default method's (a multistep method's global error
-#: grows with the number of steps).
-BDF_RTOL_FACTOR = 0.1
+#: The kernel's BDF is measured as the deep profile runs it (verify.profiles.DEEP_BDF), at this
+#: fraction of every tolerance: at it, its largest and its median gap error against the oracle
+#: on the theorem space are no larger than the default method's at the default rtol (the bench
+#: measures both, ``oracle_*`` in bench.json); at the default rtol its median error is ~4 x the
+#: default method's (a multistep method's global error grows with the number of steps).
+BDF_RTOL_FACTOR = DEEP_BDF.tolerance_scale
 #: Points of the theorem space compared with the oracle (the bench's reference: scipy LSODA at
 #: rtol 1e-11 and its self-check at a tighter rtol, on the 1-ms grid, a Python call per evaluation:
 #: ~10 s a point).
@@ -108,8 +108,7 @@ def _timed(scs, passes: int = TIMED_PASSES) -> tuple[float, list[dict]]:
     return float(np.median(totals)), ms
 
 
-def _bdf(sc):
-    return sc.with_tolerance_scale(BDF_RTOL_FACTOR).with_updates({"solver.method": "bdf"})
+_bdf = DEEP_BDF.apply
 
 
 def _gap_errors(sc) -> tuple[float, float]:

@@ -54,9 +54,9 @@ def benchmark(n_samples: int = 2000, t_end: float = 15.0, repeats: int = 3) -> d
     simulate_batch(scs[: min(8, n_samples)])
     evaluate(scs[: min(4 * cores, n_samples)], n_jobs=cores, chunk_size=1)
 
-    def kernel_timed():
+    def kernel_timed(threads=cores):
         t, c = time.perf_counter(), _cpu_seconds()
-        simulate_batch(scs, n_threads=cores)
+        simulate_batch(scs, n_threads=threads)
         return time.perf_counter() - t, _cpu_seconds() - c
 
     def timed(jobs):
@@ -64,19 +64,14 @@ def benchmark(n_samples: int = 2000, t_end: float = 15.0, repeats: int = 3) -> d
         evaluate(scs, n_jobs=jobs)
         return time.perf_counter() - t, _cpu_seconds() - c
 
-    def kernel_threads(n):
-        t = time.perf_counter()
-        simulate_batch(scs, n_threads=n)
-        return time.perf_counter() - t
-
     kern, run, one, two, k1, k2 = [], [], [], [], [], []
     for _ in range(repeats):
         kern.append(kernel_timed())
         run.append(timed(cores))
         one.append(timed(1)[0])
         two.append(timed(2)[0] if cores >= 2 else float("nan"))
-        k1.append(kernel_threads(1))
-        k2.append(kernel_threads(2) if cores >= 2 else float("nan"))
+        k1.append(kernel_timed(1)[0])
+        k2.append(kernel_timed(2)[0] if cores >= 2 else float("nan"))
     kernel_s, kernel_cpu = (statistics.median(x) for x in zip(*kern))
     runner_s, runner_cpu = (statistics.median(x) for x in zip(*run))
     throughput = sorted(k[0] / r[0] for k, r in zip(kern, run))
