@@ -136,7 +136,7 @@ def falsify(space: Space, margin: Margin, n_runs: int, budget: int, root_seed: i
 
 
 @contextmanager
-def _without_source_constants():
+def without_source_constants():
     """hypothesis (>= 6.131) draws about one value in twenty from the literals of every local
     module loaded (``providers._get_local_constants``), so a derandomized search's examples
     changed with any edit of the project's source, even of code the search never runs (a new
@@ -205,7 +205,7 @@ def hypothesis_search(space: Space, margin: Margin, max_examples: int, derandomi
 
     if seed is not None and not derandomize:
         prop = hseed(seed)(prop)
-    with _without_source_constants() as patched:
+    with without_source_constants() as patched:
         try:
             prop()
         except AssertionError:

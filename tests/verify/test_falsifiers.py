@@ -208,7 +208,7 @@ def test_committed_counterexample_records_replay_with_their_robustness(capsys):
 
 def test_a_derandomized_search_draws_the_same_examples_whatever_the_projects_source(tmp_path, monkeypatch):
     """hypothesis mines the literals of every local module loaded and draws some values from
-    them; verify's searches switch that off (verify.falsify._without_source_constants), so a
+    them; verify's searches switch that off (verify.falsify.without_source_constants), so a
     module with new constants, imported between two derandomized searches, changes nothing.
     (Without the switch the two searches part at the third example: measured, with the
     integrator's BDF constants, and with the module below.)"""

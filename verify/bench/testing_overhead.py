@@ -13,11 +13,23 @@ violated premise and the longer re-runs of slow examples included), run again
 The three are timed interleaved, ``repeats`` times, so that a load change on a shared machine
 hits all of them; each ratio is the median of the per-repeat ratios. ``hypothesis_s`` is the
 same strategy with an empty test body (hypothesis's engine, the draws and the scenario
-construction, no simulation): what the test costs before any of this package's code runs.
+construction, no simulation): what the test costs before it simulates anything (the scenario
+construction, this package's part of it, was about a tenth of it, profiled).
+
+The examples are drawn with hypothesis's pool of source literals empty
+(:func:`verify.falsify.without_source_constants`, as verify's own searches draw). hypothesis
+>= 6.131 draws about one value in twenty from the literals of every local module loaded, so
+without it the 25 examples depended on which modules the process had imported, and the ratio
+with them: at 1c08a04 the bench drew 25 examples whose kernel calls took 0.59 s (ratio 1.21),
+the same function called from a script without the bench's other sections 27 examples taking
+2.7 s (ratio 1.04), run times per example spanning 1 ms to 0.45 s. With the pool empty the
+examples depend only on the test, the strategy and hypothesis's version: the row measures the
+same test in every run and on every edit of the source.
 """
 
 from __future__ import annotations
 
+import hashlib
 import statistics
 import time
 from typing import Any
@@ -27,11 +39,13 @@ from hypothesis import given, settings
 
 from maglev.simulate import kernel, metric_names, pack, signal_names, simulate
 
+from ..context import scenario_key
+from ..falsify import without_source_constants
 from ..testing import _assertions as A
 from ..testing._profiles import hypothesis_settings
 from ..testing._strategies import SPACES, scenarios
 
-__all__ = ["GOAL_RATIO", "measure_overhead"]
+__all__ = ["GOAL_RATIO", "examples_digest", "measure_overhead"]
 
 #: The goal of issue 16: the property test takes at most this many times its kernel calls.
 GOAL_RATIO = 1.2
@@ -42,6 +56,21 @@ def measure_overhead(n_examples: int = 25, t_end: float = 20.0, repeats: int = 5
     """Time the property test and its bare kernel calls (module docstring); medians in seconds."""
     if n_examples < 1 or repeats < 1:
         raise ValueError("n_examples and repeats must be >= 1")
+    with without_source_constants() as patched:
+        out = _measure(n_examples, t_end, repeats, space)
+    out["source_constants"] = not patched
+    return out
+
+
+def examples_digest(examples) -> str:
+    """The drawn scenarios, in order, as one short hash: equal digests, the same examples."""
+    h = hashlib.sha256()
+    for sc in examples:
+        h.update(scenario_key(sc).encode())
+    return h.hexdigest()[:16]
+
+
+def _measure(n_examples: int, t_end: float, repeats: int, space: str) -> dict[str, Any]:
     strategy = scenarios(space)
     sp = SPACES[space]
     if t_end != sp.scenario(sp.nominal_u()).solver.t_end:  # the claim spaces' horizon is 20 s
@@ -109,7 +138,7 @@ def measure_overhead(n_examples: int = 25, t_end: float = 20.0, repeats: int = 5
     floor = statistics.median((r["hypothesis"] + r["kernel"]) / r["kernel"] for r in rows)
     return {
         "space": space, "n_examples": n_examples, "t_end_s": t_end, "repeats": repeats,
-        "examples_run": len(examples), "examples_passed": passed[0],
+        "examples_run": len(examples), "examples_digest": examples_digest(examples), "examples_passed": passed[0],
         "examples_rejected": len(examples) - passed[0], "longer_reruns": len(reruns), "kernel_calls": len(calls),
         "property_s": med["property"], "kernel_s": med["kernel"], "simulate_s": med["simulate"],
         "hypothesis_s": med["hypothesis"],

@@ -30,3 +30,29 @@ def test_the_bench_table_shows_the_goal_and_its_floor():
 def test_a_shorter_horizon_is_applied_to_the_drawn_scenarios():
     r = measure_overhead(n_examples=2, t_end=12.0, repeats=1, space="global")
     assert r["t_end_s"] == 12.0 and r["space"] == "global"
+
+
+def test_the_examples_do_not_depend_on_the_modules_loaded(tmp_path, monkeypatch):
+    """hypothesis >= 6.131 draws some values from the literals of the local modules loaded: the
+    bench drew other examples than a script calling the same function (25 examples taking 0.59 s
+    against 27 taking 2.7 s). A module with new literals loaded between two measurements must not
+    change the examples."""
+    import importlib
+    import sys
+
+    from hypothesis.internal.conjecture import providers
+
+    before = measure_overhead(n_examples=6, t_end=20.0, repeats=1)
+    assert before["source_constants"] is False  # the pool was emptied, not merely left alone
+    mod = tmp_path / "bench_literals_probe.py"
+    mod.write_text("LITERALS = [" + ", ".join(f"{0.123456 + k * 0.0371:.6f}" for k in range(400)) + "]\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    importlib.import_module("bench_literals_probe")
+    try:
+        # the module is one hypothesis would draw from, were the pool not emptied
+        assert any(abs(c - 0.123456) < 1e-12 for c in providers._get_local_constants().floats)
+        after = measure_overhead(n_examples=6, t_end=20.0, repeats=1)
+    finally:
+        sys.modules.pop("bench_literals_probe", None)
+    assert after["examples_digest"] == before["examples_digest"]
+    assert after["examples_run"] == before["examples_run"]
