@@ -560,6 +560,16 @@ def _rodas4_error(y, yn, U, atol, rtol, n):
 
 BDF_MAX_ORDER = 5
 BDF_NEWTON_MAXITER = 4
+#: The corrector stops once its estimated remaining error is below this fraction of the step's
+#: error tolerance (scaled norm, 1 = the tolerance). scipy takes min(0.03, sqrt(rtol)), Radau5's
+#: default (Hairer & Wanner), which at the deep profile's rtol 1e-9 asks the corrector for
+#: 3e-5 of a tolerance that the error test then judges to 1: two to three Newton iterations a
+#: step where one or two meet the error test. 0.03 at every rtol is scipy's own ceiling and
+#: the order of CVODE's test (0.1 of its error constant); measured on 24 theorem, 24
+#: paper-gains and 12 full-model points at 0.1 x their tolerances (docs/core.md): 21-31 % fewer
+#: evaluations, 14-19 % less time, the largest gap error against the oracle 3.8e-10 m instead
+#: of 2.9e-10 m (the default method's: 5.5e-9 m).
+BDF_NEWTON_TOL = 0.03
 #: D holds BDF_MAX_ORDER + 3 differences (the two beyond the order serve the order choice).
 BDF_ROWS = BDF_MAX_ORDER + 3
 #: After this many Newton failures in a row, each with a Jacobian of the step's own start, Tsit5
@@ -647,6 +657,12 @@ def _bdf_factor(J, W, piv, cc, n):
             W[i * N + j] = -cc * J[i * N + j]
         W[i * N + i] += 1.0
     return _lu(W, piv, n)
+
+
+@leaf
+def bdf_newton_tol(rtol):
+    """The corrector's stopping tolerance (BDF_NEWTON_TOL; scipy's floor of 10 eps / rtol)."""
+    return max(10.0 * 2.220446049250313e-16 / rtol, BDF_NEWTON_TOL)
 
 
 @leaf
@@ -1018,7 +1034,7 @@ def _make_solve(WITH_BDF: bool):
         explicit_left = 0  # Tsit5 steps to take before BDF is tried again ...
         explicit_run = BDF_FALLBACK_STEPS  # ... and how many the next fallback takes
         bdf_reenter = False
-        newton_tol = max(10.0 * 2.220446049250313e-16 / rtol, min(0.03, math.sqrt(rtol)))
+        newton_tol = bdf_newton_tol(rtol)
         fixed = method == METHOD_RK4
         count = 0
         t = t0

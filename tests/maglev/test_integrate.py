@@ -184,15 +184,32 @@ def test_bdf_reuses_its_jacobian_and_its_dense_output_stays_on_the_solution(rtol
     assert abs(y[1] - (1.0 - math.cos(10.0))) < 50.0 * rtol
 
 
+def _scipy_bdf(rtol):
+    """scipy's BDF with the port's corrector tolerance (maglev.integrate.BDF_NEWTON_TOL; scipy's
+    own is min(0.03, sqrt(rtol)), an attribute its step reads)."""
+    from scipy.integrate import BDF
+
+    class PortBDF(BDF):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            self.newton_tol = max(10.0 * np.finfo(float).eps / self.rtol, I.BDF_NEWTON_TOL)
+
+    return PortBDF
+
+
 @pytest.mark.parametrize("rtol", [1e-6, 1e-10])
-def test_bdf_is_scipys_bdf(rtol):
+@pytest.mark.parametrize("problem, y0, rhs", [(DECAY, -1.0, None), (BLOWUP, -1.0, "square")])
+def test_bdf_is_scipys_bdf(rtol, problem, y0, rhs):
     """The port follows scipy's ``_ivp/bdf.py`` step for step (same predictor, corrector,
-    error estimate, step and order policy): on y' = -y both take the same steps to the same
-    answer, up to rounding. (scipy starts from the same Hairer initial step at order 1.)"""
+    error estimate, step and order policy), with its corrector tolerance set to the port's: on
+    y' = -y and on y' = y^2 from -1 (y = -1 / (1 + t): the Jacobian moves, so the simplified
+    Newton iteration and its stopping test decide the steps) both take the same steps to the
+    same answer, up to rounding. (scipy starts from the same Hairer initial step at order 1.)"""
     from scipy.integrate import solve_ivp
 
-    status, y, stats, _ = run(DECAY, [1.0], 5.0, "bdf", rtol, atol=rtol * 1e-3)
-    ref = solve_ivp(lambda t, x: -x, (0.0, 5.0), [1.0], method="BDF", rtol=rtol, atol=rtol * 1e-3)
+    status, y, stats, _ = run(problem, [y0], 5.0, "bdf", rtol, atol=rtol * 1e-3)
+    fun = (lambda t, x: x * x) if rhs == "square" else (lambda t, x: -x)
+    ref = solve_ivp(fun, (0.0, 5.0), [y0], method=_scipy_bdf(rtol), rtol=rtol, atol=rtol * 1e-3)
     assert status == I.STATUS_OK
     assert stats[0]["accepted"] == len(ref.t) - 1
     assert y[0] == pytest.approx(ref.y[0, -1], rel=1e-9 * (rtol / 1e-10) + 1e-12)
