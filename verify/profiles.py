@@ -13,8 +13,10 @@ from .space import Integration
 #: "levers", which measure this same setting). Measured on the deep profile's own first 2 048
 #: Sobol points of each space (2 threads, one run each, docs/verify-bounds.md): the same outcome
 #: for every point, 1.8x (theorem) and 2.0x (paper-gains) faster; 3x on the theorem space's slow
-#: runs re-run over 4x and 16x the horizon (the 123 of its first 1 024 points). Not for the full
-#: model (no gain there, the bench's levers rows) nor the global space (its 1-s runs: 0.8x).
+#: runs re-run over 4x and 16x the horizon (the 123 of its first 1 024 points). That was with
+#: scipy's corrector tolerance; maglev.integrate.BDF_NEWTON_TOL, adopted since, took 14-19 % off
+#: BDF's time again (docs/core.md). Not for the full model (about even with the default method
+#: there, the bench's levers rows) nor the global space (its 1-s runs: 0.8x).
 DEEP_BDF = Integration("bdf", tolerance_scale=0.1)
 
 
