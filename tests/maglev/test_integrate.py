@@ -184,7 +184,7 @@ def test_bdf_reuses_its_jacobian_and_its_dense_output_stays_on_the_solution(rtol
     assert abs(y[1] - (1.0 - math.cos(10.0))) < 50.0 * rtol
 
 
-def _scipy_bdf(rtol):
+def _scipy_bdf():
     """scipy's BDF with the port's corrector tolerance (maglev.integrate.BDF_NEWTON_TOL; scipy's
     own is min(0.03, sqrt(rtol)), an attribute its step reads)."""
     from scipy.integrate import BDF
@@ -209,7 +209,7 @@ def test_bdf_is_scipys_bdf(rtol, problem, y0, rhs):
 
     status, y, stats, _ = run(problem, [y0], 5.0, "bdf", rtol, atol=rtol * 1e-3)
     fun = (lambda t, x: x * x) if rhs == "square" else (lambda t, x: -x)
-    ref = solve_ivp(fun, (0.0, 5.0), [y0], method=_scipy_bdf(rtol), rtol=rtol, atol=rtol * 1e-3)
+    ref = solve_ivp(fun, (0.0, 5.0), [y0], method=_scipy_bdf(), rtol=rtol, atol=rtol * 1e-3)
     assert status == I.STATUS_OK
     assert stats[0]["accepted"] == len(ref.t) - 1
     assert y[0] == pytest.approx(ref.y[0, -1], rel=1e-9 * (rtol / 1e-10) + 1e-12)
