@@ -108,12 +108,11 @@ def headline(doc: dict[str, Any]) -> list[dict[str, Any]]:
                     # observes (located extrema, V, the band); simulate() also packs and unpacks
                     add(f"single {sc['name']}: ... / kernel's integration alone (no observer, no metrics)",
                         r["numbalsoda_over_kernel_integration_only"], None, None)
-                    add(f"single {sc['name']}: time split: integration / observer / Python (ms)",
-                        " / ".join(f"{1e3 * x:.3f}" for x in (
-                            times["integration"], times["run"] - times["integration"],
-                            times["simulate"] - times["run"])), None, None)
                     # a difference of two medians: below 0 it is the rounds' noise, not a time
                     python_s = times["simulate"] - times["run"]
+                    add(f"single {sc['name']}: time split: integration / observer / Python (ms)",
+                        " / ".join(f"{1e3 * x:.3f}" for x in (
+                            times["integration"], times["run"] - times["integration"], python_s)), None, None)
                     # what the single-run goal is up against, measured: every solver pays the
                     # same rhs per evaluation, and simulate() pays its Python part on top
                     counts = _evaluations(sc, kern, nb)
