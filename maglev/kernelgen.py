@@ -70,6 +70,49 @@ _BINDING = re.compile(r"^# -- binding.*?^# -- end of binding[^\n]*\n", re.S | re
 _LOCK = threading.RLock()
 _LOADED: dict[tuple, object] = {}
 
+#: numba's code-generation settings (``numba.core.config``) the core is compiled with, whatever
+#: the environment says: part of the core's key, so that a core built otherwise is never loaded.
+#: LLVM's loop vectorizer is off. The core's loops run over the state (n <= NMAX, unknown at
+#: compile time), and the vectorizer gave each of them a vector body, a scalar remainder and the
+#: runtime checks between, in every module the loop is linked into (see docs/core.md, "Compile
+#: once"). Measured in three interleaved pairs of cold compiles of the core's ``run``: 74.6 /
+#: 64.6 / 69.0 s with it, 66.1 / 57.7 / 60.0 s without (-12 % in each pair); the compiled runs
+#: were within the rounds' noise of each other (five interleaved pairs of fresh processes: 24
+#: theorem-space runs 365 / 356 ms, 8 full-model runs 135 / 134 ms, Experiment 1 case 2 8.24 /
+#: 8.34 ms, medians), and 162 runs' metrics (40 points of every verify space, Experiment 1 case 2
+#: with both methods) were bit-identical: with fastmath off LLVM does not reorder a
+#: floating-point reduction, so only element-wise loops were vectorized.
+CORE_CODEGEN = {"LOOP_VECTORIZE": 0}
+_CODEGEN_LOCK = threading.Lock()
+_CODEGEN_DEPTH = [0, {}]
+
+
+class _core_codegen:
+    """numba's config set to :data:`CORE_CODEGEN` while a core entry point is first called in
+    this process (where numba compiles it, or loads it from the cache), and restored after.
+    Reentrant across threads: the settings are restored when the last such call returns."""
+
+    def __enter__(self):
+        from numba.core import config
+
+        with _CODEGEN_LOCK:
+            if _CODEGEN_DEPTH[0] == 0:
+                _CODEGEN_DEPTH[1] = {k: getattr(config, k) for k in CORE_CODEGEN}
+                for k, v in CORE_CODEGEN.items():
+                    setattr(config, k, v)
+            _CODEGEN_DEPTH[0] += 1
+        return self
+
+    def __exit__(self, *exc):
+        from numba.core import config
+
+        with _CODEGEN_LOCK:
+            _CODEGEN_DEPTH[0] -= 1
+            if _CODEGEN_DEPTH[0] == 0:
+                for k, v in _CODEGEN_DEPTH[1].items():
+                    setattr(config, k, v)
+        return False
+
 
 def cache_root() -> Path:
     """Where the compiled modules live (see the module docstring)."""
@@ -130,8 +173,8 @@ def _key(*parts: bytes) -> str:
 
 
 def core_key() -> str:
-    """Hash of everything compiled into the core."""
-    return _key(*_CORE_BYTES)
+    """Hash of everything compiled into the core, and of how it is compiled."""
+    return _key(*_CORE_BYTES, repr(sorted(CORE_CODEGEN.items())).encode())
 
 
 def _law_binding(law) -> tuple[str, str]:
@@ -406,8 +449,18 @@ class Kernel:
         fn, first = self._entry(name)
         if first is None:
             return fn(*args)
-        with first:
+        with first, _core_codegen():
             return fn(*args)
+
+    def compiled(self, name: str, *args):
+        """Core entry point ``name`` itself, compiled (or loaded) for arguments like ``args``, for
+        a caller that calls it many times and can afford no wrapper per call (the oracle); its
+        first use is said and compiled as :meth:`_call`'s. ``args`` are typed, not called."""
+        fn, first = self._entry(name)
+        if first is not None:
+            with first, _core_codegen():
+                fn.compile(tuple(numba.typeof(a) for a in args))
+        return fn
 
     def run(self, P, Lr, rec, M, first, last, F=None):
         """Trajectories first..last-1 (see :func:`maglev.kernel_entry.run`); a failed law's

@@ -95,7 +95,8 @@ def oracle(sc: Scenario, t_eval, method: str = ORACLE_METHOD, rtol: float = ORAC
     dy = np.zeros(24)
     yfull = np.zeros(24)
 
-    rhs_w, Lb, fns = k.core.rhs_w, k.law_bytes(Lr), k.fns  # the compiled entry itself: no wrapper per call
+    Lb, fns = k.law_bytes(Lr), k.fns
+    rhs_w = k.compiled("rhs_w", P, Lb, w, ms, 0.0, yfull, dy, fns)  # the entry itself: no wrapper per call
 
     def rhs(t, yy):
         yfull[:n] = yy

@@ -68,6 +68,53 @@ def test_a_batch_with_a_bdf_record_runs_through_the_entry_that_has_bdf(monkeypat
     assert calls == ["run", "run", "run_bdf", "run"]
 
 
+
+def test_the_core_is_compiled_with_its_own_codegen_settings_and_they_are_restored(monkeypatch):
+    """A core entry point's first call in a process, by the wrapper or typed ahead by
+    Kernel.compiled, runs under kernelgen.CORE_CODEGEN (the loop vectorizer off), whatever numba's
+    config says; the config is back after, also after a failure, and nested first calls restore
+    it only at the outermost. The settings are part of the core's key."""
+    import contextlib
+
+    import numpy as np
+    from numba.core import config
+
+    from maglev.experiments import experiment
+    from maglev.simulate import kernel
+
+    monkeypatch.setattr(config, "LOOP_VECTORIZE", 1)
+    k = kernel(experiment(1, 2))
+    seen = []
+
+    class Entry:
+        def __call__(self, *args):
+            seen.append(("call", config.LOOP_VECTORIZE))
+            if args and args[0] == "fail":
+                raise RuntimeError("failed")
+            if args and args[0] == "nested":
+                k._call("inner")
+                seen.append(("after the inner call", config.LOOP_VECTORIZE))
+            return 7
+
+        def compile(self, sig):
+            seen.append(("compile", config.LOOP_VECTORIZE, str(sig)))
+
+    monkeypatch.setattr(k, "_entry", lambda name: (Entry(), contextlib.nullcontext()))
+    assert k._call("x", 1.0) == 7
+    assert k.compiled("x", np.zeros(3), 0.5) is not None
+    try:
+        k._call("x", "fail")
+    except RuntimeError:
+        pass
+    k._call("x", "nested")
+    assert seen == [("call", 0), ("compile", 0, "(Array(float64, 1, 'C', False, aligned=True), float64)"),
+                    ("call", 0), ("call", 0), ("call", 0), ("after the inner call", 0)]
+    assert config.LOOP_VECTORIZE == 1
+    key = K.core_key()
+    monkeypatch.setitem(K.CORE_CODEGEN, "LOOP_VECTORIZE", 1)
+    assert K.core_key() != key
+
+
 _DOWNSTREAM_LAW = """\
 # {tag}: a new law each time the test runs (its unit's key hashes its source)
 from dataclasses import dataclass

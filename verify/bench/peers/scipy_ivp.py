@@ -42,7 +42,8 @@ def scipy_solve(sc: Scenario, method: str, rtol: float, grid: np.ndarray | None 
     atol = atol_vector(sc, rtol)
     dy = np.zeros(NMAX)
     ybuf = np.zeros(NMAX)
-    rhs_w, Lb, fns = k.core.rhs_w, k.law_bytes(Lr), k.fns  # the compiled entry itself: no wrapper per call
+    Lb, fns = k.law_bytes(Lr), k.fns
+    rhs_w = k.compiled("rhs_w", P, Lb, w, ms, 0.0, ybuf, dy, fns)  # the entry itself: no wrapper per call
 
     def rhs(t, yy):
         ybuf[:n] = yy
