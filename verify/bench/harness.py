@@ -16,7 +16,7 @@ import statistics
 import time
 from typing import Any, Callable, Mapping
 
-__all__ = ["machine_load", "load_average", "median_time", "median_times_interleaved"]
+__all__ = ["machine_load", "load_average", "host_speed", "median_time", "median_times_interleaved"]
 
 
 def machine_load() -> list[float] | None:
@@ -25,6 +25,43 @@ def machine_load() -> list[float] | None:
         return [round(x, 2) for x in os.getloadavg()]
     except (AttributeError, OSError):
         return None
+
+
+#: The host probe's iterations per timing (about 20 ms at 2.5 ns each).
+HOST_ITERATIONS = 8_000_000
+
+
+def _host_loop(n):
+    """Four logistic maps x <- r x (1 - x), interleaved: floating-point multiplies and adds in
+    independent chains, like a vector field's; nothing here depends on this package's code."""
+    a, b, c, d = 0.1, 0.2, 0.3, 0.4
+    for _ in range(n):
+        a = 3.9 * a * (1.0 - a)
+        b = 3.8 * b * (1.0 - b)
+        c = 3.7 * c * (1.0 - c)
+        d = 3.6 * d * (1.0 - d)
+    return a + b + c + d
+
+
+_HOST_LOOP = None
+
+
+def host_speed(repeats: int = 7) -> dict[str, float]:
+    """The host's own speed, independent of this package's code: the median time of a fixed
+    compiled loop (:func:`_host_loop`), ns per iteration, and its repeats' spread. The bench
+    measures it at its start and at its end, so that a reader can tell a slower machine from
+    slower code: a shared host was seen to run the same kernel at half speed within the hour,
+    with no sign of it in the load average."""
+    global _HOST_LOOP
+    if _HOST_LOOP is None:
+        import numba
+
+        _HOST_LOOP = numba.njit(cache=True)(_host_loop)
+        _HOST_LOOP(10)
+    _, times = median_time(lambda: _HOST_LOOP(HOST_ITERATIONS), repeats)
+    per = sorted(1e9 * t / HOST_ITERATIONS for t in times)
+    return {"ns_per_iteration": statistics.median(per), "fastest": per[0], "slowest": per[-1],
+            "iterations": HOST_ITERATIONS, "repeats": len(per)}
 
 
 def load_average() -> float:

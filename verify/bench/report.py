@@ -57,6 +57,12 @@ def headline(doc: dict[str, Any]) -> list[dict[str, Any]]:
             add(f"section `{name}`: failed, its figures are missing (bench.md says why)", "failed", None, False)
     doc = {k: v for k, v in doc.items() if k not in absent}
 
+    hs, he = doc.get("host_start"), doc.get("host_end")
+    if hs and he:  # the machine's own speed, to read the absolute times by (verify.bench.harness.host_speed)
+        add("host speed: a fixed compiled loop that runs none of this package's code, ns per iteration, at the "
+            "bench's start / its end (equal on one host at one speed; from one bench to another, the ratio of these "
+            "is the machine's part of a change in the absolute times)",
+            f"{hs['ns_per_iteration']:.3g} / {he['ns_per_iteration']:.3g} ns", None, None)
     cp = doc.get("compile")
     if cp:
         g = GOALS["first_simulate_s"]

@@ -32,7 +32,7 @@ from .. import agreement as A
 from ..space import FULL, GLOBAL, THEOREM
 from . import levers, runner, stl, testing_overhead
 from .goals import GOALS, SECTIONS
-from .harness import load_average, median_time
+from .harness import host_speed, load_average, median_time
 from .peers import compare
 from .peers.common import batch_scenarios
 from .peers.kernel import kernel_batch
@@ -306,7 +306,8 @@ _RUNNERS = {"compile": bench_compile, "single": bench_single, "batch": bench_bat
 
 
 def run_all(quick: bool = False, only: list[str] | None = None, log: Callable[[str], None] | None = None) -> dict[str, Any]:
-    doc: dict[str, Any] = {"quick": quick, "load_avg_start": load_average(), "cores": os.cpu_count(), "sections": {}}
+    doc: dict[str, Any] = {"quick": quick, "load_avg_start": load_average(), "cores": os.cpu_count(), "sections": {},
+                           "host_start": host_speed()}
     for name in only or SECTIONS:
         if log:
             log(f"bench: {name} ...")
@@ -318,6 +319,7 @@ def run_all(quick: bool = False, only: list[str] | None = None, log: Callable[[s
         except Exception as exc:  # noqa: BLE001 - one section's defect must not cost the others' measurements
             doc[name] = {"failed": f"{type(exc).__name__}: {exc}"}
         doc["sections"][name] = {"wall_s": time.perf_counter() - t0, "load_avg_after": load_average()}
+    doc["host_end"] = host_speed()
     doc["headline"] = headline(doc)
     doc["goals"] = GOALS
     doc["load_avg_end"] = load_average()
