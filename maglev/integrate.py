@@ -160,6 +160,14 @@ _SQRT_EPS = 1.4901161193847656e-08
 leaf = nb.njit(cache=False, fastmath=False, error_model="numpy", _nrt=False, no_cpython_wrapper=True)
 _jit = nb.njit(cache=False, fastmath=False, error_model="numpy", no_cpython_wrapper=True)
 
+#: An integer numba types as int64 from its first assignment (``n = int64(0)``). One that starts
+#: as a literal (``n = 0``) and changes in a loop is typed ``Literal[int](0)`` until numba's type
+#: inference has gone round the loop, and each compiled function it is passed to meanwhile is
+#: compiled once more, for that literal, and thrown away: five such compiles in the core's ``run``
+#: (the dense output, the event handler, the observer's points, the Illinois update, the monitors'
+#: end), counted with numba's compile events.
+int64 = nb.int64
+
 # ---------------------------------------------------------------------------------------------
 # Tsit5 tableau (Tsitouras 2011, Table 1; b_hat as the difference b - b_hat)
 # ---------------------------------------------------------------------------------------------
@@ -517,7 +525,7 @@ def _rodas4_dense_error(f, c, t, h, y, yn, K, W, piv, ym, dm, e, atol, rtol, n):
     worst = 0.0
     for s in DENSE_CHECK_POINTS:
         r = 1.0 - s
-        dense(DENSE_RODAS4, s, h, y, yn, K, n, ym)
+        dense(int64(DENSE_RODAS4), s, h, y, yn, K, n, ym)
         f(t + s * h, ym, dm, c)
         for j in range(n):
             d2, d3 = K[N + j], K[2 * N + j]
@@ -882,7 +890,7 @@ def _locate(events, c, k, kind, t0, h, ta, tb, ga, gb, y0, y1, K, n, yt, g):
     """The last time on the g_k > 0 side of event k's crossing in [ta, tb] (ga > 0 >= gb), by the
     Illinois variant of regula falsi (:func:`illinois_update`) on the dense output, to
     EVENT_TOL_S."""
-    kept = 0
+    kept = int64(0)
     for _ in range(200):
         if tb - ta <= EVENT_TOL_S * max(1.0, abs(tb)):
             break
@@ -1287,7 +1295,7 @@ def _make_solve(WITH_BDF: bool):
                 t = t1
                 break
             # -- events ---------------------------------------------------------------------------
-            ev_k = -1
+            ev_k = int64(-1)
             t_ev = t1
             if n_ev > 0:
                 events(t1, yn, c, g1)

@@ -219,7 +219,7 @@ def run_one(solve, rhs, seg, obs, p, lp, rec, mout, fout, fns):
         mout[o + G_IMAX] = ms[base + J_IMAX]
         mout[o + G_INFEAS] = ms[base + J_INFEAS]
     ns = nl // 2
-    k = M_LAW
+    k = I.int64(M_LAW)
     for s in range(ns):
         for side in range(2):
             mout[k] = y[npl + side * ns + s]

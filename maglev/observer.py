@@ -79,7 +79,7 @@ def _locate_watch(rhs, kind, t0, h, ta, tb, fa, fb, y0, y1, K, n, c, side, which
     w = c[2]
     law_needed = which == WA_FEAS
     tol = LOCATE_TOL_S * max(1.0, abs(tb))
-    kept = 0
+    kept = I.int64(0)
     for _ in range(60):
         if tb - ta <= tol:
             break
@@ -471,7 +471,7 @@ def _interval(rhs, kind, t0, h, ta, tb, y0, y1, K, n, c, yb, wb, at_stop):
     w = c[2]
     ms = c[3]
     yt = w[W_YT2:W_YT2 + NMAX]
-    n_loc = 0
+    n_loc = I.int64(0)
     moved = False  # whether the vector field was evaluated away from (tb, yb)
     for side in range(2):
         base = side * NJ
