@@ -27,41 +27,49 @@ def machine_load() -> list[float] | None:
         return None
 
 
-#: The host probe's iterations per timing (about 20 ms at 2.5 ns each).
-HOST_ITERATIONS = 8_000_000
+#: The host probe: a dependent chain of loads through a random ring of this many int64 entries
+#: (32 KiB, inside any L1 data cache), walked this many steps per timing (5-8 ms).
+HOST_RING = 4096
+HOST_STEPS = 2_000_000
 
 
-def _host_loop(n):
-    """Four logistic maps x <- r x (1 - x), interleaved: floating-point multiplies and adds in
-    independent chains, like a vector field's; nothing here depends on this package's code."""
-    a, b, c, d = 0.1, 0.2, 0.3, 0.4
-    for _ in range(n):
-        a = 3.9 * a * (1.0 - a)
-        b = 3.8 * b * (1.0 - b)
-        c = 3.7 * c * (1.0 - c)
-        d = 3.6 * d * (1.0 - d)
-    return a + b + c + d
+def _host_chain(ring, steps):
+    """Follow ``ring`` (each entry the index of the next) for ``steps`` loads, each waiting for the
+    one before: the load-to-use latency of the first-level cache, and nothing of this package."""
+    j = 0
+    for _ in range(steps):
+        j = ring[j]
+    return j
 
 
-_HOST_LOOP = None
+_HOST = {}
 
 
 def host_speed(repeats: int = 7) -> dict[str, float]:
-    """The host's own speed, independent of this package's code: the median time of a fixed
-    compiled loop (:func:`_host_loop`), ns per iteration, and its repeats' spread. The bench
-    measures it at its start and at its end, so that a reader can tell a slower machine from
-    slower code: a shared host was seen to run the same kernel at half speed within the hour,
-    with no sign of it in the load average."""
-    global _HOST_LOOP
-    if _HOST_LOOP is None:
-        import numba
+    """The host's own speed, independent of this package's code: the median time of one load of
+    :func:`_host_chain` [ns], with its repeats' spread.
 
-        _HOST_LOOP = numba.njit(cache=True)(_host_loop)
-        _HOST_LOOP(10)
-    _, times = median_time(lambda: _HOST_LOOP(HOST_ITERATIONS), repeats)
-    per = sorted(1e9 * t / HOST_ITERATIONS for t in times)
-    return {"ns_per_iteration": statistics.median(per), "fastest": per[0], "slowest": per[-1],
-            "iterations": HOST_ITERATIONS, "repeats": len(per)}
+    Why this loop: on the shared 2-core host the kernel's runs switch, every few seconds, between
+    two speeds a factor of about 2 apart (Experiment 1 case 2 at the bench's setting, 30 windows
+    of 0.5 s: 0.60-0.71 ms or 1.08-1.25 ms), with no sign in the load average, steal time, system
+    time or page faults. This chain read 2.4-3.0 ns in the fast windows and 3.6-4.1 ns in the slow
+    ones; a floating-point multiply chain (four logistic maps) 2.0-2.4 against 2.2-2.9 ns, too
+    little to tell the two apart. :func:`verify.bench.sections.run_all` reads it before and after
+    every section."""
+    if "chain" not in _HOST:
+        import numba
+        import numpy as np
+
+        perm = np.random.default_rng(0).permutation(HOST_RING).astype(np.int64)
+        ring = np.empty_like(perm)
+        ring[perm] = np.roll(perm, -1)  # one cycle through every entry, in a random order
+        _HOST["ring"], _HOST["chain"] = ring, numba.njit(cache=True)(_host_chain)
+        _HOST["chain"](ring, 10)
+    chain, ring = _HOST["chain"], _HOST["ring"]
+    _, times = median_time(lambda: chain(ring, HOST_STEPS), repeats)
+    per = sorted(1e9 * t / HOST_STEPS for t in times)
+    return {"ns_per_load": statistics.median(per), "fastest": per[0], "slowest": per[-1],
+            "steps": HOST_STEPS, "repeats": len(per)}
 
 
 def load_average() -> float:

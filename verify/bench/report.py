@@ -57,12 +57,13 @@ def headline(doc: dict[str, Any]) -> list[dict[str, Any]]:
             add(f"section `{name}`: failed, its figures are missing (bench.md says why)", "failed", None, False)
     doc = {k: v for k, v in doc.items() if k not in absent}
 
-    hs, he = doc.get("host_start"), doc.get("host_end")
-    if hs and he:  # the machine's own speed, to read the absolute times by (verify.bench.harness.host_speed)
-        add("host speed: a fixed compiled loop that runs none of this package's code, ns per iteration, at the "
-            "bench's start / its end (equal on one host at one speed; from one bench to another, the ratio of these "
-            "is the machine's part of a change in the absolute times)",
-            f"{hs['ns_per_iteration']:.3g} / {he['ns_per_iteration']:.3g} ns", None, None)
+    host = doc.get("host")
+    if host and host.get("readings_ns"):  # the machine's own speed (verify.bench.harness.host_speed)
+        r = host["readings_ns"]
+        add(f"host speed: one load of a chain through 32 KiB, no code of this package (before and after each "
+            f"section, {len(r)} readings: median, range; on this shared 2-core host about 2.5 ns when the kernel "
+            "runs at its fast speed, 3.9 ns at the slow one, half as fast)",
+            f"{host['median_ns']:.3g} ns, {min(r):.3g} - {max(r):.3g}", None, None)
     cp = doc.get("compile")
     if cp:
         g = GOALS["first_simulate_s"]

@@ -306,8 +306,8 @@ _RUNNERS = {"compile": bench_compile, "single": bench_single, "batch": bench_bat
 
 
 def run_all(quick: bool = False, only: list[str] | None = None, log: Callable[[str], None] | None = None) -> dict[str, Any]:
-    doc: dict[str, Any] = {"quick": quick, "load_avg_start": load_average(), "cores": os.cpu_count(), "sections": {},
-                           "host_start": host_speed()}
+    doc: dict[str, Any] = {"quick": quick, "load_avg_start": load_average(), "cores": os.cpu_count(), "sections": {}}
+    host = [host_speed()["ns_per_load"]]  # the host's speed before and after every section
     for name in only or SECTIONS:
         if log:
             log(f"bench: {name} ...")
@@ -318,8 +318,11 @@ def run_all(quick: bool = False, only: list[str] | None = None, log: Callable[[s
             doc[name] = {"skipped": f"{exc} (pip install -e '.[peers]')"}
         except Exception as exc:  # noqa: BLE001 - one section's defect must not cost the others' measurements
             doc[name] = {"failed": f"{type(exc).__name__}: {exc}"}
-        doc["sections"][name] = {"wall_s": time.perf_counter() - t0, "load_avg_after": load_average()}
-    doc["host_end"] = host_speed()
+        wall = time.perf_counter() - t0
+        host.append(host_speed()["ns_per_load"])
+        doc["sections"][name] = {"wall_s": wall, "load_avg_after": load_average(), "host_ns_after": host[-1]}
+    doc["host"] = {"probe": "verify.bench.harness.host_speed: one load of a dependent chain through 32 KiB, ns",
+                   "readings_ns": host, "median_ns": statistics.median(host)}
     doc["headline"] = headline(doc)
     doc["goals"] = GOALS
     doc["load_avg_end"] = load_average()

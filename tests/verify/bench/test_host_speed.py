@@ -1,33 +1,42 @@
-"""The bench's host probe (verify.bench.harness.host_speed): a fixed compiled loop, timed at the
-bench's start and end, so that the absolute times can be read against the machine's speed."""
+"""The bench's host probe (verify.bench.harness.host_speed): a dependent chain of loads, read
+before and after every section, so that the absolute times can be read against the machine's
+speed of the moment."""
 
 import math
+
+import numpy as np
 
 from verify.bench import harness
 from verify.bench.report import headline
 
 
-def test_the_probe_times_the_whole_loop_per_iteration(monkeypatch):
-    """ns per iteration is the loop's wall time over its iterations: a loop of twice the
-    iterations reads about the same per iteration (not twice), and the fields are consistent."""
+def test_the_probe_times_the_whole_chain_per_load(monkeypatch):
+    """ns per load is the chain's wall time over its steps: twice the steps read about the same
+    per load (not twice), and the fields are consistent."""
     r = harness.host_speed(repeats=3)
-    assert r["iterations"] == harness.HOST_ITERATIONS and r["repeats"] == 3
-    assert 0.0 < r["fastest"] <= r["ns_per_iteration"] <= r["slowest"] and math.isfinite(r["slowest"])
-    monkeypatch.setattr(harness, "HOST_ITERATIONS", 2 * harness.HOST_ITERATIONS)
+    assert r["steps"] == harness.HOST_STEPS and r["repeats"] == 3
+    assert 0.0 < r["fastest"] <= r["ns_per_load"] <= r["slowest"] and math.isfinite(r["slowest"])
+    monkeypatch.setattr(harness, "HOST_STEPS", 2 * harness.HOST_STEPS)
     r2 = harness.host_speed(repeats=3)
     # generous: the shared machine's noise, against the factor 2 a per-call time would show
-    assert 0.5 < r2["ns_per_iteration"] / r["ns_per_iteration"] < 1.6
+    assert 0.5 < r2["ns_per_load"] / r["ns_per_load"] < 1.6
 
 
-def test_the_loop_is_the_logistic_maps_it_says():
-    a, b, c, d = 0.1, 0.2, 0.3, 0.4
-    for _ in range(5):
-        a, b, c, d = 3.9 * a * (1 - a), 3.8 * b * (1 - b), 3.7 * c * (1 - c), 3.6 * d * (1 - d)
-    assert harness._host_loop(5) == a + b + c + d
+def test_the_ring_is_one_cycle_through_every_entry():
+    """A ring of shorter cycles would keep the chain in a few cache lines and time nothing."""
+    harness.host_speed(repeats=1)
+    ring = harness._HOST["ring"]
+    seen, j = set(), 0
+    for _ in range(len(ring)):
+        seen.add(j)
+        j = int(ring[j])
+    assert j == 0 and len(seen) == len(ring) == harness.HOST_RING
+    assert harness._host_chain(ring, len(ring)) == 0 and harness._host_chain(ring, 1) == ring[0]
+    assert ring.nbytes == 32 * 1024 and np.unique(ring).size == len(ring)
 
 
-def test_the_table_has_the_host_row_when_both_ends_were_measured():
-    doc = {"host_start": {"ns_per_iteration": 2.5}, "host_end": {"ns_per_iteration": 4.93}}
+def test_the_table_has_the_host_row_with_its_readings():
+    doc = {"host": {"readings_ns": [2.5, 3.9, 2.6], "median_ns": 2.6}}
     row = next(r for r in headline(doc) if r["what"].startswith("host speed"))
-    assert row["measured"] == "2.5 / 4.93 ns" and row["goal"] is None
-    assert not [r for r in headline({"host_start": doc["host_start"]}) if r["what"].startswith("host speed")]
+    assert row["measured"] == "2.6 ns, 2.5 - 3.9" and row["goal"] is None and "3 readings" in row["what"]
+    assert not [r for r in headline({}) if r["what"].startswith("host speed")]
