@@ -72,16 +72,11 @@ _LOADED: dict[tuple, object] = {}
 
 #: numba's code-generation settings (``numba.core.config``) the core is compiled with, whatever
 #: the environment says: part of the core's key, so that a core built otherwise is never loaded.
-#: LLVM's loop vectorizer is off. The core's loops run over the state (n <= NMAX, unknown at
-#: compile time), and the vectorizer gave each of them a vector body, a scalar remainder and the
-#: runtime checks between, in every module the loop is linked into (see docs/core.md, "Compile
-#: once"). Measured in three interleaved pairs of cold compiles of the core's ``run``: 74.6 /
-#: 64.6 / 69.0 s with it, 66.1 / 57.7 / 60.0 s without (-12 % in each pair); the compiled runs
-#: were within the rounds' noise of each other (five interleaved pairs of fresh processes: 24
-#: theorem-space runs 365 / 356 ms, 8 full-model runs 135 / 134 ms, Experiment 1 case 2 8.24 /
-#: 8.34 ms, medians), and 162 runs' metrics (40 points of every verify space, Experiment 1 case 2
-#: with both methods) were bit-identical: with fastmath off LLVM does not reorder a
-#: floating-point reduction, so only element-wise loops were vectorized.
+#: LLVM's loop vectorizer is off: the core's loops run over the state (n <= NMAX, unknown at
+#: compile time), and the vectorizer gave each a vector body, a scalar remainder and the checks
+#: between, in every module the loop is linked into. Without it a cold compile of the core took
+#: 12 % less in each of three interleaved pairs, the runs were as fast and their metrics
+#: bit-identical (docs/core.md, "Compile once", has the figures).
 CORE_CODEGEN = {"LOOP_VECTORIZE": 0}
 _CODEGEN_LOCK = threading.Lock()
 _CODEGEN_DEPTH = [0, {}]
