@@ -61,8 +61,7 @@ def headline(doc: dict[str, Any]) -> list[dict[str, Any]]:
     if host and host.get("readings_ns"):  # the machine's own speed (verify.bench.harness.host_speed)
         r = host["readings_ns"]
         add(f"host speed: one load of a chain through 32 KiB, no code of this package (before and after each "
-            f"section, {len(r)} readings: median, range; on this shared 2-core host about 2.5 ns when the kernel "
-            "runs at its fast speed, 3.9 ns at the slow one, half as fast)",
+            f"section, {len(r)} readings: median, range; what its levels have meant on this host: docs/core.md)",
             f"{host['median_ns']:.3g} ns, {min(r):.3g} - {max(r):.3g}", None, None)
     cp = doc.get("compile")
     if cp:
