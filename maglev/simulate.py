@@ -560,6 +560,29 @@ def _record_rows(sc: Scenario, nsig: int) -> int:
 _NO_SAMPLES = np.empty(0)
 _NO_SAMPLES.flags.writeable = False
 
+#: A recorded run's buffer is kept per thread and reused by that thread's next recorded run, up
+#: to this size. A fresh buffer of a few MB each call is memory that glibc hands back to the
+#: system at every free and maps again, page by page, at the next run: the bench's Experiment 1
+#: case 2 at rtol 1e-7 (15 001 rows of 23 signals) took 1 316 minor page faults per call, none
+#: with glibc's mmap and trim thresholds raised. What a run returns is a copy of the rows it
+#: wrote, never the buffer.
+RECORD_BUFFER_KEEP_BYTES = 64 << 20
+_RECORD_BUFFER = threading.local()
+
+
+def _record_buffer(rows: int, nsig: int) -> np.ndarray:
+    """A (rows, nsig) array of NaN for the kernel to record into: this thread's kept buffer when
+    it is large enough and the record is at most RECORD_BUFFER_KEEP_BYTES, else a new one."""
+    size = rows * nsig
+    if size == 0 or 8 * size > RECORD_BUFFER_KEEP_BYTES:
+        return np.full((rows, nsig), np.nan)
+    buf = getattr(_RECORD_BUFFER, "buf", None)
+    if buf is None or buf.size < size:
+        buf = _RECORD_BUFFER.buf = np.empty(size)
+    rec = buf[:size].reshape(rows, nsig)
+    rec.fill(np.nan)
+    return rec
+
 
 def simulate(sc: Scenario, record: bool = True, monitors: MonitorSet | None = None) -> SimulationResult:
     """Simulate one scenario; with ``record`` also return the decimated signals; with
@@ -571,7 +594,7 @@ def simulate(sc: Scenario, record: bool = True, monitors: MonitorSet | None = No
     names, sig = lay.metrics, lay.signals
     k = kernel(sc)
     rows = _record_rows(sc, len(sig)) if record else 0
-    rec = np.full((rows, len(sig)), np.nan)
+    rec = _record_buffer(rows, len(sig))
     M = np.zeros((1, len(names) + (L.N_MON_OUT if monitors is not None else 0)))
     F = np.zeros((1, L.N_FAIL))
     n = _run(k, law, pk.P, pk.L_bytes, rec, M, 0, 1, F)
