@@ -78,35 +78,41 @@ _LOADED: dict[tuple, object] = {}
 #: 12 % less in each of three interleaved pairs, the runs were as fast and their metrics
 #: bit-identical (docs/core.md, "Compile once", has the figures).
 CORE_CODEGEN = {"LOOP_VECTORIZE": 0}
-_CODEGEN_LOCK = threading.Lock()
-_CODEGEN_DEPTH = [0, {}]
 
 
-class _core_codegen:
+class _CoreCodegen:
     """numba's config set to :data:`CORE_CODEGEN` while a core entry point is first called in
     this process (where numba compiles it, or loads it from the cache), and restored after.
     Reentrant across threads: the settings are restored when the last such call returns."""
 
+    def __init__(self):
+        self._lock = threading.Lock()
+        self._depth = 0
+        self._saved: dict[str, object] = {}
+
     def __enter__(self):
         from numba.core import config
 
-        with _CODEGEN_LOCK:
-            if _CODEGEN_DEPTH[0] == 0:
-                _CODEGEN_DEPTH[1] = {k: getattr(config, k) for k in CORE_CODEGEN}
+        with self._lock:
+            if self._depth == 0:
+                self._saved = {k: getattr(config, k) for k in CORE_CODEGEN}
                 for k, v in CORE_CODEGEN.items():
                     setattr(config, k, v)
-            _CODEGEN_DEPTH[0] += 1
+            self._depth += 1
         return self
 
     def __exit__(self, *exc):
         from numba.core import config
 
-        with _CODEGEN_LOCK:
-            _CODEGEN_DEPTH[0] -= 1
-            if _CODEGEN_DEPTH[0] == 0:
-                for k, v in _CODEGEN_DEPTH[1].items():
+        with self._lock:
+            self._depth -= 1
+            if self._depth == 0:
+                for k, v in self._saved.items():
                     setattr(config, k, v)
         return False
+
+
+_core_codegen = _CoreCodegen()
 
 
 def cache_root() -> Path:
@@ -444,7 +450,7 @@ class Kernel:
         fn, first = self._entry(name)
         if first is None:
             return fn(*args)
-        with first, _core_codegen():
+        with first, _core_codegen:
             return fn(*args)
 
     def compiled(self, name: str, *args):
@@ -453,7 +459,7 @@ class Kernel:
         first use is said and compiled as :meth:`_call`'s. ``args`` are typed, not called."""
         fn, first = self._entry(name)
         if first is not None:
-            with first, _core_codegen():
+            with first, _core_codegen:
                 fn.compile(tuple(numba.typeof(a) for a in args))
         return fn
 
