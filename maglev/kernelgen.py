@@ -51,7 +51,7 @@ from . import integrate as _integrate  # the core is imported before it is hashe
 from . import loop as _loop  # noqa: F401
 from . import field as _field
 from . import layout as L
-from . import progress
+from . import lazy_emission, progress
 from .registry import law_record_dtype
 
 __all__ = ["kernel_for", "cache_root", "source_key", "Kernel", "core_module", "law_unit", "plant_unit"]
@@ -62,6 +62,9 @@ _CORE_SOURCES = ("abi.py", "integrate.py", "signals.py", "layout.py", "field.py"
                  "monitoring.py", "observer.py", "loop.py", "kernel_entry.py")
 #: The core's sources as this process imported them (see the module docstring).
 _CORE_BYTES = tuple((_HERE / name).read_bytes() for name in _CORE_SOURCES)
+#: How the core is built beyond numba's config: whether its machine code is emitted lazily, and
+#: the code that does it (part of the core's key).
+_HOW_BUILT = f"lazy emission {lazy_emission.available()}".encode() + (_HERE / "lazy_emission.py").read_bytes()
 _UNIT_LAW = (_HERE / "unit_law.py").read_text()
 _UNIT_PLANT = (_HERE / "unit_plant.py").read_text()
 _MODULE_BYTES: dict[str, bytes] = {}
@@ -81,9 +84,11 @@ CORE_CODEGEN = {"LOOP_VECTORIZE": 0}
 
 
 class _CoreCodegen:
-    """numba's config set to :data:`CORE_CODEGEN` while a core entry point is first called in
-    this process (where numba compiles it, or loads it from the cache), and restored after.
-    Reentrant across threads: the settings are restored when the last such call returns."""
+    """numba's config set to :data:`CORE_CODEGEN`, and the machine code of the libraries numba
+    finalizes meanwhile deferred to where it is executed (:mod:`maglev.lazy_emission`), while a
+    core entry point is first called in this process (where numba compiles it, or loads it from
+    the cache); restored after. Reentrant across threads: the settings are restored when the
+    last such call returns."""
 
     def __init__(self):
         self._lock = threading.Lock()
@@ -99,11 +104,13 @@ class _CoreCodegen:
                 for k, v in CORE_CODEGEN.items():
                     setattr(config, k, v)
             self._depth += 1
+        lazy_emission.deferring.__enter__()
         return self
 
     def __exit__(self, *exc):
         from numba.core import config
 
+        lazy_emission.deferring.__exit__(*exc)
         with self._lock:
             self._depth -= 1
             if self._depth == 0:
@@ -175,7 +182,7 @@ def _key(*parts: bytes) -> str:
 
 def core_key() -> str:
     """Hash of everything compiled into the core, and of how it is compiled."""
-    return _key(*_CORE_BYTES, repr(sorted(CORE_CODEGEN.items())).encode())
+    return _key(*_CORE_BYTES, repr(sorted(CORE_CODEGEN.items())).encode(), _HOW_BUILT)
 
 
 def _law_binding(law) -> tuple[str, str]:

@@ -72,8 +72,9 @@ def test_a_batch_with_a_bdf_record_runs_through_the_entry_that_has_bdf(monkeypat
 def test_the_core_is_compiled_with_its_own_codegen_settings_and_they_are_restored(monkeypatch):
     """A core entry point's first call in a process, by the wrapper or typed ahead by
     Kernel.compiled, runs under kernelgen.CORE_CODEGEN (the loop vectorizer off), whatever numba's
-    config says; the config is back after, also after a failure, and nested first calls restore
-    it only at the outermost. The settings are part of the core's key."""
+    config says, with the libraries' machine code deferred (maglev.lazy_emission); the config is
+    back after, also after a failure, and nested first calls restore it only at the outermost.
+    The settings are part of the core's key."""
     import contextlib
 
     import numpy as np
@@ -82,13 +83,16 @@ def test_the_core_is_compiled_with_its_own_codegen_settings_and_they_are_restore
     from maglev.experiments import experiment
     from maglev.simulate import kernel
 
+    from maglev import lazy_emission
+
     monkeypatch.setattr(config, "LOOP_VECTORIZE", 1)
     k = kernel(experiment(1, 2))
-    seen = []
+    seen, deferred = [], []
 
     class Entry:
         def __call__(self, *args):
             seen.append(("call", config.LOOP_VECTORIZE))
+            deferred.append(lazy_emission._active > 0 or not lazy_emission.available())
             if args and args[0] == "fail":
                 raise RuntimeError("failed")
             if args and args[0] == "nested":
@@ -110,6 +114,7 @@ def test_the_core_is_compiled_with_its_own_codegen_settings_and_they_are_restore
     assert seen == [("call", 0), ("compile", 0, "(Array(float64, 1, 'C', False, aligned=True), float64)"),
                     ("call", 0), ("call", 0), ("call", 0), ("after the inner call", 0)]
     assert config.LOOP_VECTORIZE == 1
+    assert deferred == [True] * 4 and lazy_emission._active == 0
     key = K.core_key()
     monkeypatch.setitem(K.CORE_CODEGEN, "LOOP_VECTORIZE", 1)
     assert K.core_key() != key
