@@ -35,12 +35,14 @@ keeps meaning what the user typed).
 
 from __future__ import annotations
 
+import _signal  # the handlers as the interpreter holds them (_handler)
 import contextlib
 import hashlib
 import importlib.abc
 import importlib.util
 import os
 import re
+import signal
 import sys
 import threading
 from pathlib import Path
@@ -189,17 +191,27 @@ class _ToStderr:
         return False
 
 
+def _handler(signum: int):
+    """The handler of ``signum`` as the interpreter holds it. ``signal.getsignal`` returns the
+    same value wrapped in an enum, at ~6 us a call against ~0.1 us: four of them were three
+    quarters of a guard, which packing runs once per scenario of a law from outside."""
+    return _signal.getsignal(signum)
+
+
+#: The signals whose handlers a law must leave alone (the command's own stop on Ctrl-C and TERM).
+_SIGNALS = tuple((name, getattr(signal, name)) for name in ("SIGINT", "SIGTERM") if hasattr(signal, name))
+
+
 def _process_state() -> dict:
     """What a law module could change that the rest of the command relies on."""
     import builtins
-    import signal
 
     state = {"sys.stderr": sys.stderr, "builtins.print": builtins.print,
              "the recursion limit": sys.getrecursionlimit()}
-    for name in ("SIGINT", "SIGTERM"):
+    for name, signum in _SIGNALS:
         try:
-            state[f"the {name} handler"] = signal.getsignal(getattr(signal, name))
-        except (ValueError, AttributeError):   # not the main thread; no such signal
+            state[f"the {name} handler"] = _handler(signum)
+        except ValueError:   # not the main thread
             pass
     return state
 
@@ -207,7 +219,6 @@ def _process_state() -> dict:
 def _restore(state: dict) -> list[str]:
     """Put back what changed in ``state``; the names of what had changed."""
     import builtins
-    import signal
 
     changed = []
     for key, value in state.items():
@@ -217,7 +228,7 @@ def _restore(state: dict) -> list[str]:
             builtins.print = value
         elif key == "the recursion limit" and sys.getrecursionlimit() != value:
             sys.setrecursionlimit(value)
-        elif key.endswith("handler") and signal.getsignal(getattr(signal, key.split()[1])) is not value:
+        elif key.endswith("handler") and _handler(getattr(signal, key.split()[1])) != value:
             signal.signal(getattr(signal, key.split()[1]), value)
         else:
             continue
@@ -349,9 +360,10 @@ def call_hook(law, hook: str, *args, use=None):
 def hooks_guarded(law) -> Iterator[None]:
     """One guard (:func:`guarded_import`) around all of a scenario's calls of ``law``'s Python
     functions (:func:`call_hook`), instead of one each: packing a scenario calls two or three,
-    and a guard costs ~18 us (two signal handlers read and compared, the working directory,
-    stdout swapped), which made a batch of a law from outside 15 % slower than the same law built
-    in (the bench's external-law row, 0.854). Each refusal still names the hook: a raise or
+    and a guard costs time (two signal handlers read and compared, the working directory,
+    stdout swapped: 14 us by timeit, 32 us before the handlers were read raw, :func:`_handler`),
+    which made a batch of a law from outside 15 % slower than the same law built in (the bench's
+    external-law row, 0.854). Each refusal still names the hook: a raise or
     ``os._exit`` the one that did it, a change of the process (the directory, stdout, a handler),
     found when the guard ends, the last one called. Built-in laws are called as they are."""
     if law.origin == "built-in" or getattr(_ACTIVE, "law", None) is law:
