@@ -195,7 +195,12 @@ def headline(doc: dict[str, Any]) -> list[dict[str, Any]]:
     e = doc.get("external-law")
     if e:
         g = GOALS["external_law_ratio"]
-        add("law from outside / built in, throughput", e["throughput_ratio"], f">= {g:g}", e["throughput_ratio"] >= g)
+        rounds = f" (median of {e['rounds']} interleaved rounds)" if e.get("rounds") else ""
+        add(f"law from outside / built in, throughput{rounds}", e["throughput_ratio"], f">= {g:g}",
+            e["throughput_ratio"] >= g)
+        if e.get("round_ratios_quartiles"):
+            lo, hi = e["round_ratios_quartiles"]
+            add("... the rounds' quartiles", f"{lo:.3g} - {hi:.3g}", None, None)
     te = doc.get("testing")
     if te and "ratio_to_kernel" in te:
         g = GOALS["testing_overhead_ratio"]

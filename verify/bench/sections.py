@@ -255,7 +255,7 @@ def _external_copy(folder: Path) -> str:
 
 
 def bench_external_law(quick: bool) -> dict[str, Any]:
-    n = 200 if quick else 600
+    n = 100 if quick else 200
     folder = Path(tempfile.mkdtemp(prefix="maglev-bench-law-"))
     spec = _external_copy(folder)
     degrees = np.linspace(0.3, 1.0, n)
@@ -264,17 +264,25 @@ def bench_external_law(quick: bool) -> dict[str, Any]:
     same = simulate(built[n // 2], record=False).flat, simulate(ext[n // 2], record=False).flat
     simulate_batch(built[:4])
     simulate_batch(ext[:4])
-    tb, te = [], []
-    # interleaved; 5 pairs: with 3, one run at load 1.1 read 0.83 where a quiet re-run of the
-    # same batches read 1.00 (1 and 2 threads), so the spread of the pairs is reported too
-    for _ in range(3 if quick else 5):
-        tb.append(median_time(lambda: simulate_batch(built), 1)[0])
-        te.append(median_time(lambda: simulate_batch(ext), 1)[0])
+    # Rounds of one batch each, the order alternating, the ratio the median of the rounds': the
+    # host switches every few seconds between two speeds about 2x apart (the host row), and 5
+    # pairs of 600-trajectory batches, built-in first, read 0.84 in one bench and 0.94-1.10 in
+    # four runs of this section alone right after it (pairs 0.70-1.34), for the same code.
+    rounds = 9 if quick else 25
+    tb, te, ratios = [], [], []
+    for r in range(rounds):
+        order = ((built, tb), (ext, te)) if r % 2 == 0 else ((ext, te), (built, tb))
+        for batch, out in order:
+            t0 = time.perf_counter()
+            simulate_batch(batch)
+            out.append(time.perf_counter() - t0)
+        ratios.append(tb[-1] / te[-1])
     keys = ("t_event", "peak_error_pct_after_fault_1", "tail_error_m_1", "steps")
-    pairs = sorted(b / e for b, e in zip(tb, te))
-    return {"trajectories": n, "built_in_s": statistics.median(tb), "external_s": statistics.median(te),
-            "throughput_ratio": statistics.median(tb) / statistics.median(te),
-            "pair_ratios_min_max": [pairs[0], pairs[-1]],
+    q1, q3 = np.quantile(ratios, [0.25, 0.75])
+    return {"trajectories": n, "rounds": rounds, "built_in_s": statistics.median(tb), "external_s": statistics.median(te),
+            "throughput_ratio": statistics.median(ratios),
+            "round_ratios_quartiles": [float(q1), float(q3)],
+            "note": "built-in time / external time per round, one batch of each per round, the order alternating",
             "same_metrics": all(same[0][k] == same[1][k] for k in keys), "external_spec": "file.py:LAW (a copy of "
             "maglev/laws/adaptive.py with its own name and section)", "load_avg": load_average()}
 
