@@ -26,7 +26,8 @@ Sections (``--only`` selects some; ``--quick`` shrinks every sample):
 * ``agreement``: :mod:`verify.agreement` over random points of every space and study spec
   (target: 100 % agreement on status and convergence class).
 * ``external-law``: the paper's law registered from a file outside the package against the same
-  law built in (goal >= 0.9 of its throughput).
+  law built in (goal >= 0.9 of its throughput): the median, over 25 rounds of one batch of each
+  in alternating order, of the round's built-in time over its external time.
 * ``testing``: a downstream property test of :mod:`verify.testing` against the bare kernel calls
   for the same examples (goal <= 1.2x).
 * ``runner``: the study runner's throughput against the bare batch kernel and its scaling.
