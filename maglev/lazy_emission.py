@@ -25,9 +25,9 @@ may reorder or contract it): metrics and recorded signals were bit-identical on 
 compared (docs/core.md, "Compile once", has the measurement with the times).
 
 A library whose object came from the cache is never deferred (numba gives it its object before
-finalizing it). The deferral is applied only to the numba release it was written against (the
-attributes it relies on are checked at import); elsewhere :func:`available` is False, every
-library is finalized as numba does it, and the kernel's key says which of the two built a core.
+finalizing it). The deferral is applied only to the numba release it was written against, once
+the attributes it relies on are found; elsewhere :func:`available` is False, every library is
+finalized as numba does it, and the kernel's key says which of the two built a core.
 """
 
 from __future__ import annotations
