@@ -208,11 +208,8 @@ def _process_state() -> dict:
 
     state = {"sys.stderr": sys.stderr, "builtins.print": builtins.print,
              "the recursion limit": sys.getrecursionlimit()}
-    for name, signum in _SIGNALS:
-        try:
-            state[f"the {name} handler"] = _handler(signum)
-        except ValueError:   # not the main thread
-            pass
+    for name, signum in _SIGNALS:  # read in any thread (only setting one needs the main thread)
+        state[f"the {name} handler"] = _handler(signum)
     return state
 
 

@@ -87,12 +87,16 @@ def median_time(fn: Callable[[], Any], repeats: int) -> tuple[float, list[float]
     return statistics.median(times), times
 
 
-def median_times_interleaved(fns: Mapping[Any, Callable[[], Any]], repeats: int) -> dict[Any, tuple[float, list[float]]]:
+def median_times_interleaved(fns: Mapping[Any, Callable[[], Any]], repeats: int,
+                             alternate: bool = False) -> dict[Any, tuple[float, list[float]]]:
     """Median wall time of each function, the repeats interleaved (a, b, a, b, ...) so that a
-    change of the machine's load during the measurement falls on all of them alike."""
+    change of the machine's load during the measurement falls on all of them alike; with
+    ``alternate``, every other round in the reverse order (a, b, b, a, ...), so that none is
+    always first after a change. Each list holds one time per round, in round order."""
     times: dict[Any, list[float]] = {k: [] for k in fns}
-    for _ in range(max(1, int(repeats))):
-        for k, fn in fns.items():
+    order = list(fns.items())
+    for r in range(max(1, int(repeats))):
+        for k, fn in (reversed(order) if alternate and r % 2 else order):
             t0 = time.perf_counter()
             fn()
             times[k].append(time.perf_counter() - t0)

@@ -32,7 +32,7 @@ from .. import agreement as A
 from ..space import FULL, GLOBAL, THEOREM
 from . import levers, runner, stl, testing_overhead
 from .goals import GOALS, SECTIONS
-from .harness import host_speed, load_average, median_time
+from .harness import host_speed, load_average, median_time, median_times_interleaved
 from .peers import compare
 from .peers.common import batch_scenarios
 from .peers.kernel import kernel_batch
@@ -269,17 +269,13 @@ def bench_external_law(quick: bool) -> dict[str, Any]:
     # pairs of 600-trajectory batches, built-in first, read 0.84 in one bench and 0.94-1.10 in
     # four runs of this section alone right after it (pairs 0.70-1.34), for the same code.
     rounds = 9 if quick else 25
-    tb, te, ratios = [], [], []
-    for r in range(rounds):
-        order = ((built, tb), (ext, te)) if r % 2 == 0 else ((ext, te), (built, tb))
-        for batch, out in order:
-            t0 = time.perf_counter()
-            simulate_batch(batch)
-            out.append(time.perf_counter() - t0)
-        ratios.append(tb[-1] / te[-1])
+    timed = median_times_interleaved({"built": lambda: simulate_batch(built), "ext": lambda: simulate_batch(ext)},
+                                     rounds, alternate=True)
+    (tb_med, tb), (te_med, te) = timed["built"], timed["ext"]
+    ratios = [b / e for b, e in zip(tb, te)]
     keys = ("t_event", "peak_error_pct_after_fault_1", "tail_error_m_1", "steps")
     q1, q3 = np.quantile(ratios, [0.25, 0.75])
-    return {"trajectories": n, "rounds": rounds, "built_in_s": statistics.median(tb), "external_s": statistics.median(te),
+    return {"trajectories": n, "rounds": rounds, "built_in_s": tb_med, "external_s": te_med,
             "throughput_ratio": statistics.median(ratios),
             "round_ratios_quartiles": [float(q1), float(q3)],
             "note": "built-in time / external time per round, one batch of each per round, the order alternating",
