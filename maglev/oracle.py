@@ -103,9 +103,17 @@ def oracle(sc: Scenario, t_eval, method: str = ORACLE_METHOD, rtol: float = ORAC
         rhs_w(P, Lb, w, ms, t, yfull, dy, fns)
         return dy[:n].copy()
 
+    # The reference at t, for the five event functions, which scipy evaluates at the same t one
+    # after another: computed once per t, by the entry itself (no wrapper per call), and
+    # forgotten at each segment (segment_at may move the reference's state in w).
+    track = k.compiled("track_at", P, w, 0.0)
+    ref = [math.nan, 0.0, 0.0]  # t, zg1, zg2 of the last track_at
+
     def gaps_at(t, yy):
-        zg1, _, zg2, _ = k.track_at(P, w, t)
-        return yy[0] - zg1, yy[2] - zg2
+        if t != ref[0]:
+            zg1, _, zg2, _ = track(P, w, t)
+            ref[:] = t, zg1, zg2
+        return yy[0] - ref[1], yy[2] - ref[2]
 
     def contact(t, yy):
         g1, g2 = gaps_at(t, yy)
@@ -146,6 +154,7 @@ def oracle(sc: Scenario, t_eval, method: str = ORACLE_METHOD, rtol: float = ORAC
         yfull[:n] = y
         k_before = w[L.W_SAMPLE_K]
         b = float(k.segment_at(P, Lr, w, ms, t, yfull))
+        ref[0] = math.nan
         y = yfull[:n].copy()
         if sampled and w[L.W_SAMPLE_K] != k_before:
             samples.append((t, w[L.W_DIAG_S:L.W_DIAG_S + 2 * nd].copy()))
