@@ -199,11 +199,17 @@ def run_claims(ids: list[str] | None, profile: Profile, out_dir=None, figures: b
     return rows, info
 
 
-#: Claims whose checks share nothing with the others' (their own space, the paper's experiments)
-#: and are run from the start by a second worker process while the parent runs the rest
-#: (quick and thorough profiles, two usable cores or more): about a quarter of a quick run,
-#: spent mostly on one core (the full model's oracle confirmation, its classifications).
-AHEAD = ("full-model", "realistic-model")
+#: Claims run from the start by a second worker process while the parent runs the rest (quick
+#: and thorough profiles, two usable cores or more), in this order: the worker runs them one after
+#: the other, and the parent takes each row in its place in the report. full-model and
+#: realistic-model share nothing with the other claims (their own space, on the full plant; the
+#: paper's experiments): spent mostly on one core (the full model's oracle confirmation, its
+#: classifications). paper-gains-convergence shares its space's Monte Carlo record with
+#: sqrt-feasibility, later in the report: the worker hands the records it computed back with the
+#: row and the parent adopts them (:meth:`verify.context.Context.adopt`), so nothing is run twice
+#: and the report counts what one process counts. Without it the parent ran about 60 % of a quick
+#: run's claim time, the worker 40 % (claims.json's seconds).
+AHEAD = ("paper-gains-convergence", "full-model", "realistic-model")
 
 
 def _ahead(ids, controller: str, engine, background: bool) -> tuple[str, ...]:
@@ -221,9 +227,10 @@ def _ahead(ids, controller: str, engine, background: bool) -> tuple[str, ...]:
 
 
 def _claim_ahead(parent: int, claim_id: str, profile: Profile, out_dir, figures: bool, controller: str, passive_gains,
-                 gains_label, tolerances: dict[str, float], falsifier: str) -> tuple[dict, int, list[dict]]:
+                 gains_label, tolerances: dict[str, float], falsifier: str) -> tuple[dict, int, list[dict], dict]:
     """In the second worker: claim ``claim_id``'s row (as :func:`_run_checks` makes it), the
-    simulations it ran, and the claims it skipped; with the parent's tolerances and falsifier.
+    simulations it ran, the claims it skipped, and what it computed that later claims share
+    (:meth:`verify.context.Context.shared`); with the parent's tolerances and falsifier.
     Batches use threads here and figures are drawn here (no pools inside the worker)."""
     if os.getpid() != parent:  # in the worker (not the parent's own run of it, its worker gone)
         os.environ["MAGLEV_VERIFY_NO_RUNNER"] = "1"
@@ -233,7 +240,7 @@ def _claim_ahead(parent: int, claim_id: str, profile: Profile, out_dir, figures:
     overrides = {k: v for k, v in tolerances.items() if k in T.OVERRIDABLE}
     with T.overridden(**overrides), using(falsifier):
         rows, skipped, _ = _run_checks(ctx, [claim_id], controller, None, None)
-    return rows[0], ctx.simulations, skipped
+    return rows[0], ctx.simulations, skipped, ctx.shared()
 
 
 def _run_checks(ctx: Context, ids, controller: str, progress, done,
@@ -254,8 +261,9 @@ def _run_checks(ctx: Context, ids, controller: str, progress, done,
         if progress is not None:
             progress(claim.id)
         if started and claim.id in started:
-            row, sims, _ = Drawer.result(started[claim.id])
+            row, sims, _, shared = Drawer.result(started[claim.id])
             ctx.simulations += sims
+            ctx.adopt(shared)
             rows.append(row)
             if done is not None:
                 done(row)

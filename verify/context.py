@@ -173,6 +173,22 @@ class Context:
         self._mc[key] = rec
         return rec
 
+    def shared(self) -> dict[str, dict]:
+        """What this context computed that another claim's check reuses: the Monte Carlo record
+        of each space (with its re-runs and limits) and the asymptotic classes, for
+        :meth:`adopt` in another process's context."""
+        return {"mc": dict(self._mc), "classes": dict(self._classes)}
+
+    def adopt(self, shared: dict[str, dict]) -> None:
+        """Take another context's :meth:`shared` (a claim run in the second worker, verify.claims.
+        AHEAD) as computed here: a later check finds the records and classes cached instead of
+        running them again. Each is the same function of the same points in either process; what
+        this context has computed itself already is kept."""
+        for key, rec in shared["mc"].items():
+            self._mc.setdefault(key, rec)
+        for key, cls in shared["classes"].items():
+            self._classes.setdefault(key, cls)
+
     def _rerun(self, rec: dict, which: list[int], factor: float) -> dict[int, dict]:
         """Metrics of sample i of the Monte Carlo record ``rec`` for each i in ``which``, over
         ``factor`` times its horizon."""

@@ -67,6 +67,16 @@ def test_rows_ahead_are_the_parents_rows(tmp_path, monkeypatch, builtins_only):
     _rows_ahead_are_the_parents_rows(IDS_CHEAP, ("global-stability", "exp1-liftoff"), tmp_path, monkeypatch)
 
 
+def test_a_record_computed_ahead_is_adopted_by_the_parent_not_computed_again(tmp_path, monkeypatch, builtins_only):
+    """paper-gains-convergence ahead computes the paper-gains space's Monte Carlo record, which
+    sqrt-feasibility, run by the parent, reads too: the parent adopts the worker's record
+    (Context.adopt), so the rows and the simulation count are one process's (without the
+    adoption the parent runs the sample again and counts it twice)."""
+    monkeypatch.setattr(VC, "AHEAD", ("paper-gains-convergence",))
+    _rows_ahead_are_the_parents_rows(["paper-gains-convergence", "sqrt-feasibility", "no-chattering"], (), tmp_path,
+                                     monkeypatch)
+
+
 @pytest.mark.slow
 def test_rows_of_the_claims_verify_runs_ahead_are_the_parents_rows(tmp_path, monkeypatch, builtins_only):
     _rows_ahead_are_the_parents_rows(IDS, ("exp1-liftoff", "full-model"), tmp_path, monkeypatch)
