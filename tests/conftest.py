@@ -25,13 +25,15 @@ settings.register_profile(
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 
-#: The default run's longest tests (seconds of one worker, measured on 2 cores), started first:
-#: ``-n 2`` hands tests out in collection order (xdist's first chunk of ~140 to one worker, the
-#: next to the other, then small chunks to whichever is free), and one of these begun last keeps
-#: one core busy while the other waits; first, they are one worker's first ~170 s while the other
-#: works through the rest (measured: the two finished 1.3 s apart). Each needs nothing a module
-#: neighbour computes (their module fixtures serve them alone), so moving it splits no shared work
-#: across the workers. A name that no longer matches fails tests/test_longest_first.py.
+#: The default run's longest tests (seconds of one worker, measured on 2 cores), started first.
+#: ``--dist loadgroup`` (pyproject.toml) hands out the groups first, largest first (the only one:
+#: tests/maglev/test_integrate.py, which compiles its own integrator), then one test at a time in
+#: collection order to whichever worker has fewer than three waiting; one of these begun last
+#: would keep one core busy while the other waits. The first of them compiles the core's ``run``
+#: when the caches are empty, while the other worker compiles the group's integrator. Each needs
+#: nothing a module neighbour computes (their module fixtures serve them alone), so moving it
+#: splits no shared work across the workers. A name that no longer matches fails
+#: tests/test_longest_first.py.
 LONGEST_FIRST = (
     "tests/verify/test_agreement.py::test_the_kernel_agrees_with_the_oracle_everywhere_sampled",  # ~45, 2 processes
     "tests/verify/test_claims_ahead.py::test_rows_ahead_are_the_parents_rows",  # ~20

@@ -14,6 +14,14 @@ import numpy as np
 import pytest
 
 from maglev import integrate as I
+from maglev.kernelgen import _core_codegen
+
+#: One worker runs this whole module (``--dist loadgroup``, pyproject.toml): its hooks compile the
+#: integrator a second time, apart from the core's (cache=False: numba would not see an edit of
+#: maglev/integrate.py in a cached copy), and two workers would each compile it. The group is the
+#: largest unit of the run, handed out first: its compile overlaps the core's, which the other
+#: worker's first test starts (tests/conftest.py).
+pytestmark = pytest.mark.xdist_group("integrator")
 
 # problem ids
 DECAY, OSCILLATOR, STIFF, JUMP, FALL, BLOWUP, PROTHERO, GRAZE = range(8)
@@ -118,7 +126,8 @@ def run(problem, y0, t_end, method="auto", rtol=1e-8, atol=1e-12, n_events=0, ma
     opt = I.new_options(I.METHODS.index(method), rtol, max_steps, dt, n, n_events, t_end)
     stats = I.new_stats()
     log = np.zeros((200_000, 4))
-    status = (_run_bdf if method == "bdf" else _run)(data, y, at, opt, stats, log)
+    with _core_codegen:  # compiled as the core compiles the integrator (maglev/kernelgen.py)
+        status = (_run_bdf if method == "bdf" else _run)(data, y, at, opt, stats, log)
     k = int(log[0, 0])
     return status, y[:n].copy(), stats, log[1:k + 1]
 
