@@ -8,7 +8,10 @@ The long commands (``verify``, ``reproduce``, ``study``, ``bench``) show:
   process (``study liftoff: 120/444 sim (27 %), 0:42 elapsed, about 1:53 remaining``), and
   one closing line if any was printed; a run shorter than that prints none. An inner bar
   (``leave=False``: the simulations of one claim) speaks too, within the same budget of one
-  line per interval, and without a closing line;
+  line per interval, and without a closing line. A command's outer bar (``heartbeat``) also
+  speaks when nothing else did for an interval, its count unchanged (a claim's search, a
+  classification, a compile): a line every interval while the command works, never a silence
+  of minutes;
 * with ``-v``, also one line per stage (:func:`say`);
 * with ``-q``, nothing at all: the output is only the results and the errors.
 
@@ -22,18 +25,23 @@ from __future__ import annotations
 import math
 import os
 import sys
+import threading
 import time
-from typing import Any
+from typing import Any, Callable
 
 __all__ = ["configure", "enabled", "quiet", "lines_enabled", "verbose", "notice", "say", "bar", "add_arguments", "NullBar", "LineBar",
-           "LINE_INTERVAL_S"]
+           "LINE_INTERVAL_S", "HEARTBEAT_POLL_S"]
 
 #: Off a terminal, the least time between two progress lines of the process [s].
 LINE_INTERVAL_S = 10.0
 #: Where the time comes from (monotonic seconds); replaced by a fake clock in the tests.
 _clock = time.monotonic
+#: How often an outer bar's heartbeat looks whether a line is due [s, real time].
+HEARTBEAT_POLL_S = 1.0
 #: When the last progress line of this process was printed (None: not yet).
 _LAST_LINE: dict[str, float | None] = {"t": None}
+#: Held while a line is due-checked and printed (a heartbeat prints from its own thread).
+_PRINT_LOCK = threading.Lock()
 
 _STATE = {"quiet": False, "verbose": False, "bars": True}
 
@@ -134,15 +142,31 @@ class LineBar:
     ``desc: done/total unit (pct), elapsed, about remaining`` on stderr when work was done and
     :data:`LINE_INTERVAL_S` have passed since the process's last line, and a closing line if
     this bar printed any. The estimate is the elapsed time per unit done in this run (``initial``
-    units, e.g. checkpoints, came for free) times the units left."""
+    units, e.g. checkpoints, came for free) times the units left, or ``estimate(elapsed)``
+    (seconds left, None for no estimate) when given: units of unequal cost (the claims).
 
-    def __init__(self, total: int | None, desc: str, unit: str = "it", initial: int = 0, closing: bool = True):
+    ``heartbeat``: a daemon thread also prints the line when :data:`LINE_INTERVAL_S` have passed
+    since the process's last line, work done or not, until the bar is closed."""
+
+    def __init__(self, total: int | None, desc: str, unit: str = "it", initial: int = 0, closing: bool = True,
+                 heartbeat: bool = False, estimate: Callable[[float], float | None] | None = None):
         self.total, self.desc, self.unit, self._closing = total, desc, unit, closing
         self.n = self._initial = int(initial)
         self._t0 = _clock()
         self._postfix = ""
         self._printed = False
         self._closed = False
+        self._estimate = estimate
+        self._stop = threading.Event()
+        if heartbeat:
+            threading.Thread(target=self._beat, name="maglev-progress-heartbeat", daemon=True).start()
+
+    def _beat(self) -> None:
+        while not self._stop.wait(HEARTBEAT_POLL_S):
+            try:
+                self._maybe_print()
+            except (OSError, ValueError):  # stderr closed (a pipe whose reader left): stop, quietly
+                return
 
     def line(self, now: float | None = None) -> str:
         now = _clock() if now is None else now
@@ -153,20 +177,27 @@ class LineBar:
         else:
             head = f"{self.desc}: {self.n} {self.unit}"
         parts = [head + (f", {self._postfix}" if self._postfix else ""), f"{_duration(elapsed)} elapsed"]
-        if self.total and done > 0 and self.n < self.total:
-            left = elapsed / done * (self.total - self.n)
-            if math.isfinite(left):
-                parts.append(f"about {_duration(left)} remaining")
+        left = None
+        if self.total and self.n < self.total:
+            if self._estimate is not None:
+                left = self._estimate(elapsed)
+            elif done > 0:
+                left = elapsed / done * (self.total - self.n)
+        if left is not None and math.isfinite(left) and left >= 0:
+            parts.append(f"about {_duration(left)} remaining")
         return ", ".join(parts)
 
     def _maybe_print(self) -> None:
-        now = _clock()
-        last = _LAST_LINE["t"]
-        since = now - (self._t0 if last is None or last < self._t0 else last)
-        if since >= LINE_INTERVAL_S:
-            print(self.line(now), file=_stderr(), flush=True)
-            _LAST_LINE["t"] = now
-            self._printed = True
+        with _PRINT_LOCK:
+            if self._closed:
+                return
+            now = _clock()
+            last = _LAST_LINE["t"]
+            since = now - (self._t0 if last is None or last < self._t0 else last)
+            if since >= LINE_INTERVAL_S:
+                print(self.line(now), file=_stderr(), flush=True)
+                _LAST_LINE["t"] = now
+                self._printed = True
 
     def update(self, n: int = 1) -> None:
         self.n += n
@@ -179,14 +210,16 @@ class LineBar:
         self.desc = s
 
     def close(self) -> None:
-        if self._closed:
-            return
-        self._closed = True
-        if self._printed and self._closing:
-            now = _clock()
-            print(f"{self.line(now)} (done)" if self.total is None or self.n >= self.total else self.line(now),
-                  file=_stderr(), flush=True)
-            _LAST_LINE["t"] = now
+        self._stop.set()
+        with _PRINT_LOCK:
+            if self._closed:
+                return
+            self._closed = True
+            if self._printed and self._closing:
+                now = _clock()
+                print(f"{self.line(now)} (done)" if self.total is None or self.n >= self.total else self.line(now),
+                      file=_stderr(), flush=True)
+                _LAST_LINE["t"] = now
 
     def __enter__(self):
         return self
@@ -197,16 +230,17 @@ class LineBar:
 
 
 def bar(total: int | None, desc: str, unit: str = "it", leave: bool = True, position: int | None = None,
-        initial: int = 0) -> Any:
+        initial: int = 0, heartbeat: bool = False, estimate: Callable[[float], float | None] | None = None) -> Any:
     """A tqdm bar on stderr with rate and ETA where :func:`enabled`; else, unless quiet, a
-    :class:`LineBar` (with a closing line only if ``leave``); else a :class:`NullBar`."""
+    :class:`LineBar` (with a closing line only if ``leave``; ``heartbeat`` and ``estimate``: see
+    there); else a :class:`NullBar`."""
     if enabled():
         from tqdm import tqdm
 
         return tqdm(total=total, initial=initial, desc=desc, unit=unit, dynamic_ncols=True, smoothing=0.1,
                     file=_stderr(), leave=leave, position=position)
     if lines_enabled():
-        return LineBar(total, desc, unit, initial, closing=leave)
+        return LineBar(total, desc, unit, initial, closing=leave, heartbeat=heartbeat, estimate=estimate)
     nb = NullBar()
     nb.n = initial
     return nb

@@ -284,5 +284,6 @@ def evaluate(scenarios: list, n_jobs: int | None = None, chunk_size: int | None 
 
 
 def _bar(total: int, desc: str, initial: int = 0, leave: bool = True):
-    """Progress over ``total`` simulations (:func:`maglev.progress.bar`)."""
-    return progress.bar(total, desc, unit="sim", leave=leave, initial=initial)
+    """Progress over ``total`` simulations (:func:`maglev.progress.bar`); a study's own bar
+    (``leave``) has a heartbeat, a batch's inside another command does not."""
+    return progress.bar(total, desc, unit="sim", leave=leave, initial=initial, heartbeat=leave)

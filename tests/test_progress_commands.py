@@ -53,6 +53,27 @@ def ticking(monkeypatch):
     progress.configure()
 
 
+class _Still:
+    """A clock that moves only when the test moves it."""
+
+    def __init__(self):
+        self.t = 1000.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+@pytest.fixture
+def pipe_clock(monkeypatch):
+    clock = _Still()
+    monkeypatch.setattr(progress, "_clock", clock)
+    monkeypatch.setitem(progress._LAST_LINE, "t", None)
+    monkeypatch.delenv("CI", raising=False)
+    progress.configure()
+    yield clock
+    progress.configure()
+
+
 @pytest.fixture
 def spec_file(tmp_path):
     p = tmp_path / "progress.toml"
@@ -113,7 +134,7 @@ def test_verify_claims_progress_into_a_pipe(capsys, ticking):
     from verify.cli import _ClaimsBar
 
     progress.configure()
-    with _ClaimsBar(3) as bar:
+    with _ClaimsBar(["exp1-fault", "global-stability", "exp2-fault"]) as bar:
         for cid, verdict in (("exp1-fault", "holds"), ("global-stability", "fails"), ("exp2-fault", "holds")):
             bar.start(cid)
             bar.done({"id": cid, "verdict": verdict, "seconds": 1.0})
@@ -121,3 +142,43 @@ def test_verify_claims_progress_into_a_pipe(capsys, ticking):
     assert err[0].startswith("claim exp1-fault: 1/3 claim (33 %), 1 holds, ")
     assert "about" in err[0] and "remaining" in err[0]
     assert err[-1].startswith("claims: 3/3 claim (100 %), 1 fails, 2 holds, ") and err[-1].endswith("(done)")
+
+
+def test_verify_estimates_the_time_left_from_the_last_reports_claim_times(pipe_clock, capsys):
+    """The claims differ in cost by 10^3: the time left is the last report's, at this run's
+    pace, not the count's. Last time a took 10 s and b 30 s: a done in 11 s leaves ~33 s."""
+    from verify.cli import _ClaimsBar
+
+    clock = pipe_clock
+    with _ClaimsBar(["a", "b"], ({"a": 10.0, "b": 30.0}, 30.0)) as bar:
+        bar.start("a")
+        clock.t += 11.0
+        bar.done({"id": "a", "verdict": "holds", "seconds": 11.0})
+        assert capsys.readouterr().err.splitlines()[0].endswith("0:11 elapsed, about 0:33 remaining")
+        assert bar._left(5.0) == 15.0
+    fresh = _ClaimsBar(["a", "b"], ({"a": 10.0, "b": 30.0}, 30.0))
+    assert fresh._left(12.0) == 18.0 and fresh._left(31.0) is None   # nothing done: the last wall time left
+    fresh.bar.close()
+
+
+def test_the_last_report_is_read_as_data_and_anything_odd_is_no_estimate(tmp_path):
+    import json
+
+    from verify.cli import _last_times
+
+    def report(**run):
+        doc = {"run": {"profile": "quick", "seconds": 60.0, **run},
+               "claims": [{"id": "a", "seconds": 10.0}, {"id": "b", "seconds": 30.0}]}
+        (tmp_path / "claims.json").write_text(json.dumps(doc))
+
+    assert _last_times(tmp_path, "quick", ["a", "b"]) is None   # no report
+    report()
+    assert _last_times(tmp_path, "quick", ["a", "b"]) == ({"a": 10.0, "b": 30.0}, 60.0)
+    assert _last_times(tmp_path, "quick", ["a"]) == ({"a": 10.0}, 60.0)
+    assert _last_times(tmp_path, "thorough", ["a", "b"]) is None   # another profile's
+    assert _last_times(tmp_path, "quick", ["a", "c"]) is None      # a claim it did not time
+    report(seconds="NaN")
+    assert _last_times(tmp_path, "quick", ["a", "b"]) is None
+    for text in ("[", "[" * 100_000 + "]" * 100_000, '{"run": 1}', "null", '{"run": {"profile": "quick"}}'):
+        (tmp_path / "claims.json").write_text(text)
+        assert _last_times(tmp_path, "quick", ["a", "b"]) is None, text[:20]

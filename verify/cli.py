@@ -30,9 +30,12 @@ formula that has a space and writes falsifiers.md and falsifiers.json (docs/veri
 from __future__ import annotations
 
 import json
+import math
 import sys
+from pathlib import Path
 
 from maglev.cli import parse_fail_on
+from maglev.output import MAX_INPUT_BYTES
 
 from . import html as page
 
@@ -215,7 +218,6 @@ def _gains(args) -> dict:
 
 
 def _cmd_verify(args) -> int:
-    import math
     from dataclasses import replace
 
     from maglev import output, progress
@@ -300,7 +302,8 @@ def _cmd_verify(args) -> int:
         profile = replace(profile, mc={name: args.samples for name in profile.mc})
     design = ({"passive_gains": gains["settings"], "gains_label": gains["label"]} if gains is not None else {})
     try:
-        with (output.locked(out_dir, "verify"), _ClaimsBar(len(chosen)) as bar, using(args.falsifier),
+        with (output.locked(out_dir, "verify"), _ClaimsBar(chosen, _last_times(out_dir, profile.name, chosen)) as bar,
+              using(args.falsifier),
               T.overridden(LONG_FACTOR=long_factor)):
             if deep:
                 from .deep import DeepEngine, load_average
@@ -446,23 +449,63 @@ def _formula(args) -> int:
     return 0
 
 
+def _last_times(out_dir, profile: str, chosen: list[str]) -> tuple[dict[str, float], float] | None:
+    """Each chosen claim's seconds and the wall time of the report in ``out_dir`` that this run
+    replaces, if it is of the same profile and times every chosen claim (for a default run: the
+    committed one); else None. Read as data, and only as the remaining-time estimate's prior: an
+    unreadable, oversized or odd report is no estimate, never an error."""
+    path = Path(out_dir) / "claims.json"
+    try:
+        if path.stat().st_size > MAX_INPUT_BYTES:
+            return None
+        doc = json.loads(path.read_text())
+        if doc["run"]["profile"] != profile:
+            return None
+        wall = float(doc["run"]["seconds"])
+        times = {r["id"]: float(r["seconds"]) for r in doc["claims"] if r["id"] in chosen}
+    except (OSError, ValueError, RecursionError, KeyError, TypeError, AttributeError):
+        return None
+    if set(times) != set(chosen) or not all(math.isfinite(t) and t >= 0 for t in [wall, *times.values()]):
+        return None
+    return (times, wall) if wall > 0 and sum(times.values()) > 0 else None
+
+
 class _ClaimsBar:
     """One bar over the claims with the running verdict counts (a bar on a terminal, a line at
-    most every 10 s into a pipe or a file; see :mod:`maglev.progress`); the simulation batches of
-    each claim have their own (:mod:`verify.evaluate`)."""
+    most every 10 s into a pipe or a file, and one every 10 s while a claim works; see
+    :mod:`maglev.progress`); the simulation batches of each claim have their own
+    (:mod:`verify.evaluate`).
 
-    def __init__(self, total: int):
+    The claims differ in cost by 10^3, so off a terminal the time left is estimated from the
+    last report's times (``last``, :func:`_last_times`), not from the count: the last run's wall
+    time in proportion to the claims left, at this run's pace over the claims done (before the
+    first is done: the last wall time less the time elapsed, while positive). Without a last
+    report: the count's estimate."""
+
+    def __init__(self, chosen: list[str], last: tuple[dict[str, float], float] | None = None):
         from maglev import progress
 
         self._progress = progress
-        self.bar = progress.bar(total, "claims", unit="claim")
+        self._last = last
+        self._done: list[str] = []
+        self.bar = progress.bar(len(chosen), "claims", unit="claim", heartbeat=True,
+                                estimate=self._left if last is not None else None)
         self.counts: dict[str, int] = {}
+
+    def _left(self, elapsed: float) -> float | None:
+        times, wall = self._last
+        total = sum(times.values())
+        done = sum(times[i] for i in self._done)
+        if done <= 0:
+            return wall - elapsed if wall > elapsed else None
+        return elapsed * (total - done) / done
 
     def start(self, claim_id: str) -> None:
         self.bar.set_description_str(f"claim {claim_id}")
         self._progress.say(f"verify: {claim_id} ...")
 
     def done(self, row: dict) -> None:
+        self._done.append(row["id"])
         self.counts[row["verdict"]] = self.counts.get(row["verdict"], 0) + 1
         # the counts first: off a terminal the update may print the line that shows them
         self.bar.set_postfix_str(", ".join(f"{v} {k}" for k, v in sorted(self.counts.items())), refresh=False)

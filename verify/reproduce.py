@@ -118,7 +118,7 @@ def _cmd_reproduce(args) -> int:
                                (output.partial_dir(default, partial) if partial else default), "--out")
     output.refuse_partial_over_complete(out, "table.json", partial is not None)
     stages = 1 + (not args.no_figures) + (not args.no_calibrate)
-    with output.locked(out, "reproduce"), progress.bar(stages, "reproduce", unit="stage") as bar:
+    with output.locked(out, "reproduce"), progress.bar(stages, "reproduce", unit="stage", heartbeat=True) as bar:
         def log(message: str) -> None:
             bar.update(1)
             progress.say(f"reproduce: {message}")

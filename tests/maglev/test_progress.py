@@ -196,3 +196,72 @@ def test_a_bar_without_total_says_the_count():
     b = progress.LineBar(None, "bench", unit="section")
     b.update(3)
     assert b.line(b._t0 + 12.0) == "bench: 3 section, 0:12 elapsed"
+
+
+def _wait_for(cond, timeout: float = 5.0) -> bool:
+    """Real time: the heartbeat is a thread (its poll made short by the test)."""
+    import time
+
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if cond():
+            return True
+        time.sleep(0.005)
+    return cond()
+
+
+def test_a_heartbeat_bar_speaks_when_its_count_stands_still_and_stops_when_closed(pipe, monkeypatch):
+    """A claim's search or a classification updates no bar for minutes: the outer bar's
+    heartbeat says it is still working, once an interval has passed since the process's last
+    line, and never again once closed."""
+    stream, clock = pipe
+    monkeypatch.setattr(progress, "HEARTBEAT_POLL_S", 0.01)
+    bar = progress.bar(4, "claim theorem1-convergence", unit="claim", heartbeat=True)
+    clock.t += 9.0
+    assert not _wait_for(lambda: stream.getvalue(), timeout=0.2)   # not yet due
+    clock.t += 1.0
+    assert _wait_for(lambda: stream.getvalue())
+    assert stream.getvalue() == "claim theorem1-convergence: 0/4 claim (0 %), 0:10 elapsed\n"
+    clock.t += 10.0
+    assert _wait_for(lambda: stream.getvalue().count("\n") == 2)   # and again an interval later
+    bar.close()
+    after = stream.getvalue()
+    clock.t += 60.0
+    assert not _wait_for(lambda: stream.getvalue() != after, timeout=0.2)
+
+
+def test_a_bar_without_heartbeat_waits_for_its_updates(pipe, monkeypatch):
+    stream, clock = pipe
+    monkeypatch.setattr(progress, "HEARTBEAT_POLL_S", 0.01)
+    bar = progress.bar(4, "simulate", unit="sim", leave=False)
+    clock.t += 60.0
+    assert not _wait_for(lambda: stream.getvalue(), timeout=0.2)
+    bar.close()
+
+
+def test_a_heartbeat_into_a_closed_pipe_stops_quietly(pipe, monkeypatch):
+    """The reader of stderr went away: the heartbeat's thread ends, raising nothing."""
+    stream, clock = pipe
+    monkeypatch.setattr(progress, "HEARTBEAT_POLL_S", 0.01)
+    errors = []
+    monkeypatch.setattr("threading.excepthook", lambda args: errors.append(args.exc_type))
+    stream.close()   # writing raises ValueError, as a closed stream does
+    bar = progress.bar(4, "claims", unit="claim", heartbeat=True)
+    clock.t += 20.0
+    threads = [t for t in __import__("threading").enumerate() if t.name == "maglev-progress-heartbeat"]
+    assert threads
+    assert _wait_for(lambda: not any(t.is_alive() for t in threads))
+    assert errors == []
+    bar.close()   # it printed nothing: nothing to close into
+
+
+def test_an_estimate_of_ones_own_replaces_the_counts(pipe):
+    """Units of unequal cost: the caller's estimate of the time left is printed instead."""
+    stream, clock = pipe
+    bar = progress.bar(3, "claims", unit="claim", estimate=lambda elapsed: 100.0 - elapsed)
+    clock.t += 10.0
+    bar.update(1)
+    assert stream.getvalue() == "claims: 1/3 claim (33 %), 0:10 elapsed, about 1:30 remaining\n"
+    b2 = progress.LineBar(3, "claims", unit="claim", estimate=lambda elapsed: None)
+    b2.update(1)
+    assert "remaining" not in b2.line(b2._t0 + 30.0)

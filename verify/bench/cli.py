@@ -38,7 +38,7 @@ def _cmd_bench(args) -> int:
         sections,  # start-up: what only a run needs, loaded once the arguments are checked
     )
 
-    with output.locked(out_dir, "bench"), progress.bar(len(selected), "bench", unit="section") as bar:
+    with output.locked(out_dir, "bench"), progress.bar(len(selected), "bench", unit="section", heartbeat=True) as bar:
         started = []
 
         def log(message: str) -> None:  # run_all calls it before each section
