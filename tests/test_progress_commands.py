@@ -182,3 +182,17 @@ def test_the_last_report_is_read_as_data_and_anything_odd_is_no_estimate(tmp_pat
     for text in ("[", "[" * 100_000 + "]" * 100_000, '{"run": 1}', "null", '{"run": {"profile": "quick"}}'):
         (tmp_path / "claims.json").write_text(text)
         assert _last_times(tmp_path, "quick", ["a", "b"]) is None, text[:20]
+
+
+def test_claims_run_beside_the_parent_count_for_nothing_in_the_estimate(pipe_clock):
+    """A second worker runs verify.claims.AHEAD while the parent runs the rest: their times are
+    not the wall time's. b ran beside: a done in 10 s of the parent's 10 + 20 leaves 20 s."""
+    from verify.cli import _ClaimsBar
+
+    bar = _ClaimsBar(["a", "b", "c"], ({"a": 10.0, "b": 40.0, "c": 20.0}, 30.0), beside=("b",))
+    bar.done({"id": "a", "verdict": "holds", "seconds": 10.0})
+    assert bar._left(10.0) == 20.0
+    bar.bar.close()
+    only_beside = _ClaimsBar(["b"], ({"b": 40.0}, 40.0), beside=("b",))
+    assert only_beside._last is None   # nothing left to weigh: the count's estimate
+    only_beside.bar.close()

@@ -224,7 +224,7 @@ def _cmd_verify(args) -> int:
     from maglev.errors import UsageError
     from maglev.registry import get_law
 
-    from .claims import APPLIES_TO, BY_ID, CLAIMS, PASSIVE_DESIGN_CLAIMS, PROFILES, not_applicable, run_claims
+    from .claims import AHEAD, APPLIES_TO, BY_ID, CLAIMS, PASSIVE_DESIGN_CLAIMS, PROFILES, not_applicable, run_claims
     from . import tolerances as T
     from .falsify import using
     from .report import document, write
@@ -302,7 +302,8 @@ def _cmd_verify(args) -> int:
         profile = replace(profile, mc={name: args.samples for name in profile.mc})
     design = ({"passive_gains": gains["settings"], "gains_label": gains["label"]} if gains is not None else {})
     try:
-        with (output.locked(out_dir, "verify"), _ClaimsBar(chosen, _last_times(out_dir, profile.name, chosen)) as bar,
+        beside = () if deep else AHEAD  # the claims a second worker may run while the parent runs the rest
+        with (output.locked(out_dir, "verify"), _ClaimsBar(chosen, _last_times(out_dir, profile.name, chosen), beside) as bar,
               using(args.falsifier),
               T.overridden(LONG_FACTOR=long_factor)):
             if deep:
@@ -479,13 +480,19 @@ class _ClaimsBar:
     The claims differ in cost by 10^3, so off a terminal the time left is estimated from the
     last report's times (``last``, :func:`_last_times`), not from the count: the last run's wall
     time in proportion to the claims left, at this run's pace over the claims done (before the
-    first is done: the last wall time less the time elapsed, while positive). Without a last
-    report: the count's estimate."""
+    first is done: the last wall time less the time elapsed, while positive). The claims
+    ``beside`` (:data:`verify.claims.AHEAD`) count for nothing: a second worker runs them while
+    the parent runs the others, so their time is not the wall time's (counted, a quick run's
+    estimate at 50 s said 0:44 left of 9 s). Without a last report: the count's estimate."""
 
-    def __init__(self, chosen: list[str], last: tuple[dict[str, float], float] | None = None):
+    def __init__(self, chosen: list[str], last: tuple[dict[str, float], float] | None = None,
+                 beside: tuple[str, ...] = ()):
         from maglev import progress
 
         self._progress = progress
+        if last is not None:
+            times = {i: (0.0 if i in beside else t) for i, t in last[0].items()}
+            last = (times, last[1]) if sum(times.values()) > 0 else None
         self._last = last
         self._done: list[str] = []
         self.bar = progress.bar(len(chosen), "claims", unit="claim", heartbeat=True,
