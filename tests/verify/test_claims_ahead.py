@@ -45,7 +45,8 @@ def _rows_ahead_are_the_parents_rows(ids, drawn, tmp_path, monkeypatch):
     monkeypatch.setattr(Drawer, "submit", lambda self, fn, *a: submitted.append((fn.__name__, a[1] if len(a) > 1 else None))
                         or real(self, fn, *a))
     rows_ahead, info_ahead = VC.run_claims(ids, TINY, out_dir=tmp_path / "ahead")
-    assert [c for f, c in submitted if f == "_claim_ahead"] == list(VC.AHEAD), \
+    ahead = [c for c in VC.AHEAD if c in ids]
+    assert ahead and [c for f, c in submitted if f == "_claim_ahead"] == ahead, \
         "the run did not start its claims ahead: the test compares nothing"
 
     monkeypatch.setenv("MAGLEV_VERIFY_ONE_PROCESS", "1")
