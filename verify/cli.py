@@ -38,6 +38,7 @@ from maglev.cli import parse_fail_on
 from maglev.output import MAX_INPUT_BYTES
 
 from . import html as page
+from .drawing import _background_wanted
 
 
 def register(subparsers) -> None:
@@ -224,7 +225,7 @@ def _cmd_verify(args) -> int:
     from maglev.errors import UsageError
     from maglev.registry import get_law
 
-    from .claims import AHEAD, APPLIES_TO, BY_ID, CLAIMS, PASSIVE_DESIGN_CLAIMS, PROFILES, not_applicable, run_claims
+    from .claims import APPLIES_TO, BY_ID, CLAIMS, PASSIVE_DESIGN_CLAIMS, PROFILES, _ahead, not_applicable, run_claims
     from . import tolerances as T
     from .falsify import using
     from .report import document, write
@@ -302,7 +303,8 @@ def _cmd_verify(args) -> int:
         profile = replace(profile, mc={name: args.samples for name in profile.mc})
     design = ({"passive_gains": gains["settings"], "gains_label": gains["label"]} if gains is not None else {})
     try:
-        beside = () if deep else AHEAD  # the claims a second worker may run while the parent runs the rest
+        # the claims a second worker runs while the parent runs the rest: run_claims' own decision
+        beside = () if deep else _ahead(args.only, args.controller, None, _background_wanted())
         with (output.locked(out_dir, "verify"), _ClaimsBar(chosen, _last_times(out_dir, profile.name, chosen), beside) as bar,
               using(args.falsifier),
               T.overridden(LONG_FACTOR=long_factor)):
@@ -481,9 +483,10 @@ class _ClaimsBar:
     last report's times (``last``, :func:`_last_times`), not from the count: the last run's wall
     time in proportion to the claims left, at this run's pace over the claims done (before the
     first is done: the last wall time less the time elapsed, while positive). The claims
-    ``beside`` (:data:`verify.claims.AHEAD`) count for nothing: a second worker runs them while
-    the parent runs the others, so their time is not the wall time's (counted, a quick run's
-    estimate at 50 s said 0:44 left of 9 s). Without a last report: the count's estimate."""
+    ``beside`` (those of :data:`verify.claims.AHEAD` this run starts ahead) count for nothing: a
+    second worker runs them while the parent runs the others, so their time is not the wall
+    time's (counted, a quick run's estimate at 50 s said 0:44 left of 9 s). Without a last
+    report: the count's estimate."""
 
     def __init__(self, chosen: list[str], last: tuple[dict[str, float], float] | None = None,
                  beside: tuple[str, ...] = ()):
