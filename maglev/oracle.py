@@ -66,8 +66,9 @@ class OracleResult:
         z1, z2 = self["z1"], self["z2"]
         g1 = np.empty_like(z1)
         g2 = np.empty_like(z2)
+        track = k.compiled("track_at", pk.P, w, 0.0)  # the entry itself: no wrapper per time
         for i, t in enumerate(self.t):
-            zg1, _, zg2, _ = k.track_at(pk.P, w, float(t))
+            zg1, _, zg2, _ = track(pk.P, w, float(t))
             g1[i], g2[i] = z1[i] - zg1, z2[i] - zg2
         return g1, g2
 
