@@ -196,3 +196,73 @@ def test_claims_run_beside_the_parent_count_for_nothing_in_the_estimate(pipe_clo
     only_beside = _ClaimsBar(["b"], ({"b": 40.0}, 40.0), beside=("b",))
     assert only_beside._last is None   # nothing left to weigh: the count's estimate
     only_beside.bar.close()
+
+
+def test_bench_estimates_the_time_left_from_the_last_benchs_section_times(pipe_clock):
+    """The bench's sections differ in cost by more than 100x. Last time a took 10 s, b 30 s and
+    c 60 s: this run took 20 s for a (twice the pace), so b's start leaves 180 s, 30 s into b
+    150 s, and b over its time counts as ending now (c's 120 s)."""
+    from verify.bench.cli import _SectionClock
+
+    clock = pipe_clock
+    left = _SectionClock(["a", "b", "c"], {"a": 10.0, "b": 30.0, "c": 60.0})
+    assert left(0.0) == 100.0          # nothing started: the last run's whole time
+    left.start()
+    clock.t += 5.0
+    assert left(5.0) == 95.0           # 5 s into a, at the last run's pace
+    clock.t += 15.0
+    left.start()
+    assert left(20.0) == 180.0
+    assert left(50.0) == 150.0
+    assert left(200.0) == 120.0
+    left.start()
+    left.start()
+    assert left(300.0) is None         # past the last section
+
+
+def test_the_bench_line_names_the_section_starting_and_its_estimate(pipe_clock, capsys, tmp_path, monkeypatch):
+    """Into a pipe, the line printed as a section starts names it, with the time left from the
+    replaced bench.json: external-law took 10 s last time and 20 s now, so lmi's 30 s last time
+    are about 1:00 now."""
+    import json
+
+    from verify.bench import sections
+
+    clock = pipe_clock
+    (tmp_path / "bench.json").write_text(json.dumps(
+        {"quick": False, "partial": True, "sections": {"external-law": {"wall_s": 10.0}, "lmi": {"wall_s": 30.0}}}))
+
+    def slow(quick):
+        clock.t += 20.0
+        return {}
+
+    monkeypatch.setitem(sections._RUNNERS, "external-law", slow)
+    monkeypatch.setitem(sections._RUNNERS, "lmi", lambda quick: {"design_and_certify_s": 0.25})
+    assert main(["bench", "--only", "external-law", "lmi", "--out", str(tmp_path)]) == 0
+    err = capsys.readouterr().err.splitlines()
+    assert "bench: lmi: 1/2 section (50 %), 0:20 elapsed, about 1:00 remaining" in err, err
+
+
+def test_the_last_bench_is_read_as_data_and_anything_odd_is_no_estimate(tmp_path):
+    import json
+
+    from verify.bench.cli import _last_sections
+
+    def bench(quick=False, **lmi):
+        doc = {"quick": quick, "sections": {"single": {"wall_s": 10.0}, "lmi": {"wall_s": 3.0, **lmi}}}
+        (tmp_path / "bench.json").write_text(json.dumps(doc))
+
+    assert _last_sections(tmp_path, ["single", "lmi"], False) is None   # no bench.json
+    bench()
+    assert _last_sections(tmp_path, ["single", "lmi"], False) == {"single": 10.0, "lmi": 3.0}
+    assert _last_sections(tmp_path, ["lmi"], False) == {"lmi": 3.0}
+    assert _last_sections(tmp_path, ["single", "lmi"], True) is None    # a --quick run's times
+    assert _last_sections(tmp_path, ["single", "stl"], False) is None   # a section it did not time
+    for bad in ("NaN", -1.0, "3"):
+        bench(wall_s=bad)
+        assert _last_sections(tmp_path, ["lmi"], False) is None, bad
+    bench(quick=1)   # not a boolean
+    assert _last_sections(tmp_path, ["lmi"], False) is None
+    for text in ("[", "[" * 100_000 + "]" * 100_000, '{"quick": false}', "null", '{"quick": false, "sections": []}'):
+        (tmp_path / "bench.json").write_text(text)
+        assert _last_sections(tmp_path, ["lmi"], False) is None, text[:20]

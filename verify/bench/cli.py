@@ -10,7 +10,9 @@ every ``maglev-ftc --help`` would otherwise pay for (measured in tests/function_
 from __future__ import annotations
 
 import json
+import math
 import sys
+from pathlib import Path
 
 from maglev import output, progress
 from maglev.errors import UsageError
@@ -38,14 +40,20 @@ def _cmd_bench(args) -> int:
         sections,  # start-up: what only a run needs, loaded once the arguments are checked
     )
 
-    with output.locked(out_dir, "bench"), progress.bar(len(selected), "bench", unit="section", heartbeat=True) as bar:
+    order = list(only) if only else list(SECTIONS)  # the order run_all measures them in
+    last = _last_sections(out_dir, order, args.quick)
+    clock = _SectionClock(order, last) if last is not None else None
+    with (output.locked(out_dir, "bench"),
+          progress.bar(len(selected), "bench", unit="section", heartbeat=True, estimate=clock) as bar):
         started = []
 
         def log(message: str) -> None:  # run_all calls it before each section
-            if started:
+            if clock is not None:
+                clock.start()
+            bar.set_description_str(message.rstrip(" ."))
+            if started:  # the line it prints names the section that starts, and its estimate
                 bar.update(1)
             started.append(message)
-            bar.set_description_str(message.rstrip(" ."))
             progress.say(message)
 
         doc = sections.run_all(quick=args.quick, only=only, log=log)
@@ -67,6 +75,58 @@ def _cmd_bench(args) -> int:
         print(f"maglev-ftc: bench: section(s) failed: {', '.join(failed)} (see bench.md)", file=sys.stderr)
         return 1
     return 0
+
+
+def _last_sections(out_dir, order: list[str], quick: bool) -> dict[str, float] | None:
+    """Each section's wall time in the bench.json of ``out_dir`` that this run replaces, if that
+    run was as quick as this one and timed every section of ``order``; else None. Read as data,
+    and only as the time-left estimate's prior: an unreadable, oversized or odd file is no
+    estimate, never an error."""
+    path = Path(out_dir) / "bench.json"
+    try:
+        if path.stat().st_size > output.MAX_INPUT_BYTES:
+            return None
+        doc = json.loads(path.read_text())
+        if doc["quick"] is not bool(quick):
+            return None
+        times = {name: doc["sections"][name]["wall_s"] for name in order}
+    except (OSError, ValueError, RecursionError, KeyError, TypeError, AttributeError):
+        return None
+    if not all(type(t) in (int, float) and math.isfinite(t) and t >= 0 for t in times.values()):
+        return None
+    return {name: float(t) for name, t in times.items()} if sum(times.values()) > 0 else None
+
+
+class _SectionClock:
+    """The time left of a bench run, for its progress line off a terminal. The sections differ
+    in cost by more than 100x (the first, the cold compiles, is a third of a full run), so the
+    count cannot tell: the time left is the last run's times of the sections after the current one
+    (``last``, :func:`_last_sections`) plus what is left of the current one's, all at this run's
+    pace over the sections done (before the first is done: the last run's pace). A section that
+    overruns its time counts as ending now. The bar calls it with its elapsed time; the section
+    starts are read from the same clock (:data:`maglev.progress._clock`)."""
+
+    def __init__(self, order: list[str], last: dict[str, float]):
+        self._order, self._last = order, last
+        self._t0 = progress._clock()
+        self._k = -1          # the section under way (its index in order)
+        self._started = 0.0   # when it started, in the bar's elapsed time
+
+    def start(self) -> None:
+        """The next section starts now."""
+        self._k += 1
+        self._started = progress._clock() - self._t0
+
+    def __call__(self, elapsed: float) -> float | None:
+        if self._k < 0:
+            return sum(self._last[name] for name in self._order)
+        if self._k >= len(self._order):
+            return None
+        done = sum(self._last[name] for name in self._order[:self._k])
+        pace = self._started / done if done > 0 else 1.0
+        after = sum(self._last[name] for name in self._order[self._k + 1:])
+        current = self._last[self._order[self._k]]
+        return pace * after + max(pace * current - (elapsed - self._started), 0.0)
 
 
 def register(sub) -> None:
