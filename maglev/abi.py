@@ -29,6 +29,16 @@ Signatures (all C ABI; ``int32`` results are status codes, 0 = fine):
     ``dy`` of the plant's ``n`` states, ``act`` (4), ``zg`` (4), ``aux`` (4).
 ``initialize(p, y, i1, i2, n) -> int32``
     the plant's initial state beyond the positions and velocities.
+
+One more entry in ``fns`` is the core's own: the observer (:mod:`maglev.observer_entry`), a
+unit of the core compiled on its own so that a cold compile of the core can build it in a second
+process beside the run driver (:mod:`maglev.kernelgen`):
+
+``observe(kind, t0, h, t_stop, y0, y1, K, n, p, lp, n_lp, w, ms, rec, rows, cols, fns) -> int64``
+    the integrator's observation hook (:func:`maglev.observer.observe`) with every array of the
+    run's context passed as its data address: ``y0``, ``y1`` (NMAX), ``K`` (7 NMAX), ``p`` the
+    kernel's parameter record, ``lp`` the law's record bytes (``n_lp``), ``w`` (NW), ``ms``
+    (NMS), ``rec`` (``rows`` x ``cols``, C order), ``fns`` (N_FNS).
 """
 
 from __future__ import annotations
@@ -41,14 +51,15 @@ from numba import types as T
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-__all__ = ["NDIAG_MAX", "NLAW_STATES_MAX", "F_CONTROL", "F_LYAPUNOV", "F_DERIV", "F_INITIALIZE", "N_FNS", "N_MEAS", "N_REF",
-           "N_OUT", "N_ACT", "N_TRUTH", "UNIT_RAISED", "CONTROL_SIG", "LYAPUNOV_SIG", "DERIV_SIG",
-           "INITIALIZE_SIG", "call_control", "call_lyapunov", "call_deriv", "call_initialize",
-           "record_view", "record_address", "data_address", "f8_pointer", "no_lyapunov"]
+__all__ = ["NDIAG_MAX", "NLAW_STATES_MAX", "F_CONTROL", "F_LYAPUNOV", "F_DERIV", "F_INITIALIZE", "F_OBSERVE", "N_FNS",
+           "N_MEAS", "N_REF", "N_OUT", "N_ACT", "N_TRUTH", "UNIT_RAISED", "CONTROL_SIG", "LYAPUNOV_SIG", "DERIV_SIG",
+           "INITIALIZE_SIG", "OBSERVE_SIG", "call_control", "call_lyapunov", "call_deriv", "call_initialize",
+           "call_observe", "record_view", "record_address", "data_address", "f8_pointer", "u8_pointer", "i8_pointer",
+           "no_lyapunov"]
 
-#: Slots of the ``fns`` vector: the units' entry points.
-F_CONTROL, F_LYAPUNOV, F_DERIV, F_INITIALIZE = range(4)
-N_FNS = 4
+#: Slots of the ``fns`` vector: the units' entry points, and the core's observer.
+F_CONTROL, F_LYAPUNOV, F_DERIV, F_INITIALIZE, F_OBSERVE = range(5)
+N_FNS = 5
 
 #: Per-magnet limits of a law's interface: diagnostics, states.
 NDIAG_MAX = 4
@@ -66,6 +77,8 @@ CONTROL_SIG = T.int32(T.float64, _A, _A, _A, _A, _A, _A, T.int64)
 LYAPUNOV_SIG = T.float64(T.float64, _A, _A, _A, _A, _A, T.int64)
 DERIV_SIG = T.int32(_A, T.float64, _A, _A, _A, _A, _A, T.int64)
 INITIALIZE_SIG = T.int32(_A, _A, T.float64, T.float64, T.int64)
+OBSERVE_SIG = T.int64(T.int64, T.float64, T.float64, T.float64, _A, _A, _A, T.int64, _A, _A, T.int64, _A, _A, _A,
+                      T.int64, T.int64, _A)
 
 
 def _llvm(ty):
@@ -94,6 +107,7 @@ _CONTROL = _codegen(CONTROL_SIG)
 _LYAPUNOV = _codegen(LYAPUNOV_SIG)
 _DERIV = _codegen(DERIV_SIG)
 _INITIALIZE = _codegen(INITIALIZE_SIG)
+_OBSERVE = _codegen(OBSERVE_SIG)
 
 
 @intrinsic
@@ -118,6 +132,12 @@ def call_deriv(typingctx, addr, p, t, y, act, zg, dy, aux, n):
 def call_initialize(typingctx, addr, p, y, i1, i2, n):
     """The plant unit's initial state at ``addr`` (INITIALIZE_SIG)."""
     return _INITIALIZE
+
+
+@intrinsic
+def call_observe(typingctx, addr, kind, t0, h, t_stop, y0, y1, K, n, p, lp, n_lp, w, ms, rec, rows, cols, fns):
+    """The core's observer at ``addr`` (OBSERVE_SIG)."""
+    return _OBSERVE
 
 
 @intrinsic
@@ -165,6 +185,28 @@ def f8_pointer(typingctx, addr):
 
     def codegen(context, builder, signature, args):
         return builder.inttoptr(args[0], ir.DoubleType().as_pointer())
+
+    return sig, codegen
+
+
+@intrinsic
+def u8_pointer(typingctx, addr):
+    """A uint8 pointer at ``addr``, for ``numba.carray(u8_pointer(addr), n)``."""
+    sig = T.CPointer(T.uint8)(T.intp)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], ir.IntType(8).as_pointer())
+
+    return sig, codegen
+
+
+@intrinsic
+def i8_pointer(typingctx, addr):
+    """An int64 pointer at ``addr``, for ``numba.carray(i8_pointer(addr), n)``."""
+    sig = T.CPointer(T.int64)(T.intp)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], ir.IntType(64).as_pointer())
 
     return sig, codegen
 

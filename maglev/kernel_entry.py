@@ -1,5 +1,5 @@
-"""The compiled kernel's entry points: integrator, events, observer, monitors and run driver, for
-every plant and every law.
+"""The compiled kernel's entry points: integrator, events, monitors and run driver (the observer is
+:mod:`maglev.observer_entry`, reached through its address), for every plant and every law.
 
 Nothing here depends on a law or a plant: they are reached through their units' addresses
 (``fns``, :mod:`maglev.abi`), and a law's parameter record arrives as bytes (``L``, one row per
@@ -23,11 +23,11 @@ import sys
 import numba as nb
 import numpy as np
 
+import maglev.abi as _abi
 import maglev.field as _field
 import maglev.integrate as _int
 import maglev.layout as _lay
 import maglev.loop as _loop
-import maglev.observer as _obs
 import maglev.signals as _sig
 
 # Compiled functions passed as values are reached as module attributes (a bare global dispatcher
@@ -37,9 +37,14 @@ _this = sys.modules[__name__]
 
 @_int.leaf
 def observe(kind, t0, h, t_stop, y0, y1, K, n, c):
+    """The observer (:mod:`maglev.observer_entry`, compiled apart) at its address in ``fns``."""
     if c[0].integration_only == 1:  # the bench's split: the same compiled run, nothing observed
         return 0
-    return _obs.observe(_field.closed_loop_rhs, kind, t0, h, t_stop, y0, y1, K, n, c)
+    lp, rec, fns = c[1], c[4], c[5]
+    return _abi.call_observe(fns[_abi.F_OBSERVE], kind, t0, h, t_stop, _abi.data_address(y0), _abi.data_address(y1),
+                             _abi.data_address(K), n, _abi.record_address(c[0]), _abi.data_address(lp), lp.shape[0],
+                             _abi.data_address(c[2]), _abi.data_address(c[3]), _abi.data_address(rec), rec.shape[0],
+                             rec.shape[1], _abi.data_address(fns))
 
 
 @nb.njit(cache=True, nogil=True)

@@ -240,3 +240,62 @@ def test_a_module_another_process_is_compiling_is_waited_for_not_compiled_again(
     err = capsys.readouterr().err.splitlines()
     assert err[0] == "maglev-ftc: waiting for another process compiling the law 'x', first use ..."
     assert err[-1].startswith("maglev-ftc: the law 'x' was compiled by another process; waited ")
+
+
+def test_the_observer_is_a_unit_of_the_core_reached_by_its_address():
+    """The core's observer (maglev/observer_entry.py) compiles apart from the run driver and is
+    keyed with the core; a kernel's fns carry its address once read, and a run observes
+    through it (the metrics of a run are the observer's: a zero address would crash it)."""
+    import numpy as np
+
+    from maglev import abi as A
+    from maglev.experiments import experiment
+    from maglev.simulate import kernel, simulate
+
+    assert "observer_entry.py" in K._CORE_SOURCES
+    assert K._observer_path().name == f"maglev_observer_{K.core_key()}.py"
+    k = kernel(experiment(1, 2))
+    assert k.fns[A.F_OBSERVE] == K.observer_unit().observe.address != 0
+    r = simulate(experiment(1, 2), record=False)
+    assert r.status == "ok" and np.isfinite(r.flat["peak_error_pct_after_fault_1"])
+
+
+def test_a_run_refuses_a_record_buffer_it_would_misread(tmp_path):
+    """The observer reads the recorded signals by their data address, in C order: a strided view
+    is refused, not written through as if it were contiguous."""
+    import numpy as np
+    import pytest
+
+    from maglev.experiments import experiment
+    from maglev.simulate import kernel, metric_names, pack, signal_names
+
+    sc = experiment(1, 2)
+    pk, k = pack(sc), kernel(sc)
+    rec = np.zeros((10, 2 * len(signal_names(pk.law))))[:, ::2]
+    with pytest.raises(ValueError, match="C-contiguous"):
+        k.run(pk.P, pk.L, rec, np.zeros((1, len(metric_names(pk.law)))), 0, 1)
+
+
+def test_the_process_beside_a_first_compile_builds_this_processes_observer(tmp_path, monkeypatch):
+    """The second process a first compile of the driver starts (kernelgen._observer_beside)
+    runs this interpreter on this package and this cache, so the observer it builds is the one
+    this process will load: here it only writes the observer's marker where this process
+    looks for it (the real build is what every cold compile runs). Where the observer is built
+    already, no process is started."""
+    import sys
+
+    monkeypatch.setattr(K, "cache_root", lambda: tmp_path)
+    monkeypatch.setattr(K, "_LOADED", {})
+    monkeypatch.setattr(K, "_OBSERVER_BUILD", "import maglev.kernelgen as k; k._observer_path().with_suffix('.built')"
+                                              ".write_text(k.__file__)")
+    (tmp_path / "kernels").mkdir()
+    monkeypatch.chdir(tmp_path)  # not where the package is found from
+    monkeypatch.delenv("PYTHONPATH", raising=False)  # nor from this process's own path
+    proc = K._observer_beside()
+    assert proc is not None and proc.wait(timeout=120) == 0
+    marker = K._observer_path().with_suffix(".built")
+    assert marker.read_text() == K.__file__ and marker.parent == tmp_path / "kernels"
+    assert K._observer_beside() is None  # built: nothing to do beside
+    monkeypatch.setitem(sys.modules, "fcntl", None)  # no compile locks to share the work by
+    marker.unlink()
+    assert K._observer_beside() is None
