@@ -403,13 +403,16 @@ def _observer_beside() -> subprocess.Popen | None:
     be compiled here: a second process that compiles the observer meanwhile (it takes the
     observer's compile lock; :func:`observer_unit` here then waits for it and loads what it
     cached). None where the observer is built or loaded already, where there are no compile locks
-    to share the work by (no ``fcntl``), or where no process can be started: then this process
-    compiles the observer itself, after the driver. The second process is this interpreter with
-    this package first on its path and this cache; it writes nothing but the cache, and if it
-    dies the lock is released and this process compiles the observer itself."""
+    to share the work by (no ``fcntl``), or where no process can be started (no known interpreter
+    executable, or the start fails): then this process compiles the observer itself, after the
+    driver. The second process is this interpreter with this package first on its path and this
+    cache; it writes nothing but the cache, and if it dies the lock is released and this process
+    compiles the observer itself."""
     try:
         import fcntl  # noqa: F401 - only to know whether the compile lock can be shared
     except ImportError:
+        return None
+    if not sys.executable:  # an embedded interpreter: nothing to start
         return None
     if "observer" in _LOADED or _observer_path().with_suffix(".built").exists():
         return None

@@ -296,6 +296,11 @@ def test_the_process_beside_a_first_compile_builds_this_processes_observer(tmp_p
     marker = K._observer_path().with_suffix(".built")
     assert marker.read_text() == K.__file__ and marker.parent == tmp_path / "kernels"
     assert K._observer_beside() is None  # built: nothing to do beside
-    monkeypatch.setitem(sys.modules, "fcntl", None)  # no compile locks to share the work by
     marker.unlink()
+    monkeypatch.setattr(sys, "executable", None)  # an embedded interpreter: no process to start
+    assert K._observer_beside() is None
+    monkeypatch.undo()
+    monkeypatch.setattr(K, "cache_root", lambda: tmp_path)
+    monkeypatch.setattr(K, "_LOADED", {})
+    monkeypatch.setitem(sys.modules, "fcntl", None)  # no compile locks to share the work by
     assert K._observer_beside() is None
