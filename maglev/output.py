@@ -23,7 +23,7 @@ from .vocabulary import signal
 
 __all__ = ["versions", "provenance", "to_jsonable", "write_json", "write_csv", "atomic_write_text",
            "plot_trajectory", "save_figure", "write_units", "repo_root", "check_out_dir", "check_out_file", "locked",
-           "default_out_dir", "read_input", "MIN_FREE_BYTES", "LOCK_NAME", "MAX_INPUT_BYTES", "source_checkout",
+           "default_out_dir", "read_input", "read_earlier_json", "MIN_FREE_BYTES", "LOCK_NAME", "MAX_INPUT_BYTES", "source_checkout",
            "require_source_checkout", "partial_dir", "refuse_partial_over_complete", "remove_stale",
            "discard_created_dirs"]
 
@@ -245,6 +245,17 @@ def read_input(path: str | os.PathLike, flag: str, limit: int | None = None) -> 
         size = f"{limit / 2**20:g} MiB" if limit >= 2**20 else f"{limit} bytes"
         raise UsageError(f"{flag}: {text!r} is larger than {size}; not an input of maglev-ftc")
     return data
+
+
+def read_earlier_json(path: str | os.PathLike) -> Any:
+    """An earlier run's JSON output read back as data (a progress estimate's prior: a replaced
+    ``claims.json`` or ``bench.json``), with :func:`read_input`'s checks (a regular file of
+    bounded size: never a FIFO that blocks or a device that never ends); None for anything that
+    is not readable JSON, never an error."""
+    try:
+        return json.loads(read_input(path, "earlier output"))
+    except (UsageError, ValueError, RecursionError):
+        return None
 
 
 class locked:

@@ -182,6 +182,26 @@ def test_the_last_report_is_read_as_data_and_anything_odd_is_no_estimate(tmp_pat
     for text in ("[", "[" * 100_000 + "]" * 100_000, '{"run": 1}', "null", '{"run": {"profile": "quick"}}'):
         (tmp_path / "claims.json").write_text(text)
         assert _last_times(tmp_path, "quick", ["a", "b"]) is None, text[:20]
+    _fifo_is_no_estimate(tmp_path / "claims.json", lambda: _last_times(tmp_path, "quick", ["a"]))
+
+
+def _fifo_is_no_estimate(path, read):
+    """A FIFO where the earlier report was is not read (reading one blocks until someone writes
+    to it: the command would hang before it starts): no estimate, at once."""
+    import os
+    import threading
+
+    path.unlink()
+    os.mkfifo(path)
+    got = []
+    reader = threading.Thread(target=lambda: got.append(read()), daemon=True)
+    reader.start()
+    reader.join(timeout=10)
+    if reader.is_alive():  # unblock the reader so that the test ends, then fail
+        with open(path, "w"):
+            pass
+        pytest.fail("the estimate's reader blocked on a FIFO")
+    assert got == [None]
 
 
 def test_claims_run_beside_the_parent_count_for_nothing_in_the_estimate(pipe_clock):
@@ -266,3 +286,4 @@ def test_the_last_bench_is_read_as_data_and_anything_odd_is_no_estimate(tmp_path
     for text in ("[", "[" * 100_000 + "]" * 100_000, '{"quick": false}', "null", '{"quick": false, "sections": []}'):
         (tmp_path / "bench.json").write_text(text)
         assert _last_sections(tmp_path, ["lmi"], False) is None, text[:20]
+    _fifo_is_no_estimate(tmp_path / "bench.json", lambda: _last_sections(tmp_path, ["lmi"], False))

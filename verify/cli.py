@@ -35,7 +35,7 @@ import sys
 from pathlib import Path
 
 from maglev.cli import parse_fail_on
-from maglev.output import MAX_INPUT_BYTES
+from maglev.output import read_earlier_json
 
 from . import html as page
 from .drawing import _background_wanted
@@ -457,16 +457,13 @@ def _last_times(out_dir, profile: str, chosen: list[str]) -> tuple[dict[str, flo
     replaces, if it is of the same profile and times every chosen claim (for a default run: the
     committed one); else None. Read as data, and only as the remaining-time estimate's prior: an
     unreadable, oversized or odd report is no estimate, never an error."""
-    path = Path(out_dir) / "claims.json"
+    doc = read_earlier_json(Path(out_dir) / "claims.json")
     try:
-        if path.stat().st_size > MAX_INPUT_BYTES:
-            return None
-        doc = json.loads(path.read_text())
         if doc["run"]["profile"] != profile:
             return None
         wall = float(doc["run"]["seconds"])
         times = {r["id"]: float(r["seconds"]) for r in doc["claims"] if r["id"] in chosen}
-    except (OSError, ValueError, RecursionError, KeyError, TypeError, AttributeError):
+    except (ValueError, KeyError, TypeError, AttributeError):
         return None
     if set(times) != set(chosen) or not all(math.isfinite(t) and t >= 0 for t in [wall, *times.values()]):
         return None

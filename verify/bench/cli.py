@@ -82,15 +82,12 @@ def _last_sections(out_dir, order: list[str], quick: bool) -> dict[str, float] |
     run was as quick as this one and timed every section of ``order``; else None. Read as data,
     and only as the time-left estimate's prior: an unreadable, oversized or odd file is no
     estimate, never an error."""
-    path = Path(out_dir) / "bench.json"
+    doc = output.read_earlier_json(Path(out_dir) / "bench.json")
     try:
-        if path.stat().st_size > output.MAX_INPUT_BYTES:
-            return None
-        doc = json.loads(path.read_text())
         if doc["quick"] is not bool(quick):
             return None
         times = {name: doc["sections"][name]["wall_s"] for name in order}
-    except (OSError, ValueError, RecursionError, KeyError, TypeError, AttributeError):
+    except (KeyError, TypeError, AttributeError):
         return None
     if not all(type(t) in (int, float) and math.isfinite(t) and t >= 0 for t in times.values()):
         return None
